@@ -1,0 +1,1 @@
+//! Shared bench setup (see benches/).

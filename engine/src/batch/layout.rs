@@ -1,0 +1,63 @@
+//! The per-tracker block of the batch arena: struct-of-arrays lanes of `n_pad` values each.
+//!
+//! ```text
+//! block of one tracker (n_pad = N rounded up to 8; padding lanes are masked out):
+//!   xs | ys | it | valid | i0 | gx | gy | r | sd_0 | sd_1 | ... | sd_{S-1}
+//!   xs, ys   warped sampling points in the current image     w(x_0, p)
+//!   it       current pixel values                            I_t(w(x_0, p))
+//!   valid    1 where the point is inside the image, else 0
+//!   i0       template pixel values                           I_0(x_0)
+//!   gx, gy   template-frame image gradient (scratch after init)
+//!   r        masked residual                                 valid ⊙ (I_t − I_0)
+//!   sd_j     steepest-descent image                          ∂I_0/∂p_j at p = 0
+//! ```
+//! Blocks of all trackers sit back to back in one `Vec<f32>`, so a chunk of trackers is one
+//! contiguous slice that rayon can hand to a thread.
+
+/// Sizes of a tracker block.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Layout {
+    /// Real sampling points `N`.
+    pub n: usize,
+    /// `N` padded to the lane width.
+    pub n_pad: usize,
+    /// SSM degrees of freedom `S`.
+    pub dof: usize,
+}
+
+/// Mutable views of the lanes of one tracker block.
+pub(crate) struct Lanes<'a> {
+    pub xs: &'a mut [f32],
+    pub ys: &'a mut [f32],
+    pub it: &'a mut [f32],
+    pub valid: &'a mut [f32],
+    pub i0: &'a mut [f32],
+    pub gx: &'a mut [f32],
+    pub gy: &'a mut [f32],
+    pub r: &'a mut [f32],
+    pub sd: &'a mut [f32],
+}
+
+const FIXED_LANES: usize = 8;
+
+impl Layout {
+    /// `f32` values per tracker block.
+    pub fn block_len(&self) -> usize {
+        (FIXED_LANES + self.dof) * self.n_pad
+    }
+
+    /// Splits one tracker block into its lanes.
+    pub fn split<'a>(&self, block: &'a mut [f32]) -> Lanes<'a> {
+        debug_assert_eq!(block.len(), self.block_len());
+        let np = self.n_pad;
+        let (xs, rest) = block.split_at_mut(np);
+        let (ys, rest) = rest.split_at_mut(np);
+        let (it, rest) = rest.split_at_mut(np);
+        let (valid, rest) = rest.split_at_mut(np);
+        let (i0, rest) = rest.split_at_mut(np);
+        let (gx, rest) = rest.split_at_mut(np);
+        let (gy, rest) = rest.split_at_mut(np);
+        let (r, sd) = rest.split_at_mut(np);
+        Lanes { xs, ys, it, valid, i0, gx, gy, r, sd }
+    }
+}

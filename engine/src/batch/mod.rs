@@ -1,0 +1,378 @@
+//! The batch engine: many trackers of one configuration sharing struct-of-arrays buffers.
+//!
+//! A [`TrackerBatch`] owns one arena (`Vec<f32>`) of per-tracker blocks (layout in
+//! `layout.rs` and `docs/ARCHITECTURE.md`) plus a vector of small per-tracker states. One
+//! frame update:
+//!
+//! 1. every live tracker is marked *running*;
+//! 2. the slots are cut into chunks of [`CHUNK`] trackers, handed to rayon (or run in turn);
+//! 3. inside a chunk, iteration `k` runs the search method's kernel sequence on every tracker
+//!    still running; a tracker that converged, failed or used its iterations drops out of the
+//!    later iterations' kernel calls;
+//! 4. guards (non-finite step, degenerate or runaway quad, patch leaving the image) run after
+//!    each iteration, in this orchestration layer, never in the kernels.
+//!
+//! Trackers can be added and removed between frames; slots are recycled and the arena grows
+//! (doubling) only when all slots are taken, so steady-state frames allocate nothing.
+pub(crate) mod layout;
+mod slot;
+
+use glam::DMat3;
+use rayon::prelude::*;
+use regtrack_kernels::ImageView;
+
+use crate::config::{Par, SmKind, TrackerConfig};
+use crate::error::{Error, Result};
+use crate::geometry::{homography_from_quads, isotropic_normalization, Quad};
+use crate::grid::SamplingGrid;
+use crate::image::Frame;
+use crate::sm::iclk;
+use layout::Layout;
+use slot::SlotState;
+
+/// Trackers per unit of parallel work.
+pub const CHUNK: usize = 4;
+
+/// Handle of a tracker in a batch; stale handles (of removed trackers) are detected.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct TrackerId {
+    slot: u32,
+    generation: u32,
+}
+
+/// Why a tracker gave up on a frame. Its corners are then those at the start of the frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Failure {
+    /// Too few sampling points inside the image (see `min_valid_fraction`).
+    LeftImage,
+    /// A step or the corners became NaN or infinite.
+    NonFinite,
+    /// The quad became degenerate (collinear, self-intersecting or concave corners).
+    Degenerate,
+    /// Within one frame the corners moved farther than the image diagonal, or an edge of the
+    /// quad shrank or grew by more than [`MAX_EDGE_RATIO`].
+    Diverged,
+}
+
+/// Outcome of the last update of a tracker.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TrackStatus {
+    /// Initialised, not updated yet.
+    Initialized,
+    /// The corner change fell below `epsilon`.
+    Converged,
+    /// `max_iters` iterations ran without meeting `epsilon`; the last estimate is returned.
+    MaxIterations,
+    /// The tracker failed on this frame.
+    Failed(Failure),
+}
+
+impl TrackStatus {
+    /// Whether the corners are a fresh estimate (converged or out of iterations).
+    pub fn is_ok(self) -> bool {
+        !matches!(self, TrackStatus::Failed(_))
+    }
+}
+
+/// The corners and status a tracker returns for a frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackResult {
+    /// Estimated corners (UL, UR, LR, LL), image coordinates.
+    pub corners: Quad,
+    /// How the update ended.
+    pub status: TrackStatus,
+    /// Iterations run in the last update.
+    pub iterations: u32,
+}
+
+/// Many trackers of one configuration, updated together on each frame.
+///
+/// ```
+/// use regtrack::{Frame, Plane, Quad, TrackerBatch, TrackerConfig};
+/// let img = Plane::from_fn(120, 100, |x, y| (((x as f32) * 0.3).sin() * 60.0 + ((y as f32) * 0.2).cos() * 60.0 + 128.0));
+/// let frame = Frame::new(&img, Some(&Default::default()));
+/// let mut batch = TrackerBatch::new(TrackerConfig::default()).unwrap();
+/// let id = batch.add(&frame, &Quad::from_rect(30.0, 25.0, 50.0, 40.0)).unwrap();
+/// batch.update(&frame);
+/// let r = batch.result(id).unwrap();
+/// assert!(r.status.is_ok());
+/// assert!(r.corners.alignment_error(&Quad::from_rect(30.0, 25.0, 50.0, 40.0)) < 1e-3);
+/// ```
+#[derive(Debug)]
+pub struct TrackerBatch {
+    cfg: TrackerConfig,
+    grid: SamplingGrid,
+    layout: Layout,
+    blocks: Vec<f32>,
+    states: Vec<SlotState>,
+    free: Vec<u32>,
+    live: usize,
+    dw_scratch: Vec<f32>,
+    diagonal: f64,
+}
+
+impl TrackerBatch {
+    /// An empty batch.
+    pub fn new(cfg: TrackerConfig) -> Result<Self> {
+        Self::with_capacity(cfg, 0)
+    }
+
+    /// An empty batch with room for `capacity` trackers before its arena grows.
+    pub fn with_capacity(cfg: TrackerConfig, capacity: usize) -> Result<Self> {
+        cfg.validate()?;
+        let grid = SamplingGrid::new(cfg.res_x, cfg.res_y)?;
+        let layout = Layout { n: grid.len(), n_pad: grid.padded_len(), dof: cfg.ssm.dof() };
+        let mut b = Self {
+            dw_scratch: vec![0.0; 2 * layout.dof * layout.n_pad],
+            cfg,
+            grid,
+            layout,
+            blocks: Vec::new(),
+            states: Vec::new(),
+            free: Vec::new(),
+            live: 0,
+            diagonal: f64::INFINITY,
+        };
+        b.grow_to(capacity);
+        Ok(b)
+    }
+
+    /// The shared configuration.
+    pub fn config(&self) -> &TrackerConfig {
+        &self.cfg
+    }
+    /// Number of live trackers.
+    pub fn len(&self) -> usize {
+        self.live
+    }
+    /// Whether the batch has no live tracker.
+    pub fn is_empty(&self) -> bool {
+        self.live == 0
+    }
+    /// Slots allocated in the arena.
+    pub fn capacity(&self) -> usize {
+        self.states.len()
+    }
+
+    /// Ids of the live trackers, in slot order.
+    pub fn ids(&self) -> impl Iterator<Item = TrackerId> + '_ {
+        self.states
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.occupied)
+            .map(|(i, s)| TrackerId { slot: i as u32, generation: s.generation })
+    }
+
+    fn grow_to(&mut self, capacity: usize) {
+        let old = self.states.len();
+        if capacity <= old {
+            return;
+        }
+        self.blocks.resize(capacity * self.layout.block_len(), 0.0);
+        self.states.resize_with(capacity, SlotState::vacant);
+        self.free.extend((old..capacity).rev().map(|i| i as u32));
+    }
+
+    fn slot(&self, id: TrackerId) -> Result<&SlotState> {
+        self.states
+            .get(id.slot as usize)
+            .filter(|s| s.occupied && s.generation == id.generation)
+            .ok_or(Error::UnknownTracker(id))
+    }
+
+    /// Adds a tracker whose template is the region `corners` of `frame`.
+    ///
+    /// Errors: a degenerate quad ([`Error::DegenerateQuad`]), a quad not inside the image
+    /// ([`Error::QuadOutsideImage`]), a textureless template ([`Error::Textureless`]).
+    pub fn add(&mut self, frame: &Frame, corners: &Quad) -> Result<TrackerId> {
+        corners.validate()?;
+        let (w, h) = (frame.image().width(), frame.image().height());
+        if !corners.is_inside(w, h) {
+            return Err(Error::QuadOutsideImage { quad: corners.to_string(), width: w, height: h });
+        }
+        let b0 = homography_from_quads(&Quad::UNIT_SQUARE, corners)?;
+        let norm = isotropic_normalization(corners);
+        let geom = iclk::TemplateGeometry { grid_to_image: b0, grid_to_frame: norm * b0, frame_scale: norm.x_axis.x };
+        if self.free.is_empty() {
+            self.grow_to((2 * self.states.len()).max(1));
+        }
+        let slot = *self.free.last().expect("grown above");
+        let bl = self.layout.block_len();
+        let block = &mut self.blocks[slot as usize * bl..(slot as usize + 1) * bl];
+        let hessian = match self.cfg.sm {
+            SmKind::Iclk => iclk::init_template(
+                self.layout.split(block),
+                &self.layout,
+                &self.grid,
+                frame,
+                &geom,
+                self.cfg.ssm,
+                &mut self.dw_scratch,
+            )?,
+        };
+        self.free.pop();
+        let st = &mut self.states[slot as usize];
+        st.generation = st.generation.wrapping_add(1);
+        st.occupied = true;
+        st.frame_to_image = norm.inverse();
+        st.grid_to_frame = geom.grid_to_frame;
+        st.frame_corners = corners.0.map(|c| crate::geometry::project(&norm, c));
+        st.warp = DMat3::IDENTITY;
+        st.frame_start_warp = DMat3::IDENTITY;
+        st.hessian = Some(hessian);
+        st.running = false;
+        st.result = TrackResult { corners: *corners, status: TrackStatus::Initialized, iterations: 0 };
+        self.live += 1;
+        Ok(TrackerId { slot, generation: st.generation })
+    }
+
+    /// Removes a tracker; its slot is reused by a later [`add`](Self::add).
+    pub fn remove(&mut self, id: TrackerId) -> Result<()> {
+        self.slot(id)?;
+        let st = &mut self.states[id.slot as usize];
+        st.occupied = false;
+        st.hessian = None;
+        self.free.push(id.slot);
+        self.live -= 1;
+        Ok(())
+    }
+
+    /// Puts a tracker back on its initial region (the template is kept).
+    pub fn reset(&mut self, id: TrackerId) -> Result<()> {
+        self.slot(id)?;
+        let st = &mut self.states[id.slot as usize];
+        st.warp = DMat3::IDENTITY;
+        st.result.corners = st.corners_for(&DMat3::IDENTITY);
+        Ok(())
+    }
+
+    /// The result of a tracker's last update (or its initial region before any update).
+    pub fn result(&self, id: TrackerId) -> Result<&TrackResult> {
+        Ok(&self.slot(id)?.result)
+    }
+
+    /// Tracks every live tracker into `frame`.
+    pub fn update(&mut self, frame: &Frame) {
+        let img = frame.image().view();
+        self.diagonal = (img.width() as f64).hypot(img.height() as f64);
+        for st in self.states.iter_mut().filter(|s| s.occupied) {
+            st.running = true;
+            st.frame_start_warp = st.warp;
+            st.result.iterations = 0;
+        }
+        let ctx = FrameCtx {
+            cfg: &self.cfg,
+            grid: &self.grid,
+            layout: self.layout,
+            img,
+            min_valid: ((self.cfg.min_valid_fraction * self.layout.n as f64).ceil() as usize).max(self.layout.dof + 1),
+            diagonal: self.diagonal,
+        };
+        let bl = self.layout.block_len();
+        match self.cfg.par {
+            Par::Seq => self
+                .states
+                .chunks_mut(CHUNK)
+                .zip(self.blocks.chunks_mut(CHUNK * bl))
+                .for_each(|(s, b)| ctx.run_chunk(s, b)),
+            Par::Rayon => self
+                .states
+                .par_chunks_mut(CHUNK)
+                .zip(self.blocks.par_chunks_mut(CHUNK * bl))
+                .for_each(|(s, b)| ctx.run_chunk(s, b)),
+        }
+    }
+}
+
+/// Everything a chunk needs to run one frame.
+struct FrameCtx<'a> {
+    cfg: &'a TrackerConfig,
+    grid: &'a SamplingGrid,
+    layout: Layout,
+    img: ImageView<'a>,
+    min_valid: usize,
+    diagonal: f64,
+}
+
+impl FrameCtx<'_> {
+    fn run_chunk(&self, states: &mut [SlotState], blocks: &mut [f32]) {
+        let bl = self.layout.block_len();
+        for _ in 0..self.cfg.max_iters {
+            let mut any = false;
+            for (st, block) in states.iter_mut().zip(blocks.chunks_mut(bl)) {
+                if st.running {
+                    any = true;
+                    self.step(st, block);
+                }
+            }
+            if !any {
+                break;
+            }
+        }
+        for st in states.iter_mut().filter(|s| s.running) {
+            st.running = false;
+            st.result.status = TrackStatus::MaxIterations;
+        }
+    }
+
+    /// One iteration of the search method on one tracker, followed by the guards.
+    fn step(&self, st: &mut SlotState, block: &mut [f32]) {
+        let m = st.grid_to_image(&st.warp);
+        let hessian = st.hessian.as_ref().expect("live trackers have a Hessian");
+        let dp = match self.cfg.sm {
+            SmKind::Iclk => iclk::iteration(
+                self.layout.split(block),
+                &self.layout,
+                self.grid,
+                &self.img,
+                &m,
+                hessian,
+                self.min_valid,
+            ),
+        };
+        let dp = match dp {
+            Ok(dp) => dp,
+            Err(f) => return fail(st, f),
+        };
+        let warp = iclk::update_warp(&st.warp, &dp[..self.layout.dof], self.cfg.ssm);
+        let corners = st.corners_for(&warp);
+        if !warp.is_finite() || !corners.is_finite() {
+            return fail(st, Failure::NonFinite);
+        }
+        if corners.validate().is_err() {
+            return fail(st, Failure::Degenerate);
+        }
+        let start = st.corners_for(&st.frame_start_warp);
+        if corners.alignment_error(&start) > self.diagonal || !edges_within(&corners, &start, MAX_EDGE_RATIO) {
+            return fail(st, Failure::Diverged);
+        }
+        let change = corners.l2_change(&st.result.corners);
+        st.warp = warp;
+        st.result.corners = corners;
+        st.result.iterations += 1;
+        if change < self.cfg.epsilon {
+            st.running = false;
+            st.result.status = TrackStatus::Converged;
+        }
+    }
+}
+
+/// Within one frame no edge of the quad may shrink or grow by more than this factor; a
+/// larger change is divergence, not motion (it catches collapsed "sliver" quads that are
+/// still convex).
+pub const MAX_EDGE_RATIO: f64 = 2.0;
+
+fn edges_within(q: &Quad, start: &Quad, ratio: f64) -> bool {
+    (0..4).all(|i| {
+        let a = q.0[i].distance(q.0[(i + 1) % 4]);
+        let b = start.0[i].distance(start.0[(i + 1) % 4]);
+        a <= ratio * b && b <= ratio * a
+    })
+}
+
+fn fail(st: &mut SlotState, f: Failure) {
+    st.warp = st.frame_start_warp;
+    st.result.corners = st.corners_for(&st.warp);
+    st.result.status = TrackStatus::Failed(f);
+    st.running = false;
+}

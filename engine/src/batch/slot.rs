@@ -1,0 +1,56 @@
+//! The small per-tracker state of the batch arena (everything that is not per pixel).
+use glam::{DMat3, DVec2};
+
+use super::{TrackResult, TrackStatus};
+use crate::geometry::{project, Cholesky, Quad};
+
+/// Geometry and status of one tracker slot.
+#[derive(Clone, Debug)]
+pub(crate) struct SlotState {
+    pub generation: u32,
+    pub occupied: bool,
+    /// Template frame → image: `x = N⁻¹ u` (a similarity).
+    pub frame_to_image: DMat3,
+    /// Normalised grid → template frame: `u = N B_0 n`, `B_0 = DLT(c_norm → c_0)`.
+    pub grid_to_frame: DMat3,
+    /// The initial corners in the template frame, `N c_0`.
+    pub frame_corners: [DVec2; 4],
+    /// The current warp `W = G(p)` of the template frame.
+    pub warp: DMat3,
+    /// `W` at the start of the current frame (restored when the tracker fails).
+    pub frame_start_warp: DMat3,
+    /// Cholesky factor of the Gauss-Newton Hessian over all template pixels.
+    pub hessian: Option<Cholesky>,
+    /// Still iterating in the current frame.
+    pub running: bool,
+    /// Output of the last update.
+    pub result: TrackResult,
+}
+
+impl SlotState {
+    pub fn vacant() -> Self {
+        Self {
+            generation: 0,
+            occupied: false,
+            frame_to_image: DMat3::IDENTITY,
+            grid_to_frame: DMat3::IDENTITY,
+            frame_corners: Quad::UNIT_SQUARE.0,
+            warp: DMat3::IDENTITY,
+            frame_start_warp: DMat3::IDENTITY,
+            hessian: None,
+            running: false,
+            result: TrackResult { corners: Quad::UNIT_SQUARE, status: TrackStatus::Initialized, iterations: 0 },
+        }
+    }
+
+    /// Grid → image for the warp `w`: `N⁻¹ W N B_0`.
+    pub fn grid_to_image(&self, w: &DMat3) -> DMat3 {
+        self.frame_to_image * *w * self.grid_to_frame
+    }
+
+    /// The image corners for the warp `w`.
+    pub fn corners_for(&self, w: &DMat3) -> Quad {
+        let m = self.frame_to_image * *w;
+        Quad(self.frame_corners.map(|c| project(&m, c)))
+    }
+}

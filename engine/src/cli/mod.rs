@@ -1,0 +1,61 @@
+//! Command-line front end. Errors are printed as `error: …` (naming the file and line where
+//! there is one) with exit code 1; usage errors exit with 2 (clap).
+mod demo;
+mod run;
+mod synth_cmd;
+mod track;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Registration-based visual tracking (MTF search methods x appearance models x state-space models).
+#[derive(Parser, Debug)]
+#[command(name = "regtrack", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Track a synthetic sequence made from an embedded image; needs no files or downloads.
+    Demo(demo::DemoArgs),
+    /// Track a sequence folder, initialised from ground truth or from --init.
+    Track(track::TrackArgs),
+    /// Make a synthetic sequence: random homographies of an image (thesis §8.1.1).
+    Synth(synth_cmd::SynthArgs),
+}
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Demo(a) => demo::run(a),
+        Command::Track(a) => track::run(a),
+        Command::Synth(a) => synth_cmd::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// Parses `x1,y1,x2,y2,x3,y3,x4,y4` (UL, UR, LR, LL).
+pub(crate) fn parse_quad(s: &str) -> Result<regtrack::Quad, String> {
+    let v: Vec<&str> = s.split(',').map(str::trim).collect();
+    if v.len() != 8 {
+        return Err(format!("expected 8 comma-separated numbers (UL, UR, LR, LL corners), got {}", v.len()));
+    }
+    let mut out = [0.0f64; 8];
+    for (i, t) in v.iter().enumerate() {
+        let x: f64 = t.parse().map_err(|_| format!("'{t}' is not a number"))?;
+        if !x.is_finite() {
+            return Err(format!("'{t}' is not finite"));
+        }
+        out[i] = x;
+    }
+    Ok(regtrack::Quad::from_flat(out))
+}

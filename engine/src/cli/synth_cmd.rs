@@ -1,0 +1,42 @@
+//! `regtrack synth IMAGE OUT_DIR --sigma S --frames N --seed K`.
+use std::path::PathBuf;
+
+use clap::Args;
+use regtrack::image::load_gray;
+use regtrack::synth::{default_box, generate, write_sequence};
+use regtrack::{Quad, Result};
+
+#[derive(Args, Debug)]
+pub struct SynthArgs {
+    /// Source image (any common format; converted to grayscale).
+    pub image: PathBuf,
+    /// Output folder (created): frame00001.png, ... and groundtruth.txt.
+    pub out_dir: PathBuf,
+    /// Standard deviation of the corner perturbation, pixels.
+    #[arg(long, default_value_t = 4.0)]
+    pub sigma: f64,
+    /// Number of frames (frame 1 is the unwarped image).
+    #[arg(long, default_value_t = 100)]
+    pub frames: usize,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Object box x1,y1,...,x4,y4 (UL, UR, LR, LL); default: centred, half the image size.
+    #[arg(long = "box", value_parser = super::parse_quad, allow_hyphen_values = true)]
+    pub object: Option<Quad>,
+}
+
+pub fn run(a: SynthArgs) -> Result<()> {
+    let src = load_gray(&a.image)?;
+    let object = a.object.unwrap_or_else(|| default_box(src.width(), src.height()));
+    let seq = generate(&src, &object, a.sigma, a.frames, a.seed)?;
+    write_sequence(&a.out_dir, &seq)?;
+    println!(
+        "wrote {} frames and groundtruth.txt to {} (sigma {} px, seed {})",
+        seq.frames.len(),
+        a.out_dir.display(),
+        a.sigma,
+        a.seed
+    );
+    Ok(())
+}

@@ -1,0 +1,117 @@
+//! `regtrack track SEQ_DIR --out CORNERS.txt [--gt GT.txt | --init x1,y1,...]`.
+use std::path::PathBuf;
+
+use clap::Args;
+use regtrack::image::Smoothing;
+use regtrack::io::{read_corners, write_corners, Sequence};
+use regtrack::{AmKind, Error, Frame, Quad, Result, SmKind, SsmKind, Tracker, TrackerConfig};
+
+use super::run::{track_frames, Protocol};
+
+#[derive(Args, Debug)]
+pub struct TrackArgs {
+    /// Folder of frames (frame00001.jpg, ...; any common image format, natural order).
+    pub seq_dir: PathBuf,
+    /// Search method.
+    #[arg(long, default_value = "iclk")]
+    pub sm: SmKind,
+    /// Appearance model.
+    #[arg(long, default_value = "ssd")]
+    pub am: AmKind,
+    /// State-space model.
+    #[arg(long, default_value = "homography")]
+    pub ssm: SsmKind,
+    /// Ground truth in the MTF format; its first row initialises the tracker (unless --init).
+    #[arg(long)]
+    pub gt: Option<PathBuf>,
+    /// Initial corners x1,y1,...,x4,y4 (UL, UR, LR, LL).
+    #[arg(long, value_parser = super::parse_quad, allow_hyphen_values = true)]
+    pub init: Option<Quad>,
+    /// Output corners file (MTF format), written atomically.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Sampling resolution per axis (sets --res-x and --res-y).
+    #[arg(long)]
+    pub res: Option<usize>,
+    /// Sampling points per row.
+    #[arg(long, default_value_t = 50)]
+    pub res_x: usize,
+    /// Sampling points per column.
+    #[arg(long, default_value_t = 50)]
+    pub res_y: usize,
+    /// Maximum iterations per frame.
+    #[arg(long, default_value_t = 30)]
+    pub max_iters: u32,
+    /// Convergence threshold: L2 norm of the corner change, pixels.
+    #[arg(long, default_value_t = 1e-4)]
+    pub epsilon: f64,
+    /// Start every frame from the initial region (the thesis's synthetic-sequence protocol).
+    #[arg(long)]
+    pub reset_to_init: bool,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(a: TrackArgs) -> Result<()> {
+    let seq = Sequence::open(&a.seq_dir)?;
+    let gt = match &a.gt {
+        Some(p) => {
+            let rows = read_corners(p, false)?;
+            if rows.len() < seq.len() {
+                return Err(Error::Sequence {
+                    path: p.clone(),
+                    msg: format!(
+                        "{} ground-truth rows for {} frames in {}",
+                        rows.len(),
+                        seq.len(),
+                        a.seq_dir.display()
+                    ),
+                });
+            }
+            Some(rows.into_iter().map(|r| r.corners.expect("ground truth has corners")).collect::<Vec<_>>())
+        }
+        None => None,
+    };
+    let init = match (a.init, &gt) {
+        (Some(q), _) => q,
+        (None, Some(g)) => g[0],
+        (None, None) => return Err(Error::Config("give --gt GT.txt or --init x1,y1,...,x4,y4".into())),
+    };
+    let (res_x, res_y) = a.res.map_or((a.res_x, a.res_y), |r| (r, r));
+    let cfg = TrackerConfig {
+        sm: a.sm,
+        am: a.am,
+        ssm: a.ssm,
+        res_x,
+        res_y,
+        max_iters: a.max_iters,
+        epsilon: a.epsilon,
+        ..Default::default()
+    };
+    let smoothing = Smoothing::default();
+    let mut tracker = Tracker::new(cfg)?;
+    let first = Frame::new(&seq.load(0)?, Some(&smoothing));
+    tracker.initialize(&first, &init).map_err(|e| match e {
+        Error::DegenerateQuad { .. } | Error::QuadOutsideImage { .. } | Error::Textureless(_) => {
+            Error::Sequence { path: seq.path(0).to_path_buf(), msg: format!("cannot initialise the tracker: {e}") }
+        }
+        e => e,
+    })?;
+    let protocol = if a.reset_to_init { Protocol::ResetToInit } else { Protocol::Continuous };
+    let names = |i: usize| seq.name(i);
+    let mut load = |i: usize| Ok(Frame::new(&seq.load(i)?, Some(&smoothing)));
+    let (rows, summary) = track_frames(&mut tracker, seq.len(), &names, &mut load, &init, gt.as_deref(), protocol)?;
+    write_corners(&a.out, &rows)?;
+    if a.json {
+        let mut j = summary.json();
+        j["output"] = serde_json::json!(a.out.display().to_string());
+        j["config"] = serde_json::json!({"sm": a.sm.name(), "am": a.am.name(), "ssm": a.ssm.name(), "res_x": res_x, "res_y": res_y, "max_iters": a.max_iters, "epsilon": a.epsilon});
+        j["simd"] = serde_json::json!(regtrack_kernels::simd_backend());
+        println!("{j}");
+    } else {
+        println!("tracked {} with {}+{}+{} -> {}", a.seq_dir.display(), a.sm, a.am, a.ssm, a.out.display());
+        summary.print();
+    }
+    Ok(())
+}

@@ -1,0 +1,133 @@
+//! Tracker configuration: which search method, appearance model and state-space model, and
+//! the thesis's experiment defaults (§8.3: 50×50 grid, 30 iterations, ε = 1e-4 px).
+use std::fmt;
+use std::str::FromStr;
+
+use crate::error::{Error, Result};
+use crate::ssm::SsmKind;
+
+/// Search methods (thesis Ch. 4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum SmKind {
+    /// Inverse compositional Lucas-Kanade (thesis §4.1, Eq. 4.7, 4.20; Alg. 1), Gauss-Newton
+    /// with the Hessian computed once from the template.
+    Iclk,
+}
+
+/// Appearance models (thesis Ch. 5).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum AmKind {
+    /// Sum of squared differences, `f = −½‖I_t − I_0‖²` (thesis §5.1.1).
+    Ssd,
+}
+
+macro_rules! named_enum {
+    ($t:ty, $what:literal, [$($v:path => $name:literal $(| $alias:literal)*),+]) => {
+        impl $t {
+            /// The name used on the command line and in configs.
+            pub const fn name(self) -> &'static str {
+                match self { $($v => $name),+ }
+            }
+        }
+        impl fmt::Display for $t {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+        impl FromStr for $t {
+            type Err = String;
+            fn from_str(s: &str) -> std::result::Result<Self, String> {
+                match s.to_ascii_lowercase().as_str() {
+                    $($name $(| $alias)* => Ok($v),)+
+                    _ => Err(format!(concat!("unknown ", $what, " '{}' (expected one of: {})"), s, [$($name),+].join(", "))),
+                }
+            }
+        }
+    };
+}
+named_enum!(SmKind, "search method", [SmKind::Iclk => "iclk" | "ic"]);
+named_enum!(AmKind, "appearance model", [AmKind::Ssd => "ssd"]);
+
+/// How a batch spreads its trackers over threads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Par {
+    /// One thread (the caller's).
+    Seq,
+    /// Chunks of trackers on the current rayon thread pool (use `ThreadPool::install` to pick
+    /// the thread count).
+    #[default]
+    Rayon,
+}
+
+/// Everything that defines a tracker; all trackers of a batch share one configuration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrackerConfig {
+    /// Search method.
+    pub sm: SmKind,
+    /// Appearance model.
+    pub am: AmKind,
+    /// State-space model.
+    pub ssm: SsmKind,
+    /// Sampling points per row of the grid (default 50).
+    pub res_x: usize,
+    /// Sampling points per column of the grid (default 50).
+    pub res_y: usize,
+    /// Maximum iterations per frame (default 30).
+    pub max_iters: u32,
+    /// Stop when the L2 norm of the change of the 8 corner coordinates falls below this, in
+    /// pixels (default 1e-4).
+    pub epsilon: f64,
+    /// A tracker fails (`LeftImage`) when fewer than this fraction of its sampling points fall
+    /// inside the image (default 0.25).
+    pub min_valid_fraction: f64,
+    /// Threading (default: rayon).
+    pub par: Par,
+}
+
+impl Default for TrackerConfig {
+    /// ICLK + SSD + homography with the thesis defaults.
+    fn default() -> Self {
+        Self {
+            sm: SmKind::Iclk,
+            am: AmKind::Ssd,
+            ssm: SsmKind::Homography,
+            res_x: 50,
+            res_y: 50,
+            max_iters: 30,
+            epsilon: 1e-4,
+            min_valid_fraction: 0.25,
+            par: Par::Rayon,
+        }
+    }
+}
+
+impl TrackerConfig {
+    /// Checks ranges (the grid resolution is checked when the grid is built).
+    pub fn validate(&self) -> Result<()> {
+        if self.max_iters == 0 {
+            return Err(Error::Config("max_iters must be at least 1".into()));
+        }
+        if !(self.epsilon.is_finite() && self.epsilon > 0.0) {
+            return Err(Error::Config(format!("epsilon = {}: must be a positive number", self.epsilon)));
+        }
+        if !(self.min_valid_fraction > 0.0 && self.min_valid_fraction <= 1.0) {
+            return Err(Error::Config(format!("min_valid_fraction = {}: must be in (0, 1]", self.min_valid_fraction)));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip_and_defaults_validate() {
+        assert_eq!("ICLK".parse::<SmKind>().unwrap(), SmKind::Iclk);
+        assert_eq!("ssd".parse::<AmKind>().unwrap().to_string(), "ssd");
+        assert!("esm".parse::<SmKind>().unwrap_err().contains("iclk"));
+        TrackerConfig::default().validate().unwrap();
+        let bad = TrackerConfig { epsilon: f64::NAN, ..Default::default() };
+        assert!(bad.validate().is_err());
+    }
+}

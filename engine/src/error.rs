@@ -1,0 +1,84 @@
+//! The error type of every fallible regtrack operation.
+use std::path::PathBuf;
+
+/// Everything that can go wrong, each with enough context to name the culprit (file, line).
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A file or folder could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// An image file exists but could not be decoded.
+    #[error("{}: cannot decode image: {msg}", path.display())]
+    Decode {
+        /// The image file.
+        path: PathBuf,
+        /// What the decoder said.
+        msg: String,
+    },
+    /// A text file (ground truth, corners) is malformed.
+    #[error("{}:{line}: {msg}", path.display())]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong with that line.
+        msg: String,
+    },
+    /// A sequence folder is unusable (no frames, too few ground-truth rows, ...).
+    #[error("{}: {msg}", path.display())]
+    Sequence {
+        /// The folder or file.
+        path: PathBuf,
+        /// What is wrong.
+        msg: String,
+    },
+    /// A quadrilateral is collinear, self-intersecting, concave, tiny or not finite.
+    #[error("degenerate quad {quad}: {reason}")]
+    DegenerateQuad {
+        /// The corners, formatted.
+        quad: String,
+        /// Why it is rejected.
+        reason: String,
+    },
+    /// The initial quad is not entirely inside the image.
+    #[error("quad {quad} is not inside the {width}x{height} image (corners must lie in [0, {}] x [0, {}])", width - 1, height - 1)]
+    QuadOutsideImage {
+        /// The corners, formatted.
+        quad: String,
+        /// Image width.
+        width: usize,
+        /// Image height.
+        height: usize,
+    },
+    /// The template has no usable texture: zero variance or a singular Hessian.
+    #[error("textureless patch: {0}")]
+    Textureless(String),
+    /// An image plane is unusable (wrong size, non-finite pixels).
+    #[error("invalid image: {0}")]
+    InvalidImage(String),
+    /// A configuration value is out of range or a combination is not supported.
+    #[error("invalid configuration: {0}")]
+    Config(String),
+    /// An operation needs an initialised tracker.
+    #[error("the tracker has not been initialised")]
+    NotInitialized,
+    /// A tracker id does not name a live tracker of this batch.
+    #[error("unknown tracker id {0:?}")]
+    UnknownTracker(crate::batch::TrackerId),
+}
+
+/// `Result` with [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl Error {
+    /// An I/O error on `path`.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io { path: path.into(), source }
+    }
+}

@@ -1,0 +1,9 @@
+//! Geometry: quadrilaterals (the tracked region), homographies by DLT, small dense linear
+//! algebra for the normal equations.
+mod dlt;
+mod linalg;
+mod quad;
+
+pub use dlt::{homography_from_quads, isotropic_normalization};
+pub use linalg::{mat3_from_rows, mat3_to_rows_f32, project, solve_in_place, Cholesky};
+pub use quad::Quad;

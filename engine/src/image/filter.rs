@@ -1,0 +1,158 @@
+//! Separable Gaussian smoothing with an explicit border policy (thesis §8.3: 5×5 kernel,
+//! σ = 3, as MTF's `gauss_kernel_size 5, gauss_sigma 3`).
+use super::Plane;
+
+/// How pixels outside the image are read by filters.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum BorderPolicy {
+    /// `I[-1] = I[0]`: repeat the edge pixel.
+    Replicate,
+    /// `I[-1] = I[1]`: mirror about the edge pixel (OpenCV's default, `BORDER_REFLECT_101`).
+    #[default]
+    Reflect101,
+}
+
+impl BorderPolicy {
+    /// Maps a possibly out-of-range index to `0..n` (`n >= 2`).
+    pub fn index(self, i: isize, n: usize) -> usize {
+        let n = n as isize;
+        let mut i = i;
+        match self {
+            BorderPolicy::Replicate => i.clamp(0, n - 1) as usize,
+            BorderPolicy::Reflect101 => {
+                // Repeated reflection handles kernels wider than the image.
+                let period = 2 * (n - 1);
+                i = i.rem_euclid(period);
+                (if i >= n { period - i } else { i }) as usize
+            }
+        }
+    }
+}
+
+/// Gaussian smoothing parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Smoothing {
+    /// Kernel size (odd, >= 1).
+    pub size: usize,
+    /// Standard deviation in pixels (> 0).
+    pub sigma: f32,
+    /// Border policy.
+    pub border: BorderPolicy,
+}
+
+impl Default for Smoothing {
+    /// The thesis default: 5×5, σ = 3, reflect-101 borders.
+    fn default() -> Self {
+        Self { size: 5, sigma: 3.0, border: BorderPolicy::Reflect101 }
+    }
+}
+
+/// A normalised 1-D Gaussian kernel `g[i] ∝ exp(-(i-r)²/(2σ²))`, `r = size/2`.
+///
+/// # Panics
+/// If `size` is even or `sigma <= 0`.
+pub fn gaussian_kernel(size: usize, sigma: f32) -> Vec<f32> {
+    assert!(size % 2 == 1, "Gaussian kernel size must be odd");
+    assert!(sigma > 0.0, "Gaussian sigma must be positive");
+    let r = (size / 2) as f32;
+    let g: Vec<f64> =
+        (0..size).map(|i| (-((i as f32 - r).powi(2)) as f64 / (2.0 * sigma as f64 * sigma as f64)).exp()).collect();
+    let s: f64 = g.iter().sum();
+    g.iter().map(|v| (v / s) as f32).collect()
+}
+
+/// Separable Gaussian smoothing of `src`.
+pub fn smooth(src: &Plane, s: &Smoothing) -> Plane {
+    let k = gaussian_kernel(s.size, s.sigma);
+    let tmp = convolve_rows(src, &k, s.border);
+    convolve_cols(&tmp, &k, s.border)
+}
+
+fn convolve_rows(src: &Plane, k: &[f32], border: BorderPolicy) -> Plane {
+    let (w, h) = (src.width(), src.height());
+    let r = k.len() / 2;
+    let mut out = vec![0.0f32; w * h];
+    let data = src.data();
+    for y in 0..h {
+        let row = &data[y * w..(y + 1) * w];
+        let o = &mut out[y * w..(y + 1) * w];
+        for (x, ov) in o.iter_mut().enumerate() {
+            let interior = x >= r && x + r < w;
+            *ov = if interior {
+                k.iter().enumerate().map(|(i, kv)| kv * row[x + i - r]).sum()
+            } else {
+                k.iter()
+                    .enumerate()
+                    .map(|(i, kv)| kv * row[border.index(x as isize + i as isize - r as isize, w)])
+                    .sum()
+            };
+        }
+    }
+    Plane::from_parts(w, h, out)
+}
+
+fn convolve_cols(src: &Plane, k: &[f32], border: BorderPolicy) -> Plane {
+    let (w, h) = (src.width(), src.height());
+    let r = k.len() / 2;
+    let mut out = vec![0.0f32; w * h];
+    let data = src.data();
+    for y in 0..h {
+        let o = &mut out[y * w..(y + 1) * w];
+        for (i, kv) in k.iter().enumerate() {
+            let sy = border.index(y as isize + i as isize - r as isize, h);
+            let row = &data[sy * w..(sy + 1) * w];
+            for (ov, &v) in o.iter_mut().zip(row) {
+                *ov += kv * v;
+            }
+        }
+    }
+    Plane::from_parts(w, h, out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kernel_is_normalised_and_symmetric() {
+        let k = gaussian_kernel(5, 3.0);
+        assert!((k.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        assert_eq!(k[0], k[4]);
+        assert!(k[2] > k[1] && k[1] > k[0]);
+    }
+
+    #[test]
+    fn border_indices() {
+        use BorderPolicy::*;
+        assert_eq!([-2, -1, 0, 4, 5, 6].map(|i| Replicate.index(i, 5)), [0, 0, 0, 4, 4, 4]);
+        assert_eq!([-2, -1, 0, 4, 5, 6].map(|i| Reflect101.index(i, 5)), [2, 1, 0, 4, 3, 2]);
+        assert_eq!(Reflect101.index(-7, 3), 1);
+    }
+
+    #[test]
+    fn smoothing_preserves_constants_and_matches_direct_2d_convolution() {
+        let c = Plane::from_fn(7, 6, |_, _| 42.0);
+        for &v in smooth(&c, &Smoothing::default()).data() {
+            assert!((v - 42.0).abs() < 1e-4);
+        }
+        let p = Plane::from_fn(9, 8, |x, y| ((x * 31 + y * 17) % 23) as f32);
+        for border in [BorderPolicy::Replicate, BorderPolicy::Reflect101] {
+            let s = Smoothing { border, ..Default::default() };
+            let out = smooth(&p, &s);
+            let k = gaussian_kernel(5, 3.0);
+            for y in 0..8 {
+                for x in 0..9 {
+                    let mut acc = 0.0;
+                    for j in 0..5 {
+                        for i in 0..5 {
+                            let sx = border.index(x as isize + i as isize - 2, 9);
+                            let sy = border.index(y as isize + j as isize - 2, 8);
+                            acc += k[i] * k[j] * p.at(sx, sy);
+                        }
+                    }
+                    assert!((out.at(x, y) - acc).abs() < 1e-3, "({x},{y}) {border:?}");
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,8 @@
+//! Files: sequence folders of frames, the MTF ground-truth / corners text format, atomic writes.
+mod atomic;
+mod ground_truth;
+mod sequence;
+
+pub use atomic::write_atomic;
+pub use ground_truth::{format_corners, parse_corners, read_corners, write_corners, CornerRow, HEADER};
+pub use sequence::{Sequence, IMAGE_EXTENSIONS};

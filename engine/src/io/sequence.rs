@@ -1,0 +1,113 @@
+//! A sequence folder: image files (`frame00001.jpg`, ... any common format) in natural order.
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::image::{load_gray, Plane};
+
+/// File extensions read as frames (case-insensitive).
+pub const IMAGE_EXTENSIONS: &[&str] = &["jpg", "jpeg", "png", "bmp", "pgm", "ppm", "pnm", "tif", "tiff"];
+
+/// The frames of a sequence folder.
+#[derive(Clone, Debug)]
+pub struct Sequence {
+    dir: PathBuf,
+    frames: Vec<PathBuf>,
+}
+
+/// Natural-order key: digit runs compare by value (`frame2` < `frame10`).
+fn natural_key(name: &str) -> Vec<(String, u128)> {
+    let mut key = Vec::new();
+    let mut text = String::new();
+    let mut num: Option<u128> = None;
+    for ch in name.chars() {
+        if let Some(d) = ch.to_digit(10) {
+            num = Some(num.unwrap_or(0).saturating_mul(10).saturating_add(d as u128));
+        } else {
+            if let Some(n) = num.take() {
+                key.push((std::mem::take(&mut text), n));
+            }
+            text.push(ch);
+        }
+    }
+    key.push((text, num.unwrap_or(0)));
+    key
+}
+
+impl Sequence {
+    /// Lists the image files of `dir`. Errors: unreadable folder, no image files.
+    pub fn open(dir: impl AsRef<Path>) -> Result<Self> {
+        let dir = dir.as_ref().to_path_buf();
+        let entries = std::fs::read_dir(&dir).map_err(|e| Error::io(&dir, e))?;
+        let mut frames = Vec::new();
+        for e in entries {
+            let p = e.map_err(|e| Error::io(&dir, e))?.path();
+            let is_image = p
+                .extension()
+                .and_then(|x| x.to_str())
+                .is_some_and(|x| IMAGE_EXTENSIONS.contains(&x.to_ascii_lowercase().as_str()));
+            if is_image && p.is_file() {
+                frames.push(p);
+            }
+        }
+        if frames.is_empty() {
+            return Err(Error::Sequence {
+                path: dir,
+                msg: format!("no image files ({}) in this folder", IMAGE_EXTENSIONS.join(", ")),
+            });
+        }
+        frames.sort_by_cached_key(|p| {
+            natural_key(&p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default())
+        });
+        Ok(Self { dir, frames })
+    }
+
+    /// The folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        self.frames.len()
+    }
+    /// Always false (an open sequence has at least one frame).
+    pub fn is_empty(&self) -> bool {
+        self.frames.is_empty()
+    }
+    /// Path of frame `i` (0-based).
+    pub fn path(&self, i: usize) -> &Path {
+        &self.frames[i]
+    }
+    /// File name of frame `i`.
+    pub fn name(&self, i: usize) -> String {
+        self.frames[i].file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
+    }
+    /// Loads frame `i` as a grayscale plane; errors name the file.
+    ///
+    /// # Panics
+    /// If `i >= len()`.
+    pub fn load(&self, i: usize) -> Result<Plane> {
+        load_gray(&self.frames[i])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn natural_order() {
+        let mut v = vec!["frame10.png", "frame2.png", "frame1.png", "a.png"];
+        v.sort_by_key(|s| natural_key(s));
+        assert_eq!(v, ["a.png", "frame1.png", "frame2.png", "frame10.png"]);
+    }
+
+    #[test]
+    fn empty_and_missing_folders_are_errors() {
+        let dir = std::env::temp_dir().join(format!("regtrack-seq-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("notes.txt"), "x").unwrap();
+        assert!(Sequence::open(&dir).unwrap_err().to_string().contains("no image files"));
+        assert!(Sequence::open(dir.join("nope")).unwrap_err().to_string().contains("nope"));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

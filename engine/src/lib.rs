@@ -1,0 +1,38 @@
+//! # regtrack
+//!
+//! Registration-based visual tracking after the Modular Tracking Framework (MTF) thesis: a
+//! tracker is a search method (SM) × appearance model (AM) × state-space model (SSM), and
+//! regtrack runs many trackers at once as a data-oriented batch over SIMD kernels
+//! (`regtrack-kernels`).
+//!
+//! * [`Tracker`]: one tracker (a batch of one): `new(config)`, `initialize(frame, corners)`,
+//!   `update(frame) -> corners + status`.
+//! * [`TrackerBatch`]: many trackers sharing struct-of-arrays buffers.
+//! * [`image`]: loading, smoothing, gradients, pyramids; [`Frame`] is what trackers consume.
+//! * [`io`]: sequence folders and the MTF ground-truth format; [`synth`]: synthetic sequences;
+//!   [`metrics`]: alignment error and success rate.
+//!
+//! Implemented so far: ICLK × SSD × {translation, homography}.
+#![deny(missing_docs)]
+
+pub mod batch;
+pub mod config;
+pub mod draw;
+pub mod error;
+pub mod geometry;
+pub mod grid;
+pub mod image;
+pub mod io;
+pub mod metrics;
+pub(crate) mod sm;
+pub mod ssm;
+pub mod synth;
+mod tracker;
+
+pub use batch::{Failure, TrackResult, TrackStatus, TrackerBatch, TrackerId};
+pub use config::{AmKind, Par, SmKind, TrackerConfig};
+pub use error::{Error, Result};
+pub use geometry::Quad;
+pub use image::{Frame, Plane};
+pub use ssm::SsmKind;
+pub use tracker::Tracker;

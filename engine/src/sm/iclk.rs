@@ -1,0 +1,192 @@
+//! Inverse compositional Lucas-Kanade, ICLK (thesis §4.1.1 Eq. 4.7, §4.1.3 Eq. 4.20, Alg. 1),
+//! with SSD and the Gauss-Newton (= self) Hessian computed once from the template (§4.1.2).
+//!
+//! Template time (once per tracker):
+//! ```text
+//! sd = ∇_u I_0(x_0) · ∂w/∂p|_{p=0}          steepest-descent images, N×S
+//! H  = sdᵀ sd                                 (SSD: −∂²f/∂I² = I, Eq. 4.11)
+//! ```
+//! Each iteration (warp → sample → residual → Jᵀr → solve):
+//! ```text
+//! I_t = I_t(w(x_0, p))                        bilinear, with in-image mask m
+//! r   = m ⊙ (I_t − I_0)                       = (∂f/∂I_0)ᵀ for SSD
+//! Δp  = H⁻¹ sdᵀ r                             (H recomputed over m when pixels left the image)
+//! W   ← W · G(Δp)⁻¹                           inverse compositional update
+//! ```
+use glam::DMat3;
+use regtrack_kernels::{
+    reduce::{jtj, jtr},
+    residual::residual,
+    sample::{sample_bilinear, sample_gradient},
+    sd::steepest_descent,
+    stats::patch_stats,
+    warp::warp_projective,
+    Accum, ImageView,
+};
+
+use crate::batch::layout::{Lanes, Layout};
+use crate::batch::Failure;
+use crate::error::{Error, Result};
+use crate::geometry::{mat3_to_rows_f32, Cholesky};
+use crate::grid::SamplingGrid;
+use crate::image::Frame;
+use crate::ssm::SsmKind;
+
+/// Relative pivot threshold below which a Hessian counts as singular.
+pub(crate) const RCOND: f64 = 1e-9;
+/// Template variance (8-bit intensity units squared) below which a patch is textureless.
+const MIN_TEMPLATE_VARIANCE: f64 = 1e-3;
+
+/// What the template step needs to know about the tracker's geometry.
+pub(crate) struct TemplateGeometry {
+    /// Normalised grid → image (`B_0`).
+    pub grid_to_image: DMat3,
+    /// Normalised grid → template frame (`N B_0`).
+    pub grid_to_frame: DMat3,
+    /// Scale `s` of the template frame (`u = s (x − c)`).
+    pub frame_scale: f64,
+}
+
+/// Fills the template lanes (`i0`, `sd`) of a tracker block and returns the Cholesky factor of
+/// its Hessian. `dw` is scratch of `2 · S · n_pad` values.
+pub(crate) fn init_template(
+    lanes: Lanes<'_>,
+    layout: &Layout,
+    grid: &SamplingGrid,
+    frame: &Frame,
+    geom: &TemplateGeometry,
+    ssm: SsmKind,
+    dw: &mut [f32],
+) -> Result<Cholesky> {
+    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd } = lanes;
+    let (n, np, dof) = (layout.n, layout.n_pad, layout.dof);
+    let img = frame.image().view();
+    warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(&geom.grid_to_image));
+    let count = sample_bilinear(i0, valid, &img, xs, ys);
+    if count < n {
+        return Err(Error::Config(format!("{} of {n} template points fall outside the image", n - count)));
+    }
+    let (gxp, gyp) = frame.gradients();
+    sample_gradient(gx, gy, &gxp.view(), &gyp.view(), xs, ys);
+    // ∇_u I = ∇_x I · ∂x/∂u = ∇_x I / s.
+    let inv_s = (1.0 / geom.frame_scale) as f32;
+    gx.iter_mut().chain(gy.iter_mut()).for_each(|g| *g *= inv_s);
+    // Template-frame coordinates u of the grid points, in the (still unused) it / r lanes.
+    warp_projective(it, r, grid.xs(), grid.ys(), &mat3_to_rows_f32(&geom.grid_to_frame));
+    let (dwx, dwy) = dw.split_at_mut(dof * np);
+    ssm.dw_dp_identity(&it[..n], &r[..n], np, dwx, dwy);
+    steepest_descent(sd, dof, gx, gy, dwx, dwy);
+    for j in 0..dof {
+        sd[j * np + n..(j + 1) * np].fill(0.0);
+    }
+    let stats = patch_stats(i0, valid);
+    if stats.variance < MIN_TEMPLATE_VARIANCE {
+        return Err(Error::Textureless(format!("the template has intensity variance {:.3e}", stats.variance)));
+    }
+    let mut h = [0.0f64; 64];
+    jtj(&mut h[..dof * dof], dof, sd, valid, Accum::Replace);
+    Cholesky::new(&h[..dof * dof], dof, RCOND)
+        .ok_or_else(|| Error::Textureless(format!("the {ssm} Hessian of the template is singular")))
+}
+
+/// One ICLK iteration on one tracker block at the grid → image matrix `m`. Returns `Δp`
+/// (first `dof` entries) or the reason the tracker cannot continue.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn iteration(
+    lanes: Lanes<'_>,
+    layout: &Layout,
+    grid: &SamplingGrid,
+    img: &ImageView<'_>,
+    m: &DMat3,
+    hessian: &Cholesky,
+    min_valid: usize,
+) -> std::result::Result<[f64; 8], Failure> {
+    let Lanes { xs, ys, it, valid, i0, r, sd, .. } = lanes;
+    let dof = layout.dof;
+    warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
+    let count = sample_bilinear(it, valid, img, xs, ys);
+    if count < min_valid {
+        return Err(Failure::LeftImage);
+    }
+    residual(r, it, i0, valid);
+    let mut dp = [0.0f64; 8];
+    jtr(&mut dp[..dof], sd, r, Accum::Replace);
+    if count == layout.n {
+        hessian.solve_in_place(&mut dp[..dof]);
+    } else {
+        let mut h = [0.0f64; 64];
+        jtj(&mut h[..dof * dof], dof, sd, valid, Accum::Replace);
+        let c = Cholesky::new(&h[..dof * dof], dof, RCOND).ok_or(Failure::LeftImage)?;
+        c.solve_in_place(&mut dp[..dof]);
+    }
+    if dp[..dof].iter().all(|v| v.is_finite()) {
+        Ok(dp)
+    } else {
+        Err(Failure::NonFinite)
+    }
+}
+
+/// The inverse compositional update `W ← W · G(Δp)⁻¹` (Eq. 4.20), renormalised so that
+/// `W[2][2] = 1`.
+pub(crate) fn update_warp(w: &DMat3, dp: &[f64], ssm: SsmKind) -> DMat3 {
+    let u = *w * ssm.warp_matrix(dp).inverse();
+    u * (1.0 / u.z_axis.z)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{homography_from_quads, isotropic_normalization, Quad};
+    use crate::image::{BorderPolicy, Plane};
+    use regtrack_kernels::{pad_to_lanes, sample::sample_bilinear_scalar, warp::warp_projective_scalar};
+
+    /// `sd = ∂I_0(N⁻¹ G(p) N B_0 n)/∂p` at p = 0, against central differences of the sampled
+    /// image on a smooth analytic image (bilinear sampling and central-difference gradients
+    /// are then accurate to well under 1%).
+    #[test]
+    fn steepest_descent_images_match_central_differences() {
+        let img = Plane::from_fn(160, 140, |x, y| {
+            let (x, y) = (x as f32, y as f32);
+            128.0 + 60.0 * (x / 29.0).sin() * (y / 37.0).cos() + 30.0 * ((x + y) / 43.0).sin()
+        });
+        let frame = Frame::from_smoothed(img, BorderPolicy::Replicate);
+        let quad = Quad::from_flat([40.0, 35.0, 118.0, 42.0, 112.0, 101.0, 37.0, 96.0]);
+        let grid = SamplingGrid::new(12, 9).unwrap();
+        for ssm in SsmKind::ALL {
+            let layout = Layout { n: grid.len(), n_pad: pad_to_lanes(grid.len()), dof: ssm.dof() };
+            let mut block = vec![0.0f32; layout.block_len()];
+            let mut dw = vec![0.0f32; 2 * layout.dof * layout.n_pad];
+            let b0 = homography_from_quads(&Quad::UNIT_SQUARE, &quad).unwrap();
+            let norm = isotropic_normalization(&quad);
+            let geom = TemplateGeometry { grid_to_image: b0, grid_to_frame: norm * b0, frame_scale: norm.x_axis.x };
+            init_template(layout.split(&mut block), &layout, &grid, &frame, &geom, ssm, &mut dw).unwrap();
+            let sd = layout.split(&mut block).sd.to_vec();
+            let np = layout.n_pad;
+            let sample = |p: &[f64]| {
+                let m = norm.inverse() * ssm.warp_matrix(p) * norm * b0;
+                let (mut xs, mut ys, mut v, mut mask) = (vec![0.0; np], vec![0.0; np], vec![0.0; np], vec![0.0; np]);
+                warp_projective_scalar(&mut xs, &mut ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(&m));
+                sample_bilinear_scalar(&mut v, &mut mask, &frame.image().view(), &xs, &ys);
+                v
+            };
+            // The step moves points by ~1-2 px: a much smaller one would measure the piecewise-
+            // linear slope of a single bilinear cell instead of the image derivative.
+            let h = 2e-2;
+            for j in 0..ssm.dof() {
+                let (mut pp, mut pm) = (vec![0.0; ssm.dof()], vec![0.0; ssm.dof()]);
+                pp[j] = h;
+                pm[j] = -h;
+                let (vp, vm) = (sample(&pp), sample(&pm));
+                let scale = (0..layout.n).map(|k| sd[j * np + k].abs()).fold(0.0f32, f32::max);
+                for k in 0..layout.n {
+                    let fd = (vp[k] - vm[k]) as f64 / (2.0 * h);
+                    let an = sd[j * np + k] as f64;
+                    assert!(
+                        (fd - an).abs() < 0.01 * scale as f64,
+                        "{ssm} p{j} pixel {k}: fd {fd} vs analytic {an} (scale {scale})"
+                    );
+                }
+            }
+        }
+    }
+}

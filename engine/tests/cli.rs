@@ -1,0 +1,177 @@
+//! The `regtrack` binary on good and bad input: bad input gives `error: …` naming the file
+//! (and line), exit code 1, and no panic.
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn regtrack(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_regtrack")).args(args).current_dir(cwd).output().expect("run regtrack")
+}
+
+fn temp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("regtrack-cli-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn fixture(name: &str) -> String {
+    format!("{}/../fixtures/images/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A small synthetic sequence made by `regtrack synth`.
+fn synth_seq(dir: &Path, frames: &str) -> PathBuf {
+    let seq = dir.join("seq");
+    let o = regtrack(
+        &["synth", &fixture("chelsea.png"), seq.to_str().unwrap(), "--sigma", "2", "--frames", frames, "--seed", "3"],
+        dir,
+    );
+    assert!(o.status.success(), "synth failed: {}", String::from_utf8_lossy(&o.stderr));
+    seq
+}
+
+/// Asserts a clean failure: exit code 1, an `error:` line containing every `needle`, no panic.
+fn assert_clean_error(o: &Output, needles: &[&str]) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "exit code; stderr: {err}");
+    assert!(err.starts_with("error: "), "stderr: {err}");
+    assert!(!err.contains("panicked"), "stderr: {err}");
+    for n in needles {
+        assert!(err.contains(n), "stderr lacks '{n}': {err}");
+    }
+}
+
+#[test]
+fn synth_then_track_with_ground_truth_and_json_summary() {
+    let dir = temp("track");
+    let seq = synth_seq(&dir, "8");
+    let gt = seq.join("groundtruth.txt");
+    let out = dir.join("corners.txt");
+    let o = regtrack(
+        &[
+            "track",
+            seq.to_str().unwrap(),
+            "--gt",
+            gt.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--reset-to-init",
+            "--json",
+        ],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let j: serde_json::Value = serde_json::from_str(stdout.trim()).expect("one JSON object");
+    assert_eq!(j["frames"], 8);
+    assert!(j["mean_alignment_error_px"].as_f64().unwrap() < 0.1, "{j}");
+    assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0);
+    assert!(j["update_fps"].as_f64().unwrap() > 0.0);
+    let rows = regtrack::io::read_corners(&out, true).unwrap();
+    assert_eq!(rows.len(), 8);
+    assert_eq!(rows[3].frame, "frame00004.png");
+}
+
+#[test]
+fn track_with_init_corners_and_no_ground_truth() {
+    let dir = temp("init");
+    let seq = synth_seq(&dir, "3");
+    let out = dir.join("c.txt");
+    let o = regtrack(
+        &[
+            "track",
+            seq.to_str().unwrap(),
+            "--init",
+            "113,75,338,75,338,225,113,225",
+            "--ssm",
+            "translation",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("update-only speed"));
+}
+
+#[test]
+fn demo_runs_without_arguments() {
+    let dir = temp("demo");
+    let o = regtrack(&["demo", "--frames", "12"], &dir);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("mean alignment error") && s.contains("success rate @ 2 px") && s.contains("frames/s"), "{s}");
+    for f in ["corners.txt", "groundtruth.txt", "preview.png"] {
+        assert!(dir.join("regtrack-demo").join(f).is_file(), "{f} missing");
+    }
+}
+
+#[test]
+fn missing_sequence_folder() {
+    let dir = temp("missing");
+    let o = regtrack(&["track", "no_such_dir", "--init", "1,1,20,1,20,20,1,20", "--out", "x.txt"], &dir);
+    assert_clean_error(&o, &["no_such_dir"]);
+}
+
+#[test]
+fn unreadable_frame() {
+    let dir = temp("corrupt");
+    let seq = synth_seq(&dir, "3");
+    std::fs::write(seq.join("frame00002.png"), b"not an image at all").unwrap();
+    let gt = seq.join("groundtruth.txt");
+    let o = regtrack(&["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--out", "x.txt"], &dir);
+    assert_clean_error(&o, &["frame00002.png", "decode"]);
+    assert!(!dir.join("x.txt").exists(), "no partial output");
+}
+
+#[test]
+fn ground_truth_with_wrong_column_count() {
+    let dir = temp("gtcols");
+    let seq = synth_seq(&dir, "3");
+    let gt = dir.join("bad_gt.txt");
+    std::fs::write(
+        &gt,
+        "frame ulx uly urx ury lrx lry llx lly\nframe00001.png 1 2 3 4 5 6 7 8\nframe00002.png 1 2 3 4 5 6 7\n",
+    )
+    .unwrap();
+    let o = regtrack(&["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--out", "x.txt"], &dir);
+    assert_clean_error(&o, &["bad_gt.txt:3", "expected 9 columns"]);
+}
+
+#[test]
+fn ground_truth_with_non_numeric_value() {
+    let dir = temp("gtnum");
+    let seq = synth_seq(&dir, "3");
+    let gt = dir.join("bad_gt.txt");
+    std::fs::write(&gt, "frame ulx uly urx ury lrx lry llx lly\nframe00001.png 1 2 3 4 5 six 7 8\n").unwrap();
+    let o = regtrack(&["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--out", "x.txt"], &dir);
+    assert_clean_error(&o, &["bad_gt.txt:2", "'six' is not a number"]);
+}
+
+#[test]
+fn degenerate_initial_quads() {
+    let dir = temp("degen");
+    let seq = synth_seq(&dir, "2");
+    for (quad, why) in
+        [("100,100,200,100,300,100,100,200", "collinear"), ("100,100,200,200,200,100,100,200", "self-intersecting")]
+    {
+        let o = regtrack(&["track", seq.to_str().unwrap(), "--init", quad, "--out", "x.txt"], &dir);
+        assert_clean_error(&o, &["frame00001.png", "degenerate quad", why]);
+    }
+}
+
+#[test]
+fn initial_quad_outside_the_image() {
+    let dir = temp("outside");
+    let seq = synth_seq(&dir, "2");
+    let o =
+        regtrack(&["track", seq.to_str().unwrap(), "--init", "-10,5,100,5,100,100,-10,100", "--out", "x.txt"], &dir);
+    assert_clean_error(&o, &["frame00001.png", "not inside the 451x300 image"]);
+}
+
+#[test]
+fn malformed_init_argument_is_a_usage_error() {
+    let dir = temp("usage");
+    let o = regtrack(&["track", ".", "--init", "1,2,3", "--out", "x.txt"], &dir);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("expected 8 comma-separated numbers"));
+}

@@ -1,0 +1,54 @@
+//! Steady-state frames allocate nothing: a sequential batch update runs under a counting
+//! allocator and must not allocate after warm-up.
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use regtrack::geometry::mat3_from_rows;
+use regtrack::synth::warp_image;
+use regtrack::{Par, Quad, TrackerBatch, TrackerConfig};
+use regtrack_e2e::{fixture, frame};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn batch_updates_do_not_allocate() {
+    let src = fixture("coins.png");
+    let frames: Vec<_> = (0..4)
+        .map(|i| {
+            let d = i as f64 * 0.7;
+            frame(&warp_image(&src, &mat3_from_rows([1.0, 0.0, d, 0.0, 1.0, -d, 0.0, 0.0, 1.0])))
+        })
+        .collect();
+    let mut batch = TrackerBatch::new(TrackerConfig { par: Par::Seq, ..Default::default() }).unwrap();
+    for k in 0..12 {
+        let (x, y) = (40.0 + 25.0 * (k % 4) as f64, 40.0 + 60.0 * (k / 4) as f64);
+        batch.add(&frames[0], &Quad::from_rect(x, y, 80.0, 70.0)).unwrap();
+    }
+    batch.update(&frames[1]);
+    let before = ALLOCS.load(Ordering::Relaxed);
+    for _ in 0..25 {
+        for f in &frames {
+            batch.update(f);
+        }
+    }
+    let n = ALLOCS.load(Ordering::Relaxed) - before;
+    assert_eq!(n, 0, "{n} allocations in 100 steady-state batch updates");
+}
