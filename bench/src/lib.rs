@@ -1,1 +1,79 @@
-//! Shared bench setup (see benches/).
+//! Shared setup of the benches: realistic kernel inputs built from a real fixture image (a 50×50
+//! grid warped by a homography onto `camera.png`, as in one ICLK iteration).
+use regtrack::geometry::{homography_from_quads, mat3_to_rows_f32, Quad};
+use regtrack::synth::default_box;
+use regtrack::{Frame, Plane};
+use regtrack_kernels::{pad_to_lanes, sample::sample_bilinear_scalar, warp::warp_projective_scalar};
+
+/// Fixed seed of every bench input.
+pub const SEED: u64 = 0x5eed_0000_0000_0b01;
+
+/// The inputs of one ICLK + SSD + homography iteration on a `res × res` grid.
+pub struct IterationData {
+    /// The smoothed frame.
+    pub frame: Frame,
+    /// Grid points (padded).
+    pub gx: Vec<f32>,
+    /// Grid points (padded).
+    pub gy: Vec<f32>,
+    /// Grid → image matrix, row-major.
+    pub m: [f32; 9],
+    /// Template values.
+    pub i0: Vec<f32>,
+    /// Steepest-descent images, 8 planes.
+    pub sd: Vec<f32>,
+    /// Padded pixel count.
+    pub n: usize,
+}
+
+impl IterationData {
+    /// Builds the inputs for a `res × res` grid on `camera.png`.
+    pub fn new(res: usize) -> Self {
+        let img: Plane = regtrack_e2e::fixture("camera.png");
+        let frame = regtrack_e2e::frame(&img);
+        let grid = regtrack::grid::SamplingGrid::new(res, res).expect("grid");
+        let n = pad_to_lanes(grid.len());
+        let object = default_box(img.width(), img.height());
+        let mut moved = object;
+        moved.0[1].x += 3.0;
+        moved.0[2].y -= 2.5;
+        moved.0[3].x -= 1.5;
+        let m = mat3_to_rows_f32(&homography_from_quads(&Quad::UNIT_SQUARE, &moved).expect("homography"));
+        let (mut xs, mut ys, mut i0, mut mask) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        warp_projective_scalar(&mut xs, &mut ys, grid.xs(), grid.ys(), &m);
+        sample_bilinear_scalar(&mut i0, &mut mask, &frame.image().view(), &xs, &ys);
+        let mut s = SEED;
+        let sd = (0..8 * n)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                ((s >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 400.0
+            })
+            .collect();
+        Self { frame, gx: grid.xs().to_vec(), gy: grid.ys().to_vec(), m, i0, sd, n }
+    }
+}
+
+/// Scratch buffers of one iteration.
+pub struct IterationBuffers {
+    /// Warped x.
+    pub xs: Vec<f32>,
+    /// Warped y.
+    pub ys: Vec<f32>,
+    /// Sampled values.
+    pub it: Vec<f32>,
+    /// Mask.
+    pub valid: Vec<f32>,
+    /// Residual.
+    pub r: Vec<f32>,
+    /// `Jᵀr`.
+    pub g: [f64; 8],
+}
+
+impl IterationBuffers {
+    /// Buffers for `n` (padded) pixels.
+    pub fn new(n: usize) -> Self {
+        Self { xs: vec![0.0; n], ys: vec![0.0; n], it: vec![0.0; n], valid: vec![0.0; n], r: vec![0.0; n], g: [0.0; 8] }
+    }
+}

@@ -14,7 +14,7 @@
 //! Invalid points get value `0` and mask `0`; valid points get mask `1`. The SIMD version
 //! computes indices, weights and masks eight lanes at a time; the four taps are gathered
 //! lane by lane (SSE2/AVX2 through `wide` have no gather), then blended in SIMD.
-use wide::f32x8;
+use wide::{f32x8, i32x8};
 
 use crate::{ImageView, LANES};
 
@@ -164,24 +164,29 @@ impl Taps {
         let wm1 = f32x8::splat((img.width() - 1) as f32);
         let hm1 = f32x8::splat((img.height() - 1) as f32);
         let valid = x.simd_ge(zero) & x.simd_le(wm1) & y.simd_ge(zero) & y.simd_le(hm1);
+        // Invalid (and NaN) lanes become 0, so every lane is in [0, size-1] and truncation is
+        // floor. (`f32x8::floor` has no SSE2 instruction; truncation does: cvttps2dq.)
         let xc = valid.select(x, zero);
         let yc = valid.select(y, zero);
-        let x0 = xc.floor().min(wm1 - f32x8::ONE);
-        let y0 = yc.floor().min(hm1 - f32x8::ONE);
-        let xi = x0.trunc_int().to_array();
-        let yi = y0.trunc_int().to_array();
+        let xi = xc.fast_trunc_int().min(i32x8::splat(img.width() as i32 - 2));
+        let yi = yc.fast_trunc_int().min(i32x8::splat(img.height() as i32 - 2));
+        let (x0, y0) = (f32x8::from_i32x8(xi), f32x8::from_i32x8(yi));
+        let (xa, ya) = (xi.to_array(), yi.to_array());
         let stride = img.stride();
-        let idx = core::array::from_fn(|l| yi[l] as usize * stride + xi[l] as usize);
+        let idx = core::array::from_fn(|l| ya[l] as usize * stride + xa[l] as usize);
         Self { idx, stride, fx: xc - x0, fy: yc - y0, valid }
     }
 
     #[inline(always)]
     fn blend(&self, data: &[f32]) -> f32x8 {
         let s = self.stride;
-        // Bounds: x0 <= width-2 and y0 <= height-2, so idx + stride + 1 <= (height-1)*stride +
-        // width-1, which ImageView::new guarantees is inside `data`. The checks below cannot
-        // fail; written as slices they let the compiler drop all but one check per lane.
-        let gather = |off: usize| f32x8::new(core::array::from_fn(|l| data[self.idx[l] + off]));
+        let last = self.idx.iter().copied().max().unwrap_or(0) + s + 1;
+        // x0 <= width-2 and y0 <= height-2, so idx + stride + 1 <= (height-1)*stride + width-1,
+        // which ImageView::new guarantees is inside `data`; checked once here, not 32 times.
+        assert!(last < data.len(), "bilinear tap outside the image data");
+        // SAFETY: every index below is at most `last`, checked above to be in bounds.
+        let gather =
+            |off: usize| f32x8::new(core::array::from_fn(|l| unsafe { *data.get_unchecked(self.idx[l] + off) }));
         let (a, b, c, d) = (gather(0), gather(1), gather(s), gather(s + 1));
         let top = a + self.fx * (b - a);
         let bot = c + self.fx * (d - c);

@@ -1,0 +1,117 @@
+//! ICLK + SSD + homography at 50×50:
+//! * `iclk_iteration/<simd|scalar>`: the per-iteration kernel sequence (warp → sample → residual
+//!   → Jᵀr), through the SIMD kernels and through their scalar references;
+//! * `iclk_step/<kernel>/<simd|scalar>`: each kernel of that sequence alone (its share);
+//! * `iclk_frame/50x50`: one full tracker update on a synthetic frame (reset to the initial box
+//!   first, so every sample does the same work);
+//! * `batch_1000/threads_<k>`: one update of a batch of 1000 trackers on a rayon pool of k threads.
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use regtrack::geometry::mat3_from_rows;
+use regtrack::synth::{default_box, generate, warp_image};
+use regtrack::{Quad, Tracker, TrackerBatch, TrackerConfig};
+use regtrack_bench::{IterationBuffers, IterationData};
+use regtrack_e2e::{fixture, frame};
+use regtrack_kernels::{reduce, residual, sample, warp, Accum};
+
+fn config() -> Criterion {
+    Criterion::default()
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2))
+        .sample_size(30)
+}
+
+fn iteration(c: &mut Criterion) {
+    let d = IterationData::new(50);
+    let mut b = IterationBuffers::new(d.n);
+    let img = d.frame.image().view();
+    let mut g = c.benchmark_group("iclk_iteration");
+    g.throughput(Throughput::Elements(d.n as u64));
+    g.bench_function("simd", |bch| {
+        bch.iter(|| {
+            warp::warp_projective(&mut b.xs, &mut b.ys, &d.gx, &d.gy, black_box(&d.m));
+            sample::sample_bilinear(&mut b.it, &mut b.valid, &img, &b.xs, &b.ys);
+            residual::residual(&mut b.r, &b.it, &d.i0, &b.valid);
+            reduce::jtr(&mut b.g, &d.sd, &b.r, Accum::Replace);
+            black_box(b.g[0])
+        })
+    });
+    g.bench_function("scalar", |bch| {
+        bch.iter(|| {
+            warp::warp_projective_scalar(&mut b.xs, &mut b.ys, &d.gx, &d.gy, black_box(&d.m));
+            sample::sample_bilinear_scalar(&mut b.it, &mut b.valid, &img, &b.xs, &b.ys);
+            residual::residual_scalar(&mut b.r, &b.it, &d.i0, &b.valid);
+            reduce::jtr_scalar(&mut b.g, &d.sd, &b.r, Accum::Replace);
+            black_box(b.g[0])
+        })
+    });
+    g.finish();
+
+    let mut g = c.benchmark_group("iclk_step");
+    g.throughput(Throughput::Elements(d.n as u64));
+    g.bench_function("warp/simd", |x| {
+        x.iter(|| warp::warp_projective(&mut b.xs, &mut b.ys, &d.gx, &d.gy, black_box(&d.m)))
+    });
+    g.bench_function("warp/scalar", |x| {
+        x.iter(|| warp::warp_projective_scalar(&mut b.xs, &mut b.ys, &d.gx, &d.gy, black_box(&d.m)))
+    });
+    g.bench_function("sample/simd", |x| {
+        x.iter(|| sample::sample_bilinear(&mut b.it, &mut b.valid, &img, black_box(&b.xs), &b.ys))
+    });
+    g.bench_function("sample/scalar", |x| {
+        x.iter(|| sample::sample_bilinear_scalar(&mut b.it, &mut b.valid, &img, black_box(&b.xs), &b.ys))
+    });
+    g.bench_function("residual/simd", |x| x.iter(|| residual::residual(&mut b.r, black_box(&b.it), &d.i0, &b.valid)));
+    g.bench_function("residual/scalar", |x| {
+        x.iter(|| residual::residual_scalar(&mut b.r, black_box(&b.it), &d.i0, &b.valid))
+    });
+    g.bench_function("jtr/simd", |x| x.iter(|| reduce::jtr(&mut b.g, black_box(&d.sd), &b.r, Accum::Replace)));
+    g.bench_function("jtr/scalar", |x| x.iter(|| reduce::jtr_scalar(&mut b.g, black_box(&d.sd), &b.r, Accum::Replace)));
+    g.finish();
+}
+
+fn full_frame(c: &mut Criterion) {
+    let src = fixture("camera.png");
+    let object = default_box(src.width(), src.height());
+    let seq = generate(&src, &object, 4.0, 2, 7).expect("synthetic frame");
+    let (f0, f1) = (frame(&seq.frames[0]), frame(&seq.frames[1]));
+    let mut t = Tracker::new(TrackerConfig { par: regtrack::Par::Seq, ..Default::default() }).expect("tracker");
+    t.initialize(&f0, &object).expect("init");
+    c.bench_function("iclk_frame/50x50", |b| {
+        b.iter(|| {
+            t.reset().expect("reset");
+            black_box(t.update(&f1).expect("update"))
+        })
+    });
+}
+
+fn batch(c: &mut Criterion) {
+    let src = fixture("gravel.png");
+    let f0 = frame(&src);
+    let f1 = frame(&warp_image(&src, &mat3_from_rows([1.005, 0.002, 0.8, -0.002, 0.996, -0.6, 0.0, 0.0, 1.0])));
+    let mut batch = TrackerBatch::new(TrackerConfig::default()).expect("batch");
+    let mut ids = Vec::new();
+    for k in 0..1000 {
+        let (x, y) = (10.0 + (k % 40) as f64 * 10.5, 10.0 + (k / 40) as f64 * 16.0);
+        ids.push(batch.add(&f0, &Quad::from_rect(x, y, 60.0, 60.0)).expect("add"));
+    }
+    let mut g = c.benchmark_group("batch_1000");
+    g.throughput(Throughput::Elements(1000));
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+        g.bench_function(format!("threads_{threads}"), |b| {
+            b.iter(|| {
+                for id in &ids {
+                    batch.reset(*id).expect("reset");
+                }
+                pool.install(|| batch.update(&f1));
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group! { name = benches; config = config(); targets = iteration, full_frame, batch }
+criterion_main!(benches);
