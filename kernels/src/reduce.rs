@@ -118,16 +118,16 @@ fn check_jtj(out: &[f64], dof: usize, sd: &[f32], w: &[f32]) -> usize {
 /// If `out.len() != dof²` or `sd.len() != dof * w.len()`.
 pub fn jtj_scalar(out: &mut [f64], dof: usize, sd: &[f32], w: &[f32], acc: Accum) {
     let n = check_jtj(out, dof, sd, w);
-    jtj_with(out, dof, n, acc, |a, b| dot_weighted_scalar(&sd[a * n..(a + 1) * n], &sd[b * n..(b + 1) * n], w));
+    jtj_with(out, dof, acc, |a, b| dot_weighted_scalar(&sd[a * n..(a + 1) * n], &sd[b * n..(b + 1) * n], w));
 }
 
 /// `JᵀWJ` (SIMD); same contract as [`jtj_scalar`].
 pub fn jtj(out: &mut [f64], dof: usize, sd: &[f32], w: &[f32], acc: Accum) {
     let n = check_jtj(out, dof, sd, w);
-    jtj_with(out, dof, n, acc, |a, b| dot_weighted(&sd[a * n..(a + 1) * n], &sd[b * n..(b + 1) * n], w));
+    jtj_with(out, dof, acc, |a, b| dot_weighted(&sd[a * n..(a + 1) * n], &sd[b * n..(b + 1) * n], w));
 }
 
-fn jtj_with(out: &mut [f64], dof: usize, _n: usize, acc: Accum, entry: impl Fn(usize, usize) -> f64) {
+fn jtj_with(out: &mut [f64], dof: usize, acc: Accum, entry: impl Fn(usize, usize) -> f64) {
     for a in 0..dof {
         for b in a..dof {
             let v = entry(a, b);

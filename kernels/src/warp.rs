@@ -99,34 +99,30 @@ mod tests {
         ]
     }
 
-    #[test]
-    fn projective_matches_scalar_reference() {
-        let mut rng = rng(1);
+    type WarpFn = fn(&mut [f32], &mut [f32], &[f32], &[f32], &[f32; 9]);
+
+    fn check_against_reference(simd: WarpFn, scalar: WarpFn, seed: u64, what: &str) {
+        let mut rng = rng(seed);
         for &n in TEST_LENGTHS {
             let g = random_homography(&mut rng);
             let xs = uniform_vec(&mut rng, n, -300.0, 300.0);
             let ys = uniform_vec(&mut rng, n, -300.0, 300.0);
             let (mut ax, mut ay, mut bx, mut by) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-            warp_projective(&mut ax, &mut ay, &xs, &ys, &g);
-            warp_projective_scalar(&mut bx, &mut by, &xs, &ys, &g);
-            assert_close_slices(&ax, &bx, 1e-5, "warp_projective x");
-            assert_close_slices(&ay, &by, 1e-5, "warp_projective y");
+            simd(&mut ax, &mut ay, &xs, &ys, &g);
+            scalar(&mut bx, &mut by, &xs, &ys, &g);
+            assert_close_slices(&ax, &bx, 1e-5, &format!("{what} x"));
+            assert_close_slices(&ay, &by, 1e-5, &format!("{what} y"));
         }
     }
 
     #[test]
+    fn projective_matches_scalar_reference() {
+        check_against_reference(warp_projective, warp_projective_scalar, 1, "warp_projective");
+    }
+
+    #[test]
     fn affine_matches_scalar_reference() {
-        let mut rng = rng(2);
-        for &n in TEST_LENGTHS {
-            let g = random_homography(&mut rng);
-            let xs = uniform_vec(&mut rng, n, -300.0, 300.0);
-            let ys = uniform_vec(&mut rng, n, -300.0, 300.0);
-            let (mut ax, mut ay, mut bx, mut by) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-            warp_affine(&mut ax, &mut ay, &xs, &ys, &g);
-            warp_affine_scalar(&mut bx, &mut by, &xs, &ys, &g);
-            assert_close_slices(&ax, &bx, 1e-5, "warp_affine x");
-            assert_close_slices(&ay, &by, 1e-5, "warp_affine y");
-        }
+        check_against_reference(warp_affine, warp_affine_scalar, 2, "warp_affine");
     }
 
     #[test]

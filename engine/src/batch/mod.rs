@@ -108,7 +108,6 @@ pub struct TrackerBatch {
     free: Vec<u32>,
     live: usize,
     dw_scratch: Vec<f32>,
-    diagonal: f64,
 }
 
 impl TrackerBatch {
@@ -131,7 +130,6 @@ impl TrackerBatch {
             states: Vec::new(),
             free: Vec::new(),
             live: 0,
-            diagonal: f64::INFINITY,
         };
         b.grow_to(capacity);
         Ok(b)
@@ -254,7 +252,6 @@ impl TrackerBatch {
     /// Tracks every live tracker into `frame`.
     pub fn update(&mut self, frame: &Frame) {
         let img = frame.image().view();
-        self.diagonal = (img.width() as f64).hypot(img.height() as f64);
         for st in self.states.iter_mut().filter(|s| s.occupied) {
             st.running = true;
             st.frame_start_warp = st.warp;
@@ -266,7 +263,7 @@ impl TrackerBatch {
             layout: self.layout,
             img,
             min_valid: ((self.cfg.min_valid_fraction * self.layout.n as f64).ceil() as usize).max(self.layout.dof + 1),
-            diagonal: self.diagonal,
+            diagonal: (img.width() as f64).hypot(img.height() as f64),
         };
         let bl = self.layout.block_len();
         match self.cfg.par {
