@@ -68,3 +68,17 @@ fn a_patch_that_leaves_the_image_reports_failure_not_garbage() {
         }
     }
 }
+
+#[test]
+fn quads_touching_the_image_border_are_accepted() {
+    let f = frame(&fixture("camera.png"));
+    for q in [
+        Quad::from_rect(0.0, 0.0, 511.0, 511.0),
+        Quad::from_flat([0.0, 3.7, 511.0, 0.0, 509.3, 511.0, 1.1, 511.0]),
+        Quad::from_rect(300.3, 411.7, 210.7, 99.3),
+    ] {
+        let mut t = tracker();
+        t.initialize(&f, &q).unwrap_or_else(|e| panic!("{q}: {e}"));
+        assert!(t.update(&f).unwrap().status.is_ok());
+    }
+}

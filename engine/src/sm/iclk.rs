@@ -62,9 +62,18 @@ pub(crate) fn init_template(
     let (n, np, dof) = (layout.n, layout.n_pad, layout.dof);
     let img = frame.image().view();
     warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(&geom.grid_to_image));
+    // The quad was checked to lie inside the image in f64; a point of a corner on the border
+    // can still round 1e-5 px outside in f32, so clamp the real points (not the NaN padding).
+    let (wm1, hm1) = ((img.width() - 1) as f32, (img.height() - 1) as f32);
+    xs[..n].iter_mut().for_each(|x| *x = x.clamp(0.0, wm1));
+    ys[..n].iter_mut().for_each(|y| *y = y.clamp(0.0, hm1));
     let count = sample_bilinear(i0, valid, &img, xs, ys);
     if count < n {
-        return Err(Error::Config(format!("{} of {n} template points fall outside the image", n - count)));
+        return Err(Error::QuadOutsideImage {
+            quad: format!("{} of {n} template points", n - count),
+            width: img.width(),
+            height: img.height(),
+        });
     }
     let (gxp, gyp) = frame.gradients();
     sample_gradient(gx, gy, &gxp.view(), &gyp.view(), xs, ys);
