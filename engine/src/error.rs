@@ -46,6 +46,10 @@ pub enum Error {
         /// Why it is rejected.
         reason: String,
     },
+    /// Point correspondences do not determine a warp (too few, coincident or collinear,
+    /// non-finite).
+    #[error("degenerate points: {0}")]
+    DegeneratePoints(String),
     /// The initial quad is not entirely inside the image.
     #[error("quad {quad} is not inside the {width}x{height} image (corners must lie in [0, {}] x [0, {}])", width - 1, height - 1)]
     QuadOutsideImage {

@@ -24,6 +24,7 @@ pub mod grid;
 pub mod image;
 pub mod io;
 pub mod metrics;
+pub mod rng;
 pub(crate) mod sm;
 pub mod ssm;
 pub mod synth;

@@ -1,18 +1,22 @@
 //! Synthetic sequences (thesis §8.1.1, first set "clean"; `evaluation.md` §1.4): frame 1 is the
-//! source image; every later frame is the source warped by an independent random homography
-//! obtained by perturbing each of the 8 coordinates of the original box with `N(0, σ²)` px and
-//! solving the DLT. The whole image is warped with bilinear interpolation (inverse mapping;
-//! pixels that map outside the source are 0) and quantised to 8 bits, as it is when saved.
+//! source image; every later frame is the source warped by an independent random warp of the
+//! chosen kind. The homography perturbs each of the 8 coordinates of the original box with
+//! `N(0, σ²)` px and solves the DLT; the low-DOF motions perturb the SSM's characteristic points
+//! (affine: bottom-left, bottom-right, top-centre; similitude, isometry, IST, AST: top-left and
+//! bottom-right; translation: the centroid) and fit the SSM by least squares (isometry: the
+//! similitude with its scale dropped). The whole image is warped with bilinear interpolation
+//! (inverse mapping; pixels that map outside the source are 0) and quantised to 8 bits, as it
+//! is when saved.
 use std::path::Path;
 
 use glam::{DMat3, DVec2};
-use rand_xoshiro::rand_core::{RngCore, SeedableRng};
-use rand_xoshiro::Xoshiro256PlusPlus;
 
 use crate::error::{Error, Result};
-use crate::geometry::{homography_from_quads, project, Quad};
+use crate::geometry::{project, Quad};
 use crate::image::Plane;
 use crate::io::{write_atomic, write_corners, CornerRow};
+use crate::rng::{gaussian, seeded};
+use crate::ssm::{estimate::fit, sampler::characteristic_points, SsmKind};
 
 /// A generated sequence: frames and their ground-truth corners.
 #[derive(Clone, Debug)]
@@ -27,13 +31,6 @@ pub struct SyntheticSequence {
 pub fn default_box(width: usize, height: usize) -> Quad {
     let (w, h) = (width as f64, height as f64);
     Quad::from_rect((w / 4.0).round(), (h / 4.0).round(), (w / 2.0).round(), (h / 2.0).round())
-}
-
-/// A standard normal sample by the Box-Muller transform.
-fn gaussian(rng: &mut Xoshiro256PlusPlus) -> f64 {
-    let u1 = ((rng.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
-    let u2 = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
 /// `src` warped by the homography `g` (source → destination): `out(x) = src(g⁻¹ x)`, bilinear,
@@ -62,9 +59,31 @@ fn bilinear_or_zero(src: &Plane, p: DVec2) -> f32 {
     (top + fy * (bot - top)) as f32
 }
 
-/// Generates `n_frames` frames (frame 1 unwarped) with corner noise `sigma` px around `object`,
-/// deterministically from `seed`.
+/// Generates `n_frames` frames (frame 1 unwarped) of homography motion with corner noise
+/// `sigma` px around `object`, deterministically from `seed`.
 pub fn generate(src: &Plane, object: &Quad, sigma: f64, n_frames: usize, seed: u64) -> Result<SyntheticSequence> {
+    generate_motion(src, object, SsmKind::Homography, sigma, n_frames, seed)
+}
+
+/// One random warp of kind `motion` of the image plane: the characteristic points of `object`
+/// moved by `N(0, σ²)` px and the SSM fitted (8-DOF kinds: the homography of the 4 corners).
+pub fn random_motion(object: &Quad, motion: SsmKind, sigma: f64, rng: &mut crate::rng::Rng) -> Result<DMat3> {
+    let kind = if motion.dof() == 8 { SsmKind::Homography } else { motion };
+    let pts = characteristic_points(kind, object);
+    let moved: Vec<DVec2> = pts.iter().map(|c| *c + DVec2::new(sigma * gaussian(rng), sigma * gaussian(rng))).collect();
+    fit(kind, &pts, &moved)
+}
+
+/// Generates `n_frames` frames (frame 1 unwarped) in which the object moves by independent
+/// random warps of kind `motion` (see the module doc), deterministically from `seed`.
+pub fn generate_motion(
+    src: &Plane,
+    object: &Quad,
+    motion: SsmKind,
+    sigma: f64,
+    n_frames: usize,
+    seed: u64,
+) -> Result<SyntheticSequence> {
     object.validate()?;
     if !(sigma.is_finite() && sigma >= 0.0) {
         return Err(Error::Config(format!("sigma = {sigma}: must be a non-negative number")));
@@ -73,15 +92,18 @@ pub fn generate(src: &Plane, object: &Quad, sigma: f64, n_frames: usize, seed: u
         return Err(Error::Config("the sequence needs at least one frame".into()));
     }
     let quantised = Plane::from_fn(src.width(), src.height(), |x, y| src.at(x, y).round().clamp(0.0, 255.0));
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let mut rng = seeded(seed);
     let mut frames = vec![quantised.clone()];
     let mut gt = vec![*object];
     while frames.len() < n_frames {
-        let perturbed = Quad(object.0.map(|c| c + DVec2::new(sigma * gaussian(&mut rng), sigma * gaussian(&mut rng))));
         // A draw that folds the quad is redrawn (only possible for sigma comparable to the box).
-        let Ok(g) = homography_from_quads(object, &perturbed) else { continue };
+        let Ok(g) = random_motion(object, motion, sigma, &mut rng) else { continue };
+        let moved = Quad(object.0.map(|c| project(&g, c)));
+        if moved.validate().is_err() {
+            continue;
+        }
         frames.push(warp_image(&quantised, &g));
-        gt.push(perturbed);
+        gt.push(moved);
     }
     Ok(SyntheticSequence { frames, ground_truth: gt })
 }
@@ -112,13 +134,32 @@ pub fn write_sequence(dir: impl AsRef<Path>, seq: &SyntheticSequence) -> Result<
 mod tests {
     use super::*;
 
+    use crate::geometry::homography_from_quads;
+
     #[test]
-    fn gaussian_has_unit_variance() {
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
-        let v: Vec<f64> = (0..200_000).map(|_| gaussian(&mut rng)).collect();
-        let m = v.iter().sum::<f64>() / v.len() as f64;
-        let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64;
-        assert!(m.abs() < 0.01 && (var - 1.0).abs() < 0.02, "mean {m} var {var}");
+    fn low_dof_motions_keep_their_kind() {
+        let object = Quad::from_rect(100.0, 80.0, 200.0, 150.0);
+        let mut rng = seeded(5);
+        for kind in SsmKind::ALL {
+            let g = random_motion(&object, kind, 4.0, &mut rng).unwrap();
+            let e = |r: usize, c: usize| g.col(c)[r];
+            let (lin, persp) = ((e(0, 0), e(0, 1), e(1, 0), e(1, 1)), (e(2, 0), e(2, 1)));
+            match kind {
+                SsmKind::Translation => {
+                    assert!((lin.0 - 1.0).abs() + lin.1.abs() + lin.2.abs() + (lin.3 - 1.0).abs() < 1e-12)
+                }
+                SsmKind::Isometry => {
+                    assert!(((lin.0 * lin.3 - lin.1 * lin.2) - 1.0).abs() < 1e-12 && (lin.0 - lin.3).abs() < 1e-12)
+                }
+                SsmKind::Similitude => assert!((lin.0 - lin.3).abs() < 1e-12 && (lin.1 + lin.2).abs() < 1e-12),
+                SsmKind::Ist => assert!(lin.1.abs() + lin.2.abs() < 1e-12 && (lin.0 - lin.3).abs() < 1e-12),
+                SsmKind::Ast => assert!(lin.1.abs() + lin.2.abs() < 1e-12 && (lin.0 - lin.3).abs() > 1e-6),
+                _ => {}
+            }
+            if kind.dof() < 8 {
+                assert!(persp.0.abs() + persp.1.abs() < 1e-15, "{kind} must be affine");
+            }
+        }
     }
 
     #[test]

@@ -191,6 +191,8 @@ impl TrackerBatch {
         let b0 = homography_from_quads(&Quad::UNIT_SQUARE, corners)?;
         let norm = isotropic_normalization(corners);
         let geom = iclk::TemplateGeometry { grid_to_image: b0, grid_to_frame: norm * b0, frame_scale: norm.x_axis.x };
+        let frame_corners = Quad(corners.0.map(|c| crate::geometry::project(&norm, c)));
+        let ssm = crate::ssm::Ssm::new(self.cfg.ssm, &frame_corners)?;
         if self.free.is_empty() {
             self.grow_to((2 * self.states.len()).max(1));
         }
@@ -204,7 +206,7 @@ impl TrackerBatch {
                 &self.grid,
                 frame,
                 &geom,
-                self.cfg.ssm,
+                &ssm,
                 &mut self.dw_scratch,
             )?,
         };
@@ -214,7 +216,8 @@ impl TrackerBatch {
         st.occupied = true;
         st.frame_to_image = norm.inverse();
         st.grid_to_frame = geom.grid_to_frame;
-        st.frame_corners = corners.0.map(|c| crate::geometry::project(&norm, c));
+        st.frame_corners = frame_corners.0;
+        st.ssm = ssm;
         st.warp = DMat3::IDENTITY;
         st.frame_start_warp = DMat3::IDENTITY;
         st.hessian = Some(hessian);
@@ -331,7 +334,9 @@ impl FrameCtx<'_> {
             Ok(dp) => dp,
             Err(f) => return fail(st, f),
         };
-        let warp = iclk::update_warp(&st.warp, &dp[..self.layout.dof], self.cfg.ssm);
+        let Some(warp) = iclk::update_warp(&st.warp, &dp[..self.layout.dof], &st.ssm) else {
+            return fail(st, Failure::NonFinite);
+        };
         let corners = st.corners_for(&warp);
         if !warp.is_finite() || !corners.is_finite() {
             return fail(st, Failure::NonFinite);

@@ -3,6 +3,7 @@ use glam::{DMat3, DVec2};
 
 use super::{TrackResult, TrackStatus};
 use crate::geometry::{project, Cholesky, Quad};
+use crate::ssm::{Ssm, SsmKind};
 
 /// Geometry and status of one tracker slot.
 #[derive(Clone, Debug)]
@@ -19,6 +20,8 @@ pub(crate) struct SlotState {
     pub warp: DMat3,
     /// `W` at the start of the current frame (restored when the tracker fails).
     pub frame_start_warp: DMat3,
+    /// The SSM bound to this tracker's template-frame corners.
+    pub ssm: Ssm,
     /// Cholesky factor of the Gauss-Newton Hessian over all template pixels.
     pub hessian: Option<Cholesky>,
     /// Still iterating in the current frame.
@@ -37,6 +40,7 @@ impl SlotState {
             frame_corners: Quad::UNIT_SQUARE.0,
             warp: DMat3::IDENTITY,
             frame_start_warp: DMat3::IDENTITY,
+            ssm: Ssm::unit(SsmKind::Translation),
             hessian: None,
             running: false,
             result: TrackResult { corners: Quad::UNIT_SQUARE, status: TrackStatus::Initialized, iterations: 0 },

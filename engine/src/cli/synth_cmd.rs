@@ -3,8 +3,8 @@ use std::path::PathBuf;
 
 use clap::Args;
 use regtrack::image::load_gray;
-use regtrack::synth::{default_box, generate, write_sequence};
-use regtrack::{Quad, Result};
+use regtrack::synth::{default_box, generate_motion, write_sequence};
+use regtrack::{Quad, Result, SsmKind};
 
 #[derive(Args, Debug)]
 pub struct SynthArgs {
@@ -21,6 +21,11 @@ pub struct SynthArgs {
     /// Random seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Kind of motion: homography (the 4 corners perturbed), or a low-DOF SSM whose
+    /// characteristic points are perturbed (thesis §8.1.1): translation, isometry, similitude,
+    /// affine, ist, ast.
+    #[arg(long, default_value = "homography")]
+    pub motion: SsmKind,
     /// Object box x1,y1,...,x4,y4 (UL, UR, LR, LL); default: centred, half the image size.
     #[arg(long = "box", value_parser = super::parse_quad, allow_hyphen_values = true)]
     pub object: Option<Quad>,
@@ -29,12 +34,13 @@ pub struct SynthArgs {
 pub fn run(a: SynthArgs) -> Result<()> {
     let src = load_gray(&a.image)?;
     let object = a.object.unwrap_or_else(|| default_box(src.width(), src.height()));
-    let seq = generate(&src, &object, a.sigma, a.frames, a.seed)?;
+    let seq = generate_motion(&src, &object, a.motion, a.sigma, a.frames, a.seed)?;
     write_sequence(&a.out_dir, &seq)?;
     println!(
-        "wrote {} frames and groundtruth.txt to {} (sigma {} px, seed {})",
+        "wrote {} frames and groundtruth.txt to {} ({} motion, sigma {} px, seed {})",
         seq.frames.len(),
         a.out_dir.display(),
+        a.motion,
         a.sigma,
         a.seed
     );

@@ -1,6 +1,7 @@
 //! Geometry: quadrilaterals (the tracked region), homographies by DLT, small dense linear
 //! algebra for the normal equations.
 mod dlt;
+pub mod expm;
 mod linalg;
 mod quad;
 

@@ -30,7 +30,7 @@ use crate::error::{Error, Result};
 use crate::geometry::{mat3_to_rows_f32, Cholesky};
 use crate::grid::SamplingGrid;
 use crate::image::Frame;
-use crate::ssm::SsmKind;
+use crate::ssm::Ssm;
 
 /// Relative pivot threshold below which a Hessian counts as singular.
 pub(crate) const RCOND: f64 = 1e-9;
@@ -55,7 +55,7 @@ pub(crate) fn init_template(
     grid: &SamplingGrid,
     frame: &Frame,
     geom: &TemplateGeometry,
-    ssm: SsmKind,
+    ssm: &Ssm,
     dw: &mut [f32],
 ) -> Result<Cholesky> {
     let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd } = lanes;
@@ -83,7 +83,7 @@ pub(crate) fn init_template(
     // Template-frame coordinates u of the grid points, in the (still unused) it / r lanes.
     warp_projective(it, r, grid.xs(), grid.ys(), &mat3_to_rows_f32(&geom.grid_to_frame));
     let (dwx, dwy) = dw.split_at_mut(dof * np);
-    ssm.dw_dp_identity(&it[..n], &r[..n], np, dwx, dwy);
+    ssm.dw_dp_identity(&it[..n], &r[..n], np, dwx, dwy)?;
     steepest_descent(sd, dof, gx, gy, dwx, dwy);
     for j in 0..dof {
         sd[j * np + n..(j + 1) * np].fill(0.0);
@@ -95,7 +95,7 @@ pub(crate) fn init_template(
     let mut h = [0.0f64; 64];
     jtj(&mut h[..dof * dof], dof, sd, valid, Accum::Replace);
     Cholesky::new(&h[..dof * dof], dof, RCOND)
-        .ok_or_else(|| Error::Textureless(format!("the {ssm} Hessian of the template is singular")))
+        .ok_or_else(|| Error::Textureless(format!("the {} Hessian of the template is singular", ssm.kind())))
 }
 
 /// One ICLK iteration on one tracker block at the grid → image matrix `m`. Returns `Δp`
@@ -135,11 +135,14 @@ pub(crate) fn iteration(
     }
 }
 
-/// The inverse compositional update `W ← W · G(Δp)⁻¹` (Eq. 4.20), renormalised so that
-/// `W[2][2] = 1`.
-pub(crate) fn update_warp(w: &DMat3, dp: &[f64], ssm: SsmKind) -> DMat3 {
-    let u = *w * ssm.warp_matrix(dp).inverse();
-    u * (1.0 / u.z_axis.z)
+/// The inverse compositional update `W ← W · G(Δp)⁻¹` (Eq. 4.20), brought back onto the
+/// SSM's group ([`Ssm::normalize`]). `None` when `G(Δp)` is singular or not finite.
+pub(crate) fn update_warp(w: &DMat3, dp: &[f64], ssm: &Ssm) -> Option<DMat3> {
+    let g = ssm.matrix(dp).ok()?;
+    if g.determinant().abs() < 1e-12 {
+        return None;
+    }
+    ssm.normalize(&(*w * g.inverse())).ok()
 }
 
 #[cfg(test)]
@@ -161,18 +164,19 @@ mod tests {
         let frame = Frame::from_smoothed(img, BorderPolicy::Replicate);
         let quad = Quad::from_flat([40.0, 35.0, 118.0, 42.0, 112.0, 101.0, 37.0, 96.0]);
         let grid = SamplingGrid::new(12, 9).unwrap();
-        for ssm in SsmKind::ALL {
-            let layout = Layout { n: grid.len(), n_pad: pad_to_lanes(grid.len()), dof: ssm.dof() };
+        for kind in crate::ssm::SsmKind::ALL {
+            let layout = Layout { n: grid.len(), n_pad: pad_to_lanes(grid.len()), dof: kind.dof() };
             let mut block = vec![0.0f32; layout.block_len()];
             let mut dw = vec![0.0f32; 2 * layout.dof * layout.n_pad];
             let b0 = homography_from_quads(&Quad::UNIT_SQUARE, &quad).unwrap();
             let norm = isotropic_normalization(&quad);
             let geom = TemplateGeometry { grid_to_image: b0, grid_to_frame: norm * b0, frame_scale: norm.x_axis.x };
-            init_template(layout.split(&mut block), &layout, &grid, &frame, &geom, ssm, &mut dw).unwrap();
+            let ssm = Ssm::new(kind, &Quad(quad.0.map(|c| crate::geometry::project(&norm, c)))).unwrap();
+            init_template(layout.split(&mut block), &layout, &grid, &frame, &geom, &ssm, &mut dw).unwrap();
             let sd = layout.split(&mut block).sd.to_vec();
             let np = layout.n_pad;
             let sample = |p: &[f64]| {
-                let m = norm.inverse() * ssm.warp_matrix(p) * norm * b0;
+                let m = norm.inverse() * ssm.matrix(p).unwrap() * norm * b0;
                 let (mut xs, mut ys, mut v, mut mask) = (vec![0.0; np], vec![0.0; np], vec![0.0; np], vec![0.0; np]);
                 warp_projective_scalar(&mut xs, &mut ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(&m));
                 sample_bilinear_scalar(&mut v, &mut mask, &frame.image().view(), &xs, &ys);
@@ -192,7 +196,7 @@ mod tests {
                     let an = sd[j * np + k] as f64;
                     assert!(
                         (fd - an).abs() < 0.01 * scale as f64,
-                        "{ssm} p{j} pixel {k}: fd {fd} vs analytic {an} (scale {scale})"
+                        "{kind} p{j} pixel {k}: fd {fd} vs analytic {an} (scale {scale})"
                     );
                 }
             }

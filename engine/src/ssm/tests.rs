@@ -1,0 +1,333 @@
+//! SSM tests: analytic derivatives against central differences at random states, round trips,
+//! group properties, estimators, samplers, degenerate input.
+use glam::{DMat3, DVec2};
+
+use super::estimate::{fit, fit_robust, RobustMethod, RobustParams};
+use super::sampler::{characteristic_points, weighted_mean, Dynamics, Mixture, Sampler};
+use super::*;
+use crate::geometry::{homography_from_quads, project, Quad};
+use crate::rng::{gaussian, seeded, uniform, Rng};
+
+/// A template-frame reference quad like the batch makes (centroid 0, mean radius √2/2).
+fn ref_quad() -> Quad {
+    let q = Quad::from_flat([-0.62, -0.48, 0.71, -0.52, 0.66, 0.55, -0.69, 0.47]);
+    let n = crate::geometry::isotropic_normalization(&q);
+    Quad(q.0.map(|c| project(&n, c)))
+}
+
+/// A random state of moderate size for each SSM.
+fn random_params(kind: SsmKind, rng: &mut Rng) -> Params {
+    let mut p = [0.0; MAX_DOF];
+    let scale: &[f64] = match kind {
+        SsmKind::Translation => &[0.2, 0.2],
+        SsmKind::Isometry => &[0.2, 0.2, 0.6],
+        SsmKind::Similitude | SsmKind::Ast => &[0.2, 0.2, 0.15, 0.15],
+        SsmKind::Ist => &[0.2, 0.2, 0.15],
+        SsmKind::Affine => &[0.2, 0.2, 0.1, 0.1, 0.1, 0.1],
+        SsmKind::Homography => &[0.1, 0.1, 0.2, 0.1, 0.1, 0.2, 0.08, 0.08],
+        SsmKind::Sl3 => &[0.1, 0.1, 0.2, 0.1, 0.2, 0.2, 0.08, 0.08],
+        SsmKind::Cbh => &[0.08; 8],
+    };
+    for (j, s) in scale.iter().enumerate() {
+        p[j] = s * (2.0 * uniform(rng) - 1.0);
+    }
+    p
+}
+
+fn close(an: f64, fd: f64, tol: f64) -> bool {
+    (an - fd).abs() <= tol * an.abs().max(1.0)
+}
+
+#[test]
+fn derivatives_match_central_differences_at_random_states() {
+    let mut rng = seeded(1);
+    for kind in SsmKind::ALL {
+        let ssm = Ssm::new(kind, &ref_quad()).unwrap();
+        let d = kind.dof();
+        for trial in 0..6 {
+            let p = if trial == 0 { ssm.identity() } else { random_params(kind, &mut rng) };
+            let x = DVec2::new(1.4 * uniform(&mut rng) - 0.7, 1.4 * uniform(&mut rng) - 0.7);
+            let an = ssm.point_derivatives(&p, x).unwrap();
+            let w = |p: &Params, x: DVec2| ssm.warp_point(p, x).unwrap();
+            let at = |p: &Params, x: DVec2| ssm.point_derivatives(p, x).unwrap();
+            let h = 1e-5;
+            for j in 0..d {
+                let (mut pp, mut pm) = (p, p);
+                pp[j] += h;
+                pm[j] -= h;
+                let fd = (w(&pp, x) - w(&pm, x)) / (2.0 * h);
+                for c in 0..2 {
+                    assert!(
+                        close(an.dw_dp[c][j], fd[c], 1e-4),
+                        "{kind} dw{c}/dp{j} at {p:?}: {} vs fd {}",
+                        an.dw_dp[c][j],
+                        fd[c]
+                    );
+                }
+                let (dp, dm) = (at(&pp, x), at(&pm, x));
+                for i in 0..d {
+                    for c in 0..2 {
+                        let fd2 = (dp.dw_dp[c][i] - dm.dw_dp[c][i]) / (2.0 * h);
+                        assert!(
+                            close(an.d2w_dp2[c][i][j], fd2, 1e-4),
+                            "{kind} d2w{c}/dp{i}dp{j}: {} vs fd {fd2}",
+                            an.d2w_dp2[c][i][j]
+                        );
+                    }
+                }
+            }
+            for a in 0..2 {
+                let e = if a == 0 { DVec2::X } else { DVec2::Y } * h;
+                let fd = (w(&p, x + e) - w(&p, x - e)) / (2.0 * h);
+                let (dp, dm) = (at(&p, x + e), at(&p, x - e));
+                for c in 0..2 {
+                    assert!(
+                        close(an.dw_dx[c][a], fd[c], 1e-4),
+                        "{kind} dw{c}/dx{a}: {} vs fd {}",
+                        an.dw_dx[c][a],
+                        fd[c]
+                    );
+                    for b in 0..2 {
+                        let fd2 = (dp.dw_dx[c][b] - dm.dw_dx[c][b]) / (2.0 * h);
+                        assert!(
+                            close(an.d2w_dx2[c][b][a], fd2, 1e-4),
+                            "{kind} d2w{c}/dx{b}dx{a}: {} vs fd {fd2}",
+                            an.d2w_dx2[c][b][a]
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn round_trips_inverse_and_composition_at_random_states() {
+    let mut rng = seeded(2);
+    for kind in SsmKind::ALL {
+        let ssm = Ssm::new(kind, &ref_quad()).unwrap();
+        let d = kind.dof();
+        for _ in 0..50 {
+            let p = random_params(kind, &mut rng);
+            let q = random_params(kind, &mut rng);
+            let back = ssm.params(&ssm.matrix(&p).unwrap()).unwrap();
+            assert!((0..d).all(|j| (back[j] - p[j]).abs() < 1e-9), "{kind}: from_matrix(to_matrix({p:?})) = {back:?}");
+            let id = ssm.compose(&p, &ssm.invert(&p).unwrap()).unwrap();
+            assert!(id[..d].iter().all(|v| v.abs() < 1e-9), "{kind}: compose(p, invert(p)) = {id:?}");
+            let id2 = ssm.compositional_update(&p, &ssm.invert(&p).unwrap()).unwrap();
+            assert!(id2[..d].iter().all(|v| v.abs() < 1e-9), "{kind}: p ∘ p⁻¹ = {id2:?}");
+            // w(x, compose(p, q)) = w(w(x, p), q).
+            let x = DVec2::new(0.3, -0.2);
+            let pq = ssm.compose(&p, &q).unwrap();
+            let lhs = ssm.warp_point(&pq, x).unwrap();
+            let rhs = ssm.warp_point(&q, ssm.warp_point(&p, x).unwrap()).unwrap();
+            assert!(lhs.distance(rhs) < 1e-9, "{kind}: composition order");
+            // Corners round trip through the least-squares fit.
+            let back = ssm.params_from_corners(&ssm.corners(&p).unwrap()).unwrap();
+            assert!((0..d).all(|j| (back[j] - p[j]).abs() < 1e-7), "{kind}: corners round trip {back:?} vs {p:?}");
+            assert_eq!(ssm.additive_update(&p, &q).unwrap()[0], p[0] + q[0]);
+        }
+    }
+}
+
+#[test]
+fn sl3_matrices_have_unit_determinant_and_cbh_fixes_the_corners() {
+    let mut rng = seeded(3);
+    let sl3 = Ssm::unit(SsmKind::Sl3);
+    for _ in 0..100 {
+        let p = random_params(SsmKind::Sl3, &mut rng);
+        assert!((sl3.matrix(&p).unwrap().determinant() - 1.0).abs() < 1e-12);
+        let q = random_params(SsmKind::Sl3, &mut rng);
+        assert!((sl3.matrix(&sl3.compositional_update(&p, &q).unwrap()).unwrap().determinant() - 1.0).abs() < 1e-12);
+    }
+    let cbh = Ssm::new(SsmKind::Cbh, &ref_quad()).unwrap();
+    assert!(cbh.matrix(&cbh.identity()).unwrap().abs_diff_eq(DMat3::IDENTITY, 1e-12));
+    let p = random_params(SsmKind::Cbh, &mut rng);
+    let moved = cbh.corners(&p).unwrap();
+    for k in 0..4 {
+        assert!(moved.0[k].distance(ref_quad().0[k] + DVec2::new(p[2 * k], p[2 * k + 1])) < 1e-12);
+    }
+}
+
+#[test]
+fn least_squares_fits_recover_each_model_from_noise_free_points() {
+    let mut rng = seeded(4);
+    for kind in SsmKind::ALL {
+        let ssm = Ssm::new(kind, &ref_quad()).unwrap();
+        let p = random_params(kind, &mut rng);
+        let g = ssm.matrix(&p).unwrap();
+        let src: Vec<DVec2> =
+            (0..30).map(|_| DVec2::new(2.0 * uniform(&mut rng) - 1.0, 2.0 * uniform(&mut rng) - 1.0)).collect();
+        let dst: Vec<DVec2> = src.iter().map(|s| project(&g, *s)).collect();
+        let f = fit(kind, &src, &dst).unwrap();
+        for s in &src {
+            assert!(project(&f, *s).distance(project(&g, *s)) < 1e-9, "{kind}");
+        }
+    }
+}
+
+/// 200 correspondences of a pixel-space homography, 0.2 px noise on the inliers, gross
+/// outliers displaced by 20-200 px.
+fn contaminated(rng: &mut Rng, outlier_fraction: f64) -> (DMat3, Vec<DVec2>, Vec<DVec2>, Vec<bool>) {
+    let box0 = Quad::from_rect(100.0, 80.0, 300.0, 220.0);
+    let moved = Quad::from_flat([112.0, 71.0, 395.0, 95.0, 410.0, 310.0, 93.0, 290.0]);
+    let g = homography_from_quads(&box0, &moved).unwrap();
+    let n = 200;
+    let n_out = (outlier_fraction * n as f64).round() as usize;
+    let (mut src, mut dst, mut truth) = (vec![], vec![], vec![]);
+    for i in 0..n {
+        let s = DVec2::new(100.0 + 300.0 * uniform(rng), 80.0 + 220.0 * uniform(rng));
+        let mut d = project(&g, s) + DVec2::new(0.2 * gaussian(rng), 0.2 * gaussian(rng));
+        let outlier = i < n_out;
+        if outlier {
+            let a = std::f64::consts::TAU * uniform(rng);
+            d += DVec2::new(a.cos(), a.sin()) * (20.0 + 180.0 * uniform(rng));
+        }
+        src.push(s);
+        dst.push(d);
+        truth.push(!outlier);
+    }
+    (g, src, dst, truth)
+}
+
+#[test]
+fn ransac_and_lmeds_recover_a_homography_with_gross_outliers() {
+    for (method, fraction) in [(RobustMethod::Ransac, 0.5), (RobustMethod::Lmeds, 0.4)] {
+        for seed in 0..5 {
+            let mut rng = seeded(100 + seed);
+            let (g, src, dst, truth) = contaminated(&mut rng, fraction);
+            let params = RobustParams { method, ..Default::default() };
+            let r = fit_robust(SsmKind::Homography, &src, &dst, &params, &mut rng).unwrap();
+            let box0 = Quad::from_rect(100.0, 80.0, 300.0, 220.0);
+            let err = box0.0.iter().map(|c| project(&r.warp, *c).distance(project(&g, *c))).fold(0.0, f64::max);
+            assert!(err < 0.5, "{method:?} seed {seed}: corner error {err} px");
+            assert_eq!(r.inliers, truth, "{method:?} seed {seed}: inlier mask");
+        }
+    }
+}
+
+#[test]
+fn robust_fits_work_for_every_model_and_reject_degenerate_input() {
+    let mut rng = seeded(7);
+    for kind in SsmKind::ALL {
+        let ssm = Ssm::new(kind, &ref_quad()).unwrap();
+        let g = ssm.matrix(&random_params(kind, &mut rng)).unwrap();
+        let src: Vec<DVec2> =
+            (0..60).map(|_| DVec2::new(2.0 * uniform(&mut rng) - 1.0, 2.0 * uniform(&mut rng) - 1.0)).collect();
+        let mut dst: Vec<DVec2> = src.iter().map(|s| project(&g, *s)).collect();
+        (0..15).for_each(|i| dst[i] += DVec2::new(3.0, -2.0));
+        let params = RobustParams { threshold: 0.05, ..Default::default() };
+        let r = fit_robust(kind, &src, &dst, &params, &mut rng).unwrap();
+        assert!(r.inliers[15..].iter().all(|&b| b) && r.inliers[..15].iter().all(|&b| !b), "{kind}");
+    }
+    let line: Vec<DVec2> = (0..10).map(|i| DVec2::new(i as f64, 2.0 * i as f64)).collect();
+    assert!(fit(SsmKind::Homography, &line, &line).is_err(), "collinear points");
+    assert!(fit(SsmKind::Affine, &line, &line).is_err(), "collinear points");
+    let same = vec![DVec2::new(1.0, 1.0); 5];
+    assert!(fit(SsmKind::Similitude, &same, &same).is_err(), "coincident points");
+    assert!(fit(SsmKind::Homography, &line[..3], &line[..3]).is_err(), "too few points");
+    let mut nan = line.clone();
+    nan[2].x = f64::NAN;
+    assert!(fit(SsmKind::Translation, &nan, &line).is_err(), "NaN");
+    assert!(fit_robust(SsmKind::Homography, &line, &line, &RobustParams::default(), &mut rng).is_err());
+}
+
+#[test]
+fn degenerate_states_are_errors_not_nan() {
+    let hom = Ssm::new(SsmKind::Homography, &ref_quad()).unwrap();
+    // G = 0 matrix: p = (-1, 0, 0, 0, -1, 0, 0, 0) gives a singular G.
+    let singular = [-1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0];
+    assert!(hom.invert(&singular).is_err());
+    assert!(hom.params(&DMat3::ZERO).is_err());
+    assert!(hom.matrix(&[f64::NAN; 8]).is_err());
+    let cbh = Ssm::new(SsmKind::Cbh, &ref_quad()).unwrap();
+    // Move corner 3 onto corner 1: the target quad is degenerate.
+    let c = ref_quad().0;
+    let mut p = [0.0; 8];
+    p[4] = c[0].x - c[2].x;
+    p[5] = c[0].y - c[2].y;
+    assert!(cbh.matrix(&p).is_err());
+    assert!(
+        Ssm::new(SsmKind::Cbh, &Quad::from_flat([0.0, 0.0, 1.0, 0.0, 2.0, 0.0, 0.0, 1.0])).is_err(),
+        "collinear corners"
+    );
+    assert!(Ssm::new(SsmKind::Affine, &Quad::from_flat([0.0; 8])).is_err(), "zero-area quad");
+    let sl3 = Ssm::unit(SsmKind::Sl3);
+    assert!(sl3.params(&glam::DMat3::from_diagonal(glam::DVec3::new(-1.0, -1.0, 1.0))).is_err(), "no real logarithm");
+}
+
+#[test]
+fn sampled_corner_displacements_have_the_configured_sigma() {
+    let mut rng = seeded(11);
+    let n = 100_000;
+    // The point sampler on the homography: every corner coordinate moves with sigma.
+    let sigma = 0.05;
+    let hom = Ssm::new(SsmKind::Homography, &ref_quad()).unwrap();
+    let mut sq = 0.0;
+    for _ in 0..n {
+        let p = Sampler::Points(sigma).perturbation(&hom, &mut rng).unwrap();
+        let q = hom.corners(&p).unwrap();
+        sq += q.0.iter().zip(&ref_quad().0).map(|(a, b)| (*a - *b).length_squared()).sum::<f64>() / 8.0;
+    }
+    let std = (sq / n as f64).sqrt();
+    assert!((std / sigma - 1.0).abs() < 0.05, "point sampler: std {std} for sigma {sigma}");
+    // N_hom(4) on the unit square: each coordinate moves with sqrt(sd² + st²).
+    let unit = Ssm::unit(SsmKind::Homography);
+    let (sd, st) = super::sampler::NHOM[3];
+    let (mut sq, mut sq_mean) = (0.0, 0.0);
+    for _ in 0..n {
+        let p = Sampler::nhom(4).unwrap().perturbation(&unit, &mut rng).unwrap();
+        let q = unit.corners(&p).unwrap();
+        let d: Vec<DVec2> = q.0.iter().zip(&Quad::UNIT_SQUARE.0).map(|(a, b)| *a - *b).collect();
+        sq += d.iter().map(|v| v.length_squared()).sum::<f64>() / 8.0;
+        sq_mean += (d.iter().sum::<DVec2>() / 4.0).length_squared() / 2.0;
+    }
+    let (std, expect) = ((sq / n as f64).sqrt(), (sd * sd + st * st).sqrt());
+    assert!((std / expect - 1.0).abs() < 0.05, "N_hom(4): std {std}, expected {expect}");
+    let (std_t, expect_t) = ((sq_mean / n as f64).sqrt(), (st * st + sd * sd / 4.0).sqrt());
+    assert!((std_t / expect_t - 1.0).abs() < 0.05, "N_hom(4) common shift: std {std_t}, expected {expect_t}");
+}
+
+#[test]
+fn samplers_mixtures_dynamics_and_means() {
+    let mut rng = seeded(12);
+    let sl3 = Ssm::unit(SsmKind::Sl3);
+    let p = Sampler::nsl3(1).unwrap().perturbation(&sl3, &mut rng).unwrap();
+    assert!(p.iter().all(|v| v.is_finite()));
+    assert!(
+        Sampler::nhom(4).unwrap().perturbation(&Ssm::unit(SsmKind::Affine), &mut rng).is_err(),
+        "N_hom needs 8 DOF"
+    );
+    assert!(Sampler::nhom(6).is_err());
+    // Mixture weights follow the mean particle weights, floored.
+    let mut m = Mixture::nhom_mix();
+    m.update_weights(&[Some(1.0), Some(0.0), Some(0.0), Some(0.0), None], 0.1);
+    assert!((m.weights.iter().sum::<f64>() - 1.0).abs() < 1e-12 && m.weights[0] > 0.5 && m.weights[1] > 0.05);
+    let picks = (0..10_000).filter(|_| m.pick(&mut rng) == 0).count() as f64 / 10_000.0;
+    assert!((picks - m.weights[0]).abs() < 0.03);
+    // AR1: the velocity is a times the last motion.
+    for kind in [SsmKind::Similitude, SsmKind::Homography] {
+        let ssm = Ssm::new(kind, &ref_quad()).unwrap();
+        let p0 = random_params(kind, &mut rng);
+        let eps = random_params(kind, &mut rng);
+        let (p1, v1) = Dynamics::CompositionalAr1(0.5).step(&ssm, &p0, &ssm.identity(), &eps).unwrap();
+        let expect = ssm.compositional_update(&p0, &eps).unwrap();
+        assert!((0..kind.dof()).all(|j| (p1[j] - expect[j]).abs() < 1e-9 && (v1[j] - 0.5 * eps[j]).abs() < 1e-9));
+        let (p2, v2) = Dynamics::AdditiveAr1(0.5).step(&ssm, &p0, &eps, &eps).unwrap();
+        assert!(
+            (0..kind.dof()).all(|j| (p2[j] - (p0[j] + 2.0 * eps[j])).abs() < 1e-12 && (v2[j] - eps[j]).abs() < 1e-12)
+        );
+    }
+    // Means: circular for the isometry angle, the Lie mean for SL3 recovers a common state.
+    let iso = Ssm::unit(SsmKind::Isometry);
+    let a = [0.0, 0.0, 3.1, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let b = [0.0, 0.0, -3.1, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let m = weighted_mean(&iso, &[a, b], &[1.0, 1.0]).unwrap();
+    assert!((m[2].abs() - std::f64::consts::PI).abs() < 1e-9, "{m:?}");
+    let c = random_params(SsmKind::Sl3, &mut rng);
+    let m = weighted_mean(&sl3, &[c, c, c], &[0.2, 0.3, 0.5]).unwrap();
+    assert!((0..8).all(|j| (m[j] - c[j]).abs() < 1e-9));
+    assert!(weighted_mean(&sl3, &[c], &[0.0]).is_err());
+    assert_eq!(super::sampler::max_weight(&[a, b], &[0.2, 0.8]).unwrap(), b);
+    assert_eq!(characteristic_points(SsmKind::Affine, &Quad::UNIT_SQUARE).len(), 3);
+}
