@@ -4,14 +4,16 @@
 //! * `iclk_step/<kernel>/<simd|scalar>`: each kernel of that sequence alone (its share);
 //! * `iclk_frame/50x50`: one full tracker update on a synthetic frame (reset to the initial box
 //!   first, so every sample does the same work);
+//! * `iclk_frame_ssm/<ssm>`: one update at 50×50 for every SSM, on a σ = 4 frame of that SSM's
+//!   own kind of motion;
 //! * `batch_1000/threads_<k>`: one update of a batch of 1000 trackers on a rayon pool of k threads.
 use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use regtrack::geometry::mat3_from_rows;
-use regtrack::synth::{default_box, generate, warp_image};
-use regtrack::{Quad, Tracker, TrackerBatch, TrackerConfig};
+use regtrack::synth::{default_box, generate, generate_motion, warp_image};
+use regtrack::{Quad, SsmKind, Tracker, TrackerBatch, TrackerConfig};
 use regtrack_bench::{IterationBuffers, IterationData};
 use regtrack_e2e::{fixture, frame};
 use regtrack_kernels::{reduce, residual, sample, warp, Accum};
@@ -87,6 +89,26 @@ fn full_frame(c: &mut Criterion) {
     });
 }
 
+fn ssm_frames(c: &mut Criterion) {
+    let src = fixture("camera.png");
+    let object = default_box(src.width(), src.height());
+    let mut g = c.benchmark_group("iclk_frame_ssm");
+    for kind in SsmKind::ALL {
+        let seq = generate_motion(&src, &object, kind, 4.0, 2, 11).expect("synthetic frame");
+        let (f0, f1) = (frame(&seq.frames[0]), frame(&seq.frames[1]));
+        let mut t =
+            Tracker::new(TrackerConfig { ssm: kind, par: regtrack::Par::Seq, ..Default::default() }).expect("tracker");
+        t.initialize(&f0, &object).expect("init");
+        g.bench_function(kind.name(), |b| {
+            b.iter(|| {
+                t.reset().expect("reset");
+                black_box(t.update(&f1).expect("update"))
+            })
+        });
+    }
+    g.finish();
+}
+
 fn batch(c: &mut Criterion) {
     let src = fixture("gravel.png");
     let f0 = frame(&src);
@@ -113,5 +135,5 @@ fn batch(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group! { name = benches; config = config(); targets = iteration, full_frame, batch }
+criterion_group! { name = benches; config = config(); targets = iteration, full_frame, ssm_frames, batch }
 criterion_main!(benches);

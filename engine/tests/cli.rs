@@ -175,3 +175,52 @@ fn malformed_init_argument_is_a_usage_error() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("expected 8 comma-separated numbers"));
 }
+
+#[test]
+fn every_ssm_is_selectable_on_the_command_line() {
+    let dir = temp("ssms");
+    let seq = synth_seq(&dir, "3");
+    let gt = seq.join("groundtruth.txt");
+    for ssm in ["translation", "isometry", "similitude", "affine", "homography", "sl3", "cbh", "ist", "ast"] {
+        let out = dir.join(format!("{ssm}.txt"));
+        let o = regtrack(
+            &[
+                "track",
+                seq.to_str().unwrap(),
+                "--gt",
+                gt.to_str().unwrap(),
+                "--ssm",
+                ssm,
+                "--out",
+                out.to_str().unwrap(),
+                "--json",
+            ],
+            &dir,
+        );
+        assert!(o.status.success(), "{ssm}: {}", String::from_utf8_lossy(&o.stderr));
+        let j: serde_json::Value = serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap();
+        assert_eq!(j["config"]["ssm"], ssm);
+    }
+    let o = regtrack(
+        &["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--ssm", "spline", "--out", "x.txt"],
+        &dir,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("expected one of"));
+}
+
+#[test]
+fn synth_low_dof_motion() {
+    let dir = temp("motion");
+    let seq = dir.join("seq");
+    let o = regtrack(
+        &["synth", &fixture("coins.png"), seq.to_str().unwrap(), "--motion", "similitude", "--frames", "3"],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("similitude motion"));
+    let rows = regtrack::io::read_corners(seq.join("groundtruth.txt"), false).unwrap();
+    // A similitude keeps the box a square-cornered rectangle up to rotation: equal diagonals.
+    let q = rows[2].corners.unwrap().0;
+    assert!((q[0].distance(q[2]) - q[1].distance(q[3])).abs() < 1e-4);
+}
