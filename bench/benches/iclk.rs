@@ -6,6 +6,8 @@
 //!   first, so every sample does the same work);
 //! * `iclk_frame_ssm/<ssm>`: one update at 50×50 for every SSM, on a σ = 4 frame of that SSM's
 //!   own kind of motion;
+//! * `am_iteration/<am>`: one ICLK iteration (a tracker with `max_iters = 1`) at 50×50 per
+//!   appearance model, throughput in pixels;
 //! * `batch_1000/threads_<k>`: one update of a batch of 1000 trackers on a rayon pool of k threads.
 use std::hint::black_box;
 use std::time::Duration;
@@ -13,7 +15,7 @@ use std::time::Duration;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use regtrack::geometry::mat3_from_rows;
 use regtrack::synth::{default_box, generate, generate_motion, warp_image};
-use regtrack::{Quad, SsmKind, Tracker, TrackerBatch, TrackerConfig};
+use regtrack::{AmKind, Quad, SsmKind, Tracker, TrackerBatch, TrackerConfig};
 use regtrack_bench::{IterationBuffers, IterationData};
 use regtrack_e2e::{fixture, frame};
 use regtrack_kernels::{reduce, residual, sample, warp, Accum};
@@ -109,6 +111,27 @@ fn ssm_frames(c: &mut Criterion) {
     g.finish();
 }
 
+fn am_iterations(c: &mut Criterion) {
+    let src = fixture("camera.png");
+    let object = default_box(src.width(), src.height());
+    let seq = generate(&src, &object, 4.0, 2, 7).expect("synthetic frame");
+    let (f0, f1) = (frame(&seq.frames[0]), frame(&seq.frames[1]));
+    let mut g = c.benchmark_group("am_iteration");
+    g.throughput(Throughput::Elements(2500));
+    for am in [AmKind::Ssd, AmKind::Zncc, AmKind::Ncc] {
+        let cfg = TrackerConfig { am, max_iters: 1, par: regtrack::Par::Seq, ..Default::default() };
+        let mut t = Tracker::new(cfg).expect("tracker");
+        t.initialize(&f0, &object).expect("init");
+        g.bench_function(am.name(), |b| {
+            b.iter(|| {
+                t.reset().expect("reset");
+                black_box(t.update(&f1).expect("update"))
+            })
+        });
+    }
+    g.finish();
+}
+
 fn batch(c: &mut Criterion) {
     let src = fixture("gravel.png");
     let f0 = frame(&src);
@@ -135,5 +158,5 @@ fn batch(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group! { name = benches; config = config(); targets = iteration, full_frame, ssm_frames, batch }
+criterion_group! { name = benches; config = config(); targets = iteration, full_frame, ssm_frames, am_iterations, batch }
 criterion_main!(benches);

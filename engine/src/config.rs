@@ -3,6 +3,7 @@
 use std::fmt;
 use std::str::FromStr;
 
+pub use crate::am::AmKind;
 use crate::error::{Error, Result};
 use crate::ssm::SsmKind;
 
@@ -12,13 +13,6 @@ pub enum SmKind {
     /// Inverse compositional Lucas-Kanade (thesis §4.1, Eq. 4.7, 4.20; Alg. 1), Gauss-Newton
     /// with the Hessian computed once from the template.
     Iclk,
-}
-
-/// Appearance models (thesis Ch. 5).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum AmKind {
-    /// Sum of squared differences, `f = −½‖I_t − I_0‖²` (thesis §5.1.1).
-    Ssd,
 }
 
 macro_rules! named_enum {
@@ -46,7 +40,6 @@ macro_rules! named_enum {
     };
 }
 named_enum!(SmKind, "search method", [SmKind::Iclk => "iclk" | "ic"]);
-named_enum!(AmKind, "appearance model", [AmKind::Ssd => "ssd"]);
 
 /// How a batch spreads its trackers over threads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]

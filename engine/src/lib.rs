@@ -15,6 +15,7 @@
 //! Implemented so far: ICLK × SSD × {translation, homography}.
 #![deny(missing_docs)]
 
+pub mod am;
 pub mod batch;
 pub mod config;
 pub mod draw;

@@ -224,3 +224,26 @@ fn synth_low_dof_motion() {
     let q = rows[2].corners.unwrap().0;
     assert!((q[0].distance(q[2]) - q[1].distance(q[3])).abs() < 1e-4);
 }
+
+#[test]
+fn appearance_models_on_the_command_line() {
+    let dir = temp("ams");
+    let seq = synth_seq(&dir, "3");
+    let gt = seq.join("groundtruth.txt");
+    for am in ["ssd", "ncc", "zncc"] {
+        let o = regtrack(
+            &["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--am", am, "--out", "x.txt", "--json"],
+            &dir,
+        );
+        assert!(o.status.success(), "{am}: {}", String::from_utf8_lossy(&o.stderr));
+        let j: serde_json::Value = serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap();
+        assert_eq!(j["config"]["am"], am);
+        assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "{am}");
+    }
+    // SAD has no derivatives: a clear configuration error, not a panic.
+    let o = regtrack(
+        &["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--am", "sad", "--out", "x.txt"],
+        &dir,
+    );
+    assert_clean_error(&o, &["sad has no derivatives", "iclk"]);
+}

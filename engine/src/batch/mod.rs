@@ -47,6 +47,8 @@ pub enum Failure {
     LeftImage,
     /// A step or the corners became NaN or infinite.
     NonFinite,
+    /// The current patch has no contrast, so the normalised models are undefined.
+    Flat,
     /// The quad became degenerate (collinear, self-intersecting or concave corners).
     Degenerate,
     /// Within one frame the corners moved farther than the image diagonal, or an edge of the
@@ -119,6 +121,12 @@ impl TrackerBatch {
     /// An empty batch with room for `capacity` trackers before its arena grows.
     pub fn with_capacity(cfg: TrackerConfig, capacity: usize) -> Result<Self> {
         cfg.validate()?;
+        if !crate::am::Am::new(cfg.am).is_differentiable() {
+            return Err(Error::Config(format!(
+                "{} has no derivatives, so it cannot be used with the gradient-descent search method {}",
+                cfg.am, cfg.sm
+            )));
+        }
         let grid = SamplingGrid::new(cfg.res_x, cfg.res_y)?;
         let layout = Layout { n: grid.len(), n_pad: grid.padded_len(), dof: cfg.ssm.dof() };
         let mut b = Self {
@@ -199,7 +207,7 @@ impl TrackerBatch {
         let slot = *self.free.last().expect("grown above");
         let bl = self.layout.block_len();
         let block = &mut self.blocks[slot as usize * bl..(slot as usize + 1) * bl];
-        let hessian = match self.cfg.sm {
+        let (hessian, template_stats) = match self.cfg.sm {
             SmKind::Iclk => iclk::init_template(
                 self.layout.split(block),
                 &self.layout,
@@ -207,6 +215,7 @@ impl TrackerBatch {
                 frame,
                 &geom,
                 &ssm,
+                self.cfg.am,
                 &mut self.dw_scratch,
             )?,
         };
@@ -221,6 +230,7 @@ impl TrackerBatch {
         st.warp = DMat3::IDENTITY;
         st.frame_start_warp = DMat3::IDENTITY;
         st.hessian = Some(hessian);
+        st.template_stats = template_stats;
         st.running = false;
         st.result = TrackResult { corners: *corners, status: TrackStatus::Initialized, iterations: 0 };
         self.live += 1;
@@ -327,6 +337,8 @@ impl FrameCtx<'_> {
                 &self.img,
                 &m,
                 hessian,
+                &st.template_stats,
+                self.cfg.am,
                 self.min_valid,
             ),
         };

@@ -22,8 +22,10 @@ pub(crate) struct SlotState {
     pub frame_start_warp: DMat3,
     /// The SSM bound to this tracker's template-frame corners.
     pub ssm: Ssm,
-    /// Cholesky factor of the Gauss-Newton Hessian over all template pixels.
+    /// Cholesky factor of `−H_self` over all template pixels.
     pub hessian: Option<Cholesky>,
+    /// Template mean and centred norm (the correlation AMs).
+    pub template_stats: crate::sm::iclk::TemplateStats,
     /// Still iterating in the current frame.
     pub running: bool,
     /// Output of the last update.
@@ -42,6 +44,7 @@ impl SlotState {
             frame_start_warp: DMat3::IDENTITY,
             ssm: Ssm::unit(SsmKind::Translation),
             hessian: None,
+            template_stats: Default::default(),
             running: false,
             result: TrackResult { corners: Quad::UNIT_SQUARE, status: TrackStatus::Initialized, iterations: 0 },
         }

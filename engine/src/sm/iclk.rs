@@ -1,5 +1,8 @@
 //! Inverse compositional Lucas-Kanade, ICLK (thesis §4.1.1 Eq. 4.7, §4.1.3 Eq. 4.20, Alg. 1),
-//! with SSD and the Gauss-Newton (= self) Hessian computed once from the template (§4.1.2).
+//! with the self Hessian computed once from the template (§4.1.2), for every differentiable
+//! appearance model. Shown here for SSD; NCC and ZNCC replace the residual by
+//! `∂f/∂I_0 = (î_t − f î_0)/c` and `sdᵀsd` by `−H_self = J̃ᵀJ̃ − (J̃ᵀî_0)(î_0ᵀJ̃)`,
+//! `J̃ = P_c sd / c` (spec §5; ZNCC = `P (NCC − 1)` gives the same step).
 //!
 //! Template time (once per tracker):
 //! ```text
@@ -15,7 +18,8 @@
 //! ```
 use glam::DMat3;
 use regtrack_kernels::{
-    reduce::{jtj, jtr},
+    lincomb::lincomb,
+    reduce::{dot, dot_weighted, jtj, jtr},
     residual::residual,
     sample::{sample_bilinear, sample_gradient},
     sd::steepest_descent,
@@ -24,6 +28,7 @@ use regtrack_kernels::{
     Accum, ImageView,
 };
 
+use crate::am::AmKind;
 use crate::batch::layout::{Lanes, Layout};
 use crate::batch::Failure;
 use crate::error::{Error, Result};
@@ -47,8 +52,16 @@ pub(crate) struct TemplateGeometry {
     pub frame_scale: f64,
 }
 
+/// Template statistics over all template pixels: mean and centred norm `‖I_0 − μ_0‖`.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct TemplateStats {
+    pub mean: f64,
+    pub norm: f64,
+}
+
 /// Fills the template lanes (`i0`, `sd`) of a tracker block and returns the Cholesky factor of
-/// its Hessian. `dw` is scratch of `2 · S · n_pad` values.
+/// `−H_self` and the template statistics. `dw` is scratch of `2 · S · n_pad` values.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn init_template(
     lanes: Lanes<'_>,
     layout: &Layout,
@@ -56,8 +69,9 @@ pub(crate) fn init_template(
     frame: &Frame,
     geom: &TemplateGeometry,
     ssm: &Ssm,
+    am: AmKind,
     dw: &mut [f32],
-) -> Result<Cholesky> {
+) -> Result<(Cholesky, TemplateStats)> {
     let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd } = lanes;
     let (n, np, dof) = (layout.n, layout.n_pad, layout.dof);
     let img = frame.image().view();
@@ -92,10 +106,41 @@ pub(crate) fn init_template(
     if stats.variance < MIN_TEMPLATE_VARIANCE {
         return Err(Error::Textureless(format!("the template has intensity variance {:.3e}", stats.variance)));
     }
+    let tstats = TemplateStats { mean: stats.mean, norm: (stats.variance * stats.weight).sqrt() };
+    let chol = neg_self_hessian(am, sd, i0, valid, dof, &tstats)
+        .ok_or_else(|| Error::Textureless(format!("the {}+{} Hessian of the template is singular", am, ssm.kind())))?;
+    Ok((chol, tstats))
+}
+
+/// The Cholesky factor of `−H_self` over the pixels weighted by `valid`, with template
+/// statistics `t` over those same pixels.
+fn neg_self_hessian(
+    am: AmKind,
+    sd: &[f32],
+    i0: &[f32],
+    valid: &[f32],
+    dof: usize,
+    t: &TemplateStats,
+) -> Option<Cholesky> {
+    let np = valid.len();
     let mut h = [0.0f64; 64];
     jtj(&mut h[..dof * dof], dof, sd, valid, Accum::Replace);
+    if matches!(am, AmKind::Ncc | AmKind::Zncc) {
+        // −H_self = (A − s sᵀ/W − û ûᵀ) / c², A = sdᵀ W sd, s = sdᵀ w, û = sdᵀ (w ⊙ (I_0 − μ_0)) / c.
+        let w: f64 = valid.iter().map(|&v| v as f64).sum();
+        let (mut s, mut u) = ([0.0f64; 8], [0.0f64; 8]);
+        jtr(&mut s[..dof], sd, valid, Accum::Replace);
+        for j in 0..dof {
+            u[j] = (dot_weighted(&sd[j * np..(j + 1) * np], i0, valid) - t.mean * s[j]) / t.norm;
+        }
+        let c2 = t.norm * t.norm;
+        for a in 0..dof {
+            for b in 0..dof {
+                h[a * dof + b] = (h[a * dof + b] - s[a] * s[b] / w - u[a] * u[b]) / c2;
+            }
+        }
+    }
     Cholesky::new(&h[..dof * dof], dof, RCOND)
-        .ok_or_else(|| Error::Textureless(format!("the {} Hessian of the template is singular", ssm.kind())))
 }
 
 /// One ICLK iteration on one tracker block at the grid → image matrix `m`. Returns `Δp`
@@ -108,6 +153,8 @@ pub(crate) fn iteration(
     img: &ImageView<'_>,
     m: &DMat3,
     hessian: &Cholesky,
+    tstats: &TemplateStats,
+    am: AmKind,
     min_valid: usize,
 ) -> std::result::Result<[f64; 8], Failure> {
     let Lanes { xs, ys, it, valid, i0, r, sd, .. } = lanes;
@@ -117,15 +164,43 @@ pub(crate) fn iteration(
     if count < min_valid {
         return Err(Failure::LeftImage);
     }
-    residual(r, it, i0, valid);
+    let full = count == layout.n;
+    // Template statistics over the pixels still inside the image.
+    let t = if full || am == AmKind::Ssd {
+        *tstats
+    } else {
+        let s = patch_stats(i0, valid);
+        TemplateStats { mean: s.mean, norm: (s.variance * s.weight).sqrt() }
+    };
+    // g = ∂f/∂I_0 (masked); the AMs' gradients are all affine combinations of I_t and I_0.
+    let g: &[f32] = match am {
+        AmKind::Ssd => {
+            residual(r, it, i0, valid);
+            r
+        }
+        AmKind::Ncc | AmKind::Zncc => {
+            let st = patch_stats(it, valid);
+            let b = (st.variance * st.weight).sqrt();
+            if b.is_nan() || b <= 1e-6 * (1.0 + st.mean.abs()) || t.norm <= 0.0 {
+                return Err(Failure::Flat);
+            }
+            // r = valid ⊙ (I_t − μ_t); f = rᵀ(I_0 − μ_0) / (b c).
+            lincomb(r, 1.0, it, 0.0, i0, -st.mean as f32, valid);
+            let cov = dot(r, i0) - t.mean * dot(r, valid);
+            let (c, f) = (t.norm, cov / (b * t.norm));
+            // ∂f/∂I_0 = (I_t − μ_t)/(b c) − f (I_0 − μ_0)/c², written into the `it` lane.
+            let (ka, kb) = ((1.0 / (b * c)) as f32, (-f / (c * c)) as f32);
+            lincomb(it, ka, r, kb, i0, (f * t.mean / (c * c)) as f32, valid);
+            it
+        }
+        AmKind::Sad => unreachable!("rejected when the batch is built"),
+    };
     let mut dp = [0.0f64; 8];
-    jtr(&mut dp[..dof], sd, r, Accum::Replace);
-    if count == layout.n {
+    jtr(&mut dp[..dof], sd, g, Accum::Replace);
+    if full {
         hessian.solve_in_place(&mut dp[..dof]);
     } else {
-        let mut h = [0.0f64; 64];
-        jtj(&mut h[..dof * dof], dof, sd, valid, Accum::Replace);
-        let c = Cholesky::new(&h[..dof * dof], dof, RCOND).ok_or(Failure::LeftImage)?;
+        let c = neg_self_hessian(am, sd, i0, valid, dof, &t).ok_or(Failure::LeftImage)?;
         c.solve_in_place(&mut dp[..dof]);
     }
     if dp[..dof].iter().all(|v| v.is_finite()) {
@@ -172,7 +247,7 @@ mod tests {
             let norm = isotropic_normalization(&quad);
             let geom = TemplateGeometry { grid_to_image: b0, grid_to_frame: norm * b0, frame_scale: norm.x_axis.x };
             let ssm = Ssm::new(kind, &Quad(quad.0.map(|c| crate::geometry::project(&norm, c)))).unwrap();
-            init_template(layout.split(&mut block), &layout, &grid, &frame, &geom, &ssm, &mut dw).unwrap();
+            init_template(layout.split(&mut block), &layout, &grid, &frame, &geom, &ssm, AmKind::Ssd, &mut dw).unwrap();
             let sd = layout.split(&mut block).sd.to_vec();
             let np = layout.n_pad;
             let sample = |p: &[f64]| {
@@ -197,6 +272,83 @@ mod tests {
                     assert!(
                         (fd - an).abs() < 0.01 * scale as f64,
                         "{kind} p{j} pixel {k}: fd {fd} vs analytic {an} (scale {scale})"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod am_tests {
+    use super::*;
+    use crate::am::Am;
+    use crate::geometry::{homography_from_quads, isotropic_normalization, mat3_from_rows, solve_in_place, Quad};
+    use crate::image::{BorderPolicy, Plane};
+    use regtrack_kernels::pad_to_lanes;
+
+    /// One kernel-path ICLK iteration equals the f64 reference step
+    /// `Δp = (−H_self)⁻¹ (∂f/∂I_0 · sd)` of the same AM on the same sampled patches.
+    #[test]
+    fn kernel_path_step_matches_the_reference_am() {
+        let img = Plane::from_fn(160, 140, |x, y| {
+            let (x, y) = (x as f32, y as f32);
+            128.0 + 60.0 * (x / 9.0).sin() * (y / 13.0).cos() + 30.0 * ((x + 2.0 * y) / 17.0).sin()
+        });
+        let frame = Frame::from_smoothed(img, BorderPolicy::Replicate);
+        let grid = SamplingGrid::new(20, 17).unwrap();
+        for (quad, moved) in [
+            // Fully inside.
+            (Quad::from_rect(40.0, 35.0, 70.0, 60.0), [1.02, 0.01, 1.3, -0.01, 0.99, -0.8]),
+            // Partly pushed out of the image by the current warp (masked path).
+            (Quad::from_rect(85.0, 70.0, 70.0, 65.0), [1.0, 0.0, 12.0, 0.0, 1.0, 9.0]),
+        ] {
+            for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Zncc] {
+                let kind = crate::ssm::SsmKind::Affine;
+                let layout = Layout { n: grid.len(), n_pad: pad_to_lanes(grid.len()), dof: kind.dof() };
+                let mut block = vec![0.0f32; layout.block_len()];
+                let mut dw = vec![0.0f32; 2 * layout.dof * layout.n_pad];
+                let b0 = homography_from_quads(&Quad::UNIT_SQUARE, &quad).unwrap();
+                let norm = isotropic_normalization(&quad);
+                let geom = TemplateGeometry { grid_to_image: b0, grid_to_frame: norm * b0, frame_scale: norm.x_axis.x };
+                let ssm = Ssm::new(kind, &Quad(quad.0.map(|c| crate::geometry::project(&norm, c)))).unwrap();
+                let (chol, ts) =
+                    init_template(layout.split(&mut block), &layout, &grid, &frame, &geom, &ssm, am, &mut dw).unwrap();
+                let m =
+                    mat3_from_rows([moved[0], moved[1], moved[2], moved[3], moved[4], moved[5], 0.0, 0.0, 1.0]) * b0;
+                let dp =
+                    iteration(layout.split(&mut block), &layout, &grid, &frame.image().view(), &m, &chol, &ts, am, 10)
+                        .unwrap_or_else(|e| panic!("{am} {quad}: {e:?}"));
+                // Reference on the pixels inside the image.
+                let l = layout.split(&mut block);
+                let (n, np, dof) = (layout.n, layout.n_pad, layout.dof);
+                let keep: Vec<usize> = (0..n).filter(|&k| l.valid[k] > 0.0).collect();
+                let p = keep.len();
+                let i0: Vec<f64> = keep.iter().map(|&k| l.i0[k] as f64).collect();
+                let mut it = vec![0.0f32; np];
+                let mut mask = vec![0.0f32; np];
+                regtrack_kernels::sample::sample_bilinear_scalar(&mut it, &mut mask, &frame.image().view(), l.xs, l.ys);
+                let it: Vec<f64> = keep.iter().map(|&k| it[k] as f64).collect();
+                let sd: Vec<f64> = (0..dof)
+                    .flat_map(|j| keep.iter().map(move |&k| (j, k)))
+                    .map(|(j, k)| l.sd[j * np + k] as f64)
+                    .collect();
+                let a = Am::new(am);
+                let mut g = vec![0.0; p];
+                a.df_di0(&i0, &it, &mut g).unwrap();
+                let mut jac = vec![0.0; dof];
+                Am::jacobian(&g, &sd, dof, &mut jac);
+                let mut h = vec![0.0; dof * dof];
+                a.self_hessian(&i0, &sd, dof, &mut h).unwrap();
+                let mut neg: Vec<f64> = h.iter().map(|v| -v).collect();
+                assert!(solve_in_place(&mut neg, &mut jac, dof));
+                let scale = jac.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                for j in 0..dof {
+                    assert!(
+                        (dp[j] - jac[j]).abs() < 2e-3 * scale,
+                        "{am} ({p} of {n} px) dp[{j}]: kernels {} vs reference {}",
+                        dp[j],
+                        jac[j]
                     );
                 }
             }

@@ -1,0 +1,70 @@
+//! The appearance-model catalogue and the models' constants (thesis Table 8.4, §8.3).
+use std::fmt;
+use std::str::FromStr;
+
+/// Appearance models.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum AmKind {
+    /// Sum of squared differences, `f = −½‖I_t − I_0‖²` (§5.1.1).
+    Ssd,
+    /// Sum of absolute differences, `f = −Σ|I_t − I_0|` (MTF; no derivatives: stochastic SMs).
+    Sad,
+    /// Zero-mean normalised cross-correlation as an L2 model, `f = −½‖Î_t − Î_0‖²` with
+    /// `Î = (I − μ)/σ` (§5.1.5); `f = P (NCC − 1)`.
+    Zncc,
+    /// Normalised cross-correlation, `f = î_0 · î_t ∈ [−1, 1]` (§5.2.1).
+    Ncc,
+}
+
+impl AmKind {
+    /// Every model.
+    pub const ALL: [AmKind; 4] = [AmKind::Ssd, AmKind::Sad, AmKind::Zncc, AmKind::Ncc];
+
+    /// The name used on the command line and in configs.
+    pub const fn name(self) -> &'static str {
+        match self {
+            AmKind::Ssd => "ssd",
+            AmKind::Sad => "sad",
+            AmKind::Zncc => "zncc",
+            AmKind::Ncc => "ncc",
+        }
+    }
+}
+
+/// Constants of an appearance model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AmParams {
+    /// `α` of the likelihood (Table 8.4).
+    pub likelihood_alpha: f64,
+    /// `β` of the likelihood (Table 8.4).
+    pub likelihood_beta: f64,
+}
+
+impl AmParams {
+    /// The thesis constants: Table 8.4 (`α`: SSD 5, NCC 50, ZNCC 50; `β` 0). SAD is not in the
+    /// table; it gets `α = 1`.
+    pub fn thesis(kind: AmKind) -> Self {
+        let likelihood_alpha = match kind {
+            AmKind::Ssd => 5.0,
+            AmKind::Sad => 1.0,
+            AmKind::Zncc | AmKind::Ncc => 50.0,
+        };
+        Self { likelihood_alpha, likelihood_beta: 0.0 }
+    }
+}
+
+impl fmt::Display for AmKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for AmKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        AmKind::ALL.into_iter().find(|k| k.name().eq_ignore_ascii_case(s)).ok_or_else(|| {
+            let names: Vec<&str> = AmKind::ALL.iter().map(|k| k.name()).collect();
+            format!("unknown appearance model '{s}' (expected one of: {})", names.join(", "))
+        })
+    }
+}

@@ -1,0 +1,255 @@
+//! Appearance models (thesis Ch. 5): the similarity `f(I_0, I_t)` that a tracker maximises,
+//! its pixel gradients and Hessians contracted with pixel Jacobians (thesis §4.1, Eq. 4.2-4.18),
+//! the particle-filter likelihood (§4.2.1.2, Table 8.4) and the nearest-neighbour distance
+//! feature (§7.2.3).
+//!
+//! [`Am`] is the `f64` reference implementation over plain pixel vectors: the specification and
+//! the test oracle. The batch engine computes the same quantities with the SIMD kernels
+//! (`crate::sm`), and tests compare the two.
+//!
+//! Conventions (spec §0): `f` is maximised; `∂f/∂I` are row vectors; a pixel Jacobian `J` is
+//! given as `S` planes of `P` values (`j[s*P + k] = ∂I_k/∂p_s`); p-space Hessians are `S×S`
+//! row-major and negative semidefinite near a maximum.
+mod kind;
+mod ncc;
+mod ssd;
+
+pub use kind::{AmKind, AmParams};
+
+use crate::error::{Error, Result};
+
+/// An appearance model with its constants.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Am {
+    /// Which model.
+    pub kind: AmKind,
+    /// Its constants.
+    pub params: AmParams,
+}
+
+fn check_pair(i0: &[f64], it: &[f64]) -> Result<usize> {
+    if i0.len() != it.len() || i0.is_empty() {
+        return Err(Error::Config(format!("patches of {} and {} pixels", i0.len(), it.len())));
+    }
+    if i0.iter().chain(it).any(|v| !v.is_finite()) {
+        return Err(Error::Config("a pixel value is not finite".into()));
+    }
+    Ok(i0.len())
+}
+
+fn check_jacobian(p: usize, j: &[f64], dof: usize) -> Result<()> {
+    if j.len() != p * dof || dof == 0 {
+        return Err(Error::Config(format!(
+            "a pixel Jacobian of {} values for {p} pixels and {dof} parameters",
+            j.len()
+        )));
+    }
+    Ok(())
+}
+
+impl Am {
+    /// `kind` with its thesis constants.
+    pub fn new(kind: AmKind) -> Self {
+        Self { kind, params: AmParams::thesis(kind) }
+    }
+
+    fn no_derivatives(&self) -> Error {
+        Error::Config(format!("{} has no derivatives; use it with the stochastic search methods", self.kind))
+    }
+
+    /// `f* = f(I, I)`, the maximum, for a patch of `p` pixels.
+    pub fn f_star(&self, _p: usize) -> f64 {
+        match self.kind {
+            AmKind::Ssd | AmKind::Sad | AmKind::Zncc => 0.0,
+            AmKind::Ncc => 1.0,
+        }
+    }
+
+    /// Whether `f(a, b) = f(b, a)`.
+    pub fn is_symmetric(&self) -> bool {
+        true
+    }
+
+    /// Whether the model has the derivatives gradient-descent search methods need.
+    pub fn is_differentiable(&self) -> bool {
+        self.kind != AmKind::Sad
+    }
+
+    /// The similarity `f(I_0, I_t)`.
+    pub fn similarity(&self, i0: &[f64], it: &[f64]) -> Result<f64> {
+        check_pair(i0, it)?;
+        Ok(match self.kind {
+            AmKind::Ssd => ssd::f(i0, it),
+            AmKind::Sad => -i0.iter().zip(it).map(|(a, b)| (a - b).abs()).sum::<f64>(),
+            AmKind::Ncc => ncc::Pair::new(i0, it)?.f,
+            AmKind::Zncc => it.len() as f64 * (ncc::Pair::new(i0, it)?.f - 1.0),
+        })
+    }
+
+    /// `∂f/∂I_t` into `out` (length `P`).
+    pub fn df_dit(&self, i0: &[f64], it: &[f64], out: &mut [f64]) -> Result<()> {
+        let p = check_pair(i0, it)?;
+        assert_eq!(out.len(), p, "df_dit: output length");
+        match self.kind {
+            AmKind::Ssd => ssd::df_dit(i0, it, out),
+            AmKind::Sad => return Err(self.no_derivatives()),
+            AmKind::Ncc | AmKind::Zncc => {
+                ncc::Pair::new(i0, it)?.df_dit(out);
+                self.zncc_scale(out, p);
+            }
+        }
+        Ok(())
+    }
+
+    /// `∂f/∂I_0` into `out` (length `P`).
+    pub fn df_di0(&self, i0: &[f64], it: &[f64], out: &mut [f64]) -> Result<()> {
+        // Every model here is symmetric: ∂f(I0, It)/∂I0 = ∂f(It, I0)/∂It.
+        self.df_dit(it, i0, out)
+    }
+
+    fn zncc_scale(&self, v: &mut [f64], p: usize) {
+        if self.kind == AmKind::Zncc {
+            v.iter_mut().for_each(|x| *x *= p as f64);
+        }
+    }
+
+    /// `Jᵀ (∂²f/∂I_t²) J` (first-order "current" Hessian, Eq. 4.13 form at the actual pair).
+    pub fn curr_hessian(&self, i0: &[f64], it: &[f64], j: &[f64], dof: usize, out: &mut [f64]) -> Result<()> {
+        let p = check_pair(i0, it)?;
+        check_jacobian(p, j, dof)?;
+        assert_eq!(out.len(), dof * dof, "curr_hessian: output size");
+        match self.kind {
+            AmKind::Ssd => ssd::neg_jtj(j, dof, p, out),
+            AmKind::Sad => return Err(self.no_derivatives()),
+            AmKind::Ncc | AmKind::Zncc => {
+                ncc::Pair::new(i0, it)?.hessian_t(j, dof, out);
+                self.zncc_scale(out, p);
+            }
+        }
+        Ok(())
+    }
+
+    /// `Jᵀ (∂²f/∂I_0²) J` (first-order "initial" Hessian, Eq. 4.12 form at the actual pair).
+    pub fn init_hessian(&self, i0: &[f64], it: &[f64], j: &[f64], dof: usize, out: &mut [f64]) -> Result<()> {
+        self.curr_hessian(it, i0, j, dof, out)
+    }
+
+    /// The self Hessian `Jᵀ ∂²f(I, I)/∂I² J` (Eq. 4.12/4.13): the Hessian at perfect alignment.
+    pub fn self_hessian(&self, i: &[f64], j: &[f64], dof: usize, out: &mut [f64]) -> Result<()> {
+        self.curr_hessian(i, i, j, dof, out)
+    }
+
+    /// Adds the second-order term `Σ_k (∂f/∂I_k) ∂²I_k/∂p²` to `out`, given the pixel gradient
+    /// `df_di` and the pixel Hessians `d2i[(a*dof + b)*P + k] = ∂²I_k/∂p_a∂p_b`.
+    pub fn add_second_order(&self, df_di: &[f64], d2i: &[f64], dof: usize, out: &mut [f64]) {
+        let p = df_di.len();
+        assert!(d2i.len() == dof * dof * p && out.len() == dof * dof, "add_second_order: sizes");
+        for ab in 0..dof * dof {
+            out[ab] += (0..p).map(|k| df_di[k] * d2i[ab * p + k]).sum::<f64>();
+        }
+    }
+
+    /// `∂f/∂p = (∂f/∂I) J` (Eq. 4.2) into `out` (length `dof`).
+    pub fn jacobian(df_di: &[f64], j: &[f64], dof: usize, out: &mut [f64]) {
+        let p = df_di.len();
+        assert!(j.len() == dof * p && out.len() == dof, "jacobian: sizes");
+        for s in 0..dof {
+            out[s] = (0..p).map(|k| df_di[k] * j[s * p + k]).sum();
+        }
+    }
+
+    /// The ESM Jacobian `∂f/∂I_t J_t − ∂f/∂I_0 J_0` (Eq. 4.10).
+    pub fn difference_of_jacobians(
+        &self,
+        i0: &[f64],
+        it: &[f64],
+        j0: &[f64],
+        jt: &[f64],
+        dof: usize,
+        out: &mut [f64],
+    ) -> Result<()> {
+        let p = check_pair(i0, it)?;
+        let (mut gt, mut g0) = (vec![0.0; p], vec![0.0; p]);
+        self.df_dit(i0, it, &mut gt)?;
+        self.df_di0(i0, it, &mut g0)?;
+        let (mut a, mut b) = (vec![0.0; dof], vec![0.0; dof]);
+        Self::jacobian(&gt, jt, dof, &mut a);
+        Self::jacobian(&g0, j0, dof, &mut b);
+        out.iter_mut().zip(a.iter().zip(&b)).for_each(|(o, (x, y))| *o = x - y);
+        Ok(())
+    }
+
+    /// The ESM Hessian `H_self(I_0, J_0) + H_self(I_t, J_t)` (Eq. 4.18).
+    pub fn sum_of_self_hessians(
+        &self,
+        i0: &[f64],
+        it: &[f64],
+        j0: &[f64],
+        jt: &[f64],
+        dof: usize,
+        out: &mut [f64],
+    ) -> Result<()> {
+        let mut h = vec![0.0; dof * dof];
+        self.self_hessian(i0, j0, dof, out)?;
+        self.self_hessian(it, jt, dof, &mut h)?;
+        out.iter_mut().zip(&h).for_each(|(o, v)| *o += v);
+        Ok(())
+    }
+
+    /// The particle-filter likelihood `L_f ∈ [0, 1]` of a similarity value `f` over `p` pixels,
+    /// in the per-model form MTF uses (spec §11) with the Table 8.4 constants.
+    pub fn likelihood(&self, f: f64, p: usize) -> f64 {
+        let (a, n) = (self.params.likelihood_alpha, p.max(1) as f64);
+        let l = match self.kind {
+            AmKind::Ssd => (-a * (-f / n).max(0.0).sqrt()).exp(),
+            AmKind::Sad => (-a * (-f / n).max(0.0)).exp(),
+            // f = P(NCC − 1): exp(−2α(1 − NCC)) = exp(2α f / P).
+            AmKind::Zncc => (2.0 * a * f / n).exp(),
+            AmKind::Ncc => {
+                if f <= 0.0 {
+                    0.0
+                } else {
+                    (-a * (1.0 / f - 1.0).powi(2)).exp()
+                }
+            }
+        };
+        if l.is_finite() {
+            l.clamp(0.0, 1.0)
+        } else {
+            0.0
+        }
+    }
+
+    /// Length of the nearest-neighbour distance feature of a `p`-pixel patch.
+    pub fn dist_feature_len(&self, p: usize) -> usize {
+        p
+    }
+
+    /// The distance feature `D(I)` (spec §1: as much work as possible goes here).
+    pub fn dist_feature(&self, i: &[f64], out: &mut [f64]) -> Result<()> {
+        assert_eq!(out.len(), i.len(), "dist_feature: output length");
+        check_pair(i, i)?;
+        match self.kind {
+            AmKind::Ssd | AmKind::Sad => out.copy_from_slice(i),
+            AmKind::Ncc | AmKind::Zncc => {
+                let (mean, norm) = ncc::centre(i)?;
+                let s = if self.kind == AmKind::Ncc { 1.0 / norm } else { (i.len() as f64).sqrt() / norm };
+                out.iter_mut().zip(i).for_each(|(o, v)| *o = (v - mean) * s);
+            }
+        }
+        Ok(())
+    }
+
+    /// The cheap distance between two features, a dissimilarity (`≈ −f` up to constants).
+    pub fn distance(&self, a: &[f64], b: &[f64]) -> f64 {
+        let it = a.iter().zip(b);
+        match self.kind {
+            AmKind::Ssd | AmKind::Zncc => it.map(|(x, y)| (x - y) * (x - y)).sum(),
+            AmKind::Sad => it.map(|(x, y)| (x - y).abs()).sum(),
+            AmKind::Ncc => -it.map(|(x, y)| x * y).sum::<f64>(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

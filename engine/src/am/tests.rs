@@ -1,0 +1,253 @@
+//! AM tests on random patches (spec §17 test plan): derivatives against central differences,
+//! maxima, invariances, negative semidefinite self Hessians, likelihoods and features.
+use super::*;
+use crate::rng::{gaussian, seeded, uniform, Rng};
+
+const P: usize = 25;
+
+fn patch(rng: &mut Rng) -> Vec<f64> {
+    (0..P).map(|_| 40.0 + 170.0 * uniform(rng)).collect()
+}
+
+fn near(base: &[f64], rng: &mut Rng, s: f64) -> Vec<f64> {
+    base.iter().map(|v| v + s * gaussian(rng)).collect()
+}
+
+fn differentiable() -> Vec<Am> {
+    AmKind::ALL.into_iter().map(Am::new).filter(|a| a.is_differentiable()).collect()
+}
+
+fn close(a: f64, b: f64, scale: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol * scale.max(1e-12)
+}
+
+#[test]
+fn pixel_gradients_match_central_differences() {
+    let mut rng = seeded(1);
+    for am in differentiable() {
+        for _ in 0..5 {
+            let i0 = patch(&mut rng);
+            let it = near(&i0, &mut rng, 20.0);
+            let (mut gt, mut g0) = (vec![0.0; P], vec![0.0; P]);
+            am.df_dit(&i0, &it, &mut gt).unwrap();
+            am.df_di0(&i0, &it, &mut g0).unwrap();
+            let scale = gt.iter().chain(&g0).fold(0.0f64, |m, v| m.max(v.abs()));
+            let h = 1e-4;
+            for k in 0..P {
+                let (mut a, mut b) = (it.clone(), it.clone());
+                a[k] += h;
+                b[k] -= h;
+                let fd = (am.similarity(&i0, &a).unwrap() - am.similarity(&i0, &b).unwrap()) / (2.0 * h);
+                assert!(close(gt[k], fd, scale, 1e-4), "{} df/dIt[{k}]: {} vs fd {fd}", am.kind, gt[k]);
+                let (mut a, mut b) = (i0.clone(), i0.clone());
+                a[k] += h;
+                b[k] -= h;
+                let fd = (am.similarity(&a, &it).unwrap() - am.similarity(&b, &it).unwrap()) / (2.0 * h);
+                assert!(close(g0[k], fd, scale, 1e-4), "{} df/dI0[{k}]: {} vs fd {fd}", am.kind, g0[k]);
+            }
+        }
+    }
+}
+
+/// f along `I(p) = I + J p + ½ pᵀ K p` (per pixel).
+fn along(i: &[f64], j: &[f64], k2: Option<&[f64]>, dof: usize, p: &[f64]) -> Vec<f64> {
+    (0..P)
+        .map(|k| {
+            let lin: f64 = (0..dof).map(|s| j[s * P + k] * p[s]).sum();
+            let quad: f64 = k2.map_or(0.0, |q| {
+                (0..dof)
+                    .flat_map(|a| (0..dof).map(move |b| (a, b)))
+                    .map(|(a, b)| 0.5 * q[(a * dof + b) * P + k] * p[a] * p[b])
+                    .sum()
+            });
+            i[k] + lin + quad
+        })
+        .collect()
+}
+
+fn fd_hessian(f: &dyn Fn(&[f64]) -> f64, dof: usize, h: f64) -> Vec<f64> {
+    let mut out = vec![0.0; dof * dof];
+    for a in 0..dof {
+        for b in 0..dof {
+            let e = |sa: f64, sb: f64| {
+                let mut p = vec![0.0; dof];
+                p[a] += sa * h;
+                p[b] += sb * h;
+                f(&p)
+            };
+            out[a * dof + b] = (e(1.0, 1.0) - e(1.0, -1.0) - e(-1.0, 1.0) + e(-1.0, -1.0)) / (4.0 * h * h);
+        }
+    }
+    out
+}
+
+#[test]
+fn p_space_hessians_match_central_differences() {
+    let mut rng = seeded(2);
+    let dof = 4;
+    for am in differentiable() {
+        for second_order in [false, true] {
+            let i0 = patch(&mut rng);
+            let it = near(&i0, &mut rng, 15.0);
+            let j: Vec<f64> = (0..dof * P).map(|_| 3.0 * gaussian(&mut rng)).collect();
+            let k2: Vec<f64> = (0..dof * dof * P).map(|_| gaussian(&mut rng)).collect();
+            // Symmetrise the pixel Hessians.
+            let k2: Vec<f64> = (0..dof * dof * P)
+                .map(|idx| {
+                    let (ab, k) = (idx / P, idx % P);
+                    let (a, b) = (ab / dof, ab % dof);
+                    0.5 * (k2[idx] + k2[(b * dof + a) * P + k])
+                })
+                .collect();
+            let k2o = second_order.then_some(&k2[..]);
+            // Current: I_t(p).
+            let mut h = vec![0.0; dof * dof];
+            am.curr_hessian(&i0, &it, &j, dof, &mut h).unwrap();
+            if second_order {
+                let mut g = vec![0.0; P];
+                am.df_dit(&i0, &it, &mut g).unwrap();
+                am.add_second_order(&g, &k2, dof, &mut h);
+            }
+            let fd = fd_hessian(&|p| am.similarity(&i0, &along(&it, &j, k2o, dof, p)).unwrap(), dof, 1e-3);
+            let scale = fd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for x in 0..dof * dof {
+                assert!(
+                    close(h[x], fd[x], scale, 1e-4),
+                    "{} curr H[{x}] (2nd order {second_order}): {} vs fd {}",
+                    am.kind,
+                    h[x],
+                    fd[x]
+                );
+            }
+            // Initial: I_0(p).
+            am.init_hessian(&i0, &it, &j, dof, &mut h).unwrap();
+            if second_order {
+                let mut g = vec![0.0; P];
+                am.df_di0(&i0, &it, &mut g).unwrap();
+                am.add_second_order(&g, &k2, dof, &mut h);
+            }
+            let fd = fd_hessian(&|p| am.similarity(&along(&i0, &j, k2o, dof, p), &it).unwrap(), dof, 1e-3);
+            let scale = fd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for x in 0..dof * dof {
+                assert!(close(h[x], fd[x], scale, 1e-4), "{} init H[{x}]: {} vs fd {}", am.kind, h[x], fd[x]);
+            }
+            // Self: both at I_0.
+            am.self_hessian(&i0, &j, dof, &mut h).unwrap();
+            let fd = fd_hessian(&|p| am.similarity(&i0, &along(&i0, &j, None, dof, p)).unwrap(), dof, 1e-3);
+            let scale = fd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for x in 0..dof * dof {
+                assert!(close(h[x], fd[x], scale, 1e-4), "{} self H[{x}]: {} vs fd {}", am.kind, h[x], fd[x]);
+            }
+        }
+    }
+}
+
+#[test]
+fn esm_jacobian_matches_central_differences() {
+    let mut rng = seeded(3);
+    let dof = 3;
+    for am in differentiable() {
+        let i0 = patch(&mut rng);
+        let it = near(&i0, &mut rng, 10.0);
+        let j0: Vec<f64> = (0..dof * P).map(|_| gaussian(&mut rng)).collect();
+        let jt: Vec<f64> = (0..dof * P).map(|_| gaussian(&mut rng)).collect();
+        let mut d = vec![0.0; dof];
+        am.difference_of_jacobians(&i0, &it, &j0, &jt, dof, &mut d).unwrap();
+        for s in 0..dof {
+            let f = |h: f64| {
+                let mut p = vec![0.0; dof];
+                p[s] = h;
+                let a = along(&i0, &j0, None, dof, &p.iter().map(|v| -v).collect::<Vec<_>>());
+                am.similarity(&a, &along(&it, &jt, None, dof, &p)).unwrap()
+            };
+            let fd = (f(1e-4) - f(-1e-4)) / 2e-4;
+            assert!(close(d[s], fd, d[s].abs().max(1.0), 1e-4), "{} ESM J[{s}]: {} vs {fd}", am.kind, d[s]);
+        }
+        let mut h = vec![0.0; dof * dof];
+        am.sum_of_self_hessians(&i0, &it, &j0, &jt, dof, &mut h).unwrap();
+        let (mut a, mut b) = (vec![0.0; dof * dof], vec![0.0; dof * dof]);
+        am.self_hessian(&i0, &j0, dof, &mut a).unwrap();
+        am.self_hessian(&it, &jt, dof, &mut b).unwrap();
+        assert!((0..dof * dof).all(|x| (h[x] - a[x] - b[x]).abs() < 1e-9));
+    }
+}
+
+#[test]
+fn the_maximum_is_at_alignment_and_self_hessians_are_negative_semidefinite() {
+    let mut rng = seeded(4);
+    let dof = 5;
+    for kind in AmKind::ALL {
+        let am = Am::new(kind);
+        let i = patch(&mut rng);
+        let f0 = am.similarity(&i, &i).unwrap();
+        assert!((f0 - am.f_star(P)).abs() < 1e-9, "{kind}: f(I, I) = {f0}");
+        for _ in 0..20 {
+            let other = near(&i, &mut rng, 5.0);
+            assert!(am.similarity(&i, &other).unwrap() < f0, "{kind}: not a maximum");
+        }
+        assert!((am.likelihood(f0, P) - 1.0).abs() < 1e-12, "{kind}: likelihood at f*");
+        let fw = am.similarity(&i, &near(&i, &mut rng, 30.0)).unwrap();
+        let l = am.likelihood(fw, P);
+        assert!((0.0..1.0).contains(&l), "{kind}: likelihood {l}");
+        if !am.is_differentiable() {
+            assert!(am.df_dit(&i, &i, &mut [0.0; P]).is_err());
+            continue;
+        }
+        let mut g = vec![1.0; P];
+        am.df_dit(&i, &i, &mut g).unwrap();
+        assert!(g.iter().all(|v| v.abs() < 1e-9), "{kind}: df/dI at alignment {g:?}");
+        let j: Vec<f64> = (0..dof * P).map(|_| gaussian(&mut rng)).collect();
+        let mut h = vec![0.0; dof * dof];
+        am.self_hessian(&i, &j, dof, &mut h).unwrap();
+        // −H is positive semidefinite: every vᵀ(−H)v >= 0.
+        for _ in 0..200 {
+            let v: Vec<f64> = (0..dof).map(|_| gaussian(&mut rng)).collect();
+            let q: f64 =
+                (0..dof).flat_map(|a| (0..dof).map(move |b| (a, b))).map(|(a, b)| v[a] * h[a * dof + b] * v[b]).sum();
+            assert!(q <= 1e-9, "{kind}: vᵀHv = {q}");
+        }
+    }
+}
+
+#[test]
+fn correlation_models_are_invariant_to_affine_intensity_change() {
+    let mut rng = seeded(5);
+    for kind in [AmKind::Ncc, AmKind::Zncc] {
+        let am = Am::new(kind);
+        let i0 = patch(&mut rng);
+        let it = near(&i0, &mut rng, 20.0);
+        let f = am.similarity(&i0, &it).unwrap();
+        for (a, b) in [(0.5, 30.0), (2.0, -100.0), (1.3, 0.0)] {
+            let changed: Vec<f64> = it.iter().map(|v| a * v + b).collect();
+            assert!((am.similarity(&i0, &changed).unwrap() - f).abs() < 1e-9 * f.abs().max(1.0), "{kind} ({a}, {b})");
+        }
+        // SSD is not invariant (the test can tell).
+        let ssd = Am::new(AmKind::Ssd);
+        let changed: Vec<f64> = it.iter().map(|v| 2.0 * v).collect();
+        assert!((ssd.similarity(&i0, &changed).unwrap() - ssd.similarity(&i0, &it).unwrap()).abs() > 1.0);
+    }
+}
+
+#[test]
+fn distance_features_match_the_similarity() {
+    let mut rng = seeded(6);
+    for kind in AmKind::ALL {
+        let am = Am::new(kind);
+        let (a, b) = (patch(&mut rng), patch(&mut rng));
+        let (mut fa, mut fb) = (vec![0.0; P], vec![0.0; P]);
+        am.dist_feature(&a, &mut fa).unwrap();
+        am.dist_feature(&b, &mut fb).unwrap();
+        let d = am.distance(&fa, &fb);
+        let f = am.similarity(&a, &b).unwrap();
+        let expect = match kind {
+            AmKind::Ssd | AmKind::Zncc => -2.0 * f,
+            AmKind::Sad | AmKind::Ncc => -f,
+        };
+        assert!((d - expect).abs() < 1e-9 * expect.abs().max(1.0), "{kind}: distance {d} vs {expect}");
+    }
+    let flat = vec![7.0; P];
+    assert!(Am::new(AmKind::Ncc).similarity(&flat, &flat).is_err(), "constant patch");
+    let mut nan = flat.clone();
+    nan[3] = f64::NAN;
+    assert!(Am::new(AmKind::Ssd).similarity(&nan, &flat).is_err(), "NaN pixel");
+}

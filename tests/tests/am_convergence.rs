@@ -1,0 +1,53 @@
+//! ICLK with every differentiable appearance model tracks synthetic homography sequences
+//! (σ ≤ 4 px) of real images: E_AL < 0.5 px in at least 90 % of frames.
+use rayon::prelude::*;
+use regtrack::synth::{default_box, generate};
+use regtrack::{AmKind, Par, Tracker, TrackerConfig};
+use regtrack_e2e::{fixture, frame, FIXTURES};
+
+const FRAMES_PER_SIGMA: usize = 15;
+
+#[test]
+fn every_differentiable_am_tracks_synthetic_homographies_with_iclk() {
+    let ams = [AmKind::Ssd, AmKind::Zncc, AmKind::Ncc];
+    let rows: Vec<(AmKind, &str, f64)> = FIXTURES
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(i, name)| {
+            let src = fixture(name);
+            let object = default_box(src.width(), src.height());
+            let f0 = frame(&src);
+            let seqs: Vec<_> = (1..=4u64)
+                .map(|sigma| {
+                    generate(&src, &object, sigma as f64, FRAMES_PER_SIGMA + 1, 9000 + 10 * i as u64 + sigma).unwrap()
+                })
+                .collect();
+            let frames: Vec<Vec<_>> = seqs.iter().map(|s| s.frames.iter().map(frame).collect()).collect();
+            ams.iter()
+                .map(|&am| {
+                    let mut t = Tracker::new(TrackerConfig { am, par: Par::Seq, ..Default::default() }).unwrap();
+                    t.initialize(&f0, &object).unwrap();
+                    let (mut ok, mut total) = (0, 0);
+                    for (seq, fr) in seqs.iter().zip(&frames) {
+                        for (f, gt) in fr.iter().zip(&seq.ground_truth).skip(1) {
+                            t.reset().unwrap();
+                            let r = t.update(f).unwrap();
+                            let e = if r.status.is_ok() { r.corners.alignment_error(gt) } else { f64::INFINITY };
+                            ok += usize::from(e < 0.5);
+                            total += 1;
+                        }
+                    }
+                    (am, *name, ok as f64 / total as f64)
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let mut failures = Vec::new();
+    for (am, name, frac) in &rows {
+        println!("{am:5} {name:18} {:5.1}% of frames within 0.5 px (sigma 1-4)", 100.0 * frac);
+        if *frac < 0.9 {
+            failures.push(format!("{am} on {name}: {:.1}%", 100.0 * frac));
+        }
+    }
+    assert!(failures.is_empty(), "below 90%: {failures:?}");
+}
