@@ -23,6 +23,7 @@
 #![deny(missing_docs)]
 
 pub mod lincomb;
+pub mod pixelwise;
 pub mod reduce;
 pub mod residual;
 pub mod sample;

@@ -9,7 +9,7 @@ const FRAMES_PER_SIGMA: usize = 15;
 
 #[test]
 fn every_differentiable_am_tracks_synthetic_homographies_with_iclk() {
-    let ams = [AmKind::Ssd, AmKind::Zncc, AmKind::Ncc];
+    let ams = [AmKind::Ssd, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim, AmKind::Spss];
     let rows: Vec<(AmKind, &str, f64)> = FIXTURES
         .par_iter()
         .enumerate()

@@ -14,11 +14,15 @@ pub enum AmKind {
     Zncc,
     /// Normalised cross-correlation, `f = î_0 · î_t ∈ [−1, 1]` (§5.2.1).
     Ncc,
+    /// Structural similarity over the whole patch (§5.2.4), `f ∈ (0, 1]`.
+    Ssim,
+    /// Sum of pixel-wise SSIM (§5.2.5), `f ≤ P`.
+    Spss,
 }
 
 impl AmKind {
     /// Every model.
-    pub const ALL: [AmKind; 4] = [AmKind::Ssd, AmKind::Sad, AmKind::Zncc, AmKind::Ncc];
+    pub const ALL: [AmKind; 6] = [AmKind::Ssd, AmKind::Sad, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim, AmKind::Spss];
 
     /// The name used on the command line and in configs.
     pub const fn name(self) -> &'static str {
@@ -27,6 +31,8 @@ impl AmKind {
             AmKind::Sad => "sad",
             AmKind::Zncc => "zncc",
             AmKind::Ncc => "ncc",
+            AmKind::Ssim => "ssim",
+            AmKind::Spss => "spss",
         }
     }
 }
@@ -38,18 +44,23 @@ pub struct AmParams {
     pub likelihood_alpha: f64,
     /// `β` of the likelihood (Table 8.4).
     pub likelihood_beta: f64,
+    /// SSIM and SPSS stabiliser `C1 = (K1 L)²` (§8.3: `K1 = 0.01`, `L = 255`, so 6.5025).
+    pub c1: f64,
+    /// SSIM stabiliser `C2 = (K2 L)²` (`K2 = 0.03`, so 58.5225).
+    pub c2: f64,
 }
 
 impl AmParams {
-    /// The thesis constants: Table 8.4 (`α`: SSD 5, NCC 50, ZNCC 50; `β` 0). SAD is not in the
-    /// table; it gets `α = 1`.
+    /// The thesis constants: Table 8.4 (`α`: SSD 5, NCC 50, ZNCC 50, SSIM 100, SPSS 1; `β` 0)
+    /// and §8.3 (`C1`, `C2`). SAD is not in the table; it gets `α = 1`.
     pub fn thesis(kind: AmKind) -> Self {
         let likelihood_alpha = match kind {
             AmKind::Ssd => 5.0,
-            AmKind::Sad => 1.0,
+            AmKind::Sad | AmKind::Spss => 1.0,
             AmKind::Zncc | AmKind::Ncc => 50.0,
+            AmKind::Ssim => 100.0,
         };
-        Self { likelihood_alpha, likelihood_beta: 0.0 }
+        Self { likelihood_alpha, likelihood_beta: 0.0, c1: (0.01f64 * 255.0).powi(2), c2: (0.03f64 * 255.0).powi(2) }
     }
 }
 

@@ -12,7 +12,9 @@
 //! row-major and negative semidefinite near a maximum.
 mod kind;
 mod ncc;
+mod spss;
 mod ssd;
+mod ssim;
 
 pub use kind::{AmKind, AmParams};
 
@@ -58,10 +60,11 @@ impl Am {
     }
 
     /// `f* = f(I, I)`, the maximum, for a patch of `p` pixels.
-    pub fn f_star(&self, _p: usize) -> f64 {
+    pub fn f_star(&self, p: usize) -> f64 {
         match self.kind {
             AmKind::Ssd | AmKind::Sad | AmKind::Zncc => 0.0,
-            AmKind::Ncc => 1.0,
+            AmKind::Ncc | AmKind::Ssim => 1.0,
+            AmKind::Spss => p as f64,
         }
     }
 
@@ -83,6 +86,8 @@ impl Am {
             AmKind::Sad => -i0.iter().zip(it).map(|(a, b)| (a - b).abs()).sum::<f64>(),
             AmKind::Ncc => ncc::Pair::new(i0, it)?.f,
             AmKind::Zncc => it.len() as f64 * (ncc::Pair::new(i0, it)?.f - 1.0),
+            AmKind::Ssim => ssim::Stats::new(i0, it, self.params.c1, self.params.c2).f,
+            AmKind::Spss => spss::f(i0, it, self.params.c1),
         })
     }
 
@@ -97,6 +102,8 @@ impl Am {
                 ncc::Pair::new(i0, it)?.df_dit(out);
                 self.zncc_scale(out, p);
             }
+            AmKind::Ssim => ssim::Stats::new(i0, it, self.params.c1, self.params.c2).df_dit(out),
+            AmKind::Spss => spss::df_dit(i0, it, self.params.c1, out),
         }
         Ok(())
     }
@@ -125,6 +132,8 @@ impl Am {
                 ncc::Pair::new(i0, it)?.hessian_t(j, dof, out);
                 self.zncc_scale(out, p);
             }
+            AmKind::Ssim => ssim::Stats::new(i0, it, self.params.c1, self.params.c2).hessian_t(j, dof, out),
+            AmKind::Spss => spss::hessian_t(i0, it, self.params.c1, j, dof, out),
         }
         Ok(())
     }
@@ -205,13 +214,15 @@ impl Am {
             AmKind::Sad => (-a * (-f / n).max(0.0)).exp(),
             // f = P(NCC − 1): exp(−2α(1 − NCC)) = exp(2α f / P).
             AmKind::Zncc => (2.0 * a * f / n).exp(),
-            AmKind::Ncc => {
+            AmKind::Ncc | AmKind::Ssim => {
                 if f <= 0.0 {
                     0.0
                 } else {
                     (-a * (1.0 / f - 1.0).powi(2)).exp()
                 }
             }
+            // SPSS: f* = P.
+            AmKind::Spss => (a * (f - n)).exp(),
         };
         if l.is_finite() {
             l.clamp(0.0, 1.0)
@@ -230,7 +241,7 @@ impl Am {
         assert_eq!(out.len(), i.len(), "dist_feature: output length");
         check_pair(i, i)?;
         match self.kind {
-            AmKind::Ssd | AmKind::Sad => out.copy_from_slice(i),
+            AmKind::Ssd | AmKind::Sad | AmKind::Ssim | AmKind::Spss => out.copy_from_slice(i),
             AmKind::Ncc | AmKind::Zncc => {
                 let (mean, norm) = ncc::centre(i)?;
                 let s = if self.kind == AmKind::Ncc { 1.0 / norm } else { (i.len() as f64).sqrt() / norm };
@@ -247,6 +258,9 @@ impl Am {
             AmKind::Ssd | AmKind::Zncc => it.map(|(x, y)| (x - y) * (x - y)).sum(),
             AmKind::Sad => it.map(|(x, y)| (x - y).abs()).sum(),
             AmKind::Ncc => -it.map(|(x, y)| x * y).sum::<f64>(),
+            // The structural models keep the patch as their feature; the distance is −f.
+            AmKind::Ssim => -ssim::Stats::new(a, b, self.params.c1, self.params.c2).f,
+            AmKind::Spss => -spss::f(a, b, self.params.c1),
         }
     }
 }

@@ -241,7 +241,7 @@ fn distance_features_match_the_similarity() {
         let f = am.similarity(&a, &b).unwrap();
         let expect = match kind {
             AmKind::Ssd | AmKind::Zncc => -2.0 * f,
-            AmKind::Sad | AmKind::Ncc => -f,
+            AmKind::Sad | AmKind::Ncc | AmKind::Ssim | AmKind::Spss => -f,
         };
         assert!((d - expect).abs() < 1e-9 * expect.abs().max(1.0), "{kind}: distance {d} vs {expect}");
     }

@@ -215,7 +215,7 @@ impl TrackerBatch {
                 frame,
                 &geom,
                 &ssm,
-                self.cfg.am,
+                &crate::am::Am::new(self.cfg.am),
                 &mut self.dw_scratch,
             )?,
         };
@@ -272,6 +272,7 @@ impl TrackerBatch {
         }
         let ctx = FrameCtx {
             cfg: &self.cfg,
+            am: crate::am::Am::new(self.cfg.am),
             grid: &self.grid,
             layout: self.layout,
             img,
@@ -297,6 +298,7 @@ impl TrackerBatch {
 /// Everything a chunk needs to run one frame.
 struct FrameCtx<'a> {
     cfg: &'a TrackerConfig,
+    am: crate::am::Am,
     grid: &'a SamplingGrid,
     layout: Layout,
     img: ImageView<'a>,
@@ -338,7 +340,7 @@ impl FrameCtx<'_> {
                 &m,
                 hessian,
                 &st.template_stats,
-                self.cfg.am,
+                &self.am,
                 self.min_valid,
             ),
         };

@@ -19,6 +19,7 @@
 use glam::DMat3;
 use regtrack_kernels::{
     lincomb::lincomb,
+    pixelwise::spss_grad,
     reduce::{dot, dot_weighted, jtj, jtr},
     residual::residual,
     sample::{sample_bilinear, sample_gradient},
@@ -28,7 +29,7 @@ use regtrack_kernels::{
     Accum, ImageView,
 };
 
-use crate::am::AmKind;
+use crate::am::{Am, AmKind};
 use crate::batch::layout::{Lanes, Layout};
 use crate::batch::Failure;
 use crate::error::{Error, Result};
@@ -69,7 +70,7 @@ pub(crate) fn init_template(
     frame: &Frame,
     geom: &TemplateGeometry,
     ssm: &Ssm,
-    am: AmKind,
+    am: &Am,
     dw: &mut [f32],
 ) -> Result<(Cholesky, TemplateStats)> {
     let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd } = lanes;
@@ -107,25 +108,58 @@ pub(crate) fn init_template(
         return Err(Error::Textureless(format!("the template has intensity variance {:.3e}", stats.variance)));
     }
     let tstats = TemplateStats { mean: stats.mean, norm: (stats.variance * stats.weight).sqrt() };
-    let chol = neg_self_hessian(am, sd, i0, valid, dof, &tstats)
-        .ok_or_else(|| Error::Textureless(format!("the {}+{} Hessian of the template is singular", am, ssm.kind())))?;
+    // The `gy` lane keeps the per-pixel self-Hessian weights of the pixel-wise models.
+    if am.kind == AmKind::Spss {
+        for k in 0..np {
+            let v = i0[k] as f64;
+            gy[k] = valid[k] * (2.0 / (2.0 * v * v + am.params.c1)) as f32;
+        }
+    }
+    let chol = neg_self_hessian(am, sd, i0, valid, gy, r, dof, &tstats).ok_or_else(|| {
+        Error::Textureless(format!("the {}+{} Hessian of the template is singular", am.kind, ssm.kind()))
+    })?;
     Ok((chol, tstats))
 }
 
 /// The Cholesky factor of `−H_self` over the pixels weighted by `valid`, with template
-/// statistics `t` over those same pixels.
+/// statistics `t` over those same pixels; `weights` are the per-pixel self-Hessian weights of
+/// the pixel-wise models and `scratch` a free lane.
+#[allow(clippy::too_many_arguments)]
 fn neg_self_hessian(
-    am: AmKind,
+    am: &Am,
     sd: &[f32],
     i0: &[f32],
     valid: &[f32],
+    weights: &[f32],
+    scratch: &mut [f32],
     dof: usize,
     t: &TemplateStats,
 ) -> Option<Cholesky> {
     let np = valid.len();
     let mut h = [0.0f64; 64];
+    if am.kind == AmKind::Spss {
+        // −H_self = sdᵀ diag(2/(2 I_0² + C1)) sd over the valid pixels.
+        lincomb(scratch, 1.0, weights, 0.0, weights, 0.0, valid);
+        jtj(&mut h[..dof * dof], dof, sd, scratch, Accum::Replace);
+        return Cholesky::new(&h[..dof * dof], dof, RCOND);
+    }
     jtj(&mut h[..dof * dof], dof, sd, valid, Accum::Replace);
-    if matches!(am, AmKind::Ncc | AmKind::Zncc) {
+    if am.kind == AmKind::Ssim {
+        // −H_self = (2/(cd)) [ d/W² s sᵀ + c/(W−1) (A − s sᵀ/W) ], c = 2μ_0² + C1, d = 2σ_0² + C2.
+        let w: f64 = valid.iter().map(|&v| v as f64).sum();
+        let mut s = [0.0f64; 8];
+        jtr(&mut s[..dof], sd, valid, Accum::Replace);
+        let c = 2.0 * t.mean * t.mean + am.params.c1;
+        let d = 2.0 * t.norm * t.norm / (w - 1.0) + am.params.c2;
+        let k = 2.0 / (c * d);
+        for a in 0..dof {
+            for b in 0..dof {
+                let ss = s[a] * s[b];
+                h[a * dof + b] = k * (d / (w * w) * ss + c / (w - 1.0) * (h[a * dof + b] - ss / w));
+            }
+        }
+    }
+    if matches!(am.kind, AmKind::Ncc | AmKind::Zncc) {
         // −H_self = (A − s sᵀ/W − û ûᵀ) / c², A = sdᵀ W sd, s = sdᵀ w, û = sdᵀ (w ⊙ (I_0 − μ_0)) / c.
         let w: f64 = valid.iter().map(|&v| v as f64).sum();
         let (mut s, mut u) = ([0.0f64; 8], [0.0f64; 8]);
@@ -154,10 +188,10 @@ pub(crate) fn iteration(
     m: &DMat3,
     hessian: &Cholesky,
     tstats: &TemplateStats,
-    am: AmKind,
+    am: &Am,
     min_valid: usize,
 ) -> std::result::Result<[f64; 8], Failure> {
-    let Lanes { xs, ys, it, valid, i0, r, sd, .. } = lanes;
+    let Lanes { xs, ys, it, valid, i0, gy, r, sd, .. } = lanes;
     let dof = layout.dof;
     warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
     let count = sample_bilinear(it, valid, img, xs, ys);
@@ -166,14 +200,14 @@ pub(crate) fn iteration(
     }
     let full = count == layout.n;
     // Template statistics over the pixels still inside the image.
-    let t = if full || am == AmKind::Ssd {
+    let t = if full || matches!(am.kind, AmKind::Ssd | AmKind::Spss) {
         *tstats
     } else {
         let s = patch_stats(i0, valid);
         TemplateStats { mean: s.mean, norm: (s.variance * s.weight).sqrt() }
     };
     // g = ∂f/∂I_0 (masked); the AMs' gradients are all affine combinations of I_t and I_0.
-    let g: &[f32] = match am {
+    let g: &[f32] = match am.kind {
         AmKind::Ssd => {
             residual(r, it, i0, valid);
             r
@@ -193,6 +227,26 @@ pub(crate) fn iteration(
             lincomb(it, ka, r, kb, i0, (f * t.mean / (c * c)) as f32, valid);
             it
         }
+        AmKind::Ssim => {
+            let st = patch_stats(it, valid);
+            let w = st.weight;
+            lincomb(r, 1.0, it, 0.0, i0, -st.mean as f32, valid);
+            let cov = (dot(r, i0) - t.mean * dot(r, valid)) / (w - 1.0);
+            let (mu_t, mu_0) = (st.mean, t.mean);
+            let (var_t, var_0) = (st.variance * w / (w - 1.0), t.norm * t.norm / (w - 1.0));
+            let (c1, c2) = (am.params.c1, am.params.c2);
+            let (a, b) = (2.0 * mu_t * mu_0 + c1, 2.0 * cov + c2);
+            let (c, d) = (mu_t * mu_t + mu_0 * mu_0 + c1, var_t + var_0 + c2);
+            let (f, k) = (a * b / (c * d), 2.0 / (c * d));
+            // ∂f/∂I_0 = k [ (μ_t b − f μ_0 d)/W + (a Ī_t − f c Ī_0)/(W−1) ], into the `it` lane.
+            let k1 = k * (mu_t * b - f * mu_0 * d) / w + k * f * c * mu_0 / (w - 1.0);
+            lincomb(it, (k * a / (w - 1.0)) as f32, r, (-k * f * c / (w - 1.0)) as f32, i0, k1 as f32, valid);
+            it
+        }
+        AmKind::Spss => {
+            spss_grad(r, i0, it, am.params.c1 as f32, valid);
+            r
+        }
         AmKind::Sad => unreachable!("rejected when the batch is built"),
     };
     let mut dp = [0.0f64; 8];
@@ -200,7 +254,9 @@ pub(crate) fn iteration(
     if full {
         hessian.solve_in_place(&mut dp[..dof]);
     } else {
-        let c = neg_self_hessian(am, sd, i0, valid, dof, &t).ok_or(Failure::LeftImage)?;
+        // `g` may live in `it` or `r`; the other one is free scratch. Copy g's Jᵀ first (done).
+        let scratch = if std::ptr::eq(g.as_ptr(), r.as_ptr()) { &mut *it } else { &mut *r };
+        let c = neg_self_hessian(am, sd, i0, valid, gy, scratch, dof, &t).ok_or(Failure::LeftImage)?;
         c.solve_in_place(&mut dp[..dof]);
     }
     if dp[..dof].iter().all(|v| v.is_finite()) {
@@ -247,7 +303,17 @@ mod tests {
             let norm = isotropic_normalization(&quad);
             let geom = TemplateGeometry { grid_to_image: b0, grid_to_frame: norm * b0, frame_scale: norm.x_axis.x };
             let ssm = Ssm::new(kind, &Quad(quad.0.map(|c| crate::geometry::project(&norm, c)))).unwrap();
-            init_template(layout.split(&mut block), &layout, &grid, &frame, &geom, &ssm, AmKind::Ssd, &mut dw).unwrap();
+            init_template(
+                layout.split(&mut block),
+                &layout,
+                &grid,
+                &frame,
+                &geom,
+                &ssm,
+                &Am::new(AmKind::Ssd),
+                &mut dw,
+            )
+            .unwrap();
             let sd = layout.split(&mut block).sd.to_vec();
             let np = layout.n_pad;
             let sample = |p: &[f64]| {
@@ -303,7 +369,8 @@ mod am_tests {
             // Partly pushed out of the image by the current warp (masked path).
             (Quad::from_rect(85.0, 70.0, 70.0, 65.0), [1.0, 0.0, 12.0, 0.0, 1.0, 9.0]),
         ] {
-            for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Zncc] {
+            for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Zncc, AmKind::Ssim, AmKind::Spss] {
+                let am_model = Am::new(am);
                 let kind = crate::ssm::SsmKind::Affine;
                 let layout = Layout { n: grid.len(), n_pad: pad_to_lanes(grid.len()), dof: kind.dof() };
                 let mut block = vec![0.0f32; layout.block_len()];
@@ -313,12 +380,22 @@ mod am_tests {
                 let geom = TemplateGeometry { grid_to_image: b0, grid_to_frame: norm * b0, frame_scale: norm.x_axis.x };
                 let ssm = Ssm::new(kind, &Quad(quad.0.map(|c| crate::geometry::project(&norm, c)))).unwrap();
                 let (chol, ts) =
-                    init_template(layout.split(&mut block), &layout, &grid, &frame, &geom, &ssm, am, &mut dw).unwrap();
+                    init_template(layout.split(&mut block), &layout, &grid, &frame, &geom, &ssm, &am_model, &mut dw)
+                        .unwrap();
                 let m =
                     mat3_from_rows([moved[0], moved[1], moved[2], moved[3], moved[4], moved[5], 0.0, 0.0, 1.0]) * b0;
-                let dp =
-                    iteration(layout.split(&mut block), &layout, &grid, &frame.image().view(), &m, &chol, &ts, am, 10)
-                        .unwrap_or_else(|e| panic!("{am} {quad}: {e:?}"));
+                let dp = iteration(
+                    layout.split(&mut block),
+                    &layout,
+                    &grid,
+                    &frame.image().view(),
+                    &m,
+                    &chol,
+                    &ts,
+                    &am_model,
+                    10,
+                )
+                .unwrap_or_else(|e| panic!("{am} {quad}: {e:?}"));
                 // Reference on the pixels inside the image.
                 let l = layout.split(&mut block);
                 let (n, np, dof) = (layout.n, layout.n_pad, layout.dof);

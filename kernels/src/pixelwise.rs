@@ -1,0 +1,71 @@
+//! Per-pixel nonlinear gradients of appearance models that are sums over pixels.
+//!
+//! SPSS (thesis §5.2.5): `f_k = (2 a b + C1)/(a² + b² + C1)`; the gradient with respect to the
+//! first argument is `∂f_k/∂a = 2 (b − a f_k)/(a² + b² + C1)`.
+use wide::f32x8;
+
+use crate::LANES;
+
+fn check(out: &[f32], a: &[f32], b: &[f32], mask: &[f32]) -> usize {
+    let n = out.len();
+    assert!(a.len() == n && b.len() == n && mask.len() == n, "pixelwise: slice lengths differ");
+    n
+}
+
+/// `out[k] = mask[k] · ∂f_k/∂a_k` of SPSS, `∂f_k/∂a = 2 (b − a f_k)/den`,
+/// `f_k = (2ab + c1)/den`, `den = a² + b² + c1` (scalar reference). Call it with
+/// `(a, b) = (I_0, I_t)` for `∂f/∂I_0`.
+///
+/// # Panics
+/// If the slices differ in length.
+pub fn spss_grad_scalar(out: &mut [f32], a: &[f32], b: &[f32], c1: f32, mask: &[f32]) {
+    let n = check(out, a, b, mask);
+    for k in 0..n {
+        let (x, y) = (a[k], b[k]);
+        let den = x * x + y * y + c1;
+        let fk = (2.0 * x * y + c1) / den;
+        out[k] = mask[k] * 2.0 * (y - x * fk) / den;
+    }
+}
+
+/// SPSS gradient (SIMD); same contract as [`spss_grad_scalar`].
+pub fn spss_grad(out: &mut [f32], a: &[f32], b: &[f32], c1: f32, mask: &[f32]) {
+    if crate::FORCE_SCALAR {
+        return spss_grad_scalar(out, a, b, c1, mask);
+    }
+    let n = check(out, a, b, mask);
+    let body = n - n % LANES;
+    let (c, two) = (f32x8::splat(c1), f32x8::splat(2.0));
+    for k in (0..body).step_by(LANES) {
+        let (x, y) = (f32x8::from(&a[k..k + LANES]), f32x8::from(&b[k..k + LANES]));
+        let den = x * x + y * y + c;
+        let fk = (two * x * y + c) / den;
+        let v = f32x8::from(&mask[k..k + LANES]) * two * (y - x * fk) / den;
+        out[k..k + LANES].copy_from_slice(v.as_array());
+    }
+    spss_grad_scalar(&mut out[body..], &a[body..], &b[body..], c1, &mask[body..]);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::*;
+
+    #[test]
+    fn spss_grad_matches_scalar_reference() {
+        let mut rng = rng(70);
+        for &n in TEST_LENGTHS {
+            let a = uniform_vec(&mut rng, n, 0.0, 255.0);
+            let b = uniform_vec(&mut rng, n, 0.0, 255.0);
+            let m: Vec<f32> = (0..n).map(|k| (k % 3 != 1) as u8 as f32).collect();
+            let (mut o1, mut o2) = (vec![9.0; n], vec![9.0; n]);
+            spss_grad(&mut o1, &a, &b, 6.5025, &m);
+            spss_grad_scalar(&mut o2, &a, &b, 6.5025, &m);
+            // Values are O(1/255); compare relative to the gradient scale 2/den.
+            for k in 0..n {
+                let scale = 2.0 / (a[k] * a[k] + b[k] * b[k] + 6.5025) * (a[k].abs() + b[k].abs() + 1.0);
+                assert!((o1[k] - o2[k]).abs() <= 1e-5 * scale, "spss_grad[{k}]: {} vs {}", o1[k], o2[k]);
+            }
+        }
+    }
+}
