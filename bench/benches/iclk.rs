@@ -118,7 +118,7 @@ fn am_iterations(c: &mut Criterion) {
     let (f0, f1) = (frame(&seq.frames[0]), frame(&seq.frames[1]));
     let mut g = c.benchmark_group("am_iteration");
     g.throughput(Throughput::Elements(2500));
-    for am in [AmKind::Ssd, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim, AmKind::Spss] {
+    for am in [AmKind::Ssd, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu] {
         let cfg = TrackerConfig { am, max_iters: 1, par: regtrack::Par::Seq, ..Default::default() };
         let mut t = Tracker::new(cfg).expect("tracker");
         t.initialize(&f0, &object).expect("init");

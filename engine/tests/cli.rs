@@ -230,7 +230,7 @@ fn appearance_models_on_the_command_line() {
     let dir = temp("ams");
     let seq = synth_seq(&dir, "3");
     let gt = seq.join("groundtruth.txt");
-    for am in ["ssd", "ncc", "zncc", "ssim", "spss"] {
+    for am in ["ssd", "ncc", "zncc", "ssim", "spss", "riu"] {
         let o = regtrack(
             &["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--am", am, "--out", "x.txt", "--json"],
             &dir,

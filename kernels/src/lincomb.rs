@@ -40,10 +40,48 @@ pub fn lincomb(out: &mut [f32], a: f32, x: &[f32], b: f32, y: &[f32], c: f32, ma
     lincomb_scalar(&mut out[body..], a, &x[body..], b, &y[body..], c, &mask[body..]);
 }
 
+/// `x[k] *= scale * y[k]`, scalar reference.
+///
+/// # Panics
+/// If the slices differ in length.
+pub fn mul_in_place_scalar(x: &mut [f32], y: &[f32], scale: f32) {
+    assert_eq!(x.len(), y.len(), "mul_in_place: slice lengths differ");
+    x.iter_mut().zip(y).for_each(|(a, b)| *a *= scale * b);
+}
+
+/// `x ⊙= scale · y` (SIMD); same contract as [`mul_in_place_scalar`].
+pub fn mul_in_place(x: &mut [f32], y: &[f32], scale: f32) {
+    if crate::FORCE_SCALAR {
+        return mul_in_place_scalar(x, y, scale);
+    }
+    assert_eq!(x.len(), y.len(), "mul_in_place: slice lengths differ");
+    let n = x.len();
+    let body = n - n % LANES;
+    let s = f32x8::splat(scale);
+    for k in (0..body).step_by(LANES) {
+        let v = f32x8::from(&x[k..k + LANES]) * (s * f32x8::from(&y[k..k + LANES]));
+        x[k..k + LANES].copy_from_slice(v.as_array());
+    }
+    mul_in_place_scalar(&mut x[body..], &y[body..], scale);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::testutil::*;
+
+    #[test]
+    fn mul_in_place_matches_scalar_reference() {
+        let mut rng = rng(61);
+        for &n in TEST_LENGTHS {
+            let x = uniform_vec(&mut rng, n, -100.0, 100.0);
+            let y = uniform_vec(&mut rng, n, -3.0, 3.0);
+            let (mut a, mut b) = (x.clone(), x.clone());
+            mul_in_place(&mut a, &y, -0.7);
+            mul_in_place_scalar(&mut b, &y, -0.7);
+            assert_close_slices(&a, &b, 1e-6, "mul_in_place");
+        }
+    }
 
     #[test]
     fn lincomb_matches_scalar_reference() {

@@ -18,11 +18,14 @@ pub enum AmKind {
     Ssim,
     /// Sum of pixel-wise SSIM (§5.2.5), `f ≤ P`.
     Spss,
+    /// Ratio image uniformity (§5.2.6), `f = −Var(R)/mean(R) ≤ 0`, `R = (I_t + C)/(I_0 + C)`.
+    Riu,
 }
 
 impl AmKind {
     /// Every model.
-    pub const ALL: [AmKind; 6] = [AmKind::Ssd, AmKind::Sad, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim, AmKind::Spss];
+    pub const ALL: [AmKind; 7] =
+        [AmKind::Ssd, AmKind::Sad, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu];
 
     /// The name used on the command line and in configs.
     pub const fn name(self) -> &'static str {
@@ -33,6 +36,7 @@ impl AmKind {
             AmKind::Ncc => "ncc",
             AmKind::Ssim => "ssim",
             AmKind::Spss => "spss",
+            AmKind::Riu => "riu",
         }
     }
 }
@@ -48,10 +52,12 @@ pub struct AmParams {
     pub c1: f64,
     /// SSIM stabiliser `C2 = (K2 L)²` (`K2 = 0.03`, so 58.5225).
     pub c2: f64,
+    /// RIU offset `C` added to both images before the ratio (§8.3: 1).
+    pub riu_c: f64,
 }
 
 impl AmParams {
-    /// The thesis constants: Table 8.4 (`α`: SSD 5, NCC 50, ZNCC 50, SSIM 100, SPSS 1; `β` 0)
+    /// The thesis constants: Table 8.4 (`α`: SSD 5, NCC 50, ZNCC 50, SSIM 100, SPSS 1, RIU 1000; `β` 0)
     /// and §8.3 (`C1`, `C2`). SAD is not in the table; it gets `α = 1`.
     pub fn thesis(kind: AmKind) -> Self {
         let likelihood_alpha = match kind {
@@ -59,8 +65,15 @@ impl AmParams {
             AmKind::Sad | AmKind::Spss => 1.0,
             AmKind::Zncc | AmKind::Ncc => 50.0,
             AmKind::Ssim => 100.0,
+            AmKind::Riu => 1000.0,
         };
-        Self { likelihood_alpha, likelihood_beta: 0.0, c1: (0.01f64 * 255.0).powi(2), c2: (0.03f64 * 255.0).powi(2) }
+        Self {
+            likelihood_alpha,
+            likelihood_beta: 0.0,
+            c1: (0.01f64 * 255.0).powi(2),
+            c2: (0.03f64 * 255.0).powi(2),
+            riu_c: 1.0,
+        }
     }
 }
 

@@ -12,6 +12,7 @@
 //! row-major and negative semidefinite near a maximum.
 mod kind;
 mod ncc;
+mod riu;
 mod spss;
 mod ssd;
 mod ssim;
@@ -62,15 +63,15 @@ impl Am {
     /// `f* = f(I, I)`, the maximum, for a patch of `p` pixels.
     pub fn f_star(&self, p: usize) -> f64 {
         match self.kind {
-            AmKind::Ssd | AmKind::Sad | AmKind::Zncc => 0.0,
+            AmKind::Ssd | AmKind::Sad | AmKind::Zncc | AmKind::Riu => 0.0,
             AmKind::Ncc | AmKind::Ssim => 1.0,
             AmKind::Spss => p as f64,
         }
     }
 
-    /// Whether `f(a, b) = f(b, a)`.
+    /// Whether `f(a, b) = f(b, a)` (false for RIU).
     pub fn is_symmetric(&self) -> bool {
-        true
+        self.kind != AmKind::Riu
     }
 
     /// Whether the model has the derivatives gradient-descent search methods need.
@@ -88,6 +89,7 @@ impl Am {
             AmKind::Zncc => it.len() as f64 * (ncc::Pair::new(i0, it)?.f - 1.0),
             AmKind::Ssim => ssim::Stats::new(i0, it, self.params.c1, self.params.c2).f,
             AmKind::Spss => spss::f(i0, it, self.params.c1),
+            AmKind::Riu => self.ratio(i0, it)?.f,
         })
     }
 
@@ -104,14 +106,28 @@ impl Am {
             }
             AmKind::Ssim => ssim::Stats::new(i0, it, self.params.c1, self.params.c2).df_dit(out),
             AmKind::Spss => spss::df_dit(i0, it, self.params.c1, out),
+            AmKind::Riu => self.ratio(i0, it)?.df_dit(out),
         }
         Ok(())
     }
 
     /// `∂f/∂I_0` into `out` (length `P`).
     pub fn df_di0(&self, i0: &[f64], it: &[f64], out: &mut [f64]) -> Result<()> {
-        // Every model here is symmetric: ∂f(I0, It)/∂I0 = ∂f(It, I0)/∂It.
+        if self.kind == AmKind::Riu {
+            check_pair(i0, it)?;
+            assert_eq!(out.len(), i0.len(), "df_di0: output length");
+            self.ratio(i0, it)?.df_di0(out);
+            return Ok(());
+        }
+        // The symmetric models: ∂f(I0, It)/∂I0 = ∂f(It, I0)/∂It.
         self.df_dit(it, i0, out)
+    }
+
+    fn ratio(&self, i0: &[f64], it: &[f64]) -> Result<riu::Ratio> {
+        if i0.iter().chain(it).any(|v| v + self.params.riu_c <= 0.0) {
+            return Err(Error::Config(format!("RIU needs pixel values above −C = {}", -self.params.riu_c)));
+        }
+        Ok(riu::Ratio::new(i0, it, self.params.riu_c))
     }
 
     fn zncc_scale(&self, v: &mut [f64], p: usize) {
@@ -134,12 +150,20 @@ impl Am {
             }
             AmKind::Ssim => ssim::Stats::new(i0, it, self.params.c1, self.params.c2).hessian_t(j, dof, out),
             AmKind::Spss => spss::hessian_t(i0, it, self.params.c1, j, dof, out),
+            AmKind::Riu => self.ratio(i0, it)?.hessian_t(j, dof, out),
         }
         Ok(())
     }
 
     /// `Jᵀ (∂²f/∂I_0²) J` (first-order "initial" Hessian, Eq. 4.12 form at the actual pair).
     pub fn init_hessian(&self, i0: &[f64], it: &[f64], j: &[f64], dof: usize, out: &mut [f64]) -> Result<()> {
+        if self.kind == AmKind::Riu {
+            let p = check_pair(i0, it)?;
+            check_jacobian(p, j, dof)?;
+            assert_eq!(out.len(), dof * dof, "init_hessian: output size");
+            self.ratio(i0, it)?.hessian_0(j, dof, out);
+            return Ok(());
+        }
         self.curr_hessian(it, i0, j, dof, out)
     }
 
@@ -223,6 +247,8 @@ impl Am {
             }
             // SPSS: f* = P.
             AmKind::Spss => (a * (f - n)).exp(),
+            // RIU: f <= 0.
+            AmKind::Riu => (a * f).exp(),
         };
         if l.is_finite() {
             l.clamp(0.0, 1.0)
@@ -241,7 +267,7 @@ impl Am {
         assert_eq!(out.len(), i.len(), "dist_feature: output length");
         check_pair(i, i)?;
         match self.kind {
-            AmKind::Ssd | AmKind::Sad | AmKind::Ssim | AmKind::Spss => out.copy_from_slice(i),
+            AmKind::Ssd | AmKind::Sad | AmKind::Ssim | AmKind::Spss | AmKind::Riu => out.copy_from_slice(i),
             AmKind::Ncc | AmKind::Zncc => {
                 let (mean, norm) = ncc::centre(i)?;
                 let s = if self.kind == AmKind::Ncc { 1.0 / norm } else { (i.len() as f64).sqrt() / norm };
@@ -251,7 +277,8 @@ impl Am {
         Ok(())
     }
 
-    /// The cheap distance between two features, a dissimilarity (`≈ −f` up to constants).
+    /// The cheap distance between two features, a dissimilarity (`≈ −f` up to constants). For the
+    /// asymmetric RIU, `a` is the template's feature.
     pub fn distance(&self, a: &[f64], b: &[f64]) -> f64 {
         let it = a.iter().zip(b);
         match self.kind {
@@ -261,6 +288,8 @@ impl Am {
             // The structural models keep the patch as their feature; the distance is −f.
             AmKind::Ssim => -ssim::Stats::new(a, b, self.params.c1, self.params.c2).f,
             AmKind::Spss => -spss::f(a, b, self.params.c1),
+            // Not symmetric: `a` is the template's feature, `b` the candidate's.
+            AmKind::Riu => self.ratio(a, b).map_or(f64::INFINITY, |r| -r.f),
         }
     }
 }

@@ -241,7 +241,7 @@ fn distance_features_match_the_similarity() {
         let f = am.similarity(&a, &b).unwrap();
         let expect = match kind {
             AmKind::Ssd | AmKind::Zncc => -2.0 * f,
-            AmKind::Sad | AmKind::Ncc | AmKind::Ssim | AmKind::Spss => -f,
+            AmKind::Sad | AmKind::Ncc | AmKind::Ssim | AmKind::Spss | AmKind::Riu => -f,
         };
         assert!((d - expect).abs() < 1e-9 * expect.abs().max(1.0), "{kind}: distance {d} vs {expect}");
     }
@@ -250,4 +250,24 @@ fn distance_features_match_the_similarity() {
     let mut nan = flat.clone();
     nan[3] = f64::NAN;
     assert!(Am::new(AmKind::Ssd).similarity(&nan, &flat).is_err(), "NaN pixel");
+}
+
+#[test]
+fn riu_is_gain_invariant_and_asymmetric() {
+    let mut rng = seeded(7);
+    let am = Am::new(AmKind::Riu);
+    assert!(!am.is_symmetric());
+    // With C = 0, R is invariant to a common gain of I_t: f(I0, a·It) = f(I0, It).
+    let c0 = Am { kind: AmKind::Riu, params: AmParams { riu_c: 0.0, ..AmParams::thesis(AmKind::Riu) } };
+    let i0 = patch(&mut rng);
+    let it = near(&i0, &mut rng, 10.0);
+    let gained: Vec<f64> = i0.iter().map(|v| 1.7 * v).collect();
+    assert!(c0.similarity(&i0, &gained).unwrap().abs() < 1e-12, "a pure gain keeps R uniform");
+    let f = c0.similarity(&i0, &it).unwrap();
+    let scaled: Vec<f64> = it.iter().map(|v| 2.5 * v).collect();
+    assert!(
+        (c0.similarity(&i0, &scaled).unwrap() - 2.5 * f).abs() < 1e-9 * f.abs().max(1.0),
+        "f scales with the gain of R's mean"
+    );
+    assert!((am.similarity(&i0, &it).unwrap() - am.similarity(&it, &i0).unwrap()).abs() > 1e-9);
 }

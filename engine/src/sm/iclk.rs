@@ -18,7 +18,7 @@
 //! ```
 use glam::DMat3;
 use regtrack_kernels::{
-    lincomb::lincomb,
+    lincomb::{lincomb, mul_in_place},
     pixelwise::spss_grad,
     reduce::{dot, dot_weighted, jtj, jtr},
     residual::residual,
@@ -115,6 +115,15 @@ pub(crate) fn init_template(
             gy[k] = valid[k] * (2.0 / (2.0 * v * v + am.params.c1)) as f32;
         }
     }
+    if am.kind == AmKind::Riu {
+        if i0[..n].iter().any(|&v| v as f64 + am.params.riu_c <= 0.0) {
+            return Err(Error::Config(format!("RIU needs template values above −C = {}", -am.params.riu_c)));
+        }
+        // `gy` keeps 1/(I_0 + C) (0 on padding).
+        for k in 0..np {
+            gy[k] = if valid[k] > 0.0 { (1.0 / (i0[k] as f64 + am.params.riu_c)) as f32 } else { 0.0 };
+        }
+    }
     let chol = neg_self_hessian(am, sd, i0, valid, gy, r, dof, &tstats).ok_or_else(|| {
         Error::Textureless(format!("the {}+{} Hessian of the template is singular", am.kind, ssm.kind()))
     })?;
@@ -141,6 +150,23 @@ fn neg_self_hessian(
         // −H_self = sdᵀ diag(2/(2 I_0² + C1)) sd over the valid pixels.
         lincomb(scratch, 1.0, weights, 0.0, weights, 0.0, valid);
         jtj(&mut h[..dof * dof], dof, sd, scratch, Accum::Replace);
+        return Cholesky::new(&h[..dof * dof], dof, RCOND);
+    }
+    if am.kind == AmKind::Riu {
+        // −H_self = (2/W) (KᵀK − (1ᵀK)ᵀ(1ᵀK)/W), K = diag(1/(I_0 + C)) sd, over the valid pixels.
+        let w: f64 = valid.iter().map(|&v| v as f64).sum();
+        lincomb(scratch, 1.0, weights, 0.0, weights, 0.0, weights);
+        mul_in_place(scratch, valid, 1.0);
+        jtj(&mut h[..dof * dof], dof, sd, scratch, Accum::Replace);
+        let mut s = [0.0f64; 8];
+        for j in 0..dof {
+            s[j] = dot_weighted(&sd[j * np..(j + 1) * np], weights, valid);
+        }
+        for a in 0..dof {
+            for b in 0..dof {
+                h[a * dof + b] = 2.0 / w * (h[a * dof + b] - s[a] * s[b] / w);
+            }
+        }
         return Cholesky::new(&h[..dof * dof], dof, RCOND);
     }
     jtj(&mut h[..dof * dof], dof, sd, valid, Accum::Replace);
@@ -200,7 +226,7 @@ pub(crate) fn iteration(
     }
     let full = count == layout.n;
     // Template statistics over the pixels still inside the image.
-    let t = if full || matches!(am.kind, AmKind::Ssd | AmKind::Spss) {
+    let t = if full || matches!(am.kind, AmKind::Ssd | AmKind::Spss | AmKind::Riu) {
         *tstats
     } else {
         let s = patch_stats(i0, valid);
@@ -246,6 +272,22 @@ pub(crate) fn iteration(
         AmKind::Spss => {
             spss_grad(r, i0, it, am.params.c1 as f32, valid);
             r
+        }
+        AmKind::Riu => {
+            // R = valid ⊙ (I_t + C)/(I_0 + C); `gy` holds 1/(I_0 + C).
+            lincomb(r, 1.0, it, 0.0, it, am.params.riu_c as f32, gy);
+            mul_in_place(r, valid, 1.0);
+            let st = patch_stats(r, valid);
+            let (w, m) = (st.weight, st.mean);
+            if m.is_nan() || m <= 0.0 {
+                return Err(Failure::Flat);
+            }
+            let f = -st.variance / m;
+            // g = ∂f/∂R = −2R/(W m) + (2m − f)/(W m); ∂f/∂I_0 = −g R/(I_0 + C), into `it`.
+            lincomb(it, (-2.0 / (w * m)) as f32, r, 0.0, r, ((2.0 * m - f) / (w * m)) as f32, valid);
+            mul_in_place(it, r, -1.0);
+            mul_in_place(it, gy, 1.0);
+            it
         }
         AmKind::Sad => unreachable!("rejected when the batch is built"),
     };
@@ -369,7 +411,7 @@ mod am_tests {
             // Partly pushed out of the image by the current warp (masked path).
             (Quad::from_rect(85.0, 70.0, 70.0, 65.0), [1.0, 0.0, 12.0, 0.0, 1.0, 9.0]),
         ] {
-            for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Zncc, AmKind::Ssim, AmKind::Spss] {
+            for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Zncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu] {
                 let am_model = Am::new(am);
                 let kind = crate::ssm::SsmKind::Affine;
                 let layout = Layout { n: grid.len(), n_pad: pad_to_lanes(grid.len()), dof: kind.dof() };
