@@ -18,6 +18,136 @@ use crate::io::{write_atomic, write_corners, CornerRow};
 use crate::rng::{gaussian, seeded};
 use crate::ssm::{estimate::fit, sampler::characteristic_points, SsmKind};
 
+/// The thesis's RBF illumination change (§5.3.3, `evaluation.md` §1.4): `R × R` control points at
+/// the centres of the sub-regions of a `grid × grid` patch grid, per-control-point gains
+/// `α_j ~ N(0, gain_sigma²)` and one bias `β ~ N(0, bias_sigma²)`; a pixel of the object at
+/// patch-grid position `k` becomes `(1 + Σ_j W_jk α_j / Σ_j W_jk) I + β`,
+/// `W_jk = 1/(1 + ‖k − c_j‖²)`. Only the object region changes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RbfIllumination {
+    /// Control points per axis (thesis: 3).
+    pub regions: usize,
+    /// Patch-grid resolution the control points live on (thesis: 50).
+    pub grid: usize,
+    /// Standard deviation of the gains (the thesis scripts' 0.2).
+    pub gain_sigma: f64,
+    /// Standard deviation of the bias, 8-bit units (20).
+    pub bias_sigma: f64,
+}
+
+impl Default for RbfIllumination {
+    fn default() -> Self {
+        Self { regions: 3, grid: 50, gain_sigma: 0.2, bias_sigma: 20.0 }
+    }
+}
+
+/// Degradations of the harder synthetic sets (thesis §8.1.1): set 2 adds pixel noise, set 3
+/// noise and an RBF illumination change; all frames are JPEG-compressed (quality 25 in the
+/// thesis). Applied after the geometric warp, in this order: illumination (frames 2+, object
+/// only), noise (every pixel of every frame), 8-bit quantisation, JPEG.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Degradation {
+    /// Standard deviation of the additive Gaussian pixel noise, 8-bit units (thesis: 10).
+    pub noise_sigma: f64,
+    /// The RBF illumination change on the object, if any.
+    pub illumination: Option<RbfIllumination>,
+    /// JPEG quality (1..=100) every frame is compressed with, if any.
+    pub jpeg_quality: Option<u8>,
+}
+
+impl Degradation {
+    /// The thesis's third set: noise σ 10, RBF illumination (gain σ 0.2, bias σ 20), JPEG 25.
+    pub fn thesis_illumination() -> Self {
+        Self { noise_sigma: 10.0, illumination: Some(RbfIllumination::default()), jpeg_quality: Some(25) }
+    }
+
+    fn check(&self) -> Result<()> {
+        if !(self.noise_sigma.is_finite() && self.noise_sigma >= 0.0) {
+            return Err(Error::Config(format!("noise sigma {} must be a non-negative number", self.noise_sigma)));
+        }
+        if let Some(q) = self.jpeg_quality {
+            if !(1..=100).contains(&q) {
+                return Err(Error::Config(format!("JPEG quality {q} must be in 1..=100")));
+            }
+        }
+        if let Some(i) = self.illumination {
+            if i.regions == 0 || i.grid < 2 || !(i.gain_sigma >= 0.0 && i.bias_sigma >= 0.0) {
+                return Err(Error::Config(format!("invalid RBF illumination {i:?}")));
+            }
+        }
+        Ok(())
+    }
+
+    /// Applies the degradations to one frame whose object lies at `object` (`illuminate`: apply
+    /// the illumination change, off for the template frame).
+    fn apply(&self, frame: &Plane, object: &Quad, illuminate: bool, rng: &mut crate::rng::Rng) -> Result<Plane> {
+        let mut data = frame.data().to_vec();
+        let (w, h) = (frame.width(), frame.height());
+        if let (Some(il), true) = (self.illumination, illuminate) {
+            let alphas: Vec<f64> = (0..il.regions * il.regions).map(|_| il.gain_sigma * gaussian(rng)).collect();
+            let beta = il.bias_sigma * gaussian(rng);
+            let to_unit = crate::geometry::homography_from_quads(object, &Quad::UNIT_SQUARE)?;
+            let n = il.grid as f64;
+            let du = n / il.regions as f64;
+            let centre = |j: usize| ((2 * j + 1) as f64 * du + 1.0) / 2.0;
+            for y in 0..h {
+                for x in 0..w {
+                    let u = project(&to_unit, DVec2::new(x as f64, y as f64));
+                    if !(u.x.abs() <= 0.5 && u.y.abs() <= 0.5) {
+                        continue;
+                    }
+                    // Patch-grid coordinates in 1..=grid.
+                    let (kx, ky) = ((u.x + 0.5) * (n - 1.0) + 1.0, (u.y + 0.5) * (n - 1.0) + 1.0);
+                    let (mut num, mut den) = (0.0, 0.0);
+                    for jy in 0..il.regions {
+                        for jx in 0..il.regions {
+                            let wgt = 1.0 / (1.0 + (kx - centre(jx)).powi(2) + (ky - centre(jy)).powi(2));
+                            num += wgt * alphas[jy * il.regions + jx];
+                            den += wgt;
+                        }
+                    }
+                    let v = &mut data[y * w + x];
+                    *v = ((1.0 + num / den) * *v as f64 + beta) as f32;
+                }
+            }
+        }
+        if self.noise_sigma > 0.0 {
+            data.iter_mut().for_each(|v| *v += (self.noise_sigma * gaussian(rng)) as f32);
+        }
+        let bytes: Vec<u8> = data.iter().map(|v| v.round().clamp(0.0, 255.0) as u8).collect();
+        let bytes = match self.jpeg_quality {
+            Some(q) => jpeg_round_trip(bytes, w, h, q)?,
+            None => bytes,
+        };
+        Plane::new(w, h, bytes.into_iter().map(f32::from).collect())
+    }
+}
+
+/// Compresses an 8-bit gray image to JPEG at quality `q` and decodes it again.
+fn jpeg_round_trip(bytes: Vec<u8>, w: usize, h: usize, q: u8) -> Result<Vec<u8>> {
+    let img = image::GrayImage::from_raw(w as u32, h as u32, bytes).expect("size matches");
+    let mut buf = Vec::new();
+    let err = |e: image::ImageError| Error::Decode { path: "<jpeg round trip>".into(), msg: e.to_string() };
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut buf, q).encode_image(&img).map_err(err)?;
+    let back = image::load_from_memory_with_format(&buf, image::ImageFormat::Jpeg).map_err(err)?;
+    Ok(back.to_luma8().into_raw())
+}
+
+/// Applies `degradation` to a generated sequence (deterministically from `seed`): frame 1 gets
+/// noise and JPEG, later frames also the illumination change on their ground-truth object.
+pub fn degrade(seq: &SyntheticSequence, degradation: &Degradation, seed: u64) -> Result<SyntheticSequence> {
+    degradation.check()?;
+    let mut rng = seeded(seed ^ 0xde6a_d000);
+    let frames = seq
+        .frames
+        .iter()
+        .zip(&seq.ground_truth)
+        .enumerate()
+        .map(|(i, (f, gt))| degradation.apply(f, gt, i > 0, &mut rng))
+        .collect::<Result<Vec<_>>>()?;
+    Ok(SyntheticSequence { frames, ground_truth: seq.ground_truth.clone() })
+}
+
 /// A generated sequence: frames and their ground-truth corners.
 #[derive(Clone, Debug)]
 pub struct SyntheticSequence {
@@ -135,6 +265,29 @@ mod tests {
     use super::*;
 
     use crate::geometry::homography_from_quads;
+
+    #[test]
+    fn degradations_are_deterministic_and_do_what_they_say() {
+        let src = Plane::from_fn(96, 80, |x, y| 60.0 + ((x * 5 + y * 3) % 40) as f32 * 3.0);
+        let object = Quad::from_rect(24.0, 20.0, 48.0, 40.0);
+        let seq = generate(&src, &object, 0.0, 3, 1).unwrap();
+        let only_light = Degradation { illumination: Some(RbfIllumination::default()), ..Default::default() };
+        let a = degrade(&seq, &only_light, 5).unwrap();
+        assert_eq!(a.frames[0], seq.frames[0], "the template frame keeps its illumination");
+        assert_eq!(degrade(&seq, &only_light, 5).unwrap().frames[2], a.frames[2]);
+        // Outside the object nothing changes; inside, the pixels move.
+        assert_eq!(a.frames[1].at(2, 2), seq.frames[1].at(2, 2));
+        let changed = (30..60).filter(|&x| (a.frames[1].at(x, 40) - seq.frames[1].at(x, 40)).abs() > 0.5).count();
+        assert!(changed > 20, "{changed}");
+        let noisy = degrade(&seq, &Degradation { noise_sigma: 10.0, ..Default::default() }, 5).unwrap();
+        let d: Vec<f64> =
+            noisy.frames[0].data().iter().zip(seq.frames[0].data()).map(|(a, b)| (a - b) as f64).collect();
+        let std = (d.iter().map(|v| v * v).sum::<f64>() / d.len() as f64).sqrt();
+        assert!((std - 10.0).abs() < 1.0, "noise std {std}");
+        let jpeg = degrade(&seq, &Degradation { jpeg_quality: Some(25), ..Default::default() }, 5).unwrap();
+        assert_ne!(jpeg.frames[0], seq.frames[0]);
+        assert!(degrade(&seq, &Degradation { jpeg_quality: Some(0), ..Default::default() }, 5).is_err());
+    }
 
     #[test]
     fn low_dof_motions_keep_their_kind() {

@@ -247,3 +247,15 @@ fn appearance_models_on_the_command_line() {
     );
     assert_clean_error(&o, &["sad has no derivatives", "iclk"]);
 }
+
+#[test]
+fn synth_harder_sets() {
+    let dir = temp("harder");
+    let seq = dir.join("seq");
+    let args = ["--noise", "10", "--illumination", "--jpeg-quality", "25", "--frames", "3"];
+    let o = regtrack(&[&["synth", &fixture("gravel.png"), seq.to_str().unwrap()][..], &args[..]].concat(), &dir);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read_dir(&seq).unwrap().count(), 4, "3 frames + groundtruth.txt");
+    let o = regtrack(&["synth", &fixture("gravel.png"), seq.to_str().unwrap(), "--jpeg-quality", "0"], &dir);
+    assert_clean_error(&o, &["JPEG quality 0"]);
+}

@@ -3,7 +3,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 use regtrack::image::load_gray;
-use regtrack::synth::{default_box, generate_motion, write_sequence};
+use regtrack::synth::{default_box, degrade, generate_motion, write_sequence, Degradation, RbfIllumination};
 use regtrack::{Quad, Result, SsmKind};
 
 #[derive(Args, Debug)]
@@ -26,6 +26,16 @@ pub struct SynthArgs {
     /// affine, ist, ast.
     #[arg(long, default_value = "homography")]
     pub motion: SsmKind,
+    /// Additive Gaussian pixel noise, 8-bit units (the thesis's sets 2 and 3: 10).
+    #[arg(long, default_value_t = 0.0)]
+    pub noise: f64,
+    /// RBF illumination change on the object (3x3 control points, gain sigma 0.2, bias sigma 20:
+    /// the thesis's set 3).
+    #[arg(long)]
+    pub illumination: bool,
+    /// Compress every frame as JPEG with this quality (the thesis: 25).
+    #[arg(long)]
+    pub jpeg_quality: Option<u8>,
     /// Object box x1,y1,...,x4,y4 (UL, UR, LR, LL); default: centred, half the image size.
     #[arg(long = "box", value_parser = super::parse_quad, allow_hyphen_values = true)]
     pub object: Option<Quad>,
@@ -35,6 +45,12 @@ pub fn run(a: SynthArgs) -> Result<()> {
     let src = load_gray(&a.image)?;
     let object = a.object.unwrap_or_else(|| default_box(src.width(), src.height()));
     let seq = generate_motion(&src, &object, a.motion, a.sigma, a.frames, a.seed)?;
+    let degradation = Degradation {
+        noise_sigma: a.noise,
+        illumination: a.illumination.then(RbfIllumination::default),
+        jpeg_quality: a.jpeg_quality,
+    };
+    let seq = if degradation == Degradation::default() { seq } else { degrade(&seq, &degradation, a.seed)? };
     write_sequence(&a.out_dir, &seq)?;
     println!(
         "wrote {} frames and groundtruth.txt to {} ({} motion, sigma {} px, seed {})",

@@ -1,0 +1,56 @@
+//! On the thesis's hardest synthetic set (RBF illumination change on the object, gain σ 0.2 and
+//! bias σ 20, pixel noise σ 10, JPEG quality 25; `evaluation.md` §1.4), the illumination-robust
+//! appearance models reach a higher success rate at 2 px than plain SSD with ICLK.
+use rayon::prelude::*;
+use regtrack::metrics::success_rate;
+use regtrack::synth::{default_box, degrade, generate, Degradation};
+use regtrack::{AmKind, Par, Tracker, TrackerConfig};
+use regtrack_e2e::{fixture, frame, FIXTURES};
+
+const FRAMES_PER_SIGMA: usize = 20;
+
+#[test]
+fn robust_models_beat_ssd_under_illumination_change() {
+    let ams = [AmKind::Ssd, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim];
+    // errors[am] over all images, sigma 1-4.
+    let per_image: Vec<Vec<Vec<f64>>> = FIXTURES
+        .par_iter()
+        .enumerate()
+        .map(|(i, name)| {
+            let src = fixture(name);
+            let object = default_box(src.width(), src.height());
+            let mut errs = vec![Vec::new(); ams.len()];
+            for sigma in 1..=4u64 {
+                let seed = 500 + 10 * i as u64 + sigma;
+                let clean = generate(&src, &object, sigma as f64, FRAMES_PER_SIGMA + 1, seed).unwrap();
+                let seq = degrade(&clean, &Degradation::thesis_illumination(), seed).unwrap();
+                let frames: Vec<_> = seq.frames.iter().map(frame).collect();
+                for (a, &am) in ams.iter().enumerate() {
+                    let mut t = Tracker::new(TrackerConfig { am, par: Par::Seq, ..Default::default() }).unwrap();
+                    t.initialize(&frames[0], &object).unwrap();
+                    for (f, gt) in frames.iter().zip(&seq.ground_truth).skip(1) {
+                        t.reset().unwrap();
+                        let r = t.update(f).unwrap();
+                        errs[a].push(if r.status.is_ok() { r.corners.alignment_error(gt) } else { f64::INFINITY });
+                    }
+                }
+            }
+            errs
+        })
+        .collect();
+    let sr: Vec<f64> = (0..ams.len())
+        .map(|a| {
+            let all: Vec<f64> = per_image.iter().flat_map(|e| e[a].iter().copied()).collect();
+            success_rate(&all, 2.0)
+        })
+        .collect();
+    for (a, am) in ams.iter().enumerate() {
+        println!("{am:5} success rate at 2 px: {:5.1}%", 100.0 * sr[a]);
+        for (name, e) in FIXTURES.iter().zip(&per_image) {
+            println!("      {name:18} {:5.1}%", 100.0 * success_rate(&e[a], 2.0));
+        }
+    }
+    for a in 1..ams.len() {
+        assert!(sr[a] > sr[0], "{} ({:.3}) does not beat SSD ({:.3})", ams[a], sr[a], sr[0]);
+    }
+}
