@@ -3,7 +3,7 @@
 use std::fmt;
 use std::str::FromStr;
 
-pub use crate::am::AmKind;
+pub use crate::am::{AmKind, IlmKind};
 use crate::error::{Error, Result};
 use crate::ssm::SsmKind;
 
@@ -59,6 +59,8 @@ pub struct TrackerConfig {
     pub sm: SmKind,
     /// Appearance model.
     pub am: AmKind,
+    /// Illumination model optimised jointly with the warp (thesis §5.3); SSD only.
+    pub ilm: Option<IlmKind>,
     /// State-space model.
     pub ssm: SsmKind,
     /// Sampling points per row of the grid (default 50).
@@ -83,6 +85,7 @@ impl Default for TrackerConfig {
         Self {
             sm: SmKind::Iclk,
             am: AmKind::Ssd,
+            ilm: None,
             ssm: SsmKind::Homography,
             res_x: 50,
             res_y: 50,
@@ -97,6 +100,12 @@ impl Default for TrackerConfig {
 impl TrackerConfig {
     /// Checks ranges (the grid resolution is checked when the grid is built).
     pub fn validate(&self) -> Result<()> {
+        if let (Some(ilm), false) = (self.ilm, self.am == AmKind::Ssd) {
+            return Err(Error::Config(format!(
+                "the illumination model {ilm} combines with ssd only (thesis §5.3, §9.2.3), not with {}",
+                self.am
+            )));
+        }
         if self.max_iters == 0 {
             return Err(Error::Config("max_iters must be at least 1".into()));
         }

@@ -259,3 +259,25 @@ fn synth_harder_sets() {
     let o = regtrack(&["synth", &fixture("gravel.png"), seq.to_str().unwrap(), "--jpeg-quality", "0"], &dir);
     assert_clean_error(&o, &["JPEG quality 0"]);
 }
+
+#[test]
+fn illumination_models_on_the_command_line() {
+    let dir = temp("ilm");
+    let seq = synth_seq(&dir, "3");
+    let gt = seq.join("groundtruth.txt");
+    for ilm in ["gb", "pgb", "rbf"] {
+        let o = regtrack(
+            &["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--ilm", ilm, "--out", "x.txt", "--json"],
+            &dir,
+        );
+        assert!(o.status.success(), "{ilm}: {}", String::from_utf8_lossy(&o.stderr));
+        let j: serde_json::Value = serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap();
+        assert_eq!(j["config"]["ilm"], ilm);
+        assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "{ilm}");
+    }
+    let o = regtrack(
+        &["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--am", "ncc", "--ilm", "gb", "--out", "x.txt"],
+        &dir,
+    );
+    assert_clean_error(&o, &["combines with ssd only"]);
+}

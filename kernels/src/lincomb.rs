@@ -40,6 +40,31 @@ pub fn lincomb(out: &mut [f32], a: f32, x: &[f32], b: f32, y: &[f32], c: f32, ma
     lincomb_scalar(&mut out[body..], a, &x[body..], b, &y[body..], c, &mask[body..]);
 }
 
+/// `y[k] += a * x[k]`, scalar reference.
+///
+/// # Panics
+/// If the slices differ in length.
+pub fn axpy_scalar(y: &mut [f32], a: f32, x: &[f32]) {
+    assert_eq!(x.len(), y.len(), "axpy: slice lengths differ");
+    y.iter_mut().zip(x).for_each(|(b, v)| *b += a * v);
+}
+
+/// `y += a x` (SIMD); same contract as [`axpy_scalar`].
+pub fn axpy(y: &mut [f32], a: f32, x: &[f32]) {
+    if crate::FORCE_SCALAR {
+        return axpy_scalar(y, a, x);
+    }
+    assert_eq!(x.len(), y.len(), "axpy: slice lengths differ");
+    let n = y.len();
+    let body = n - n % LANES;
+    let av = f32x8::splat(a);
+    for k in (0..body).step_by(LANES) {
+        let v = f32x8::from(&y[k..k + LANES]) + av * f32x8::from(&x[k..k + LANES]);
+        y[k..k + LANES].copy_from_slice(v.as_array());
+    }
+    axpy_scalar(&mut y[body..], a, &x[body..]);
+}
+
 /// `x[k] *= scale * y[k]`, scalar reference.
 ///
 /// # Panics
@@ -69,6 +94,19 @@ pub fn mul_in_place(x: &mut [f32], y: &[f32], scale: f32) {
 mod tests {
     use super::*;
     use crate::testutil::*;
+
+    #[test]
+    fn axpy_matches_scalar_reference() {
+        let mut rng = rng(62);
+        for &n in TEST_LENGTHS {
+            let x = uniform_vec(&mut rng, n, -100.0, 100.0);
+            let y = uniform_vec(&mut rng, n, -100.0, 100.0);
+            let (mut a, mut b) = (y.clone(), y.clone());
+            axpy(&mut a, 0.37, &x);
+            axpy_scalar(&mut b, 0.37, &x);
+            assert_close_slices(&a, &b, 1e-6, "axpy");
+        }
+    }
 
     #[test]
     fn mul_in_place_matches_scalar_reference() {

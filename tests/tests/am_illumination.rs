@@ -1,17 +1,27 @@
 //! On the thesis's hardest synthetic set (RBF illumination change on the object, gain σ 0.2 and
 //! bias σ 20, pixel noise σ 10, JPEG quality 25; `evaluation.md` §1.4), the illumination-robust
-//! appearance models reach a higher success rate at 2 px than plain SSD with ICLK.
+//! appearance models, and SSD with the illumination models GB and RBF, each reach a higher success
+//! rate at 2 px than plain SSD with ICLK.
 use rayon::prelude::*;
 use regtrack::metrics::success_rate;
 use regtrack::synth::{default_box, degrade, generate, Degradation};
-use regtrack::{AmKind, Par, Tracker, TrackerConfig};
+use regtrack::{AmKind, IlmKind, Par, Tracker, TrackerConfig};
 use regtrack_e2e::{fixture, frame, FIXTURES};
 
 const FRAMES_PER_SIGMA: usize = 20;
 
 #[test]
 fn robust_models_beat_ssd_under_illumination_change() {
-    let ams = [AmKind::Ssd, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim];
+    let ams: [(AmKind, Option<IlmKind>); 7] = [
+        (AmKind::Ssd, None),
+        (AmKind::Zncc, None),
+        (AmKind::Ncc, None),
+        (AmKind::Ssim, None),
+        (AmKind::Ssd, Some(IlmKind::Gb)),
+        (AmKind::Ssd, Some(IlmKind::Rbf)),
+        (AmKind::Ssd, Some(IlmKind::Pgb)),
+    ];
+    let label = |(am, ilm): (AmKind, Option<IlmKind>)| ilm.map_or(am.to_string(), |i| format!("{am}+{i}"));
     // errors[am] over all images, sigma 1-4.
     let per_image: Vec<Vec<Vec<f64>>> = FIXTURES
         .par_iter()
@@ -25,8 +35,8 @@ fn robust_models_beat_ssd_under_illumination_change() {
                 let clean = generate(&src, &object, sigma as f64, FRAMES_PER_SIGMA + 1, seed).unwrap();
                 let seq = degrade(&clean, &Degradation::thesis_illumination(), seed).unwrap();
                 let frames: Vec<_> = seq.frames.iter().map(frame).collect();
-                for (a, &am) in ams.iter().enumerate() {
-                    let mut t = Tracker::new(TrackerConfig { am, par: Par::Seq, ..Default::default() }).unwrap();
+                for (a, &(am, ilm)) in ams.iter().enumerate() {
+                    let mut t = Tracker::new(TrackerConfig { am, ilm, par: Par::Seq, ..Default::default() }).unwrap();
                     t.initialize(&frames[0], &object).unwrap();
                     for (f, gt) in frames.iter().zip(&seq.ground_truth).skip(1) {
                         t.reset().unwrap();
@@ -45,12 +55,13 @@ fn robust_models_beat_ssd_under_illumination_change() {
         })
         .collect();
     for (a, am) in ams.iter().enumerate() {
-        println!("{am:5} success rate at 2 px: {:5.1}%", 100.0 * sr[a]);
+        println!("{:8} success rate at 2 px: {:5.1}%", label(*am), 100.0 * sr[a]);
         for (name, e) in FIXTURES.iter().zip(&per_image) {
             println!("      {name:18} {:5.1}%", 100.0 * success_rate(&e[a], 2.0));
         }
     }
-    for a in 1..ams.len() {
-        assert!(sr[a] > sr[0], "{} ({:.3}) does not beat SSD ({:.3})", ams[a], sr[a], sr[0]);
+    // The claim: NCC, ZNCC, SSIM and SSD+GB/RBF each beat plain SSD. PGB is reported only.
+    for a in 1..6 {
+        assert!(sr[a] > sr[0], "{} ({:.3}) does not beat SSD ({:.3})", label(ams[a]), sr[a], sr[0]);
     }
 }

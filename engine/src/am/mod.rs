@@ -10,6 +10,7 @@
 //! Conventions (spec §0): `f` is maximised; `∂f/∂I` are row vectors; a pixel Jacobian `J` is
 //! given as `S` planes of `P` values (`j[s*P + k] = ∂I_k/∂p_s`); p-space Hessians are `S×S`
 //! row-major and negative semidefinite near a maximum.
+pub mod ilm;
 mod kind;
 mod ncc;
 mod riu;
@@ -17,6 +18,7 @@ mod spss;
 mod ssd;
 mod ssim;
 
+pub use ilm::IlmKind;
 pub use kind::{AmKind, AmParams};
 
 use crate::error::{Error, Result};

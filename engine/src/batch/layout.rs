@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! block of one tracker (n_pad = N rounded up to 8; padding lanes are masked out):
-//!   xs | ys | it | valid | i0 | gx | gy | r | sd_0 | sd_1 | ... | sd_{S-1}
+//!   xs | ys | it | valid | i0 | gx | gy | r | sd_0 | ... | sd_{S+A-1} | ω_0 | ... | ω_{R-1}
 //!   xs, ys   warped sampling points in the current image     w(x_0, p)
 //!   it       current pixel values                            I_t(w(x_0, p))
 //!   valid    1 where the point is inside the image, else 0
@@ -10,6 +10,8 @@
 //!   gx, gy   template-frame image gradient (scratch after init)
 //!   r        masked residual                                 valid ⊙ (I_t − I_0)
 //!   sd_j     steepest-descent image                          ∂I_0/∂p_j at p = 0
+//!            (S geometric planes, then A photometric planes −∂g/∂p_a at I_0 with an ILM)
+//!   ω_j      gain basis of the ILM (R planes; none without an ILM)
 //! ```
 //! Blocks of all trackers sit back to back in one `Vec<f32>`, so a chunk of trackers is one
 //! contiguous slice that rayon can hand to a thread.
@@ -23,6 +25,10 @@ pub(crate) struct Layout {
     pub n_pad: usize,
     /// SSM degrees of freedom `S`.
     pub dof: usize,
+    /// Photometric parameters `A` (0 without an ILM).
+    pub photometric: usize,
+    /// Gain basis planes `R` of the ILM (0 without one).
+    pub basis: usize,
 }
 
 /// Mutable views of the lanes of one tracker block.
@@ -36,14 +42,25 @@ pub(crate) struct Lanes<'a> {
     pub gy: &'a mut [f32],
     pub r: &'a mut [f32],
     pub sd: &'a mut [f32],
+    pub basis: &'a mut [f32],
 }
 
 const FIXED_LANES: usize = 8;
 
 impl Layout {
+    /// A layout without an illumination model.
+    pub fn new(n: usize, n_pad: usize, dof: usize) -> Self {
+        Self { n, n_pad, dof, photometric: 0, basis: 0 }
+    }
+
+    /// Parameters optimised jointly: `S + A`.
+    pub fn params(&self) -> usize {
+        self.dof + self.photometric
+    }
+
     /// `f32` values per tracker block.
     pub fn block_len(&self) -> usize {
-        (FIXED_LANES + self.dof) * self.n_pad
+        (FIXED_LANES + self.params() + self.basis) * self.n_pad
     }
 
     /// Splits one tracker block into its lanes.
@@ -57,7 +74,8 @@ impl Layout {
         let (i0, rest) = rest.split_at_mut(np);
         let (gx, rest) = rest.split_at_mut(np);
         let (gy, rest) = rest.split_at_mut(np);
-        let (r, sd) = rest.split_at_mut(np);
-        Lanes { xs, ys, it, valid, i0, gx, gy, r, sd }
+        let (r, rest) = rest.split_at_mut(np);
+        let (sd, basis) = rest.split_at_mut(self.params() * np);
+        Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis }
     }
 }

@@ -128,7 +128,11 @@ impl TrackerBatch {
             )));
         }
         let grid = SamplingGrid::new(cfg.res_x, cfg.res_y)?;
-        let layout = Layout { n: grid.len(), n_pad: grid.padded_len(), dof: cfg.ssm.dof() };
+        let mut layout = Layout::new(grid.len(), grid.padded_len(), cfg.ssm.dof());
+        if let Some(ilm) = cfg.ilm {
+            layout.photometric = ilm.state_size();
+            layout.basis = ilm.regions();
+        }
         let mut b = Self {
             dw_scratch: vec![0.0; 2 * layout.dof * layout.n_pad],
             cfg,
@@ -216,6 +220,7 @@ impl TrackerBatch {
                 &geom,
                 &ssm,
                 &crate::am::Am::new(self.cfg.am),
+                self.cfg.ilm,
                 &mut self.dw_scratch,
             )?,
         };
@@ -230,6 +235,7 @@ impl TrackerBatch {
         st.warp = DMat3::IDENTITY;
         st.frame_start_warp = DMat3::IDENTITY;
         st.hessian = Some(hessian);
+        st.photometric = [0.0; 10];
         st.template_stats = template_stats;
         st.running = false;
         st.result = TrackResult { corners: *corners, status: TrackStatus::Initialized, iterations: 0 };
@@ -253,6 +259,7 @@ impl TrackerBatch {
         self.slot(id)?;
         let st = &mut self.states[id.slot as usize];
         st.warp = DMat3::IDENTITY;
+        st.photometric = [0.0; 10];
         st.result.corners = st.corners_for(&DMat3::IDENTITY);
         Ok(())
     }
@@ -268,6 +275,7 @@ impl TrackerBatch {
         for st in self.states.iter_mut().filter(|s| s.occupied) {
             st.running = true;
             st.frame_start_warp = st.warp;
+            st.frame_start_photometric = st.photometric;
             st.result.iterations = 0;
         }
         let ctx = FrameCtx {
@@ -276,7 +284,8 @@ impl TrackerBatch {
             grid: &self.grid,
             layout: self.layout,
             img,
-            min_valid: ((self.cfg.min_valid_fraction * self.layout.n as f64).ceil() as usize).max(self.layout.dof + 1),
+            min_valid: ((self.cfg.min_valid_fraction * self.layout.n as f64).ceil() as usize)
+                .max(self.layout.params() + 1),
             diagonal: (img.width() as f64).hypot(img.height() as f64),
         };
         let bl = self.layout.block_len();
@@ -341,6 +350,7 @@ impl FrameCtx<'_> {
                 hessian,
                 &st.template_stats,
                 &self.am,
+                &st.photometric[..self.layout.photometric],
                 self.min_valid,
             ),
         };
@@ -363,6 +373,10 @@ impl FrameCtx<'_> {
             return fail(st, Failure::Diverged);
         }
         let change = corners.l2_change(&st.result.corners);
+        let (s, a) = (self.layout.dof, self.layout.photometric);
+        for j in 0..a {
+            st.photometric[j] += dp[s + j];
+        }
         st.warp = warp;
         st.result.corners = corners;
         st.result.iterations += 1;
@@ -388,6 +402,7 @@ fn edges_within(q: &Quad, start: &Quad, ratio: f64) -> bool {
 
 fn fail(st: &mut SlotState, f: Failure) {
     st.warp = st.frame_start_warp;
+    st.photometric = st.frame_start_photometric;
     st.result.corners = st.corners_for(&st.warp);
     st.result.status = TrackStatus::Failed(f);
     st.running = false;

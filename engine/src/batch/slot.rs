@@ -24,6 +24,10 @@ pub(crate) struct SlotState {
     pub ssm: Ssm,
     /// Cholesky factor of `−H_self` over all template pixels.
     pub hessian: Option<Cholesky>,
+    /// Photometric parameters `p_a` of the ILM (unused entries 0).
+    pub photometric: [f64; 10],
+    /// `p_a` at the start of the current frame.
+    pub frame_start_photometric: [f64; 10],
     /// Template mean and centred norm (the correlation AMs).
     pub template_stats: crate::sm::iclk::TemplateStats,
     /// Still iterating in the current frame.
@@ -45,6 +49,8 @@ impl SlotState {
             ssm: Ssm::unit(SsmKind::Translation),
             hessian: None,
             template_stats: Default::default(),
+            photometric: [0.0; 10],
+            frame_start_photometric: [0.0; 10],
             running: false,
             result: TrackResult { corners: Quad::UNIT_SQUARE, status: TrackStatus::Initialized, iterations: 0 },
         }

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use clap::Args;
 use regtrack::image::Smoothing;
 use regtrack::io::{read_corners, write_corners, Sequence};
-use regtrack::{AmKind, Error, Frame, Quad, Result, SmKind, SsmKind, Tracker, TrackerConfig};
+use regtrack::{AmKind, Error, Frame, IlmKind, Quad, Result, SmKind, SsmKind, Tracker, TrackerConfig};
 
 use super::run::{track_frames, Protocol};
 
@@ -18,6 +18,9 @@ pub struct TrackArgs {
     /// Appearance model.
     #[arg(long, default_value = "ssd")]
     pub am: AmKind,
+    /// Illumination model optimised with the warp (gb, pgb, rbf; with ssd).
+    #[arg(long)]
+    pub ilm: Option<IlmKind>,
     /// State-space model.
     #[arg(long, default_value = "homography")]
     pub ssm: SsmKind,
@@ -82,6 +85,7 @@ pub fn run(a: TrackArgs) -> Result<()> {
     let cfg = TrackerConfig {
         sm: a.sm,
         am: a.am,
+        ilm: a.ilm,
         ssm: a.ssm,
         res_x,
         res_y,
@@ -106,7 +110,9 @@ pub fn run(a: TrackArgs) -> Result<()> {
     if a.json {
         let mut j = summary.json();
         j["output"] = serde_json::json!(a.out.display().to_string());
-        j["config"] = serde_json::json!({"sm": a.sm.name(), "am": a.am.name(), "ssm": a.ssm.name(), "res_x": res_x, "res_y": res_y, "max_iters": a.max_iters, "epsilon": a.epsilon});
+        // The configuration the tracker actually runs, not the flags as typed.
+        let c = tracker.config();
+        j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "ilm": c.ilm.map(|i| i.name()), "ssm": c.ssm.name(), "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
         j["simd"] = serde_json::json!(regtrack_kernels::simd_backend());
         println!("{j}");
     } else {

@@ -3,7 +3,7 @@
 use glam::{DMat3, DVec2, DVec3};
 
 /// The largest number of parameters (SSM DOF + AM parameters) a Cholesky factor holds.
-pub const MAX_PARAMS: usize = 16;
+pub const MAX_PARAMS: usize = 18;
 
 /// A 3×3 matrix from its entries in row-major order.
 pub fn mat3_from_rows(r: [f64; 9]) -> DMat3 {

@@ -18,7 +18,7 @@
 //! ```
 use glam::DMat3;
 use regtrack_kernels::{
-    lincomb::{lincomb, mul_in_place},
+    lincomb::{axpy, lincomb, mul_in_place},
     pixelwise::spss_grad,
     reduce::{dot, dot_weighted, jtj, jtr},
     residual::residual,
@@ -29,11 +29,11 @@ use regtrack_kernels::{
     Accum, ImageView,
 };
 
-use crate::am::{Am, AmKind};
+use crate::am::{Am, AmKind, IlmKind};
 use crate::batch::layout::{Lanes, Layout};
 use crate::batch::Failure;
 use crate::error::{Error, Result};
-use crate::geometry::{mat3_to_rows_f32, Cholesky};
+use crate::geometry::{mat3_to_rows_f32, Cholesky, MAX_PARAMS};
 use crate::grid::SamplingGrid;
 use crate::image::Frame;
 use crate::ssm::Ssm;
@@ -71,9 +71,10 @@ pub(crate) fn init_template(
     geom: &TemplateGeometry,
     ssm: &Ssm,
     am: &Am,
+    ilm: Option<IlmKind>,
     dw: &mut [f32],
 ) -> Result<(Cholesky, TemplateStats)> {
-    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd } = lanes;
+    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis } = lanes;
     let (n, np, dof) = (layout.n, layout.n_pad, layout.dof);
     let img = frame.image().view();
     warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(&geom.grid_to_image));
@@ -99,10 +100,21 @@ pub(crate) fn init_template(
     warp_projective(it, r, grid.xs(), grid.ys(), &mat3_to_rows_f32(&geom.grid_to_frame));
     let (dwx, dwy) = dw.split_at_mut(dof * np);
     ssm.dw_dp_identity(&it[..n], &r[..n], np, dwx, dwy)?;
-    steepest_descent(sd, dof, gx, gy, dwx, dwy);
+    steepest_descent(&mut sd[..dof * np], dof, gx, gy, dwx, dwy);
     for j in 0..dof {
         sd[j * np + n..(j + 1) * np].fill(0.0);
     }
+    // With an ILM: the gain basis, and the photometric planes −∂g/∂p_a at I_0 (ω_j ⊙ I_0, then 1).
+    if let Some(ilm) = ilm {
+        let r_planes = ilm.regions();
+        ilm.gain_basis(grid.res_x(), grid.res_y(), np, basis);
+        for j in 0..r_planes {
+            let plane = &mut sd[(dof + j) * np..(dof + j + 1) * np];
+            lincomb(plane, -1.0, i0, 0.0, i0, 0.0, &basis[j * np..(j + 1) * np]);
+        }
+        lincomb(&mut sd[(dof + r_planes) * np..(dof + r_planes + 1) * np], 0.0, i0, 0.0, i0, -1.0, valid);
+    }
+    let params = dof + ilm.map_or(0, |i| i.state_size());
     let stats = patch_stats(i0, valid);
     if stats.variance < MIN_TEMPLATE_VARIANCE {
         return Err(Error::Textureless(format!("the template has intensity variance {:.3e}", stats.variance)));
@@ -124,7 +136,7 @@ pub(crate) fn init_template(
             gy[k] = if valid[k] > 0.0 { (1.0 / (i0[k] as f64 + am.params.riu_c)) as f32 } else { 0.0 };
         }
     }
-    let chol = neg_self_hessian(am, sd, i0, valid, gy, r, dof, &tstats).ok_or_else(|| {
+    let chol = neg_self_hessian(am, sd, i0, valid, gy, r, params, &tstats).ok_or_else(|| {
         Error::Textureless(format!("the {}+{} Hessian of the template is singular", am.kind, ssm.kind()))
     })?;
     Ok((chol, tstats))
@@ -145,7 +157,7 @@ fn neg_self_hessian(
     t: &TemplateStats,
 ) -> Option<Cholesky> {
     let np = valid.len();
-    let mut h = [0.0f64; 64];
+    let mut h = [0.0f64; MAX_PARAMS * MAX_PARAMS];
     if am.kind == AmKind::Spss {
         // −H_self = sdᵀ diag(2/(2 I_0² + C1)) sd over the valid pixels.
         lincomb(scratch, 1.0, weights, 0.0, weights, 0.0, valid);
@@ -215,10 +227,11 @@ pub(crate) fn iteration(
     hessian: &Cholesky,
     tstats: &TemplateStats,
     am: &Am,
+    photometric: &[f64],
     min_valid: usize,
-) -> std::result::Result<[f64; 8], Failure> {
-    let Lanes { xs, ys, it, valid, i0, gy, r, sd, .. } = lanes;
-    let dof = layout.dof;
+) -> std::result::Result<[f64; MAX_PARAMS], Failure> {
+    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis } = lanes;
+    let params = layout.params();
     warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
     let count = sample_bilinear(it, valid, img, xs, ys);
     if count < min_valid {
@@ -234,6 +247,18 @@ pub(crate) fn iteration(
     };
     // g = ∂f/∂I_0 (masked); the AMs' gradients are all affine combinations of I_t and I_0.
     let g: &[f32] = match am.kind {
+        AmKind::Ssd if layout.photometric > 0 => {
+            // e = valid ⊙ ((1 + Σ α_j ω_j) ⊙ I_t + β − I_0).
+            let (np, rp) = (layout.n_pad, layout.basis);
+            lincomb(gx, photometric[0] as f32, &basis[..np], 0.0, i0, 0.0, valid);
+            for j in 1..rp {
+                axpy(gx, photometric[j] as f32, &basis[j * np..(j + 1) * np]);
+            }
+            mul_in_place(gx, it, 1.0);
+            lincomb(gy, 1.0, gx, -1.0, i0, 0.0, valid);
+            lincomb(r, 1.0, it, 1.0, gy, photometric[rp] as f32, valid);
+            r
+        }
         AmKind::Ssd => {
             residual(r, it, i0, valid);
             r
@@ -291,17 +316,17 @@ pub(crate) fn iteration(
         }
         AmKind::Sad => unreachable!("rejected when the batch is built"),
     };
-    let mut dp = [0.0f64; 8];
-    jtr(&mut dp[..dof], sd, g, Accum::Replace);
+    let mut dp = [0.0f64; MAX_PARAMS];
+    jtr(&mut dp[..params], sd, g, Accum::Replace);
     if full {
-        hessian.solve_in_place(&mut dp[..dof]);
+        hessian.solve_in_place(&mut dp[..params]);
     } else {
         // `g` may live in `it` or `r`; the other one is free scratch. Copy g's Jᵀ first (done).
         let scratch = if std::ptr::eq(g.as_ptr(), r.as_ptr()) { &mut *it } else { &mut *r };
-        let c = neg_self_hessian(am, sd, i0, valid, gy, scratch, dof, &t).ok_or(Failure::LeftImage)?;
-        c.solve_in_place(&mut dp[..dof]);
+        let c = neg_self_hessian(am, sd, i0, valid, gy, scratch, params, &t).ok_or(Failure::LeftImage)?;
+        c.solve_in_place(&mut dp[..params]);
     }
-    if dp[..dof].iter().all(|v| v.is_finite()) {
+    if dp[..params].iter().all(|v| v.is_finite()) {
         Ok(dp)
     } else {
         Err(Failure::NonFinite)
@@ -338,7 +363,7 @@ mod tests {
         let quad = Quad::from_flat([40.0, 35.0, 118.0, 42.0, 112.0, 101.0, 37.0, 96.0]);
         let grid = SamplingGrid::new(12, 9).unwrap();
         for kind in crate::ssm::SsmKind::ALL {
-            let layout = Layout { n: grid.len(), n_pad: pad_to_lanes(grid.len()), dof: kind.dof() };
+            let layout = Layout::new(grid.len(), pad_to_lanes(grid.len()), kind.dof());
             let mut block = vec![0.0f32; layout.block_len()];
             let mut dw = vec![0.0f32; 2 * layout.dof * layout.n_pad];
             let b0 = homography_from_quads(&Quad::UNIT_SQUARE, &quad).unwrap();
@@ -353,6 +378,7 @@ mod tests {
                 &geom,
                 &ssm,
                 &Am::new(AmKind::Ssd),
+                None,
                 &mut dw,
             )
             .unwrap();
@@ -414,16 +440,25 @@ mod am_tests {
             for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Zncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu] {
                 let am_model = Am::new(am);
                 let kind = crate::ssm::SsmKind::Affine;
-                let layout = Layout { n: grid.len(), n_pad: pad_to_lanes(grid.len()), dof: kind.dof() };
+                let layout = Layout::new(grid.len(), pad_to_lanes(grid.len()), kind.dof());
                 let mut block = vec![0.0f32; layout.block_len()];
                 let mut dw = vec![0.0f32; 2 * layout.dof * layout.n_pad];
                 let b0 = homography_from_quads(&Quad::UNIT_SQUARE, &quad).unwrap();
                 let norm = isotropic_normalization(&quad);
                 let geom = TemplateGeometry { grid_to_image: b0, grid_to_frame: norm * b0, frame_scale: norm.x_axis.x };
                 let ssm = Ssm::new(kind, &Quad(quad.0.map(|c| crate::geometry::project(&norm, c)))).unwrap();
-                let (chol, ts) =
-                    init_template(layout.split(&mut block), &layout, &grid, &frame, &geom, &ssm, &am_model, &mut dw)
-                        .unwrap();
+                let (chol, ts) = init_template(
+                    layout.split(&mut block),
+                    &layout,
+                    &grid,
+                    &frame,
+                    &geom,
+                    &ssm,
+                    &am_model,
+                    None,
+                    &mut dw,
+                )
+                .unwrap();
                 let m =
                     mat3_from_rows([moved[0], moved[1], moved[2], moved[3], moved[4], moved[5], 0.0, 0.0, 1.0]) * b0;
                 let dp = iteration(
@@ -435,6 +470,7 @@ mod am_tests {
                     &chol,
                     &ts,
                     &am_model,
+                    &[],
                     10,
                 )
                 .unwrap_or_else(|e| panic!("{am} {quad}: {e:?}"));
@@ -470,6 +506,90 @@ mod am_tests {
                         jac[j]
                     );
                 }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod ilm_tests {
+    use super::*;
+    use crate::geometry::{homography_from_quads, isotropic_normalization, mat3_from_rows, solve_in_place, Quad};
+    use crate::image::{BorderPolicy, Plane};
+    use regtrack_kernels::pad_to_lanes;
+
+    /// SSD + ILM: one kernel-path iteration equals the reference Gauss-Newton step
+    /// `Δ = (QᵀQ)⁻¹ Qᵀ e`, `Q = [sd, −∂g/∂p_a(I_0)]`, `e = g(I_t, p_a) − I_0`.
+    #[test]
+    fn ilm_step_matches_the_reference() {
+        let img = Plane::from_fn(160, 140, |x, y| {
+            let (x, y) = (x as f32, y as f32);
+            128.0 + 60.0 * (x / 9.0).sin() * (y / 13.0).cos() + 30.0 * ((x + 2.0 * y) / 17.0).sin()
+        });
+        let frame = Frame::from_smoothed(img, BorderPolicy::Replicate);
+        let grid = SamplingGrid::new(18, 15).unwrap();
+        let quad = Quad::from_rect(40.0, 35.0, 70.0, 60.0);
+        for ilm in IlmKind::ALL {
+            let kind = crate::ssm::SsmKind::Homography;
+            let mut layout = Layout::new(grid.len(), pad_to_lanes(grid.len()), kind.dof());
+            layout.photometric = ilm.state_size();
+            layout.basis = ilm.regions();
+            let mut block = vec![0.0f32; layout.block_len()];
+            let mut dw = vec![0.0f32; 2 * layout.dof * layout.n_pad];
+            let b0 = homography_from_quads(&Quad::UNIT_SQUARE, &quad).unwrap();
+            let norm = isotropic_normalization(&quad);
+            let geom = TemplateGeometry { grid_to_image: b0, grid_to_frame: norm * b0, frame_scale: norm.x_axis.x };
+            let ssm = Ssm::new(kind, &Quad(quad.0.map(|c| crate::geometry::project(&norm, c)))).unwrap();
+            let am = Am::new(AmKind::Ssd);
+            let (chol, ts) =
+                init_template(layout.split(&mut block), &layout, &grid, &frame, &geom, &ssm, &am, Some(ilm), &mut dw)
+                    .unwrap();
+            let pa: Vec<f64> = (0..ilm.state_size())
+                .map(|j| if j + 1 < ilm.state_size() { 0.05 * (j as f64 - 3.0) } else { 7.0 })
+                .collect();
+            let m = mat3_from_rows([1.01, 0.01, 1.1, -0.01, 0.99, -0.7, 0.0, 0.0, 1.0]) * b0;
+            let dp = iteration(
+                layout.split(&mut block),
+                &layout,
+                &grid,
+                &frame.image().view(),
+                &m,
+                &chol,
+                &ts,
+                &am,
+                &pa,
+                10,
+            )
+            .unwrap();
+            let l = layout.split(&mut block);
+            let (n, np, q) = (layout.n, layout.n_pad, layout.params());
+            let mut it = vec![0.0f32; np];
+            let mut mask = vec![0.0f32; np];
+            regtrack_kernels::sample::sample_bilinear_scalar(&mut it, &mut mask, &frame.image().view(), l.xs, l.ys);
+            let basis: Vec<f64> = (0..ilm.regions())
+                .flat_map(|j| (0..n).map(move |k| (j, k)))
+                .map(|(j, k)| l.basis[j * np + k] as f64)
+                .collect();
+            let itd: Vec<f64> = it[..n].iter().map(|&v| v as f64).collect();
+            let mut g = vec![0.0; n];
+            ilm.apply(&basis, &itd, &pa, &mut g);
+            let e: Vec<f64> = (0..n).map(|k| g[k] - l.i0[k] as f64).collect();
+            let i0d: Vec<f64> = l.i0[..n].iter().map(|&v| v as f64).collect();
+            let mut ga = vec![0.0; ilm.state_size() * n];
+            ilm.param_jacobian(&basis, &i0d, &mut ga);
+            let col = |c: usize, k: usize| {
+                if c < layout.dof {
+                    l.sd[c * np + k] as f64
+                } else {
+                    -ga[(c - layout.dof) * n + k]
+                }
+            };
+            let mut h: Vec<f64> = (0..q * q).map(|x| (0..n).map(|k| col(x / q, k) * col(x % q, k)).sum()).collect();
+            let mut b: Vec<f64> = (0..q).map(|c| (0..n).map(|k| col(c, k) * e[k]).sum()).collect();
+            assert!(solve_in_place(&mut h, &mut b, q));
+            let scale = b.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+            for j in 0..q {
+                assert!((dp[j] - b[j]).abs() < 2e-3 * scale, "{ilm} dp[{j}]: kernels {} vs reference {}", dp[j], b[j]);
             }
         }
     }
