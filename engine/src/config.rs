@@ -3,7 +3,7 @@
 use std::fmt;
 use std::str::FromStr;
 
-pub use crate::am::{AmKind, IlmKind};
+pub use crate::am::{Am, AmKind, AmParams, IlmKind};
 use crate::error::{Error, Result};
 use crate::ssm::SsmKind;
 
@@ -59,6 +59,8 @@ pub struct TrackerConfig {
     pub sm: SmKind,
     /// Appearance model.
     pub am: AmKind,
+    /// Constants of the appearance model; `None` takes the thesis's (Table 8.4, §8.3).
+    pub am_params: Option<AmParams>,
     /// Illumination model optimised jointly with the warp (thesis §5.3); SSD only.
     pub ilm: Option<IlmKind>,
     /// State-space model.
@@ -85,6 +87,7 @@ impl Default for TrackerConfig {
         Self {
             sm: SmKind::Iclk,
             am: AmKind::Ssd,
+            am_params: None,
             ilm: None,
             ssm: SsmKind::Homography,
             res_x: 50,
@@ -98,8 +101,24 @@ impl Default for TrackerConfig {
 }
 
 impl TrackerConfig {
+    /// The appearance model with its constants.
+    pub fn appearance_model(&self) -> Am {
+        Am { kind: self.am, params: self.am_params.unwrap_or_else(|| AmParams::thesis(self.am)) }
+    }
+
     /// Checks ranges (the grid resolution is checked when the grid is built).
     pub fn validate(&self) -> Result<()> {
+        if let Some(p) = self.am_params {
+            let ok = [p.likelihood_alpha, p.likelihood_beta, p.c1, p.c2, p.riu_c].iter().all(|v| v.is_finite())
+                && p.c1 > 0.0
+                && p.c2 > 0.0
+                && p.riu_c >= 0.0;
+            if !ok {
+                return Err(Error::Config(format!(
+                    "invalid appearance-model constants {p:?} (C1, C2 > 0, C >= 0, all finite)"
+                )));
+            }
+        }
         if let (Some(ilm), false) = (self.ilm, self.am == AmKind::Ssd) {
             return Err(Error::Config(format!(
                 "the illumination model {ilm} combines with ssd only (thesis §5.3, §9.2.3), not with {}",

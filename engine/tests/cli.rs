@@ -281,3 +281,35 @@ fn illumination_models_on_the_command_line() {
     );
     assert_clean_error(&o, &["combines with ssd only"]);
 }
+
+#[test]
+fn appearance_model_constants_on_the_command_line() {
+    let dir = temp("amparams");
+    let seq = synth_seq(&dir, "3");
+    let gt = seq.join("groundtruth.txt");
+    let o = regtrack(
+        &[
+            "track",
+            seq.to_str().unwrap(),
+            "--gt",
+            gt.to_str().unwrap(),
+            "--am",
+            "ssim",
+            "--c1",
+            "10",
+            "--out",
+            "x.txt",
+            "--json",
+        ],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap();
+    assert_eq!(j["config"]["am_params"]["c1"], 10.0);
+    assert!((j["config"]["am_params"]["c2"].as_f64().unwrap() - 58.5225).abs() < 1e-9, "the thesis C2 is kept");
+    let o = regtrack(
+        &["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--am", "ssim", "--c2", "-1", "--out", "x.txt"],
+        &dir,
+    );
+    assert_clean_error(&o, &["invalid appearance-model constants"]);
+}

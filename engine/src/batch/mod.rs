@@ -121,7 +121,7 @@ impl TrackerBatch {
     /// An empty batch with room for `capacity` trackers before its arena grows.
     pub fn with_capacity(cfg: TrackerConfig, capacity: usize) -> Result<Self> {
         cfg.validate()?;
-        if !crate::am::Am::new(cfg.am).is_differentiable() {
+        if !cfg.appearance_model().is_differentiable() {
             return Err(Error::Config(format!(
                 "{} has no derivatives, so it cannot be used with the gradient-descent search method {}",
                 cfg.am, cfg.sm
@@ -219,7 +219,7 @@ impl TrackerBatch {
                 frame,
                 &geom,
                 &ssm,
-                &crate::am::Am::new(self.cfg.am),
+                &self.cfg.appearance_model(),
                 self.cfg.ilm,
                 &mut self.dw_scratch,
             )?,
@@ -280,7 +280,7 @@ impl TrackerBatch {
         }
         let ctx = FrameCtx {
             cfg: &self.cfg,
-            am: crate::am::Am::new(self.cfg.am),
+            am: self.cfg.appearance_model(),
             grid: &self.grid,
             layout: self.layout,
             img,

@@ -18,6 +18,15 @@ pub struct TrackArgs {
     /// Appearance model.
     #[arg(long, default_value = "ssd")]
     pub am: AmKind,
+    /// SSIM/SPSS constant C1 (default (0.01*255)^2 = 6.5025).
+    #[arg(long, allow_negative_numbers = true)]
+    pub c1: Option<f64>,
+    /// SSIM constant C2 (default (0.03*255)^2 = 58.5225).
+    #[arg(long, allow_negative_numbers = true)]
+    pub c2: Option<f64>,
+    /// RIU offset C (default 1).
+    #[arg(long, allow_negative_numbers = true)]
+    pub riu_c: Option<f64>,
     /// Illumination model optimised with the warp (gb, pgb, rbf; with ssd).
     #[arg(long)]
     pub ilm: Option<IlmKind>,
@@ -86,6 +95,16 @@ pub fn run(a: TrackArgs) -> Result<()> {
         sm: a.sm,
         am: a.am,
         ilm: a.ilm,
+        am_params: {
+            let t = regtrack::config::AmParams::thesis(a.am);
+            let p = regtrack::config::AmParams {
+                c1: a.c1.unwrap_or(t.c1),
+                c2: a.c2.unwrap_or(t.c2),
+                riu_c: a.riu_c.unwrap_or(t.riu_c),
+                ..t
+            };
+            (p != t).then_some(p)
+        },
         ssm: a.ssm,
         res_x,
         res_y,
@@ -112,7 +131,7 @@ pub fn run(a: TrackArgs) -> Result<()> {
         j["output"] = serde_json::json!(a.out.display().to_string());
         // The configuration the tracker actually runs, not the flags as typed.
         let c = tracker.config();
-        j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "ilm": c.ilm.map(|i| i.name()), "ssm": c.ssm.name(), "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
+        j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "am_params": {"c1": c.appearance_model().params.c1, "c2": c.appearance_model().params.c2, "riu_c": c.appearance_model().params.riu_c}, "ilm": c.ilm.map(|i| i.name()), "ssm": c.ssm.name(), "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
         j["simd"] = serde_json::json!(regtrack_kernels::simd_backend());
         println!("{j}");
     } else {
