@@ -151,7 +151,7 @@ fn batch(c: &mut Criterion) {
                 for id in &ids {
                     batch.reset(*id).expect("reset");
                 }
-                pool.install(|| batch.update(&f1));
+                pool.install(|| batch.update(&f1)).expect("update");
             })
         });
     }

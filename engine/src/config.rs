@@ -63,6 +63,9 @@ pub struct TrackerConfig {
     pub am_params: Option<AmParams>,
     /// Illumination model optimised jointly with the warp (thesis §5.3); SSD only.
     pub ilm: Option<IlmKind>,
+    /// Track on the three colour channels, concatenated (the thesis's multi-channel AMs,
+    /// §A.3.3); frames must then be colour frames ([`crate::Frame::new_rgb`]).
+    pub rgb: bool,
     /// State-space model.
     pub ssm: SsmKind,
     /// Sampling points per row of the grid (default 50).
@@ -89,6 +92,7 @@ impl Default for TrackerConfig {
             am: AmKind::Ssd,
             am_params: None,
             ilm: None,
+            rgb: false,
             ssm: SsmKind::Homography,
             res_x: 50,
             res_y: 50,
@@ -101,6 +105,15 @@ impl Default for TrackerConfig {
 }
 
 impl TrackerConfig {
+    /// Colour channels per pixel: 3 with `rgb`, else 1.
+    pub fn channels(&self) -> usize {
+        if self.rgb {
+            3
+        } else {
+            1
+        }
+    }
+
     /// The appearance model with its constants.
     pub fn appearance_model(&self) -> Am {
         Am { kind: self.am, params: self.am_params.unwrap_or_else(|| AmParams::thesis(self.am)) }
@@ -118,6 +131,9 @@ impl TrackerConfig {
                     "invalid appearance-model constants {p:?} (C1, C2 > 0, C >= 0, all finite)"
                 )));
             }
+        }
+        if let (Some(ilm), true) = (self.ilm, self.rgb) {
+            return Err(Error::Config(format!("the illumination model {ilm} is implemented for gray tracking only")));
         }
         if let (Some(ilm), false) = (self.ilm, self.am == AmKind::Ssd) {
             return Err(Error::Config(format!(

@@ -145,7 +145,7 @@ pub fn degrade(seq: &SyntheticSequence, degradation: &Degradation, seed: u64) ->
         .enumerate()
         .map(|(i, (f, gt))| degradation.apply(f, gt, i > 0, &mut rng))
         .collect::<Result<Vec<_>>>()?;
-    Ok(SyntheticSequence { frames, ground_truth: seq.ground_truth.clone() })
+    Ok(SyntheticSequence { frames, ground_truth: seq.ground_truth.clone(), warps: seq.warps.clone() })
 }
 
 /// A generated sequence: frames and their ground-truth corners.
@@ -155,6 +155,24 @@ pub struct SyntheticSequence {
     pub frames: Vec<Plane>,
     /// Ground-truth corners per frame.
     pub ground_truth: Vec<Quad>,
+    /// The warp of the whole image that made each frame (identity for frame 1).
+    pub warps: Vec<DMat3>,
+}
+
+/// The colour planes `src` warped as the frames of `seq` were (no degradations): the colour
+/// version of a sequence made from their gray image.
+pub fn warp_rgb(src: &[Plane; 3], seq: &SyntheticSequence) -> Vec<[Plane; 3]> {
+    seq.warps
+        .iter()
+        .map(|g| {
+            let q = |p: &Plane| Plane::from_fn(p.width(), p.height(), |x, y| p.at(x, y).round().clamp(0.0, 255.0));
+            if *g == DMat3::IDENTITY {
+                [q(&src[0]), q(&src[1]), q(&src[2])]
+            } else {
+                [warp_image(&q(&src[0]), g), warp_image(&q(&src[1]), g), warp_image(&q(&src[2]), g)]
+            }
+        })
+        .collect()
 }
 
 /// The default object box of an image: centred, half its width and height.
@@ -225,6 +243,7 @@ pub fn generate_motion(
     let mut rng = seeded(seed);
     let mut frames = vec![quantised.clone()];
     let mut gt = vec![*object];
+    let mut warps = vec![DMat3::IDENTITY];
     while frames.len() < n_frames {
         // A draw that folds the quad is redrawn (only possible for sigma comparable to the box).
         let Ok(g) = random_motion(object, motion, sigma, &mut rng) else { continue };
@@ -234,8 +253,9 @@ pub fn generate_motion(
         }
         frames.push(warp_image(&quantised, &g));
         gt.push(moved);
+        warps.push(g);
     }
-    Ok(SyntheticSequence { frames, ground_truth: gt })
+    Ok(SyntheticSequence { frames, ground_truth: gt, warps })
 }
 
 /// Writes `seq` to `dir` as `frame00001.png`, ... and `groundtruth.txt` (MTF format); every

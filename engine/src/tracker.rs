@@ -42,7 +42,7 @@ impl Tracker {
     /// Tracks the region into `frame`.
     pub fn update(&mut self, frame: &Frame) -> Result<TrackResult> {
         let id = self.id.ok_or(Error::NotInitialized)?;
-        self.batch.update(frame);
+        self.batch.update(frame)?;
         self.batch.result(id).copied()
     }
 

@@ -313,3 +313,29 @@ fn appearance_model_constants_on_the_command_line() {
     );
     assert_clean_error(&o, &["invalid appearance-model constants"]);
 }
+
+#[test]
+fn rgb_tracking_on_the_command_line() {
+    let dir = temp("rgbcli");
+    let seq = synth_seq(&dir, "3");
+    let gt = seq.join("groundtruth.txt");
+    let o = regtrack(
+        &[
+            "track",
+            seq.to_str().unwrap(),
+            "--gt",
+            gt.to_str().unwrap(),
+            "--rgb",
+            "--am",
+            "ncc",
+            "--out",
+            "x.txt",
+            "--json",
+        ],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap();
+    assert_eq!(j["config"]["rgb"], true);
+    assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0);
+}

@@ -52,7 +52,7 @@ fn a_batch_of_1000_equals_1000_single_trackers() {
         .collect();
     let mut moved = 0;
     for f in &frames[1..] {
-        batch.update(f);
+        batch.update(f).unwrap();
         for (t, (id, q)) in singles.iter_mut().zip(ids.iter().zip(&quads)) {
             let single = t.update(f).unwrap();
             let batched = batch.result(*id).unwrap();
@@ -77,8 +77,8 @@ fn sequential_and_parallel_batches_agree_and_slots_are_recycled() {
     let mut seq = TrackerBatch::new(TrackerConfig { par: Par::Seq, ..cfg }).unwrap();
     let ip: Vec<_> = quads.iter().map(|q| par.add(&frames[0], q).unwrap()).collect();
     let is: Vec<_> = quads.iter().map(|q| seq.add(&frames[0], q).unwrap()).collect();
-    par.update(&frames[1]);
-    seq.update(&frames[1]);
+    par.update(&frames[1]).unwrap();
+    seq.update(&frames[1]).unwrap();
     for (a, b) in ip.iter().zip(&is) {
         assert_eq!(par.result(*a).unwrap(), seq.result(*b).unwrap());
     }
@@ -97,12 +97,12 @@ fn sequential_and_parallel_batches_agree_and_slots_are_recycled() {
     let fresh_ref: Vec<_> = new_quads.iter().map(|q| reference.add(&frames[1], q).unwrap()).collect();
     assert_eq!(par.capacity(), cap);
     assert_eq!(par.len(), 64);
-    par.update(&frames[2]);
-    seq.update(&frames[2]);
+    par.update(&frames[2]).unwrap();
+    seq.update(&frames[2]).unwrap();
     for (a, b) in ip.iter().zip(&is).skip(1).step_by(2) {
         assert_eq!(par.result(*a).unwrap(), seq.result(*b).unwrap());
     }
-    reference.update(&frames[2]);
+    reference.update(&frames[2]).unwrap();
     for (a, b) in fresh.iter().zip(&fresh_ref) {
         assert_eq!(par.result(*a).unwrap(), reference.result(*b).unwrap(), "a recycled slot behaves like a new one");
     }

@@ -42,11 +42,11 @@ fn batch_updates_do_not_allocate() {
         let (x, y) = (40.0 + 25.0 * (k % 4) as f64, 40.0 + 60.0 * (k / 4) as f64);
         batch.add(&frames[0], &Quad::from_rect(x, y, 80.0, 70.0)).unwrap();
     }
-    batch.update(&frames[1]);
+    batch.update(&frames[1]).unwrap();
     let before = ALLOCS.load(Ordering::Relaxed);
     for _ in 0..25 {
         for f in &frames {
-            batch.update(f);
+            batch.update(f).unwrap();
         }
     }
     let n = ALLOCS.load(Ordering::Relaxed) - before;

@@ -13,6 +13,9 @@
 //!            (S geometric planes, then A photometric planes −∂g/∂p_a at I_0 with an ILM)
 //!   ω_j      gain basis of the ILM (R planes; none without an ILM)
 //! ```
+//! With `C` colour channels every lane but `xs, ys` holds the channels one after the other
+//! (`C · n_pad` values: the thesis's concatenated multi-channel patch, §A.3.3).
+//!
 //! Blocks of all trackers sit back to back in one `Vec<f32>`, so a chunk of trackers is one
 //! contiguous slice that rayon can hand to a thread.
 
@@ -29,6 +32,8 @@ pub(crate) struct Layout {
     pub photometric: usize,
     /// Gain basis planes `R` of the ILM (0 without one).
     pub basis: usize,
+    /// Colour channels `C` (1 or 3).
+    pub channels: usize,
 }
 
 /// Mutable views of the lanes of one tracker block.
@@ -50,7 +55,17 @@ const FIXED_LANES: usize = 8;
 impl Layout {
     /// A layout without an illumination model.
     pub fn new(n: usize, n_pad: usize, dof: usize) -> Self {
-        Self { n, n_pad, dof, photometric: 0, basis: 0 }
+        Self { n, n_pad, dof, photometric: 0, basis: 0, channels: 1 }
+    }
+
+    /// Values per pixel lane: `C · n_pad`.
+    pub fn lane(&self) -> usize {
+        self.channels * self.n_pad
+    }
+
+    /// Real pixels of a patch: `C · N`.
+    pub fn pixels(&self) -> usize {
+        self.channels * self.n
     }
 
     /// Parameters optimised jointly: `S + A`.
@@ -60,15 +75,16 @@ impl Layout {
 
     /// `f32` values per tracker block.
     pub fn block_len(&self) -> usize {
-        (FIXED_LANES + self.params() + self.basis) * self.n_pad
+        2 * self.n_pad + (FIXED_LANES - 2 + self.params() + self.basis) * self.lane()
     }
 
     /// Splits one tracker block into its lanes.
     pub fn split<'a>(&self, block: &'a mut [f32]) -> Lanes<'a> {
         debug_assert_eq!(block.len(), self.block_len());
-        let np = self.n_pad;
+        let (np, lane) = (self.n_pad, self.lane());
         let (xs, rest) = block.split_at_mut(np);
         let (ys, rest) = rest.split_at_mut(np);
+        let np = lane;
         let (it, rest) = rest.split_at_mut(np);
         let (valid, rest) = rest.split_at_mut(np);
         let (i0, rest) = rest.split_at_mut(np);

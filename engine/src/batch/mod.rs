@@ -95,7 +95,7 @@ pub struct TrackResult {
 /// let frame = Frame::new(&img, Some(&Default::default()));
 /// let mut batch = TrackerBatch::new(TrackerConfig::default()).unwrap();
 /// let id = batch.add(&frame, &Quad::from_rect(30.0, 25.0, 50.0, 40.0)).unwrap();
-/// batch.update(&frame);
+/// batch.update(&frame).unwrap();
 /// let r = batch.result(id).unwrap();
 /// assert!(r.status.is_ok());
 /// assert!(r.corners.alignment_error(&Quad::from_rect(30.0, 25.0, 50.0, 40.0)) < 1e-3);
@@ -133,6 +133,7 @@ impl TrackerBatch {
             layout.photometric = ilm.state_size();
             layout.basis = ilm.regions();
         }
+        layout.channels = cfg.channels();
         let mut b = Self {
             dw_scratch: vec![0.0; 2 * layout.dof * layout.n_pad],
             cfg,
@@ -195,6 +196,7 @@ impl TrackerBatch {
     /// Errors: a degenerate quad ([`Error::DegenerateQuad`]), a quad not inside the image
     /// ([`Error::QuadOutsideImage`]), a textureless template ([`Error::Textureless`]).
     pub fn add(&mut self, frame: &Frame, corners: &Quad) -> Result<TrackerId> {
+        self.check_channels(frame)?;
         corners.validate()?;
         let (w, h) = (frame.image().width(), frame.image().height());
         if !corners.is_inside(w, h) {
@@ -269,9 +271,24 @@ impl TrackerBatch {
         Ok(&self.slot(id)?.result)
     }
 
-    /// Tracks every live tracker into `frame`.
-    pub fn update(&mut self, frame: &Frame) {
+    fn check_channels(&self, frame: &Frame) -> Result<()> {
+        if frame.channels() != self.layout.channels {
+            return Err(Error::Config(format!(
+                "a frame with {} channel(s) for trackers configured for {}",
+                frame.channels(),
+                self.layout.channels
+            )));
+        }
+        Ok(())
+    }
+
+    /// Tracks every live tracker into `frame`. Errors only when the frame's channel count
+    /// differs from the configuration's.
+    pub fn update(&mut self, frame: &Frame) -> Result<()> {
+        self.check_channels(frame)?;
         let img = frame.image().view();
+        let nc = frame.channels();
+        let imgs = [0, 1, 2].map(|c| frame.channel(c.min(nc - 1)).view());
         for st in self.states.iter_mut().filter(|s| s.occupied) {
             st.running = true;
             st.frame_start_warp = st.warp;
@@ -283,7 +300,7 @@ impl TrackerBatch {
             am: self.cfg.appearance_model(),
             grid: &self.grid,
             layout: self.layout,
-            img,
+            imgs,
             min_valid: ((self.cfg.min_valid_fraction * self.layout.n as f64).ceil() as usize)
                 .max(self.layout.params() + 1),
             diagonal: (img.width() as f64).hypot(img.height() as f64),
@@ -301,6 +318,7 @@ impl TrackerBatch {
                 .zip(self.blocks.par_chunks_mut(CHUNK * bl))
                 .for_each(|(s, b)| ctx.run_chunk(s, b)),
         }
+        Ok(())
     }
 }
 
@@ -310,7 +328,8 @@ struct FrameCtx<'a> {
     am: crate::am::Am,
     grid: &'a SamplingGrid,
     layout: Layout,
-    img: ImageView<'a>,
+    /// The frame's channels (unused entries repeat the last channel).
+    imgs: [ImageView<'a>; 3],
     min_valid: usize,
     diagonal: f64,
 }
@@ -345,7 +364,7 @@ impl FrameCtx<'_> {
                 self.layout.split(block),
                 &self.layout,
                 self.grid,
-                &self.img,
+                &self.imgs,
                 &m,
                 hessian,
                 &st.template_stats,

@@ -27,6 +27,9 @@ pub struct TrackArgs {
     /// RIU offset C (default 1).
     #[arg(long, allow_negative_numbers = true)]
     pub riu_c: Option<f64>,
+    /// Track on the three colour channels (concatenated), not the gray image.
+    #[arg(long)]
+    pub rgb: bool,
     /// Illumination model optimised with the warp (gb, pgb, rbf; with ssd).
     #[arg(long)]
     pub ilm: Option<IlmKind>,
@@ -95,6 +98,7 @@ pub fn run(a: TrackArgs) -> Result<()> {
         sm: a.sm,
         am: a.am,
         ilm: a.ilm,
+        rgb: a.rgb,
         am_params: {
             let t = regtrack::config::AmParams::thesis(a.am);
             let p = regtrack::config::AmParams {
@@ -114,7 +118,14 @@ pub fn run(a: TrackArgs) -> Result<()> {
     };
     let smoothing = Smoothing::default();
     let mut tracker = Tracker::new(cfg)?;
-    let first = Frame::new(&seq.load(0)?, Some(&smoothing));
+    let load_frame = |i: usize| -> Result<Frame> {
+        if a.rgb {
+            Frame::new_rgb(&seq.load_rgb(i)?, Some(&smoothing))
+        } else {
+            Ok(Frame::new(&seq.load(i)?, Some(&smoothing)))
+        }
+    };
+    let first = load_frame(0)?;
     tracker.initialize(&first, &init).map_err(|e| match e {
         Error::DegenerateQuad { .. } | Error::QuadOutsideImage { .. } | Error::Textureless(_) => {
             Error::Sequence { path: seq.path(0).to_path_buf(), msg: format!("cannot initialise the tracker: {e}") }
@@ -123,7 +134,7 @@ pub fn run(a: TrackArgs) -> Result<()> {
     })?;
     let protocol = if a.reset_to_init { Protocol::ResetToInit } else { Protocol::Continuous };
     let names = |i: usize| seq.name(i);
-    let mut load = |i: usize| Ok(Frame::new(&seq.load(i)?, Some(&smoothing)));
+    let mut load = |i: usize| load_frame(i);
     let (rows, summary) = track_frames(&mut tracker, seq.len(), &names, &mut load, &init, gt.as_deref(), protocol)?;
     write_corners(&a.out, &rows)?;
     if a.json {
@@ -131,7 +142,7 @@ pub fn run(a: TrackArgs) -> Result<()> {
         j["output"] = serde_json::json!(a.out.display().to_string());
         // The configuration the tracker actually runs, not the flags as typed.
         let c = tracker.config();
-        j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "am_params": {"c1": c.appearance_model().params.c1, "c2": c.appearance_model().params.c2, "riu_c": c.appearance_model().params.riu_c}, "ilm": c.ilm.map(|i| i.name()), "ssm": c.ssm.name(), "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
+        j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "am_params": {"c1": c.appearance_model().params.c1, "c2": c.appearance_model().params.c2, "riu_c": c.appearance_model().params.riu_c}, "ilm": c.ilm.map(|i| i.name()), "rgb": c.rgb, "ssm": c.ssm.name(), "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
         j["simd"] = serde_json::json!(regtrack_kernels::simd_backend());
         println!("{j}");
     } else {

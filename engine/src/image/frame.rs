@@ -1,20 +1,23 @@
-//! A preprocessed frame: the smoothed grayscale image and, computed on first use, its gradients.
+//! A preprocessed frame: the smoothed image (one gray channel, or three colour channels) and,
+//! computed on first use, the gradients of each channel.
 use std::sync::OnceLock;
 
-use super::{gradients, smooth, BorderPolicy, Plane, Smoothing};
+use super::Smoothing;
+use super::{gradients, smooth, BorderPolicy, Plane};
+use crate::error::{Error, Result};
 
-/// What trackers consume: a smoothed grayscale image (thesis §8.3) plus lazily computed
+/// What trackers consume: smoothed channels (thesis §8.3) of equal size, plus lazily computed
 /// central-difference gradients (needed only where a method samples `∇I`, e.g. ICLK at
-/// template time).
+/// template time). Multi-channel patches concatenate the channels (thesis §A.3.3).
 #[derive(Debug)]
 pub struct Frame {
-    image: Plane,
+    channels: Vec<Plane>,
     border: BorderPolicy,
-    grad: OnceLock<(Plane, Plane)>,
+    grad: OnceLock<Vec<(Plane, Plane)>>,
 }
 
 impl Frame {
-    /// Smooths `gray` with `smoothing` (pass `None` to use it as is).
+    /// A gray frame: `gray` smoothed with `smoothing` (`None`: used as is).
     pub fn new(gray: &Plane, smoothing: Option<&Smoothing>) -> Self {
         match smoothing {
             Some(s) => Self::from_smoothed(smooth(gray, s), s.border),
@@ -22,19 +25,53 @@ impl Frame {
         }
     }
 
-    /// Wraps an already preprocessed image.
+    /// A colour frame from three planes of one size, each smoothed with `smoothing`.
+    pub fn new_rgb(rgb: &[Plane; 3], smoothing: Option<&Smoothing>) -> Result<Self> {
+        let (w, h) = (rgb[0].width(), rgb[0].height());
+        if rgb.iter().any(|p| p.width() != w || p.height() != h) {
+            return Err(Error::InvalidImage("the three colour planes differ in size".into()));
+        }
+        let (channels, border) = match smoothing {
+            Some(s) => (rgb.iter().map(|p| smooth(p, s)).collect(), s.border),
+            None => (rgb.to_vec(), BorderPolicy::default()),
+        };
+        Ok(Self { channels, border, grad: OnceLock::new() })
+    }
+
+    /// Wraps an already preprocessed gray image.
     pub fn from_smoothed(image: Plane, border: BorderPolicy) -> Self {
-        Self { image, border, grad: OnceLock::new() }
+        Self { channels: vec![image], border, grad: OnceLock::new() }
     }
 
-    /// The smoothed image.
+    /// Number of channels (1 or 3).
+    pub fn channels(&self) -> usize {
+        self.channels.len()
+    }
+
+    /// The first channel (the gray image of a gray frame); every channel has its size.
     pub fn image(&self) -> &Plane {
-        &self.image
+        &self.channels[0]
     }
 
-    /// `(∂I/∂x, ∂I/∂y)` of the smoothed image, computed on the first call.
+    /// Channel `c`.
+    ///
+    /// # Panics
+    /// If `c >= channels()`.
+    pub fn channel(&self, c: usize) -> &Plane {
+        &self.channels[c]
+    }
+
+    /// `(∂I/∂x, ∂I/∂y)` of the first channel, computed on the first call.
     pub fn gradients(&self) -> (&Plane, &Plane) {
-        let (gx, gy) = self.grad.get_or_init(|| gradients(&self.image, self.border));
-        (gx, gy)
+        self.gradients_of(0)
+    }
+
+    /// `(∂I/∂x, ∂I/∂y)` of channel `c` (all channels are computed on the first call).
+    ///
+    /// # Panics
+    /// If `c >= channels()`.
+    pub fn gradients_of(&self, c: usize) -> (&Plane, &Plane) {
+        let g = self.grad.get_or_init(|| self.channels.iter().map(|p| gradients(p, self.border)).collect());
+        (&g[c].0, &g[c].1)
     }
 }

@@ -22,6 +22,25 @@ pub fn load_gray(path: impl AsRef<Path>) -> Result<Plane> {
     decode_gray(&img).map_err(|e| Error::Decode { path: path.into(), msg: e.to_string() })
 }
 
+/// Loads an image file as three colour planes (R, G, B) on the 8-bit scale; gray images give
+/// three equal planes. Errors name the file.
+pub fn load_rgb(path: impl AsRef<Path>) -> Result<[Plane; 3]> {
+    let path = path.as_ref();
+    let reader = image::ImageReader::open(path).map_err(|e| Error::io(path, e))?;
+    let reader = reader.with_guessed_format().map_err(|e| Error::io(path, e))?;
+    let img = reader.decode().map_err(|e| Error::Decode { path: path.into(), msg: e.to_string() })?;
+    decode_rgb(&img).map_err(|e| Error::Decode { path: path.into(), msg: e.to_string() })
+}
+
+/// Converts a decoded image to three colour planes on the 8-bit scale.
+pub fn decode_rgb(img: &DynamicImage) -> Result<[Plane; 3]> {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let rgb = img.to_rgb32f();
+    let raw = rgb.as_raw();
+    let plane = |c: usize| Plane::new(w, h, raw.chunks_exact(3).map(|p| 255.0 * p[c]).collect());
+    Ok([plane(0)?, plane(1)?, plane(2)?])
+}
+
 /// Decodes an in-memory encoded image (e.g. one embedded in the binary) as a grayscale plane.
 pub fn load_gray_from_memory(bytes: &[u8]) -> Result<Plane> {
     let img =

@@ -2,7 +2,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
-use crate::image::{load_gray, Plane};
+use crate::image::{load_gray, load_rgb, Plane};
 
 /// File extensions read as frames (case-insensitive).
 pub const IMAGE_EXTENSIONS: &[&str] = &["jpg", "jpeg", "png", "bmp", "pgm", "ppm", "pnm", "tif", "tiff"];
@@ -87,6 +87,14 @@ impl Sequence {
     /// If `i >= len()`.
     pub fn load(&self, i: usize) -> Result<Plane> {
         load_gray(&self.frames[i])
+    }
+
+    /// Loads frame `i` as three colour planes; errors name the file.
+    ///
+    /// # Panics
+    /// If `i >= len()`.
+    pub fn load_rgb(&self, i: usize) -> Result<[Plane; 3]> {
+        load_rgb(&self.frames[i])
     }
 }
 

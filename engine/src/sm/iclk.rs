@@ -75,7 +75,8 @@ pub(crate) fn init_template(
     dw: &mut [f32],
 ) -> Result<(Cholesky, TemplateStats)> {
     let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis } = lanes;
-    let (n, np, dof) = (layout.n, layout.n_pad, layout.dof);
+    let (n, np, dof, nc) = (layout.n, layout.n_pad, layout.dof, layout.channels);
+    let lane = layout.lane();
     let img = frame.image().view();
     warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(&geom.grid_to_image));
     // The quad was checked to lie inside the image in f64; a point of a corner on the border
@@ -83,36 +84,59 @@ pub(crate) fn init_template(
     let (wm1, hm1) = ((img.width() - 1) as f32, (img.height() - 1) as f32);
     xs[..n].iter_mut().for_each(|x| *x = x.clamp(0.0, wm1));
     ys[..n].iter_mut().for_each(|y| *y = y.clamp(0.0, hm1));
-    let count = sample_bilinear(i0, valid, &img, xs, ys);
-    if count < n {
+    let mut count = 0;
+    for c in 0..nc {
+        let seg = c * np..(c + 1) * np;
+        count += sample_bilinear(&mut i0[seg.clone()], &mut valid[seg.clone()], &frame.channel(c).view(), xs, ys);
+        let (gxp, gyp) = frame.gradients_of(c);
+        sample_gradient(&mut gx[seg.clone()], &mut gy[seg], &gxp.view(), &gyp.view(), xs, ys);
+    }
+    if count < nc * n {
         return Err(Error::QuadOutsideImage {
-            quad: format!("{} of {n} template points", n - count),
+            quad: format!("{} of {n} template points", n - count / nc),
             width: img.width(),
             height: img.height(),
         });
     }
-    let (gxp, gyp) = frame.gradients();
-    sample_gradient(gx, gy, &gxp.view(), &gyp.view(), xs, ys);
     // ∇_u I = ∇_x I · ∂x/∂u = ∇_x I / s.
     let inv_s = (1.0 / geom.frame_scale) as f32;
     gx.iter_mut().chain(gy.iter_mut()).for_each(|g| *g *= inv_s);
     // Template-frame coordinates u of the grid points, in the (still unused) it / r lanes.
-    warp_projective(it, r, grid.xs(), grid.ys(), &mat3_to_rows_f32(&geom.grid_to_frame));
+    warp_projective(&mut it[..np], &mut r[..np], grid.xs(), grid.ys(), &mat3_to_rows_f32(&geom.grid_to_frame));
     let (dwx, dwy) = dw.split_at_mut(dof * np);
     ssm.dw_dp_identity(&it[..n], &r[..n], np, dwx, dwy)?;
-    steepest_descent(&mut sd[..dof * np], dof, gx, gy, dwx, dwy);
-    for j in 0..dof {
-        sd[j * np + n..(j + 1) * np].fill(0.0);
+    if nc == 1 {
+        steepest_descent(&mut sd[..dof * np], dof, gx, gy, dwx, dwy);
+    } else {
+        // Plane j, channel c: ∇_u I_c · ∂w/∂p_j (the warp Jacobian is shared by the channels).
+        for j in 0..dof {
+            for c in 0..nc {
+                let (seg, ch) = (j * lane + c * np, c * np..(c + 1) * np);
+                let out = &mut sd[seg..seg + np];
+                out.copy_from_slice(&dwx[j * np..(j + 1) * np]);
+                mul_in_place(out, &gx[ch.clone()], 1.0);
+                let tmp = &mut it[..np];
+                tmp.copy_from_slice(&dwy[j * np..(j + 1) * np]);
+                mul_in_place(tmp, &gy[ch], 1.0);
+                axpy(out, 1.0, tmp);
+            }
+        }
     }
-    // With an ILM: the gain basis, and the photometric planes −∂g/∂p_a at I_0 (ω_j ⊙ I_0, then 1).
+    for j in 0..dof {
+        for c in 0..nc {
+            sd[j * lane + c * np + n..j * lane + (c + 1) * np].fill(0.0);
+        }
+    }
+    // With an ILM (gray only): the gain basis, and the photometric planes −∂g/∂p_a at I_0
+    // (ω_j ⊙ I_0, then 1).
     if let Some(ilm) = ilm {
         let r_planes = ilm.regions();
-        ilm.gain_basis(grid.res_x(), grid.res_y(), np, basis);
+        ilm.gain_basis(grid.res_x(), grid.res_y(), lane, basis);
         for j in 0..r_planes {
-            let plane = &mut sd[(dof + j) * np..(dof + j + 1) * np];
-            lincomb(plane, -1.0, i0, 0.0, i0, 0.0, &basis[j * np..(j + 1) * np]);
+            let plane = &mut sd[(dof + j) * lane..(dof + j + 1) * lane];
+            lincomb(plane, -1.0, i0, 0.0, i0, 0.0, &basis[j * lane..(j + 1) * lane]);
         }
-        lincomb(&mut sd[(dof + r_planes) * np..(dof + r_planes + 1) * np], 0.0, i0, 0.0, i0, -1.0, valid);
+        lincomb(&mut sd[(dof + r_planes) * lane..(dof + r_planes + 1) * lane], 0.0, i0, 0.0, i0, -1.0, valid);
     }
     let params = dof + ilm.map_or(0, |i| i.state_size());
     let stats = patch_stats(i0, valid);
@@ -122,17 +146,17 @@ pub(crate) fn init_template(
     let tstats = TemplateStats { mean: stats.mean, norm: (stats.variance * stats.weight).sqrt() };
     // The `gy` lane keeps the per-pixel self-Hessian weights of the pixel-wise models.
     if am.kind == AmKind::Spss {
-        for k in 0..np {
+        for k in 0..lane {
             let v = i0[k] as f64;
             gy[k] = valid[k] * (2.0 / (2.0 * v * v + am.params.c1)) as f32;
         }
     }
     if am.kind == AmKind::Riu {
-        if i0[..n].iter().any(|&v| v as f64 + am.params.riu_c <= 0.0) {
+        if (0..lane).any(|k| valid[k] > 0.0 && i0[k] as f64 + am.params.riu_c <= 0.0) {
             return Err(Error::Config(format!("RIU needs template values above −C = {}", -am.params.riu_c)));
         }
         // `gy` keeps 1/(I_0 + C) (0 on padding).
-        for k in 0..np {
+        for k in 0..lane {
             gy[k] = if valid[k] > 0.0 { (1.0 / (i0[k] as f64 + am.params.riu_c)) as f32 } else { 0.0 };
         }
     }
@@ -222,7 +246,7 @@ pub(crate) fn iteration(
     lanes: Lanes<'_>,
     layout: &Layout,
     grid: &SamplingGrid,
-    img: &ImageView<'_>,
+    imgs: &[ImageView<'_>],
     m: &DMat3,
     hessian: &Cholesky,
     tstats: &TemplateStats,
@@ -233,11 +257,15 @@ pub(crate) fn iteration(
     let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis } = lanes;
     let params = layout.params();
     warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
-    let count = sample_bilinear(it, valid, img, xs, ys);
-    if count < min_valid {
+    let (nc, np) = (layout.channels, layout.n_pad);
+    let mut count = 0;
+    for (c, img) in imgs.iter().enumerate().take(nc) {
+        count += sample_bilinear(&mut it[c * np..(c + 1) * np], &mut valid[c * np..(c + 1) * np], img, xs, ys);
+    }
+    if count < min_valid * nc {
         return Err(Failure::LeftImage);
     }
-    let full = count == layout.n;
+    let full = count == layout.pixels();
     // Template statistics over the pixels still inside the image.
     let t = if full || matches!(am.kind, AmKind::Ssd | AmKind::Spss | AmKind::Riu) {
         *tstats
@@ -249,7 +277,7 @@ pub(crate) fn iteration(
     let g: &[f32] = match am.kind {
         AmKind::Ssd if layout.photometric > 0 => {
             // e = valid ⊙ ((1 + Σ α_j ω_j) ⊙ I_t + β − I_0).
-            let (np, rp) = (layout.n_pad, layout.basis);
+            let rp = layout.basis;
             lincomb(gx, photometric[0] as f32, &basis[..np], 0.0, i0, 0.0, valid);
             for j in 1..rp {
                 axpy(gx, photometric[j] as f32, &basis[j * np..(j + 1) * np]);
@@ -465,7 +493,7 @@ mod am_tests {
                     layout.split(&mut block),
                     &layout,
                     &grid,
-                    &frame.image().view(),
+                    &[frame.image().view()],
                     &m,
                     &chol,
                     &ts,
@@ -552,7 +580,7 @@ mod ilm_tests {
                 layout.split(&mut block),
                 &layout,
                 &grid,
-                &frame.image().view(),
+                &[frame.image().view()],
                 &m,
                 &chol,
                 &ts,

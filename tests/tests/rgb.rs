@@ -1,0 +1,76 @@
+//! Multi-channel (RGB) tracking: channels are concatenated (thesis §A.3.3). Three identical
+//! channels must reproduce the gray result (spec §17 test (g)); real colour images track.
+use regtrack::image::{load_rgb, Smoothing};
+use regtrack::synth::{default_box, generate, warp_rgb};
+use regtrack::{AmKind, Error, Frame, Par, Plane, Tracker, TrackerConfig};
+use regtrack_e2e::{fixture, fixture_path, frame};
+
+fn rgb_frame(p: &[Plane; 3]) -> Frame {
+    Frame::new_rgb(p, Some(&Smoothing::default())).unwrap()
+}
+
+#[test]
+fn identical_channels_give_the_gray_result() {
+    // An image on which every AM converges (RIU does not on all of camera.png, and two
+    // non-converged runs may part ways on rounding alone).
+    let src = fixture("gravel.png");
+    let object = default_box(src.width(), src.height());
+    let seq = generate(&src, &object, 3.0, 4, 21).unwrap();
+    for am in [AmKind::Ssd, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu] {
+        let mut gray = Tracker::new(TrackerConfig { am, par: Par::Seq, ..Default::default() }).unwrap();
+        let mut rgb = Tracker::new(TrackerConfig { am, rgb: true, par: Par::Seq, ..Default::default() }).unwrap();
+        gray.initialize(&frame(&seq.frames[0]), &object).unwrap();
+        let p0 = seq.frames[0].clone();
+        rgb.initialize(&rgb_frame(&[p0.clone(), p0.clone(), p0]), &object).unwrap();
+        for f in &seq.frames[1..] {
+            gray.reset().unwrap();
+            rgb.reset().unwrap();
+            let a = gray.update(&frame(f)).unwrap();
+            let b = rgb.update(&rgb_frame(&[f.clone(), f.clone(), f.clone()])).unwrap();
+            assert_eq!(a.status, regtrack::TrackStatus::Converged, "{am} gray");
+            assert_eq!(b.status, regtrack::TrackStatus::Converged, "{am} rgb");
+            let e = a.corners.alignment_error(&b.corners);
+            assert!(e < 1e-3, "{am}: gray and 3 identical channels differ by {e} px");
+        }
+    }
+}
+
+#[test]
+fn colour_images_track_synthetic_homographies() {
+    for name in ["chelsea.png", "coffee.png", "rocket.jpg"] {
+        let rgb_src = load_rgb(fixture_path(name)).unwrap();
+        let gray = fixture(name);
+        let object = default_box(gray.width(), gray.height());
+        for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Ssim] {
+            let mut t = Tracker::new(TrackerConfig { am, rgb: true, par: Par::Seq, ..Default::default() }).unwrap();
+            let (mut ok, mut total) = (0, 0);
+            for sigma in 1..=4u64 {
+                let seq = generate(&gray, &object, sigma as f64, 11, 300 + sigma).unwrap();
+                let frames = warp_rgb(&rgb_src, &seq);
+                t.initialize(&rgb_frame(&frames[0]), &object).unwrap();
+                for (f, gt) in frames.iter().zip(&seq.ground_truth).skip(1) {
+                    t.reset().unwrap();
+                    let r = t.update(&rgb_frame(f)).unwrap();
+                    ok += usize::from(r.status.is_ok() && r.corners.alignment_error(gt) < 0.5);
+                    total += 1;
+                }
+            }
+            let frac = ok as f64 / total as f64;
+            println!("{am:5} rgb {name:12} {:5.1}% of frames within 0.5 px", 100.0 * frac);
+            assert!(frac >= 0.9, "{am} rgb on {name}: {frac}");
+        }
+    }
+}
+
+#[test]
+fn channel_mismatch_is_an_error() {
+    let src = fixture("camera.png");
+    let object = default_box(src.width(), src.height());
+    let mut rgb = Tracker::new(TrackerConfig { rgb: true, ..Default::default() }).unwrap();
+    assert!(matches!(rgb.initialize(&frame(&src), &object), Err(Error::Config(_))));
+    let mut gray = Tracker::new(TrackerConfig::default()).unwrap();
+    gray.initialize(&frame(&src), &object).unwrap();
+    assert!(matches!(gray.update(&rgb_frame(&[src.clone(), src.clone(), src.clone()])), Err(Error::Config(_))));
+    let with_ilm = TrackerConfig { rgb: true, ilm: Some(regtrack::IlmKind::Gb), ..Default::default() };
+    assert!(Tracker::new(with_ilm).is_err());
+}
