@@ -20,12 +20,14 @@ pub enum AmKind {
     Spss,
     /// Ratio image uniformity (§5.2.6), `f = −Var(R)/mean(R) ≤ 0`, `R = (I_t + C)/(I_0 + C)`.
     Riu,
+    /// Normalised gradient fields (§5.2.7), `f = Σ_k r_k²` over the patch grid.
+    Ngf,
 }
 
 impl AmKind {
     /// Every model.
-    pub const ALL: [AmKind; 7] =
-        [AmKind::Ssd, AmKind::Sad, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu];
+    pub const ALL: [AmKind; 8] =
+        [AmKind::Ssd, AmKind::Sad, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu, AmKind::Ngf];
 
     /// The name used on the command line and in configs.
     pub const fn name(self) -> &'static str {
@@ -37,6 +39,7 @@ impl AmKind {
             AmKind::Ssim => "ssim",
             AmKind::Spss => "spss",
             AmKind::Riu => "riu",
+            AmKind::Ngf => "ngf",
         }
     }
 }
@@ -54,10 +57,15 @@ pub struct AmParams {
     pub c2: f64,
     /// RIU offset `C` added to both images before the ratio (§8.3: 1).
     pub riu_c: f64,
+    /// NGF's `η` (§8.3: 100).
+    pub ngf_eta: f64,
+    /// The sampling grid `(res_x, res_y)` of the patches (NGF differentiates along it);
+    /// `(0, 0)` when unknown.
+    pub grid: (usize, usize),
 }
 
 impl AmParams {
-    /// The thesis constants: Table 8.4 (`α`: SSD 5, NCC 50, ZNCC 50, SSIM 100, SPSS 1, RIU 1000; `β` 0)
+    /// The thesis constants: Table 8.4 (`α`: SSD 5, NCC 50, ZNCC 50, SSIM 100, SPSS 1, RIU 1000, NGF 300; `β` 0, NGF 1)
     /// and §8.3 (`C1`, `C2`). SAD is not in the table; it gets `α = 1`.
     pub fn thesis(kind: AmKind) -> Self {
         let likelihood_alpha = match kind {
@@ -66,13 +74,16 @@ impl AmParams {
             AmKind::Zncc | AmKind::Ncc => 50.0,
             AmKind::Ssim => 100.0,
             AmKind::Riu => 1000.0,
+            AmKind::Ngf => 300.0,
         };
         Self {
             likelihood_alpha,
-            likelihood_beta: 0.0,
+            likelihood_beta: if kind == AmKind::Ngf { 1.0 } else { 0.0 },
             c1: (0.01f64 * 255.0).powi(2),
             c2: (0.03f64 * 255.0).powi(2),
             riu_c: 1.0,
+            ngf_eta: 100.0,
+            grid: (0, 0),
         }
     }
 }

@@ -13,6 +13,7 @@
 pub mod ilm;
 mod kind;
 mod ncc;
+mod ngf;
 mod riu;
 mod spss;
 mod ssd;
@@ -30,6 +31,17 @@ pub struct Am {
     pub kind: AmKind,
     /// Its constants.
     pub params: AmParams,
+}
+
+/// The sampling-grid shape NGF needs for its patch gradients; set with [`Am::with_grid`].
+fn grid_of(am: &Am, p: usize) -> Result<(usize, usize)> {
+    let (x, y) = am.params.grid;
+    if x * y != p || x < 2 || y < 2 {
+        return Err(Error::Config(format!(
+            "NGF needs the patch's grid shape: {x}x{y} does not hold {p} pixels (Am::with_grid)"
+        )));
+    }
+    Ok((x, y))
 }
 
 fn check_pair(i0: &[f64], it: &[f64]) -> Result<usize> {
@@ -58,13 +70,28 @@ impl Am {
         Self { kind, params: AmParams::thesis(kind) }
     }
 
+    /// `kind` on patches sampled on a `res_x × res_y` grid (needed by NGF).
+    pub fn with_grid(kind: AmKind, res_x: usize, res_y: usize) -> Self {
+        let mut a = Self::new(kind);
+        a.params.grid = (res_x, res_y);
+        a
+    }
+
+    fn fields(&self, i0: &[f64], it: &[f64]) -> Result<ngf::Fields> {
+        let (x, y) = grid_of(self, it.len())?;
+        Ok(ngf::Fields::new(i0, it, x, y, self.params.ngf_eta))
+    }
+
     fn no_derivatives(&self) -> Error {
         Error::Config(format!("{} has no derivatives; use it with the stochastic search methods", self.kind))
     }
 
     /// `f* = f(I, I)`, the maximum, for a patch of `p` pixels.
+    /// For NGF, which depends on the patch, this is `f(I_0, I_0)` only when called through
+    /// [`similarity`](Self::similarity); here it returns `NaN`.
     pub fn f_star(&self, p: usize) -> f64 {
         match self.kind {
+            AmKind::Ngf => f64::NAN,
             AmKind::Ssd | AmKind::Sad | AmKind::Zncc | AmKind::Riu => 0.0,
             AmKind::Ncc | AmKind::Ssim => 1.0,
             AmKind::Spss => p as f64,
@@ -92,6 +119,7 @@ impl Am {
             AmKind::Ssim => ssim::Stats::new(i0, it, self.params.c1, self.params.c2).f,
             AmKind::Spss => spss::f(i0, it, self.params.c1),
             AmKind::Riu => self.ratio(i0, it)?.f,
+            AmKind::Ngf => self.fields(i0, it)?.f(),
         })
     }
 
@@ -109,6 +137,7 @@ impl Am {
             AmKind::Ssim => ssim::Stats::new(i0, it, self.params.c1, self.params.c2).df_dit(out),
             AmKind::Spss => spss::df_dit(i0, it, self.params.c1, out),
             AmKind::Riu => self.ratio(i0, it)?.df_dit(out),
+            AmKind::Ngf => self.fields(i0, it)?.df_dit(out),
         }
         Ok(())
     }
@@ -153,6 +182,7 @@ impl Am {
             AmKind::Ssim => ssim::Stats::new(i0, it, self.params.c1, self.params.c2).hessian_t(j, dof, out),
             AmKind::Spss => spss::hessian_t(i0, it, self.params.c1, j, dof, out),
             AmKind::Riu => self.ratio(i0, it)?.hessian_t(j, dof, out),
+            AmKind::Ngf => self.fields(i0, it)?.hessian_t(j, dof, out),
         }
         Ok(())
     }
@@ -251,7 +281,20 @@ impl Am {
             AmKind::Spss => (a * (f - n)).exp(),
             // RIU: f <= 0.
             AmKind::Riu => (a * f).exp(),
+            // NGF: exp(−α (1 − f/(f* + β))²) needs f*; see `ngf_likelihood`.
+            AmKind::Ngf => f64::NAN,
         };
+        if l.is_finite() {
+            l.clamp(0.0, 1.0)
+        } else {
+            0.0
+        }
+    }
+
+    /// NGF's likelihood `exp(−α (1 − f/(f* + β))²)` (spec §11), `f* = f(I_0, I_0)`.
+    pub fn ngf_likelihood(&self, f: f64, f_star: f64) -> f64 {
+        let (a, b) = (self.params.likelihood_alpha, self.params.likelihood_beta);
+        let l = (-a * (1.0 - f / (f_star + b)).powi(2)).exp();
         if l.is_finite() {
             l.clamp(0.0, 1.0)
         } else {
@@ -269,7 +312,9 @@ impl Am {
         assert_eq!(out.len(), i.len(), "dist_feature: output length");
         check_pair(i, i)?;
         match self.kind {
-            AmKind::Ssd | AmKind::Sad | AmKind::Ssim | AmKind::Spss | AmKind::Riu => out.copy_from_slice(i),
+            AmKind::Ssd | AmKind::Sad | AmKind::Ssim | AmKind::Spss | AmKind::Riu | AmKind::Ngf => {
+                out.copy_from_slice(i)
+            }
             AmKind::Ncc | AmKind::Zncc => {
                 let (mean, norm) = ncc::centre(i)?;
                 let s = if self.kind == AmKind::Ncc { 1.0 / norm } else { (i.len() as f64).sqrt() / norm };
@@ -292,6 +337,7 @@ impl Am {
             AmKind::Spss => -spss::f(a, b, self.params.c1),
             // Not symmetric: `a` is the template's feature, `b` the candidate's.
             AmKind::Riu => self.ratio(a, b).map_or(f64::INFINITY, |r| -r.f),
+            AmKind::Ngf => self.fields(a, b).map_or(f64::INFINITY, |f| -f.f()),
         }
     }
 }

@@ -13,8 +13,13 @@ fn near(base: &[f64], rng: &mut Rng, s: f64) -> Vec<f64> {
     base.iter().map(|v| v + s * gaussian(rng)).collect()
 }
 
+/// Every model on a 5×5 patch grid (NGF differentiates along it).
+fn model(kind: AmKind) -> Am {
+    Am::with_grid(kind, 5, 5)
+}
+
 fn differentiable() -> Vec<Am> {
-    AmKind::ALL.into_iter().map(Am::new).filter(|a| a.is_differentiable()).collect()
+    AmKind::ALL.into_iter().map(model).filter(|a| a.is_differentiable()).collect()
 }
 
 fn close(a: f64, b: f64, scale: f64, tol: f64) -> bool {
@@ -177,7 +182,12 @@ fn the_maximum_is_at_alignment_and_self_hessians_are_negative_semidefinite() {
     let mut rng = seeded(4);
     let dof = 5;
     for kind in AmKind::ALL {
-        let am = Am::new(kind);
+        // NGF is not maximised at I_t = I_0 in intensity space (more contrast raises f), so
+        // neither property holds for it (module doc of am/ngf.rs); its gradient is checked above.
+        if kind == AmKind::Ngf {
+            continue;
+        }
+        let am = model(kind);
         let i = patch(&mut rng);
         let f0 = am.similarity(&i, &i).unwrap();
         assert!((f0 - am.f_star(P)).abs() < 1e-9, "{kind}: f(I, I) = {f0}");
@@ -232,7 +242,7 @@ fn correlation_models_are_invariant_to_affine_intensity_change() {
 fn distance_features_match_the_similarity() {
     let mut rng = seeded(6);
     for kind in AmKind::ALL {
-        let am = Am::new(kind);
+        let am = model(kind);
         let (a, b) = (patch(&mut rng), patch(&mut rng));
         let (mut fa, mut fb) = (vec![0.0; P], vec![0.0; P]);
         am.dist_feature(&a, &mut fa).unwrap();
@@ -241,7 +251,7 @@ fn distance_features_match_the_similarity() {
         let f = am.similarity(&a, &b).unwrap();
         let expect = match kind {
             AmKind::Ssd | AmKind::Zncc => -2.0 * f,
-            AmKind::Sad | AmKind::Ncc | AmKind::Ssim | AmKind::Spss | AmKind::Riu => -f,
+            AmKind::Sad | AmKind::Ncc | AmKind::Ssim | AmKind::Spss | AmKind::Riu | AmKind::Ngf => -f,
         };
         assert!((d - expect).abs() < 1e-9 * expect.abs().max(1.0), "{kind}: distance {d} vs {expect}");
     }
@@ -270,4 +280,30 @@ fn riu_is_gain_invariant_and_asymmetric() {
         "f scales with the gain of R's mean"
     );
     assert!((am.similarity(&i0, &it).unwrap() - am.similarity(&it, &i0).unwrap()).abs() > 1e-9);
+}
+
+#[test]
+fn ngf_is_contrast_invariant_as_eta_vanishes_and_its_likelihood_peaks_at_f_star() {
+    let mut rng = seeded(8);
+    let mut am = model(AmKind::Ngf);
+    am.params.ngf_eta = 1e-6;
+    let i0 = patch(&mut rng);
+    let it = near(&i0, &mut rng, 20.0);
+    let f = am.similarity(&i0, &it).unwrap();
+    let scaled: Vec<f64> = it.iter().map(|v| 3.0 * v + 10.0).collect();
+    assert!(
+        (am.similarity(&i0, &scaled).unwrap() - f).abs() < 1e-6 * f.abs().max(1.0),
+        "gain and bias invariance with η → 0"
+    );
+    let am = model(AmKind::Ngf);
+    let fs = am.similarity(&i0, &i0).unwrap();
+    assert!(
+        (am.ngf_likelihood(fs - am.params.likelihood_beta * 0.0, fs)
+            - (-am.params.likelihood_alpha * (1.0 - fs / (fs + 1.0)).powi(2)).exp())
+        .abs()
+            < 1e-12
+    );
+    assert!(am.ngf_likelihood(0.5 * fs, fs) < am.ngf_likelihood(fs, fs));
+    // Without the grid shape NGF refuses to run.
+    assert!(Am::new(AmKind::Ngf).similarity(&i0, &it).is_err());
 }

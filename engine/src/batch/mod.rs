@@ -121,6 +121,11 @@ impl TrackerBatch {
     /// An empty batch with room for `capacity` trackers before its arena grows.
     pub fn with_capacity(cfg: TrackerConfig, capacity: usize) -> Result<Self> {
         cfg.validate()?;
+        if cfg.am == crate::am::AmKind::Ngf {
+            return Err(Error::Config(
+                "ngf has reference derivatives (regtrack::am) but no batched kernel path yet, so no search method can use it in this version".into(),
+            ));
+        }
         if !cfg.appearance_model().is_differentiable() {
             return Err(Error::Config(format!(
                 "{} has no derivatives, so it cannot be used with the gradient-descent search method {}",

@@ -342,7 +342,7 @@ pub(crate) fn iteration(
             mul_in_place(it, gy, 1.0);
             it
         }
-        AmKind::Sad => unreachable!("rejected when the batch is built"),
+        AmKind::Sad | AmKind::Ngf => unreachable!("rejected when the batch is built"),
     };
     let mut dp = [0.0f64; MAX_PARAMS];
     jtr(&mut dp[..params], sd, g, Accum::Replace);
