@@ -5,7 +5,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use regtrack::geometry::mat3_from_rows;
 use regtrack::synth::warp_image;
-use regtrack::{Par, Quad, TrackerBatch, TrackerConfig};
+use regtrack::{AmKind, IlmKind, Par, Quad, SsmKind, TrackerBatch, TrackerConfig};
 use regtrack_e2e::{fixture, frame};
 
 struct Counting;
@@ -28,16 +28,9 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-#[test]
-fn batch_updates_do_not_allocate() {
-    let src = fixture("coins.png");
-    let frames: Vec<_> = (0..4)
-        .map(|i| {
-            let d = i as f64 * 0.7;
-            frame(&warp_image(&src, &mat3_from_rows([1.0, 0.0, d, 0.0, 1.0, -d, 0.0, 0.0, 1.0])))
-        })
-        .collect();
-    let mut batch = TrackerBatch::new(TrackerConfig { par: Par::Seq, ..Default::default() }).unwrap();
+/// 100 steady-state batch updates with `cfg` must not allocate.
+fn check(cfg: TrackerConfig, frames: &[regtrack::Frame]) {
+    let mut batch = TrackerBatch::new(TrackerConfig { par: Par::Seq, ..cfg.clone() }).unwrap();
     for k in 0..12 {
         let (x, y) = (40.0 + 25.0 * (k % 4) as f64, 40.0 + 60.0 * (k / 4) as f64);
         batch.add(&frames[0], &Quad::from_rect(x, y, 80.0, 70.0)).unwrap();
@@ -45,10 +38,32 @@ fn batch_updates_do_not_allocate() {
     batch.update(&frames[1]).unwrap();
     let before = ALLOCS.load(Ordering::Relaxed);
     for _ in 0..25 {
-        for f in &frames {
+        for f in frames {
             batch.update(f).unwrap();
         }
     }
     let n = ALLOCS.load(Ordering::Relaxed) - before;
-    assert_eq!(n, 0, "{n} allocations in 100 steady-state batch updates");
+    assert_eq!(n, 0, "{n} allocations in 100 steady-state batch updates with {cfg:?}");
+}
+
+#[test]
+fn batch_updates_do_not_allocate() {
+    let src = fixture("coins.png");
+    let warped: Vec<_> = (0..4)
+        .map(|i| {
+            let d = i as f64 * 0.7;
+            warp_image(&src, &mat3_from_rows([1.0, 0.0, d, 0.0, 1.0, -d, 0.0, 0.0, 1.0]))
+        })
+        .collect();
+    let gray: Vec<_> = warped.iter().map(frame).collect();
+    let rgb: Vec<_> = warped
+        .iter()
+        .map(|p| regtrack::Frame::new_rgb(&[p.clone(), p.clone(), p.clone()], Some(&Default::default())).unwrap())
+        .collect();
+    for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu] {
+        check(TrackerConfig { am, ..Default::default() }, &gray);
+    }
+    check(TrackerConfig { ilm: Some(IlmKind::Rbf), ..Default::default() }, &gray);
+    check(TrackerConfig { ssm: SsmKind::Sl3, ..Default::default() }, &gray);
+    check(TrackerConfig { am: AmKind::Ncc, rgb: true, ..Default::default() }, &rgb);
 }

@@ -389,7 +389,7 @@ impl FrameCtx<'_> {
         if !warp.is_finite() || !corners.is_finite() {
             return fail(st, Failure::NonFinite);
         }
-        if corners.validate().is_err() {
+        if corners.degeneracy().is_some() {
             return fail(st, Failure::Degenerate);
         }
         let start = st.corners_for(&st.frame_start_warp);

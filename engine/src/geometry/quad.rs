@@ -52,13 +52,21 @@ impl Quad {
     /// them is the image of a square under a homography that keeps the square in front of
     /// the camera.
     pub fn validate(&self) -> Result<()> {
-        let fail = |reason: &str| Err(Error::DegenerateQuad { quad: self.to_string(), reason: reason.into() });
+        match self.degeneracy() {
+            None => Ok(()),
+            Some(reason) => Err(Error::DegenerateQuad { quad: self.to_string(), reason: reason.into() }),
+        }
+    }
+
+    /// Why the quad cannot be tracked, or `None` when it can ([`validate`](Self::validate)
+    /// without building an error: it does not allocate, so hot loops can use it).
+    pub fn degeneracy(&self) -> Option<&'static str> {
         if !self.is_finite() {
-            return fail("corners must be finite numbers");
+            return Some("corners must be finite numbers");
         }
         let r = self.mean_radius();
         if r < 1e-3 {
-            return fail("the corners coincide");
+            return Some("the corners coincide");
         }
         // z_i = cross(e_i, e_{i+1}) for consecutive edges; all must share one sign.
         let z: [f64; 4] = std::array::from_fn(|i| {
@@ -67,19 +75,16 @@ impl Quad {
         });
         let tol = 1e-6 * r * r;
         if z.iter().any(|v| v.abs() <= tol) {
-            return fail("three corners are collinear (or two coincide)");
+            return Some("three corners are collinear (or two coincide)");
         }
         if !(z.iter().all(|&v| v > 0.0) || z.iter().all(|&v| v < 0.0)) {
-            return fail("the quad is self-intersecting or concave");
+            return Some("the quad is self-intersecting or concave");
         }
-        // A star-shaped pentagram-like order can keep all turns one-signed only if the total
-        // turning is 720 degrees; for 4 points that is impossible, but check the diagonals too.
         let (d1, d2) = (self.0[2] - self.0[0], self.0[3] - self.0[1]);
-        let s = d1.perp_dot(d2);
-        if s.abs() <= tol {
-            return fail("the diagonals are parallel");
+        if d1.perp_dot(d2).abs() <= tol {
+            return Some("the diagonals are parallel");
         }
-        Ok(())
+        None
     }
 
     /// Whether every corner lies in `[0, width-1] × [0, height-1]`.

@@ -364,6 +364,11 @@ pub(crate) fn iteration(
 /// The inverse compositional update `W ← W · G(Δp)⁻¹` (Eq. 4.20), brought back onto the
 /// SSM's group ([`Ssm::normalize`]). `None` when `G(Δp)` is singular or not finite.
 pub(crate) fn update_warp(w: &DMat3, dp: &[f64], ssm: &Ssm) -> Option<DMat3> {
+    // Checked here so that the error path of `matrix` (which formats a message) stays out of
+    // the hot loop.
+    if dp.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
     let g = ssm.matrix(dp).ok()?;
     if g.determinant().abs() < 1e-12 {
         return None;
