@@ -118,14 +118,28 @@ fn am_iterations(c: &mut Criterion) {
     let (f0, f1) = (frame(&seq.frames[0]), frame(&seq.frames[1]));
     let mut g = c.benchmark_group("am_iteration");
     g.throughput(Throughput::Elements(2500));
-    for am in [AmKind::Ssd, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu] {
-        let cfg = TrackerConfig { am, max_iters: 1, par: regtrack::Par::Seq, ..Default::default() };
-        let mut t = Tracker::new(cfg).expect("tracker");
-        t.initialize(&f0, &object).expect("init");
-        g.bench_function(am.name(), |b| {
-            b.iter(|| {
+    let rgb = |p: &regtrack::Plane| {
+        regtrack::Frame::new_rgb(&[p.clone(), p.clone(), p.clone()], Some(&Default::default())).expect("rgb")
+    };
+    let (r0, r1) = (rgb(&seq.frames[0]), rgb(&seq.frames[1]));
+    let mut cases: Vec<(String, TrackerConfig)> =
+        [AmKind::Ssd, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu]
+            .into_iter()
+            .map(|am| (am.name().to_string(), TrackerConfig { am, ..Default::default() }))
+            .collect();
+    for ilm in [regtrack::IlmKind::Gb, regtrack::IlmKind::Rbf] {
+        cases.push((format!("ssd+{ilm}"), TrackerConfig { ilm: Some(ilm), ..Default::default() }));
+    }
+    cases.push(("ssd_rgb".into(), TrackerConfig { rgb: true, ..Default::default() }));
+    cases.push(("ncc_rgb".into(), TrackerConfig { am: AmKind::Ncc, rgb: true, ..Default::default() }));
+    for (name, cfg) in cases {
+        let (a, b) = if cfg.rgb { (&r0, &r1) } else { (&f0, &f1) };
+        let mut t = Tracker::new(TrackerConfig { max_iters: 1, par: regtrack::Par::Seq, ..cfg }).expect("tracker");
+        t.initialize(a, &object).expect("init");
+        g.bench_function(name, |bch| {
+            bch.iter(|| {
                 t.reset().expect("reset");
-                black_box(t.update(&f1).expect("update"))
+                black_box(t.update(b).expect("update"))
             })
         });
     }
