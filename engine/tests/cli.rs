@@ -240,12 +240,12 @@ fn appearance_models_on_the_command_line() {
         assert_eq!(j["config"]["am"], am);
         assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "{am}");
     }
-    // NGF has no batched kernel path yet: a clear configuration error.
+    // NGF needs LM damping, which the search methods do not have yet: a clear error.
     let o = regtrack(
         &["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--am", "ngf", "--out", "x.txt"],
         &dir,
     );
-    assert_clean_error(&o, &["ngf", "no batched kernel path yet"]);
+    assert_clean_error(&o, &["ngf needs Levenberg-Marquardt damping"]);
     // SAD has no derivatives: a clear configuration error, not a panic.
     let o = regtrack(
         &["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--am", "sad", "--out", "x.txt"],

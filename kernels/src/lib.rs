@@ -22,6 +22,7 @@
 //! different summation order in reductions); tests compare them by relative tolerance.
 #![deny(missing_docs)]
 
+pub mod grid;
 pub mod lincomb;
 pub mod pixelwise;
 pub mod reduce;

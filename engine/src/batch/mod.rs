@@ -123,7 +123,7 @@ impl TrackerBatch {
         cfg.validate()?;
         if cfg.am == crate::am::AmKind::Ngf {
             return Err(Error::Config(
-                "ngf has reference derivatives (regtrack::am) but no batched kernel path yet, so no search method can use it in this version".into(),
+                "ngf needs Levenberg-Marquardt damping to converge (thesis App. A.1.1), which the search methods do not have yet; its kernel path is in place".into(),
             ));
         }
         if !cfg.appearance_model().is_differentiable() {

@@ -18,6 +18,7 @@
 //! ```
 use glam::DMat3;
 use regtrack_kernels::{
+    grid::{grid_adjoint, grid_gradient, ngf_weights, stencil},
     lincomb::{axpy, lincomb, mul_in_place},
     pixelwise::spss_grad,
     reduce::{dot, dot_weighted, jtj, jtr},
@@ -144,6 +145,33 @@ pub(crate) fn init_template(
         return Err(Error::Textureless(format!("the template has intensity variance {:.3e}", stats.variance)));
     }
     let tstats = TemplateStats { mean: stats.mean, norm: (stats.variance * stats.weight).sqrt() };
+    if am.kind == AmKind::Ngf {
+        // The template's grid gradients g_0 replace the image gradients in gx, gy; the
+        // thesis's Gauss-Newton-like self Hessian −H ≈ 2 (RJ)ᵀ(RJ) (Eq. 5.100), R at alignment:
+        // R = diag(A_x) G_x + diag(A_y) G_y with A = g_0 η² / n_0⁴. On its own it is far too
+        // small and ICLK diverges; the thesis relies on LM damping (App. A.1.1), so the batch
+        // refuses NGF until the search methods have LM. (The exact self Hessian is not negative
+        // definite in p-space either: scale changes move the gradient magnitudes.)
+        let (rx, ry) = (grid.res_x(), grid.res_y());
+        let eta2 = am.params.ngf_eta * am.params.ngf_eta;
+        grid_gradient(gx, gy, i0, rx, ry);
+        let m = &mut dw[..dof * np];
+        for j in 0..dof {
+            grid_gradient(&mut it[..np], &mut r[..np], &sd[j * np..(j + 1) * np], rx, ry);
+            for k in 0..np {
+                let (ax, ay) = (gx[k] as f64, gy[k] as f64);
+                let n2 = ax * ax + ay * ay + eta2;
+                let a = eta2 / (n2 * n2);
+                m[j * np + k] = valid[k] * (a * (ax * it[k] as f64 + ay * r[k] as f64)) as f32;
+            }
+        }
+        let mut h = [0.0f64; MAX_PARAMS * MAX_PARAMS];
+        jtj(&mut h[..dof * dof], dof, m, valid, Accum::Replace);
+        h[..dof * dof].iter_mut().for_each(|v| *v *= 2.0);
+        let chol = Cholesky::new(&h[..dof * dof], dof, RCOND)
+            .ok_or_else(|| Error::Textureless(format!("the ngf+{} Hessian of the template is singular", ssm.kind())))?;
+        return Ok((chol, tstats));
+    }
     // The `gy` lane keeps the per-pixel self-Hessian weights of the pixel-wise models.
     if am.kind == AmKind::Spss {
         for k in 0..lane {
@@ -342,11 +370,31 @@ pub(crate) fn iteration(
             mul_in_place(it, gy, 1.0);
             it
         }
-        AmKind::Sad | AmKind::Ngf => unreachable!("rejected when the batch is built"),
+        AmKind::Ngf => {
+            let (rx, ry) = (grid.res_x(), grid.res_y());
+            if !full {
+                // A grid difference is usable only where both of its points are inside the image.
+                for k in 0..layout.n {
+                    let [(a, b), (c, d)] = stencil(k, rx, ry);
+                    r[k] = valid[k] * valid[a] * valid[b] * valid[c] * valid[d];
+                }
+                valid[..layout.n].copy_from_slice(&r[..layout.n]);
+            }
+            let eta2 = (am.params.ngf_eta * am.params.ngf_eta) as f32;
+            // g_t on the grid (into the no longer needed xs, ys), the weights 2 r A, then
+            // ∂f/∂I_0 = G_xᵀ w_x + G_yᵀ w_y into xs.
+            grid_gradient(xs, ys, it, rx, ry);
+            ngf_weights(r, it, gx, gy, xs, ys, eta2, valid);
+            grid_adjoint(xs, r, it, rx, ry);
+            xs
+        }
+        AmKind::Sad => unreachable!("rejected when the batch is built"),
     };
     let mut dp = [0.0f64; MAX_PARAMS];
     jtr(&mut dp[..params], sd, g, Accum::Replace);
-    if full {
+    // NGF keeps its template Hessian when points left the image (its masked form would need
+    // S more scratch planes); the gradient above is masked.
+    if full || am.kind == AmKind::Ngf {
         hessian.solve_in_place(&mut dp[..params]);
     } else {
         // `g` may live in `it` or `r`; the other one is free scratch. Copy g's Jᵀ first (done).
@@ -624,6 +672,64 @@ mod ilm_tests {
             for j in 0..q {
                 assert!((dp[j] - b[j]).abs() < 2e-3 * scale, "{ilm} dp[{j}]: kernels {} vs reference {}", dp[j], b[j]);
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod ngf_tests {
+    use super::*;
+    use crate::geometry::{homography_from_quads, isotropic_normalization, mat3_from_rows, Quad};
+    use crate::image::{BorderPolicy, Plane};
+    use regtrack_kernels::pad_to_lanes;
+
+    /// The NGF kernel gradient equals the reference `∂f/∂I_0 · sd` (solved with the same
+    /// Hessian factor, so the check isolates the gradient path).
+    #[test]
+    fn ngf_step_matches_the_reference_gradient() {
+        let img = Plane::from_fn(160, 140, |x, y| {
+            let (x, y) = (x as f32, y as f32);
+            128.0 + 60.0 * (x / 9.0).sin() * (y / 13.0).cos() + 30.0 * ((x + 2.0 * y) / 17.0).sin()
+        });
+        let frame = Frame::from_smoothed(img, BorderPolicy::Replicate);
+        let (rx, ry) = (14, 11);
+        let grid = SamplingGrid::new(rx, ry).unwrap();
+        let quad = Quad::from_rect(40.0, 35.0, 70.0, 60.0);
+        let kind = crate::ssm::SsmKind::Affine;
+        let layout = Layout::new(grid.len(), pad_to_lanes(grid.len()), kind.dof());
+        let mut block = vec![0.0f32; layout.block_len()];
+        let mut dw = vec![0.0f32; 2 * layout.dof * layout.n_pad];
+        let b0 = homography_from_quads(&Quad::UNIT_SQUARE, &quad).unwrap();
+        let norm = isotropic_normalization(&quad);
+        let geom = TemplateGeometry { grid_to_image: b0, grid_to_frame: norm * b0, frame_scale: norm.x_axis.x };
+        let ssm = Ssm::new(kind, &Quad(quad.0.map(|c| crate::geometry::project(&norm, c)))).unwrap();
+        let am = Am::with_grid(AmKind::Ngf, rx, ry);
+        let (chol, ts) =
+            init_template(layout.split(&mut block), &layout, &grid, &frame, &geom, &ssm, &am, None, &mut dw).unwrap();
+        let m = mat3_from_rows([1.02, 0.01, 1.3, -0.01, 0.99, -0.8, 0.0, 0.0, 1.0]) * b0;
+        let dp =
+            iteration(layout.split(&mut block), &layout, &grid, &[frame.image().view()], &m, &chol, &ts, &am, &[], 10)
+                .unwrap();
+        let l = layout.split(&mut block);
+        let (n, np, dof) = (layout.n, layout.n_pad, layout.dof);
+        let mut it = vec![0.0f32; np];
+        let mut mask = vec![0.0f32; np];
+        let mut xs = vec![0.0f32; np];
+        let mut ys = vec![0.0f32; np];
+        regtrack_kernels::warp::warp_projective_scalar(&mut xs, &mut ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(&m));
+        regtrack_kernels::sample::sample_bilinear_scalar(&mut it, &mut mask, &frame.image().view(), &xs, &ys);
+        let i0: Vec<f64> = l.i0[..n].iter().map(|&v| v as f64).collect();
+        let itd: Vec<f64> = it[..n].iter().map(|&v| v as f64).collect();
+        let mut g = vec![0.0; n];
+        am.df_di0(&i0, &itd, &mut g).unwrap();
+        let sd: Vec<f64> =
+            (0..dof).flat_map(|j| (0..n).map(move |k| (j, k))).map(|(j, k)| l.sd[j * np + k] as f64).collect();
+        let mut jac = vec![0.0; dof];
+        Am::jacobian(&g, &sd, dof, &mut jac);
+        chol.solve_in_place(&mut jac);
+        let scale = jac.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+        for j in 0..dof {
+            assert!((dp[j] - jac[j]).abs() < 2e-3 * scale, "ngf dp[{j}]: kernels {} vs reference {}", dp[j], jac[j]);
         }
     }
 }

@@ -1,0 +1,240 @@
+//! Finite differences on the sampling grid (NGF, thesis §5.2.7): for a row-major
+//! `res_x × res_y` patch, `G_x v` and `G_y v` (central differences `/2` inside, one-sided
+//! differences still `/2` on the border rows and columns), the adjoint `G_xᵀ a + G_yᵀ b`,
+//! and the per-pixel NGF weights.
+use wide::f32x8;
+
+use crate::LANES;
+
+fn check_grid(n: usize, res_x: usize, res_y: usize) {
+    assert!(res_x >= 2 && res_y >= 2, "grid: at least 2x2 points");
+    assert!(res_x * res_y <= n, "grid: lanes shorter than the grid");
+}
+
+/// The two difference pairs `(k⁺, k⁻)` of grid point `k`, along x then along y.
+pub fn stencil(k: usize, res_x: usize, res_y: usize) -> [(usize, usize); 2] {
+    let (x, y) = (k % res_x, k / res_x);
+    let sx = if x == 0 {
+        (k + 1, k)
+    } else if x == res_x - 1 {
+        (k, k - 1)
+    } else {
+        (k + 1, k - 1)
+    };
+    let sy = if y == 0 {
+        (k + res_x, k)
+    } else if y == res_y - 1 {
+        (k, k - res_x)
+    } else {
+        (k + res_x, k - res_x)
+    };
+    [sx, sy]
+}
+
+/// `out_x = G_x v`, `out_y = G_y v` on the first `res_x·res_y` values; the rest are set to 0.
+/// Scalar reference.
+///
+/// # Panics
+/// If the lanes differ in length or are shorter than the grid.
+pub fn grid_gradient_scalar(out_x: &mut [f32], out_y: &mut [f32], v: &[f32], res_x: usize, res_y: usize) {
+    let n = v.len();
+    assert!(out_x.len() == n && out_y.len() == n, "grid_gradient: lane lengths differ");
+    check_grid(n, res_x, res_y);
+    let m = res_x * res_y;
+    for k in 0..m {
+        let [(a, b), (c, d)] = stencil(k, res_x, res_y);
+        out_x[k] = 0.5 * (v[a] - v[b]);
+        out_y[k] = 0.5 * (v[c] - v[d]);
+    }
+    out_x[m..].fill(0.0);
+    out_y[m..].fill(0.0);
+}
+
+/// Grid gradient (SIMD over the interior rows; the border values use the reference formulas).
+pub fn grid_gradient(out_x: &mut [f32], out_y: &mut [f32], v: &[f32], res_x: usize, res_y: usize) {
+    if crate::FORCE_SCALAR {
+        return grid_gradient_scalar(out_x, out_y, v, res_x, res_y);
+    }
+    let n = v.len();
+    assert!(out_x.len() == n && out_y.len() == n, "grid_gradient: lane lengths differ");
+    check_grid(n, res_x, res_y);
+    let (m, half) = (res_x * res_y, f32x8::splat(0.5));
+    for y in 0..res_y {
+        let row = y * res_x;
+        // x differences: interior columns 1..res_x-1 in blocks of 8, the rest scalar.
+        let mut x = 1;
+        while x + LANES < res_x {
+            let k = row + x;
+            let d = half * (f32x8::from(&v[k + 1..k + 1 + LANES]) - f32x8::from(&v[k - 1..k - 1 + LANES]));
+            out_x[k..k + LANES].copy_from_slice(d.as_array());
+            x += LANES;
+        }
+        for x in (x..res_x - 1).chain([0, res_x - 1]) {
+            let k = row + x;
+            let [(a, b), _] = stencil(k, res_x, res_y);
+            out_x[k] = 0.5 * (v[a] - v[b]);
+        }
+        // y differences: whole rows.
+        let (up, down) = match y {
+            0 => (row + res_x, row),
+            _ if y == res_y - 1 => (row, row - res_x),
+            _ => (row + res_x, row - res_x),
+        };
+        let mut x = 0;
+        while x + LANES <= res_x {
+            let d = half * (f32x8::from(&v[up + x..up + x + LANES]) - f32x8::from(&v[down + x..down + x + LANES]));
+            out_y[row + x..row + x + LANES].copy_from_slice(d.as_array());
+            x += LANES;
+        }
+        for x in x..res_x {
+            out_y[row + x] = 0.5 * (v[up + x] - v[down + x]);
+        }
+    }
+    out_x[m..].fill(0.0);
+    out_y[m..].fill(0.0);
+}
+
+/// `out = G_xᵀ a + G_yᵀ b` (the adjoint of [`grid_gradient_scalar`]), scalar reference.
+///
+/// # Panics
+/// If the lanes differ in length or are shorter than the grid.
+pub fn grid_adjoint_scalar(out: &mut [f32], a: &[f32], b: &[f32], res_x: usize, res_y: usize) {
+    let n = out.len();
+    assert!(a.len() == n && b.len() == n, "grid_adjoint: lane lengths differ");
+    check_grid(n, res_x, res_y);
+    out.fill(0.0);
+    for k in 0..res_x * res_y {
+        let [(p, q), (r, s)] = stencil(k, res_x, res_y);
+        out[p] += 0.5 * a[k];
+        out[q] -= 0.5 * a[k];
+        out[r] += 0.5 * b[k];
+        out[s] -= 0.5 * b[k];
+    }
+}
+
+/// Grid adjoint. The scatter is written as the reference loop; it is not on a per-pixel hot
+/// path that SIMD would change (one pass, four scattered adds per point).
+pub fn grid_adjoint(out: &mut [f32], a: &[f32], b: &[f32], res_x: usize, res_y: usize) {
+    grid_adjoint_scalar(out, a, b, res_x, res_y)
+}
+
+/// NGF weights for the derivative with respect to the image whose grid gradient is `a`, paired
+/// with `b`: `r = (a·b)/(n_a n_b)`, `n = √(|g|² + η²)`, and
+/// `out = 2 r (b − (a·b) a / n_a²)/(n_a n_b)` per component, masked. Then
+/// `∂f/∂I_a = G_xᵀ out_x + G_yᵀ out_y` for `f = Σ r²`. Scalar reference.
+///
+/// # Panics
+/// If the lanes differ in length.
+#[allow(clippy::too_many_arguments)]
+pub fn ngf_weights_scalar(
+    out_x: &mut [f32],
+    out_y: &mut [f32],
+    ax: &[f32],
+    ay: &[f32],
+    bx: &[f32],
+    by: &[f32],
+    eta2: f32,
+    mask: &[f32],
+) {
+    let n = out_x.len();
+    assert!(
+        [out_y.len(), ax.len(), ay.len(), bx.len(), by.len(), mask.len()].iter().all(|&l| l == n),
+        "ngf_weights: lengths"
+    );
+    for k in 0..n {
+        let na2 = ax[k] * ax[k] + ay[k] * ay[k] + eta2;
+        let nab = (na2 * (bx[k] * bx[k] + by[k] * by[k] + eta2)).sqrt();
+        let r1 = ax[k] * bx[k] + ay[k] * by[k];
+        let s = mask[k] * 2.0 * (r1 / nab) / nab;
+        out_x[k] = s * (bx[k] - r1 * ax[k] / na2);
+        out_y[k] = s * (by[k] - r1 * ay[k] / na2);
+    }
+}
+
+/// NGF weights (SIMD); same contract as [`ngf_weights_scalar`].
+#[allow(clippy::too_many_arguments)]
+pub fn ngf_weights(
+    out_x: &mut [f32],
+    out_y: &mut [f32],
+    ax: &[f32],
+    ay: &[f32],
+    bx: &[f32],
+    by: &[f32],
+    eta2: f32,
+    mask: &[f32],
+) {
+    if crate::FORCE_SCALAR {
+        return ngf_weights_scalar(out_x, out_y, ax, ay, bx, by, eta2, mask);
+    }
+    let n = out_x.len();
+    assert!(
+        [out_y.len(), ax.len(), ay.len(), bx.len(), by.len(), mask.len()].iter().all(|&l| l == n),
+        "ngf_weights: lengths"
+    );
+    let body = n - n % LANES;
+    let (e, two) = (f32x8::splat(eta2), f32x8::splat(2.0));
+    for k in (0..body).step_by(LANES) {
+        let l = |s: &[f32]| f32x8::from(&s[k..k + LANES]);
+        let (a_x, a_y, b_x, b_y) = (l(ax), l(ay), l(bx), l(by));
+        let na2 = a_x * a_x + a_y * a_y + e;
+        let nab = (na2 * (b_x * b_x + b_y * b_y + e)).sqrt();
+        let r1 = a_x * b_x + a_y * b_y;
+        let s = l(mask) * two * (r1 / nab) / nab;
+        out_x[k..k + LANES].copy_from_slice((s * (b_x - r1 * a_x / na2)).as_array());
+        out_y[k..k + LANES].copy_from_slice((s * (b_y - r1 * a_y / na2)).as_array());
+    }
+    ngf_weights_scalar(
+        &mut out_x[body..],
+        &mut out_y[body..],
+        &ax[body..],
+        &ay[body..],
+        &bx[body..],
+        &by[body..],
+        eta2,
+        &mask[body..],
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::*;
+
+    #[test]
+    fn grid_gradient_matches_reference_and_adjoint_is_the_transpose() {
+        let mut rng = rng(80);
+        for &(rx, ry) in &[(2, 2), (5, 3), (9, 7), (17, 11), (50, 50)] {
+            let n = crate::pad_to_lanes(rx * ry) + 3;
+            let v = uniform_vec(&mut rng, n, 0.0, 255.0);
+            let (mut a, mut b, mut c, mut d) = (vec![9.0; n], vec![9.0; n], vec![9.0; n], vec![9.0; n]);
+            grid_gradient(&mut a, &mut b, &v, rx, ry);
+            grid_gradient_scalar(&mut c, &mut d, &v, rx, ry);
+            assert_close_slices(&a, &c, 1e-5, "grid_gradient x");
+            assert_close_slices(&b, &d, 1e-5, "grid_gradient y");
+            // <G v, (p, q)> = <v, Gᵀ (p, q)>.
+            let p = uniform_vec(&mut rng, n, -1.0, 1.0);
+            let q = uniform_vec(&mut rng, n, -1.0, 1.0);
+            let mut adj = vec![0.0; n];
+            grid_adjoint(&mut adj, &p, &q, rx, ry);
+            let lhs: f64 = (0..rx * ry).map(|k| c[k] as f64 * p[k] as f64 + d[k] as f64 * q[k] as f64).sum();
+            let rhs: f64 = (0..n).map(|k| v[k] as f64 * adj[k] as f64).sum();
+            assert!((lhs - rhs).abs() < 1e-3 * lhs.abs().max(1.0), "adjoint: {lhs} vs {rhs}");
+        }
+    }
+
+    #[test]
+    fn ngf_weights_match_scalar_reference() {
+        let mut rng = rng(81);
+        for &n in TEST_LENGTHS {
+            let g: Vec<Vec<f32>> = (0..4).map(|_| uniform_vec(&mut rng, n, -60.0, 60.0)).collect();
+            let m: Vec<f32> = (0..n).map(|k| (k % 4 != 1) as u8 as f32).collect();
+            let (mut a, mut b, mut c, mut d) = (vec![9.0; n], vec![9.0; n], vec![9.0; n], vec![9.0; n]);
+            ngf_weights(&mut a, &mut b, &g[0], &g[1], &g[2], &g[3], 1e4, &m);
+            ngf_weights_scalar(&mut c, &mut d, &g[0], &g[1], &g[2], &g[3], 1e4, &m);
+            for k in 0..n {
+                assert!((a[k] - c[k]).abs() <= 1e-5 * (c[k].abs() + 1e-3), "ngf x[{k}]: {} vs {}", a[k], c[k]);
+                assert!((b[k] - d[k]).abs() <= 1e-5 * (d[k].abs() + 1e-3), "ngf y[{k}]: {} vs {}", b[k], d[k]);
+            }
+        }
+    }
+}
