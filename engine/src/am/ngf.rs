@@ -13,28 +13,10 @@
 //! *not* maximised at `I_t = I_0` in intensity space (raising the contrast of `I_t` raises `f`),
 //! so its gradient does not vanish there.
 
-/// The grid difference operators: for point `k`, `(k⁺, k⁻)` along x and along y.
+/// The grid difference operators: for point `k`, `(k⁺, k⁻)` along x and along y (the same
+/// stencil the batched kernels use).
 pub(super) fn stencil(res_x: usize, res_y: usize) -> Vec<[(usize, usize); 2]> {
-    (0..res_x * res_y)
-        .map(|k| {
-            let (x, y) = (k % res_x, k / res_x);
-            let sx = if x == 0 {
-                (k + 1, k)
-            } else if x == res_x - 1 {
-                (k, k - 1)
-            } else {
-                (k + 1, k - 1)
-            };
-            let sy = if y == 0 {
-                (k + res_x, k)
-            } else if y == res_y - 1 {
-                (k, k - res_x)
-            } else {
-                (k + res_x, k - res_x)
-            };
-            [sx, sy]
-        })
-        .collect()
+    (0..res_x * res_y).map(|k| regtrack_kernels::grid::stencil(k, res_x, res_y)).collect()
 }
 
 fn grad(i: &[f64], st: &[[(usize, usize); 2]]) -> Vec<[f64; 2]> {

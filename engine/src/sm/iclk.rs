@@ -495,22 +495,68 @@ mod tests {
 }
 
 #[cfg(test)]
-mod am_tests {
+mod test_support {
     use super::*;
-    use crate::am::Am;
-    use crate::geometry::{homography_from_quads, isotropic_normalization, mat3_from_rows, solve_in_place, Quad};
+    use crate::geometry::{homography_from_quads, isotropic_normalization, Quad};
     use crate::image::{BorderPolicy, Plane};
     use regtrack_kernels::pad_to_lanes;
+
+    /// A smooth, textured 160×140 test frame.
+    pub(super) fn smooth_frame() -> Frame {
+        let img = Plane::from_fn(160, 140, |x, y| {
+            let (x, y) = (x as f32, y as f32);
+            128.0 + 60.0 * (x / 9.0).sin() * (y / 13.0).cos() + 30.0 * ((x + 2.0 * y) / 17.0).sin()
+        });
+        Frame::from_smoothed(img, BorderPolicy::Replicate)
+    }
+
+    /// A tracker block with its template built on `quad`.
+    pub(super) struct Template {
+        pub layout: Layout,
+        pub block: Vec<f32>,
+        pub chol: Cholesky,
+        pub stats: TemplateStats,
+        /// Grid → image at initialisation.
+        pub b0: DMat3,
+    }
+
+    pub(super) fn template(
+        frame: &Frame,
+        grid: &SamplingGrid,
+        quad: &Quad,
+        kind: crate::ssm::SsmKind,
+        am: &Am,
+        ilm: Option<IlmKind>,
+    ) -> Template {
+        let mut layout = Layout::new(grid.len(), pad_to_lanes(grid.len()), kind.dof());
+        if let Some(i) = ilm {
+            layout.photometric = i.state_size();
+            layout.basis = i.regions();
+        }
+        let mut block = vec![0.0f32; layout.block_len()];
+        let mut dw = vec![0.0f32; 2 * layout.dof * layout.n_pad];
+        let b0 = homography_from_quads(&Quad::UNIT_SQUARE, quad).unwrap();
+        let norm = isotropic_normalization(quad);
+        let geom = TemplateGeometry { grid_to_image: b0, grid_to_frame: norm * b0, frame_scale: norm.x_axis.x };
+        let ssm = Ssm::new(kind, &Quad(quad.0.map(|c| crate::geometry::project(&norm, c)))).unwrap();
+        let (chol, stats) =
+            init_template(layout.split(&mut block), &layout, grid, frame, &geom, &ssm, am, ilm, &mut dw).unwrap();
+        Template { layout, block, chol, stats, b0 }
+    }
+}
+
+#[cfg(test)]
+mod am_tests {
+    use super::test_support::{smooth_frame, template, Template};
+    use super::*;
+    use crate::am::Am;
+    use crate::geometry::{mat3_from_rows, solve_in_place, Quad};
 
     /// One kernel-path ICLK iteration equals the f64 reference step
     /// `Δp = (−H_self)⁻¹ (∂f/∂I_0 · sd)` of the same AM on the same sampled patches.
     #[test]
     fn kernel_path_step_matches_the_reference_am() {
-        let img = Plane::from_fn(160, 140, |x, y| {
-            let (x, y) = (x as f32, y as f32);
-            128.0 + 60.0 * (x / 9.0).sin() * (y / 13.0).cos() + 30.0 * ((x + 2.0 * y) / 17.0).sin()
-        });
-        let frame = Frame::from_smoothed(img, BorderPolicy::Replicate);
+        let frame = smooth_frame();
         let grid = SamplingGrid::new(20, 17).unwrap();
         for (quad, moved) in [
             // Fully inside.
@@ -521,25 +567,8 @@ mod am_tests {
             for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Zncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu] {
                 let am_model = Am::new(am);
                 let kind = crate::ssm::SsmKind::Affine;
-                let layout = Layout::new(grid.len(), pad_to_lanes(grid.len()), kind.dof());
-                let mut block = vec![0.0f32; layout.block_len()];
-                let mut dw = vec![0.0f32; 2 * layout.dof * layout.n_pad];
-                let b0 = homography_from_quads(&Quad::UNIT_SQUARE, &quad).unwrap();
-                let norm = isotropic_normalization(&quad);
-                let geom = TemplateGeometry { grid_to_image: b0, grid_to_frame: norm * b0, frame_scale: norm.x_axis.x };
-                let ssm = Ssm::new(kind, &Quad(quad.0.map(|c| crate::geometry::project(&norm, c)))).unwrap();
-                let (chol, ts) = init_template(
-                    layout.split(&mut block),
-                    &layout,
-                    &grid,
-                    &frame,
-                    &geom,
-                    &ssm,
-                    &am_model,
-                    None,
-                    &mut dw,
-                )
-                .unwrap();
+                let Template { layout, mut block, chol, stats: ts, b0 } =
+                    template(&frame, &grid, &quad, kind, &am_model, None);
                 let m =
                     mat3_from_rows([moved[0], moved[1], moved[2], moved[3], moved[4], moved[5], 0.0, 0.0, 1.0]) * b0;
                 let dp = iteration(
@@ -594,37 +623,22 @@ mod am_tests {
 
 #[cfg(test)]
 mod ilm_tests {
+    use super::test_support::{smooth_frame, template, Template};
     use super::*;
-    use crate::geometry::{homography_from_quads, isotropic_normalization, mat3_from_rows, solve_in_place, Quad};
-    use crate::image::{BorderPolicy, Plane};
-    use regtrack_kernels::pad_to_lanes;
+    use crate::geometry::{mat3_from_rows, solve_in_place, Quad};
 
     /// SSD + ILM: one kernel-path iteration equals the reference Gauss-Newton step
     /// `Δ = (QᵀQ)⁻¹ Qᵀ e`, `Q = [sd, −∂g/∂p_a(I_0)]`, `e = g(I_t, p_a) − I_0`.
     #[test]
     fn ilm_step_matches_the_reference() {
-        let img = Plane::from_fn(160, 140, |x, y| {
-            let (x, y) = (x as f32, y as f32);
-            128.0 + 60.0 * (x / 9.0).sin() * (y / 13.0).cos() + 30.0 * ((x + 2.0 * y) / 17.0).sin()
-        });
-        let frame = Frame::from_smoothed(img, BorderPolicy::Replicate);
+        let frame = smooth_frame();
         let grid = SamplingGrid::new(18, 15).unwrap();
         let quad = Quad::from_rect(40.0, 35.0, 70.0, 60.0);
         for ilm in IlmKind::ALL {
             let kind = crate::ssm::SsmKind::Homography;
-            let mut layout = Layout::new(grid.len(), pad_to_lanes(grid.len()), kind.dof());
-            layout.photometric = ilm.state_size();
-            layout.basis = ilm.regions();
-            let mut block = vec![0.0f32; layout.block_len()];
-            let mut dw = vec![0.0f32; 2 * layout.dof * layout.n_pad];
-            let b0 = homography_from_quads(&Quad::UNIT_SQUARE, &quad).unwrap();
-            let norm = isotropic_normalization(&quad);
-            let geom = TemplateGeometry { grid_to_image: b0, grid_to_frame: norm * b0, frame_scale: norm.x_axis.x };
-            let ssm = Ssm::new(kind, &Quad(quad.0.map(|c| crate::geometry::project(&norm, c)))).unwrap();
             let am = Am::new(AmKind::Ssd);
-            let (chol, ts) =
-                init_template(layout.split(&mut block), &layout, &grid, &frame, &geom, &ssm, &am, Some(ilm), &mut dw)
-                    .unwrap();
+            let Template { layout, mut block, chol, stats: ts, b0 } =
+                template(&frame, &grid, &quad, kind, &am, Some(ilm));
             let pa: Vec<f64> = (0..ilm.state_size())
                 .map(|j| if j + 1 < ilm.state_size() { 0.05 * (j as f64 - 3.0) } else { 7.0 })
                 .collect();
@@ -678,34 +692,21 @@ mod ilm_tests {
 
 #[cfg(test)]
 mod ngf_tests {
+    use super::test_support::{smooth_frame, template, Template};
     use super::*;
-    use crate::geometry::{homography_from_quads, isotropic_normalization, mat3_from_rows, Quad};
-    use crate::image::{BorderPolicy, Plane};
-    use regtrack_kernels::pad_to_lanes;
+    use crate::geometry::{mat3_from_rows, Quad};
 
     /// The NGF kernel gradient equals the reference `∂f/∂I_0 · sd` (solved with the same
     /// Hessian factor, so the check isolates the gradient path).
     #[test]
     fn ngf_step_matches_the_reference_gradient() {
-        let img = Plane::from_fn(160, 140, |x, y| {
-            let (x, y) = (x as f32, y as f32);
-            128.0 + 60.0 * (x / 9.0).sin() * (y / 13.0).cos() + 30.0 * ((x + 2.0 * y) / 17.0).sin()
-        });
-        let frame = Frame::from_smoothed(img, BorderPolicy::Replicate);
+        let frame = smooth_frame();
         let (rx, ry) = (14, 11);
         let grid = SamplingGrid::new(rx, ry).unwrap();
         let quad = Quad::from_rect(40.0, 35.0, 70.0, 60.0);
         let kind = crate::ssm::SsmKind::Affine;
-        let layout = Layout::new(grid.len(), pad_to_lanes(grid.len()), kind.dof());
-        let mut block = vec![0.0f32; layout.block_len()];
-        let mut dw = vec![0.0f32; 2 * layout.dof * layout.n_pad];
-        let b0 = homography_from_quads(&Quad::UNIT_SQUARE, &quad).unwrap();
-        let norm = isotropic_normalization(&quad);
-        let geom = TemplateGeometry { grid_to_image: b0, grid_to_frame: norm * b0, frame_scale: norm.x_axis.x };
-        let ssm = Ssm::new(kind, &Quad(quad.0.map(|c| crate::geometry::project(&norm, c)))).unwrap();
         let am = Am::with_grid(AmKind::Ngf, rx, ry);
-        let (chol, ts) =
-            init_template(layout.split(&mut block), &layout, &grid, &frame, &geom, &ssm, &am, None, &mut dw).unwrap();
+        let Template { layout, mut block, chol, stats: ts, b0 } = template(&frame, &grid, &quad, kind, &am, None);
         let m = mat3_from_rows([1.02, 0.01, 1.3, -0.01, 0.99, -0.8, 0.0, 0.0, 1.0]) * b0;
         let dp =
             iteration(layout.split(&mut block), &layout, &grid, &[frame.image().view()], &m, &chol, &ts, &am, &[], 10)
