@@ -118,6 +118,16 @@ pub fn grid_adjoint(out: &mut [f32], a: &[f32], b: &[f32], res_x: usize, res_y: 
     grid_adjoint_scalar(out, a, b, res_x, res_y)
 }
 
+#[allow(clippy::too_many_arguments)]
+fn check_ngf(out_x: &[f32], out_y: &[f32], ax: &[f32], ay: &[f32], bx: &[f32], by: &[f32], mask: &[f32]) -> usize {
+    let n = out_x.len();
+    assert!(
+        [out_y.len(), ax.len(), ay.len(), bx.len(), by.len(), mask.len()].iter().all(|&l| l == n),
+        "ngf_weights: slice lengths differ"
+    );
+    n
+}
+
 /// NGF weights for the derivative with respect to the image whose grid gradient is `a`, paired
 /// with `b`: `r = (a·b)/(n_a n_b)`, `n = √(|g|² + η²)`, and
 /// `out = 2 r (b − (a·b) a / n_a²)/(n_a n_b)` per component, masked. Then
@@ -136,11 +146,7 @@ pub fn ngf_weights_scalar(
     eta2: f32,
     mask: &[f32],
 ) {
-    let n = out_x.len();
-    assert!(
-        [out_y.len(), ax.len(), ay.len(), bx.len(), by.len(), mask.len()].iter().all(|&l| l == n),
-        "ngf_weights: lengths"
-    );
+    let n = check_ngf(out_x, out_y, ax, ay, bx, by, mask);
     for k in 0..n {
         let na2 = ax[k] * ax[k] + ay[k] * ay[k] + eta2;
         let nab = (na2 * (bx[k] * bx[k] + by[k] * by[k] + eta2)).sqrt();
@@ -166,11 +172,7 @@ pub fn ngf_weights(
     if crate::FORCE_SCALAR {
         return ngf_weights_scalar(out_x, out_y, ax, ay, bx, by, eta2, mask);
     }
-    let n = out_x.len();
-    assert!(
-        [out_y.len(), ax.len(), ay.len(), bx.len(), by.len(), mask.len()].iter().all(|&l| l == n),
-        "ngf_weights: lengths"
-    );
+    let n = check_ngf(out_x, out_y, ax, ay, bx, by, mask);
     let body = n - n % LANES;
     let (e, two) = (f32x8::splat(eta2), f32x8::splat(2.0));
     for k in (0..body).step_by(LANES) {
