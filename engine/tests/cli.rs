@@ -40,6 +40,21 @@ fn assert_clean_error(o: &Output, needles: &[&str]) {
     }
 }
 
+/// `regtrack track SEQ --gt SEQ/groundtruth.txt --out x.txt EXTRA...`.
+fn track_output(dir: &Path, seq: &Path, extra: &[&str]) -> Output {
+    let gt = seq.join("groundtruth.txt");
+    let mut args = vec!["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--out", "x.txt"];
+    args.extend_from_slice(extra);
+    regtrack(&args, dir)
+}
+
+/// [`track_output`] with `--json`: asserts success and returns the summary.
+fn track_json(dir: &Path, seq: &Path, extra: &[&str]) -> serde_json::Value {
+    let o = track_output(dir, seq, &[extra, &["--json"]].concat());
+    assert!(o.status.success(), "{extra:?}: {}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).expect("one JSON object")
+}
+
 #[test]
 fn synth_then_track_with_ground_truth_and_json_summary() {
     let dir = temp("track");
@@ -180,31 +195,11 @@ fn malformed_init_argument_is_a_usage_error() {
 fn every_ssm_is_selectable_on_the_command_line() {
     let dir = temp("ssms");
     let seq = synth_seq(&dir, "3");
-    let gt = seq.join("groundtruth.txt");
     for ssm in ["translation", "isometry", "similitude", "affine", "homography", "sl3", "cbh", "ist", "ast"] {
-        let out = dir.join(format!("{ssm}.txt"));
-        let o = regtrack(
-            &[
-                "track",
-                seq.to_str().unwrap(),
-                "--gt",
-                gt.to_str().unwrap(),
-                "--ssm",
-                ssm,
-                "--out",
-                out.to_str().unwrap(),
-                "--json",
-            ],
-            &dir,
-        );
-        assert!(o.status.success(), "{ssm}: {}", String::from_utf8_lossy(&o.stderr));
-        let j: serde_json::Value = serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap();
+        let j = track_json(&dir, &seq, &["--ssm", ssm]);
         assert_eq!(j["config"]["ssm"], ssm);
     }
-    let o = regtrack(
-        &["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--ssm", "spline", "--out", "x.txt"],
-        &dir,
-    );
+    let o = track_output(&dir, &seq, &["--ssm", "spline"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("expected one of"));
 }
@@ -229,29 +224,15 @@ fn synth_low_dof_motion() {
 fn appearance_models_on_the_command_line() {
     let dir = temp("ams");
     let seq = synth_seq(&dir, "3");
-    let gt = seq.join("groundtruth.txt");
     for am in ["ssd", "ncc", "zncc", "ssim", "spss", "riu"] {
-        let o = regtrack(
-            &["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--am", am, "--out", "x.txt", "--json"],
-            &dir,
-        );
-        assert!(o.status.success(), "{am}: {}", String::from_utf8_lossy(&o.stderr));
-        let j: serde_json::Value = serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap();
+        let j = track_json(&dir, &seq, &["--am", am]);
         assert_eq!(j["config"]["am"], am);
         assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "{am}");
     }
     // NGF needs LM damping, which the search methods do not have yet: a clear error.
-    let o = regtrack(
-        &["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--am", "ngf", "--out", "x.txt"],
-        &dir,
-    );
-    assert_clean_error(&o, &["ngf needs Levenberg-Marquardt damping"]);
+    assert_clean_error(&track_output(&dir, &seq, &["--am", "ngf"]), &["ngf needs Levenberg-Marquardt damping"]);
     // SAD has no derivatives: a clear configuration error, not a panic.
-    let o = regtrack(
-        &["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--am", "sad", "--out", "x.txt"],
-        &dir,
-    );
-    assert_clean_error(&o, &["sad has no derivatives", "iclk"]);
+    assert_clean_error(&track_output(&dir, &seq, &["--am", "sad"]), &["sad has no derivatives", "iclk"]);
 }
 
 #[test]
@@ -270,78 +251,32 @@ fn synth_harder_sets() {
 fn illumination_models_on_the_command_line() {
     let dir = temp("ilm");
     let seq = synth_seq(&dir, "3");
-    let gt = seq.join("groundtruth.txt");
     for ilm in ["gb", "pgb", "rbf"] {
-        let o = regtrack(
-            &["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--ilm", ilm, "--out", "x.txt", "--json"],
-            &dir,
-        );
-        assert!(o.status.success(), "{ilm}: {}", String::from_utf8_lossy(&o.stderr));
-        let j: serde_json::Value = serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap();
+        let j = track_json(&dir, &seq, &["--ilm", ilm]);
         assert_eq!(j["config"]["ilm"], ilm);
         assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "{ilm}");
     }
-    let o = regtrack(
-        &["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--am", "ncc", "--ilm", "gb", "--out", "x.txt"],
-        &dir,
-    );
-    assert_clean_error(&o, &["combines with ssd only"]);
+    assert_clean_error(&track_output(&dir, &seq, &["--am", "ncc", "--ilm", "gb"]), &["combines with ssd only"]);
 }
 
 #[test]
 fn appearance_model_constants_on_the_command_line() {
     let dir = temp("amparams");
     let seq = synth_seq(&dir, "3");
-    let gt = seq.join("groundtruth.txt");
-    let o = regtrack(
-        &[
-            "track",
-            seq.to_str().unwrap(),
-            "--gt",
-            gt.to_str().unwrap(),
-            "--am",
-            "ssim",
-            "--c1",
-            "10",
-            "--out",
-            "x.txt",
-            "--json",
-        ],
-        &dir,
-    );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let j: serde_json::Value = serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap();
+    let j = track_json(&dir, &seq, &["--am", "ssim", "--c1", "10"]);
     assert_eq!(j["config"]["am_params"]["c1"], 10.0);
     assert!((j["config"]["am_params"]["c2"].as_f64().unwrap() - 58.5225).abs() < 1e-9, "the thesis C2 is kept");
-    let o = regtrack(
-        &["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--am", "ssim", "--c2", "-1", "--out", "x.txt"],
-        &dir,
+    assert_clean_error(
+        &track_output(&dir, &seq, &["--am", "ssim", "--c2", "-1"]),
+        &["invalid appearance-model constants"],
     );
-    assert_clean_error(&o, &["invalid appearance-model constants"]);
 }
 
 #[test]
 fn rgb_tracking_on_the_command_line() {
     let dir = temp("rgbcli");
     let seq = synth_seq(&dir, "3");
-    let gt = seq.join("groundtruth.txt");
-    let o = regtrack(
-        &[
-            "track",
-            seq.to_str().unwrap(),
-            "--gt",
-            gt.to_str().unwrap(),
-            "--rgb",
-            "--am",
-            "ncc",
-            "--out",
-            "x.txt",
-            "--json",
-        ],
-        &dir,
-    );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let j: serde_json::Value = serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap();
+    let j = track_json(&dir, &seq, &["--rgb", "--am", "ncc"]);
     assert_eq!(j["config"]["rgb"], true);
     assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0);
 }

@@ -2,7 +2,7 @@
 use std::path::PathBuf;
 
 use regtrack::image::{load_gray, Smoothing};
-use regtrack::{Frame, Plane};
+use regtrack::{Frame, Plane, Quad, Tracker};
 
 /// The real images in `fixtures/images` (licences in `fixtures/LICENSES.md`).
 pub const FIXTURES: &[&str] =
@@ -29,4 +29,16 @@ pub fn temp_dir(tag: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("create temp dir");
     d
+}
+
+/// One step of the thesis's synthetic protocol: put the tracker back on its initial box, track
+/// into `f`, and return the alignment error against `gt` (`∞` when the tracker failed).
+pub fn reset_error(t: &mut Tracker, f: &Frame, gt: &Quad) -> f64 {
+    t.reset().expect("reset an initialised tracker");
+    let r = t.update(f).expect("update an initialised tracker");
+    if r.status.is_ok() {
+        r.corners.alignment_error(gt)
+    } else {
+        f64::INFINITY
+    }
 }

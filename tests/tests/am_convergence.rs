@@ -5,7 +5,7 @@
 use rayon::prelude::*;
 use regtrack::synth::{default_box, generate};
 use regtrack::{AmKind, Par, Tracker, TrackerConfig};
-use regtrack_e2e::{fixture, frame, FIXTURES};
+use regtrack_e2e::{fixture, frame, reset_error, FIXTURES};
 
 const FRAMES_PER_SIGMA: usize = 15;
 
@@ -32,10 +32,7 @@ fn every_differentiable_am_tracks_synthetic_homographies_with_iclk() {
                     let (mut ok, mut total) = (0, 0);
                     for (seq, fr) in seqs.iter().zip(&frames) {
                         for (f, gt) in fr.iter().zip(&seq.ground_truth).skip(1) {
-                            t.reset().unwrap();
-                            let r = t.update(f).unwrap();
-                            let e = if r.status.is_ok() { r.corners.alignment_error(gt) } else { f64::INFINITY };
-                            ok += usize::from(e < 0.5);
+                            ok += usize::from(reset_error(&mut t, f, gt) < 0.5);
                             total += 1;
                         }
                     }

@@ -6,7 +6,7 @@ use rayon::prelude::*;
 use regtrack::metrics::success_rate;
 use regtrack::synth::{default_box, degrade, generate, Degradation};
 use regtrack::{AmKind, IlmKind, Par, Tracker, TrackerConfig};
-use regtrack_e2e::{fixture, frame, FIXTURES};
+use regtrack_e2e::{fixture, frame, reset_error, FIXTURES};
 
 const FRAMES_PER_SIGMA: usize = 20;
 
@@ -39,9 +39,7 @@ fn robust_models_beat_ssd_under_illumination_change() {
                     let mut t = Tracker::new(TrackerConfig { am, ilm, par: Par::Seq, ..Default::default() }).unwrap();
                     t.initialize(&frames[0], &object).unwrap();
                     for (f, gt) in frames.iter().zip(&seq.ground_truth).skip(1) {
-                        t.reset().unwrap();
-                        let r = t.update(f).unwrap();
-                        errs[a].push(if r.status.is_ok() { r.corners.alignment_error(gt) } else { f64::INFINITY });
+                        errs[a].push(reset_error(&mut t, f, gt));
                     }
                 }
             }

@@ -3,7 +3,7 @@
 use regtrack::image::{load_rgb, Smoothing};
 use regtrack::synth::{default_box, generate, warp_rgb};
 use regtrack::{AmKind, Error, Frame, Par, Plane, Tracker, TrackerConfig};
-use regtrack_e2e::{fixture, fixture_path, frame};
+use regtrack_e2e::{fixture, fixture_path, frame, reset_error};
 
 fn rgb_frame(p: &[Plane; 3]) -> Frame {
     Frame::new_rgb(p, Some(&Smoothing::default())).unwrap()
@@ -49,9 +49,7 @@ fn colour_images_track_synthetic_homographies() {
                 let frames = warp_rgb(&rgb_src, &seq);
                 t.initialize(&rgb_frame(&frames[0]), &object).unwrap();
                 for (f, gt) in frames.iter().zip(&seq.ground_truth).skip(1) {
-                    t.reset().unwrap();
-                    let r = t.update(&rgb_frame(f)).unwrap();
-                    ok += usize::from(r.status.is_ok() && r.corners.alignment_error(gt) < 0.5);
+                    ok += usize::from(reset_error(&mut t, &rgb_frame(f), gt) < 0.5);
                     total += 1;
                 }
             }

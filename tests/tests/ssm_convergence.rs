@@ -3,7 +3,7 @@
 use rayon::prelude::*;
 use regtrack::synth::{default_box, generate_motion};
 use regtrack::{SsmKind, Tracker, TrackerConfig};
-use regtrack_e2e::{fixture, frame, FIXTURES};
+use regtrack_e2e::{fixture, frame, reset_error, FIXTURES};
 
 const FRAMES_PER_SIGMA: usize = 20;
 
@@ -40,14 +40,8 @@ fn iclk_ssd_recovers_each_ssms_own_motion() {
                         let seq =
                             generate_motion(&src, &object, kind, sigma as f64, FRAMES_PER_SIGMA + 1, seed).unwrap();
                         let mut ok = 0;
-                        for k in 1..seq.frames.len() {
-                            t.reset().unwrap();
-                            let r = t.update(&frame(&seq.frames[k])).unwrap();
-                            let e = if r.status.is_ok() {
-                                r.corners.alignment_error(&seq.ground_truth[k])
-                            } else {
-                                f64::INFINITY
-                            };
+                        for (f, gt) in seq.frames.iter().zip(&seq.ground_truth).skip(1) {
+                            let e = reset_error(&mut t, &frame(f), gt);
                             worst = worst.max(e);
                             ok += usize::from(e < 0.1);
                         }

@@ -5,7 +5,7 @@ use glam::DVec2;
 use regtrack::geometry::mat3_from_rows;
 use regtrack::synth::{default_box, generate, warp_image};
 use regtrack::{Quad, SsmKind, Tracker, TrackerConfig};
-use regtrack_e2e::{fixture, frame, FIXTURES};
+use regtrack_e2e::{fixture, frame, reset_error, FIXTURES};
 
 const FRAMES_PER_SIGMA: usize = 40;
 
@@ -15,10 +15,8 @@ fn fraction_within(cfg: &TrackerConfig, frames: &[regtrack::Plane], gt: &[Quad],
     t.initialize(&frame(&frames[0]), &gt[0]).unwrap();
     let mut ok = 0;
     let mut worst = 0.0f64;
-    for i in 1..frames.len() {
-        t.reset().unwrap();
-        let r = t.update(&frame(&frames[i])).unwrap();
-        let e = if r.status.is_ok() { r.corners.alignment_error(&gt[i]) } else { f64::INFINITY };
+    for (f, g) in frames.iter().zip(gt).skip(1) {
+        let e = reset_error(&mut t, &frame(f), g);
         worst = worst.max(e);
         ok += usize::from(e < tol);
     }
