@@ -20,29 +20,60 @@ pub fn isotropic_normalization(q: &Quad) -> DMat3 {
 pub fn homography_from_quads(src: &Quad, dst: &Quad) -> Result<DMat3> {
     src.validate()?;
     dst.validate()?;
-    let (ns, nd) = (isotropic_normalization(src), isotropic_normalization(dst));
-    let ps: [DVec2; 4] = src.0.map(|p| project(&ns, p));
-    let pd: [DVec2; 4] = dst.0.map(|p| project(&nd, p));
-    // Unknowns h0..h7 with h8 = 1:  x' (h6 x + h7 y + 1) = h0 x + h1 y + h2, same for y'.
-    let mut a = [0.0f64; 64];
-    let mut b = [0.0f64; 8];
-    for i in 0..4 {
-        let (x, y, u, v) = (ps[i].x, ps[i].y, pd[i].x, pd[i].y);
-        a[(2 * i) * 8..(2 * i + 1) * 8].copy_from_slice(&[x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y]);
-        b[2 * i] = u;
-        a[(2 * i + 1) * 8..(2 * i + 2) * 8].copy_from_slice(&[0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y]);
-        b[2 * i + 1] = v;
-    }
-    if !solve_in_place(&mut a, &mut b, 8) {
-        return Err(Error::DegenerateQuad { quad: dst.to_string(), reason: "the DLT system is singular".into() });
-    }
-    let hn = mat3_from_rows([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7], 1.0]);
-    let g = nd.inverse() * hn * ns;
+    let g = homography_from_points(&src.0, &dst.0)
+        .map_err(|e| Error::DegenerateQuad { quad: dst.to_string(), reason: e.to_string() })?;
     let g = g * (1.0 / g.z_axis.z);
     if !g.is_finite() {
         return Err(Error::DegenerateQuad { quad: dst.to_string(), reason: "the homography is not finite".into() });
     }
     Ok(g)
+}
+
+/// A similarity `T` moving the centroid of `pts` to 0 and their mean distance to `√2`.
+pub(crate) fn point_normalizer(pts: &[DVec2]) -> Result<DMat3> {
+    let c = pts.iter().sum::<DVec2>() / pts.len() as f64;
+    let d = pts.iter().map(|p| p.distance(c)).sum::<f64>() / pts.len() as f64;
+    if !(d > 1e-12 && d.is_finite()) {
+        return Err(Error::DegeneratePoints("the points coincide".into()));
+    }
+    let s = std::f64::consts::SQRT_2 / d;
+    Ok(mat3_from_rows([s, 0.0, -s * c.x, 0.0, s, -s * c.y, 0.0, 0.0, 1.0]))
+}
+
+/// Linear least squares `min ‖A x − b‖` through the normal equations (`K ≤ 8` unknowns, rows
+/// pre-normalised by the caller).
+pub(crate) fn lstsq<const K: usize>(rows: &[([f64; K], f64)]) -> Result<[f64; K]> {
+    let (mut ata, mut atb) = ([0.0; 64], [0.0; K]);
+    for (r, b) in rows {
+        for i in 0..K {
+            atb[i] += r[i] * b;
+            for j in 0..K {
+                ata[i * K + j] += r[i] * r[j];
+            }
+        }
+    }
+    let mut x = atb;
+    if !solve_in_place(&mut ata[..K * K], &mut x, K) {
+        return Err(Error::DegeneratePoints("the least-squares system is singular".into()));
+    }
+    Ok(x)
+}
+
+/// Normalised DLT (Hartley): both point sets normalised, `h₂₂ = 1`, least squares.
+pub fn homography_from_points(src: &[DVec2], dst: &[DVec2]) -> Result<DMat3> {
+    let (ts, td) = (point_normalizer(src)?, point_normalizer(dst)?);
+    let rows: Vec<([f64; 8], f64)> = src
+        .iter()
+        .zip(dst)
+        .flat_map(|(p, q)| {
+            let (p, q) = (project(&ts, *p), project(&td, *q));
+            let (x, y, u, v) = (p.x, p.y, q.x, q.y);
+            [([x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y], u), ([0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y], v)]
+        })
+        .collect();
+    let h = lstsq(&rows)?;
+    let hn = mat3_from_rows([h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0]);
+    Ok(td.inverse() * hn * ts)
 }
 
 #[cfg(test)]

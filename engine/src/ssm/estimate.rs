@@ -9,41 +9,11 @@ use glam::{DMat3, DVec2};
 
 use super::SsmKind;
 use crate::error::{Error, Result};
-use crate::geometry::{mat3_from_rows, project, solve_in_place};
+use crate::geometry::{homography_from_points, lstsq, mat3_from_rows, point_normalizer as normalizer, project};
 use crate::rng::{below, Rng};
 
 fn degenerate(msg: impl Into<String>) -> Error {
     Error::DegeneratePoints(msg.into())
-}
-
-/// A similarity `T` moving the centroid of `pts` to 0 and their mean distance to `√2`.
-fn normalizer(pts: &[DVec2]) -> Result<DMat3> {
-    let c = pts.iter().sum::<DVec2>() / pts.len() as f64;
-    let d = pts.iter().map(|p| p.distance(c)).sum::<f64>() / pts.len() as f64;
-    if !(d > 1e-12 && d.is_finite()) {
-        return Err(degenerate("the points coincide"));
-    }
-    let s = std::f64::consts::SQRT_2 / d;
-    Ok(mat3_from_rows([s, 0.0, -s * c.x, 0.0, s, -s * c.y, 0.0, 0.0, 1.0]))
-}
-
-/// Linear least squares `min ‖A x − b‖` through the normal equations (`K ≤ 8` unknowns, rows
-/// pre-normalised by the caller).
-fn lstsq<const K: usize>(rows: &[([f64; K], f64)]) -> Result<[f64; K]> {
-    let (mut ata, mut atb) = ([0.0; 64], [0.0; K]);
-    for (r, b) in rows {
-        for i in 0..K {
-            atb[i] += r[i] * b;
-            for j in 0..K {
-                ata[i * K + j] += r[i] * r[j];
-            }
-        }
-    }
-    let mut x = atb;
-    if !solve_in_place(&mut ata[..K * K], &mut x, K) {
-        return Err(degenerate("the least-squares system is singular"));
-    }
-    Ok(x)
 }
 
 /// The least-squares warp `G` of kind `kind` with `h⁻¹(G src_i) ≈ dst_i`. Needs at least
@@ -59,7 +29,7 @@ pub fn fit(kind: SsmKind, src: &[DVec2], dst: &[DVec2]) -> Result<DMat3> {
         return Err(degenerate("a point is not finite"));
     }
     let g = match kind {
-        SsmKind::Homography | SsmKind::Sl3 | SsmKind::Cbh => fit_homography(src, dst)?,
+        SsmKind::Homography | SsmKind::Sl3 | SsmKind::Cbh => homography_from_points(src, dst)?,
         _ => {
             // One similarity for both sets keeps every low-DOF family closed: T G T⁻¹ is of the
             // same kind as G.
@@ -123,23 +93,6 @@ fn fit_low_dof(kind: SsmKind, s: &[DVec2], d: &[DVec2]) -> Result<DMat3> {
         SsmKind::Homography | SsmKind::Sl3 | SsmKind::Cbh => unreachable!(),
     };
     Ok(mat3_from_rows([m[0], m[1], m[2], m[3], m[4], m[5], 0.0, 0.0, 1.0]))
-}
-
-/// Normalised DLT (Hartley): both point sets normalised, `h₂₂ = 1`, least squares.
-fn fit_homography(src: &[DVec2], dst: &[DVec2]) -> Result<DMat3> {
-    let (ts, td) = (normalizer(src)?, normalizer(dst)?);
-    let rows: Vec<([f64; 8], f64)> = src
-        .iter()
-        .zip(dst)
-        .flat_map(|(p, q)| {
-            let (p, q) = (project(&ts, *p), project(&td, *q));
-            let (x, y, u, v) = (p.x, p.y, q.x, q.y);
-            [([x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y], u), ([0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y], v)]
-        })
-        .collect();
-    let h = lstsq(&rows)?;
-    let hn = mat3_from_rows([h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0]);
-    Ok(td.inverse() * hn * ts)
 }
 
 /// Which robust estimator [`fit_robust`] runs.
