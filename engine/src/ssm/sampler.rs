@@ -247,9 +247,8 @@ pub fn weighted_mean(ssm: &Ssm, samples: &[Params], weights: &[f64]) -> Result<P
             Ok(mean)
         }
         SsmKind::Sl3 => {
-            let mut m = ssm.matrix(
-                &samples[(0..samples.len()).max_by(|&a, &b| weights[a].total_cmp(&weights[b])).expect("non-empty")],
-            )?;
+            // Start from the highest-weight sample.
+            let mut m = ssm.matrix(&max_weight(samples, weights)?)?;
             for _ in 0..20 {
                 let mi = m.inverse();
                 let mut delta = glam::DMat3::ZERO;
