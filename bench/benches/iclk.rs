@@ -130,6 +130,8 @@ fn am_iterations(c: &mut Criterion) {
     for ilm in [regtrack::IlmKind::Gb, regtrack::IlmKind::Rbf] {
         cases.push((format!("ssd+{ilm}"), TrackerConfig { ilm: Some(ilm), ..Default::default() }));
     }
+    cases.push(("ssd+lm".into(), TrackerConfig { lm: true, ..Default::default() }));
+    cases.push(("ngf+lm".into(), TrackerConfig { am: AmKind::Ngf, lm: true, ..Default::default() }));
     cases.push(("ssd_rgb".into(), TrackerConfig { rgb: true, ..Default::default() }));
     cases.push(("ncc_rgb".into(), TrackerConfig { am: AmKind::Ncc, rgb: true, ..Default::default() }));
     for (name, cfg) in cases {

@@ -10,8 +10,8 @@ use crate::ssm::SsmKind;
 /// Search methods (thesis Ch. 4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum SmKind {
-    /// Inverse compositional Lucas-Kanade (thesis §4.1, Eq. 4.7, 4.20; Alg. 1), Gauss-Newton
-    /// with the Hessian computed once from the template.
+    /// Inverse compositional Lucas-Kanade (thesis §4.1, Eq. 4.7, 4.20; Alg. 1), with the self
+    /// Hessian computed once from the template.
     Iclk,
 }
 
@@ -68,6 +68,10 @@ pub struct TrackerConfig {
     pub rgb: bool,
     /// State-space model.
     pub ssm: SsmKind,
+    /// Levenberg-Marquardt damping of the gradient-descent steps (thesis §4.1.2.1: δ = 0.01 at
+    /// the start of every frame, ×10 and the step undone when the similarity drops, ÷10 when
+    /// it rises); `false` (the default) takes plain Gauss-Newton steps.
+    pub lm: bool,
     /// Sampling points per row of the grid (default 50).
     pub res_x: usize,
     /// Sampling points per column of the grid (default 50).
@@ -94,6 +98,7 @@ impl Default for TrackerConfig {
             ilm: None,
             rgb: false,
             ssm: SsmKind::Homography,
+            lm: false,
             res_x: 50,
             res_y: 50,
             max_iters: 30,
@@ -122,13 +127,15 @@ impl TrackerConfig {
     /// Checks ranges (the grid resolution is checked when the grid is built).
     pub fn validate(&self) -> Result<()> {
         if let Some(p) = self.am_params {
-            let ok = [p.likelihood_alpha, p.likelihood_beta, p.c1, p.c2, p.riu_c].iter().all(|v| v.is_finite())
-                && p.c1 > 0.0
-                && p.c2 > 0.0
-                && p.riu_c >= 0.0;
+            let ok =
+                [p.likelihood_alpha, p.likelihood_beta, p.c1, p.c2, p.riu_c, p.ngf_eta].iter().all(|v| v.is_finite())
+                    && p.c1 > 0.0
+                    && p.c2 > 0.0
+                    && p.riu_c >= 0.0
+                    && p.ngf_eta > 0.0;
             if !ok {
                 return Err(Error::Config(format!(
-                    "invalid appearance-model constants {p:?} (C1, C2 > 0, C >= 0, all finite)"
+                    "invalid appearance-model constants {p:?} (C1, C2, eta > 0, C >= 0, all finite)"
                 )));
             }
         }

@@ -229,8 +229,16 @@ fn appearance_models_on_the_command_line() {
         assert_eq!(j["config"]["am"], am);
         assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "{am}");
     }
-    // NGF needs LM damping, which the search methods do not have yet: a clear error.
-    assert_clean_error(&track_output(&dir, &seq, &["--am", "ngf"]), &["ngf needs Levenberg-Marquardt damping"]);
+    for am in ["ssd", "ncc", "ngf"] {
+        let j = track_json(&dir, &seq, &["--am", am, "--lm"]);
+        assert_eq!(j["config"]["lm"], true);
+        assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "{am} --lm");
+    }
+    let j = track_json(&dir, &seq, &["--am", "ngf", "--lm", "--ngf-eta", "10"]);
+    assert_eq!(j["config"]["ngf_eta"], 10.0);
+    assert_clean_error(&track_output(&dir, &seq, &["--am", "ngf", "--lm", "--ngf-eta", "0"]), &["eta > 0"]);
+    // NGF without LM damping diverges: a clear error that names the fix.
+    assert_clean_error(&track_output(&dir, &seq, &["--am", "ngf"]), &["ngf diverges", "--lm"]);
     // SAD has no derivatives: a clear configuration error, not a panic.
     assert_clean_error(&track_output(&dir, &seq, &["--am", "sad"]), &["sad has no derivatives", "iclk"]);
 }

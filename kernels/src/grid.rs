@@ -131,7 +131,8 @@ fn check_ngf(out_x: &[f32], out_y: &[f32], ax: &[f32], ay: &[f32], bx: &[f32], b
 /// NGF weights for the derivative with respect to the image whose grid gradient is `a`, paired
 /// with `b`: `r = (a·b)/(n_a n_b)`, `n = √(|g|² + η²)`, and
 /// `out = 2 r (b − (a·b) a / n_a²)/(n_a n_b)` per component, masked. Then
-/// `∂f/∂I_a = G_xᵀ out_x + G_yᵀ out_y` for `f = Σ r²`. Scalar reference.
+/// `∂f/∂I_a = G_xᵀ out_x + G_yᵀ out_y` for `f = Σ r²`; returns the masked similarity
+/// `Σ_k mask_k r_k²`. Scalar reference.
 ///
 /// # Panics
 /// If the lanes differ in length.
@@ -145,8 +146,9 @@ pub fn ngf_weights_scalar(
     by: &[f32],
     eta2: f32,
     mask: &[f32],
-) {
+) -> f64 {
     let n = check_ngf(out_x, out_y, ax, ay, bx, by, mask);
+    let mut f = 0.0f64;
     for k in 0..n {
         let na2 = ax[k] * ax[k] + ay[k] * ay[k] + eta2;
         let nab = (na2 * (bx[k] * bx[k] + by[k] * by[k] + eta2)).sqrt();
@@ -154,7 +156,9 @@ pub fn ngf_weights_scalar(
         let s = mask[k] * 2.0 * (r1 / nab) / nab;
         out_x[k] = s * (bx[k] - r1 * ax[k] / na2);
         out_y[k] = s * (by[k] - r1 * ay[k] / na2);
+        f += (mask[k] * (r1 / nab) * (r1 / nab)) as f64;
     }
+    f
 }
 
 /// NGF weights (SIMD); same contract as [`ngf_weights_scalar`].
@@ -168,33 +172,37 @@ pub fn ngf_weights(
     by: &[f32],
     eta2: f32,
     mask: &[f32],
-) {
+) -> f64 {
     if crate::FORCE_SCALAR {
         return ngf_weights_scalar(out_x, out_y, ax, ay, bx, by, eta2, mask);
     }
     let n = check_ngf(out_x, out_y, ax, ay, bx, by, mask);
     let body = n - n % LANES;
     let (e, two) = (f32x8::splat(eta2), f32x8::splat(2.0));
+    let mut acc = f32x8::ZERO;
     for k in (0..body).step_by(LANES) {
         let l = |s: &[f32]| f32x8::from(&s[k..k + LANES]);
         let (a_x, a_y, b_x, b_y) = (l(ax), l(ay), l(bx), l(by));
         let na2 = a_x * a_x + a_y * a_y + e;
         let nab = (na2 * (b_x * b_x + b_y * b_y + e)).sqrt();
         let r1 = a_x * b_x + a_y * b_y;
-        let s = l(mask) * two * (r1 / nab) / nab;
+        let (m, rk) = (l(mask), r1 / nab);
+        let s = m * two * rk / nab;
+        acc += m * rk * rk;
         out_x[k..k + LANES].copy_from_slice((s * (b_x - r1 * a_x / na2)).as_array());
         out_y[k..k + LANES].copy_from_slice((s * (b_y - r1 * a_y / na2)).as_array());
     }
-    ngf_weights_scalar(
-        &mut out_x[body..],
-        &mut out_y[body..],
-        &ax[body..],
-        &ay[body..],
-        &bx[body..],
-        &by[body..],
-        eta2,
-        &mask[body..],
-    );
+    acc.reduce_add() as f64
+        + ngf_weights_scalar(
+            &mut out_x[body..],
+            &mut out_y[body..],
+            &ax[body..],
+            &ay[body..],
+            &bx[body..],
+            &by[body..],
+            eta2,
+            &mask[body..],
+        )
 }
 
 #[cfg(test)]
@@ -231,8 +239,9 @@ mod tests {
             let g: Vec<Vec<f32>> = (0..4).map(|_| uniform_vec(&mut rng, n, -60.0, 60.0)).collect();
             let m: Vec<f32> = (0..n).map(|k| (k % 4 != 1) as u8 as f32).collect();
             let (mut a, mut b, mut c, mut d) = (vec![9.0; n], vec![9.0; n], vec![9.0; n], vec![9.0; n]);
-            ngf_weights(&mut a, &mut b, &g[0], &g[1], &g[2], &g[3], 1e4, &m);
-            ngf_weights_scalar(&mut c, &mut d, &g[0], &g[1], &g[2], &g[3], 1e4, &m);
+            let f1 = ngf_weights(&mut a, &mut b, &g[0], &g[1], &g[2], &g[3], 1e4, &m);
+            let f2 = ngf_weights_scalar(&mut c, &mut d, &g[0], &g[1], &g[2], &g[3], 1e4, &m);
+            assert_close_reduction(f1, f2, n as f64, 1e-5, "ngf f");
             for k in 0..n {
                 assert!((a[k] - c[k]).abs() <= 1e-5 * (c[k].abs() + 1e-3), "ngf x[{k}]: {} vs {}", a[k], c[k]);
                 assert!((b[k] - d[k]).abs() <= 1e-5 * (d[k].abs() + 1e-3), "ngf y[{k}]: {} vs {}", b[k], d[k]);

@@ -14,36 +14,42 @@ fn check(out: &[f32], a: &[f32], b: &[f32], mask: &[f32]) -> usize {
 
 /// `out[k] = mask[k] · ∂f_k/∂a_k` of SPSS, `∂f_k/∂a = 2 (b − a f_k)/den`,
 /// `f_k = (2ab + c1)/den`, `den = a² + b² + c1` (scalar reference). Call it with
-/// `(a, b) = (I_0, I_t)` for `∂f/∂I_0`.
+/// `(a, b) = (I_0, I_t)` for `∂f/∂I_0`. Returns the masked similarity `Σ_k mask_k f_k`.
 ///
 /// # Panics
 /// If the slices differ in length.
-pub fn spss_grad_scalar(out: &mut [f32], a: &[f32], b: &[f32], c1: f32, mask: &[f32]) {
+pub fn spss_grad_scalar(out: &mut [f32], a: &[f32], b: &[f32], c1: f32, mask: &[f32]) -> f64 {
     let n = check(out, a, b, mask);
+    let mut f = 0.0f64;
     for k in 0..n {
         let (x, y) = (a[k], b[k]);
         let den = x * x + y * y + c1;
         let fk = (2.0 * x * y + c1) / den;
         out[k] = mask[k] * 2.0 * (y - x * fk) / den;
+        f += (mask[k] * fk) as f64;
     }
+    f
 }
 
 /// SPSS gradient (SIMD); same contract as [`spss_grad_scalar`].
-pub fn spss_grad(out: &mut [f32], a: &[f32], b: &[f32], c1: f32, mask: &[f32]) {
+pub fn spss_grad(out: &mut [f32], a: &[f32], b: &[f32], c1: f32, mask: &[f32]) -> f64 {
     if crate::FORCE_SCALAR {
         return spss_grad_scalar(out, a, b, c1, mask);
     }
     let n = check(out, a, b, mask);
     let body = n - n % LANES;
     let (c, two) = (f32x8::splat(c1), f32x8::splat(2.0));
+    let mut acc = f32x8::ZERO;
     for k in (0..body).step_by(LANES) {
-        let (x, y) = (f32x8::from(&a[k..k + LANES]), f32x8::from(&b[k..k + LANES]));
+        let (x, y, m) =
+            (f32x8::from(&a[k..k + LANES]), f32x8::from(&b[k..k + LANES]), f32x8::from(&mask[k..k + LANES]));
         let den = x * x + y * y + c;
         let fk = (two * x * y + c) / den;
-        let v = f32x8::from(&mask[k..k + LANES]) * two * (y - x * fk) / den;
+        let v = m * two * (y - x * fk) / den;
         out[k..k + LANES].copy_from_slice(v.as_array());
+        acc += m * fk;
     }
-    spss_grad_scalar(&mut out[body..], &a[body..], &b[body..], c1, &mask[body..]);
+    acc.reduce_add() as f64 + spss_grad_scalar(&mut out[body..], &a[body..], &b[body..], c1, &mask[body..])
 }
 
 #[cfg(test)]
@@ -59,8 +65,9 @@ mod tests {
             let b = uniform_vec(&mut rng, n, 0.0, 255.0);
             let m: Vec<f32> = (0..n).map(|k| (k % 3 != 1) as u8 as f32).collect();
             let (mut o1, mut o2) = (vec![9.0; n], vec![9.0; n]);
-            spss_grad(&mut o1, &a, &b, 6.5025, &m);
-            spss_grad_scalar(&mut o2, &a, &b, 6.5025, &m);
+            let f1 = spss_grad(&mut o1, &a, &b, 6.5025, &m);
+            let f2 = spss_grad_scalar(&mut o2, &a, &b, 6.5025, &m);
+            assert_close_reduction(f1, f2, n as f64, 1e-5, "spss f");
             // Values are O(1/255); compare relative to the gradient scale 2/den.
             for k in 0..n {
                 let scale = 2.0 / (a[k] * a[k] + b[k] * b[k] + 6.5025) * (a[k].abs() + b[k].abs() + 1.0);

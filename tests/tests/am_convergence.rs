@@ -1,18 +1,40 @@
 //! ICLK with every differentiable appearance model tracks synthetic homography sequences
 //! (σ ≤ 4 px) of real images: E_AL < 0.5 px in at least 90 % of frames, on at least 5 of the 7
-//! fixture images (the project's bar for synthetic convergence, as for the SSMs). Every
-//! per-image figure is printed; docs/RESULTS.md records them.
+//! fixture images (the project's bar for synthetic convergence, as for the SSMs), with
+//! Gauss-Newton and with Levenberg-Marquardt steps. Every per-image figure is printed;
+//! docs/RESULTS.md records them.
+//!
+//! NGF runs with LM only (undamped steps diverge on every image, thesis App. A.1.1) and with
+//! η = 10 instead of the thesis's η = 100: with η = 100 the grid gradients of 8-bit images
+//! (tens of units) are small against η, `f` is then close to an unnormalised gradient
+//! correlation, and its maximum sits off the true warp (measured: 0.57 px mean error at σ = 1 on
+//! camera.png, unchanged from 30 to 300 iterations). `ngf_thesis_eta_is_recorded` prints the
+//! η = 100 figures without asserting them.
 use rayon::prelude::*;
+use regtrack::config::AmParams;
 use regtrack::synth::{default_box, generate};
 use regtrack::{AmKind, Par, Tracker, TrackerConfig};
 use regtrack_e2e::{fixture, frame, reset_error, FIXTURES};
 
 const FRAMES_PER_SIGMA: usize = 15;
 
-#[test]
-fn every_differentiable_am_tracks_synthetic_homographies_with_iclk() {
-    let ams = [AmKind::Ssd, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu];
-    let rows: Vec<(AmKind, &str, f64)> = FIXTURES
+/// η of the NGF runs that are asserted.
+const NGF_ETA: f64 = 10.0;
+
+/// One configuration under test and its label.
+fn config(am: AmKind, lm: bool, eta: f64) -> (String, TrackerConfig) {
+    let am_params = (am == AmKind::Ngf).then(|| AmParams { ngf_eta: eta, ..AmParams::thesis(am) });
+    let label = match (am == AmKind::Ngf, lm) {
+        (true, _) => format!("{am}+lm (eta {eta})"),
+        (false, true) => format!("{am}+lm"),
+        (false, false) => format!("{am}"),
+    };
+    (label, TrackerConfig { am, lm, am_params, par: Par::Seq, ..Default::default() })
+}
+
+/// Fraction of frames within 0.5 px for every configuration and fixture image.
+fn fractions(configs: &[(String, TrackerConfig)]) -> Vec<(String, &'static str, f64)> {
+    FIXTURES
         .par_iter()
         .enumerate()
         .flat_map_iter(|(i, name)| {
@@ -25,9 +47,10 @@ fn every_differentiable_am_tracks_synthetic_homographies_with_iclk() {
                 })
                 .collect();
             let frames: Vec<Vec<_>> = seqs.iter().map(|s| s.frames.iter().map(frame).collect()).collect();
-            ams.iter()
-                .map(|&am| {
-                    let mut t = Tracker::new(TrackerConfig { am, par: Par::Seq, ..Default::default() }).unwrap();
+            configs
+                .iter()
+                .map(|(label, cfg)| {
+                    let mut t = Tracker::new(cfg.clone()).unwrap();
                     t.initialize(&f0, &object).unwrap();
                     let (mut ok, mut total) = (0, 0);
                     for (seq, fr) in seqs.iter().zip(&frames) {
@@ -36,20 +59,42 @@ fn every_differentiable_am_tracks_synthetic_homographies_with_iclk() {
                             total += 1;
                         }
                     }
-                    (am, *name, ok as f64 / total as f64)
+                    (label.clone(), *name, ok as f64 / total as f64)
                 })
                 .collect::<Vec<_>>()
         })
-        .collect();
-    let mut failures = Vec::new();
-    for (am, name, frac) in &rows {
-        println!("{am:5} {name:18} {:5.1}% of frames within 0.5 px (sigma 1-4)", 100.0 * frac);
+        .collect()
+}
+
+fn print(rows: &[(String, &str, f64)]) {
+    for (label, name, frac) in rows {
+        println!("{label:18} {name:18} {:5.1}% of frames within 0.5 px (sigma 1-4)", 100.0 * frac);
     }
-    for am in ams {
-        let passed = rows.iter().filter(|r| r.0 == am && r.2 >= 0.9).count();
+}
+
+#[test]
+fn every_differentiable_am_tracks_synthetic_homographies_with_iclk() {
+    let pixelwise = [AmKind::Ssd, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu];
+    let mut configs: Vec<_> = pixelwise.iter().map(|&am| config(am, false, 0.0)).collect();
+    configs.extend(pixelwise.iter().map(|&am| config(am, true, 0.0)));
+    configs.push(config(AmKind::Ngf, true, NGF_ETA));
+    let rows = fractions(&configs);
+    print(&rows);
+    let mut failures = Vec::new();
+    for (label, _) in &configs {
+        let passed = rows.iter().filter(|r| &r.0 == label && r.2 >= 0.9).count();
         if passed < 5 {
-            failures.push(format!("{am}: {passed} of {} images reach 90%", FIXTURES.len()));
+            failures.push(format!("{label}: {passed} of {} images reach 90%", FIXTURES.len()));
         }
     }
     assert!(failures.is_empty(), "{failures:?}");
+}
+
+/// NGF with the thesis's η = 100 (recorded in docs/RESULTS.md, not asserted: see the module
+/// documentation).
+#[test]
+fn ngf_thesis_eta_is_recorded() {
+    let rows = fractions(&[config(AmKind::Ngf, true, AmParams::thesis(AmKind::Ngf).ngf_eta)]);
+    print(&rows);
+    assert!(rows.iter().all(|r| r.2.is_finite()));
 }

@@ -65,5 +65,7 @@ fn batch_updates_do_not_allocate() {
     }
     check(TrackerConfig { ilm: Some(IlmKind::Rbf), ..Default::default() }, &gray);
     check(TrackerConfig { ssm: SsmKind::Sl3, ..Default::default() }, &gray);
+    check(TrackerConfig { lm: true, ..Default::default() }, &gray);
+    check(TrackerConfig { am: AmKind::Ngf, lm: true, ..Default::default() }, &gray);
     check(TrackerConfig { am: AmKind::Ncc, rgb: true, ..Default::default() }, &rgb);
 }

@@ -78,6 +78,13 @@ impl Layout {
         2 * self.n_pad + (FIXED_LANES - 2 + self.params() + self.basis) * self.lane()
     }
 
+    /// `f64` values per tracker in the batch's matrix arena: two `P × P` Hessians (the
+    /// template's and the last accepted state's) and one `P` gradient.
+    pub fn mats_len(&self) -> usize {
+        let p = self.params();
+        2 * p * p + p
+    }
+
     /// Splits one tracker block into its lanes.
     pub fn split<'a>(&self, block: &'a mut [f32]) -> Lanes<'a> {
         debug_assert_eq!(block.len(), self.block_len());

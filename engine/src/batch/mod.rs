@@ -23,7 +23,7 @@ use regtrack_kernels::ImageView;
 
 use crate::config::{Par, SmKind, TrackerConfig};
 use crate::error::{Error, Result};
-use crate::geometry::{homography_from_quads, isotropic_normalization, Quad};
+use crate::geometry::{homography_from_quads, isotropic_normalization, Quad, MAX_PARAMS};
 use crate::grid::SamplingGrid;
 use crate::image::Frame;
 use crate::sm::iclk;
@@ -32,6 +32,11 @@ use slot::SlotState;
 
 /// Trackers per unit of parallel work.
 pub const CHUNK: usize = 4;
+
+/// Levenberg-Marquardt damping at the start of every frame (thesis §4.1.2.1, MTF's default).
+pub const LM_DELTA_INIT: f64 = 0.01;
+/// Factor by which the damping grows after a worse step and shrinks after a better one.
+pub const LM_DELTA_FACTOR: f64 = 10.0;
 
 /// Handle of a tracker in a batch; stale handles (of removed trackers) are detected.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -110,6 +115,9 @@ pub struct TrackerBatch {
     free: Vec<u32>,
     live: usize,
     dw_scratch: Vec<f32>,
+    /// Per-slot `f64` matrices, [`Layout::mats_len`] values each: `−H` of the template, then
+    /// `−Ĥ` and `Ĵᵀ` of the last accepted state (Levenberg-Marquardt).
+    mats: Vec<f64>,
 }
 
 impl TrackerBatch {
@@ -121,9 +129,9 @@ impl TrackerBatch {
     /// An empty batch with room for `capacity` trackers before its arena grows.
     pub fn with_capacity(cfg: TrackerConfig, capacity: usize) -> Result<Self> {
         cfg.validate()?;
-        if cfg.am == crate::am::AmKind::Ngf {
+        if cfg.am == crate::am::AmKind::Ngf && !cfg.lm {
             return Err(Error::Config(
-                "ngf needs Levenberg-Marquardt damping to converge (thesis App. A.1.1), which the search methods do not have yet; its kernel path is in place".into(),
+                "ngf diverges with undamped Gauss-Newton steps; enable Levenberg-Marquardt (`lm`, --lm) as the thesis does (App. A.1.1)".into(),
             ));
         }
         if !cfg.appearance_model().is_differentiable() {
@@ -148,6 +156,7 @@ impl TrackerBatch {
             states: Vec::new(),
             free: Vec::new(),
             live: 0,
+            mats: Vec::new(),
         };
         b.grow_to(capacity);
         Ok(b)
@@ -185,6 +194,7 @@ impl TrackerBatch {
             return;
         }
         self.blocks.resize(capacity * self.layout.block_len(), 0.0);
+        self.mats.resize(capacity * self.layout.mats_len(), 0.0);
         self.states.resize_with(capacity, SlotState::vacant);
         self.free.extend((old..capacity).rev().map(|i| i as u32));
     }
@@ -218,7 +228,9 @@ impl TrackerBatch {
         let slot = *self.free.last().expect("grown above");
         let bl = self.layout.block_len();
         let block = &mut self.blocks[slot as usize * bl..(slot as usize + 1) * bl];
-        let (hessian, template_stats) = match self.cfg.sm {
+        let ml = self.layout.mats_len();
+        let hess = &mut self.mats[slot as usize * ml..(slot as usize + 1) * ml];
+        let template_stats = match self.cfg.sm {
             SmKind::Iclk => iclk::init_template(
                 self.layout.split(block),
                 &self.layout,
@@ -229,6 +241,7 @@ impl TrackerBatch {
                 &self.cfg.appearance_model(),
                 self.cfg.ilm,
                 &mut self.dw_scratch,
+                hess,
             )?,
         };
         self.free.pop();
@@ -241,7 +254,6 @@ impl TrackerBatch {
         st.ssm = ssm;
         st.warp = DMat3::IDENTITY;
         st.frame_start_warp = DMat3::IDENTITY;
-        st.hessian = Some(hessian);
         st.photometric = [0.0; 10];
         st.template_stats = template_stats;
         st.running = false;
@@ -255,7 +267,6 @@ impl TrackerBatch {
         self.slot(id)?;
         let st = &mut self.states[id.slot as usize];
         st.occupied = false;
-        st.hessian = None;
         self.free.push(id.slot);
         self.live -= 1;
         Ok(())
@@ -299,6 +310,8 @@ impl TrackerBatch {
             st.frame_start_warp = st.warp;
             st.frame_start_photometric = st.photometric;
             st.result.iterations = 0;
+            st.delta = LM_DELTA_INIT;
+            st.f_accepted = f64::NAN;
         }
         let ctx = FrameCtx {
             cfg: &self.cfg,
@@ -310,18 +323,20 @@ impl TrackerBatch {
                 .max(self.layout.params() + 1),
             diagonal: (img.width() as f64).hypot(img.height() as f64),
         };
-        let bl = self.layout.block_len();
+        let (bl, ml) = (self.layout.block_len(), self.layout.mats_len());
         match self.cfg.par {
             Par::Seq => self
                 .states
                 .chunks_mut(CHUNK)
                 .zip(self.blocks.chunks_mut(CHUNK * bl))
-                .for_each(|(s, b)| ctx.run_chunk(s, b)),
+                .zip(self.mats.chunks_mut(CHUNK * ml))
+                .for_each(|((s, b), m)| ctx.run_chunk(s, b, m)),
             Par::Rayon => self
                 .states
                 .par_chunks_mut(CHUNK)
                 .zip(self.blocks.par_chunks_mut(CHUNK * bl))
-                .for_each(|(s, b)| ctx.run_chunk(s, b)),
+                .zip(self.mats.par_chunks_mut(CHUNK * ml))
+                .for_each(|((s, b), m)| ctx.run_chunk(s, b, m)),
         }
         Ok(())
     }
@@ -340,14 +355,14 @@ struct FrameCtx<'a> {
 }
 
 impl FrameCtx<'_> {
-    fn run_chunk(&self, states: &mut [SlotState], blocks: &mut [f32]) {
-        let bl = self.layout.block_len();
+    fn run_chunk(&self, states: &mut [SlotState], blocks: &mut [f32], mats: &mut [f64]) {
+        let (bl, ml) = (self.layout.block_len(), self.layout.mats_len());
         for _ in 0..self.cfg.max_iters {
             let mut any = false;
-            for (st, block) in states.iter_mut().zip(blocks.chunks_mut(bl)) {
+            for ((st, block), mats) in states.iter_mut().zip(blocks.chunks_mut(bl)).zip(mats.chunks_mut(ml)) {
                 if st.running {
                     any = true;
-                    self.step(st, block);
+                    self.step(st, block, mats);
                 }
             }
             if !any {
@@ -360,27 +375,65 @@ impl FrameCtx<'_> {
         }
     }
 
-    /// One iteration of the search method on one tracker, followed by the guards.
-    fn step(&self, st: &mut SlotState, block: &mut [f32]) {
+    /// One iteration of the search method on one tracker (evaluation at the current state,
+    /// Levenberg-Marquardt acceptance, damped step), followed by the guards.
+    fn step(&self, st: &mut SlotState, block: &mut [f32], mats: &mut [f64]) {
         let m = st.grid_to_image(&st.warp);
-        let hessian = st.hessian.as_ref().expect("live trackers have a Hessian");
-        let dp = match self.cfg.sm {
-            SmKind::Iclk => iclk::iteration(
+        let p = self.layout.params();
+        let (hess_template, rest) = mats.split_at_mut(p * p);
+        let (hess_acc, jac_acc) = rest.split_at_mut(p * p);
+        let (mut jac, mut hess) = ([0.0f64; MAX_PARAMS], [0.0f64; MAX_PARAMS * MAX_PARAMS]);
+        let eval = match self.cfg.sm {
+            SmKind::Iclk => iclk::evaluate(
                 self.layout.split(block),
                 &self.layout,
                 self.grid,
                 &self.imgs,
                 &m,
-                hessian,
+                hess_template,
                 &st.template_stats,
                 &self.am,
                 &st.photometric[..self.layout.photometric],
                 self.min_valid,
+                self.cfg.lm,
+                &mut jac,
+                &mut hess,
             ),
         };
-        let dp = match dp {
-            Ok(dp) => dp,
-            Err(f) => return fail(st, f),
+        let dp = if self.cfg.lm {
+            // Levenberg-Marquardt (thesis §4.1.2.1): a trial state that is worse than the last
+            // accepted one (or cannot be evaluated) is undone and the damping raised; a better
+            // one is accepted and the damping lowered. A rejected trial uses up its iteration.
+            let have_accepted = st.f_accepted.is_finite();
+            match eval {
+                Ok(f) if !have_accepted || f >= st.f_accepted => {
+                    if have_accepted {
+                        st.delta /= LM_DELTA_FACTOR;
+                    }
+                    st.f_accepted = f;
+                    st.accepted_warp = st.warp;
+                    st.accepted_photometric = st.photometric;
+                    st.accepted_corners = st.result.corners;
+                    hess_acc.copy_from_slice(&hess[..p * p]);
+                    jac_acc.copy_from_slice(&jac[..p]);
+                }
+                Err(f) if !have_accepted => return fail(st, f),
+                _ => {
+                    st.delta *= LM_DELTA_FACTOR;
+                    st.warp = st.accepted_warp;
+                    st.photometric = st.accepted_photometric;
+                    st.result.corners = st.accepted_corners;
+                }
+            }
+            iclk::damped_step(hess_acc, jac_acc, st.delta)
+        } else {
+            match eval {
+                Ok(_) => iclk::damped_step(&hess[..p * p], &jac[..p], 0.0),
+                Err(f) => return fail(st, f),
+            }
+        };
+        let Some(dp) = dp else {
+            return fail(st, Failure::LeftImage);
         };
         let Some(warp) = iclk::update_warp(&st.warp, &dp[..self.layout.dof], &st.ssm) else {
             return fail(st, Failure::NonFinite);

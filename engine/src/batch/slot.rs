@@ -2,7 +2,7 @@
 use glam::{DMat3, DVec2};
 
 use super::{TrackResult, TrackStatus};
-use crate::geometry::{project, Cholesky, Quad};
+use crate::geometry::{project, Quad};
 use crate::ssm::{Ssm, SsmKind};
 
 /// Geometry and status of one tracker slot.
@@ -22,8 +22,16 @@ pub(crate) struct SlotState {
     pub frame_start_warp: DMat3,
     /// The SSM bound to this tracker's template-frame corners.
     pub ssm: Ssm,
-    /// Cholesky factor of `−H_self` over all template pixels.
-    pub hessian: Option<Cholesky>,
+    /// Levenberg-Marquardt damping `δ` of the current frame.
+    pub delta: f64,
+    /// Similarity per pixel at the last accepted state of the frame (NaN before the first).
+    pub f_accepted: f64,
+    /// The warp of the last accepted state (Levenberg-Marquardt undoes a worse step to it).
+    pub accepted_warp: DMat3,
+    /// `p_a` of the last accepted state.
+    pub accepted_photometric: [f64; 10],
+    /// Corners of the last accepted state.
+    pub accepted_corners: Quad,
     /// Photometric parameters `p_a` of the ILM (unused entries 0).
     pub photometric: [f64; 10],
     /// `p_a` at the start of the current frame.
@@ -47,7 +55,11 @@ impl SlotState {
             warp: DMat3::IDENTITY,
             frame_start_warp: DMat3::IDENTITY,
             ssm: Ssm::unit(SsmKind::Translation),
-            hessian: None,
+            delta: 0.0,
+            f_accepted: f64::NAN,
+            accepted_warp: DMat3::IDENTITY,
+            accepted_photometric: [0.0; 10],
+            accepted_corners: Quad::UNIT_SQUARE,
             template_stats: Default::default(),
             photometric: [0.0; 10],
             frame_start_photometric: [0.0; 10],

@@ -27,6 +27,9 @@ pub struct TrackArgs {
     /// RIU offset C (default 1).
     #[arg(long, allow_negative_numbers = true)]
     pub riu_c: Option<f64>,
+    /// NGF constant η (default 100, the thesis's; 10 tracks better on 8-bit images, see RESULTS.md).
+    #[arg(long, allow_negative_numbers = true)]
+    pub ngf_eta: Option<f64>,
     /// Track on the three colour channels (concatenated), not the gray image.
     #[arg(long)]
     pub rgb: bool,
@@ -36,6 +39,10 @@ pub struct TrackArgs {
     /// State-space model.
     #[arg(long, default_value = "homography")]
     pub ssm: SsmKind,
+    /// Levenberg-Marquardt damping (δ 0.01 per frame, ×10 after a worse step, which is undone,
+    /// ÷10 after a better one) instead of plain Gauss-Newton steps. Needed by ngf.
+    #[arg(long)]
+    pub lm: bool,
     /// Ground truth in the MTF format; its first row initialises the tracker (unless --init).
     #[arg(long)]
     pub gt: Option<PathBuf>,
@@ -105,11 +112,13 @@ pub fn run(a: TrackArgs) -> Result<()> {
                 c1: a.c1.unwrap_or(t.c1),
                 c2: a.c2.unwrap_or(t.c2),
                 riu_c: a.riu_c.unwrap_or(t.riu_c),
+                ngf_eta: a.ngf_eta.unwrap_or(t.ngf_eta),
                 ..t
             };
             (p != t).then_some(p)
         },
         ssm: a.ssm,
+        lm: a.lm,
         res_x,
         res_y,
         max_iters: a.max_iters,
@@ -142,7 +151,7 @@ pub fn run(a: TrackArgs) -> Result<()> {
         j["output"] = serde_json::json!(a.out.display().to_string());
         // The configuration the tracker actually runs, not the flags as typed.
         let c = tracker.config();
-        j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "am_params": {"c1": c.appearance_model().params.c1, "c2": c.appearance_model().params.c2, "riu_c": c.appearance_model().params.riu_c}, "ilm": c.ilm.map(|i| i.name()), "rgb": c.rgb, "ssm": c.ssm.name(), "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
+        j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "am_params": {"c1": c.appearance_model().params.c1, "c2": c.appearance_model().params.c2, "riu_c": c.appearance_model().params.riu_c}, "ilm": c.ilm.map(|i| i.name()), "rgb": c.rgb, "ssm": c.ssm.name(), "lm": c.lm, "ngf_eta": c.appearance_model().params.ngf_eta, "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
         j["simd"] = serde_json::json!(regtrack_kernels::simd_backend());
         println!("{j}");
     } else {

@@ -61,8 +61,9 @@ pub(crate) struct TemplateStats {
     pub norm: f64,
 }
 
-/// Fills the template lanes (`i0`, `sd`) of a tracker block and returns the Cholesky factor of
-/// `−H_self` and the template statistics. `dw` is scratch of `2 · S · n_pad` values.
+/// Fills the template lanes (`i0`, `sd`) of a tracker block, writes `−H_self` (row-major,
+/// `P × P` with `P = S + A`) into `hess` and returns the template statistics. `dw` is scratch
+/// of `2 · S · n_pad` values. Errors when `−H_self` is not positive definite (textureless).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn init_template(
     lanes: Lanes<'_>,
@@ -74,7 +75,8 @@ pub(crate) fn init_template(
     am: &Am,
     ilm: Option<IlmKind>,
     dw: &mut [f32],
-) -> Result<(Cholesky, TemplateStats)> {
+    hess: &mut [f64],
+) -> Result<TemplateStats> {
     let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis } = lanes;
     let (n, np, dof, nc) = (layout.n, layout.n_pad, layout.dof, layout.channels);
     let lane = layout.lane();
@@ -146,15 +148,15 @@ pub(crate) fn init_template(
     }
     let tstats = TemplateStats { mean: stats.mean, norm: (stats.variance * stats.weight).sqrt() };
     if am.kind == AmKind::Ngf {
-        // The template's grid gradients g_0 replace the image gradients in gx, gy; the
-        // thesis's Gauss-Newton-like self Hessian −H ≈ 2 (RJ)ᵀ(RJ) (Eq. 5.100), R at alignment:
-        // R = diag(A_x) G_x + diag(A_y) G_y with A = g_0 η² / n_0⁴. On its own it is far too
-        // small and ICLK diverges; the thesis relies on LM damping (App. A.1.1), so the batch
-        // refuses NGF until the search methods have LM. (The exact self Hessian is not negative
-        // definite in p-space either: scale changes move the gradient magnitudes.)
+        // The template's grid gradients g_0 replace the image gradients in gx, gy.
+        grid_gradient(gx, gy, i0, grid.res_x(), grid.res_y());
+        let h = &mut hess[..dof * dof];
+        // The thesis's Gauss-Newton-like self Hessian −H ≈ 2 (RJ)ᵀ(RJ) (Eq. 5.100), R at
+        // alignment: R = diag(A_x) G_x + diag(A_y) G_y with A = g_0 η² / n_0⁴. It omits the
+        // curvature of the non-vanishing ∂f/∂I term, so the steps need LM damping (the batch
+        // refuses NGF without it).
         let (rx, ry) = (grid.res_x(), grid.res_y());
         let eta2 = am.params.ngf_eta * am.params.ngf_eta;
-        grid_gradient(gx, gy, i0, rx, ry);
         let m = &mut dw[..dof * np];
         for j in 0..dof {
             grid_gradient(&mut it[..np], &mut r[..np], &sd[j * np..(j + 1) * np], rx, ry);
@@ -165,12 +167,12 @@ pub(crate) fn init_template(
                 m[j * np + k] = valid[k] * (a * (ax * it[k] as f64 + ay * r[k] as f64)) as f32;
             }
         }
-        let mut h = [0.0f64; MAX_PARAMS * MAX_PARAMS];
-        jtj(&mut h[..dof * dof], dof, m, valid, Accum::Replace);
-        h[..dof * dof].iter_mut().for_each(|v| *v *= 2.0);
-        let chol = Cholesky::new(&h[..dof * dof], dof, RCOND)
-            .ok_or_else(|| Error::Textureless(format!("the ngf+{} Hessian of the template is singular", ssm.kind())))?;
-        return Ok((chol, tstats));
+        jtj(h, dof, m, valid, Accum::Replace);
+        h.iter_mut().for_each(|v| *v *= 2.0);
+        if Cholesky::new(h, dof, RCOND).is_none() {
+            return Err(Error::Textureless(format!("the ngf+{} self Hessian of the template is singular", ssm.kind())));
+        }
+        return Ok(tstats);
     }
     // The `gy` lane keeps the per-pixel self-Hessian weights of the pixel-wise models.
     if am.kind == AmKind::Spss {
@@ -188,17 +190,20 @@ pub(crate) fn init_template(
             gy[k] = if valid[k] > 0.0 { (1.0 / (i0[k] as f64 + am.params.riu_c)) as f32 } else { 0.0 };
         }
     }
-    let chol = neg_self_hessian(am, sd, i0, valid, gy, r, params, &tstats).ok_or_else(|| {
-        Error::Textureless(format!("the {}+{} Hessian of the template is singular", am.kind, ssm.kind()))
-    })?;
-    Ok((chol, tstats))
+    let h = &mut hess[..params * params];
+    neg_self_hessian(h, am, sd, i0, valid, gy, r, params, &tstats);
+    if Cholesky::new(h, params, RCOND).is_none() {
+        return Err(Error::Textureless(format!("the {}+{} Hessian of the template is singular", am.kind, ssm.kind())));
+    }
+    Ok(tstats)
 }
 
-/// The Cholesky factor of `−H_self` over the pixels weighted by `valid`, with template
-/// statistics `t` over those same pixels; `weights` are the per-pixel self-Hessian weights of
-/// the pixel-wise models and `scratch` a free lane.
+/// Writes `−H_self` (`dof × dof`, row-major) into `h`, over the pixels weighted by `valid`,
+/// with template statistics `t` over those same pixels; `weights` are the per-pixel
+/// self-Hessian weights of the pixel-wise models and `scratch` a free lane.
 #[allow(clippy::too_many_arguments)]
 fn neg_self_hessian(
+    h: &mut [f64],
     am: &Am,
     sd: &[f32],
     i0: &[f32],
@@ -207,21 +212,20 @@ fn neg_self_hessian(
     scratch: &mut [f32],
     dof: usize,
     t: &TemplateStats,
-) -> Option<Cholesky> {
+) {
     let np = valid.len();
-    let mut h = [0.0f64; MAX_PARAMS * MAX_PARAMS];
     if am.kind == AmKind::Spss {
         // −H_self = sdᵀ diag(2/(2 I_0² + C1)) sd over the valid pixels.
         lincomb(scratch, 1.0, weights, 0.0, weights, 0.0, valid);
-        jtj(&mut h[..dof * dof], dof, sd, scratch, Accum::Replace);
-        return Cholesky::new(&h[..dof * dof], dof, RCOND);
+        jtj(h, dof, sd, scratch, Accum::Replace);
+        return;
     }
     if am.kind == AmKind::Riu {
         // −H_self = (2/W) (KᵀK − (1ᵀK)ᵀ(1ᵀK)/W), K = diag(1/(I_0 + C)) sd, over the valid pixels.
         let w: f64 = valid.iter().map(|&v| v as f64).sum();
         lincomb(scratch, 1.0, weights, 0.0, weights, 0.0, weights);
         mul_in_place(scratch, valid, 1.0);
-        jtj(&mut h[..dof * dof], dof, sd, scratch, Accum::Replace);
+        jtj(h, dof, sd, scratch, Accum::Replace);
         let mut s = [0.0f64; 8];
         for j in 0..dof {
             s[j] = dot_weighted(&sd[j * np..(j + 1) * np], weights, valid);
@@ -231,9 +235,9 @@ fn neg_self_hessian(
                 h[a * dof + b] = 2.0 / w * (h[a * dof + b] - s[a] * s[b] / w);
             }
         }
-        return Cholesky::new(&h[..dof * dof], dof, RCOND);
+        return;
     }
-    jtj(&mut h[..dof * dof], dof, sd, valid, Accum::Replace);
+    jtj(h, dof, sd, valid, Accum::Replace);
     if am.kind == AmKind::Ssim {
         // −H_self = (2/(cd)) [ d/W² s sᵀ + c/(W−1) (A − s sᵀ/W) ], c = 2μ_0² + C1, d = 2σ_0² + C2.
         let w: f64 = valid.iter().map(|&v| v as f64).sum();
@@ -264,24 +268,30 @@ fn neg_self_hessian(
             }
         }
     }
-    Cholesky::new(&h[..dof * dof], dof, RCOND)
 }
 
-/// One ICLK iteration on one tracker block at the grid → image matrix `m`. Returns `Δp`
-/// (first `dof` entries) or the reason the tracker cannot continue.
+/// Evaluates one tracker block at the grid → image matrix `m` for ICLK: samples `I_t`, writes
+/// the gradient `Ĵ_icᵀ = sdᵀ (∂f/∂I_0)ᵀ` (Eq. 4.7) into `jac` and `−Ĥ` into `hess` (the
+/// template's `hess_template`, or the self Hessian re-summed over the pixels still inside the
+/// image), and returns the similarity per valid pixel, `f / W` (what Levenberg-Marquardt
+/// compares between iterations; it is not computed when `want_f` is false, and 0 returned).
+/// Errors give the reason the tracker cannot continue.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn iteration(
+pub(crate) fn evaluate(
     lanes: Lanes<'_>,
     layout: &Layout,
     grid: &SamplingGrid,
     imgs: &[ImageView<'_>],
     m: &DMat3,
-    hessian: &Cholesky,
+    hess_template: &[f64],
     tstats: &TemplateStats,
     am: &Am,
     photometric: &[f64],
     min_valid: usize,
-) -> std::result::Result<[f64; MAX_PARAMS], Failure> {
+    want_f: bool,
+    jac: &mut [f64],
+    hess: &mut [f64],
+) -> std::result::Result<f64, Failure> {
     let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis } = lanes;
     let params = layout.params();
     warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
@@ -301,8 +311,10 @@ pub(crate) fn iteration(
         let s = patch_stats(i0, valid);
         TemplateStats { mean: s.mean, norm: (s.variance * s.weight).sqrt() }
     };
+    let w = count as f64;
     // g = ∂f/∂I_0 (masked); the AMs' gradients are all affine combinations of I_t and I_0.
-    let g: &[f32] = match am.kind {
+    // f is the similarity per valid pixel.
+    let (g, f): (&[f32], f64) = match am.kind {
         AmKind::Ssd if layout.photometric > 0 => {
             // e = valid ⊙ ((1 + Σ α_j ω_j) ⊙ I_t + β − I_0).
             let rp = layout.basis;
@@ -313,11 +325,13 @@ pub(crate) fn iteration(
             mul_in_place(gx, it, 1.0);
             lincomb(gy, 1.0, gx, -1.0, i0, 0.0, valid);
             lincomb(r, 1.0, it, 1.0, gy, photometric[rp] as f32, valid);
-            r
+            let f = if want_f { -0.5 * dot(r, r) / w } else { 0.0 };
+            (r, f)
         }
         AmKind::Ssd => {
             residual(r, it, i0, valid);
-            r
+            let f = if want_f { -0.5 * dot(r, r) / w } else { 0.0 };
+            (r, f)
         }
         AmKind::Ncc | AmKind::Zncc => {
             let st = patch_stats(it, valid);
@@ -332,7 +346,7 @@ pub(crate) fn iteration(
             // ∂f/∂I_0 = (I_t − μ_t)/(b c) − f (I_0 − μ_0)/c², written into the `it` lane.
             let (ka, kb) = ((1.0 / (b * c)) as f32, (-f / (c * c)) as f32);
             lincomb(it, ka, r, kb, i0, (f * t.mean / (c * c)) as f32, valid);
-            it
+            (it, f)
         }
         AmKind::Ssim => {
             let st = patch_stats(it, valid);
@@ -348,11 +362,11 @@ pub(crate) fn iteration(
             // ∂f/∂I_0 = k [ (μ_t b − f μ_0 d)/W + (a Ī_t − f c Ī_0)/(W−1) ], into the `it` lane.
             let k1 = k * (mu_t * b - f * mu_0 * d) / w + k * f * c * mu_0 / (w - 1.0);
             lincomb(it, (k * a / (w - 1.0)) as f32, r, (-k * f * c / (w - 1.0)) as f32, i0, k1 as f32, valid);
-            it
+            (it, f)
         }
         AmKind::Spss => {
-            spss_grad(r, i0, it, am.params.c1 as f32, valid);
-            r
+            let f = spss_grad(r, i0, it, am.params.c1 as f32, valid);
+            (r, f / w)
         }
         AmKind::Riu => {
             // R = valid ⊙ (I_t + C)/(I_0 + C); `gy` holds 1/(I_0 + C).
@@ -368,7 +382,7 @@ pub(crate) fn iteration(
             lincomb(it, (-2.0 / (w * m)) as f32, r, 0.0, r, ((2.0 * m - f) / (w * m)) as f32, valid);
             mul_in_place(it, r, -1.0);
             mul_in_place(it, gy, 1.0);
-            it
+            (it, f)
         }
         AmKind::Ngf => {
             let (rx, ry) = (grid.res_x(), grid.res_y());
@@ -384,29 +398,81 @@ pub(crate) fn iteration(
             // g_t on the grid (into the no longer needed xs, ys), the weights 2 r A, then
             // ∂f/∂I_0 = G_xᵀ w_x + G_yᵀ w_y into xs.
             grid_gradient(xs, ys, it, rx, ry);
-            ngf_weights(r, it, gx, gy, xs, ys, eta2, valid);
+            let f = ngf_weights(r, it, gx, gy, xs, ys, eta2, valid);
             grid_adjoint(xs, r, it, rx, ry);
-            xs
+            (xs, f / w)
         }
         AmKind::Sad => unreachable!("rejected when the batch is built"),
     };
-    let mut dp = [0.0f64; MAX_PARAMS];
-    jtr(&mut dp[..params], sd, g, Accum::Replace);
+    let jac = &mut jac[..params];
+    jtr(jac, sd, g, Accum::Replace);
     // NGF keeps its template Hessian when points left the image (its masked form would need
     // S more scratch planes); the gradient above is masked.
+    let hess = &mut hess[..params * params];
     if full || am.kind == AmKind::Ngf {
-        hessian.solve_in_place(&mut dp[..params]);
+        hess.copy_from_slice(&hess_template[..params * params]);
     } else {
-        // `g` may live in `it` or `r`; the other one is free scratch. Copy g's Jᵀ first (done).
+        // `g` may live in `it` or `r`; the other one is free scratch (Jᵀ g is taken above).
         let scratch = if std::ptr::eq(g.as_ptr(), r.as_ptr()) { &mut *it } else { &mut *r };
-        let c = neg_self_hessian(am, sd, i0, valid, gy, scratch, params, &t).ok_or(Failure::LeftImage)?;
-        c.solve_in_place(&mut dp[..params]);
+        neg_self_hessian(hess, am, sd, i0, valid, gy, scratch, params, &t);
     }
-    if dp[..params].iter().all(|v| v.is_finite()) {
-        Ok(dp)
+    if jac.iter().all(|v| v.is_finite()) && f.is_finite() {
+        Ok(f)
     } else {
         Err(Failure::NonFinite)
     }
+}
+
+/// The damped step `Δp = (−Ĥ + δ diag(−Ĥ))⁻¹ Ĵᵀ` (thesis §4.1.2.1; `δ = 0` is Gauss-Newton),
+/// from the row-major `P × P` matrix `neg_hess` = `−Ĥ`. `None` when the damped Hessian is
+/// singular or the step is not finite.
+pub(crate) fn damped_step(neg_hess: &[f64], jac: &[f64], delta: f64) -> Option<[f64; MAX_PARAMS]> {
+    let p = jac.len();
+    let mut h = [0.0f64; MAX_PARAMS * MAX_PARAMS];
+    h[..p * p].copy_from_slice(&neg_hess[..p * p]);
+    for j in 0..p {
+        h[j * p + j] *= 1.0 + delta;
+    }
+    let chol = Cholesky::new(&h[..p * p], p, RCOND)?;
+    let mut dp = [0.0f64; MAX_PARAMS];
+    dp[..p].copy_from_slice(jac);
+    chol.solve_in_place(&mut dp[..p]);
+    dp[..p].iter().all(|v| v.is_finite()).then_some(dp)
+}
+
+/// One Gauss-Newton ICLK iteration (evaluate, then the undamped step), for the unit tests.
+#[cfg(test)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn iteration(
+    lanes: Lanes<'_>,
+    layout: &Layout,
+    grid: &SamplingGrid,
+    imgs: &[ImageView<'_>],
+    m: &DMat3,
+    hess_template: &[f64],
+    tstats: &TemplateStats,
+    am: &Am,
+    photometric: &[f64],
+    min_valid: usize,
+) -> std::result::Result<[f64; MAX_PARAMS], Failure> {
+    let p = layout.params();
+    let (mut jac, mut hess) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS * MAX_PARAMS]);
+    evaluate(
+        lanes,
+        layout,
+        grid,
+        imgs,
+        m,
+        hess_template,
+        tstats,
+        am,
+        photometric,
+        min_valid,
+        true,
+        &mut jac,
+        &mut hess,
+    )?;
+    damped_step(&hess[..p * p], &jac[..p], 0.0).ok_or(Failure::LeftImage)
 }
 
 /// The inverse compositional update `W ← W · G(Δp)⁻¹` (Eq. 4.20), brought back onto the
@@ -461,6 +527,7 @@ mod tests {
                 &Am::new(AmKind::Ssd),
                 None,
                 &mut dw,
+                &mut [0.0; MAX_PARAMS * MAX_PARAMS],
             )
             .unwrap();
             let sd = layout.split(&mut block).sd.to_vec();
@@ -495,6 +562,33 @@ mod tests {
 }
 
 #[cfg(test)]
+mod damping_tests {
+    use super::*;
+    use crate::geometry::solve_in_place;
+
+    /// `damped_step` solves `(H + δ diag H) Δp = J` and shortens the step as δ grows.
+    #[test]
+    fn damped_step_solves_the_damped_system() {
+        let h = [4.0, 1.0, 0.5, 1.0, 3.0, -0.4, 0.5, -0.4, 2.0];
+        let j = [1.0, -2.0, 0.7];
+        let mut last = f64::INFINITY;
+        for delta in [0.0, 0.01, 0.1, 1.0, 10.0] {
+            let dp = damped_step(&h, &j, delta).unwrap();
+            let mut a = h;
+            (0..3).for_each(|i| a[i * 3 + i] *= 1.0 + delta);
+            let mut b = j;
+            assert!(solve_in_place(&mut a, &mut b, 3));
+            (0..3).for_each(|i| assert!((dp[i] - b[i]).abs() < 1e-12, "delta {delta}: {dp:?} vs {b:?}"));
+            let norm = dp[..3].iter().map(|v| v * v).sum::<f64>().sqrt();
+            assert!(norm < last, "the step must shrink as the damping grows");
+            last = norm;
+        }
+        assert!(damped_step(&[1.0, 2.0, 2.0, 4.0], &[1.0, 1.0], 0.0).is_none(), "singular");
+        assert!(damped_step(&h, &[f64::NAN, 0.0, 0.0], 0.0).is_none(), "non-finite");
+    }
+}
+
+#[cfg(test)]
 mod test_support {
     use super::*;
     use crate::geometry::{homography_from_quads, isotropic_normalization, Quad};
@@ -514,7 +608,8 @@ mod test_support {
     pub(super) struct Template {
         pub layout: Layout,
         pub block: Vec<f32>,
-        pub chol: Cholesky,
+        /// `−H_self`, row-major.
+        pub chol: Vec<f64>,
         pub stats: TemplateStats,
         /// Grid → image at initialisation.
         pub b0: DMat3,
@@ -539,8 +634,10 @@ mod test_support {
         let norm = isotropic_normalization(quad);
         let geom = TemplateGeometry { grid_to_image: b0, grid_to_frame: norm * b0, frame_scale: norm.x_axis.x };
         let ssm = Ssm::new(kind, &Quad(quad.0.map(|c| crate::geometry::project(&norm, c)))).unwrap();
-        let (chol, stats) =
-            init_template(layout.split(&mut block), &layout, grid, frame, &geom, &ssm, am, ilm, &mut dw).unwrap();
+        let mut chol = vec![0.0; layout.params() * layout.params()];
+        let stats =
+            init_template(layout.split(&mut block), &layout, grid, frame, &geom, &ssm, am, ilm, &mut dw, &mut chol)
+                .unwrap();
         Template { layout, block, chol, stats, b0 }
     }
 }
@@ -727,7 +824,7 @@ mod ngf_tests {
             (0..dof).flat_map(|j| (0..n).map(move |k| (j, k))).map(|(j, k)| l.sd[j * np + k] as f64).collect();
         let mut jac = vec![0.0; dof];
         Am::jacobian(&g, &sd, dof, &mut jac);
-        chol.solve_in_place(&mut jac);
+        Cholesky::new(&chol, dof, RCOND).unwrap().solve_in_place(&mut jac);
         let scale = jac.iter().fold(0.0f64, |s, v| s.max(v.abs()));
         for j in 0..dof {
             assert!((dp[j] - jac[j]).abs() < 2e-3 * scale, "ngf dp[{j}]: kernels {} vs reference {}", dp[j], jac[j]);
