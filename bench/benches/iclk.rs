@@ -8,6 +8,8 @@
 //!   own kind of motion;
 //! * `am_iteration/<am>`: one ICLK iteration (a tracker with `max_iters = 1`) at 50×50 per
 //!   appearance model, throughput in pixels;
+//! * `sm_iteration/<sm>[+lm]`: one iteration of each gradient-descent search method (SSD,
+//!   homography, 50×50);
 //! * `batch_1000/threads_<k>`: one update of a batch of 1000 trackers on a rayon pool of k threads.
 use std::hint::black_box;
 use std::time::Duration;
@@ -148,6 +150,31 @@ fn am_iterations(c: &mut Criterion) {
     g.finish();
 }
 
+/// One iteration of each gradient-descent search method (SSD, homography, 50×50), GN and LM.
+fn sm_iterations(c: &mut Criterion) {
+    let src = fixture("camera.png");
+    let object = default_box(src.width(), src.height());
+    let seq = generate(&src, &object, 4.0, 2, 7).expect("synthetic frame");
+    let (f0, f1) = (frame(&seq.frames[0]), frame(&seq.frames[1]));
+    let mut g = c.benchmark_group("sm_iteration");
+    g.throughput(Throughput::Elements(2500));
+    for sm in regtrack::SmKind::ALL {
+        for lm in [false, true] {
+            let cfg = TrackerConfig { sm, lm, max_iters: 1, par: regtrack::Par::Seq, ..Default::default() };
+            let mut t = Tracker::new(cfg).expect("tracker");
+            t.initialize(&f0, &object).expect("init");
+            t.update(&f1).expect("warm-up: the frame's gradients");
+            g.bench_function(format!("{sm}{}", if lm { "+lm" } else { "" }), |bch| {
+                bch.iter(|| {
+                    t.reset().expect("reset");
+                    black_box(t.update(&f1).expect("update"))
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
 fn batch(c: &mut Criterion) {
     let src = fixture("gravel.png");
     let f0 = frame(&src);
@@ -174,5 +201,5 @@ fn batch(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group! { name = benches; config = config(); targets = iteration, full_frame, ssm_frames, am_iterations, batch }
+criterion_group! { name = benches; config = config(); targets = iteration, full_frame, ssm_frames, am_iterations, sm_iterations, batch }
 criterion_main!(benches);

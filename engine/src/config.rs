@@ -13,6 +13,31 @@ pub enum SmKind {
     /// Inverse compositional Lucas-Kanade (thesis §4.1, Eq. 4.7, 4.20; Alg. 1), with the self
     /// Hessian computed once from the template.
     Iclk,
+    /// Forward compositional Lucas-Kanade (Eq. 4.5, 4.19; Alg. 2), current self Hessian.
+    Fclk,
+    /// Forward additive Lucas-Kanade (Eq. 4.4; Alg. 5), current self Hessian.
+    Falk,
+    /// Inverse additive Lucas-Kanade (Hager-Belhumeur, Eq. 4.8-4.9; Alg. 4), current self
+    /// Hessian of the approximated pixel Jacobian.
+    Ialk,
+    /// Efficient second-order minimisation, in the thesis's general form (Eq. 4.10, 4.18;
+    /// Alg. 3): difference of Jacobians, sum of the initial and current self Hessians.
+    Esm,
+}
+
+impl SmKind {
+    /// The gradient-descent search methods.
+    pub const ALL: [SmKind; 5] = [SmKind::Falk, SmKind::Ialk, SmKind::Fclk, SmKind::Iclk, SmKind::Esm];
+
+    /// Whether the method differentiates the current patch (everything but ICLK).
+    pub fn is_forward(self) -> bool {
+        self != SmKind::Iclk
+    }
+
+    /// Whether the update is additive (`p ← p + Δp`; FALK, IALK).
+    pub fn is_additive(self) -> bool {
+        matches!(self, SmKind::Falk | SmKind::Ialk)
+    }
 }
 
 macro_rules! named_enum {
@@ -39,7 +64,13 @@ macro_rules! named_enum {
         }
     };
 }
-named_enum!(SmKind, "search method", [SmKind::Iclk => "iclk" | "ic"]);
+named_enum!(SmKind, "search method", [
+    SmKind::Falk => "falk" | "fa",
+    SmKind::Ialk => "ialk" | "ia",
+    SmKind::Fclk => "fclk" | "fc",
+    SmKind::Iclk => "iclk" | "ic",
+    SmKind::Esm => "esm"
+]);
 
 /// How a batch spreads its trackers over threads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -139,6 +170,13 @@ impl TrackerConfig {
                 )));
             }
         }
+        if self.sm.is_forward() && (self.ilm.is_some() || self.am == AmKind::Ngf) {
+            return Err(Error::Config(format!(
+                "{} runs with the pixel-wise models without an illumination model so far; {} is implemented for iclk only",
+                self.sm,
+                if self.am == AmKind::Ngf { "ngf".to_string() } else { format!("--ilm {}", self.ilm.unwrap()) }
+            )));
+        }
         if let (Some(ilm), true) = (self.ilm, self.rgb) {
             return Err(Error::Config(format!("the illumination model {ilm} is implemented for gray tracking only")));
         }
@@ -169,7 +207,8 @@ mod tests {
     fn names_round_trip_and_defaults_validate() {
         assert_eq!("ICLK".parse::<SmKind>().unwrap(), SmKind::Iclk);
         assert_eq!("ssd".parse::<AmKind>().unwrap().to_string(), "ssd");
-        assert!("esm".parse::<SmKind>().unwrap_err().contains("iclk"));
+        assert_eq!("esm".parse::<SmKind>().unwrap(), SmKind::Esm);
+        assert!("lk".parse::<SmKind>().unwrap_err().contains("iclk"));
         TrackerConfig::default().validate().unwrap();
         let bad = TrackerConfig { epsilon: f64::NAN, ..Default::default() };
         assert!(bad.validate().is_err());

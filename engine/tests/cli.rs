@@ -221,6 +221,22 @@ fn synth_low_dof_motion() {
 }
 
 #[test]
+fn search_methods_on_the_command_line() {
+    let dir = temp("sms");
+    let seq = synth_seq(&dir, "3");
+    for sm in ["falk", "ialk", "fclk", "iclk", "esm"] {
+        for extra in [&[][..], &["--lm"][..], &["--am", "riu"][..]] {
+            let mut args = vec!["--sm", sm];
+            args.extend_from_slice(extra);
+            let j = track_json(&dir, &seq, &args);
+            assert_eq!(j["config"]["sm"], sm);
+            assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "{sm} {extra:?}");
+        }
+    }
+    assert_clean_error(&track_output(&dir, &seq, &["--sm", "esm", "--ilm", "gb"]), &["iclk only"]);
+}
+
+#[test]
 fn appearance_models_on_the_command_line() {
     let dir = temp("ams");
     let seq = synth_seq(&dir, "3");

@@ -25,6 +25,7 @@
 pub mod grid;
 pub mod lincomb;
 pub mod pixelwise;
+pub mod projective;
 pub mod reduce;
 pub mod residual;
 pub mod sample;

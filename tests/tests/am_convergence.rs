@@ -1,4 +1,4 @@
-//! ICLK with every differentiable appearance model tracks synthetic homography sequences
+//! Every gradient-descent search method with every differentiable appearance model tracks synthetic homography sequences
 //! (σ ≤ 4 px) of real images: E_AL < 0.5 px in at least 90 % of frames, on at least 5 of the 7
 //! fixture images (the project's bar for synthetic convergence, as for the SSMs), with
 //! Gauss-Newton and with Levenberg-Marquardt steps. Every per-image figure is printed;
@@ -13,7 +13,7 @@
 use rayon::prelude::*;
 use regtrack::config::AmParams;
 use regtrack::synth::{default_box, generate};
-use regtrack::{AmKind, Par, Tracker, TrackerConfig};
+use regtrack::{AmKind, Par, SmKind, Tracker, TrackerConfig};
 use regtrack_e2e::{fixture, frame, reset_error, FIXTURES};
 
 const FRAMES_PER_SIGMA: usize = 15;
@@ -22,14 +22,14 @@ const FRAMES_PER_SIGMA: usize = 15;
 const NGF_ETA: f64 = 10.0;
 
 /// One configuration under test and its label.
-fn config(am: AmKind, lm: bool, eta: f64) -> (String, TrackerConfig) {
+fn config(sm: SmKind, am: AmKind, lm: bool, eta: f64) -> (String, TrackerConfig) {
     let am_params = (am == AmKind::Ngf).then(|| AmParams { ngf_eta: eta, ..AmParams::thesis(am) });
     let label = match (am == AmKind::Ngf, lm) {
-        (true, _) => format!("{am}+lm (eta {eta})"),
-        (false, true) => format!("{am}+lm"),
-        (false, false) => format!("{am}"),
+        (true, _) => format!("{sm} {am}+lm (eta {eta})"),
+        (false, true) => format!("{sm} {am}+lm"),
+        (false, false) => format!("{sm} {am}"),
     };
-    (label, TrackerConfig { am, lm, am_params, par: Par::Seq, ..Default::default() })
+    (label, TrackerConfig { sm, am, lm, am_params, par: Par::Seq, ..Default::default() })
 }
 
 /// Fraction of frames within 0.5 px for every configuration and fixture image.
@@ -68,16 +68,20 @@ fn fractions(configs: &[(String, TrackerConfig)]) -> Vec<(String, &'static str, 
 
 fn print(rows: &[(String, &str, f64)]) {
     for (label, name, frac) in rows {
-        println!("{label:18} {name:18} {:5.1}% of frames within 0.5 px (sigma 1-4)", 100.0 * frac);
+        println!("{label:26} {name:18} {:5.1}% of frames within 0.5 px (sigma 1-4)", 100.0 * frac);
     }
 }
 
 #[test]
-fn every_differentiable_am_tracks_synthetic_homographies_with_iclk() {
+fn every_differentiable_am_tracks_synthetic_homographies() {
     let pixelwise = [AmKind::Ssd, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu];
-    let mut configs: Vec<_> = pixelwise.iter().map(|&am| config(am, false, 0.0)).collect();
-    configs.extend(pixelwise.iter().map(|&am| config(am, true, 0.0)));
-    configs.push(config(AmKind::Ngf, true, NGF_ETA));
+    let mut configs = Vec::new();
+    for sm in SmKind::ALL {
+        for lm in [false, true] {
+            configs.extend(pixelwise.iter().map(|&am| config(sm, am, lm, 0.0)));
+        }
+    }
+    configs.push(config(SmKind::Iclk, AmKind::Ngf, true, NGF_ETA));
     let rows = fractions(&configs);
     print(&rows);
     let mut failures = Vec::new();
@@ -94,7 +98,7 @@ fn every_differentiable_am_tracks_synthetic_homographies_with_iclk() {
 /// documentation).
 #[test]
 fn ngf_thesis_eta_is_recorded() {
-    let rows = fractions(&[config(AmKind::Ngf, true, AmParams::thesis(AmKind::Ngf).ngf_eta)]);
+    let rows = fractions(&[config(SmKind::Iclk, AmKind::Ngf, true, AmParams::thesis(AmKind::Ngf).ngf_eta)]);
     print(&rows);
     assert!(rows.iter().all(|r| r.2.is_finite()));
 }

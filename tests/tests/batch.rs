@@ -35,10 +35,23 @@ fn moving_frames(src: &Plane) -> Vec<Frame> {
 
 #[test]
 fn a_batch_of_1000_equals_1000_single_trackers() {
+    batch_equals_singles(TrackerConfig { res_x: 25, res_y: 25, ..Default::default() }, 1000);
+}
+
+/// Every search method, with Gauss-Newton and with Levenberg-Marquardt steps (issue 5).
+#[test]
+fn a_batch_equals_single_trackers_for_every_search_method() {
+    for sm in regtrack::SmKind::ALL {
+        for lm in [false, true] {
+            batch_equals_singles(TrackerConfig { sm, lm, res_x: 20, res_y: 20, ..Default::default() }, 200);
+        }
+    }
+}
+
+fn batch_equals_singles(cfg: TrackerConfig, n: usize) {
     let src = fixture("gravel.png");
     let frames = moving_frames(&src);
-    let quads = boxes(1000, src.width(), src.height());
-    let cfg = TrackerConfig { res_x: 25, res_y: 25, ..Default::default() };
+    let quads = boxes(n, src.width(), src.height());
 
     let mut batch = TrackerBatch::new(cfg.clone()).unwrap();
     let ids: Vec<_> = quads.iter().map(|q| batch.add(&frames[0], q).unwrap()).collect();
@@ -64,7 +77,7 @@ fn a_batch_of_1000_equals_1000_single_trackers() {
             moved += usize::from(batched.corners.alignment_error(q) > 0.5);
         }
     }
-    assert!(moved > 1000, "the frames must actually move the trackers ({moved})");
+    assert!(moved > n, "{} {}: the frames must actually move the trackers ({moved})", cfg.sm, cfg.lm);
 }
 
 #[test]

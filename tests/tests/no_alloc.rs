@@ -35,7 +35,12 @@ fn check(cfg: TrackerConfig, frames: &[regtrack::Frame]) {
         let (x, y) = (40.0 + 25.0 * (k % 4) as f64, 40.0 + 60.0 * (k / 4) as f64);
         batch.add(&frames[0], &Quad::from_rect(x, y, 80.0, 70.0)).unwrap();
     }
-    batch.update(&frames[1]).unwrap();
+    // One warm-up pass: a frame computes its image gradients (which the forward search
+    // methods sample) on first use; that is per-frame preprocessing, like the smoothing done
+    // when the frame is built, not per-tracker work.
+    for f in frames {
+        batch.update(f).unwrap();
+    }
     let before = ALLOCS.load(Ordering::Relaxed);
     for _ in 0..25 {
         for f in frames {
@@ -66,6 +71,10 @@ fn batch_updates_do_not_allocate() {
     check(TrackerConfig { ilm: Some(IlmKind::Rbf), ..Default::default() }, &gray);
     check(TrackerConfig { ssm: SsmKind::Sl3, ..Default::default() }, &gray);
     check(TrackerConfig { lm: true, ..Default::default() }, &gray);
+    for sm in [regtrack::SmKind::Falk, regtrack::SmKind::Ialk, regtrack::SmKind::Fclk, regtrack::SmKind::Esm] {
+        check(TrackerConfig { sm, lm: true, am: AmKind::Ncc, ..Default::default() }, &gray);
+    }
+    check(TrackerConfig { sm: regtrack::SmKind::Esm, am: AmKind::Ssim, rgb: true, ..Default::default() }, &rgb);
     check(TrackerConfig { am: AmKind::Ngf, lm: true, ..Default::default() }, &gray);
     check(TrackerConfig { am: AmKind::Ncc, rgb: true, ..Default::default() }, &rgb);
 }

@@ -12,6 +12,10 @@
 //!   sd_j     steepest-descent image                          ∂I_0/∂p_j at p = 0
 //!            (S geometric planes, then A photometric planes −∂g/∂p_a at I_0 with an ILM)
 //!   ω_j      gain basis of the ILM (R planes; none without an ILM)
+//!   then, for the search methods that differentiate the current patch (FALK, IALK, FCLK, ESM):
+//!   sdt_j    steepest-descent image of the current patch     ∂I_t(w)/∂p_j (S planes)
+//!   aux      7 lanes: the gradient the current pixel Jacobian is built from (x, y), ∂f/∂I_t,
+//!            the current self-Hessian weights, the template gradient (x, y; IALK), 1/(I_0 + C)
 //! ```
 //! With `C` colour channels every lane but `xs, ys` holds the channels one after the other
 //! (`C · n_pad` values: the thesis's concatenated multi-channel patch, §A.3.3).
@@ -34,6 +38,8 @@ pub(crate) struct Layout {
     pub basis: usize,
     /// Colour channels `C` (1 or 3).
     pub channels: usize,
+    /// Whether the block has the current-patch lanes (`sdt`, `aux`).
+    pub forward: bool,
 }
 
 /// Mutable views of the lanes of one tracker block.
@@ -48,14 +54,19 @@ pub(crate) struct Lanes<'a> {
     pub r: &'a mut [f32],
     pub sd: &'a mut [f32],
     pub basis: &'a mut [f32],
+    pub sdt: &'a mut [f32],
+    pub aux: &'a mut [f32],
 }
+
+/// Lanes of `aux` (see the module docs).
+pub(crate) const AUX_LANES: usize = 7;
 
 const FIXED_LANES: usize = 8;
 
 impl Layout {
     /// A layout without an illumination model.
     pub fn new(n: usize, n_pad: usize, dof: usize) -> Self {
-        Self { n, n_pad, dof, photometric: 0, basis: 0, channels: 1 }
+        Self { n, n_pad, dof, photometric: 0, basis: 0, channels: 1, forward: false }
     }
 
     /// Values per pixel lane: `C · n_pad`.
@@ -75,7 +86,15 @@ impl Layout {
 
     /// `f32` values per tracker block.
     pub fn block_len(&self) -> usize {
-        2 * self.n_pad + (FIXED_LANES - 2 + self.params() + self.basis) * self.lane()
+        2 * self.n_pad + (FIXED_LANES - 2 + self.params() + self.basis + self.forward_lanes()) * self.lane()
+    }
+
+    fn forward_lanes(&self) -> usize {
+        if self.forward {
+            self.dof + AUX_LANES
+        } else {
+            0
+        }
     }
 
     /// `f64` values per tracker in the batch's matrix arena: two `P × P` Hessians (the
@@ -98,7 +117,9 @@ impl Layout {
         let (gx, rest) = rest.split_at_mut(np);
         let (gy, rest) = rest.split_at_mut(np);
         let (r, rest) = rest.split_at_mut(np);
-        let (sd, basis) = rest.split_at_mut(self.params() * np);
-        Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis }
+        let (sd, rest) = rest.split_at_mut(self.params() * np);
+        let (basis, rest) = rest.split_at_mut(self.basis * np);
+        let (sdt, aux) = rest.split_at_mut(if self.forward { self.dof * np } else { 0 });
+        Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis, sdt, aux }
     }
 }

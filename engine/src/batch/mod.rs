@@ -26,7 +26,7 @@ use crate::error::{Error, Result};
 use crate::geometry::{homography_from_quads, isotropic_normalization, Quad, MAX_PARAMS};
 use crate::grid::SamplingGrid;
 use crate::image::Frame;
-use crate::sm::iclk;
+use crate::sm::{forward, iclk};
 use layout::Layout;
 use slot::SlotState;
 
@@ -147,6 +147,7 @@ impl TrackerBatch {
             layout.basis = ilm.regions();
         }
         layout.channels = cfg.channels();
+        layout.forward = cfg.sm.is_forward();
         let mut b = Self {
             dw_scratch: vec![0.0; 2 * layout.dof * layout.n_pad],
             cfg,
@@ -230,20 +231,20 @@ impl TrackerBatch {
         let block = &mut self.blocks[slot as usize * bl..(slot as usize + 1) * bl];
         let ml = self.layout.mats_len();
         let hess = &mut self.mats[slot as usize * ml..(slot as usize + 1) * ml];
-        let template_stats = match self.cfg.sm {
-            SmKind::Iclk => iclk::init_template(
-                self.layout.split(block),
-                &self.layout,
-                &self.grid,
-                frame,
-                &geom,
-                &ssm,
-                &self.cfg.appearance_model(),
-                self.cfg.ilm,
-                &mut self.dw_scratch,
-                hess,
-            )?,
-        };
+        // Every method starts from the template's lanes (ESM and IALK use them each
+        // iteration, the others for the initial Hessian only).
+        let template_stats = iclk::init_template(
+            self.layout.split(block),
+            &self.layout,
+            &self.grid,
+            frame,
+            &geom,
+            &ssm,
+            &self.cfg.appearance_model(),
+            self.cfg.ilm,
+            &mut self.dw_scratch,
+            hess,
+        )?;
         self.free.pop();
         let st = &mut self.states[slot as usize];
         st.generation = st.generation.wrapping_add(1);
@@ -254,6 +255,7 @@ impl TrackerBatch {
         st.ssm = ssm;
         st.warp = DMat3::IDENTITY;
         st.frame_start_warp = DMat3::IDENTITY;
+        st.p = ssm.identity();
         st.photometric = [0.0; 10];
         st.template_stats = template_stats;
         st.running = false;
@@ -277,6 +279,7 @@ impl TrackerBatch {
         self.slot(id)?;
         let st = &mut self.states[id.slot as usize];
         st.warp = DMat3::IDENTITY;
+        st.p = st.ssm.identity();
         st.photometric = [0.0; 10];
         st.result.corners = st.corners_for(&DMat3::IDENTITY);
         Ok(())
@@ -305,9 +308,17 @@ impl TrackerBatch {
         let img = frame.image().view();
         let nc = frame.channels();
         let imgs = [0, 1, 2].map(|c| frame.channel(c.min(nc - 1)).view());
+        // The forward methods sample the current image's gradient (computed once per frame).
+        let grads = self.cfg.sm.is_forward().then(|| {
+            [0, 1, 2].map(|c| {
+                let (gx, gy) = frame.gradients_of(c.min(nc - 1));
+                (gx.view(), gy.view())
+            })
+        });
         for st in self.states.iter_mut().filter(|s| s.occupied) {
             st.running = true;
             st.frame_start_warp = st.warp;
+            st.frame_start_p = st.p;
             st.frame_start_photometric = st.photometric;
             st.result.iterations = 0;
             st.delta = LM_DELTA_INIT;
@@ -319,6 +330,7 @@ impl TrackerBatch {
             grid: &self.grid,
             layout: self.layout,
             imgs,
+            grads,
             min_valid: ((self.cfg.min_valid_fraction * self.layout.n as f64).ceil() as usize)
                 .max(self.layout.params() + 1),
             diagonal: (img.width() as f64).hypot(img.height() as f64),
@@ -350,11 +362,39 @@ struct FrameCtx<'a> {
     layout: Layout,
     /// The frame's channels (unused entries repeat the last channel).
     imgs: [ImageView<'a>; 3],
+    /// Their gradients (the forward methods only).
+    grads: Option<[(ImageView<'a>, ImageView<'a>); 3]>,
     min_valid: usize,
     diagonal: f64,
 }
 
 impl FrameCtx<'_> {
+    /// The matrices of the current pixel Jacobian of a forward method (`sm::forward`), in
+    /// image coordinates (`B = N B_0`) or, for IALK, template-frame coordinates.
+    fn forward_warp(&self, st: &SlotState) -> Option<forward::ForwardWarp> {
+        let (b, n_inv) = (st.grid_to_frame, st.frame_to_image);
+        let mut dt = [DMat3::ZERO; crate::ssm::MAX_DOF];
+        let dof = self.layout.dof;
+        match self.cfg.sm {
+            SmKind::Fclk | SmKind::Esm => {
+                let dg = st.ssm.matrix_jacobian(&st.ssm.identity()).ok()?;
+                (0..dof).for_each(|j| dt[j] = n_inv * st.warp * dg[j] * b);
+                Some(forward::ForwardWarp { t: n_inv * st.warp * b, dt, ialk: None })
+            }
+            SmKind::Falk => {
+                let dg = st.ssm.matrix_jacobian(&st.p[..dof]).ok()?;
+                (0..dof).for_each(|j| dt[j] = n_inv * dg[j] * b);
+                Some(forward::ForwardWarp { t: n_inv * st.warp * b, dt, ialk: None })
+            }
+            SmKind::Ialk => {
+                let dg = st.ssm.matrix_jacobian(&st.p[..dof]).ok()?;
+                (0..dof).for_each(|j| dt[j] = dg[j] * b);
+                Some(forward::ForwardWarp { t: st.warp * b, dt, ialk: Some((b, st.warp)) })
+            }
+            SmKind::Iclk => None,
+        }
+    }
+
     fn run_chunk(&self, states: &mut [SlotState], blocks: &mut [f32], mats: &mut [f64]) {
         let (bl, ml) = (self.layout.block_len(), self.layout.mats_len());
         for _ in 0..self.cfg.max_iters {
@@ -399,6 +439,26 @@ impl FrameCtx<'_> {
                 &mut jac,
                 &mut hess,
             ),
+            sm => match self.forward_warp(st) {
+                Some(fw) => forward::evaluate(
+                    sm,
+                    self.layout.split(block),
+                    &self.layout,
+                    self.grid,
+                    &self.imgs,
+                    self.grads.as_ref().expect("forward methods have the gradients"),
+                    &m,
+                    &fw,
+                    hess_template,
+                    &st.template_stats,
+                    &self.am,
+                    self.min_valid,
+                    self.cfg.lm,
+                    &mut jac,
+                    &mut hess,
+                ),
+                None => Err(Failure::NonFinite),
+            },
         };
         let dp = if self.cfg.lm {
             // Levenberg-Marquardt (thesis §4.1.2.1): a trial state that is worse than the last
@@ -412,6 +472,7 @@ impl FrameCtx<'_> {
                     }
                     st.f_accepted = f;
                     st.accepted_warp = st.warp;
+                    st.accepted_p = st.p;
                     st.accepted_photometric = st.photometric;
                     st.accepted_corners = st.result.corners;
                     hess_acc.copy_from_slice(&hess[..p * p]);
@@ -421,6 +482,7 @@ impl FrameCtx<'_> {
                 _ => {
                     st.delta *= LM_DELTA_FACTOR;
                     st.warp = st.accepted_warp;
+                    st.p = st.accepted_p;
                     st.photometric = st.accepted_photometric;
                     st.result.corners = st.accepted_corners;
                 }
@@ -435,7 +497,23 @@ impl FrameCtx<'_> {
         let Some(dp) = dp else {
             return fail(st, Failure::LeftImage);
         };
-        let Some(warp) = iclk::update_warp(&st.warp, &dp[..self.layout.dof], &st.ssm) else {
+        let dof = self.layout.dof;
+        let warp = match self.cfg.sm {
+            SmKind::Iclk => iclk::update_warp(&st.warp, &dp[..dof], &st.ssm),
+            SmKind::Fclk | SmKind::Esm => compose_warp(&st.warp, &dp[..dof], &st.ssm),
+            SmKind::Falk | SmKind::Ialk => {
+                // p ← p + Δp, checked here so that no error (which formats a message) is built in
+                // the hot loop.
+                let mut p = st.p;
+                p[..dof].iter_mut().zip(&dp[..dof]).for_each(|(a, b)| *a += b);
+                if p.iter().all(|v| v.is_finite()) {
+                    st.ssm.matrix(&p[..dof]).ok().filter(|w| w.is_finite()).inspect(|_| st.p = p)
+                } else {
+                    None
+                }
+            }
+        };
+        let Some(warp) = warp else {
             return fail(st, Failure::NonFinite);
         };
         let corners = st.corners_for(&warp);
@@ -477,8 +555,17 @@ fn edges_within(q: &Quad, start: &Quad, ratio: f64) -> bool {
     })
 }
 
+/// The forward compositional update `W ← W · G(Δp)` (Eq. 4.19), on the SSM's group.
+fn compose_warp(w: &DMat3, dp: &[f64], ssm: &crate::ssm::Ssm) -> Option<DMat3> {
+    if dp.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    ssm.normalize(&(*w * ssm.matrix(dp).ok()?)).ok()
+}
+
 fn fail(st: &mut SlotState, f: Failure) {
     st.warp = st.frame_start_warp;
+    st.p = st.frame_start_p;
     st.photometric = st.frame_start_photometric;
     st.result.corners = st.corners_for(&st.warp);
     st.result.status = TrackStatus::Failed(f);

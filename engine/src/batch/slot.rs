@@ -3,7 +3,7 @@ use glam::{DMat3, DVec2};
 
 use super::{TrackResult, TrackStatus};
 use crate::geometry::{project, Quad};
-use crate::ssm::{Ssm, SsmKind};
+use crate::ssm::{Params, Ssm, SsmKind, MAX_DOF};
 
 /// Geometry and status of one tracker slot.
 #[derive(Clone, Debug)]
@@ -20,6 +20,12 @@ pub(crate) struct SlotState {
     pub warp: DMat3,
     /// `W` at the start of the current frame (restored when the tracker fails).
     pub frame_start_warp: DMat3,
+    /// The SSM parameters `p` with `W = G(p)` (kept by the additive methods FALK and IALK).
+    pub p: Params,
+    /// `p` at the start of the current frame.
+    pub frame_start_p: Params,
+    /// `p` of the last accepted state (Levenberg-Marquardt).
+    pub accepted_p: Params,
     /// The SSM bound to this tracker's template-frame corners.
     pub ssm: Ssm,
     /// Levenberg-Marquardt damping `δ` of the current frame.
@@ -54,6 +60,9 @@ impl SlotState {
             frame_corners: Quad::UNIT_SQUARE.0,
             warp: DMat3::IDENTITY,
             frame_start_warp: DMat3::IDENTITY,
+            p: [0.0; MAX_DOF],
+            frame_start_p: [0.0; MAX_DOF],
+            accepted_p: [0.0; MAX_DOF],
             ssm: Ssm::unit(SsmKind::Translation),
             delta: 0.0,
             f_accepted: f64::NAN,

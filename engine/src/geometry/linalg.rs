@@ -18,6 +18,12 @@ pub fn mat3_to_rows_f32(m: &DMat3) -> [f32; 9] {
     r.map(|v| (v * s) as f32)
 }
 
+/// The entries of `m` in row-major order, as `f32`, unscaled (for derivative matrices and the
+/// matrix they belong to, whose common scale matters).
+pub fn mat3_to_rows_f32_unscaled(m: &DMat3) -> [f32; 9] {
+    m.transpose().to_cols_array().map(|v| v as f32)
+}
+
 /// `h⁻¹(M · h(p))`: applies a projective matrix to a point.
 pub fn project(m: &DMat3, p: DVec2) -> DVec2 {
     let v = *m * p.extend(1.0);

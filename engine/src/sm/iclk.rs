@@ -77,7 +77,7 @@ pub(crate) fn init_template(
     dw: &mut [f32],
     hess: &mut [f64],
 ) -> Result<TemplateStats> {
-    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis } = lanes;
+    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis, aux, .. } = lanes;
     let (n, np, dof, nc) = (layout.n, layout.n_pad, layout.dof, layout.channels);
     let lane = layout.lane();
     let img = frame.image().view();
@@ -104,6 +104,11 @@ pub(crate) fn init_template(
     // ∇_u I = ∇_x I · ∂x/∂u = ∇_x I / s.
     let inv_s = (1.0 / geom.frame_scale) as f32;
     gx.iter_mut().chain(gy.iter_mut()).for_each(|g| *g *= inv_s);
+    if layout.forward {
+        // IALK keeps the template gradient ∇_u I_0.
+        aux[4 * lane..5 * lane].copy_from_slice(gx);
+        aux[5 * lane..6 * lane].copy_from_slice(gy);
+    }
     // Template-frame coordinates u of the grid points, in the (still unused) it / r lanes.
     warp_projective(&mut it[..np], &mut r[..np], grid.xs(), grid.ys(), &mat3_to_rows_f32(&geom.grid_to_frame));
     let (dwx, dwy) = dw.split_at_mut(dof * np);
@@ -185,9 +190,12 @@ pub(crate) fn init_template(
         if (0..lane).any(|k| valid[k] > 0.0 && i0[k] as f64 + am.params.riu_c <= 0.0) {
             return Err(Error::Config(format!("RIU needs template values above −C = {}", -am.params.riu_c)));
         }
-        // `gy` keeps 1/(I_0 + C) (0 on padding).
+        // `gy` keeps 1/(I_0 + C) (0 on padding), and so does `aux` lane 6 for the forward methods.
         for k in 0..lane {
             gy[k] = if valid[k] > 0.0 { (1.0 / (i0[k] as f64 + am.params.riu_c)) as f32 } else { 0.0 };
+        }
+        if layout.forward {
+            aux[6 * lane..7 * lane].copy_from_slice(gy);
         }
     }
     let h = &mut hess[..params * params];
@@ -202,7 +210,7 @@ pub(crate) fn init_template(
 /// with template statistics `t` over those same pixels; `weights` are the per-pixel
 /// self-Hessian weights of the pixel-wise models and `scratch` a free lane.
 #[allow(clippy::too_many_arguments)]
-fn neg_self_hessian(
+pub(crate) fn neg_self_hessian(
     h: &mut [f64],
     am: &Am,
     sd: &[f32],
@@ -292,7 +300,7 @@ pub(crate) fn evaluate(
     jac: &mut [f64],
     hess: &mut [f64],
 ) -> std::result::Result<f64, Failure> {
-    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis } = lanes;
+    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis, .. } = lanes;
     let params = layout.params();
     warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
     let (nc, np) = (layout.channels, layout.n_pad);
@@ -589,14 +597,14 @@ mod damping_tests {
 }
 
 #[cfg(test)]
-mod test_support {
+pub(crate) mod test_support {
     use super::*;
     use crate::geometry::{homography_from_quads, isotropic_normalization, Quad};
     use crate::image::{BorderPolicy, Plane};
     use regtrack_kernels::pad_to_lanes;
 
     /// A smooth, textured 160×140 test frame.
-    pub(super) fn smooth_frame() -> Frame {
+    pub(crate) fn smooth_frame() -> Frame {
         let img = Plane::from_fn(160, 140, |x, y| {
             let (x, y) = (x as f32, y as f32);
             128.0 + 60.0 * (x / 9.0).sin() * (y / 13.0).cos() + 30.0 * ((x + 2.0 * y) / 17.0).sin()
@@ -605,7 +613,7 @@ mod test_support {
     }
 
     /// A tracker block with its template built on `quad`.
-    pub(super) struct Template {
+    pub(crate) struct Template {
         pub layout: Layout,
         pub block: Vec<f32>,
         /// `−H_self`, row-major.
@@ -613,9 +621,14 @@ mod test_support {
         pub stats: TemplateStats,
         /// Grid → image at initialisation.
         pub b0: DMat3,
+        /// Image → template frame, `N`.
+        pub norm: DMat3,
+        /// The SSM bound to the template-frame corners.
+        pub ssm: Ssm,
     }
 
-    pub(super) fn template(
+    /// The block has the forward methods' lanes too (ICLK ignores them).
+    pub(crate) fn template(
         frame: &Frame,
         grid: &SamplingGrid,
         quad: &Quad,
@@ -624,6 +637,7 @@ mod test_support {
         ilm: Option<IlmKind>,
     ) -> Template {
         let mut layout = Layout::new(grid.len(), pad_to_lanes(grid.len()), kind.dof());
+        layout.forward = ilm.is_none();
         if let Some(i) = ilm {
             layout.photometric = i.state_size();
             layout.basis = i.regions();
@@ -638,7 +652,7 @@ mod test_support {
         let stats =
             init_template(layout.split(&mut block), &layout, grid, frame, &geom, &ssm, am, ilm, &mut dw, &mut chol)
                 .unwrap();
-        Template { layout, block, chol, stats, b0 }
+        Template { layout, block, chol, stats, b0, norm, ssm }
     }
 }
 
@@ -664,7 +678,7 @@ mod am_tests {
             for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Zncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu] {
                 let am_model = Am::new(am);
                 let kind = crate::ssm::SsmKind::Affine;
-                let Template { layout, mut block, chol, stats: ts, b0 } =
+                let Template { layout, mut block, chol, stats: ts, b0, .. } =
                     template(&frame, &grid, &quad, kind, &am_model, None);
                 let m =
                     mat3_from_rows([moved[0], moved[1], moved[2], moved[3], moved[4], moved[5], 0.0, 0.0, 1.0]) * b0;
@@ -734,7 +748,7 @@ mod ilm_tests {
         for ilm in IlmKind::ALL {
             let kind = crate::ssm::SsmKind::Homography;
             let am = Am::new(AmKind::Ssd);
-            let Template { layout, mut block, chol, stats: ts, b0 } =
+            let Template { layout, mut block, chol, stats: ts, b0, .. } =
                 template(&frame, &grid, &quad, kind, &am, Some(ilm));
             let pa: Vec<f64> = (0..ilm.state_size())
                 .map(|j| if j + 1 < ilm.state_size() { 0.05 * (j as f64 - 3.0) } else { 7.0 })
@@ -803,7 +817,7 @@ mod ngf_tests {
         let quad = Quad::from_rect(40.0, 35.0, 70.0, 60.0);
         let kind = crate::ssm::SsmKind::Affine;
         let am = Am::with_grid(AmKind::Ngf, rx, ry);
-        let Template { layout, mut block, chol, stats: ts, b0 } = template(&frame, &grid, &quad, kind, &am, None);
+        let Template { layout, mut block, chol, stats: ts, b0, .. } = template(&frame, &grid, &quad, kind, &am, None);
         let m = mat3_from_rows([1.02, 0.01, 1.3, -0.01, 0.99, -0.8, 0.0, 0.0, 1.0]) * b0;
         let dp =
             iteration(layout.split(&mut block), &layout, &grid, &[frame.image().view()], &m, &chol, &ts, &am, &[], 10)

@@ -130,23 +130,24 @@ impl SsmKind {
             m[3 * r + c] = 1.0;
             mat3_from_rows(m)
         };
+        // Written into a fixed array: the forward search methods call this every iteration.
         let mut j = [DMat3::ZERO; MAX_DOF];
-        let cols: Vec<DMat3> = match self {
-            SsmKind::Translation => vec![unit(0, 2), unit(1, 2)],
+        let mut put = |cols: &[DMat3]| j[..cols.len()].copy_from_slice(cols);
+        match self {
+            SsmKind::Translation => put(&[unit(0, 2), unit(1, 2)]),
             SsmKind::Isometry => {
                 let (s, c) = p[2].sin_cos();
-                vec![unit(0, 2), unit(1, 2), mat3_from_rows([-s, -c, 0.0, c, -s, 0.0, 0.0, 0.0, 0.0])]
+                put(&[unit(0, 2), unit(1, 2), mat3_from_rows([-s, -c, 0.0, c, -s, 0.0, 0.0, 0.0, 0.0])])
             }
-            SsmKind::Similitude => vec![unit(0, 2), unit(1, 2), unit(0, 0) + unit(1, 1), unit(1, 0) - unit(0, 1)],
-            SsmKind::Affine => vec![unit(0, 2), unit(1, 2), unit(0, 0), unit(0, 1), unit(1, 0), unit(1, 1)],
+            SsmKind::Similitude => put(&[unit(0, 2), unit(1, 2), unit(0, 0) + unit(1, 1), unit(1, 0) - unit(0, 1)]),
+            SsmKind::Affine => put(&[unit(0, 2), unit(1, 2), unit(0, 0), unit(0, 1), unit(1, 0), unit(1, 1)]),
             SsmKind::Homography => {
-                vec![unit(0, 0), unit(0, 1), unit(0, 2), unit(1, 0), unit(1, 1), unit(1, 2), unit(2, 0), unit(2, 1)]
+                put(&[unit(0, 0), unit(0, 1), unit(0, 2), unit(1, 0), unit(1, 1), unit(1, 2), unit(2, 0), unit(2, 1)])
             }
-            SsmKind::Ist => vec![unit(0, 2), unit(1, 2), unit(0, 0) + unit(1, 1)],
-            SsmKind::Ast => vec![unit(0, 2), unit(1, 2), unit(0, 0), unit(1, 1)],
+            SsmKind::Ist => put(&[unit(0, 2), unit(1, 2), unit(0, 0) + unit(1, 1)]),
+            SsmKind::Ast => put(&[unit(0, 2), unit(1, 2), unit(0, 0), unit(1, 1)]),
             SsmKind::Sl3 | SsmKind::Cbh => unreachable!("not an explicit SSM"),
-        };
-        j[..cols.len()].copy_from_slice(&cols);
+        }
         j
     }
 

@@ -1,0 +1,315 @@
+//! The search methods that differentiate the current patch (thesis §4.1.1-4.1.3; Algs. 2-5):
+//! FALK (Eq. 4.4, additive), IALK (Eq. 4.8-4.9, additive), FCLK (Eq. 4.5-4.6, compositional)
+//! and ESM (Eq. 4.10, 4.18, compositional), with the default Hessians of spec §3.4: the current
+//! self Hessian for FALK, IALK and FCLK, the sum of the initial and current self Hessians for
+//! ESM.
+//!
+//! Each iteration, per tracker block (every step a batched kernel):
+//! ```text
+//! x   = h⁻¹(T_s h(n))                         warp the grid (T_s = N⁻¹ W N B_0)
+//! I_t = I_t(x), mask                           bilinear
+//! ∇   = ∇I_t(x)                                FALK, FCLK, ESM: sampled image gradient
+//!     = ∇_u I_0 (∂w/∂u)⁻¹                      IALK: the template's, through the warp (Eq. 4.9)
+//! sdt_j = ∇ · ∂h⁻¹(T h(n))/∂p_j                one plane per parameter, T and ∂T/∂p_j per SM:
+//!     FCLK, ESM: T = N⁻¹ W B,  ∂T/∂p_j = N⁻¹ W ∂G/∂p_j(0) B   (B = N B_0)
+//!     FALK:      T = N⁻¹ G(p) B, ∂T/∂p_j = N⁻¹ ∂G/∂p_j(p) B
+//!     IALK:      T = G(p) B,   ∂T/∂p_j = ∂G/∂p_j(p) B        (template-frame units)
+//! Ĵᵀ  = sdtᵀ ∂f/∂I_t                           ESM: − sdᵀ ∂f/∂I_0 (difference of Jacobians)
+//! −Ĥ  = −H_self(I_t, sdt)                      ESM: + the template's −H_self(I_0, sd)
+//! ```
+//! The step `Δp = (−Ĥ)⁻¹ Ĵᵀ` (damped with LM) is applied by the batch: `p ← p + Δp` for FALK
+//! and IALK, `W ← W G(Δp)` for FCLK and ESM.
+use glam::DMat3;
+use regtrack_kernels::{
+    projective::{inverse_warp_gradient, sd_projective},
+    reduce::jtr,
+    sample::{sample_bilinear, sample_gradient},
+    stats::patch_stats,
+    warp::warp_projective,
+    Accum, ImageView,
+};
+
+use super::gradient::{pixel_gradient, Role};
+use super::iclk::{neg_self_hessian, TemplateStats};
+use crate::am::{Am, AmKind};
+use crate::batch::layout::{Lanes, Layout, AUX_LANES};
+use crate::batch::Failure;
+use crate::config::SmKind;
+use crate::geometry::{mat3_to_rows_f32, mat3_to_rows_f32_unscaled, MAX_PARAMS};
+use crate::grid::SamplingGrid;
+use crate::ssm::MAX_DOF;
+
+/// The matrices the current pixel Jacobian is built from (module docs).
+pub(crate) struct ForwardWarp {
+    /// Grid → the coordinates the gradient is expressed in: `T`.
+    pub t: DMat3,
+    /// `∂T/∂p_j`.
+    pub dt: [DMat3; MAX_DOF],
+    /// IALK: grid → template frame `B` and the warp `G(p)`.
+    pub ialk: Option<(DMat3, DMat3)>,
+}
+
+/// Evaluates one tracker block for `sm` (FALK, IALK, FCLK or ESM) with the sampling matrix
+/// `m` (grid → image): writes `Ĵᵀ` into `jac`, `−Ĥ` into `hess` and returns `f / W` (0 unless
+/// `want_f`). `grads` are the frame's gradient planes per channel.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn evaluate(
+    sm: SmKind,
+    lanes: Lanes<'_>,
+    layout: &Layout,
+    grid: &SamplingGrid,
+    imgs: &[ImageView<'_>],
+    grads: &[(ImageView<'_>, ImageView<'_>)],
+    m: &DMat3,
+    fw: &ForwardWarp,
+    hess_template: &[f64],
+    tstats: &TemplateStats,
+    am: &Am,
+    min_valid: usize,
+    want_f: bool,
+    jac: &mut [f64],
+    hess: &mut [f64],
+) -> Result<f64, Failure> {
+    let Lanes { xs, ys, it, valid, i0, gy, r, sd, sdt, aux, .. } = lanes;
+    let (np, dof, nc, lane) = (layout.n_pad, layout.dof, layout.channels, layout.lane());
+    warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
+    let mut count = 0;
+    for (c, img) in imgs.iter().enumerate().take(nc) {
+        count += sample_bilinear(&mut it[c * np..(c + 1) * np], &mut valid[c * np..(c + 1) * np], img, xs, ys);
+    }
+    if count < min_valid * nc {
+        return Err(Failure::LeftImage);
+    }
+    let full = count == layout.pixels();
+    let mut lanes_aux = aux.chunks_exact_mut(lane);
+    let mut next = || lanes_aux.next().expect("AUX_LANES lanes");
+    let (ax, ay, gt, wt, tx, ty, inv_c0) = (next(), next(), next(), next(), next(), next(), next());
+    debug_assert_eq!(AUX_LANES, 7);
+    // T and ∂T/∂p_j share one scale: the derivative (P − x R)/Z is not scale invariant.
+    let t = mat3_to_rows_f32_unscaled(&fw.t);
+    let dt: [[f32; 9]; MAX_DOF] = fw.dt.map(|d| mat3_to_rows_f32_unscaled(&d));
+    for c in 0..nc {
+        let seg = c * np..(c + 1) * np;
+        match (sm, fw.ialk) {
+            (SmKind::Ialk, Some((b, g))) => inverse_warp_gradient(
+                &mut ax[seg.clone()],
+                &mut ay[seg.clone()],
+                &tx[seg.clone()],
+                &ty[seg.clone()],
+                grid.xs(),
+                grid.ys(),
+                &mat3_to_rows_f32(&b),
+                &mat3_to_rows_f32(&g),
+                &valid[seg.clone()],
+            ),
+            _ => sample_gradient(&mut ax[seg.clone()], &mut ay[seg.clone()], &grads[c].0, &grads[c].1, xs, ys),
+        }
+        for (j, dtj) in dt.iter().enumerate().take(dof) {
+            let plane = &mut sdt[j * lane + c * np..j * lane + (c + 1) * np];
+            sd_projective(
+                plane,
+                &ax[seg.clone()],
+                &ay[seg.clone()],
+                grid.xs(),
+                grid.ys(),
+                &t,
+                dtj,
+                &valid[seg.clone()],
+            );
+        }
+    }
+    let f = pixel_gradient(am, Role::Current, gt, r, it, i0, valid, inv_c0, want_f)?;
+    jtr(&mut jac[..dof], sdt, gt, Accum::Replace);
+    // The current self Hessian: the AM's self Hessian at (I_t, I_t) with the current pixel
+    // Jacobian; the pixel-wise models' weights from I_t.
+    let st = patch_stats(it, valid);
+    let stats_t = TemplateStats { mean: st.mean, norm: (st.variance * st.weight).sqrt() };
+    match am.kind {
+        AmKind::Spss => {
+            for k in 0..lane {
+                let v = it[k] as f64;
+                wt[k] = valid[k] * (2.0 / (2.0 * v * v + am.params.c1)) as f32;
+            }
+        }
+        AmKind::Riu => {
+            for k in 0..lane {
+                let v = it[k] as f64 + am.params.riu_c;
+                if valid[k] > 0.0 && v <= 0.0 {
+                    return Err(Failure::Flat);
+                }
+                wt[k] = if valid[k] > 0.0 { (1.0 / v) as f32 } else { 0.0 };
+            }
+        }
+        _ => {}
+    }
+    if matches!(am.kind, AmKind::Ncc | AmKind::Zncc)
+        && (stats_t.norm.is_nan() || stats_t.norm <= 1e-6 * (1.0 + stats_t.mean.abs()))
+    {
+        return Err(Failure::Flat);
+    }
+    let h = &mut hess[..dof * dof];
+    neg_self_hessian(h, am, sdt, it, valid, wt, r, dof, &stats_t);
+    if sm == SmKind::Esm {
+        // Ĵ_esm = Ĵ_fc − Ĵ_ic (Eq. 4.10), −Ĥ_esm = −Ĥ_fc − Ĥ_ic (Eq. 4.18).
+        pixel_gradient(am, Role::Template, gt, r, i0, it, valid, inv_c0, false)?;
+        let mut jic = [0.0f64; MAX_PARAMS];
+        jtr(&mut jic[..dof], sd, gt, Accum::Replace);
+        jac[..dof].iter_mut().zip(&jic).for_each(|(a, b)| *a -= b);
+        let mut h0 = [0.0f64; MAX_PARAMS * MAX_PARAMS];
+        if full {
+            h0[..dof * dof].copy_from_slice(&hess_template[..dof * dof]);
+        } else {
+            let s0 = patch_stats(i0, valid);
+            let t0 = TemplateStats { mean: s0.mean, norm: (s0.variance * s0.weight).sqrt() };
+            let t0 = if matches!(am.kind, AmKind::Ssd | AmKind::Spss | AmKind::Riu) { *tstats } else { t0 };
+            neg_self_hessian(&mut h0[..dof * dof], am, sd, i0, valid, gy, r, dof, &t0);
+        }
+        h.iter_mut().zip(&h0).for_each(|(a, b)| *a += b);
+    }
+    if jac[..dof].iter().all(|v| v.is_finite()) && h.iter().all(|v| v.is_finite()) && f.is_finite() {
+        Ok(f)
+    } else {
+        Err(Failure::NonFinite)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::iclk::test_support::{smooth_frame, template, Template};
+    use super::*;
+    use crate::geometry::{mat3_from_rows, Quad};
+    use crate::image::Frame;
+    use crate::ssm::{Ssm, SsmKind};
+    use regtrack_kernels::sample::sample_bilinear_scalar;
+    use regtrack_kernels::warp::warp_projective_scalar;
+
+    /// `f(I_0, I_t(x))` in f64 for the grid warped by `m` (grid → image).
+    fn f_at(am: &Am, frame: &Frame, grid: &SamplingGrid, i0: &[f64], m: &DMat3) -> f64 {
+        let np = grid.padded_len();
+        let (mut xs, mut ys, mut v, mut mask) = (vec![0.0; np], vec![0.0; np], vec![0.0; np], vec![0.0; np]);
+        warp_projective_scalar(&mut xs, &mut ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
+        sample_bilinear_scalar(&mut v, &mut mask, &frame.image().view(), &xs, &ys);
+        let it: Vec<f64> = v[..grid.len()].iter().map(|&x| x as f64).collect();
+        am.similarity(i0, &it).unwrap()
+    }
+
+    /// Spec §10: FALK's Jacobian against `f(I_0, I_t(w(p̂ + h e_j)))`, FCLK's against
+    /// `f(I_0, I_t(w(p̂ ∘ h e_j)))`, at a state 1-2 px away from alignment, for SSD and NCC
+    /// and the translation, affine and homography SSMs (2 % of the gradient's norm). IALK and
+    /// ESM are checked near alignment (a tenth of that state), where their approximations
+    /// hold: IALK against FALK's differences, ESM's difference of Jacobians against twice
+    /// FCLK's (`Ĵ_ic ≈ −Ĵ_fc`), to 10 %. (At alignment itself the gradient vanishes, and central
+    /// differences of bilinearly sampled patches measure only the kinks of the interpolation.)
+    #[test]
+    fn jacobians_match_central_differences() {
+        let frame = smooth_frame();
+        let grid = SamplingGrid::new(30, 25).unwrap();
+        let quad = Quad::from_rect(45.0, 40.0, 60.0, 50.0);
+        let grads = [0; 3].map(|_| {
+            let (gx, gy) = frame.gradients_of(0);
+            (gx.view(), gy.view())
+        });
+        for kind in [SsmKind::Translation, SsmKind::Affine, SsmKind::Homography] {
+            for amk in [AmKind::Ssd, AmKind::Ncc] {
+                let am = Am::new(amk);
+                let Template { layout, mut block, chol, stats, b0, norm, ssm } =
+                    template(&frame, &grid, &quad, kind, &am, None);
+                let i0: Vec<f64> = layout.split(&mut block).i0[..layout.n].iter().map(|&v| v as f64).collect();
+                let b = norm * b0;
+                let n_inv = norm.inverse();
+                let dof = ssm.dof();
+                // p̂: a small generic state of this SSM.
+                let target = mat3_from_rows([1.01, 0.02, 0.03, -0.015, 0.99, -0.02, 0.002, -0.001, 1.0]);
+                let p_hat: Vec<f64> = fit(&ssm, &target);
+                let w = ssm.matrix(&p_hat).unwrap();
+                let near: Vec<f64> = p_hat.iter().zip(&ssm.identity()).map(|(a, i)| i + 0.1 * (a - i)).collect();
+                let w_near = ssm.matrix(&near).unwrap();
+                for (sm, at_alignment) in
+                    [(SmKind::Falk, false), (SmKind::Fclk, false), (SmKind::Ialk, true), (SmKind::Esm, true)]
+                {
+                    let (w, p) = if at_alignment { (w_near, near.clone()) } else { (w, p_hat.clone()) };
+                    let dg = match sm {
+                        SmKind::Falk | SmKind::Ialk => ssm.matrix_jacobian(&p).unwrap(),
+                        _ => ssm.matrix_jacobian(&ssm.identity()[..dof]).unwrap(),
+                    };
+                    let mut dt = [DMat3::ZERO; MAX_DOF];
+                    let fw = match sm {
+                        SmKind::Ialk => {
+                            (0..dof).for_each(|j| dt[j] = dg[j] * b);
+                            ForwardWarp { t: w * b, dt, ialk: Some((b, w)) }
+                        }
+                        SmKind::Falk => {
+                            (0..dof).for_each(|j| dt[j] = n_inv * dg[j] * b);
+                            ForwardWarp { t: n_inv * w * b, dt, ialk: None }
+                        }
+                        _ => {
+                            (0..dof).for_each(|j| dt[j] = n_inv * w * dg[j] * b);
+                            ForwardWarp { t: n_inv * w * b, dt, ialk: None }
+                        }
+                    };
+                    let m = n_inv * w * b;
+                    let (mut jac, mut hess) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS * MAX_PARAMS]);
+                    evaluate(
+                        sm,
+                        layout.split(&mut block),
+                        &layout,
+                        &grid,
+                        &[frame.image().view()],
+                        &grads,
+                        &m,
+                        &fw,
+                        &chol,
+                        &stats,
+                        &am,
+                        10,
+                        true,
+                        &mut jac,
+                        &mut hess,
+                    )
+                    .unwrap();
+                    let fd: Vec<f64> = (0..dof)
+                        .map(|j| {
+                            let h = 1e-4;
+                            let moved = |s: f64| -> DMat3 {
+                                let mut q = vec![0.0; dof];
+                                q[j] = s * h;
+                                match sm {
+                                    SmKind::Falk | SmKind::Ialk => {
+                                        let mut pp = p.clone();
+                                        pp[j] += s * h;
+                                        n_inv * ssm.matrix(&pp).unwrap() * b
+                                    }
+                                    _ => n_inv * w * ssm.matrix(&q).unwrap() * b,
+                                }
+                            };
+                            let (fp, fm) = (
+                                f_at(&am, &frame, &grid, &i0, &moved(1.0)),
+                                f_at(&am, &frame, &grid, &i0, &moved(-1.0)),
+                            );
+                            (fp - fm) / (2.0 * h)
+                        })
+                        .collect();
+                    // ESM's difference of Jacobians is Ĵ_fc − Ĵ_ic ≈ 2 Ĵ_fc at alignment.
+                    let scale = if sm == SmKind::Esm { 2.0 } else { 1.0 };
+                    let norm_fd = fd.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-12);
+                    for j in 0..dof {
+                        // The kernels' Ĵ is per valid pixel for NCC's f; compare directions and size.
+                        let an = jac[j] / scale;
+                        let tol = if at_alignment { 0.1 } else { 0.02 };
+                        assert!(
+                            (an - fd[j]).abs() < tol * norm_fd,
+                            "{sm} {kind} {amk} at_alignment={at_alignment} p{j}: analytic {an:.5e} vs fd {:.5e} (|fd| {norm_fd:.3e})",
+                            fd[j]
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// Least-squares SSM parameters closest to the matrix `g` (by the corners).
+    fn fit(ssm: &Ssm, g: &DMat3) -> Vec<f64> {
+        let q = Quad(ssm.corners_ref().0.map(|c| crate::geometry::project(g, c)));
+        ssm.params_from_corners(&q).unwrap()[..ssm.dof()].to_vec()
+    }
+}

@@ -1,0 +1,104 @@
+//! `∂f/∂I` of the pixel-wise appearance models with respect to either argument, through the
+//! batched kernels (thesis §5.1-5.2; spec `appearance-models.md` §1-§9), for the search methods
+//! that differentiate with respect to the current patch (FALK, IALK, FCLK: Eq. 4.4-4.8) and
+//! for ESM's difference of Jacobians (Eq. 4.10).
+//!
+//! `x` is the patch the derivative is taken with respect to, `y` the other one. SSD, NCC,
+//! ZNCC, SSIM and SPSS are symmetric, so one formula serves both roles; RIU is not, and is told
+//! which role `x` plays. All outputs are masked by `valid`.
+use regtrack_kernels::{
+    lincomb::{lincomb, mul_in_place},
+    pixelwise::spss_grad,
+    reduce::dot,
+    stats::patch_stats,
+};
+
+use crate::am::{Am, AmKind};
+use crate::batch::Failure;
+
+/// Which argument of `f(I_0, I_t)` the derivative is taken with respect to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Role {
+    /// `∂f/∂I_0`.
+    Template,
+    /// `∂f/∂I_t`.
+    Current,
+}
+
+/// Writes `∂f/∂x` into `out` and returns `f / W` (the similarity per valid pixel, `W` the
+/// valid count) when `want_f`, else 0. `scratch` is a free lane; `inv_c0` holds
+/// `1/(I_0 + C)` (RIU only; any lane otherwise).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn pixel_gradient(
+    am: &Am,
+    role: Role,
+    out: &mut [f32],
+    scratch: &mut [f32],
+    x: &[f32],
+    y: &[f32],
+    valid: &[f32],
+    inv_c0: &[f32],
+    want_f: bool,
+) -> Result<f64, Failure> {
+    match am.kind {
+        AmKind::Ssd => {
+            // f = −½‖x − y‖², ∂f/∂x = y − x.
+            lincomb(out, -1.0, x, 1.0, y, 0.0, valid);
+            let w: f64 = patch_stats(valid, valid).weight;
+            Ok(if want_f { -0.5 * dot(out, out) / w } else { 0.0 })
+        }
+        AmKind::Ncc | AmKind::Zncc => {
+            let (sx, sy) = (patch_stats(x, valid), patch_stats(y, valid));
+            let (bx, by) = ((sx.variance * sx.weight).sqrt(), (sy.variance * sy.weight).sqrt());
+            if !(bx > 1e-6 * (1.0 + sx.mean.abs()) && by > 1e-6 * (1.0 + sy.mean.abs())) {
+                return Err(Failure::Flat);
+            }
+            // ȳ into scratch; f = x̄·ȳ / (|x̄| |ȳ|); ∂f/∂x = ȳ/(|x̄||ȳ|) − f x̄/|x̄|².
+            lincomb(scratch, 0.0, x, 1.0, y, -sy.mean as f32, valid);
+            let f = (dot(scratch, x) - sx.mean * dot(scratch, valid)) / (bx * by);
+            let (ka, kb) = (1.0 / (bx * by), -f / (bx * bx));
+            lincomb(out, ka as f32, scratch, kb as f32, x, (-kb * sx.mean) as f32, valid);
+            Ok(f)
+        }
+        AmKind::Ssim => {
+            let (sx, sy) = (patch_stats(x, valid), patch_stats(y, valid));
+            let w = sx.weight;
+            lincomb(scratch, 0.0, x, 1.0, y, -sy.mean as f32, valid);
+            let cov = (dot(scratch, x) - sx.mean * dot(scratch, valid)) / (w - 1.0);
+            let (mx, my) = (sx.mean, sy.mean);
+            let (vx, vy) = (sx.variance * w / (w - 1.0), sy.variance * w / (w - 1.0));
+            let (c1, c2) = (am.params.c1, am.params.c2);
+            let (a, b) = (2.0 * mx * my + c1, 2.0 * cov + c2);
+            let (c, d) = (mx * mx + my * my + c1, vx + vy + c2);
+            let (f, k) = (a * b / (c * d), 2.0 / (c * d));
+            // ∂f/∂x = k [ (μ_y b − f μ_x d)/W + (a ȳ − f c x̄)/(W−1) ].
+            let k1 = k * (my * b - f * mx * d) / w + k * f * c * mx / (w - 1.0);
+            lincomb(out, (k * a / (w - 1.0)) as f32, scratch, (-k * f * c / (w - 1.0)) as f32, x, k1 as f32, valid);
+            Ok(f)
+        }
+        AmKind::Spss => {
+            let f = spss_grad(out, x, y, am.params.c1 as f32, valid);
+            Ok(f / patch_stats(valid, valid).weight)
+        }
+        AmKind::Riu => {
+            // R = (I_t + C)/(I_0 + C); f = −Var(R)/mean(R); g_R = ∂f/∂R.
+            let it = if role == Role::Current { x } else { y };
+            lincomb(scratch, 1.0, it, 0.0, it, am.params.riu_c as f32, inv_c0);
+            mul_in_place(scratch, valid, 1.0);
+            let st = patch_stats(scratch, valid);
+            let (w, m) = (st.weight, st.mean);
+            if m.is_nan() || m <= 0.0 {
+                return Err(Failure::Flat);
+            }
+            let f = -st.variance / m;
+            lincomb(out, (-2.0 / (w * m)) as f32, scratch, 0.0, scratch, ((2.0 * m - f) / (w * m)) as f32, valid);
+            // ∂f/∂I_t = g_R/(I_0 + C); ∂f/∂I_0 = −g_R R/(I_0 + C).
+            if role == Role::Template {
+                mul_in_place(out, scratch, -1.0);
+            }
+            mul_in_place(out, inv_c0, 1.0);
+            Ok(f)
+        }
+        AmKind::Ngf | AmKind::Sad => unreachable!("rejected when the batch is built"),
+    }
+}

@@ -1,0 +1,282 @@
+//! Pixel Jacobians of projective warps, for the search methods that recompute them every
+//! iteration (thesis §4.1.1: FALK Eq. 4.4, FCLK Eq. 4.5-4.6, IALK Eq. 4.8-4.9).
+//!
+//! Every warp of the engine maps the normalised sampling grid `n` through a 3×3 matrix,
+//! `x(p) = h⁻¹(T(p) · h(n))`. For one parameter `p_j` with `D = ∂T/∂p_j`:
+//!
+//! ```text
+//! (X, Y, Z) = T h(n),   x = X/Z, y = Y/Z,   (P, Q, R) = D h(n)
+//! ∂x/∂p_j = (P − x R, Q − y R) / Z
+//! sd_j    = ∇I · ∂x/∂p_j                       (one steepest-descent plane)
+//! ```
+//!
+//! For IALK the current image's gradient is approximated by the template's through the
+//! inverse of the warp's spatial Jacobian (Eq. 4.9): `∇I_t ≈ ∇I_0 (∂w/∂u)⁻¹`, with
+//! `w(u) = h⁻¹(G h(u))` and `u = h⁻¹(B h(n))`:
+//!
+//! ```text
+//! ∂w/∂u = [[g00 − w_x g20, g01 − w_x g21], [g10 − w_y g20, g11 − w_y g21]] / (G h(u))_z
+//! ```
+//!
+//! Matrices are row-major `[m00, m01, m02, m10, …, m22]`. Points with `mask = 0` (outside the
+//! image, or NaN grid padding) give exactly 0.
+use wide::f32x8;
+
+use crate::LANES;
+
+fn check(n: usize, lens: &[usize], what: &str) {
+    assert!(lens.iter().all(|&l| l == n), "{what}: slice lengths differ");
+}
+
+/// One steepest-descent plane of a projective warp (scalar reference):
+/// `out[k] = mask[k] > 0 ? (gx (P − x R) + gy (Q − y R)) / Z : 0` (module docs).
+///
+/// # Panics
+/// If the slices differ in length.
+#[allow(clippy::too_many_arguments)]
+pub fn sd_projective_scalar(
+    out: &mut [f32],
+    gx: &[f32],
+    gy: &[f32],
+    nx: &[f32],
+    ny: &[f32],
+    t: &[f32; 9],
+    d: &[f32; 9],
+    mask: &[f32],
+) {
+    let n = out.len();
+    check(n, &[gx.len(), gy.len(), nx.len(), ny.len(), mask.len()], "sd_projective");
+    for k in 0..n {
+        if mask[k] <= 0.0 {
+            out[k] = 0.0;
+            continue;
+        }
+        let (u, v) = (nx[k], ny[k]);
+        let z = t[6] * u + t[7] * v + t[8];
+        let x = (t[0] * u + t[1] * v + t[2]) / z;
+        let y = (t[3] * u + t[4] * v + t[5]) / z;
+        let (p, q, r) = (d[0] * u + d[1] * v + d[2], d[3] * u + d[4] * v + d[5], d[6] * u + d[7] * v + d[8]);
+        out[k] = (gx[k] * (p - x * r) + gy[k] * (q - y * r)) / z;
+    }
+}
+
+/// One steepest-descent plane of a projective warp (SIMD); same contract as
+/// [`sd_projective_scalar`].
+#[allow(clippy::too_many_arguments)]
+pub fn sd_projective(
+    out: &mut [f32],
+    gx: &[f32],
+    gy: &[f32],
+    nx: &[f32],
+    ny: &[f32],
+    t: &[f32; 9],
+    d: &[f32; 9],
+    mask: &[f32],
+) {
+    if crate::FORCE_SCALAR {
+        return sd_projective_scalar(out, gx, gy, nx, ny, t, d, mask);
+    }
+    let n = out.len();
+    check(n, &[gx.len(), gy.len(), nx.len(), ny.len(), mask.len()], "sd_projective");
+    let body = n - n % LANES;
+    let (tv, dv) = (t.map(f32x8::splat), d.map(f32x8::splat));
+    for k in (0..body).step_by(LANES) {
+        let l = |s: &[f32]| f32x8::from(&s[k..k + LANES]);
+        let (u, v) = (l(nx), l(ny));
+        let z = tv[6] * u + tv[7] * v + tv[8];
+        let x = (tv[0] * u + tv[1] * v + tv[2]) / z;
+        let y = (tv[3] * u + tv[4] * v + tv[5]) / z;
+        let p = dv[0] * u + dv[1] * v + dv[2];
+        let q = dv[3] * u + dv[4] * v + dv[5];
+        let r = dv[6] * u + dv[7] * v + dv[8];
+        let val = (l(gx) * (p - x * r) + l(gy) * (q - y * r)) / z;
+        let keep = l(mask).simd_gt(f32x8::ZERO);
+        out[k..k + LANES].copy_from_slice(keep.select(val, f32x8::ZERO).as_array());
+    }
+    sd_projective_scalar(&mut out[body..], &gx[body..], &gy[body..], &nx[body..], &ny[body..], t, d, &mask[body..]);
+}
+
+/// IALK's approximate current gradient `∇I_0 (∂w/∂u)⁻¹` (scalar reference; module docs), for
+/// the warp `g` of template-frame points `u = h⁻¹(b h(n))`. Where the spatial Jacobian is
+/// singular, or `mask = 0`, the output is 0.
+///
+/// # Panics
+/// If the slices differ in length.
+#[allow(clippy::too_many_arguments)]
+pub fn inverse_warp_gradient_scalar(
+    out_x: &mut [f32],
+    out_y: &mut [f32],
+    gx: &[f32],
+    gy: &[f32],
+    nx: &[f32],
+    ny: &[f32],
+    b: &[f32; 9],
+    g: &[f32; 9],
+    mask: &[f32],
+) {
+    let n = out_x.len();
+    check(n, &[out_y.len(), gx.len(), gy.len(), nx.len(), ny.len(), mask.len()], "inverse_warp_gradient");
+    for k in 0..n {
+        let (a, c) = (nx[k], ny[k]);
+        let bz = b[6] * a + b[7] * c + b[8];
+        let u = (b[0] * a + b[1] * c + b[2]) / bz;
+        let v = (b[3] * a + b[4] * c + b[5]) / bz;
+        let z = g[6] * u + g[7] * v + g[8];
+        let wx = (g[0] * u + g[1] * v + g[2]) / z;
+        let wy = (g[3] * u + g[4] * v + g[5]) / z;
+        let (a00, a01) = ((g[0] - wx * g[6]) / z, (g[1] - wx * g[7]) / z);
+        let (a10, a11) = ((g[3] - wy * g[6]) / z, (g[4] - wy * g[7]) / z);
+        let det = a00 * a11 - a01 * a10;
+        if mask[k] <= 0.0 || det == 0.0 || !det.is_finite() {
+            out_x[k] = 0.0;
+            out_y[k] = 0.0;
+            continue;
+        }
+        out_x[k] = (gx[k] * a11 - gy[k] * a10) / det;
+        out_y[k] = (gy[k] * a00 - gx[k] * a01) / det;
+    }
+}
+
+/// IALK's approximate current gradient (SIMD); same contract as
+/// [`inverse_warp_gradient_scalar`].
+#[allow(clippy::too_many_arguments)]
+pub fn inverse_warp_gradient(
+    out_x: &mut [f32],
+    out_y: &mut [f32],
+    gx: &[f32],
+    gy: &[f32],
+    nx: &[f32],
+    ny: &[f32],
+    b: &[f32; 9],
+    g: &[f32; 9],
+    mask: &[f32],
+) {
+    if crate::FORCE_SCALAR {
+        return inverse_warp_gradient_scalar(out_x, out_y, gx, gy, nx, ny, b, g, mask);
+    }
+    let n = out_x.len();
+    check(n, &[out_y.len(), gx.len(), gy.len(), nx.len(), ny.len(), mask.len()], "inverse_warp_gradient");
+    let body = n - n % LANES;
+    let (bv, gv) = (b.map(f32x8::splat), g.map(f32x8::splat));
+    for k in (0..body).step_by(LANES) {
+        let l = |s: &[f32]| f32x8::from(&s[k..k + LANES]);
+        let (a, c) = (l(nx), l(ny));
+        let bz = bv[6] * a + bv[7] * c + bv[8];
+        let u = (bv[0] * a + bv[1] * c + bv[2]) / bz;
+        let v = (bv[3] * a + bv[4] * c + bv[5]) / bz;
+        let z = gv[6] * u + gv[7] * v + gv[8];
+        let wx = (gv[0] * u + gv[1] * v + gv[2]) / z;
+        let wy = (gv[3] * u + gv[4] * v + gv[5]) / z;
+        let (a00, a01) = ((gv[0] - wx * gv[6]) / z, (gv[1] - wx * gv[7]) / z);
+        let (a10, a11) = ((gv[3] - wy * gv[6]) / z, (gv[4] - wy * gv[7]) / z);
+        let det = a00 * a11 - a01 * a10;
+        let (x, y) = (l(gx), l(gy));
+        let (ox, oy) = ((x * a11 - y * a10) / det, (y * a00 - x * a01) / det);
+        // NaN (singular or padding) fails `abs < ∞`, as does an infinite quotient.
+        let inf = f32x8::splat(f32::INFINITY);
+        let keep = l(mask).simd_gt(f32x8::ZERO) & inf.simd_gt(det.abs()) & det.abs().simd_gt(f32x8::ZERO);
+        out_x[k..k + LANES].copy_from_slice(keep.select(ox, f32x8::ZERO).as_array());
+        out_y[k..k + LANES].copy_from_slice(keep.select(oy, f32x8::ZERO).as_array());
+    }
+    inverse_warp_gradient_scalar(
+        &mut out_x[body..],
+        &mut out_y[body..],
+        &gx[body..],
+        &gy[body..],
+        &nx[body..],
+        &ny[body..],
+        b,
+        g,
+        &mask[body..],
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::*;
+
+    fn matrix(rng: &mut Rng, perspective: f32) -> [f32; 9] {
+        let mut m = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        for (i, v) in m.iter_mut().enumerate() {
+            let s = if (6..8).contains(&i) { perspective } else { 0.3 };
+            *v += uniform(rng, -s, s);
+        }
+        m
+    }
+
+    /// Masks with zeros, and NaN grid points where the mask is 0 (the engine's padding).
+    fn inputs(rng: &mut Rng, n: usize) -> [Vec<f32>; 5] {
+        let mask: Vec<f32> = (0..n).map(|k| (k % 5 != 3) as u8 as f32).collect();
+        let mut nx = uniform_vec(rng, n, -0.5, 0.5);
+        let ny = uniform_vec(rng, n, -0.5, 0.5);
+        nx.iter_mut().skip(3).step_by(10).for_each(|x| *x = f32::NAN);
+        [uniform_vec(rng, n, -50.0, 50.0), uniform_vec(rng, n, -50.0, 50.0), nx, ny, mask]
+    }
+
+    #[test]
+    fn sd_projective_matches_scalar_reference_and_central_differences() {
+        let mut rng = rng(90);
+        for &n in TEST_LENGTHS {
+            let [gx, gy, nx, ny, mask] = inputs(&mut rng, n);
+            let (t, d) = (matrix(&mut rng, 0.2), matrix(&mut rng, 0.2));
+            let (mut a, mut b) = (vec![9.0; n], vec![9.0; n]);
+            sd_projective(&mut a, &gx, &gy, &nx, &ny, &t, &d, &mask);
+            sd_projective_scalar(&mut b, &gx, &gy, &nx, &ny, &t, &d, &mask);
+            for k in 0..n {
+                assert!((a[k] - b[k]).abs() <= 1e-4 * (b[k].abs() + 1.0), "sd_projective[{k}]: {} vs {}", a[k], b[k]);
+                if mask[k] == 0.0 {
+                    assert_eq!(b[k], 0.0);
+                    continue;
+                }
+                // The derivative of x(e) = h(T + e D) at e = 0, in f64.
+                let h = 1e-4f64;
+                let at = |e: f64| {
+                    let m: Vec<f64> = (0..9).map(|i| t[i] as f64 + e * d[i] as f64).collect();
+                    let (u, v) = (nx[k] as f64, ny[k] as f64);
+                    let z = m[6] * u + m[7] * v + m[8];
+                    ((m[0] * u + m[1] * v + m[2]) / z, (m[3] * u + m[4] * v + m[5]) / z)
+                };
+                let ((xp, yp), (xm, ym)) = (at(h), at(-h));
+                let fd = gx[k] as f64 * (xp - xm) / (2.0 * h) + gy[k] as f64 * (yp - ym) / (2.0 * h);
+                assert!((fd - b[k] as f64).abs() <= 1e-3 * (fd.abs() + 1.0), "fd {fd} vs {}", b[k]);
+            }
+        }
+    }
+
+    #[test]
+    fn inverse_warp_gradient_matches_scalar_reference_and_inverts_the_jacobian() {
+        let mut rng = rng(91);
+        for &n in TEST_LENGTHS {
+            let [gx, gy, nx, ny, mask] = inputs(&mut rng, n);
+            let (b, g) = (matrix(&mut rng, 0.2), matrix(&mut rng, 0.1));
+            let (mut ax, mut ay, mut bx, mut by) = (vec![9.0; n], vec![9.0; n], vec![9.0; n], vec![9.0; n]);
+            inverse_warp_gradient(&mut ax, &mut ay, &gx, &gy, &nx, &ny, &b, &g, &mask);
+            inverse_warp_gradient_scalar(&mut bx, &mut by, &gx, &gy, &nx, &ny, &b, &g, &mask);
+            assert_close_slices(&ax, &bx, 1e-4, "inverse_warp_gradient x");
+            assert_close_slices(&ay, &by, 1e-4, "inverse_warp_gradient y");
+            // (out · ∂w/∂u) = ∇I_0, with ∂w/∂u by central differences in f64.
+            for k in (0..n).filter(|&k| mask[k] > 0.0) {
+                let (p, q) = (nx[k] as f64, ny[k] as f64);
+                let bz = b[6] as f64 * p + b[7] as f64 * q + b[8] as f64;
+                let u = (b[0] as f64 * p + b[1] as f64 * q + b[2] as f64) / bz;
+                let v = (b[3] as f64 * p + b[4] as f64 * q + b[5] as f64) / bz;
+                let w = |u: f64, v: f64| {
+                    let gg: Vec<f64> = g.iter().map(|&x| x as f64).collect();
+                    let z = gg[6] * u + gg[7] * v + gg[8];
+                    ((gg[0] * u + gg[1] * v + gg[2]) / z, (gg[3] * u + gg[4] * v + gg[5]) / z)
+                };
+                let h = 1e-5;
+                let ((xu, yu), (xu2, yu2)) = (w(u + h, v), w(u - h, v));
+                let ((xv, yv), (xv2, yv2)) = (w(u, v + h), w(u, v - h));
+                let j =
+                    [(xu - xu2) / (2.0 * h), (xv - xv2) / (2.0 * h), (yu - yu2) / (2.0 * h), (yv - yv2) / (2.0 * h)];
+                let (ox, oy) = (bx[k] as f64, by[k] as f64);
+                let back = (ox * j[0] + oy * j[2], ox * j[1] + oy * j[3]);
+                let scale = (gx[k].abs() + gy[k].abs()) as f64 + 1.0;
+                assert!((back.0 - gx[k] as f64).abs() < 1e-3 * scale, "x: {} vs {}", back.0, gx[k]);
+                assert!((back.1 - gy[k] as f64).abs() < 1e-3 * scale, "y: {} vs {}", back.1, gy[k]);
+            }
+        }
+    }
+}

@@ -1,0 +1,80 @@
+//! Every gradient-descent search method (FALK, IALK, FCLK, ICLK, ESM), with Gauss-Newton and
+//! with Levenberg-Marquardt steps, recovers synthetic warps of real images (σ = 1-4 px, each
+//! SSM's own kind of motion, every frame starting from the initial box): E_AL < 0.1 px in at
+//! least 95 % of the frames of every σ, on at least 5 of the 7 fixture images (the project's bar,
+//! as for the SSMs). SSD with translation, affine and homography; NCC with FCLK, ICLK and ESM on
+//! homographies (issue 5). Every figure is printed; docs/RESULTS.md records them.
+use rayon::prelude::*;
+use regtrack::synth::{default_box, generate_motion};
+use regtrack::{AmKind, Par, SmKind, SsmKind, Tracker, TrackerConfig};
+use regtrack_e2e::{fixture, frame, reset_error, FIXTURES};
+
+const FRAMES_PER_SIGMA: usize = 12;
+
+fn label(c: &TrackerConfig) -> String {
+    format!("{}{} {} {}", c.sm, if c.lm { "+lm" } else { "" }, c.am, c.ssm)
+}
+
+#[test]
+fn every_search_method_converges_on_synthetic_warps() {
+    let mut configs = Vec::new();
+    for sm in SmKind::ALL {
+        for lm in [false, true] {
+            for ssm in [SsmKind::Translation, SsmKind::Affine, SsmKind::Homography] {
+                configs.push(TrackerConfig { sm, lm, ssm, par: Par::Seq, ..Default::default() });
+            }
+            if matches!(sm, SmKind::Fclk | SmKind::Iclk | SmKind::Esm) {
+                configs.push(TrackerConfig { sm, lm, am: AmKind::Ncc, par: Par::Seq, ..Default::default() });
+            }
+        }
+    }
+    // (config, image) -> the smallest share of frames within 0.1 px over σ = 1-4.
+    let rows: Vec<(String, &str, f64)> = FIXTURES
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(i, name)| {
+            let src = fixture(name);
+            let object = default_box(src.width(), src.height());
+            let f0 = frame(&src);
+            // One set of sequences per motion kind, shared by the search methods.
+            let seqs: Vec<(SsmKind, Vec<_>, Vec<_>)> = [SsmKind::Translation, SsmKind::Affine, SsmKind::Homography]
+                .into_iter()
+                .flat_map(|kind| {
+                    let src = &src;
+                    let object = &object;
+                    (1..=4u64).map(move |sigma| {
+                        let seed = 5000 + 100 * i as u64 + 10 * sigma + kind.dof() as u64;
+                        let s = generate_motion(src, object, kind, sigma as f64, FRAMES_PER_SIGMA + 1, seed).unwrap();
+                        (kind, s.frames.iter().skip(1).map(frame).collect(), s.ground_truth[1..].to_vec())
+                    })
+                })
+                .collect();
+            configs
+                .iter()
+                .map(|cfg| {
+                    let mut t = Tracker::new(cfg.clone()).unwrap();
+                    t.initialize(&f0, &object).unwrap();
+                    let mut min_frac = 1.0f64;
+                    for (_, frames, gt) in seqs.iter().filter(|s| s.0 == cfg.ssm) {
+                        let ok = frames.iter().zip(gt).filter(|(f, g)| reset_error(&mut t, f, g) < 0.1).count();
+                        min_frac = min_frac.min(ok as f64 / frames.len() as f64);
+                    }
+                    (label(cfg), *name, min_frac)
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let mut failures = Vec::new();
+    for cfg in &configs {
+        let l = label(cfg);
+        let mine: Vec<_> = rows.iter().filter(|r| r.0 == l).collect();
+        let line: Vec<String> = mine.iter().map(|r| format!("{:5.1}", 100.0 * r.2)).collect();
+        println!("{l:32} {}", line.join(" "));
+        let passed = mine.iter().filter(|r| r.2 >= 0.95).count();
+        if passed < 5 {
+            failures.push(format!("{l}: {passed} of {} images reach 95%", FIXTURES.len()));
+        }
+    }
+    println!("(columns: {})", FIXTURES.join(", "));
+    assert!(failures.is_empty(), "{failures:?}");
+}
