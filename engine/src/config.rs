@@ -170,11 +170,10 @@ impl TrackerConfig {
                 )));
             }
         }
-        if self.sm.is_forward() && (self.ilm.is_some() || self.am == AmKind::Ngf) {
+        if let (true, Some(ilm)) = (self.sm.is_forward(), self.ilm) {
             return Err(Error::Config(format!(
-                "{} runs with the pixel-wise models without an illumination model so far; {} is implemented for iclk only",
-                self.sm,
-                if self.am == AmKind::Ngf { "ngf".to_string() } else { format!("--ilm {}", self.ilm.unwrap()) }
+                "{} runs without an illumination model so far; --ilm {ilm} is implemented for iclk only",
+                self.sm
             )));
         }
         if let (Some(ilm), true) = (self.ilm, self.rgb) {

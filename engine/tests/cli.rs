@@ -233,6 +233,8 @@ fn search_methods_on_the_command_line() {
             assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "{sm} {extra:?}");
         }
     }
+    let j = track_json(&dir, &seq, &["--sm", "esm", "--am", "ngf", "--lm", "--ngf-eta", "10"]);
+    assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "esm ngf");
     assert_clean_error(&track_output(&dir, &seq, &["--sm", "esm", "--ilm", "gb"]), &["iclk only"]);
 }
 

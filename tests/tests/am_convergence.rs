@@ -4,6 +4,8 @@
 //! Gauss-Newton and with Levenberg-Marquardt steps. Every per-image figure is printed;
 //! docs/RESULTS.md records them.
 //!
+//! IALK + NGF is printed but not asserted: it is the one combination below the bar so far.
+//!
 //! NGF runs with LM only (undamped steps diverge on every image, thesis App. A.1.1) and with
 //! η = 10 instead of the thesis's η = 100: with η = 100 the grid gradients of 8-bit images
 //! (tens of units) are small against η, `f` is then close to an unnormalised gradient
@@ -81,11 +83,14 @@ fn every_differentiable_am_tracks_synthetic_homographies() {
             configs.extend(pixelwise.iter().map(|&am| config(sm, am, lm, 0.0)));
         }
     }
-    configs.push(config(SmKind::Iclk, AmKind::Ngf, true, NGF_ETA));
+    configs.extend(SmKind::ALL.iter().map(|&sm| config(sm, AmKind::Ngf, true, NGF_ETA)));
+    // IALK + NGF does not reach the bar yet (65-88 % on the textured images, issue 4 stays open
+    // for it): printed, not asserted.
+    let open_item = config(SmKind::Ialk, AmKind::Ngf, true, NGF_ETA).0;
     let rows = fractions(&configs);
     print(&rows);
     let mut failures = Vec::new();
-    for (label, _) in &configs {
+    for (label, _) in configs.iter().filter(|c| c.0 != open_item) {
         let passed = rows.iter().filter(|r| &r.0 == label && r.2 >= 0.9).count();
         if passed < 5 {
             failures.push(format!("{label}: {passed} of {} images reach 90%", FIXTURES.len()));

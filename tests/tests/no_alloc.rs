@@ -75,6 +75,7 @@ fn batch_updates_do_not_allocate() {
         check(TrackerConfig { sm, lm: true, am: AmKind::Ncc, ..Default::default() }, &gray);
     }
     check(TrackerConfig { sm: regtrack::SmKind::Esm, am: AmKind::Ssim, rgb: true, ..Default::default() }, &rgb);
+    check(TrackerConfig { sm: regtrack::SmKind::Esm, am: AmKind::Ngf, lm: true, ..Default::default() }, &gray);
     check(TrackerConfig { am: AmKind::Ngf, lm: true, ..Default::default() }, &gray);
     check(TrackerConfig { am: AmKind::Ncc, rgb: true, ..Default::default() }, &rgb);
 }

@@ -21,8 +21,9 @@
 //! and IALK, `W ← W G(Δp)` for FCLK and ESM.
 use glam::DMat3;
 use regtrack_kernels::{
+    grid::{grid_adjoint, grid_gradient, ngf_weights, stencil},
     projective::{inverse_warp_gradient, sd_projective},
-    reduce::jtr,
+    reduce::{jtj, jtr},
     sample::{sample_bilinear, sample_gradient},
     stats::patch_stats,
     warp::warp_projective,
@@ -70,7 +71,7 @@ pub(crate) fn evaluate(
     jac: &mut [f64],
     hess: &mut [f64],
 ) -> Result<f64, Failure> {
-    let Lanes { xs, ys, it, valid, i0, gy, r, sd, sdt, aux, .. } = lanes;
+    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, sdt, aux, .. } = lanes;
     let (np, dof, nc, lane) = (layout.n_pad, layout.dof, layout.channels, layout.lane());
     warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
     let mut count = 0;
@@ -117,6 +118,10 @@ pub(crate) fn evaluate(
                 &valid[seg.clone()],
             );
         }
+    }
+    if am.kind == AmKind::Ngf {
+        let lanes = NgfLanes { xs, ys, it, valid, g0x: gx, g0y: gy, r, sd, sdt, wt, gt };
+        return ngf(sm, lanes, layout, grid, am, full, hess_template, jac, hess);
     }
     let f = pixel_gradient(am, Role::Current, gt, r, it, i0, valid, inv_c0, want_f)?;
     jtr(&mut jac[..dof], sdt, gt, Accum::Replace);
@@ -168,6 +173,87 @@ pub(crate) fn evaluate(
     }
     if jac[..dof].iter().all(|v| v.is_finite()) && h.iter().all(|v| v.is_finite()) && f.is_finite() {
         Ok(f)
+    } else {
+        Err(Failure::NonFinite)
+    }
+}
+
+/// The lanes NGF works on.
+struct NgfLanes<'a> {
+    xs: &'a mut [f32],
+    ys: &'a mut [f32],
+    it: &'a [f32],
+    valid: &'a mut [f32],
+    /// The template's grid gradient `g_0` (written at template time).
+    g0x: &'a [f32],
+    g0y: &'a [f32],
+    r: &'a mut [f32],
+    sd: &'a [f32],
+    sdt: &'a mut [f32],
+    wt: &'a mut [f32],
+    gt: &'a mut [f32],
+}
+
+/// NGF for the forward methods (gray): `∂f/∂I_t = G_xᵀ w_x + G_yᵀ w_y` through the grid
+/// differences (spec §10), and the thesis's Gauss-Newton-like current self Hessian
+/// `−2 (R_t J_t)ᵀ(R_t J_t)` with `R_t = diag(A_x) G_x + diag(A_y) G_y`, `A = g_t η²/n_t⁴`
+/// (Eq. 5.100 at `(I_t, I_t)`); ESM subtracts the template's Jacobian and adds its Hessian.
+#[allow(clippy::too_many_arguments)]
+fn ngf(
+    sm: SmKind,
+    l: NgfLanes<'_>,
+    layout: &Layout,
+    grid: &SamplingGrid,
+    am: &Am,
+    full: bool,
+    hess_template: &[f64],
+    jac: &mut [f64],
+    hess: &mut [f64],
+) -> Result<f64, Failure> {
+    let NgfLanes { xs, ys, it, valid, g0x, g0y, r, sd, sdt, wt, gt } = l;
+    let (n, np, dof) = (layout.n, layout.n_pad, layout.dof);
+    let (rx, ry) = (grid.res_x(), grid.res_y());
+    if !full {
+        // A grid difference is usable only where both of its points are inside the image.
+        for k in 0..n {
+            let [(a, b), (c, d)] = stencil(k, rx, ry);
+            r[k] = valid[k] * valid[a] * valid[b] * valid[c] * valid[d];
+        }
+        valid[..n].copy_from_slice(&r[..n]);
+    }
+    let eta2 = am.params.ngf_eta * am.params.ngf_eta;
+    // g_t into xs, ys (free once the pixel Jacobian is built).
+    grid_gradient(xs, ys, it, rx, ry);
+    let f = ngf_weights(r, wt, xs, ys, g0x, g0y, eta2 as f32, valid);
+    grid_adjoint(gt, r, wt, rx, ry);
+    jtr(&mut jac[..dof], sdt, gt, Accum::Replace);
+    if sm == SmKind::Esm {
+        ngf_weights(r, wt, g0x, g0y, xs, ys, eta2 as f32, valid);
+        grid_adjoint(gt, r, wt, rx, ry);
+        let mut jic = [0.0f64; MAX_PARAMS];
+        jtr(&mut jic[..dof], sd, gt, Accum::Replace);
+        jac[..dof].iter_mut().zip(&jic).for_each(|(a, b)| *a -= b);
+    }
+    // R_t sdt_j, written over sdt_j (its Jᵀ is taken above).
+    for j in 0..dof {
+        let plane = &mut sdt[j * np..(j + 1) * np];
+        grid_gradient(r, wt, plane, rx, ry);
+        for k in 0..np {
+            let (ax, ay) = (xs[k] as f64, ys[k] as f64);
+            let n2 = ax * ax + ay * ay + eta2;
+            let a = eta2 / (n2 * n2);
+            plane[k] = if valid[k] > 0.0 { (a * (ax * r[k] as f64 + ay * wt[k] as f64)) as f32 } else { 0.0 };
+        }
+    }
+    let h = &mut hess[..dof * dof];
+    jtj(h, dof, sdt, valid, Accum::Replace);
+    h.iter_mut().for_each(|v| *v *= 2.0);
+    if sm == SmKind::Esm {
+        h.iter_mut().zip(&hess_template[..dof * dof]).for_each(|(a, b)| *a += b);
+    }
+    let w = valid[..n].iter().map(|&v| v as f64).sum::<f64>();
+    if jac[..dof].iter().all(|v| v.is_finite()) && h.iter().all(|v| v.is_finite()) && f.is_finite() && w > 0.0 {
+        Ok(f / w)
     } else {
         Err(Failure::NonFinite)
     }
