@@ -4,7 +4,8 @@
 //! Gauss-Newton and with Levenberg-Marquardt steps. Every per-image figure is printed;
 //! docs/RESULTS.md records them.
 //!
-//! IALK + NGF is printed but not asserted: it is the one combination below the bar so far.
+//! IALK + NGF is printed but not asserted: the thesis reports that IALK does not work with NGF
+//! (§9.2), and it stays below the bar here too.
 //!
 //! NGF runs with LM only (undamped steps diverge on every image, thesis App. A.1.1) and with
 //! η = 10 instead of the thesis's η = 100: with η = 100 the grid gradients of 8-bit images
@@ -84,8 +85,10 @@ fn every_differentiable_am_tracks_synthetic_homographies() {
         }
     }
     configs.extend(SmKind::ALL.iter().map(|&sm| config(sm, AmKind::Ngf, true, NGF_ETA)));
-    // IALK + NGF does not reach the bar yet (65-88 % on the textured images, issue 4 stays open
-    // for it): printed, not asserted.
+    // IALK + NGF does not reach the bar (65-88 % on the textured images), as the thesis found:
+    // "IALK ... does not work at all with this AM" (§9.2). IALK's approximate pixel Jacobian is
+    // 20 % off NGF's even 0.16 px from alignment (measured in `sm::forward::tests`). Printed, not
+    // asserted.
     let open_item = config(SmKind::Ialk, AmKind::Ngf, true, NGF_ETA).0;
     let rows = fractions(&configs);
     print(&rows);

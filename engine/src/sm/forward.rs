@@ -269,23 +269,28 @@ mod tests {
     use regtrack_kernels::sample::sample_bilinear_scalar;
     use regtrack_kernels::warp::warp_projective_scalar;
 
-    /// `f(I_0, I_t(x))` in f64 for the grid warped by `m` (grid → image).
-    fn f_at(am: &Am, frame: &Frame, grid: &SamplingGrid, i0: &[f64], m: &DMat3) -> f64 {
+    /// The frame sampled (scalar reference) on the grid warped by `m` (grid → image), in f64.
+    fn sample(frame: &Frame, grid: &SamplingGrid, m: &DMat3) -> Vec<f64> {
         let np = grid.padded_len();
         let (mut xs, mut ys, mut v, mut mask) = (vec![0.0; np], vec![0.0; np], vec![0.0; np], vec![0.0; np]);
         warp_projective_scalar(&mut xs, &mut ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
         sample_bilinear_scalar(&mut v, &mut mask, &frame.image().view(), &xs, &ys);
-        let it: Vec<f64> = v[..grid.len()].iter().map(|&x| x as f64).collect();
-        am.similarity(i0, &it).unwrap()
+        v[..grid.len()].iter().map(|&x| x as f64).collect()
+    }
+
+    /// `f(I_0, I_t(x))` in f64 for the grid warped by `m`.
+    fn f_at(am: &Am, frame: &Frame, grid: &SamplingGrid, i0: &[f64], m: &DMat3) -> f64 {
+        am.similarity(i0, &sample(frame, grid, m)).unwrap()
     }
 
     /// Spec §10: FALK's Jacobian against `f(I_0, I_t(w(p̂ + h e_j)))`, FCLK's against
-    /// `f(I_0, I_t(w(p̂ ∘ h e_j)))`, at a state 1-2 px away from alignment, for SSD and NCC
-    /// and the translation, affine and homography SSMs (2 % of the gradient's norm). IALK and
-    /// ESM are checked near alignment (a tenth of that state), where their approximations
-    /// hold: IALK against FALK's differences, ESM's difference of Jacobians against twice
-    /// FCLK's (`Ĵ_ic ≈ −Ĵ_fc`), to 10 %. (At alignment itself the gradient vanishes, and central
-    /// differences of bilinearly sampled patches measure only the kinks of the interpolation.)
+    /// `f(I_0, I_t(w(p̂ ∘ h e_j)))`, at a state 1-2 px away from alignment, for SSD, NCC and
+    /// NGF and the translation, affine and homography SSMs (2 % of the gradient's norm). ESM's
+    /// difference of Jacobians is checked at the same state against the difference of FCLK's
+    /// differences and ICLK's, `f(I_0(w(x_0, h e_j)), I_t(w(p̂)))`. IALK is checked near
+    /// alignment (a tenth of that state), where its approximation holds, against FALK's
+    /// differences, to 10 %. (At alignment itself the gradient vanishes, and central differences
+    /// of bilinearly sampled patches measure only the kinks of the interpolation.)
     #[test]
     fn jacobians_match_central_differences() {
         let frame = smooth_frame();
@@ -296,8 +301,8 @@ mod tests {
             (gx.view(), gy.view())
         });
         for kind in [SsmKind::Translation, SsmKind::Affine, SsmKind::Homography] {
-            for amk in [AmKind::Ssd, AmKind::Ncc] {
-                let am = Am::new(amk);
+            for amk in [AmKind::Ssd, AmKind::Ncc, AmKind::Ngf] {
+                let am = if amk == AmKind::Ngf { Am::with_grid(amk, grid.res_x(), grid.res_y()) } else { Am::new(amk) };
                 let Template { layout, mut block, chol, stats, b0, norm, ssm } =
                     template(&frame, &grid, &quad, kind, &am, None);
                 let i0: Vec<f64> = layout.split(&mut block).i0[..layout.n].iter().map(|&v| v as f64).collect();
@@ -311,8 +316,14 @@ mod tests {
                 let near: Vec<f64> = p_hat.iter().zip(&ssm.identity()).map(|(a, i)| i + 0.1 * (a - i)).collect();
                 let w_near = ssm.matrix(&near).unwrap();
                 for (sm, at_alignment) in
-                    [(SmKind::Falk, false), (SmKind::Fclk, false), (SmKind::Ialk, true), (SmKind::Esm, true)]
+                    [(SmKind::Falk, false), (SmKind::Fclk, false), (SmKind::Ialk, true), (SmKind::Esm, false)]
                 {
+                    if (sm, amk) == (SmKind::Ialk, AmKind::Ngf) {
+                        // IALK's pixel Jacobian is not accurate enough for NGF's grid differences
+                        // even near alignment (measured: 20 % off at 0.16 px; the thesis finds that
+                        // IALK "does not work at all" with NGF, §9.2). Not claimed, so not tested.
+                        continue;
+                    }
                     let (w, p) = if at_alignment { (w_near, near.clone()) } else { (w, p_hat.clone()) };
                     let dg = match sm {
                         SmKind::Falk | SmKind::Ialk => ssm.matrix_jacobian(&p).unwrap(),
@@ -372,16 +383,35 @@ mod tests {
                                 f_at(&am, &frame, &grid, &i0, &moved(1.0)),
                                 f_at(&am, &frame, &grid, &i0, &moved(-1.0)),
                             );
-                            (fp - fm) / (2.0 * h)
+                            let fd_fc = (fp - fm) / (2.0 * h);
+                            if sm != SmKind::Esm {
+                                return fd_fc;
+                            }
+                            // ESM: Ĵ_fc − Ĵ_ic, Ĵ_ic by moving the template instead:
+                            // f(I_0(w(x_0, h e_j)), I_t(w(p̂))).
+                            let it = sample(&frame, &grid, &m);
+                            let moved_template = |s: f64| {
+                                let mut q = vec![0.0; dof];
+                                q[j] = s * h;
+                                let t = sample(&frame, &grid, &(n_inv * ssm.matrix(&q).unwrap() * b));
+                                am.similarity(&t, &it).unwrap()
+                            };
+                            fd_fc - (moved_template(1.0) - moved_template(-1.0)) / (2.0 * h)
                         })
                         .collect();
-                    // ESM's difference of Jacobians is Ĵ_fc − Ĵ_ic ≈ 2 Ĵ_fc at alignment.
-                    let scale = if sm == SmKind::Esm { 2.0 } else { 1.0 };
                     let norm_fd = fd.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-12);
+                    let worst = (0..dof).map(|j| (jac[j] - fd[j]).abs() / norm_fd).fold(0.0, f64::max);
+                    println!("{sm} {kind} {amk}: worst error {:.2} % of |fd|", 100.0 * worst);
                     for j in 0..dof {
-                        // The kernels' Ĵ is per valid pixel for NCC's f; compare directions and size.
-                        let an = jac[j] / scale;
-                        let tol = if at_alignment { 0.1 } else { 0.02 };
+                        let an = jac[j];
+                        // NGF differentiates grid differences of the steepest-descent images, which
+                        // amplify the error of the central-difference image gradients (about 1 %,
+                        // `iclk::tests`): 5 % for it.
+                        let tol = match (at_alignment, amk) {
+                            (true, _) => 0.1,
+                            (false, AmKind::Ngf) => 0.05,
+                            (false, _) => 0.02,
+                        };
                         assert!(
                             (an - fd[j]).abs() < tol * norm_fd,
                             "{sm} {kind} {amk} at_alignment={at_alignment} p{j}: analytic {an:.5e} vs fd {:.5e} (|fd| {norm_fd:.3e})",
