@@ -25,6 +25,7 @@ pub mod grid;
 pub mod image;
 pub mod io;
 pub mod metrics;
+pub mod points;
 pub mod rng;
 pub(crate) mod sm;
 pub mod ssm;

@@ -32,6 +32,7 @@ pub mod sample;
 pub mod sd;
 pub mod stats;
 pub mod warp;
+pub mod window;
 
 #[cfg(test)]
 pub(crate) mod testutil;

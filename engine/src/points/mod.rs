@@ -1,0 +1,503 @@
+//! Pyramidal point tracking (the `klt` preset): many small translation-only trackers, the SLAM /
+//! VIO front-end use of the engine. Each point is an ICLK tracker with the translation SSM and
+//! SSD on a square window (thesis §4.1.1 Eq. 4.7 and §6 translation; §7.1 pyramidal tracking),
+//! run coarse to fine over a Gaussian pyramid that is built once per frame and shared by every
+//! point. Per level and point:
+//!
+//! ```text
+//! T, ∇T  = template window of the previous frame around p/2^l (and its central differences)
+//! H      = Σ ∇Tᵀ∇T                           (2×2, once per level: ICLK's constant Hessian)
+//! repeat: r = I(x + d) − T(x)                 (one window sample: shared bilinear weights, row loads)
+//!         Δ = H⁻¹ Σ ∇Tᵀ r,  d ← d − Δ          (inverse compositional update of a translation)
+//! until |Δ| < ε or max_iters;  d ← 2d for the next finer level
+//! ```
+//!
+//! An optional forward-backward check (thesis App. A.2.3.5, after median flow) tracks each point
+//! back from the new frame and flags it when the round trip misses the start by more than a
+//! threshold.
+mod detect;
+
+pub use detect::shi_tomasi;
+
+use glam::DVec2;
+use rayon::prelude::*;
+use regtrack_kernels::window::{sample_window, window_correlations, window_jtr, window_template};
+use regtrack_kernels::LANES;
+
+use crate::config::Par;
+use crate::error::{Error, Result};
+use crate::image::Plane;
+
+/// Configuration of the point tracker; the defaults are the `klt` preset.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KltConfig {
+    /// Window side in pixels (odd; default 21).
+    pub window: usize,
+    /// Pyramid levels, the full image included (default 4).
+    pub levels: usize,
+    /// Iterations per level (default 30).
+    pub max_iters: u32,
+    /// Stop a level when the step is shorter than this, in pixels of that level (default 0.01).
+    pub epsilon: f64,
+    /// A window whose structure tensor has a smaller eigenvalue than this, per pixel and in
+    /// squared 8-bit intensity units, cannot be tracked (default 1e-2).
+    pub min_eigen: f64,
+    /// Forward-backward check: flag a point whose round trip misses by more than this many
+    /// pixels (default: off).
+    pub fb_threshold: Option<f64>,
+    /// Threading (default: rayon).
+    pub par: Par,
+}
+
+impl Default for KltConfig {
+    fn default() -> Self {
+        Self {
+            window: 21,
+            levels: 4,
+            max_iters: 30,
+            epsilon: 0.01,
+            min_eigen: 1e-2,
+            fb_threshold: None,
+            par: Par::Rayon,
+        }
+    }
+}
+
+impl KltConfig {
+    /// Checks ranges.
+    pub fn validate(&self) -> Result<()> {
+        if self.window < 3 || self.window.is_multiple_of(2) || self.window > 255 {
+            return Err(Error::Config(format!("window = {}: must be odd, 3..=255", self.window)));
+        }
+        if !(1..=12).contains(&self.levels) {
+            return Err(Error::Config(format!("levels = {}: must be 1..=12", self.levels)));
+        }
+        if self.max_iters == 0 {
+            return Err(Error::Config("max_iters must be at least 1".into()));
+        }
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        if !(pos(self.epsilon) && self.min_eigen.is_finite() && self.min_eigen >= 0.0) {
+            return Err(Error::Config(format!(
+                "epsilon = {}, min_eigen = {}: must be positive (min_eigen may be 0) and finite",
+                self.epsilon, self.min_eigen
+            )));
+        }
+        if let Some(t) = self.fb_threshold {
+            if !pos(t) {
+                return Err(Error::Config(format!("fb_threshold = {t}: must be a positive number")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A frame's Gaussian pyramid for point tracking: level 0 is the frame, each further level is
+/// the previous one filtered with a 5-tap Gaussian of σ = 1 in both directions and subsampled
+/// by 2 (like OpenCV's `pyrDown`, see `pyr_down`). Every level is stored with a replicated border wide enough
+/// for any window of the configuration, so the trackers' window reads never need bounds checks
+/// (OpenCV's `buildOpticalFlowPyramid` does the same). Build it once per frame; every point of
+/// every tracker shares it.
+#[derive(Clone, Debug, Default)]
+pub struct PointPyramid {
+    /// Padded levels, row-major, `(w + 2 border) × (h + 2 border)` each.
+    levels: Vec<Vec<f32>>,
+    sizes: Vec<(usize, usize)>,
+    border: usize,
+    scratch: Vec<f32>,
+}
+
+impl PointPyramid {
+    /// The pyramid of `frame` for `cfg` (its levels and window); fewer levels when the image gets
+    /// smaller than 2×2.
+    pub fn new(frame: &Plane, cfg: &KltConfig) -> Self {
+        let mut p = Self::default();
+        p.rebuild(frame, cfg);
+        p
+    }
+
+    /// Rebuilds the pyramid for a new frame, reusing its buffers (a video front end keeps two
+    /// pyramids and alternates them).
+    pub fn rebuild(&mut self, frame: &Plane, cfg: &KltConfig) {
+        let border = window_stride(cfg.window) + LANES + 2;
+        self.border = border;
+        self.sizes.clear();
+        self.sizes.push((frame.width(), frame.height()));
+        let want = cfg.levels.max(1);
+        while self.sizes.len() < want {
+            let (w, h) = *self.sizes.last().expect("level 0");
+            let (nw, nh) = (w.div_ceil(2), h.div_ceil(2));
+            if nw < 2 || nh < 2 {
+                break;
+            }
+            self.sizes.push((nw, nh));
+        }
+        self.levels.resize_with(self.sizes.len(), Vec::new);
+        pad_into(&mut self.levels[0], frame.data(), frame.width(), frame.height(), border);
+        for l in 1..self.sizes.len() {
+            let (pw, _) = self.sizes[l - 1];
+            let (nw, nh) = self.sizes[l];
+            let (done, rest) = self.levels.split_at_mut(l);
+            pyr_down(&done[l - 1], pw + 2 * border, border, nw, nh, &mut self.scratch);
+            let down = std::mem::take(&mut self.scratch);
+            pad_into(&mut rest[0], &down[..nw * nh], nw, nh, border);
+            self.scratch = down;
+        }
+    }
+
+    /// Number of levels.
+    pub fn len(&self) -> usize {
+        self.levels.len()
+    }
+
+    /// Whether the pyramid has no level (only a default-constructed one).
+    pub fn is_empty(&self) -> bool {
+        self.levels.is_empty()
+    }
+
+    /// Width and height of level `l` (without the border).
+    pub fn size(&self, l: usize) -> (usize, usize) {
+        self.sizes[l]
+    }
+
+    /// Level `l` with its border, as an image view.
+    fn view(&self, l: usize) -> regtrack_kernels::ImageView<'_> {
+        let (w, h) = self.sizes[l];
+        let b = 2 * self.border;
+        regtrack_kernels::ImageView::new(&self.levels[l], w + b, h + b, w + b)
+    }
+}
+
+/// Row stride of the trackers' window buffers: the side rounded up to the SIMD width.
+fn window_stride(w: usize) -> usize {
+    w.div_ceil(regtrack_kernels::LANES) * regtrack_kernels::LANES
+}
+
+/// `w × h` values with a replicated border of `b` pixels, into `out` (resized).
+fn pad_into(out: &mut Vec<f32>, data: &[f32], w: usize, h: usize, b: usize) {
+    let (pw, ph) = (w + 2 * b, h + 2 * b);
+    out.clear();
+    out.reserve(pw * ph);
+    for y in 0..ph {
+        let row = &data[y.saturating_sub(b).min(h - 1) * w..][..w];
+        out.extend(std::iter::repeat_n(row[0], b));
+        out.extend_from_slice(row);
+        out.extend(std::iter::repeat_n(row[w - 1], b));
+    }
+}
+
+/// Smoothing and subsampling of a padded level (row stride `stride`, border `b ≥ 2`): the
+/// `nw × nh` values `Σ k_i k_j L(2x + i, 2y + j)`, `i, j ∈ −2..=2`, `k` the normalised 5-tap
+/// Gaussian of σ = 1, into `out[..nw * nh]` (`out` is also the scratch of the horizontal pass).
+/// (OpenCV's `pyrDown` kernel `[1 4 6 4 1]/16` smooths slightly less; on the gravel fixture
+/// it let 5 % of the corners near a black image border run away at the coarsest level,
+/// measured in `points::tests`, and σ = 1 did not.)
+fn pyr_down(src: &[f32], stride: usize, b: usize, nw: usize, nh: usize, out: &mut Vec<f32>) {
+    const K: [f32; 5] = [0.054_488_685, 0.244_201_34, 0.402_619_95, 0.244_201_34, 0.054_488_685];
+    // Horizontal pass at the even columns of the rows 2y − 2 ..= 2y + 2, after the output.
+    let rows = 2 * nh + 3;
+    out.clear();
+    out.resize(nw * nh + rows * nw, 0.0);
+    let (dst, tmp) = out.split_at_mut(nw * nh);
+    for r in 0..rows {
+        let row = &src[(r + b - 2) * stride..][..stride];
+        for (x, o) in tmp[r * nw..(r + 1) * nw].iter_mut().enumerate() {
+            let c = 2 * x + b;
+            *o = K[0] * (row[c - 2] + row[c + 2]) + K[1] * (row[c - 1] + row[c + 1]) + K[2] * row[c];
+        }
+    }
+    for y in 0..nh {
+        let t = |j: usize| &tmp[(2 * y + j) * nw..(2 * y + j + 1) * nw];
+        let (t0, t1, t2, t3, t4) = (t(0), t(1), t(2), t(3), t(4));
+        for (x, o) in dst[y * nw..(y + 1) * nw].iter_mut().enumerate() {
+            *o = K[0] * (t0[x] + t4[x]) + K[1] * (t1[x] + t3[x]) + K[2] * t2[x];
+        }
+    }
+}
+
+/// How a point's tracking ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PointStatus {
+    /// Every level converged (step below `epsilon`).
+    Converged,
+    /// Some level used all its iterations; the last estimate is returned.
+    MaxIterations,
+    /// The point left the image.
+    LeftImage,
+    /// The template window is too flat to track (`min_eigen`).
+    Flat,
+    /// The estimate became NaN or infinite.
+    NonFinite,
+    /// Within the finest level the estimate moved by more than half a window: no convergence.
+    Diverged,
+    /// Tracked, but the forward-backward round trip missed by more than the threshold.
+    ForwardBackward,
+}
+
+impl PointStatus {
+    /// Whether the new position is a usable estimate.
+    pub fn is_ok(self) -> bool {
+        matches!(self, PointStatus::Converged | PointStatus::MaxIterations)
+    }
+}
+
+/// The result of tracking one point into the next frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PointResult {
+    /// The new position (the old one when the point failed).
+    pub position: DVec2,
+    /// How it ended.
+    pub status: PointStatus,
+    /// Iterations used over all levels.
+    pub iterations: u32,
+    /// Mean absolute intensity difference over the window at the last level-0 iteration.
+    pub residual: f64,
+    /// Forward-backward error in pixels (NaN when the check is off or the point failed).
+    pub fb_error: f64,
+}
+
+/// Points per unit of parallel work.
+const POINT_CHUNK: usize = 32;
+
+/// Window buffers of one unit of work. Rows have stride `ws` (the window side rounded up to
+/// the SIMD width); the padding lanes of `gx`, `gy` are 0.
+struct Scratch {
+    ws: usize,
+    ext: Vec<f32>,
+    t: Vec<f32>,
+    gx: Vec<f32>,
+    gy: Vec<f32>,
+}
+
+impl Scratch {
+    fn new(w: usize) -> Self {
+        let ws = window_stride(w);
+        Self {
+            ws,
+            ext: vec![0.0; (ws + LANES) * (w + 2)],
+            t: vec![0.0; ws * w],
+            gx: vec![0.0; ws * w],
+            gy: vec![0.0; ws * w],
+        }
+    }
+}
+
+/// Tracks `points` from `prev` into `next`, writing one result per point into `out`. The two
+/// pyramids must have the same number of levels and level sizes.
+pub fn track_points(
+    cfg: &KltConfig,
+    prev: &PointPyramid,
+    next: &PointPyramid,
+    points: &[DVec2],
+    out: &mut [PointResult],
+) -> Result<()> {
+    let mut tracker = PointTracker::new(*cfg)?;
+    tracker.track_into(prev, next, points, None, out)
+}
+
+/// Tracks points from frame to frame with reusable scratch buffers: add and drop points every
+/// frame by passing a different slice; nothing is allocated per point in steady state.
+#[derive(Debug)]
+pub struct PointTracker {
+    cfg: KltConfig,
+    scratch: Vec<ScratchCell>,
+}
+
+/// `Scratch` behind a type that `Debug` can print without its contents.
+struct ScratchCell(Scratch);
+
+impl std::fmt::Debug for ScratchCell {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Scratch")
+    }
+}
+
+impl PointTracker {
+    /// A tracker with configuration `cfg` (checked here).
+    pub fn new(cfg: KltConfig) -> Result<Self> {
+        cfg.validate()?;
+        Ok(Self { cfg, scratch: Vec::new() })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &KltConfig {
+        &self.cfg
+    }
+
+    /// Tracks `points` from `prev` into `next` (`out[i]` for `points[i]`). With `guesses`, the
+    /// search starts from `guesses[i]` instead of `points[i]` (e.g. a motion prior).
+    pub fn track_into(
+        &mut self,
+        prev: &PointPyramid,
+        next: &PointPyramid,
+        points: &[DVec2],
+        guesses: Option<&[DVec2]>,
+        out: &mut [PointResult],
+    ) -> Result<()> {
+        let n = points.len();
+        if out.len() != n || guesses.is_some_and(|g| g.len() != n) {
+            return Err(Error::Config(format!(
+                "{n} points, {} results and {} guesses: the lengths must match",
+                out.len(),
+                guesses.map_or(n, |g| g.len())
+            )));
+        }
+        if prev.sizes != next.sizes
+            || prev.border != next.border
+            || prev.border < window_stride(self.cfg.window) + LANES + 2
+        {
+            return Err(Error::Config(
+                "the two pyramids differ in levels, sizes or border, or were built for a smaller window".into(),
+            ));
+        }
+        let chunks = n.div_ceil(POINT_CHUNK);
+        while self.scratch.len() < chunks {
+            self.scratch.push(ScratchCell(Scratch::new(self.cfg.window)));
+        }
+        let cfg = self.cfg;
+        let run = |(c, (out, sc)): (usize, (&mut [PointResult], &mut ScratchCell))| {
+            let base = c * POINT_CHUNK;
+            for (k, o) in out.iter_mut().enumerate() {
+                let p = points[base + k];
+                let g = guesses.map_or(p, |g| g[base + k]);
+                *o = track_one(&cfg, prev, next, p, g, &mut sc.0);
+                if let (Some(t), true) = (cfg.fb_threshold, o.status.is_ok()) {
+                    // Back from the new position, with no prior.
+                    let back = track_one(&cfg, next, prev, o.position, o.position, &mut sc.0);
+                    o.fb_error = if back.status.is_ok() { back.position.distance(p) } else { f64::INFINITY };
+                    if o.fb_error > t {
+                        o.status = PointStatus::ForwardBackward;
+                    }
+                }
+            }
+        };
+        let scratch = &mut self.scratch[..chunks];
+        match cfg.par {
+            Par::Seq => out.chunks_mut(POINT_CHUNK).zip(scratch.iter_mut()).enumerate().for_each(run),
+            Par::Rayon => out.par_chunks_mut(POINT_CHUNK).zip(scratch.par_iter_mut()).enumerate().for_each(run),
+        }
+        Ok(())
+    }
+}
+
+/// One point, coarse to fine.
+fn track_one(
+    cfg: &KltConfig,
+    prev: &PointPyramid,
+    next: &PointPyramid,
+    p: DVec2,
+    guess: DVec2,
+    s: &mut Scratch,
+) -> PointResult {
+    let fail = |status| PointResult { position: p, status, iterations: 0, residual: f64::NAN, fb_error: f64::NAN };
+    let (w, half) = (cfg.window, (cfg.window / 2) as f64);
+    let (w0, h0) = (prev.sizes[0].0 as f64, prev.sizes[0].1 as f64);
+    let bo = prev.border as f64;
+    if !(p.is_finite() && guess.is_finite()) {
+        return fail(PointStatus::NonFinite);
+    }
+    if !(p.x >= 0.0 && p.y >= 0.0 && p.x <= w0 - 1.0 && p.y <= h0 - 1.0) {
+        return fail(PointStatus::LeftImage);
+    }
+    let nl = prev.levels.len();
+    let mut d = (guess - p) / (1u64 << (nl - 1)) as f64;
+    let (mut iterations, mut all_converged) = (0u32, true);
+    let npx = (w * w) as f64;
+    for l in (0..nl).rev() {
+        let scale = (1u64 << l) as f64;
+        let (pi, ni) = (prev.view(l), next.view(l));
+        let pl = p / scale;
+        // Window top-left in the padded level.
+        let tl = pl - DVec2::splat(half) + DVec2::splat(bo);
+        // Template and its central differences from a window one pixel larger on each side.
+        // The extended window is whole SIMD blocks wide (ws + 8 ≥ ws + 2 columns).
+        let e = s.ws + LANES;
+        sample_window(&mut s.ext, &pi, (tl.x - 1.0) as f32, (tl.y - 1.0) as f32, e, w + 2);
+        let [a, b, c, tgx, tgy] = window_template(&s.ext, e, w, s.ws, &mut s.t, &mut s.gx, &mut s.gy);
+        let min_eig = 0.5 * (a + c - ((a - c) * (a - c) + 4.0 * b * b).sqrt()) / npx;
+        if min_eig.is_nan() || min_eig < cfg.min_eigen || min_eig <= 0.0 {
+            if l == 0 {
+                return fail(PointStatus::Flat);
+            }
+            // A coarse level too blurred to track: keep the estimate for the finer ones.
+            d *= 2.0;
+            all_converged = false;
+            continue;
+        }
+        let det = a * c - b * b;
+        let (lw, lh) = (next.sizes[l].0 as f64, next.sizes[l].1 as f64);
+        let mut converged = false;
+        let d_start = d;
+        // Σ I(x + d) ∇T is linear in the four integer-shifted windows' correlations with ∇T
+        // (`window_correlations`); they are reused while the integer part of the offset stays.
+        let mut cached: Option<((isize, isize), [f64; 8])> = None;
+        for _ in 0..cfg.max_iters {
+            let q = tl + d;
+            let centre = pl + d;
+            // The window may overlap the border (it is sampled with a replicated border); a
+            // point whose window has left a coarse level keeps its estimate for the finer ones,
+            // and only level 0 decides that the point left the image.
+            let m = if l == 0 { 0.0 } else { half };
+            if !(centre.x >= -m && centre.y >= -m && centre.x <= lw - 1.0 + m && centre.y <= lh - 1.0 + m) {
+                if l == 0 {
+                    return fail(PointStatus::LeftImage);
+                }
+                break;
+            }
+            let (fx, fy) = (q.x.floor(), q.y.floor());
+            let key = (fx as isize, fy as isize);
+            let corr = match cached {
+                Some((k, c)) if k == key => c,
+                _ => {
+                    let c = window_correlations(&ni, key.0, key.1, w, w, s.ws, &s.gx, &s.gy);
+                    cached = Some((key, c));
+                    c
+                }
+            };
+            let (ax, ay) = (q.x - fx, q.y - fy);
+            let wts = [(1.0 - ax) * (1.0 - ay), ax * (1.0 - ay), (1.0 - ax) * ay, ax * ay];
+            let bx = (0..4).map(|n| wts[n] * corr[n]).sum::<f64>() - tgx;
+            let by = (0..4).map(|n| wts[n] * corr[4 + n]).sum::<f64>() - tgy;
+            iterations += 1;
+            let step = DVec2::new((c * bx - b * by) / det, (a * by - b * bx) / det);
+            if !step.is_finite() {
+                return fail(PointStatus::NonFinite);
+            }
+            d -= step;
+            // Runaway within a level (typically a window sliding into the replicated border of
+            // a small coarse level): a coarse level's update is dropped, the finest fails.
+            if d.distance(d_start) > half {
+                if l == 0 {
+                    return fail(PointStatus::Diverged);
+                }
+                d = d_start;
+                break;
+            }
+            if step.length() < cfg.epsilon {
+                converged = true;
+                break;
+            }
+        }
+        all_converged &= converged;
+        if l > 0 {
+            d *= 2.0;
+        }
+    }
+    let position = p + d;
+    if !position.is_finite() {
+        return fail(PointStatus::NonFinite);
+    }
+    // The final residual, once, at level 0.
+    let q = p - DVec2::splat(half) + DVec2::splat(bo) + d;
+    let residual = match window_jtr(&next.view(0), q.x as f32, q.y as f32, w, w, s.ws, &s.t, &s.gx, &s.gy) {
+        Some([_, _, abs]) => abs / npx,
+        None => return fail(PointStatus::NonFinite),
+    };
+    if !(position.x >= 0.0 && position.y >= 0.0 && position.x <= w0 - 1.0 && position.y <= h0 - 1.0) {
+        return fail(PointStatus::LeftImage);
+    }
+    let status = if all_converged { PointStatus::Converged } else { PointStatus::MaxIterations };
+    PointResult { position, status, iterations, residual, fb_error: f64::NAN }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,148 @@
+use super::*;
+use crate::geometry::{mat3_from_rows, project};
+use crate::image::load_gray;
+use crate::synth::warp_image;
+
+fn fixture(name: &str) -> Plane {
+    load_gray(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/images").join(name)).unwrap()
+}
+
+/// `warp_image(src, g)` shows at `x` what `src` has at `g⁻¹ x`?  The tests only need the flow
+/// of a point, which this computes from the synthetic frame's own definition.
+fn flow(g: &glam::DMat3, p: DVec2) -> DVec2 {
+    project(g, p)
+}
+
+fn warped_pair(g: [f64; 9]) -> (Plane, Plane, glam::DMat3) {
+    let src = fixture("gravel.png");
+    let g = mat3_from_rows(g);
+    let next = warp_image(&src, &g);
+    (src, next, g)
+}
+
+#[test]
+fn tracks_corners_through_a_known_warp_to_sub_pixel_accuracy() {
+    // A homography with translations of 6-9 px: the coarse levels must carry it.
+    let (a, b, g) = warped_pair([1.01, 0.01, 7.0, -0.008, 0.995, -6.0, 1e-5, -1e-5, 1.0]);
+    let cfg = KltConfig { par: Par::Seq, ..Default::default() };
+    let (pa, pb) = (PointPyramid::new(&a, &cfg), PointPyramid::new(&b, &cfg));
+    let pts = shi_tomasi(&a, 300, 0.01, 7.0, 3).unwrap();
+    assert!(pts.len() > 200, "{} corners", pts.len());
+    let mut out = vec![
+        PointResult {
+            position: DVec2::ZERO,
+            status: PointStatus::Flat,
+            iterations: 0,
+            residual: 0.0,
+            fb_error: 0.0
+        };
+        pts.len()
+    ];
+    track_points(&cfg, &pa, &pb, &pts, &mut out).unwrap();
+    // Points whose window stays inside both frames (the warped frame is black outside the source).
+    let inside = |q: DVec2, img: &Plane| {
+        q.x >= 12.0 && q.y >= 12.0 && q.x <= (img.width() - 13) as f64 && q.y <= (img.height() - 13) as f64
+    };
+    let eligible: Vec<usize> = (0..pts.len()).filter(|&i| inside(pts[i], &a) && inside(flow(&g, pts[i]), &b)).collect();
+    let mut hist = std::collections::BTreeMap::new();
+    eligible.iter().for_each(|&i| *hist.entry(format!("{:?}", out[i].status)).or_insert(0) += 1);
+    let mut errs: Vec<f64> = eligible
+        .iter()
+        .filter(|&&i| out[i].status.is_ok())
+        .map(|&i| out[i].position.distance(flow(&g, pts[i])))
+        .collect();
+    errs.sort_by(f64::total_cmp);
+    let ok = errs.len() as f64 / eligible.len() as f64;
+    let (median, p95) = (errs[errs.len() / 2], errs[errs.len() * 95 / 100]);
+    println!("{} eligible points, statuses {hist:?}, median {median:.4} px, p95 {p95:.4} px", eligible.len());
+    assert!(ok > 0.95, "only {:.1}% tracked", 100.0 * ok);
+    assert!(median < 0.05 && p95 < 0.2, "median {median:.4} px, 95th percentile {p95:.4} px");
+}
+
+#[test]
+fn sequential_and_parallel_agree_and_fb_check_flags_bad_tracks() {
+    let (a, b, _) = warped_pair([1.0, 0.0, 3.3, 0.0, 1.0, -2.1, 0.0, 0.0, 1.0]);
+    let seq = KltConfig { par: Par::Seq, fb_threshold: Some(0.5), ..Default::default() };
+    let par = KltConfig { par: Par::Rayon, ..seq };
+    let (pa, pb) = (
+        PointPyramid::new(&a, &KltConfig { levels: 4, ..Default::default() }),
+        PointPyramid::new(&b, &KltConfig { levels: 4, ..Default::default() }),
+    );
+    let mut pts = shi_tomasi(&a, 500, 0.01, 5.0, 3).unwrap();
+    // A point whose content does not exist in the next frame: the next frame is blank there.
+    let mut b2 = b.clone();
+    let centre = pts[0];
+    let blank = Plane::from_fn(b.width(), b.height(), |x, y| {
+        if (x as f64 - centre.x - 3.3).abs() < 25.0 && (y as f64 - centre.y + 2.1).abs() < 25.0 {
+            128.0
+        } else {
+            b2.at(x, y)
+        }
+    });
+    b2 = blank;
+    let pb2 = PointPyramid::new(&b2, &KltConfig { levels: 4, ..Default::default() });
+    pts.push(DVec2::new(-3.0, 10.0));
+    let blank_result =
+        PointResult { position: DVec2::ZERO, status: PointStatus::Flat, iterations: 0, residual: 0.0, fb_error: 0.0 };
+    let (mut o1, mut o2) = (vec![blank_result; pts.len()], vec![blank_result; pts.len()]);
+    track_points(&seq, &pa, &pb, &pts, &mut o1).unwrap();
+    track_points(&par, &pa, &pb, &pts, &mut o2).unwrap();
+    assert_eq!(
+        o1.iter().map(|r| (r.position, r.status)).collect::<Vec<_>>(),
+        o2.iter().map(|r| (r.position, r.status)).collect::<Vec<_>>()
+    );
+    assert_eq!(o1.last().unwrap().status, PointStatus::LeftImage);
+    let inner =
+        |q: DVec2| q.x >= 15.0 && q.y >= 15.0 && q.x <= (a.width() - 16) as f64 && q.y <= (a.height() - 16) as f64;
+    let eligible: Vec<usize> = (0..pts.len()).filter(|&i| inner(pts[i])).collect();
+    let good = eligible.iter().filter(|&&i| o1[i].status.is_ok()).count();
+    let mut hist = std::collections::BTreeMap::new();
+    eligible.iter().for_each(|&i| *hist.entry(format!("{:?}", o1[i].status)).or_insert(0) += 1);
+    println!("statuses {hist:?}");
+    assert!(good as f64 > 0.95 * eligible.len() as f64, "{good} of {}", eligible.len());
+    assert!(o1.iter().filter(|r| r.status.is_ok()).all(|r| r.fb_error <= 0.5));
+    // The blanked region: the forward-backward check (or the flat-window test) rejects it.
+    let mut o3 = vec![blank_result; pts.len()];
+    track_points(&seq, &pa, &pb2, &pts, &mut o3).unwrap();
+    assert!(!o3[0].status.is_ok(), "blanked point: {:?}", o3[0]);
+}
+
+#[test]
+fn bad_input_is_an_error_or_a_status() {
+    let a = fixture("coins.png");
+    let pa = PointPyramid::new(&a, &KltConfig { levels: 3, ..Default::default() });
+    let pb = PointPyramid::new(&a, &KltConfig { levels: 4, ..Default::default() });
+    let r0 =
+        PointResult { position: DVec2::ZERO, status: PointStatus::Flat, iterations: 0, residual: 0.0, fb_error: 0.0 };
+    let mut out = vec![r0; 1];
+    assert!(track_points(
+        &KltConfig { levels: 3, ..Default::default() },
+        &pa,
+        &pb,
+        &[DVec2::new(50.0, 50.0)],
+        &mut out
+    )
+    .is_err());
+    assert!(track_points(&KltConfig::default(), &pa, &pa, &[DVec2::ZERO; 2], &mut out).is_err());
+    for bad in [
+        KltConfig { window: 20, ..Default::default() },
+        KltConfig { epsilon: f64::NAN, ..Default::default() },
+        KltConfig { fb_threshold: Some(-1.0), ..Default::default() },
+    ] {
+        assert!(bad.validate().is_err(), "{bad:?}");
+    }
+    // A flat image: every point is Flat; NaN points are NonFinite.
+    let flat = PointPyramid::new(&Plane::from_fn(100, 80, |_, _| 50.0), &KltConfig { levels: 3, ..Default::default() });
+    let mut out = vec![r0; 2];
+    track_points(
+        &KltConfig { levels: 3, ..Default::default() },
+        &flat,
+        &flat,
+        &[DVec2::new(50.0, 40.0), DVec2::new(f64::NAN, 1.0)],
+        &mut out,
+    )
+    .unwrap();
+    assert_eq!(out[0].status, PointStatus::Flat);
+    assert_eq!(out[1].status, PointStatus::NonFinite);
+    assert!(shi_tomasi(&a, 10, 2.0, 1.0, 3).is_err());
+}

@@ -1,0 +1,526 @@
+//! Sampling a whole translated window (the translation-only path of the point trackers,
+//! thesis §6 translation SSM; OpenCV's pyramidal Lucas-Kanade uses the same idea).
+//!
+//! Under a pure translation every sample of a `w × h` window shares one fractional offset, so
+//! bilinear interpolation uses one set of four weights and consecutive samples of a row are
+//! consecutive pixels: the SIMD version loads 8 pixels of two rows at a time instead of
+//! gathering 4 taps per sample.
+//!
+//! ```text
+//! out[j*w + i] = (1−fy) ((1−fx) I[y][x+i] + fx I[y][x+i+1]) + fy ((1−fx) I[y+1][x+i] + fx I[y+1][x+i+1])
+//!                with y = ⌊y0⌋ + j, x = ⌊x0⌋, fx = x0 − ⌊x0⌋, fy = y0 − ⌊y0⌋
+//! ```
+//! Taps outside the image take the nearest border pixel (replicated border), so every window
+//! can be sampled; callers decide when a window has left the image.
+use wide::f32x8;
+
+use crate::{ImageView, LANES};
+
+fn setup(out: &[f32], img: &ImageView, x0: f32, y0: f32, w: usize, h: usize) -> Option<(isize, isize, f32, f32)> {
+    assert_eq!(out.len(), w * h, "sample_window: out must hold w*h values");
+    if !(x0.is_finite() && y0.is_finite()) || img.width() == 0 || img.height() == 0 {
+        return None;
+    }
+    // Far outside, the result is the border anyway; keep the integer maths in range.
+    let lim = 1e7f32;
+    let (x0, y0) = (x0.clamp(-lim, lim), y0.clamp(-lim, lim));
+    let (fxl, fyl) = (x0.floor(), y0.floor());
+    Some((fxl as isize, fyl as isize, x0 - fxl, y0 - fyl))
+}
+
+fn tap(img: &ImageView, x: isize, y: isize) -> f32 {
+    let xc = x.clamp(0, img.width() as isize - 1) as usize;
+    let yc = y.clamp(0, img.height() as isize - 1) as usize;
+    img.at(xc, yc)
+}
+
+/// Samples the `w × h` window whose first sample is at `(x0, y0)` into `out` (row-major,
+/// stride `w`), scalar reference. Returns `false` (and leaves `out` untouched) when `x0` or
+/// `y0` is not finite or the image is empty.
+///
+/// # Panics
+/// If `out.len() != w * h`.
+pub fn sample_window_scalar(out: &mut [f32], img: &ImageView, x0: f32, y0: f32, w: usize, h: usize) -> bool {
+    let Some((xi, yi, fx, fy)) = setup(out, img, x0, y0, w, h) else {
+        return false;
+    };
+    for j in 0..h {
+        let y = yi + j as isize;
+        for i in 0..w {
+            let x = xi + i as isize;
+            let top = (1.0 - fx) * tap(img, x, y) + fx * tap(img, x + 1, y);
+            let bottom = (1.0 - fx) * tap(img, x, y + 1) + fx * tap(img, x + 1, y + 1);
+            out[j * w + i] = (1.0 - fy) * top + fy * bottom;
+        }
+    }
+    true
+}
+
+/// Window sampling with row loads (SIMD); same contract as [`sample_window_scalar`]. Windows
+/// whose taps all lie inside the image take the fast path; the others the reference.
+pub fn sample_window(out: &mut [f32], img: &ImageView, x0: f32, y0: f32, w: usize, h: usize) -> bool {
+    if crate::FORCE_SCALAR {
+        return sample_window_scalar(out, img, x0, y0, w, h);
+    }
+    let Some((xi, yi, fx, fy)) = setup(out, img, x0, y0, w, h) else {
+        return false;
+    };
+    let inside =
+        xi >= 0 && yi >= 0 && xi as usize + w < img.width() && yi as usize + h < img.height() && w > 0 && h > 0;
+    if !inside {
+        return sample_window_scalar(out, img, x0, y0, w, h);
+    }
+    let (xi, yi) = (xi as usize, yi as usize);
+    let (data, stride) = (img.data(), img.stride());
+    let (w00, w01, w10, w11) = ((1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy);
+    let body = w - w % LANES;
+    // Column blocks of 8, rows inner: each image row is interpolated horizontally once and
+    // shared by the two output rows it contributes to.
+    let (cx, cy) = (f32x8::splat(1.0 - fx), f32x8::splat(fx));
+    let (ry0, ry1) = (f32x8::splat(1.0 - fy), f32x8::splat(fy));
+    let row = |y: usize, i: usize| {
+        let r = &data[y * stride + xi + i..y * stride + xi + i + LANES + 1];
+        cx * f32x8::from(&r[..LANES]) + cy * f32x8::from(&r[1..LANES + 1])
+    };
+    for i in (0..body).step_by(LANES) {
+        let mut above = row(yi, i);
+        for j in 0..h {
+            let below = row(yi + j + 1, i);
+            let v = ry0 * above + ry1 * below;
+            out[j * w + i..j * w + i + LANES].copy_from_slice(v.as_array());
+            above = below;
+        }
+    }
+    for j in 0..h {
+        let r0 = &data[(yi + j) * stride + xi..(yi + j) * stride + xi + w + 1];
+        let r1 = &data[(yi + j + 1) * stride + xi..(yi + j + 1) * stride + xi + w + 1];
+        for i in body..w {
+            out[j * w + i] = w00 * r0[i] + w01 * r0[i + 1] + w10 * r1[i] + w11 * r1[i + 1];
+        }
+    }
+    true
+}
+
+/// The Gauss-Newton right-hand side of a translated window against a template (scalar
+/// reference): with `r = I(x0 + i, y0 + j) − t[j*ws + i]` over the `w × h` window (bilinear,
+/// replicated border), returns `[Σ r gx, Σ r gy, Σ |r|]`. `t`, `gx`, `gy` have row stride `ws`
+/// (`ws ≥ w`; lanes `w..ws` of each row are ignored). `None` when `x0` or `y0` is not finite.
+///
+/// # Panics
+/// If `ws < w` or a slice is shorter than `ws * h`.
+#[allow(clippy::too_many_arguments)]
+pub fn window_jtr_scalar(
+    img: &ImageView,
+    x0: f32,
+    y0: f32,
+    w: usize,
+    h: usize,
+    ws: usize,
+    t: &[f32],
+    gx: &[f32],
+    gy: &[f32],
+) -> Option<[f64; 3]> {
+    assert!(ws >= w && t.len() >= ws * h && gx.len() >= ws * h && gy.len() >= ws * h, "window_jtr: sizes");
+    let (xi, yi, fx, fy) = setup(&t[..0], img, x0, y0, 0, 0)?;
+    let mut acc = [0.0f64; 3];
+    for j in 0..h {
+        let y = yi + j as isize;
+        for i in 0..w {
+            let x = xi + i as isize;
+            let top = (1.0 - fx) * tap(img, x, y) + fx * tap(img, x + 1, y);
+            let bottom = (1.0 - fx) * tap(img, x, y + 1) + fx * tap(img, x + 1, y + 1);
+            let k = j * ws + i;
+            let r = (1.0 - fy) * top + fy * bottom - t[k];
+            acc[0] += (r * gx[k]) as f64;
+            acc[1] += (r * gy[k]) as f64;
+            acc[2] += r.abs() as f64;
+        }
+    }
+    Some(acc)
+}
+
+/// [`window_jtr_scalar`] with row loads (SIMD), the inner loop of the point trackers: sampling,
+/// residual and both reductions in one pass. Lanes `w..ws` must hold `gx = gy = 0` (they are
+/// masked out of `Σ |r|`); `ws` must be a multiple of 8 for the fast path, which also needs the
+/// rows' 8-lane reads inside the image; other windows take the reference.
+#[allow(clippy::too_many_arguments)]
+pub fn window_jtr(
+    img: &ImageView,
+    x0: f32,
+    y0: f32,
+    w: usize,
+    h: usize,
+    ws: usize,
+    t: &[f32],
+    gx: &[f32],
+    gy: &[f32],
+) -> Option<[f64; 3]> {
+    if crate::FORCE_SCALAR {
+        return window_jtr_scalar(img, x0, y0, w, h, ws, t, gx, gy);
+    }
+    assert!(ws >= w && t.len() >= ws * h && gx.len() >= ws * h && gy.len() >= ws * h, "window_jtr: sizes");
+    let (xi, yi, fx, fy) = setup(&t[..0], img, x0, y0, 0, 0)?;
+    let fast = ws.is_multiple_of(LANES)
+        && xi >= 0
+        && yi >= 0
+        && (xi as usize) + ws < img.width()
+        && (yi as usize) + h < img.height()
+        && h > 0;
+    if !fast {
+        return window_jtr_scalar(img, x0, y0, w, h, ws, t, gx, gy);
+    }
+    let (xi, yi) = (xi as usize, yi as usize);
+    let (data, stride) = (img.data(), img.stride());
+    let (a, b) = (f32x8::splat((1.0 - fx) * (1.0 - fy)), f32x8::splat(fx * (1.0 - fy)));
+    let (c, d) = (f32x8::splat((1.0 - fx) * fy), f32x8::splat(fx * fy));
+    let lane_ids = f32x8::from([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]);
+    let (mut ax, mut ay, mut aa) = (f32x8::ZERO, f32x8::ZERO, f32x8::ZERO);
+    for j in 0..h {
+        let r0 = &data[(yi + j) * stride + xi..(yi + j) * stride + xi + ws + 1];
+        let r1 = &data[(yi + j + 1) * stride + xi..(yi + j + 1) * stride + xi + ws + 1];
+        let o = j * ws;
+        for i in (0..ws).step_by(LANES) {
+            let v = a * f32x8::from(&r0[i..i + LANES])
+                + b * f32x8::from(&r0[i + 1..i + 1 + LANES])
+                + c * f32x8::from(&r1[i..i + LANES])
+                + d * f32x8::from(&r1[i + 1..i + 1 + LANES]);
+            let r = v - f32x8::from(&t[o + i..o + i + LANES]);
+            ax += r * f32x8::from(&gx[o + i..o + i + LANES]);
+            ay += r * f32x8::from(&gy[o + i..o + i + LANES]);
+            // |r| of the lanes inside the window only.
+            let inside = (lane_ids + f32x8::splat(i as f32)).simd_lt(f32x8::splat(w as f32));
+            aa += inside.select(r.abs(), f32x8::ZERO);
+        }
+    }
+    Some([ax.reduce_add() as f64, ay.reduce_add() as f64, aa.reduce_add() as f64])
+}
+
+/// The correlations of a window's four integer-shifted taps with the template gradients
+/// (scalar reference): for the window whose top-left tap is the integer pixel `(xi, yi)`,
+/// returns `[C00x, C10x, C01x, C11x, C00y, C10y, C01y, C11y]` with
+/// `Cabx = Σ_{j,i} I[yi + j + b][xi + i + a] gx[j*ws + i]` (`Caby` likewise with `gy`), taps
+/// outside the image replicated. Bilinear interpolation at `(xi + fx, yi + fy)` is linear in
+/// the taps, so `Σ I(x + d) gx = (1−fx)(1−fy) C00x + fx(1−fy) C10x + (1−fx) fy C01x + fx fy C11x`:
+/// while the integer part of a point's offset does not change, its iterations reuse them.
+///
+/// # Panics
+/// If `ws < w` or `gx`, `gy` are shorter than `ws * h`.
+#[allow(clippy::too_many_arguments)]
+pub fn window_correlations_scalar(
+    img: &ImageView,
+    xi: isize,
+    yi: isize,
+    w: usize,
+    h: usize,
+    ws: usize,
+    gx: &[f32],
+    gy: &[f32],
+) -> [f64; 8] {
+    assert!(ws >= w && gx.len() >= ws * h && gy.len() >= ws * h, "window_correlations: sizes");
+    let mut c = [0.0f64; 8];
+    if img.width() == 0 || img.height() == 0 {
+        return c;
+    }
+    for j in 0..h {
+        for i in 0..w {
+            let (x, y) = (xi + i as isize, yi + j as isize);
+            let k = j * ws + i;
+            let taps = [tap(img, x, y), tap(img, x + 1, y), tap(img, x, y + 1), tap(img, x + 1, y + 1)];
+            for (n, t) in taps.iter().enumerate() {
+                c[n] += (t * gx[k]) as f64;
+                c[4 + n] += (t * gy[k]) as f64;
+            }
+        }
+    }
+    c
+}
+
+/// [`window_correlations_scalar`] with row loads (SIMD): `ws` a multiple of 8, padding lanes of
+/// `gx`, `gy` zero, and the rows' 8-lane reads inside the image; other windows take the
+/// reference.
+#[allow(clippy::too_many_arguments)]
+pub fn window_correlations(
+    img: &ImageView,
+    xi: isize,
+    yi: isize,
+    w: usize,
+    h: usize,
+    ws: usize,
+    gx: &[f32],
+    gy: &[f32],
+) -> [f64; 8] {
+    if crate::FORCE_SCALAR {
+        return window_correlations_scalar(img, xi, yi, w, h, ws, gx, gy);
+    }
+    assert!(ws >= w && gx.len() >= ws * h && gy.len() >= ws * h, "window_correlations: sizes");
+    let fast = ws.is_multiple_of(LANES)
+        && xi >= 0
+        && yi >= 0
+        && (xi as usize) + ws < img.width()
+        && (yi as usize) + h < img.height();
+    if !fast {
+        return window_correlations_scalar(img, xi, yi, w, h, ws, gx, gy);
+    }
+    let (xi, yi) = (xi as usize, yi as usize);
+    let (data, stride) = (img.data(), img.stride());
+    let mut acc = [f32x8::ZERO; 8];
+    for j in 0..h {
+        let r0 = &data[(yi + j) * stride + xi..(yi + j) * stride + xi + ws + 1];
+        let r1 = &data[(yi + j + 1) * stride + xi..(yi + j + 1) * stride + xi + ws + 1];
+        let o = j * ws;
+        for i in (0..ws).step_by(LANES) {
+            let (gxv, gyv) = (f32x8::from(&gx[o + i..o + i + LANES]), f32x8::from(&gy[o + i..o + i + LANES]));
+            let taps = [
+                f32x8::from(&r0[i..i + LANES]),
+                f32x8::from(&r0[i + 1..i + 1 + LANES]),
+                f32x8::from(&r1[i..i + LANES]),
+                f32x8::from(&r1[i + 1..i + 1 + LANES]),
+            ];
+            for (n, t) in taps.iter().enumerate() {
+                acc[n] += *t * gxv;
+                acc[4 + n] += *t * gyv;
+            }
+        }
+    }
+    acc.map(|v| v.reduce_add() as f64)
+}
+
+/// The template side of a point tracker's level (scalar reference): from `ext`, a window one
+/// pixel larger on every side with row stride `e ≥ ws + 2`, writes the `w × w` template `t` and
+/// its central differences `gx`, `gy` (row stride `ws`, padding lanes set to 0) and returns the
+/// structure tensor and the template's correlations with the gradient,
+/// `[Σ gx², Σ gx gy, Σ gy², Σ t gx, Σ t gy]`.
+///
+/// # Panics
+/// If `ws < w`, `e < ws + 2`, `ext.len() < e * (w + 2)` or an output is shorter than `ws * w`.
+pub fn window_template_scalar(
+    ext: &[f32],
+    e: usize,
+    w: usize,
+    ws: usize,
+    t: &mut [f32],
+    gx: &mut [f32],
+    gy: &mut [f32],
+) -> [f64; 5] {
+    assert!(
+        ws >= w
+            && e >= ws + 2
+            && ext.len() >= e * (w + 2)
+            && t.len() >= ws * w
+            && gx.len() >= ws * w
+            && gy.len() >= ws * w,
+        "window_template: sizes"
+    );
+    let mut acc = [0.0f64; 5];
+    for j in 0..w {
+        for i in 0..ws {
+            let k = j * ws + i;
+            if i >= w {
+                (t[k], gx[k], gy[k]) = (0.0, 0.0, 0.0);
+                continue;
+            }
+            t[k] = ext[(j + 1) * e + i + 1];
+            gx[k] = 0.5 * (ext[(j + 1) * e + i + 2] - ext[(j + 1) * e + i]);
+            gy[k] = 0.5 * (ext[(j + 2) * e + i + 1] - ext[j * e + i + 1]);
+            acc[0] += (gx[k] * gx[k]) as f64;
+            acc[1] += (gx[k] * gy[k]) as f64;
+            acc[2] += (gy[k] * gy[k]) as f64;
+            acc[3] += (t[k] * gx[k]) as f64;
+            acc[4] += (t[k] * gy[k]) as f64;
+        }
+    }
+    acc
+}
+
+/// [`window_template_scalar`] in SIMD (`ws` a multiple of 8; otherwise the reference).
+pub fn window_template(
+    ext: &[f32],
+    e: usize,
+    w: usize,
+    ws: usize,
+    t: &mut [f32],
+    gx: &mut [f32],
+    gy: &mut [f32],
+) -> [f64; 5] {
+    if crate::FORCE_SCALAR || !ws.is_multiple_of(LANES) {
+        return window_template_scalar(ext, e, w, ws, t, gx, gy);
+    }
+    assert!(
+        ws >= w
+            && e >= ws + 2
+            && ext.len() >= e * (w + 2)
+            && t.len() >= ws * w
+            && gx.len() >= ws * w
+            && gy.len() >= ws * w,
+        "window_template: sizes"
+    );
+    let lane_ids = f32x8::from([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]);
+    let half = f32x8::splat(0.5);
+    let (mut xx, mut xy, mut yy) = (f32x8::ZERO, f32x8::ZERO, f32x8::ZERO);
+    let (mut tx, mut ty) = (f32x8::ZERO, f32x8::ZERO);
+    for j in 0..w {
+        let (above, row, below) =
+            (&ext[j * e..(j + 1) * e], &ext[(j + 1) * e..(j + 2) * e], &ext[(j + 2) * e..(j + 3) * e]);
+        for i in (0..ws).step_by(LANES) {
+            let l = |s: &[f32], o: usize| f32x8::from(&s[i + o..i + o + LANES]);
+            let (mut tv, mut dx, mut dy) =
+                (l(row, 1), half * (l(row, 2) - l(row, 0)), half * (l(below, 1) - l(above, 1)));
+            // Only the last block of a row reaches past the window.
+            if i + LANES > w {
+                let inside = (lane_ids + f32x8::splat(i as f32)).simd_lt(f32x8::splat(w as f32));
+                (tv, dx, dy) =
+                    (inside.select(tv, f32x8::ZERO), inside.select(dx, f32x8::ZERO), inside.select(dy, f32x8::ZERO));
+            }
+            let k = j * ws + i;
+            t[k..k + LANES].copy_from_slice(tv.as_array());
+            gx[k..k + LANES].copy_from_slice(dx.as_array());
+            gy[k..k + LANES].copy_from_slice(dy.as_array());
+            xx += dx * dx;
+            xy += dx * dy;
+            yy += dy * dy;
+            tx += tv * dx;
+            ty += tv * dy;
+        }
+    }
+    [xx, xy, yy, tx, ty].map(|v| v.reduce_add() as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::*;
+
+    #[test]
+    fn sample_window_matches_scalar_reference_inside_and_across_borders() {
+        let mut rng = rng(100);
+        let (iw, ih) = (37, 29);
+        let data = uniform_vec(&mut rng, iw * ih, 0.0, 255.0);
+        let img = ImageView::new(&data, iw, ih, iw);
+        for &(w, h) in &[(1, 1), (7, 3), (8, 8), (9, 5), (21, 21), (17, 2)] {
+            for _ in 0..40 {
+                let x0 = uniform(&mut rng, -6.0, iw as f32 + 2.0);
+                let y0 = uniform(&mut rng, -6.0, ih as f32 + 2.0);
+                let (mut a, mut b) = (vec![9.0; w * h], vec![9.0; w * h]);
+                assert!(sample_window(&mut a, &img, x0, y0, w, h));
+                assert!(sample_window_scalar(&mut b, &img, x0, y0, w, h));
+                assert_close_slices(&a, &b, 1e-5, "sample_window");
+                // Inside, the reference equals per-sample bilinear interpolation.
+                let (xi, yi) = (x0.floor(), y0.floor());
+                if xi >= 0.0 && yi >= 0.0 && xi as usize + w < iw && yi as usize + h < ih {
+                    let (fx, fy) = (x0 - xi, y0 - yi);
+                    for j in 0..h {
+                        for i in 0..w {
+                            let (x, y) = (xi as usize + i, yi as usize + j);
+                            let at = |x: usize, y: usize| data[y * iw + x];
+                            let v = (1.0 - fy) * ((1.0 - fx) * at(x, y) + fx * at(x + 1, y))
+                                + fy * ((1.0 - fx) * at(x, y + 1) + fx * at(x + 1, y + 1));
+                            assert!((v - b[j * w + i]).abs() < 1e-3, "bilinear ({i},{j}): {v} vs {}", b[j * w + i]);
+                        }
+                    }
+                }
+            }
+        }
+        let mut o = vec![0.0; 4];
+        assert!(!sample_window(&mut o, &img, f32::NAN, 1.0, 2, 2));
+        assert!(!sample_window_scalar(&mut o, &img, 1.0, f32::INFINITY, 2, 2));
+    }
+
+    #[test]
+    fn window_jtr_matches_scalar_reference_inside_and_across_borders() {
+        let mut rng = rng(101);
+        let (iw, ih) = (61, 47);
+        let data = uniform_vec(&mut rng, iw * ih, 0.0, 255.0);
+        let img = ImageView::new(&data, iw, ih, iw);
+        for &(w, h, ws) in &[(21, 21, 24), (7, 5, 8), (8, 3, 8), (21, 9, 21), (3, 3, 8)] {
+            let t = uniform_vec(&mut rng, ws * h, 0.0, 255.0);
+            let mut gx = uniform_vec(&mut rng, ws * h, -30.0, 30.0);
+            let mut gy = uniform_vec(&mut rng, ws * h, -30.0, 30.0);
+            for j in 0..h {
+                for i in w..ws {
+                    gx[j * ws + i] = 0.0;
+                    gy[j * ws + i] = 0.0;
+                }
+            }
+            for _ in 0..40 {
+                let x0 = uniform(&mut rng, -8.0, iw as f32 + 2.0);
+                let y0 = uniform(&mut rng, -8.0, ih as f32 + 2.0);
+                let a = window_jtr(&img, x0, y0, w, h, ws, &t, &gx, &gy).unwrap();
+                let b = window_jtr_scalar(&img, x0, y0, w, h, ws, &t, &gx, &gy).unwrap();
+                let scale = (w * h) as f64 * 255.0 * 30.0;
+                for k in 0..3 {
+                    assert!(
+                        (a[k] - b[k]).abs() < 1e-5 * scale,
+                        "window_jtr[{k}] ({w}x{h} at {x0},{y0}): {} vs {}",
+                        a[k],
+                        b[k]
+                    );
+                }
+                // The reference equals sampling the window, then reducing.
+                let mut win = vec![0.0; w * h];
+                sample_window_scalar(&mut win, &img, x0, y0, w, h);
+                let sx: f64 = (0..h)
+                    .flat_map(|j| (0..w).map(move |i| (j, i)))
+                    .map(|(j, i)| ((win[j * w + i] - t[j * ws + i]) * gx[j * ws + i]) as f64)
+                    .sum();
+                assert!((sx - b[0]).abs() < 1e-5 * scale);
+            }
+        }
+        assert!(window_jtr(&img, f32::NAN, 0.0, 3, 3, 8, &[0.0; 24], &[0.0; 24], &[0.0; 24]).is_none());
+    }
+
+    #[test]
+    fn window_template_matches_scalar_reference() {
+        let mut rng = rng(102);
+        for &(w, ws) in &[(21, 24), (7, 8), (8, 8), (3, 8), (5, 5)] {
+            let e = ws + 2 + (w % 3);
+            let ext = uniform_vec(&mut rng, e * (w + 2), 0.0, 255.0);
+            let (mut t1, mut x1, mut y1) = (vec![9.0; ws * w], vec![9.0; ws * w], vec![9.0; ws * w]);
+            let (mut t2, mut x2, mut y2) = (vec![7.0; ws * w], vec![7.0; ws * w], vec![7.0; ws * w]);
+            let a = window_template(&ext, e, w, ws, &mut t1, &mut x1, &mut y1);
+            let b = window_template_scalar(&ext, e, w, ws, &mut t2, &mut x2, &mut y2);
+            assert_close_slices(&t1, &t2, 1e-6, "t");
+            assert_close_slices(&x1, &x2, 1e-6, "gx");
+            assert_close_slices(&y1, &y2, 1e-6, "gy");
+            for k in 0..5 {
+                let scale = if k < 3 { b[0] + b[2] + 1.0 } else { 255.0 * (b[0] + b[2]).sqrt() * w as f64 + 1.0 };
+                assert!((a[k] - b[k]).abs() < 1e-5 * scale, "tensor[{k}]: {} vs {}", a[k], b[k]);
+            }
+            assert!((0..w).all(|j| (w..ws).all(|i| x2[j * ws + i] == 0.0 && y2[j * ws + i] == 0.0)));
+        }
+    }
+
+    #[test]
+    fn window_correlations_match_scalar_reference_and_bilinear_sampling() {
+        let mut rng = rng(103);
+        let (iw, ih) = (61, 47);
+        let data = uniform_vec(&mut rng, iw * ih, 0.0, 255.0);
+        let img = ImageView::new(&data, iw, ih, iw);
+        for &(w, h, ws) in &[(21, 21, 24), (7, 5, 8), (3, 3, 8), (5, 4, 5)] {
+            let t = vec![0.0f32; ws * h];
+            let mut gx = uniform_vec(&mut rng, ws * h, -30.0, 30.0);
+            let mut gy = uniform_vec(&mut rng, ws * h, -30.0, 30.0);
+            for j in 0..h {
+                for i in w..ws {
+                    gx[j * ws + i] = 0.0;
+                    gy[j * ws + i] = 0.0;
+                }
+            }
+            for _ in 0..40 {
+                let (x0, y0) = (uniform(&mut rng, -8.0, iw as f32 + 2.0), uniform(&mut rng, -8.0, ih as f32 + 2.0));
+                let (xi, yi) = (x0.floor() as isize, y0.floor() as isize);
+                let a = window_correlations(&img, xi, yi, w, h, ws, &gx, &gy);
+                let b = window_correlations_scalar(&img, xi, yi, w, h, ws, &gx, &gy);
+                let scale = (w * h) as f64 * 255.0 * 30.0;
+                for k in 0..8 {
+                    assert!((a[k] - b[k]).abs() < 1e-5 * scale, "C[{k}]: {} vs {}", a[k], b[k]);
+                }
+                // Combined with the bilinear weights they give the sampled window's correlation.
+                let (fx, fy) = ((x0 - xi as f32) as f64, (y0 - yi as f32) as f64);
+                let wts = [(1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy];
+                let sx: f64 = (0..4).map(|n| wts[n] * b[n]).sum();
+                let r = window_jtr_scalar(&img, x0, y0, w, h, ws, &t, &gx, &gy).unwrap();
+                assert!((sx - r[0]).abs() < 1e-4 * scale, "bilinear: {sx} vs {}", r[0]);
+            }
+        }
+    }
+}
