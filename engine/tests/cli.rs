@@ -306,3 +306,52 @@ fn rgb_tracking_on_the_command_line() {
     assert_eq!(j["config"]["rgb"], true);
     assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0);
 }
+
+#[test]
+fn track_points_on_the_command_line() {
+    let dir = temp("points");
+    let seq = synth_seq(&dir, "4");
+    let out = dir.join("tracks.txt");
+    let o = regtrack(
+        &[
+            "track-points",
+            seq.to_str().unwrap(),
+            "--detect",
+            "200",
+            "--fb-threshold",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap();
+    let n = j["points"].as_u64().unwrap();
+    assert!(n >= 150, "{n} corners detected");
+    assert!(j["alive_at_end"].as_u64().unwrap() as f64 > 0.5 * n as f64, "{j}");
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(text.lines().next(), Some("frame point x y status"));
+    assert!(text.lines().count() as u64 > 3 * n, "one line per point and frame while tracked");
+    // The same points from a file.
+    let pts = dir.join("pts.txt");
+    std::fs::write(&pts, "# x y\n120.5 80.25\n200 150\n").unwrap();
+    let o = regtrack(
+        &["track-points", seq.to_str().unwrap(), "--points", pts.to_str().unwrap(), "--out", out.to_str().unwrap()],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // Bad input: clear errors naming the problem.
+    std::fs::write(&pts, "1 2\nfoo 3\n").unwrap();
+    let args =
+        ["track-points", seq.to_str().unwrap(), "--points", pts.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    assert_clean_error(&regtrack(&args, &dir), &["pts.txt", "line 2", "foo 3"]);
+    assert_clean_error(
+        &regtrack(&["track-points", seq.to_str().unwrap(), "--out", out.to_str().unwrap()], &dir),
+        &["--detect"],
+    );
+    let args =
+        ["track-points", seq.to_str().unwrap(), "--detect", "10", "--window", "20", "--out", out.to_str().unwrap()];
+    assert_clean_error(&regtrack(&args, &dir), &["window = 20"]);
+}

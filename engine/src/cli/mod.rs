@@ -4,6 +4,7 @@ mod demo;
 mod run;
 mod synth_cmd;
 mod track;
+mod track_points;
 
 use std::process::ExitCode;
 
@@ -25,6 +26,8 @@ enum Command {
     Track(track::TrackArgs),
     /// Make a synthetic sequence: random homographies of an image (thesis §8.1.1).
     Synth(synth_cmd::SynthArgs),
+    /// Track points through a sequence with the `klt` preset (pyramidal translation ICLK).
+    TrackPoints(track_points::TrackPointsArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -33,6 +36,7 @@ pub fn main() -> ExitCode {
         Command::Demo(a) => demo::run(a),
         Command::Track(a) => track::run(a),
         Command::Synth(a) => synth_cmd::run(a),
+        Command::TrackPoints(a) => track_points::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
