@@ -30,8 +30,10 @@ use crate::sm::{forward, iclk};
 use layout::Layout;
 use slot::SlotState;
 
-/// Trackers per unit of parallel work.
-pub const CHUNK: usize = 4;
+/// Trackers per unit of parallel work. 2 balances the load of two threads better than 4 at 100
+/// trackers (measured with `bench/src/bin/throughput.rs`: 1.83-1.89× against 1.58-1.77× with 4)
+/// and costs nothing at 1000.
+pub const CHUNK: usize = 2;
 
 /// Levenberg-Marquardt damping at the start of every frame (thesis §4.1.2.1, MTF's default).
 pub const LM_DELTA_INIT: f64 = 0.01;
