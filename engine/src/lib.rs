@@ -26,6 +26,7 @@ pub mod image;
 pub mod io;
 pub mod metrics;
 pub mod points;
+pub mod pyramidal;
 pub mod rng;
 pub(crate) mod sm;
 pub mod ssm;

@@ -51,6 +51,12 @@ impl Tracker {
         self.batch.reset(self.id.ok_or(Error::NotInitialized)?)
     }
 
+    /// Moves the current estimate to `corners` (keeps the template); see
+    /// [`TrackerBatch::set_corners`].
+    pub fn set_corners(&mut self, corners: &Quad) -> Result<()> {
+        self.batch.set_corners(self.id.ok_or(Error::NotInitialized)?, corners)
+    }
+
     /// The current estimate of the region.
     pub fn corners(&self) -> Result<Quad> {
         Ok(self.batch.result(self.id.ok_or(Error::NotInitialized)?)?.corners)

@@ -355,3 +355,14 @@ fn track_points_on_the_command_line() {
         ["track-points", seq.to_str().unwrap(), "--detect", "10", "--window", "20", "--out", out.to_str().unwrap()];
     assert_clean_error(&regtrack(&args, &dir), &["window = 20"]);
 }
+
+#[test]
+fn pyramidal_tracking_on_the_command_line() {
+    let dir = temp("pyramid");
+    let seq = synth_seq(&dir, "4");
+    let j = track_json(&dir, &seq, &["--pyramid", "3", "--sm", "fclk"]);
+    assert_eq!(j["pyramid_levels"], 3);
+    assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "{j}");
+    assert_clean_error(&track_output(&dir, &seq, &["--pyramid", "0"]), &["pyramid levels = 0"]);
+    assert_clean_error(&track_output(&dir, &seq, &["--pyramid", "2", "--rgb"]), &["--pyramid tracks gray"]);
+}

@@ -287,6 +287,25 @@ impl TrackerBatch {
         Ok(())
     }
 
+    /// Moves a tracker's current estimate to `corners` (the template is kept): the SSM's warp
+    /// that best maps the initial corners onto `corners` (exact for 8-DOF SSMs, least squares
+    /// otherwise). Used by coarse-to-fine and cascade trackers (thesis §7.1 `setRegion`).
+    ///
+    /// Errors: a stale id, or a degenerate or non-finite quad.
+    pub fn set_corners(&mut self, id: TrackerId, corners: &Quad) -> Result<()> {
+        self.slot(id)?;
+        corners.validate()?;
+        let st = &mut self.states[id.slot as usize];
+        let n = st.frame_to_image.inverse();
+        let target = Quad(corners.0.map(|c| crate::geometry::project(&n, c)));
+        let p = st.ssm.params_from_corners(&target)?;
+        let w = st.ssm.matrix(&p[..st.ssm.dof()])?;
+        st.p = p;
+        st.warp = w;
+        st.result.corners = st.corners_for(&w);
+        Ok(())
+    }
+
     /// The result of a tracker's last update (or its initial region before any update).
     pub fn result(&self, id: TrackerId) -> Result<&TrackResult> {
         Ok(&self.slot(id)?.result)

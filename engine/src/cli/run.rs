@@ -3,7 +3,46 @@ use std::time::Instant;
 
 use regtrack::io::CornerRow;
 use regtrack::metrics::{alignment_error, mean_finite, success_rate};
-use regtrack::{Frame, Quad, Result, Tracker};
+use regtrack::pyramidal::{FramePyramid, PyramidalBatch, PyramidalId};
+use regtrack::{Frame, Quad, Result, TrackResult, Tracker};
+
+/// What the tracking loop drives: a single tracker on frames, or a pyramidal one on frame
+/// pyramids.
+pub trait FrameTracker {
+    /// The per-frame input.
+    type Input;
+    /// Back to the initial region.
+    fn reset(&mut self) -> Result<()>;
+    /// Track into the next frame.
+    fn update(&mut self, input: &Self::Input) -> Result<TrackResult>;
+}
+
+impl FrameTracker for Tracker {
+    type Input = Frame;
+    fn reset(&mut self) -> Result<()> {
+        Tracker::reset(self)
+    }
+    fn update(&mut self, input: &Frame) -> Result<TrackResult> {
+        Tracker::update(self, input)
+    }
+}
+
+/// One coarse-to-fine tracker.
+pub struct Pyramidal {
+    pub batch: PyramidalBatch,
+    pub id: PyramidalId,
+}
+
+impl FrameTracker for Pyramidal {
+    type Input = FramePyramid;
+    fn reset(&mut self) -> Result<()> {
+        self.batch.reset(self.id)
+    }
+    fn update(&mut self, input: &FramePyramid) -> Result<TrackResult> {
+        self.batch.update(input)?;
+        self.batch.result(self.id)
+    }
+}
 
 /// How frames are handed to the tracker.
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -62,11 +101,11 @@ impl Summary {
 /// Tracks frames `1..n` (frame 0 initialised the tracker, with corners `init`). `frame(i)`
 /// loads and preprocesses frame `i`; only `Tracker::update` is timed. Returns one row per
 /// frame (frame 0 included) and the summary.
-pub fn track_frames(
-    tracker: &mut Tracker,
+pub fn track_frames<T: FrameTracker>(
+    tracker: &mut T,
     n: usize,
     names: &dyn Fn(usize) -> String,
-    frame: &mut dyn FnMut(usize) -> Result<Frame>,
+    frame: &mut dyn FnMut(usize) -> Result<T::Input>,
     init: &Quad,
     gt: Option<&[Quad]>,
     protocol: Protocol,

@@ -6,7 +6,8 @@ use regtrack::image::Smoothing;
 use regtrack::io::{read_corners, write_corners, Sequence};
 use regtrack::{AmKind, Error, Frame, IlmKind, Quad, Result, SmKind, SsmKind, Tracker, TrackerConfig};
 
-use super::run::{track_frames, Protocol};
+use super::run::{track_frames, Protocol, Pyramidal};
+use regtrack::pyramidal::{FramePyramid, PyramidalBatch};
 
 #[derive(Args, Debug)]
 pub struct TrackArgs {
@@ -70,6 +71,9 @@ pub struct TrackArgs {
     /// Start every frame from the initial region (the thesis's synthetic-sequence protocol).
     #[arg(long)]
     pub reset_to_init: bool,
+    /// Track coarse to fine over a Gaussian pyramid of this many levels (gray only).
+    #[arg(long)]
+    pub pyramid: Option<usize>,
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -126,6 +130,27 @@ pub fn run(a: TrackArgs) -> Result<()> {
         ..Default::default()
     };
     let smoothing = Smoothing::default();
+    let init_error = |e: Error| match e {
+        Error::DegenerateQuad { .. } | Error::QuadOutsideImage { .. } | Error::Textureless(_) => {
+            Error::Sequence { path: seq.path(0).to_path_buf(), msg: format!("cannot initialise the tracker: {e}") }
+        }
+        e => e,
+    };
+    let protocol = if a.reset_to_init { Protocol::ResetToInit } else { Protocol::Continuous };
+    let names = |i: usize| seq.name(i);
+    if let Some(levels) = a.pyramid {
+        if a.rgb {
+            return Err(Error::Config("--pyramid tracks gray frames; drop --rgb".into()));
+        }
+        let load = |i: usize| -> Result<FramePyramid> { Ok(FramePyramid::new(&seq.load(i)?, levels, &smoothing)) };
+        let mut batch = PyramidalBatch::new(cfg.clone(), levels)?;
+        let id = batch.add(&load(0)?, &init).map_err(init_error)?;
+        let mut tracker = Pyramidal { batch, id };
+        let mut load = load;
+        let (rows, summary) = track_frames(&mut tracker, seq.len(), &names, &mut load, &init, gt.as_deref(), protocol)?;
+        write_corners(&a.out, &rows)?;
+        return report(&a, &cfg, summary);
+    }
     let mut tracker = Tracker::new(cfg)?;
     let load_frame = |i: usize| -> Result<Frame> {
         if a.rgb {
@@ -135,22 +160,19 @@ pub fn run(a: TrackArgs) -> Result<()> {
         }
     };
     let first = load_frame(0)?;
-    tracker.initialize(&first, &init).map_err(|e| match e {
-        Error::DegenerateQuad { .. } | Error::QuadOutsideImage { .. } | Error::Textureless(_) => {
-            Error::Sequence { path: seq.path(0).to_path_buf(), msg: format!("cannot initialise the tracker: {e}") }
-        }
-        e => e,
-    })?;
-    let protocol = if a.reset_to_init { Protocol::ResetToInit } else { Protocol::Continuous };
-    let names = |i: usize| seq.name(i);
+    tracker.initialize(&first, &init).map_err(init_error)?;
     let mut load = |i: usize| load_frame(i);
     let (rows, summary) = track_frames(&mut tracker, seq.len(), &names, &mut load, &init, gt.as_deref(), protocol)?;
     write_corners(&a.out, &rows)?;
+    report(&a, tracker.config(), summary)
+}
+
+/// Prints the summary (text or JSON) with the configuration the tracker actually runs.
+fn report(a: &TrackArgs, c: &TrackerConfig, summary: super::run::Summary) -> Result<()> {
     if a.json {
         let mut j = summary.json();
         j["output"] = serde_json::json!(a.out.display().to_string());
-        // The configuration the tracker actually runs, not the flags as typed.
-        let c = tracker.config();
+        j["pyramid_levels"] = serde_json::json!(a.pyramid.unwrap_or(1));
         j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "am_params": {"c1": c.appearance_model().params.c1, "c2": c.appearance_model().params.c2, "riu_c": c.appearance_model().params.riu_c}, "ilm": c.ilm.map(|i| i.name()), "rgb": c.rgb, "ssm": c.ssm.name(), "lm": c.lm, "ngf_eta": c.appearance_model().params.ngf_eta, "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
         j["simd"] = serde_json::json!(regtrack_kernels::simd_backend());
         println!("{j}");
