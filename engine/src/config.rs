@@ -25,7 +25,30 @@ pub enum SmKind {
     Esm,
 }
 
+/// Which Hessian a gradient-descent search method uses (thesis §4.1.2; spec §3.4). All are the
+/// first-order ("self") forms at perfect alignment.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum HessianKind {
+    /// The template's self Hessian, `H_self(I_0)` with the template's pixel Jacobian (once per
+    /// template; ICLK's default).
+    InitialSelf,
+    /// The current patch's self Hessian, `H_self(I_t)` with the method's current pixel Jacobian
+    /// (every iteration; the default of FALK, IALK and FCLK).
+    CurrentSelf,
+    /// Their sum (Eq. 4.18; ESM's default).
+    SumOfSelf,
+}
+
 impl SmKind {
+    /// The Hessian the thesis uses with this method (spec §3.4 table).
+    pub fn default_hessian(self) -> HessianKind {
+        match self {
+            SmKind::Iclk => HessianKind::InitialSelf,
+            SmKind::Esm => HessianKind::SumOfSelf,
+            _ => HessianKind::CurrentSelf,
+        }
+    }
+
     /// The gradient-descent search methods.
     pub const ALL: [SmKind; 5] = [SmKind::Falk, SmKind::Ialk, SmKind::Fclk, SmKind::Iclk, SmKind::Esm];
 
@@ -71,6 +94,11 @@ named_enum!(SmKind, "search method", [
     SmKind::Iclk => "iclk" | "ic",
     SmKind::Esm => "esm"
 ]);
+named_enum!(HessianKind, "Hessian", [
+    HessianKind::InitialSelf => "initial" | "initial-self",
+    HessianKind::CurrentSelf => "current" | "current-self",
+    HessianKind::SumOfSelf => "sum" | "sum-of-self"
+]);
 
 /// How a batch spreads its trackers over threads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -99,6 +127,8 @@ pub struct TrackerConfig {
     pub rgb: bool,
     /// State-space model.
     pub ssm: SsmKind,
+    /// The Hessian; `None` takes the search method's default ([`SmKind::default_hessian`]).
+    pub hessian: Option<HessianKind>,
     /// Levenberg-Marquardt damping of the gradient-descent steps (thesis §4.1.2.1: δ = 0.01 at
     /// the start of every frame, ×10 and the step undone when the similarity drops, ÷10 when
     /// it rises); `false` (the default) takes plain Gauss-Newton steps.
@@ -129,6 +159,7 @@ impl Default for TrackerConfig {
             ilm: None,
             rgb: false,
             ssm: SsmKind::Homography,
+            hessian: None,
             lm: false,
             res_x: 50,
             res_y: 50,
@@ -150,6 +181,11 @@ impl TrackerConfig {
         }
     }
 
+    /// The Hessian in use.
+    pub fn hessian_kind(&self) -> HessianKind {
+        self.hessian.unwrap_or(self.sm.default_hessian())
+    }
+
     /// The appearance model with its constants.
     pub fn appearance_model(&self) -> Am {
         Am { kind: self.am, params: self.am_params.unwrap_or_else(|| AmParams::thesis(self.am)) }
@@ -169,6 +205,15 @@ impl TrackerConfig {
                     "invalid appearance-model constants {p:?} (C1, C2, eta > 0, C >= 0, all finite)"
                 )));
             }
+        }
+        if self.sm == SmKind::Iclk
+            && self.hessian_kind() != HessianKind::InitialSelf
+            && (self.ilm.is_some() || self.am == AmKind::Ngf)
+        {
+            return Err(Error::Config(format!(
+                "iclk with the {} Hessian runs with the pixel-wise models without an illumination model",
+                self.hessian_kind()
+            )));
         }
         if let (true, Some(ilm)) = (self.sm.is_forward(), self.ilm) {
             return Err(Error::Config(format!(

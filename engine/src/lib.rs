@@ -34,7 +34,7 @@ pub mod synth;
 mod tracker;
 
 pub use batch::{Failure, TrackResult, TrackStatus, TrackerBatch, TrackerId};
-pub use config::{AmKind, IlmKind, Par, SmKind, TrackerConfig};
+pub use config::{AmKind, HessianKind, IlmKind, Par, SmKind, TrackerConfig};
 pub use error::{Error, Result};
 pub use geometry::Quad;
 pub use image::{Frame, Plane};

@@ -225,7 +225,7 @@ fn search_methods_on_the_command_line() {
     let dir = temp("sms");
     let seq = synth_seq(&dir, "3");
     for sm in ["falk", "ialk", "fclk", "iclk", "esm"] {
-        for extra in [&[][..], &["--lm"][..], &["--am", "riu"][..]] {
+        for extra in [&[][..], &["--lm"][..], &["--am", "riu"][..], &["--hessian", "initial"][..]] {
             let mut args = vec!["--sm", sm];
             args.extend_from_slice(extra);
             let j = track_json(&dir, &seq, &args);
@@ -236,6 +236,9 @@ fn search_methods_on_the_command_line() {
     let j = track_json(&dir, &seq, &["--sm", "esm", "--am", "ngf", "--lm", "--ngf-eta", "10"]);
     assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "esm ngf");
     assert_clean_error(&track_output(&dir, &seq, &["--sm", "esm", "--ilm", "gb"]), &["iclk only"]);
+    assert_clean_error(&track_output(&dir, &seq, &["--hessian", "current", "--ilm", "gb"]), &["current Hessian"]);
+    let j = track_json(&dir, &seq, &["--sm", "esm"]);
+    assert_eq!(j["config"]["hessian"], "sum");
 }
 
 #[test]

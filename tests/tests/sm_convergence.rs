@@ -6,7 +6,7 @@
 //! homographies (issue 5). Every figure is printed; docs/RESULTS.md records them.
 use rayon::prelude::*;
 use regtrack::synth::{default_box, generate_motion};
-use regtrack::{AmKind, Par, SmKind, SsmKind, Tracker, TrackerConfig};
+use regtrack::{AmKind, HessianKind, Par, SmKind, SsmKind, Tracker, TrackerConfig};
 use regtrack_e2e::{fixture, frame, reset_error, FIXTURES};
 
 const FRAMES_PER_SIGMA: usize = 12;
@@ -76,5 +76,73 @@ fn every_search_method_converges_on_synthetic_warps() {
         }
     }
     println!("(columns: {})", FIXTURES.join(", "));
+    assert!(failures.is_empty(), "{failures:?}");
+}
+
+/// Every search method with every Hessian (initial, current and sum of the self Hessians), SSD
+/// and NCC on homographies: printed for docs/RESULTS.md; the test asserts that each converges
+/// (E_AL < 0.5 px in at least 90 % of frames) on at least 5 of the 7 images.
+#[test]
+fn every_hessian_variant_converges() {
+    let mut configs = Vec::new();
+    for sm in SmKind::ALL {
+        for hessian in [HessianKind::InitialSelf, HessianKind::CurrentSelf, HessianKind::SumOfSelf] {
+            for am in [AmKind::Ssd, AmKind::Ncc] {
+                configs.push(TrackerConfig { sm, am, hessian: Some(hessian), par: Par::Seq, ..Default::default() });
+            }
+        }
+    }
+    let rows: Vec<(String, &str, f64, f64)> = FIXTURES
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(i, name)| {
+            let src = fixture(name);
+            let object = default_box(src.width(), src.height());
+            let f0 = frame(&src);
+            let seqs: Vec<(Vec<_>, Vec<_>)> = (1..=4u64)
+                .map(|sigma| {
+                    let s = generate_motion(
+                        &src,
+                        &object,
+                        SsmKind::Homography,
+                        sigma as f64,
+                        11,
+                        6000 + 10 * i as u64 + sigma,
+                    )
+                    .unwrap();
+                    (s.frames.iter().skip(1).map(frame).collect(), s.ground_truth[1..].to_vec())
+                })
+                .collect();
+            configs
+                .iter()
+                .map(|cfg| {
+                    let mut t = Tracker::new(cfg.clone()).unwrap();
+                    t.initialize(&f0, &object).unwrap();
+                    let (mut fine, mut ok, mut total) = (0, 0, 0);
+                    for (frames, gt) in &seqs {
+                        for (f, g) in frames.iter().zip(gt) {
+                            let e = reset_error(&mut t, f, g);
+                            fine += usize::from(e < 0.1);
+                            ok += usize::from(e < 0.5);
+                            total += 1;
+                        }
+                    }
+                    let l = format!("{} {} {}", cfg.sm, cfg.hessian_kind(), cfg.am);
+                    (l, *name, fine as f64 / total as f64, ok as f64 / total as f64)
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let mut failures = Vec::new();
+    let labels: Vec<String> = configs.iter().map(|c| format!("{} {} {}", c.sm, c.hessian_kind(), c.am)).collect();
+    for l in &labels {
+        let mine: Vec<_> = rows.iter().filter(|r| &r.0 == l).collect();
+        let line: Vec<String> = mine.iter().map(|r| format!("{:5.1}/{:5.1}", 100.0 * r.2, 100.0 * r.3)).collect();
+        println!("{l:24} {}", line.join(" "));
+        if mine.iter().filter(|r| r.3 >= 0.9).count() < 5 {
+            failures.push(l.clone());
+        }
+    }
+    println!("(cells: % within 0.1 px / % within 0.5 px; columns: {})", FIXTURES.join(", "));
     assert!(failures.is_empty(), "{failures:?}");
 }

@@ -457,12 +457,14 @@ impl FrameCtx<'_> {
                 &st.photometric[..self.layout.photometric],
                 self.min_valid,
                 self.cfg.lm,
+                self.cfg.hessian_kind(),
                 &mut jac,
                 &mut hess,
             ),
             sm => match self.forward_warp(st) {
                 Some(fw) => forward::evaluate(
                     sm,
+                    self.cfg.hessian_kind(),
                     self.layout.split(block),
                     &self.layout,
                     self.grid,

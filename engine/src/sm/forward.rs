@@ -35,7 +35,7 @@ use super::iclk::{neg_self_hessian, TemplateStats};
 use crate::am::{Am, AmKind};
 use crate::batch::layout::{Lanes, Layout, AUX_LANES};
 use crate::batch::Failure;
-use crate::config::SmKind;
+use crate::config::{HessianKind, SmKind};
 use crate::geometry::{mat3_to_rows_f32, mat3_to_rows_f32_unscaled, MAX_PARAMS};
 use crate::grid::SamplingGrid;
 use crate::ssm::MAX_DOF;
@@ -56,6 +56,7 @@ pub(crate) struct ForwardWarp {
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn evaluate(
     sm: SmKind,
+    hessian: HessianKind,
     lanes: Lanes<'_>,
     layout: &Layout,
     grid: &SamplingGrid,
@@ -121,7 +122,7 @@ pub(crate) fn evaluate(
     }
     if am.kind == AmKind::Ngf {
         let lanes = NgfLanes { xs, ys, it, valid, g0x: gx, g0y: gy, r, sd, sdt, wt, gt };
-        return ngf(sm, lanes, layout, grid, am, full, hess_template, jac, hess);
+        return ngf(sm, hessian, lanes, layout, grid, am, full, hess_template, jac, hess);
     }
     let f = pixel_gradient(am, Role::Current, gt, r, it, i0, valid, inv_c0, want_f)?;
     jtr(&mut jac[..dof], sdt, gt, Accum::Replace);
@@ -153,13 +154,26 @@ pub(crate) fn evaluate(
         return Err(Failure::Flat);
     }
     let h = &mut hess[..dof * dof];
-    neg_self_hessian(h, am, sdt, it, valid, wt, r, dof, &stats_t);
+    if hessian == HessianKind::InitialSelf {
+        h.fill(0.0);
+    } else {
+        neg_self_hessian(h, am, sdt, it, valid, wt, r, dof, &stats_t);
+    }
     if sm == SmKind::Esm {
-        // Ĵ_esm = Ĵ_fc − Ĵ_ic (Eq. 4.10), −Ĥ_esm = −Ĥ_fc − Ĥ_ic (Eq. 4.18).
+        // Ĵ_esm = Ĵ_fc − Ĵ_ic (Eq. 4.10).
         pixel_gradient(am, Role::Template, gt, r, i0, it, valid, inv_c0, false)?;
         let mut jic = [0.0f64; MAX_PARAMS];
         jtr(&mut jic[..dof], sd, gt, Accum::Replace);
         jac[..dof].iter_mut().zip(&jic).for_each(|(a, b)| *a -= b);
+        if hessian != HessianKind::SumOfSelf {
+            // The difference of Jacobians is about twice either Jacobian, and pairs with the
+            // sum of the two self Hessians; with one of them alone it is halved (the mean of
+            // the two Jacobians, the original ESM form), or the step is twice too long.
+            jac[..dof].iter_mut().for_each(|v| *v *= 0.5);
+        }
+    }
+    if hessian != HessianKind::CurrentSelf {
+        // The template's self Hessian over the pixels still inside the image (Eq. 4.18 adds it).
         let mut h0 = [0.0f64; MAX_PARAMS * MAX_PARAMS];
         if full {
             h0[..dof * dof].copy_from_slice(&hess_template[..dof * dof]);
@@ -201,6 +215,7 @@ struct NgfLanes<'a> {
 #[allow(clippy::too_many_arguments)]
 fn ngf(
     sm: SmKind,
+    hessian: HessianKind,
     l: NgfLanes<'_>,
     layout: &Layout,
     grid: &SamplingGrid,
@@ -233,6 +248,14 @@ fn ngf(
         let mut jic = [0.0f64; MAX_PARAMS];
         jtr(&mut jic[..dof], sd, gt, Accum::Replace);
         jac[..dof].iter_mut().zip(&jic).for_each(|(a, b)| *a -= b);
+        if hessian != HessianKind::SumOfSelf {
+            jac[..dof].iter_mut().for_each(|v| *v *= 0.5);
+        }
+    }
+    let h = &mut hess[..dof * dof];
+    if hessian == HessianKind::InitialSelf {
+        h.copy_from_slice(&hess_template[..dof * dof]);
+        return finish(jac, h, f, valid, n);
     }
     // R_t sdt_j, written over sdt_j (its Jᵀ is taken above).
     for j in 0..dof {
@@ -245,12 +268,17 @@ fn ngf(
             plane[k] = if valid[k] > 0.0 { (a * (ax * r[k] as f64 + ay * wt[k] as f64)) as f32 } else { 0.0 };
         }
     }
-    let h = &mut hess[..dof * dof];
     jtj(h, dof, sdt, valid, Accum::Replace);
     h.iter_mut().for_each(|v| *v *= 2.0);
-    if sm == SmKind::Esm {
+    if hessian == HessianKind::SumOfSelf {
         h.iter_mut().zip(&hess_template[..dof * dof]).for_each(|(a, b)| *a += b);
     }
+    finish(jac, h, f, valid, n)
+}
+
+/// NGF's `f / W` after the finiteness checks.
+fn finish(jac: &[f64], h: &[f64], f: f64, valid: &[f32], n: usize) -> Result<f64, Failure> {
+    let dof = (h.len() as f64).sqrt() as usize;
     let w = valid[..n].iter().map(|&v| v as f64).sum::<f64>();
     if jac[..dof].iter().all(|v| v.is_finite()) && h.iter().all(|v| v.is_finite()) && f.is_finite() && w > 0.0 {
         Ok(f / w)
@@ -348,6 +376,7 @@ mod tests {
                     let (mut jac, mut hess) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS * MAX_PARAMS]);
                     evaluate(
                         sm,
+                        sm.default_hessian(),
                         layout.split(&mut block),
                         &layout,
                         &grid,

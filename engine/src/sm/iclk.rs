@@ -33,6 +33,7 @@ use regtrack_kernels::{
 use crate::am::{Am, AmKind, IlmKind};
 use crate::batch::layout::{Lanes, Layout};
 use crate::batch::Failure;
+use crate::config::HessianKind;
 use crate::error::{Error, Result};
 use crate::geometry::{mat3_to_rows_f32, Cholesky, MAX_PARAMS};
 use crate::grid::SamplingGrid;
@@ -297,6 +298,7 @@ pub(crate) fn evaluate(
     photometric: &[f64],
     min_valid: usize,
     want_f: bool,
+    hessian: HessianKind,
     jac: &mut [f64],
     hess: &mut [f64],
 ) -> std::result::Result<f64, Failure> {
@@ -320,6 +322,23 @@ pub(crate) fn evaluate(
         TemplateStats { mean: s.mean, norm: (s.variance * s.weight).sqrt() }
     };
     let w = count as f64;
+    // The current self Hessian (CurrentSelf, SumOfSelf): the self Hessian at (I_t, I_t) with
+    // the template's pixel Jacobian, before the gradient below overwrites `it`. The pixel-wise
+    // models' weights from I_t go into the free `gx` lane (config: pixel-wise AMs only).
+    let mut h_cur = [0.0f64; MAX_PARAMS * MAX_PARAMS];
+    if hessian != HessianKind::InitialSelf {
+        let st = patch_stats(it, valid);
+        let stats_t = TemplateStats { mean: st.mean, norm: (st.variance * st.weight).sqrt() };
+        for k in 0..it.len() {
+            let v = it[k] as f64;
+            gx[k] = match am.kind {
+                AmKind::Spss => valid[k] * (2.0 / (2.0 * v * v + am.params.c1)) as f32,
+                AmKind::Riu if valid[k] > 0.0 && v + am.params.riu_c > 0.0 => (1.0 / (v + am.params.riu_c)) as f32,
+                _ => 0.0,
+            };
+        }
+        neg_self_hessian(&mut h_cur[..params * params], am, sd, it, valid, gx, r, params, &stats_t);
+    }
     // g = ∂f/∂I_0 (masked); the AMs' gradients are all affine combinations of I_t and I_0.
     // f is the similarity per valid pixel.
     let (g, f): (&[f32], f64) = match am.kind {
@@ -424,6 +443,11 @@ pub(crate) fn evaluate(
         let scratch = if std::ptr::eq(g.as_ptr(), r.as_ptr()) { &mut *it } else { &mut *r };
         neg_self_hessian(hess, am, sd, i0, valid, gy, scratch, params, &t);
     }
+    match hessian {
+        HessianKind::InitialSelf => {}
+        HessianKind::CurrentSelf => hess.copy_from_slice(&h_cur[..params * params]),
+        HessianKind::SumOfSelf => hess.iter_mut().zip(&h_cur).for_each(|(a, b)| *a += b),
+    }
     if jac.iter().all(|v| v.is_finite()) && f.is_finite() {
         Ok(f)
     } else {
@@ -477,6 +501,7 @@ pub(crate) fn iteration(
         photometric,
         min_valid,
         true,
+        HessianKind::InitialSelf,
         &mut jac,
         &mut hess,
     )?;
