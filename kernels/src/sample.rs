@@ -12,8 +12,9 @@
 //! ```
 //!
 //! Invalid points get value `0` and mask `0`; valid points get mask `1`. The SIMD version
-//! computes indices, weights and masks eight lanes at a time; the four taps are gathered
-//! lane by lane (SSE2/AVX2 through `wide` have no gather), then blended in SIMD.
+//! computes indices, weights and masks eight lanes at a time, gathers the four taps, then
+//! blends in SIMD. `wide` has no gather: the SSE2 build gathers lane by lane, and a build with
+//! AVX2 (x86-64-v3) uses `vgatherdps` through `core::arch`, four per eight samples.
 use wide::{f32x8, i32x8};
 
 use crate::{ImageView, LANES};
@@ -67,7 +68,8 @@ pub fn sample_bilinear_scalar(out: &mut [f32], mask: &mut [f32], img: &ImageView
 
 /// Bilinear sampling (SIMD); same contract as [`sample_bilinear_scalar`].
 pub fn sample_bilinear(out: &mut [f32], mask: &mut [f32], img: &ImageView, xs: &[f32], ys: &[f32]) -> usize {
-    if crate::FORCE_SCALAR {
+    // The SIMD path indexes the image with i32 lanes.
+    if crate::FORCE_SCALAR || img.data().len() > i32::MAX as usize {
         return sample_bilinear_scalar(out, mask, img, xs, ys);
     }
     let n = xs.len();
@@ -114,7 +116,7 @@ pub fn sample_gradient_scalar(
 
 /// Bilinear sampling of two gradient planes (SIMD); same contract as [`sample_gradient_scalar`].
 pub fn sample_gradient(out_gx: &mut [f32], out_gy: &mut [f32], gx: &ImageView, gy: &ImageView, xs: &[f32], ys: &[f32]) {
-    if crate::FORCE_SCALAR {
+    if crate::FORCE_SCALAR || gx.data().len().max(gy.data().len()) > i32::MAX as usize {
         return sample_gradient_scalar(out_gx, out_gy, gx, gy, xs, ys);
     }
     let n = check_gradient_args(out_gx, out_gy, gx, gy, xs, ys);
@@ -148,6 +150,9 @@ fn check_gradient_args(
 struct Taps {
     /// Index of the top-left tap, per lane (0 for invalid lanes).
     idx: [usize; LANES],
+    /// The same indices as a vector (the AVX2 gather's operand).
+    #[cfg_attr(not(all(target_arch = "x86_64", target_feature = "avx2")), allow(dead_code))]
+    vidx: i32x8,
     stride: usize,
     fx: f32x8,
     fy: f32x8,
@@ -171,10 +176,12 @@ impl Taps {
         let xi = xc.fast_trunc_int().min(i32x8::splat(img.width() as i32 - 2));
         let yi = yc.fast_trunc_int().min(i32x8::splat(img.height() as i32 - 2));
         let (x0, y0) = (f32x8::from_i32x8(xi), f32x8::from_i32x8(yi));
-        let (xa, ya) = (xi.to_array(), yi.to_array());
         let stride = img.stride();
-        let idx = core::array::from_fn(|l| ya[l] as usize * stride + xa[l] as usize);
-        Self { idx, stride, fx: xc - x0, fy: yc - y0, valid }
+        // ImageView guarantees stride * height fits the data; the gather needs it in i32.
+        let vidx = yi * i32x8::splat(stride as i32) + xi;
+        let va = vidx.to_array();
+        let idx = core::array::from_fn(|l| va[l] as usize);
+        Self { idx, vidx, stride, fx: xc - x0, fy: yc - y0, valid }
     }
 
     #[inline(always)]
@@ -184,14 +191,37 @@ impl Taps {
         // x0 <= width-2 and y0 <= height-2, so idx + stride + 1 <= (height-1)*stride + width-1,
         // which ImageView::new guarantees is inside `data`; checked once here, not 32 times.
         assert!(last < data.len(), "bilinear tap outside the image data");
-        // SAFETY: every index below is at most `last`, checked above to be in bounds.
-        let gather =
-            |off: usize| f32x8::new(core::array::from_fn(|l| unsafe { *data.get_unchecked(self.idx[l] + off) }));
-        let (a, b, c, d) = (gather(0), gather(1), gather(s), gather(s + 1));
+        let (a, b, c, d) = self.gather(data, s);
         let top = a + self.fx * (b - a);
         let bot = c + self.fx * (d - c);
         let v = top + self.fy * (bot - top);
         self.valid.select(v, f32x8::ZERO)
+    }
+
+    /// The four taps; the caller checked every index + `s + 1` to be inside `data`.
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
+    #[inline(always)]
+    fn gather(&self, data: &[f32], s: usize) -> (f32x8, f32x8, f32x8, f32x8) {
+        // SAFETY: every index below is at most `last` in `blend`, checked to be in bounds.
+        let g = |off: usize| f32x8::new(core::array::from_fn(|l| unsafe { *data.get_unchecked(self.idx[l] + off) }));
+        (g(0), g(1), g(s), g(s + 1))
+    }
+
+    /// The four taps with `vgatherdps`; the caller checked every index + `s + 1` to be inside
+    /// `data`, and `data.len()` fits in `i32` (the image was indexed with `i32` lanes above).
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    #[inline(always)]
+    fn gather(&self, data: &[f32], s: usize) -> (f32x8, f32x8, f32x8, f32x8) {
+        use core::arch::x86_64::{__m256, __m256i, _mm256_i32gather_ps};
+        // SAFETY: avx2 is enabled at compile time (cfg above); `i32x8` and `__m256i`, `f32x8`
+        // and `__m256` are both 32-byte plain vectors; every gathered address is an index
+        // checked in `blend` plus an offset of at most `s + 1`, inside `data`.
+        unsafe {
+            let vi: __m256i = core::mem::transmute::<i32x8, __m256i>(self.vidx);
+            let p = data.as_ptr();
+            let g = |off: usize| core::mem::transmute::<__m256, f32x8>(_mm256_i32gather_ps::<4>(p.add(off), vi));
+            (g(0), g(1), g(s), g(s + 1))
+        }
     }
 }
 

@@ -32,9 +32,11 @@ pub fn warp_projective(out_x: &mut [f32], out_y: &mut [f32], xs: &[f32], ys: &[f
     for k in (0..body).step_by(LANES) {
         let x = f32x8::from(&xs[k..k + LANES]);
         let y = f32x8::from(&ys[k..k + LANES]);
-        let d = gv[6] * x + gv[7] * y + gv[8];
-        let wx = (gv[0] * x + gv[1] * y + gv[2]) / d;
-        let wy = (gv[3] * x + gv[4] * y + gv[5]) / d;
+        // One division per point instead of two (the results differ from the reference's
+        // two quotients by at most an ulp or two).
+        let inv = f32x8::ONE / (gv[6] * x + gv[7] * y + gv[8]);
+        let wx = (gv[0] * x + gv[1] * y + gv[2]) * inv;
+        let wy = (gv[3] * x + gv[4] * y + gv[5]) * inv;
         out_x[k..k + LANES].copy_from_slice(wx.as_array());
         out_y[k..k + LANES].copy_from_slice(wy.as_array());
     }
