@@ -95,31 +95,12 @@ pub fn jtr_scalar(out: &mut [f64], sd: &[f32], r: &[f32], acc: Accum) {
     }
 }
 
-/// `Jᵀr` (SIMD); same contract as [`jtr_scalar`]. Planes are taken four at a time, so each
-/// block of `r` is loaded once per four planes and four accumulators stream side by side.
+/// `Jᵀr` (SIMD); same contract as [`jtr_scalar`].
 pub fn jtr(out: &mut [f64], sd: &[f32], r: &[f32], acc: Accum) {
-    if crate::FORCE_SCALAR {
-        return jtr_scalar(out, sd, r, acc);
-    }
     let (_, n) = check_jtr(out, sd, r);
-    let body = n - n % LANES;
-    let mut j0 = 0;
-    while j0 < out.len() {
-        let g = (out.len() - j0).min(4);
-        let mut accs = [f32x8::ZERO; 4];
-        for k in (0..body).step_by(LANES) {
-            let rv = f32x8::from(&r[k..k + LANES]);
-            for (a, acc) in accs.iter_mut().enumerate().take(g) {
-                let o = (j0 + a) * n + k;
-                *acc += f32x8::from(&sd[o..o + LANES]) * rv;
-            }
-        }
-        for (a, sum) in accs.iter().enumerate().take(g) {
-            let j = j0 + a;
-            let v = sum.reduce_add() as f64 + dot_scalar(&sd[j * n + body..(j + 1) * n], &r[body..]);
-            out[j] = if acc == Accum::Add { out[j] + v } else { v };
-        }
-        j0 += g;
+    for (j, o) in out.iter_mut().enumerate() {
+        let v = dot(&sd[j * n..(j + 1) * n], r);
+        *o = if acc == Accum::Add { *o + v } else { v };
     }
 }
 
