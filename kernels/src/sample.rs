@@ -149,9 +149,6 @@ fn check_gradient_args(
 /// Indices and weights of eight bilinear samples.
 struct Taps {
     /// Index of the top-left tap, per lane (0 for invalid lanes).
-    idx: [usize; LANES],
-    /// The same indices as a vector (the AVX2 gather's operand).
-    #[cfg_attr(not(all(target_arch = "x86_64", target_feature = "avx2")), allow(dead_code))]
     vidx: i32x8,
     stride: usize,
     fx: f32x8,
@@ -179,15 +176,13 @@ impl Taps {
         let stride = img.stride();
         // ImageView guarantees stride * height fits the data; the gather needs it in i32.
         let vidx = yi * i32x8::splat(stride as i32) + xi;
-        let va = vidx.to_array();
-        let idx = core::array::from_fn(|l| va[l] as usize);
-        Self { idx, vidx, stride, fx: xc - x0, fy: yc - y0, valid }
+        Self { vidx, stride, fx: xc - x0, fy: yc - y0, valid }
     }
 
     #[inline(always)]
     fn blend(&self, data: &[f32]) -> f32x8 {
         let s = self.stride;
-        let last = self.idx.iter().copied().max().unwrap_or(0) + s + 1;
+        let last = self.vidx.reduce_max().max(0) as usize + s + 1;
         // x0 <= width-2 and y0 <= height-2, so idx + stride + 1 <= (height-1)*stride + width-1,
         // which ImageView::new guarantees is inside `data`; checked once here, not 32 times.
         assert!(last < data.len(), "bilinear tap outside the image data");
@@ -202,13 +197,16 @@ impl Taps {
     #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
     #[inline(always)]
     fn gather(&self, data: &[f32], s: usize) -> (f32x8, f32x8, f32x8, f32x8) {
+        let idx = self.vidx.to_array().map(|i| i as usize);
         // SAFETY: every index below is at most `last` in `blend`, checked to be in bounds.
-        let g = |off: usize| f32x8::new(core::array::from_fn(|l| unsafe { *data.get_unchecked(self.idx[l] + off) }));
+        let g = |off: usize| f32x8::new(core::array::from_fn(|l| unsafe { *data.get_unchecked(idx[l] + off) }));
         (g(0), g(1), g(s), g(s + 1))
     }
 
     /// The four taps with `vgatherdps`; the caller checked every index + `s + 1` to be inside
     /// `data`, and `data.len()` fits in `i32` (the image was indexed with `i32` lanes above).
+    /// (Gathering adjacent tap pairs with 64-bit gathers, half the load µops, measured no faster:
+    /// sampling a 50×50 grid over a 256×256 px region of an `f32` image is bound by L1 misses.)
     #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
     #[inline(always)]
     fn gather(&self, data: &[f32], s: usize) -> (f32x8, f32x8, f32x8, f32x8) {
