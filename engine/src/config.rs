@@ -216,10 +216,13 @@ impl TrackerConfig {
             )));
         }
         if let (true, Some(ilm)) = (self.sm.is_forward(), self.ilm) {
-            return Err(Error::Config(format!(
-                "{} runs without an illumination model so far; --ilm {ilm} is implemented for iclk only",
-                self.sm
-            )));
+            if self.sm == SmKind::Esm || self.hessian_kind() != HessianKind::CurrentSelf {
+                return Err(Error::Config(format!(
+                    "--ilm {ilm} runs with iclk, and with falk, ialk and fclk with the current Hessian; not with {} and the {} Hessian",
+                    self.sm,
+                    self.hessian_kind()
+                )));
+            }
         }
         if let (Some(ilm), true) = (self.ilm, self.rgb) {
             return Err(Error::Config(format!("the illumination model {ilm} is implemented for gray tracking only")));

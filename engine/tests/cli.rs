@@ -235,7 +235,9 @@ fn search_methods_on_the_command_line() {
     }
     let j = track_json(&dir, &seq, &["--sm", "esm", "--am", "ngf", "--lm", "--ngf-eta", "10"]);
     assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "esm ngf");
-    assert_clean_error(&track_output(&dir, &seq, &["--sm", "esm", "--ilm", "gb"]), &["iclk only"]);
+    assert_clean_error(&track_output(&dir, &seq, &["--sm", "esm", "--ilm", "gb"]), &["--ilm gb runs with iclk"]);
+    let j = track_json(&dir, &seq, &["--sm", "fclk", "--ilm", "rbf"]);
+    assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "fclk ssd+rbf");
     assert_clean_error(&track_output(&dir, &seq, &["--hessian", "current", "--ilm", "gb"]), &["current Hessian"]);
     let j = track_json(&dir, &seq, &["--sm", "esm"]);
     assert_eq!(j["config"]["hessian"], "sum");

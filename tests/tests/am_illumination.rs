@@ -63,3 +63,49 @@ fn robust_models_beat_ssd_under_illumination_change() {
         assert!(sr[a] > sr[0], "{} ({:.3}) does not beat SSD ({:.3})", label(ams[a]), sr[a], sr[0]);
     }
 }
+
+/// The forward methods with the illumination models (issue 5: photometric parameters for every
+/// gradient-descent method that supports them): on the same set, SSD+GB and SSD+RBF beat plain
+/// SSD with FALK, IALK and FCLK too.
+#[test]
+fn illumination_models_help_the_forward_methods() {
+    use regtrack::SmKind;
+    let sms = [SmKind::Falk, SmKind::Ialk, SmKind::Fclk];
+    let ilms = [None, Some(IlmKind::Gb), Some(IlmKind::Rbf)];
+    let per_image: Vec<Vec<Vec<f64>>> = FIXTURES
+        .par_iter()
+        .enumerate()
+        .map(|(i, name)| {
+            let src = fixture(name);
+            let object = default_box(src.width(), src.height());
+            let mut errs = vec![Vec::new(); sms.len() * ilms.len()];
+            for sigma in 1..=4u64 {
+                let seed = 500 + 10 * i as u64 + sigma;
+                let clean = generate(&src, &object, sigma as f64, 11, seed).unwrap();
+                let seq = degrade(&clean, &Degradation::thesis_illumination(), seed).unwrap();
+                let frames: Vec<_> = seq.frames.iter().map(frame).collect();
+                for (s, &sm) in sms.iter().enumerate() {
+                    for (k, &ilm) in ilms.iter().enumerate() {
+                        let mut t =
+                            Tracker::new(TrackerConfig { sm, ilm, par: Par::Seq, ..Default::default() }).unwrap();
+                        t.initialize(&frames[0], &object).unwrap();
+                        for (f, gt) in frames.iter().zip(&seq.ground_truth).skip(1) {
+                            errs[s * ilms.len() + k].push(reset_error(&mut t, f, gt));
+                        }
+                    }
+                }
+            }
+            errs
+        })
+        .collect();
+    for (s, sm) in sms.iter().enumerate() {
+        let sr: Vec<f64> = (0..ilms.len())
+            .map(|k| {
+                let all: Vec<f64> = per_image.iter().flat_map(|e| e[s * ilms.len() + k].iter().copied()).collect();
+                success_rate(&all, 2.0)
+            })
+            .collect();
+        println!("{sm}: ssd {:5.1}%, ssd+gb {:5.1}%, ssd+rbf {:5.1}%", 100.0 * sr[0], 100.0 * sr[1], 100.0 * sr[2]);
+        assert!(sr[1] > sr[0] && sr[2] > sr[0], "{sm}: {sr:?}");
+    }
+}

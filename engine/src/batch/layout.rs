@@ -13,7 +13,8 @@
 //!            (S geometric planes, then A photometric planes −∂g/∂p_a at I_0 with an ILM)
 //!   ω_j      gain basis of the ILM (R planes; none without an ILM)
 //!   then, for the search methods that differentiate the current patch (FALK, IALK, FCLK, ESM):
-//!   sdt_j    steepest-descent image of the current patch     ∂I_t(w)/∂p_j (S planes)
+//!   sdt_j    steepest-descent image of the current patch     ∂I_t(w)/∂p_j (S planes; with an
+//!            ILM S + A planes of ∂g(I_t, p_a)/∂p)
 //!   aux      7 lanes: the gradient the current pixel Jacobian is built from (x, y), ∂f/∂I_t,
 //!            the current self-Hessian weights, the template gradient (x, y; IALK), 1/(I_0 + C)
 //! ```
@@ -91,7 +92,7 @@ impl Layout {
 
     fn forward_lanes(&self) -> usize {
         if self.forward {
-            self.dof + AUX_LANES
+            self.params() + AUX_LANES
         } else {
             0
         }
@@ -119,7 +120,7 @@ impl Layout {
         let (r, rest) = rest.split_at_mut(np);
         let (sd, rest) = rest.split_at_mut(self.params() * np);
         let (basis, rest) = rest.split_at_mut(self.basis * np);
-        let (sdt, aux) = rest.split_at_mut(if self.forward { self.dof * np } else { 0 });
+        let (sdt, aux) = rest.split_at_mut(if self.forward { self.params() * np } else { 0 });
         Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis, sdt, aux }
     }
 }

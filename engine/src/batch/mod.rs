@@ -475,6 +475,7 @@ impl FrameCtx<'_> {
                     hess_template,
                     &st.template_stats,
                     &self.am,
+                    &st.photometric[..self.layout.photometric],
                     self.min_valid,
                     self.cfg.lm,
                     &mut jac,

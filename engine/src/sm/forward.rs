@@ -22,6 +22,7 @@
 use glam::DMat3;
 use regtrack_kernels::{
     grid::{grid_adjoint, grid_gradient, ngf_weights, stencil},
+    lincomb::{axpy, lincomb, mul_in_place},
     projective::{inverse_warp_gradient, sd_projective},
     reduce::{jtj, jtr},
     sample::{sample_bilinear, sample_gradient},
@@ -67,12 +68,13 @@ pub(crate) fn evaluate(
     hess_template: &[f64],
     tstats: &TemplateStats,
     am: &Am,
+    photometric: &[f64],
     min_valid: usize,
     want_f: bool,
     jac: &mut [f64],
     hess: &mut [f64],
 ) -> Result<f64, Failure> {
-    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, sdt, aux, .. } = lanes;
+    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, sdt, aux, basis } = lanes;
     let (np, dof, nc, lane) = (layout.n_pad, layout.dof, layout.channels, layout.lane());
     warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
     let mut count = 0;
@@ -123,6 +125,10 @@ pub(crate) fn evaluate(
     if am.kind == AmKind::Ngf {
         let lanes = NgfLanes { xs, ys, it, valid, g0x: gx, g0y: gy, r, sd, sdt, wt, gt };
         return ngf(sm, hessian, lanes, layout, grid, am, full, hess_template, jac, hess);
+    }
+    if layout.photometric > 0 {
+        let lanes = IlmLanes { it, valid, i0, r, sdt, basis, gain: wt, g: gt };
+        return ssd_ilm(lanes, layout, photometric, want_f, jac, hess);
     }
     let f = pixel_gradient(am, Role::Current, gt, r, it, i0, valid, inv_c0, want_f)?;
     jtr(&mut jac[..dof], sdt, gt, Accum::Replace);
@@ -186,6 +192,60 @@ pub(crate) fn evaluate(
         h.iter_mut().zip(&h0).for_each(|(a, b)| *a += b);
     }
     if jac[..dof].iter().all(|v| v.is_finite()) && h.iter().all(|v| v.is_finite()) && f.is_finite() {
+        Ok(f)
+    } else {
+        Err(Failure::NonFinite)
+    }
+}
+
+/// The lanes SSD with an illumination model works on.
+struct IlmLanes<'a> {
+    it: &'a [f32],
+    valid: &'a [f32],
+    i0: &'a [f32],
+    r: &'a mut [f32],
+    sdt: &'a mut [f32],
+    basis: &'a [f32],
+    gain: &'a mut [f32],
+    g: &'a mut [f32],
+}
+
+/// SSD with an illumination model `g(I_t, p_a) = (1 + Σ α_j ω_j) ⊙ I_t + β` for the forward
+/// methods (thesis §5.3, Eq. 5.103-5.108; spec §3.7): `e = g − I_0`, `f = −½‖e‖²`, and the
+/// pixel Jacobian of `g` with respect to `p = [p_s; p_a]`: `gain ⊙ ∂I_t/∂p_s`, then `ω_j ⊙ I_t`
+/// and `1`. The Hessian is Gauss-Newton, `−H = JᵀJ` (SSD's current self Hessian).
+fn ssd_ilm(
+    l: IlmLanes<'_>,
+    layout: &Layout,
+    pa: &[f64],
+    want_f: bool,
+    jac: &mut [f64],
+    hess: &mut [f64],
+) -> Result<f64, Failure> {
+    let IlmLanes { it, valid, i0, r, sdt, basis, gain, g } = l;
+    let (np, dof, rp, p) = (layout.n_pad, layout.dof, layout.basis, layout.params());
+    // gain = 1 + Σ α_j ω_j (masked), r = gain ⊙ I_t, g = ∂f/∂g = −e = I_0 − r − β.
+    lincomb(gain, pa[0] as f32, &basis[..np], 0.0, i0, 1.0, valid);
+    for j in 1..rp {
+        axpy(gain, pa[j] as f32, &basis[j * np..(j + 1) * np]);
+    }
+    lincomb(r, 1.0, it, 0.0, it, 0.0, gain);
+    lincomb(g, -1.0, r, 1.0, i0, -pa[rp] as f32, valid);
+    for j in 0..dof {
+        mul_in_place(&mut sdt[j * np..(j + 1) * np], gain, 1.0);
+    }
+    for j in 0..rp {
+        let plane = &mut sdt[(dof + j) * np..(dof + j + 1) * np];
+        lincomb(plane, 1.0, it, 0.0, it, 0.0, valid);
+        mul_in_place(plane, &basis[j * np..(j + 1) * np], 1.0);
+    }
+    sdt[(dof + rp) * np..(dof + rp + 1) * np].copy_from_slice(valid);
+    jtr(&mut jac[..p], sdt, g, Accum::Replace);
+    let h = &mut hess[..p * p];
+    jtj(h, p, sdt, valid, Accum::Replace);
+    let w = valid.iter().map(|&v| v as f64).sum::<f64>();
+    let f = if want_f { -0.5 * regtrack_kernels::reduce::dot(g, g) / w } else { 0.0 };
+    if jac[..p].iter().all(|v| v.is_finite()) && h.iter().all(|v| v.is_finite()) && f.is_finite() {
         Ok(f)
     } else {
         Err(Failure::NonFinite)
@@ -387,6 +447,7 @@ mod tests {
                         &chol,
                         &stats,
                         &am,
+                        &[],
                         10,
                         true,
                         &mut jac,
@@ -447,6 +508,112 @@ mod tests {
                             fd[j]
                         );
                     }
+                }
+            }
+        }
+    }
+
+    /// SSD with an illumination model in FALK and FCLK: the Jacobian over `[p_s; p_a]` against
+    /// central differences of `f = −½‖g(I_t(w(p_s)), p_a) − I_0‖²` at a state away from
+    /// alignment with non-zero photometric parameters (2 % of the gradient's norm).
+    #[test]
+    fn ilm_jacobians_match_central_differences() {
+        use crate::am::IlmKind;
+        let frame = smooth_frame();
+        let grid = SamplingGrid::new(24, 20).unwrap();
+        let quad = Quad::from_rect(45.0, 40.0, 60.0, 50.0);
+        let grads = [0; 3].map(|_| {
+            let (gx, gy) = frame.gradients_of(0);
+            (gx.view(), gy.view())
+        });
+        for ilm in [IlmKind::Gb, IlmKind::Rbf] {
+            let am = Am::new(AmKind::Ssd);
+            let Template { layout, mut block, chol, stats, b0, norm, ssm } =
+                template(&frame, &grid, &quad, SsmKind::Homography, &am, Some(ilm));
+            let (n, np, dof, a) = (layout.n, layout.n_pad, layout.dof, layout.photometric);
+            let l = layout.split(&mut block);
+            let i0: Vec<f64> = l.i0[..n].iter().map(|&v| v as f64).collect();
+            let basis: Vec<f64> = (0..ilm.regions())
+                .flat_map(|j| (0..n).map(move |k| (j, k)))
+                .map(|(j, k)| l.basis[j * np + k] as f64)
+                .collect();
+            let (b, n_inv) = (norm * b0, norm.inverse());
+            let target = mat3_from_rows([1.01, 0.02, 0.03, -0.015, 0.99, -0.02, 0.002, -0.001, 1.0]);
+            let p_hat = fit(&ssm, &target);
+            let w = ssm.matrix(&p_hat).unwrap();
+            let pa: Vec<f64> = (0..a).map(|j| if j + 1 < a { 0.03 * (j as f64 - 2.0) } else { 4.0 }).collect();
+            let f = |m: &DMat3, pa: &[f64]| {
+                let it = sample(&frame, &grid, m);
+                let mut g = vec![0.0; n];
+                ilm.apply(&basis, &it, pa, &mut g);
+                -0.5 * g.iter().zip(&i0).map(|(x, y)| (x - y) * (x - y)).sum::<f64>()
+            };
+            for sm in [SmKind::Falk, SmKind::Fclk] {
+                let dg = match sm {
+                    SmKind::Falk => ssm.matrix_jacobian(&p_hat).unwrap(),
+                    _ => ssm.matrix_jacobian(&ssm.identity()[..dof]).unwrap(),
+                };
+                let mut dt = [DMat3::ZERO; MAX_DOF];
+                (0..dof)
+                    .for_each(|j| dt[j] = if sm == SmKind::Falk { n_inv * dg[j] * b } else { n_inv * w * dg[j] * b });
+                let fw = ForwardWarp { t: n_inv * w * b, dt, ialk: None };
+                let m = n_inv * w * b;
+                let (mut jac, mut hess) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS * MAX_PARAMS]);
+                evaluate(
+                    sm,
+                    HessianKind::CurrentSelf,
+                    layout.split(&mut block),
+                    &layout,
+                    &grid,
+                    &[frame.image().view()],
+                    &grads,
+                    &m,
+                    &fw,
+                    &chol,
+                    &stats,
+                    &am,
+                    &pa,
+                    10,
+                    true,
+                    &mut jac,
+                    &mut hess,
+                )
+                .unwrap();
+                let h = 1e-4;
+                let fd: Vec<f64> = (0..dof + a)
+                    .map(|j| {
+                        let at = |s: f64| {
+                            if j < dof {
+                                let m = match sm {
+                                    SmKind::Falk => {
+                                        let mut pp = p_hat.clone();
+                                        pp[j] += s * h;
+                                        n_inv * ssm.matrix(&pp).unwrap() * b
+                                    }
+                                    _ => {
+                                        let mut q = vec![0.0; dof];
+                                        q[j] = s * h;
+                                        n_inv * w * ssm.matrix(&q).unwrap() * b
+                                    }
+                                };
+                                f(&m, &pa)
+                            } else {
+                                let mut pp = pa.clone();
+                                pp[j - dof] += s * h;
+                                f(&m, &pp)
+                            }
+                        };
+                        (at(1.0) - at(-1.0)) / (2.0 * h)
+                    })
+                    .collect();
+                let norm_fd = fd.iter().map(|v| v * v).sum::<f64>().sqrt();
+                for j in 0..dof + a {
+                    assert!(
+                        (jac[j] - fd[j]).abs() < 0.02 * norm_fd,
+                        "{sm} {ilm} p{j}: analytic {:.5e} vs fd {:.5e} (|fd| {norm_fd:.3e})",
+                        jac[j],
+                        fd[j]
+                    );
                 }
             }
         }

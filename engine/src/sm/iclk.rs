@@ -662,7 +662,7 @@ pub(crate) mod test_support {
         ilm: Option<IlmKind>,
     ) -> Template {
         let mut layout = Layout::new(grid.len(), pad_to_lanes(grid.len()), kind.dof());
-        layout.forward = ilm.is_none();
+        layout.forward = true;
         if let Some(i) = ilm {
             layout.photometric = i.state_size();
             layout.basis = i.regions();
