@@ -25,14 +25,13 @@ use regtrack_kernels::{
     lincomb::{axpy, lincomb, mul_in_place},
     projective::{inverse_warp_gradient, sd_projective},
     reduce::{jtj, jtr},
-    sample::{sample_bilinear, sample_gradient},
+    sample::sample_gradient,
     stats::patch_stats,
-    warp::warp_projective,
     Accum, ImageView,
 };
 
 use super::gradient::{pixel_gradient, Role};
-use super::iclk::{neg_self_hessian, TemplateStats};
+use super::iclk::{neg_self_hessian, sample_current, TemplateStats};
 use crate::am::{Am, AmKind};
 use crate::batch::layout::{Lanes, Layout, AUX_LANES};
 use crate::batch::Failure;
@@ -76,14 +75,7 @@ pub(crate) fn evaluate(
 ) -> Result<f64, Failure> {
     let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, sdt, aux, basis } = lanes;
     let (np, dof, nc, lane) = (layout.n_pad, layout.dof, layout.channels, layout.lane());
-    warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
-    let mut count = 0;
-    for (c, img) in imgs.iter().enumerate().take(nc) {
-        count += sample_bilinear(&mut it[c * np..(c + 1) * np], &mut valid[c * np..(c + 1) * np], img, xs, ys);
-    }
-    if count < min_valid * nc {
-        return Err(Failure::LeftImage);
-    }
+    let count = sample_current(xs, ys, it, valid, layout, grid, imgs, m, min_valid)?;
     let full = count == layout.pixels();
     let mut lanes_aux = aux.chunks_exact_mut(lane);
     let mut next = || lanes_aux.next().expect("AUX_LANES lanes");

@@ -304,15 +304,8 @@ pub(crate) fn evaluate(
 ) -> std::result::Result<f64, Failure> {
     let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis, .. } = lanes;
     let params = layout.params();
-    warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
-    let (nc, np) = (layout.channels, layout.n_pad);
-    let mut count = 0;
-    for (c, img) in imgs.iter().enumerate().take(nc) {
-        count += sample_bilinear(&mut it[c * np..(c + 1) * np], &mut valid[c * np..(c + 1) * np], img, xs, ys);
-    }
-    if count < min_valid * nc {
-        return Err(Failure::LeftImage);
-    }
+    let np = layout.n_pad;
+    let count = sample_current(xs, ys, it, valid, layout, grid, imgs, m, min_valid)?;
     let full = count == layout.pixels();
     // Template statistics over the pixels still inside the image.
     let t = if full || matches!(am.kind, AmKind::Ssd | AmKind::Spss | AmKind::Riu) {
@@ -453,6 +446,34 @@ pub(crate) fn evaluate(
     } else {
         Err(Failure::NonFinite)
     }
+}
+
+/// Warps the grid by `m` (grid → image) into `xs`, `ys` and samples every channel of the
+/// current frame there into `it`, with the in-image mask in `valid` (the first steps of every
+/// search method's iteration). Returns the number of valid samples over all channels, or
+/// `LeftImage` when fewer than `min_valid` points per channel are inside the image.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn sample_current(
+    xs: &mut [f32],
+    ys: &mut [f32],
+    it: &mut [f32],
+    valid: &mut [f32],
+    layout: &Layout,
+    grid: &SamplingGrid,
+    imgs: &[ImageView<'_>],
+    m: &DMat3,
+    min_valid: usize,
+) -> std::result::Result<usize, Failure> {
+    warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
+    let (nc, np) = (layout.channels, layout.n_pad);
+    let mut count = 0;
+    for (c, img) in imgs.iter().enumerate().take(nc) {
+        count += sample_bilinear(&mut it[c * np..(c + 1) * np], &mut valid[c * np..(c + 1) * np], img, xs, ys);
+    }
+    if count < min_valid * nc {
+        return Err(Failure::LeftImage);
+    }
+    Ok(count)
 }
 
 /// The damped step `Δp = (−Ĥ + δ diag(−Ĥ))⁻¹ Ĵᵀ` (thesis §4.1.2.1; `δ = 0` is Gauss-Newton),
