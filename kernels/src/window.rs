@@ -72,6 +72,13 @@ pub fn sample_window(out: &mut [f32], img: &ImageView, x0: f32, y0: f32, w: usiz
     }
     let (xi, yi) = (xi as usize, yi as usize);
     let (data, stride) = (img.data(), img.stride());
+    if fx == 0.0 && fy == 0.0 {
+        // An integer position (detected corners at level 0): the window is a copy.
+        for j in 0..h {
+            out[j * w..(j + 1) * w].copy_from_slice(&data[(yi + j) * stride + xi..(yi + j) * stride + xi + w]);
+        }
+        return true;
+    }
     let (w00, w01, w10, w11) = ((1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy);
     let body = w - w % LANES;
     // Column blocks of 8, rows inner: each image row is interpolated horizontally once and
@@ -398,8 +405,12 @@ mod tests {
         let img = ImageView::new(&data, iw, ih, iw);
         for &(w, h) in &[(1, 1), (7, 3), (8, 8), (9, 5), (21, 21), (17, 2)] {
             for _ in 0..40 {
-                let x0 = uniform(&mut rng, -6.0, iw as f32 + 2.0);
-                let y0 = uniform(&mut rng, -6.0, ih as f32 + 2.0);
+                let (mut x0, mut y0) =
+                    (uniform(&mut rng, -6.0, iw as f32 + 2.0), uniform(&mut rng, -6.0, ih as f32 + 2.0));
+                if uniform(&mut rng, 0.0, 1.0) < 0.25 {
+                    // Integer positions take the copy path.
+                    (x0, y0) = (x0.floor(), y0.floor());
+                }
                 let (mut a, mut b) = (vec![9.0; w * h], vec![9.0; w * h]);
                 assert!(sample_window(&mut a, &img, x0, y0, w, h));
                 assert!(sample_window_scalar(&mut b, &img, x0, y0, w, h));

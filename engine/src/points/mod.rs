@@ -193,23 +193,24 @@ fn pad_into(out: &mut Vec<f32>, data: &[f32], w: usize, h: usize, b: usize) {
 /// measured in `points::tests`, and σ = 1 did not.)
 fn pyr_down(src: &[f32], stride: usize, b: usize, nw: usize, nh: usize, out: &mut Vec<f32>) {
     const K: [f32; 5] = [0.054_488_685, 0.244_201_34, 0.402_619_95, 0.244_201_34, 0.054_488_685];
-    // Horizontal pass at the even columns of the rows 2y − 2 ..= 2y + 2, after the output.
-    let rows = 2 * nh + 3;
+    // Vertical pass first, over whole padded rows (contiguous, so it vectorises), at the even
+    // output rows only; then the horizontal pass at the even columns of those rows.
+    let ncols = 2 * nw + 3;
     out.clear();
-    out.resize(nw * nh + rows * nw, 0.0);
+    out.resize(nw * nh + nh * ncols, 0.0);
     let (dst, tmp) = out.split_at_mut(nw * nh);
-    for r in 0..rows {
-        let row = &src[(r + b - 2) * stride..][..stride];
-        for (x, o) in tmp[r * nw..(r + 1) * nw].iter_mut().enumerate() {
-            let c = 2 * x + b;
-            *o = K[0] * (row[c - 2] + row[c + 2]) + K[1] * (row[c - 1] + row[c + 1]) + K[2] * row[c];
+    for y in 0..nh {
+        let row = |j: usize| &src[(2 * y + j + b - 2) * stride + b - 2..][..ncols];
+        let (r0, r1, r2, r3, r4) = (row(0), row(1), row(2), row(3), row(4));
+        for (x, o) in tmp[y * ncols..(y + 1) * ncols].iter_mut().enumerate() {
+            *o = K[0] * (r0[x] + r4[x]) + K[1] * (r1[x] + r3[x]) + K[2] * r2[x];
         }
     }
     for y in 0..nh {
-        let t = |j: usize| &tmp[(2 * y + j) * nw..(2 * y + j + 1) * nw];
-        let (t0, t1, t2, t3, t4) = (t(0), t(1), t(2), t(3), t(4));
+        let t = &tmp[y * ncols..(y + 1) * ncols];
         for (x, o) in dst[y * nw..(y + 1) * nw].iter_mut().enumerate() {
-            *o = K[0] * (t0[x] + t4[x]) + K[1] * (t1[x] + t3[x]) + K[2] * t2[x];
+            let c = 2 * x + 2;
+            *o = K[0] * (t[c - 2] + t[c + 2]) + K[1] * (t[c - 1] + t[c + 1]) + K[2] * t[c];
         }
     }
 }

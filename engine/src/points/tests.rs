@@ -146,3 +146,30 @@ fn bad_input_is_an_error_or_a_status() {
     assert_eq!(out[1].status, PointStatus::NonFinite);
     assert!(shi_tomasi(&a, 10, 2.0, 1.0, 3).is_err());
 }
+
+#[test]
+fn pyramid_levels_are_the_separable_gaussian_of_the_finer_level() {
+    let a = fixture("coins.png");
+    let cfg = KltConfig::default();
+    let p = PointPyramid::new(&a, &cfg);
+    let k = [0.054_488_685f64, 0.244_201_34, 0.402_619_95, 0.244_201_34, 0.054_488_685];
+    let at = |l: usize, x: isize, y: isize| {
+        let (w, h) = p.size(l);
+        let v = p.view(l);
+        let b = p.border as isize;
+        v.at((x.clamp(-b, w as isize - 1 + b) + b) as usize, (y.clamp(-b, h as isize - 1 + b) + b) as usize) as f64
+    };
+    for l in 1..p.len() {
+        let (w, h) = p.size(l);
+        for &(x, y) in &[(0, 0), (w / 2, h / 3), (w - 1, h - 1), (1, h - 2)] {
+            let (x, y) = (x as isize, y as isize);
+            let mut v = 0.0;
+            for j in -2..=2isize {
+                for i in -2..=2isize {
+                    v += k[(i + 2) as usize] * k[(j + 2) as usize] * at(l - 1, 2 * x + i, 2 * y + j);
+                }
+            }
+            assert!((v - at(l, x, y)).abs() < 1e-3, "level {l} ({x},{y}): {v} vs {}", at(l, x, y));
+        }
+    }
+}
