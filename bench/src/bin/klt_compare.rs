@@ -11,6 +11,8 @@
 //!                                  and prints one JSON line: median time per run (both pyramids
 //!                                  built inside the timed region, as OpenCV does), points/s
 //! ```
+//! With `KLT_PROFILE=1`, `track` also prints the pyramid build time and the mean iterations per
+//! point to stderr.
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
