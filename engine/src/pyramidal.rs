@@ -136,27 +136,27 @@ impl PyramidalBatch {
     /// Tracks every tracker into the frame whose pyramid is `pyr`, coarse to fine.
     pub fn update(&mut self, pyr: &FramePyramid) -> Result<()> {
         self.check(pyr)?;
-        let nl = self.levels.len();
+        let Self { levels, ids } = self;
+        let nl = levels.len();
         // The coarsest level starts from the previous output.
-        let live: Vec<Vec<TrackerId>> = self.ids.iter().flatten().cloned().collect();
-        for ids in &live {
-            let out = self.levels[0].result(ids[0])?.corners;
-            let _ = self.levels[nl - 1].set_corners(ids[nl - 1], &scaled(&out, 0.5f64.powi(nl as i32 - 1)));
+        for ids in ids.iter().flatten() {
+            let out = levels[0].result(ids[0])?.corners;
+            let _ = levels[nl - 1].set_corners(ids[nl - 1], &scaled(&out, 0.5f64.powi(nl as i32 - 1)));
         }
         for l in (0..nl).rev() {
             if l + 1 < nl {
-                for ids in &live {
-                    let coarse = *self.levels[l + 1].result(ids[l + 1])?;
+                for ids in ids.iter().flatten() {
+                    let coarse = *levels[l + 1].result(ids[l + 1])?;
                     let start = if coarse.status.is_ok() {
                         scaled(&coarse.corners, 2.0)
                     } else {
-                        self.levels[l].result(ids[l])?.corners
+                        levels[l].result(ids[l])?.corners
                     };
                     // A degenerate coarse estimate leaves this level where it was.
-                    let _ = self.levels[l].set_corners(ids[l], &start);
+                    let _ = levels[l].set_corners(ids[l], &start);
                 }
             }
-            self.levels[l].update(pyr.level(l))?;
+            levels[l].update(pyr.level(l))?;
         }
         Ok(())
     }

@@ -390,32 +390,6 @@ struct FrameCtx<'a> {
 }
 
 impl FrameCtx<'_> {
-    /// The matrices of the current pixel Jacobian of a forward method (`sm::forward`), in
-    /// image coordinates (`B = N B_0`) or, for IALK, template-frame coordinates.
-    fn forward_warp(&self, st: &SlotState) -> Option<forward::ForwardWarp> {
-        let (b, n_inv) = (st.grid_to_frame, st.frame_to_image);
-        let mut dt = [DMat3::ZERO; crate::ssm::MAX_DOF];
-        let dof = self.layout.dof;
-        match self.cfg.sm {
-            SmKind::Fclk | SmKind::Esm => {
-                let dg = st.ssm.matrix_jacobian(&st.ssm.identity()).ok()?;
-                (0..dof).for_each(|j| dt[j] = n_inv * st.warp * dg[j] * b);
-                Some(forward::ForwardWarp { t: n_inv * st.warp * b, dt, ialk: None })
-            }
-            SmKind::Falk => {
-                let dg = st.ssm.matrix_jacobian(&st.p[..dof]).ok()?;
-                (0..dof).for_each(|j| dt[j] = n_inv * dg[j] * b);
-                Some(forward::ForwardWarp { t: n_inv * st.warp * b, dt, ialk: None })
-            }
-            SmKind::Ialk => {
-                let dg = st.ssm.matrix_jacobian(&st.p[..dof]).ok()?;
-                (0..dof).for_each(|j| dt[j] = dg[j] * b);
-                Some(forward::ForwardWarp { t: st.warp * b, dt, ialk: Some((b, st.warp)) })
-            }
-            SmKind::Iclk => None,
-        }
-    }
-
     fn run_chunk(&self, states: &mut [SlotState], blocks: &mut [f32], mats: &mut [f64]) {
         let (bl, ml) = (self.layout.block_len(), self.layout.mats_len());
         for _ in 0..self.cfg.max_iters {
@@ -461,28 +435,30 @@ impl FrameCtx<'_> {
                 &mut jac,
                 &mut hess,
             ),
-            sm => match self.forward_warp(st) {
-                Some(fw) => forward::evaluate(
-                    sm,
-                    self.cfg.hessian_kind(),
-                    self.layout.split(block),
-                    &self.layout,
-                    self.grid,
-                    &self.imgs,
-                    self.grads.as_ref().expect("forward methods have the gradients"),
-                    &m,
-                    &fw,
-                    hess_template,
-                    &st.template_stats,
-                    &self.am,
-                    &st.photometric[..self.layout.photometric],
-                    self.min_valid,
-                    self.cfg.lm,
-                    &mut jac,
-                    &mut hess,
-                ),
-                None => Err(Failure::NonFinite),
-            },
+            sm => {
+                match forward::ForwardWarp::new(sm, &st.ssm, &st.p, &st.warp, &st.grid_to_frame, &st.frame_to_image) {
+                    Some(fw) => forward::evaluate(
+                        sm,
+                        self.cfg.hessian_kind(),
+                        self.layout.split(block),
+                        &self.layout,
+                        self.grid,
+                        &self.imgs,
+                        self.grads.as_ref().expect("forward methods have the gradients"),
+                        &m,
+                        &fw,
+                        hess_template,
+                        &st.template_stats,
+                        &self.am,
+                        &st.photometric[..self.layout.photometric],
+                        self.min_valid,
+                        self.cfg.lm,
+                        &mut jac,
+                        &mut hess,
+                    ),
+                    None => Err(Failure::NonFinite),
+                }
+            }
         };
         let dp = if self.cfg.lm {
             // Levenberg-Marquardt (thesis §4.1.2.1): a trial state that is worse than the last

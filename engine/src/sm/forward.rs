@@ -38,7 +38,7 @@ use crate::batch::Failure;
 use crate::config::{HessianKind, SmKind};
 use crate::geometry::{mat3_to_rows_f32, mat3_to_rows_f32_unscaled, MAX_PARAMS};
 use crate::grid::SamplingGrid;
-use crate::ssm::MAX_DOF;
+use crate::ssm::{Ssm, MAX_DOF};
 
 /// The matrices the current pixel Jacobian is built from (module docs).
 pub(crate) struct ForwardWarp {
@@ -48,6 +48,34 @@ pub(crate) struct ForwardWarp {
     pub dt: [DMat3; MAX_DOF],
     /// IALK: grid → template frame `B` and the warp `G(p)`.
     pub ialk: Option<(DMat3, DMat3)>,
+}
+
+impl ForwardWarp {
+    /// The matrices of `sm` (FALK, IALK, FCLK, ESM; `None` for ICLK or when `∂G/∂p` cannot be
+    /// evaluated) at the warp `w = G(p)`, with `b = N B_0` (grid → template frame) and
+    /// `n_inv = N⁻¹` (template frame → image).
+    pub fn new(sm: SmKind, ssm: &Ssm, p: &[f64], w: &DMat3, b: &DMat3, n_inv: &DMat3) -> Option<Self> {
+        let (dof, (b, n_inv, w)) = (ssm.dof(), (*b, *n_inv, *w));
+        let mut dt = [DMat3::ZERO; MAX_DOF];
+        match sm {
+            SmKind::Fclk | SmKind::Esm => {
+                let dg = ssm.matrix_jacobian(&ssm.identity()[..dof]).ok()?;
+                (0..dof).for_each(|j| dt[j] = n_inv * w * dg[j] * b);
+                Some(Self { t: n_inv * w * b, dt, ialk: None })
+            }
+            SmKind::Falk => {
+                let dg = ssm.matrix_jacobian(&p[..dof]).ok()?;
+                (0..dof).for_each(|j| dt[j] = n_inv * dg[j] * b);
+                Some(Self { t: n_inv * w * b, dt, ialk: None })
+            }
+            SmKind::Ialk => {
+                let dg = ssm.matrix_jacobian(&p[..dof]).ok()?;
+                (0..dof).for_each(|j| dt[j] = dg[j] * b);
+                Some(Self { t: w * b, dt, ialk: Some((b, w)) })
+            }
+            SmKind::Iclk => None,
+        }
+    }
 }
 
 /// Evaluates one tracker block for `sm` (FALK, IALK, FCLK or ESM) with the sampling matrix
@@ -405,25 +433,7 @@ mod tests {
                         continue;
                     }
                     let (w, p) = if at_alignment { (w_near, near.clone()) } else { (w, p_hat.clone()) };
-                    let dg = match sm {
-                        SmKind::Falk | SmKind::Ialk => ssm.matrix_jacobian(&p).unwrap(),
-                        _ => ssm.matrix_jacobian(&ssm.identity()[..dof]).unwrap(),
-                    };
-                    let mut dt = [DMat3::ZERO; MAX_DOF];
-                    let fw = match sm {
-                        SmKind::Ialk => {
-                            (0..dof).for_each(|j| dt[j] = dg[j] * b);
-                            ForwardWarp { t: w * b, dt, ialk: Some((b, w)) }
-                        }
-                        SmKind::Falk => {
-                            (0..dof).for_each(|j| dt[j] = n_inv * dg[j] * b);
-                            ForwardWarp { t: n_inv * w * b, dt, ialk: None }
-                        }
-                        _ => {
-                            (0..dof).for_each(|j| dt[j] = n_inv * w * dg[j] * b);
-                            ForwardWarp { t: n_inv * w * b, dt, ialk: None }
-                        }
-                    };
+                    let fw = ForwardWarp::new(sm, &ssm, &p, &w, &b, &n_inv).unwrap();
                     let m = n_inv * w * b;
                     let (mut jac, mut hess) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS * MAX_PARAMS]);
                     evaluate(
@@ -541,14 +551,7 @@ mod tests {
                 -0.5 * g.iter().zip(&i0).map(|(x, y)| (x - y) * (x - y)).sum::<f64>()
             };
             for sm in [SmKind::Falk, SmKind::Fclk] {
-                let dg = match sm {
-                    SmKind::Falk => ssm.matrix_jacobian(&p_hat).unwrap(),
-                    _ => ssm.matrix_jacobian(&ssm.identity()[..dof]).unwrap(),
-                };
-                let mut dt = [DMat3::ZERO; MAX_DOF];
-                (0..dof)
-                    .for_each(|j| dt[j] = if sm == SmKind::Falk { n_inv * dg[j] * b } else { n_inv * w * dg[j] * b });
-                let fw = ForwardWarp { t: n_inv * w * b, dt, ialk: None };
+                let fw = ForwardWarp::new(sm, &ssm, &p_hat, &w, &b, &n_inv).unwrap();
                 let m = n_inv * w * b;
                 let (mut jac, mut hess) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS * MAX_PARAMS]);
                 evaluate(
