@@ -3,8 +3,8 @@
 //!
 //! The steepest-descent images `sd` (`∂I/∂p`, N×S) are stored plane by plane:
 //! `sd[j*n + k]` is `∂I_k/∂p_j`. The scalar references accumulate in `f64` and are the
-//! specification; the SIMD versions accumulate in four `f32x8` registers (32 partial sums)
-//! and return `f64`.
+//! specification; the SIMD versions accumulate in `f32x8` registers (`dot`: four, 32 partial
+//! sums; `jtr`: one per plane) and return `f64`.
 use wide::f32x8;
 
 use crate::{Accum, LANES};
@@ -32,12 +32,12 @@ pub fn dot(a: &[f32], b: &[f32]) -> f64 {
     for k in (0..blocks).step_by(BLOCK) {
         for (i, acc) in acc.iter_mut().enumerate() {
             let o = k + i * LANES;
-            *acc += f32x8::from(&a[o..o + LANES]) * f32x8::from(&b[o..o + LANES]);
+            *acc = f32x8::from(&a[o..o + LANES]).mul_add(f32x8::from(&b[o..o + LANES]), *acc);
         }
     }
     let body = n - n % LANES;
     for k in (blocks..body).step_by(LANES) {
-        acc[0] += f32x8::from(&a[k..k + LANES]) * f32x8::from(&b[k..k + LANES]);
+        acc[0] = f32x8::from(&a[k..k + LANES]).mul_add(f32x8::from(&b[k..k + LANES]), acc[0]);
     }
     let simd = ((acc[0] + acc[1]) + (acc[2] + acc[3])).reduce_add() as f64;
     simd + dot_scalar(&a[body..], &b[body..])
@@ -96,12 +96,57 @@ pub fn jtr_scalar(out: &mut [f64], sd: &[f32], r: &[f32], acc: Accum) {
 }
 
 /// `Jᵀr` (SIMD); same contract as [`jtr_scalar`].
+///
+/// The planes are taken [`JTR_GROUP`] at a time with one accumulator each, so that each load
+/// of `r` serves that many products.
 pub fn jtr(out: &mut [f64], sd: &[f32], r: &[f32], acc: Accum) {
-    let (_, n) = check_jtr(out, sd, r);
-    for (j, o) in out.iter_mut().enumerate() {
-        let v = dot(&sd[j * n..(j + 1) * n], r);
-        *o = if acc == Accum::Add { *o + v } else { v };
+    if crate::FORCE_SCALAR {
+        return jtr_scalar(out, sd, r, acc);
     }
+    let (s, n) = check_jtr(out, sd, r);
+    let mut j = 0;
+    while j < s {
+        let g = (s - j).min(JTR_GROUP);
+        let sums = match g {
+            8 => jtr_planes::<8>(sd, n, j, r),
+            7 => jtr_planes::<7>(sd, n, j, r),
+            6 => jtr_planes::<6>(sd, n, j, r),
+            5 => jtr_planes::<5>(sd, n, j, r),
+            4 => jtr_planes::<4>(sd, n, j, r),
+            3 => jtr_planes::<3>(sd, n, j, r),
+            2 => jtr_planes::<2>(sd, n, j, r),
+            _ => jtr_planes::<1>(sd, n, j, r),
+        };
+        for (o, v) in out[j..j + g].iter_mut().zip(sums) {
+            *o = if acc == Accum::Add { *o + v } else { v };
+        }
+        j += g;
+    }
+}
+
+/// Planes per pass of [`jtr`]: eight with AVX (sixteen 256-bit registers hold the eight
+/// accumulators), four with SSE2 (an `f32x8` takes two of its sixteen 128-bit registers).
+/// Measured at 2504 pixels and eight planes: x86-64-v3 0.77 µs (0.81 with four planes, 1.32
+/// plane by plane), SSE2 1.14 µs (1.18 with eight planes, 1.56 plane by plane).
+pub const JTR_GROUP: usize = if cfg!(target_feature = "avx") { 8 } else { 4 };
+
+/// `Σ_k sd[(j0 + g) n + k] r[k]` for the `G` planes from `j0` (the body of [`jtr`]).
+#[inline(always)]
+fn jtr_planes<const G: usize>(sd: &[f32], n: usize, j0: usize, r: &[f32]) -> [f64; 8] {
+    let body = n - n % LANES;
+    let planes: [&[f32]; G] = core::array::from_fn(|g| &sd[(j0 + g) * n..(j0 + g + 1) * n]);
+    let mut acc = [f32x8::ZERO; G];
+    for k in (0..body).step_by(LANES) {
+        let rv = f32x8::from(&r[k..k + LANES]);
+        for (a, p) in acc.iter_mut().zip(&planes) {
+            *a = f32x8::from(&p[k..k + LANES]).mul_add(rv, *a);
+        }
+    }
+    let mut out = [0.0f64; 8];
+    for g in 0..G {
+        out[g] = acc[g].reduce_add() as f64 + dot_scalar(&planes[g][body..], &r[body..]);
+    }
+    out
 }
 
 fn check_jtj(out: &[f64], dof: usize, sd: &[f32], w: &[f32]) -> usize {

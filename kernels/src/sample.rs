@@ -78,12 +78,78 @@ pub fn sample_bilinear(out: &mut [f32], mask: &mut [f32], img: &ImageView, xs: &
     let mut count = 0;
     for k in (0..body).step_by(LANES) {
         let t = Taps::new(img, &xs[k..k + LANES], &ys[k..k + LANES]);
-        out[k..k + LANES].copy_from_slice(t.blend(img.data()).as_array());
+        // SAFETY: the taps were computed from `img` itself.
+        out[k..k + LANES].copy_from_slice(unsafe { t.blend(img.data()) }.as_array());
         let m = t.valid.select(f32x8::ONE, f32x8::ZERO);
         count += t.valid.to_bitmask().count_ones() as usize;
         mask[k..k + LANES].copy_from_slice(m.as_array());
     }
     count + sample_bilinear_scalar(&mut out[body..], &mut mask[body..], img, &xs[body..], &ys[body..])
+}
+
+/// Bilinear sampling followed by the SSD residual, scalar reference: `out`, `mask` and the
+/// count as [`sample_bilinear_scalar`], and `r = mask ⊙ (out − i0)` as
+/// [`residual_scalar`](crate::residual::residual_scalar).
+///
+/// # Panics
+/// If the slices do not have the same length.
+pub fn sample_residual_scalar(
+    out: &mut [f32],
+    mask: &mut [f32],
+    r: &mut [f32],
+    img: &ImageView,
+    xs: &[f32],
+    ys: &[f32],
+    i0: &[f32],
+) -> usize {
+    let count = sample_bilinear_scalar(out, mask, img, xs, ys);
+    crate::residual::residual_scalar(r, out, i0, mask);
+    count
+}
+
+/// Bilinear sampling followed by the SSD residual (SIMD), in one pass so the residual is
+/// formed while the sample is still in a register (ICLK + SSD, 0.2 µs of a 4.7 µs iteration
+/// at 50×50 with AVX2); same contract as [`sample_residual_scalar`].
+pub fn sample_residual(
+    out: &mut [f32],
+    mask: &mut [f32],
+    r: &mut [f32],
+    img: &ImageView,
+    xs: &[f32],
+    ys: &[f32],
+    i0: &[f32],
+) -> usize {
+    if crate::FORCE_SCALAR || img.data().len() > i32::MAX as usize {
+        return sample_residual_scalar(out, mask, r, img, xs, ys, i0);
+    }
+    let n = xs.len();
+    assert!(
+        ys.len() == n && out.len() == n && mask.len() == n && r.len() == n && i0.len() == n,
+        "sample_residual: slice lengths differ"
+    );
+    let body = n - n % LANES;
+    let mut count = 0;
+    for k in (0..body).step_by(LANES) {
+        let t = Taps::new(img, &xs[k..k + LANES], &ys[k..k + LANES]);
+        // SAFETY: the taps were computed from `img` itself.
+        let v = unsafe { t.blend(img.data()) };
+        let m = t.valid.select(f32x8::ONE, f32x8::ZERO);
+        count += t.valid.to_bitmask().count_ones() as usize;
+        let e = m * (v - f32x8::from(&i0[k..k + LANES]));
+        out[k..k + LANES].copy_from_slice(v.as_array());
+        mask[k..k + LANES].copy_from_slice(m.as_array());
+        r[k..k + LANES].copy_from_slice(e.as_array());
+    }
+    count
+        + sample_residual_scalar(
+            &mut out[body..],
+            &mut mask[body..],
+            &mut r[body..],
+            img,
+            &xs[body..],
+            &ys[body..],
+            &i0[body..],
+        )
 }
 
 /// Bilinear sampling of two planes of the same size (the image gradients `∂I/∂x`, `∂I/∂y`)
@@ -123,8 +189,10 @@ pub fn sample_gradient(out_gx: &mut [f32], out_gy: &mut [f32], gx: &ImageView, g
     let body = n - n % LANES;
     for k in (0..body).step_by(LANES) {
         let t = Taps::new(gx, &xs[k..k + LANES], &ys[k..k + LANES]);
-        out_gx[k..k + LANES].copy_from_slice(t.blend(gx.data()).as_array());
-        out_gy[k..k + LANES].copy_from_slice(t.blend(gy.data()).as_array());
+        // SAFETY: `check_gradient_args` asserted that gx and gy have the same size and stride.
+        let (vx, vy) = unsafe { (t.blend(gx.data()), t.blend(gy.data())) };
+        out_gx[k..k + LANES].copy_from_slice(vx.as_array());
+        out_gy[k..k + LANES].copy_from_slice(vy.as_array());
     }
     sample_gradient_scalar(&mut out_gx[body..], &mut out_gy[body..], gx, gy, &xs[body..], &ys[body..]);
 }
@@ -179,13 +247,19 @@ impl Taps {
         Self { vidx, stride, fx: xc - x0, fy: yc - y0, valid }
     }
 
+    /// The eight interpolated values from `data`.
+    ///
+    /// # Safety
+    /// `data` must be the data of an [`ImageView`] with the width, height and stride of the
+    /// view given to [`Taps::new`]. The taps are then in bounds by construction, so they are
+    /// not checked per chunk: `new` clamps every lane to 0 <= x0 <= width-2 and
+    /// 0 <= y0 <= height-2, hence idx + stride + 1 <= (height-1)*stride + width-1, which
+    /// `ImageView::new` guarantees is inside `data` (it also guarantees width, height >= 2,
+    /// so the clamps are not negative).
     #[inline(always)]
-    fn blend(&self, data: &[f32]) -> f32x8 {
+    unsafe fn blend(&self, data: &[f32]) -> f32x8 {
         let s = self.stride;
-        let last = self.vidx.reduce_max().max(0) as usize + s + 1;
-        // x0 <= width-2 and y0 <= height-2, so idx + stride + 1 <= (height-1)*stride + width-1,
-        // which ImageView::new guarantees is inside `data`; checked once here, not 32 times.
-        assert!(last < data.len(), "bilinear tap outside the image data");
+        debug_assert!((self.vidx.reduce_max().max(0) as usize + s + 1) < data.len());
         let (a, b, c, d) = self.gather(data, s);
         let top = a + self.fx * (b - a);
         let bot = c + self.fx * (d - c);
@@ -193,18 +267,52 @@ impl Taps {
         self.valid.select(v, f32x8::ZERO)
     }
 
-    /// The four taps; the caller checked every index + `s + 1` to be inside `data`.
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
+    /// The four taps; every index + `s + 1` is inside `data` (the contract of `blend`).
+    /// Each row's two taps are adjacent: one 8-byte load per pair (`movsd`/`movhpd`), then
+    /// de-interleaved with `shufps` (measured 5.25 µs for 2504 samples against 6.4 µs with
+    /// four scalar loads per sample).
+    #[cfg(all(target_arch = "x86_64", not(target_feature = "avx2")))]
+    #[inline(always)]
+    fn gather(&self, data: &[f32], s: usize) -> (f32x8, f32x8, f32x8, f32x8) {
+        use core::arch::x86_64::{__m128, _mm_castpd_ps, _mm_load_sd, _mm_loadh_pd, _mm_shuffle_ps, _mm_storeu_ps};
+        let idx = self.vidx.to_array().map(|i| i as usize);
+        let p = data.as_ptr();
+        // SAFETY: SSE2 is part of x86_64; every pair read below starts at an index in bounds
+        // with its successor (the contract of `blend`), and the loads are unaligned ones.
+        unsafe {
+            // [v(i), v(i+1), v(j), v(j+1)].
+            let pairs = |i: usize, j: usize| -> __m128 {
+                let lo = _mm_load_sd(p.add(i).cast::<f64>());
+                _mm_castpd_ps(_mm_loadh_pd(lo, p.add(j).cast::<f64>()))
+            };
+            let row = |off: usize| -> (f32x8, f32x8) {
+                let q: [__m128; 4] = core::array::from_fn(|h| pairs(idx[2 * h] + off, idx[2 * h + 1] + off));
+                let (mut left, mut right) = ([0.0f32; LANES], [0.0f32; LANES]);
+                for h in 0..2 {
+                    let (x, y) = (q[2 * h], q[2 * h + 1]);
+                    _mm_storeu_ps(left.as_mut_ptr().add(4 * h), _mm_shuffle_ps::<0b10_00_10_00>(x, y));
+                    _mm_storeu_ps(right.as_mut_ptr().add(4 * h), _mm_shuffle_ps::<0b11_01_11_01>(x, y));
+                }
+                (f32x8::from(left), f32x8::from(right))
+            };
+            let ((a, b), (c, d)) = (row(0), row(s));
+            (a, b, c, d)
+        }
+    }
+
+    /// The four taps, portable version (four scalar loads per sample); every index + `s + 1`
+    /// is inside `data` (the contract of `blend`).
+    #[cfg(not(target_arch = "x86_64"))]
     #[inline(always)]
     fn gather(&self, data: &[f32], s: usize) -> (f32x8, f32x8, f32x8, f32x8) {
         let idx = self.vidx.to_array().map(|i| i as usize);
-        // SAFETY: every index below is at most `last` in `blend`, checked to be in bounds.
+        // SAFETY: every index below is in bounds (the contract of `blend`).
         let g = |off: usize| f32x8::new(core::array::from_fn(|l| unsafe { *data.get_unchecked(idx[l] + off) }));
         (g(0), g(1), g(s), g(s + 1))
     }
 
-    /// The four taps with `vgatherdps`; the caller checked every index + `s + 1` to be inside
-    /// `data`, and `data.len()` fits in `i32` (the image was indexed with `i32` lanes above).
+    /// The four taps with `vgatherdps`; every index + `s + 1` is inside `data` (the contract
+    /// of `blend`), and `data.len()` fits in `i32` (the image was indexed with `i32` lanes above).
     /// (Gathering adjacent tap pairs with 64-bit gathers, half the load µops, measured no faster:
     /// sampling a 50×50 grid over a 256×256 px region of an `f32` image is bound by L1 misses.)
     #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
@@ -213,7 +321,7 @@ impl Taps {
         use core::arch::x86_64::{__m256, __m256i, _mm256_i32gather_ps};
         // SAFETY: avx2 is enabled at compile time (cfg above); `i32x8` and `__m256i`, `f32x8`
         // and `__m256` are both 32-byte plain vectors; every gathered address is an index
-        // checked in `blend` plus an offset of at most `s + 1`, inside `data`.
+        // in bounds by the contract of `blend` plus an offset of at most `s + 1`, inside `data`.
         unsafe {
             let vi: __m256i = core::mem::transmute::<i32x8, __m256i>(self.vidx);
             let p = data.as_ptr();
@@ -262,6 +370,32 @@ mod tests {
                 assert_eq!(ca, cb, "valid counts differ");
                 assert_eq!(am, bm, "masks differ");
                 assert_close_slices(&a, &b, 1e-5, "sample_bilinear");
+            }
+        }
+    }
+
+    #[test]
+    fn sample_residual_matches_scalar_reference_and_the_two_kernels() {
+        let mut rng = rng(12);
+        for &(w, h, stride) in &[(2, 2, 2), (31, 12, 40)] {
+            let data = image(&mut rng, h, stride);
+            let img = ImageView::new(&data, w, h, stride);
+            for &n in TEST_LENGTHS {
+                let (xs, ys) = points(&mut rng, n, w, h);
+                let i0 = uniform_vec(&mut rng, n, 0.0, 255.0);
+                let (mut a, mut am, mut ar) = (vec![9.0; n], vec![9.0; n], vec![9.0; n]);
+                let (mut b, mut bm, mut br) = (vec![9.0; n], vec![9.0; n], vec![9.0; n]);
+                let ca = sample_residual(&mut a, &mut am, &mut ar, &img, &xs, &ys, &i0);
+                let cb = sample_residual_scalar(&mut b, &mut bm, &mut br, &img, &xs, &ys, &i0);
+                assert_eq!(ca, cb, "valid counts differ");
+                assert_eq!(am, bm, "masks differ");
+                assert_close_slices(&a, &b, 1e-5, "sample_residual values");
+                assert_close_slices(&ar, &br, 1e-3, "sample_residual residuals");
+                // The same as the two kernels in turn.
+                let (mut c, mut cm, mut cr) = (vec![9.0; n], vec![9.0; n], vec![9.0; n]);
+                assert_eq!(sample_bilinear(&mut c, &mut cm, &img, &xs, &ys), ca);
+                crate::residual::residual(&mut cr, &c, &i0, &cm);
+                assert_eq!((a.clone(), am.clone(), ar.clone()), (c, cm, cr), "fused and unfused SIMD differ");
             }
         }
     }
