@@ -8,6 +8,8 @@
 //!   own kind of motion;
 //! * `am_iteration/<am>`: one ICLK iteration (a tracker with `max_iters = 1`) at 50×50 per
 //!   appearance model, throughput in pixels;
+//! * `iclk_iterations/<k>`: one update with exactly k = 1 or 5 iterations (the marginal cost of
+//!   an iteration is `(t_5 − t_1) / 4`);
 //! * `sm_iteration/<sm>[+lm]`: one iteration of each gradient-descent search method (SSD,
 //!   homography, 50×50);
 //! * `batch_1000/threads_<k>`: one update of a batch of 1000 trackers on a rayon pool of k threads.
@@ -151,6 +153,32 @@ fn am_iterations(c: &mut Criterion) {
 }
 
 /// One iteration of each gradient-descent search method (SSD, homography, 50×50), GN and LM.
+/// `iclk_iterations/<k>`: one ICLK + SSD + homography update at 50×50 with exactly `k`
+/// iterations (the σ = 4 frame needs more than 5); `(t_5 − t_1) / 4` is the marginal cost of
+/// one iteration, without the per-update work.
+fn iteration_counts(c: &mut Criterion) {
+    let src = fixture("camera.png");
+    let object = default_box(src.width(), src.height());
+    let seq = generate(&src, &object, 4.0, 2, 7).expect("synthetic frame");
+    let (f0, f1) = (frame(&seq.frames[0]), frame(&seq.frames[1]));
+    let mut g = c.benchmark_group("iclk_iterations");
+    for iters in [1, 5] {
+        let cfg = TrackerConfig { max_iters: iters, par: regtrack::Par::Seq, ..Default::default() };
+        let mut t = Tracker::new(cfg).expect("tracker");
+        t.initialize(&f0, &object).expect("init");
+        t.reset().expect("reset");
+        let used = t.update(&f1).expect("update").iterations;
+        assert_eq!(used, iters, "the frame must need more than {iters} iterations");
+        g.bench_function(iters.to_string(), |bch| {
+            bch.iter(|| {
+                t.reset().expect("reset");
+                black_box(t.update(&f1).expect("update"))
+            })
+        });
+    }
+    g.finish();
+}
+
 fn sm_iterations(c: &mut Criterion) {
     let src = fixture("camera.png");
     let object = default_box(src.width(), src.height());
@@ -201,5 +229,5 @@ fn batch(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group! { name = benches; config = config(); targets = iteration, full_frame, ssm_frames, am_iterations, sm_iterations, batch }
+criterion_group! { name = benches; config = config(); targets = iteration, full_frame, ssm_frames, am_iterations, iteration_counts, sm_iterations, batch }
 criterion_main!(benches);

@@ -98,11 +98,11 @@ impl Layout {
         }
     }
 
-    /// `f64` values per tracker in the batch's matrix arena: two `P × P` Hessians (the
-    /// template's and the last accepted state's) and one `P` gradient.
+    /// `f64` values per tracker in the batch's matrix arena: the template's `P × P` Hessian
+    /// and its Cholesky factor, the last accepted state's Hessian and its `P` gradient.
     pub fn mats_len(&self) -> usize {
         let p = self.params();
-        2 * p * p + p
+        3 * p * p + p
     }
 
     /// Splits one tracker block into its lanes.

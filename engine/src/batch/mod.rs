@@ -23,7 +23,7 @@ use regtrack_kernels::ImageView;
 
 use crate::config::{Par, SmKind, TrackerConfig};
 use crate::error::{Error, Result};
-use crate::geometry::{homography_from_quads, isotropic_normalization, Quad, MAX_PARAMS};
+use crate::geometry::{cholesky_in_place, homography_from_quads, isotropic_normalization, Quad, MAX_PARAMS};
 use crate::grid::SamplingGrid;
 use crate::image::Frame;
 use crate::sm::{forward, iclk};
@@ -117,8 +117,8 @@ pub struct TrackerBatch {
     free: Vec<u32>,
     live: usize,
     dw_scratch: Vec<f32>,
-    /// Per-slot `f64` matrices, [`Layout::mats_len`] values each: `−H` of the template, then
-    /// `−Ĥ` and `Ĵᵀ` of the last accepted state (Levenberg-Marquardt).
+    /// Per-slot `f64` matrices, [`Layout::mats_len`] values each: `−H` of the template and its
+    /// Cholesky factor, then `−Ĥ` and `Ĵᵀ` of the last accepted state (Levenberg-Marquardt).
     mats: Vec<f64>,
 }
 
@@ -247,6 +247,14 @@ impl TrackerBatch {
             &mut self.dw_scratch,
             hess,
         )?;
+        // The template Hessian's factor, for the Gauss-Newton steps that use it unchanged.
+        let p = self.layout.params();
+        let (h0, rest) = hess.split_at_mut(p * p);
+        rest[..p * p].copy_from_slice(h0);
+        if !cholesky_in_place(&mut rest[..p * p], p, iclk::RCOND) {
+            // init_template checks −H with the same threshold, so this is a backstop.
+            return Err(Error::Textureless(format!("the {} Hessian of the template is singular", self.cfg.am)));
+        }
         self.free.pop();
         let st = &mut self.states[slot as usize];
         st.generation = st.generation.wrapping_add(1);
@@ -416,6 +424,7 @@ impl FrameCtx<'_> {
         let m = st.grid_to_image(&st.warp);
         let p = self.layout.params();
         let (hess_template, rest) = mats.split_at_mut(p * p);
+        let (factor_template, rest) = rest.split_at_mut(p * p);
         let (hess_acc, jac_acc) = rest.split_at_mut(p * p);
         let (mut jac, mut hess) = ([0.0f64; MAX_PARAMS], [0.0f64; MAX_PARAMS * MAX_PARAMS]);
         let eval = match self.cfg.sm {
@@ -455,7 +464,8 @@ impl FrameCtx<'_> {
                         self.cfg.lm,
                         &mut jac,
                         &mut hess,
-                    ),
+                    )
+                    .map(|f| iclk::Evaluation { f, template_hessian: false }),
                     None => Err(Failure::NonFinite),
                 }
             }
@@ -465,7 +475,7 @@ impl FrameCtx<'_> {
             // accepted one (or cannot be evaluated) is undone and the damping raised; a better
             // one is accepted and the damping lowered. A rejected trial uses up its iteration.
             let have_accepted = st.f_accepted.is_finite();
-            match eval {
+            match eval.map(|e| e.f) {
                 Ok(f) if !have_accepted || f >= st.f_accepted => {
                     if have_accepted {
                         st.delta /= LM_DELTA_FACTOR;
@@ -490,6 +500,7 @@ impl FrameCtx<'_> {
             iclk::damped_step(hess_acc, jac_acc, st.delta)
         } else {
             match eval {
+                Ok(e) if e.template_hessian => iclk::solve_factored(factor_template, &jac[..p]),
                 Ok(_) => iclk::damped_step(&hess[..p * p], &jac[..p], 0.0),
                 Err(f) => return fail(st, f),
             }

@@ -65,42 +65,88 @@ pub fn solve_in_place(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
     b.iter().all(|v| v.is_finite())
 }
 
+/// Factors the row-major `n × n` symmetric matrix `a = L Lᵀ` in place (right-looking, so each
+/// column's updates are independent of each other, and with the reciprocal of each pivot, so
+/// the factorisation and the solves have no division on their dependency chains). On success
+/// the lower triangle holds `L` off the diagonal and `1 / L_ii` on it; the upper triangle is
+/// left as it was. Returns false when `a` is not positive definite or numerically singular:
+/// some pivot `L_ii²` is below `rcond` times the largest diagonal entry of `a` (a textureless or
+/// degenerate patch), or an entry is not finite.
+///
+/// # Panics
+/// If `a.len() < n²`.
+pub fn cholesky_in_place(a: &mut [f64], n: usize, rcond: f64) -> bool {
+    assert!(a.len() >= n * n, "cholesky_in_place: bad size");
+    let dmax = (0..n).map(|i| a[i * n + i]).fold(0.0f64, f64::max);
+    if !(dmax > 0.0 && dmax.is_finite()) {
+        return false;
+    }
+    for j in 0..n {
+        let d = a[j * n + j];
+        // NaN fails this test too.
+        if d.is_nan() || d <= rcond * dmax {
+            return false;
+        }
+        let inv = 1.0 / d.sqrt();
+        a[j * n + j] = inv;
+        for i in j + 1..n {
+            a[i * n + j] *= inv;
+        }
+        // Trailing update of the lower triangle: a_ik −= L_ij L_kj.
+        for i in j + 1..n {
+            let lij = a[i * n + j];
+            for k in j + 1..=i {
+                a[i * n + k] -= lij * a[k * n + j];
+            }
+        }
+    }
+    a[..n * n].iter().all(|v| v.is_finite())
+}
+
+/// Solves `L Lᵀ x = b` in place with a factor from [`cholesky_in_place`].
+///
+/// # Panics
+/// If `l.len() < n²` or `b.len() < n`.
+pub fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
+    assert!(l.len() >= n * n && b.len() >= n, "cholesky_solve: bad size");
+    // Forward, column by column: y_j = b_j / L_jj, then b_i −= L_ij y_j.
+    for j in 0..n {
+        let y = b[j] * l[j * n + j];
+        b[j] = y;
+        for i in j + 1..n {
+            b[i] -= l[i * n + j] * y;
+        }
+    }
+    // Backward with Lᵀ: x_i = (y_i − Σ_{k>i} L_ki x_k) / L_ii.
+    for i in (0..n).rev() {
+        let x = b[i] * l[i * n + i];
+        b[i] = x;
+        for k in 0..i {
+            b[k] -= l[i * n + k] * x;
+        }
+    }
+}
+
 /// Cholesky factor `L` of a symmetric positive definite matrix `H = L Lᵀ`, used to solve the
 /// Gauss-Newton step `H Δp = Jᵀr` without forming `H⁻¹`.
 #[derive(Clone, Copy, Debug)]
 pub struct Cholesky {
     n: usize,
+    /// [`cholesky_in_place`]'s output, `n × n` row-major.
     l: [f64; MAX_PARAMS * MAX_PARAMS],
 }
 
 impl Cholesky {
     /// Factors the n×n row-major `h`. Returns `None` when `h` is not positive definite or is
-    /// numerically singular: some pivot `L_ii²` is below `rcond` times the largest diagonal
-    /// entry of `h` (a textureless or degenerate patch).
+    /// numerically singular (see [`cholesky_in_place`]).
     ///
     /// # Panics
     /// If `h.len() != n²` or `n > MAX_PARAMS`.
     pub fn new(h: &[f64], n: usize, rcond: f64) -> Option<Self> {
         assert!(n <= MAX_PARAMS && h.len() == n * n, "Cholesky: bad size");
-        let dmax = (0..n).map(|i| h[i * n + i]).fold(0.0f64, f64::max);
-        if !(dmax > 0.0 && dmax.is_finite()) {
-            return None;
-        }
         let mut l = [0.0f64; MAX_PARAMS * MAX_PARAMS];
-        for j in 0..n {
-            let d = h[j * n + j] - (0..j).map(|k| l[j * MAX_PARAMS + k].powi(2)).sum::<f64>();
-            // NaN fails this test too.
-            if d.is_nan() || d <= rcond * dmax {
-                return None;
-            }
-            let ljj = d.sqrt();
-            l[j * MAX_PARAMS + j] = ljj;
-            for i in j + 1..n {
-                let s: f64 = (0..j).map(|k| l[i * MAX_PARAMS + k] * l[j * MAX_PARAMS + k]).sum();
-                l[i * MAX_PARAMS + j] = (h[i * n + j] - s) / ljj;
-            }
-        }
-        Some(Self { n, l })
+        l[..n * n].copy_from_slice(h);
+        cholesky_in_place(&mut l, n, rcond).then_some(Self { n, l })
     }
 
     /// Solves `H x = b` in place.
@@ -108,16 +154,8 @@ impl Cholesky {
     /// # Panics
     /// If `b.len()` differs from the factored size.
     pub fn solve_in_place(&self, b: &mut [f64]) {
-        let (n, l) = (self.n, &self.l);
-        assert_eq!(b.len(), n, "Cholesky::solve_in_place: size mismatch");
-        for i in 0..n {
-            let s: f64 = (0..i).map(|k| l[i * MAX_PARAMS + k] * b[k]).sum();
-            b[i] = (b[i] - s) / l[i * MAX_PARAMS + i];
-        }
-        for i in (0..n).rev() {
-            let s: f64 = (i + 1..n).map(|k| l[k * MAX_PARAMS + i] * b[k]).sum();
-            b[i] = (b[i] - s) / l[i * MAX_PARAMS + i];
-        }
+        assert_eq!(b.len(), self.n, "Cholesky::solve_in_place: size mismatch");
+        cholesky_solve(&self.l, self.n, b);
     }
 }
 
@@ -152,6 +190,44 @@ mod tests {
         assert!(Cholesky::new(&[1.0, 1.0, 1.0, 1.0], 2, 1e-12).is_none());
         assert!(Cholesky::new(&[0.0; 4], 2, 1e-12).is_none());
         assert!(Cholesky::new(&[1.0, 0.0, 0.0, -1.0], 2, 1e-12).is_none());
+    }
+
+    /// The in-place factor solves random SPD systems of every size to 1e-10, and a matrix made
+    /// singular by one repeated row is refused.
+    #[test]
+    fn in_place_factor_solves_random_spd_systems() {
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for n in 1..=MAX_PARAMS {
+            let m: Vec<f64> = (0..n * n).map(|_| rnd()).collect();
+            // H = M Mᵀ + 0.1 I.
+            let h: Vec<f64> = (0..n * n)
+                .map(|e| {
+                    (0..n).map(|k| m[(e / n) * n + k] * m[(e % n) * n + k]).sum::<f64>()
+                        + if e / n == e % n { 0.1 } else { 0.0 }
+                })
+                .collect();
+            let x: Vec<f64> = (0..n).map(|_| rnd()).collect();
+            let mut b: Vec<f64> = (0..n).map(|r| (0..n).map(|k| h[r * n + k] * x[k]).sum()).collect();
+            let mut l = h.clone();
+            assert!(cholesky_in_place(&mut l, n, 1e-12), "n = {n}");
+            cholesky_solve(&l, n, &mut b);
+            for (a, want) in b.iter().zip(&x) {
+                assert!((a - want).abs() < 1e-10, "n = {n}: {a} vs {want}");
+            }
+            if n > 1 {
+                let mut s = h.clone();
+                for k in 0..n {
+                    s[(n - 1) * n + k] = h[k];
+                    s[k * n + n - 1] = h[k];
+                }
+                s[(n - 1) * n + n - 1] = h[0];
+                assert!(!cholesky_in_place(&mut s, n, 1e-9), "singular n = {n} accepted");
+            }
+        }
     }
 
     #[test]

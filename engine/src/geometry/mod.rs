@@ -8,6 +8,7 @@ mod quad;
 pub use dlt::{homography_from_points, homography_from_quads, isotropic_normalization};
 pub(crate) use dlt::{lstsq, point_normalizer};
 pub use linalg::{
-    mat3_from_rows, mat3_to_rows_f32, mat3_to_rows_f32_unscaled, project, solve_in_place, Cholesky, MAX_PARAMS,
+    cholesky_in_place, cholesky_solve, mat3_from_rows, mat3_to_rows_f32, mat3_to_rows_f32_unscaled, project,
+    solve_in_place, Cholesky, MAX_PARAMS,
 };
 pub use quad::Quad;

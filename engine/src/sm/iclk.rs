@@ -22,8 +22,7 @@ use regtrack_kernels::{
     lincomb::{axpy, lincomb, mul_in_place},
     pixelwise::spss_grad,
     reduce::{dot, dot_weighted, jtj, jtr},
-    residual::residual,
-    sample::{sample_bilinear, sample_gradient},
+    sample::{sample_bilinear, sample_gradient, sample_residual},
     sd::steepest_descent,
     stats::patch_stats,
     warp::warp_projective,
@@ -35,7 +34,7 @@ use crate::batch::layout::{Lanes, Layout};
 use crate::batch::Failure;
 use crate::config::HessianKind;
 use crate::error::{Error, Result};
-use crate::geometry::{mat3_to_rows_f32, Cholesky, MAX_PARAMS};
+use crate::geometry::{cholesky_in_place, cholesky_solve, mat3_to_rows_f32, Cholesky, MAX_PARAMS};
 use crate::grid::SamplingGrid;
 use crate::image::Frame;
 use crate::ssm::Ssm;
@@ -279,11 +278,22 @@ pub(crate) fn neg_self_hessian(
     }
 }
 
+/// What an evaluation returns besides the gradient and Hessian it writes.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Evaluation {
+    /// The similarity per valid pixel, `f / W` (0 when it was not asked for).
+    pub f: f64,
+    /// True when the Hessian written is the template's own, so that its factor (computed once
+    /// per template) gives the Gauss-Newton step.
+    pub template_hessian: bool,
+}
+
 /// Evaluates one tracker block at the grid → image matrix `m` for ICLK: samples `I_t`, writes
 /// the gradient `Ĵ_icᵀ = sdᵀ (∂f/∂I_0)ᵀ` (Eq. 4.7) into `jac` and `−Ĥ` into `hess` (the
 /// template's `hess_template`, or the self Hessian re-summed over the pixels still inside the
 /// image), and returns the similarity per valid pixel, `f / W` (what Levenberg-Marquardt
-/// compares between iterations; it is not computed when `want_f` is false, and 0 returned).
+/// compares between iterations; it is not computed when `want_f` is false, and 0 returned),
+/// and whether the Hessian is the template's.
 /// Errors give the reason the tracker cannot continue.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn evaluate(
@@ -301,11 +311,35 @@ pub(crate) fn evaluate(
     hessian: HessianKind,
     jac: &mut [f64],
     hess: &mut [f64],
-) -> std::result::Result<f64, Failure> {
+) -> std::result::Result<Evaluation, Failure> {
     let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis, .. } = lanes;
     let params = layout.params();
     let np = layout.n_pad;
-    let count = sample_current(xs, ys, it, valid, layout, grid, imgs, m, min_valid)?;
+    // SSD without photometric parameters forms its residual while sampling.
+    let fused_ssd = am.kind == AmKind::Ssd && layout.photometric == 0;
+    let count = if fused_ssd {
+        let (np, nc) = (layout.n_pad, layout.channels);
+        warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
+        let mut count = 0;
+        for (c, img) in imgs.iter().enumerate().take(nc) {
+            let seg = c * np..(c + 1) * np;
+            count += sample_residual(
+                &mut it[seg.clone()],
+                &mut valid[seg.clone()],
+                &mut r[seg.clone()],
+                img,
+                xs,
+                ys,
+                &i0[seg],
+            );
+        }
+        if count < min_valid * nc {
+            return Err(Failure::LeftImage);
+        }
+        count
+    } else {
+        sample_current(xs, ys, it, valid, layout, grid, imgs, m, min_valid)?
+    };
     let full = count == layout.pixels();
     // Template statistics over the pixels still inside the image.
     let t = if full || matches!(am.kind, AmKind::Ssd | AmKind::Spss | AmKind::Riu) {
@@ -319,6 +353,7 @@ pub(crate) fn evaluate(
     // the template's pixel Jacobian, before the gradient below overwrites `it`. The pixel-wise
     // models' weights from I_t go into the free `gx` lane (config: pixel-wise AMs only).
     let mut h_cur = [0.0f64; MAX_PARAMS * MAX_PARAMS];
+    let h_cur = &mut h_cur[..if hessian == HessianKind::InitialSelf { 0 } else { params * params }];
     if hessian != HessianKind::InitialSelf {
         let st = patch_stats(it, valid);
         let stats_t = TemplateStats { mean: st.mean, norm: (st.variance * st.weight).sqrt() };
@@ -330,7 +365,8 @@ pub(crate) fn evaluate(
                 _ => 0.0,
             };
         }
-        neg_self_hessian(&mut h_cur[..params * params], am, sd, it, valid, gx, r, params, &stats_t);
+        // (Only SPSS and RIU use the scratch lane `r`; SSD's residual in it is kept.)
+        neg_self_hessian(h_cur, am, sd, it, valid, gx, r, params, &stats_t);
     }
     // g = ∂f/∂I_0 (masked); the AMs' gradients are all affine combinations of I_t and I_0.
     // f is the similarity per valid pixel.
@@ -349,7 +385,7 @@ pub(crate) fn evaluate(
             (r, f)
         }
         AmKind::Ssd => {
-            residual(r, it, i0, valid);
+            // r = valid ⊙ (I_t − I_0), formed by `sample_residual` above.
             let f = if want_f { -0.5 * dot(r, r) / w } else { 0.0 };
             (r, f)
         }
@@ -429,6 +465,7 @@ pub(crate) fn evaluate(
     // NGF keeps its template Hessian when points left the image (its masked form would need
     // S more scratch planes); the gradient above is masked.
     let hess = &mut hess[..params * params];
+    let template_hessian = (full || am.kind == AmKind::Ngf) && hessian == HessianKind::InitialSelf;
     if full || am.kind == AmKind::Ngf {
         hess.copy_from_slice(&hess_template[..params * params]);
     } else {
@@ -438,11 +475,11 @@ pub(crate) fn evaluate(
     }
     match hessian {
         HessianKind::InitialSelf => {}
-        HessianKind::CurrentSelf => hess.copy_from_slice(&h_cur[..params * params]),
-        HessianKind::SumOfSelf => hess.iter_mut().zip(&h_cur).for_each(|(a, b)| *a += b),
+        HessianKind::CurrentSelf => hess.copy_from_slice(h_cur),
+        HessianKind::SumOfSelf => hess.iter_mut().zip(h_cur.iter()).for_each(|(a, b)| *a += b),
     }
     if jac.iter().all(|v| v.is_finite()) && f.is_finite() {
-        Ok(f)
+        Ok(Evaluation { f, template_hessian })
     } else {
         Err(Failure::NonFinite)
     }
@@ -486,10 +523,19 @@ pub(crate) fn damped_step(neg_hess: &[f64], jac: &[f64], delta: f64) -> Option<[
     for j in 0..p {
         h[j * p + j] *= 1.0 + delta;
     }
-    let chol = Cholesky::new(&h[..p * p], p, RCOND)?;
+    if !cholesky_in_place(&mut h[..p * p], p, RCOND) {
+        return None;
+    }
+    solve_factored(&h[..p * p], jac)
+}
+
+/// The Gauss-Newton step `Δp = (−Ĥ)⁻¹ Ĵᵀ` from a factor of `−Ĥ` by
+/// [`cholesky_in_place`] (the template's, factored once). `None` when the step is not finite.
+pub(crate) fn solve_factored(factor: &[f64], jac: &[f64]) -> Option<[f64; MAX_PARAMS]> {
+    let p = jac.len();
     let mut dp = [0.0f64; MAX_PARAMS];
     dp[..p].copy_from_slice(jac);
-    chol.solve_in_place(&mut dp[..p]);
+    cholesky_solve(factor, p, &mut dp[..p]);
     dp[..p].iter().all(|v| v.is_finite()).then_some(dp)
 }
 
