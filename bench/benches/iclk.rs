@@ -1,7 +1,8 @@
 //! ICLK + SSD + homography at 50×50:
 //! * `iclk_iteration/<simd|scalar>`: the per-iteration kernel sequence (warp → sample → residual
 //!   → Jᵀr), through the SIMD kernels and through their scalar references;
-//! * `iclk_step/<kernel>/<simd|scalar>`: each kernel of that sequence alone (its share);
+//! * `iclk_step/<kernel>/<simd|scalar>`: each kernel of that sequence alone (its share), and
+//!   `iclk_step/sample_object_<s>px/simd`: the sampling over objects of 32 and 256 px;
 //! * `iclk_frame/50x50`: one full tracker update on a synthetic frame (reset to the initial box
 //!   first, so every sample does the same work);
 //! * `iclk_frame_ssm/<ssm>`: one update at 50×50 for every SSM, on a σ = 4 frame of that SSM's
@@ -71,6 +72,19 @@ fn iteration(c: &mut Criterion) {
     g.bench_function("sample/scalar", |x| {
         x.iter(|| sample::sample_bilinear_scalar(&mut b.it, &mut b.valid, &img, black_box(&b.xs), &b.ys))
     });
+    // The same 50×50 grid over objects of 32 and 256 px: whether sampling is bound by the
+    // image region's cache misses (it would then be much faster on the small object).
+    for size in [32.0, 256.0] {
+        let q = Quad::from_rect(100.0, 100.0, size, size);
+        let m = regtrack::geometry::mat3_to_rows_f32(
+            &regtrack::geometry::homography_from_quads(&Quad::UNIT_SQUARE, &q).expect("h"),
+        );
+        let (mut xs, mut ys) = (vec![0.0; d.n], vec![0.0; d.n]);
+        warp::warp_projective(&mut xs, &mut ys, &d.gx, &d.gy, &m);
+        g.bench_function(format!("sample_object_{size}px/simd"), |x| {
+            x.iter(|| sample::sample_bilinear(&mut b.it, &mut b.valid, &img, black_box(&xs), &ys))
+        });
+    }
     g.bench_function("residual/simd", |x| x.iter(|| residual::residual(&mut b.r, black_box(&b.it), &d.i0, &b.valid)));
     g.bench_function("residual/scalar", |x| {
         x.iter(|| residual::residual_scalar(&mut b.r, black_box(&b.it), &d.i0, &b.valid))

@@ -11,8 +11,8 @@
 //!                                  and prints one JSON line: median time per run (both pyramids
 //!                                  built inside the timed region, as OpenCV does), points/s
 //! ```
-//! With `KLT_PROFILE=1`, `track` also prints the pyramid build time and the mean iterations per
-//! point to stderr.
+//! With `KLT_PROFILE=1`, `track` also prints the median time of building both pyramids (part of
+//! each timed run) and the mean iterations per point to stderr.
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -76,20 +76,22 @@ fn track(dir: &Path, threads: usize, repeat: usize) {
     let mut times = Vec::with_capacity(repeat);
     // Two pyramids, rebuilt every run (a video front end alternates two), timed with the tracking.
     let (mut p0, mut p1) = (PointPyramid::default(), PointPyramid::default());
+    let mut pyramid_times = Vec::with_capacity(repeat);
     pool.install(|| {
         for _ in 0..repeat.max(1) {
             let t = Instant::now();
             rayon::join(|| p0.rebuild(&f0, &cfg), || p1.rebuild(&f1, &cfg));
+            pyramid_times.push(t.elapsed().as_secs_f64());
             tracker.track_into(&p0, &p1, &pts, None, &mut out).unwrap_or_else(|e| fail(e));
             times.push(t.elapsed().as_secs_f64());
         }
     });
     if std::env::var("KLT_PROFILE").is_ok() {
-        let t = Instant::now();
-        for _ in 0..10 {
-            std::hint::black_box(PointPyramid::new(&f0, &cfg));
-        }
-        eprintln!("pyramid: {:.3} ms", t.elapsed().as_secs_f64() * 100.0);
+        pyramid_times.sort_by(f64::total_cmp);
+        eprintln!(
+            "both pyramids (median, within the timed run): {:.3} ms",
+            1e3 * pyramid_times[pyramid_times.len() / 2]
+        );
         let iters: u32 = out.iter().map(|r| r.iterations).sum();
         eprintln!("iterations per point: {:.2}", iters as f64 / out.len() as f64);
     }

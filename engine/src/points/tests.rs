@@ -92,6 +92,18 @@ fn sequential_and_parallel_agree_and_fb_check_flags_bad_tracks() {
         o2.iter().map(|r| (r.position, r.status)).collect::<Vec<_>>()
     );
     assert_eq!(o1.last().unwrap().status, PointStatus::LeftImage);
+    // The work units follow the points' image order, not the caller's: reversing the input (and
+    // reusing one tracker, whose buffers then hold the previous call's order) reverses the output.
+    let mut tracker = PointTracker::new(par).unwrap();
+    let rev: Vec<DVec2> = pts.iter().rev().copied().collect();
+    let mut o4 = vec![blank_result; pts.len()];
+    tracker.track_into(&pa, &pb, &pts, None, &mut o2).unwrap();
+    tracker.track_into(&pa, &pb, &rev, None, &mut o4).unwrap();
+    o4.reverse();
+    assert_eq!(
+        o1.iter().map(|r| (r.position, r.status, r.iterations)).collect::<Vec<_>>(),
+        o4.iter().map(|r| (r.position, r.status, r.iterations)).collect::<Vec<_>>()
+    );
     let inner =
         |q: DVec2| q.x >= 15.0 && q.y >= 15.0 && q.x <= (a.width() - 16) as f64 && q.y <= (a.height() - 16) as f64;
     let eligible: Vec<usize> = (0..pts.len()).filter(|&i| inner(pts[i])).collect();
