@@ -216,9 +216,11 @@ impl TrackerConfig {
             )));
         }
         if let (true, Some(ilm)) = (self.sm.is_forward(), self.ilm) {
-            if self.sm == SmKind::Esm || self.hessian_kind() != HessianKind::CurrentSelf {
+            // The forward methods' ILM path is Gauss-Newton on the current (ESM: the mean)
+            // pixel Jacobian, which is what their default Hessians are for SSD.
+            if self.hessian_kind() != self.sm.default_hessian() {
                 return Err(Error::Config(format!(
-                    "--ilm {ilm} runs with iclk, and with falk, ialk and fclk with the current Hessian; not with {} and the {} Hessian",
+                    "--ilm {ilm} runs with iclk, and with falk, ialk, fclk (current Hessian) and esm (sum Hessian); not with {} and the {} Hessian",
                     self.sm,
                     self.hessian_kind()
                 )));

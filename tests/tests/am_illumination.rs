@@ -66,11 +66,11 @@ fn robust_models_beat_ssd_under_illumination_change() {
 
 /// The forward methods with the illumination models (issue 5: photometric parameters for every
 /// gradient-descent method that supports them): on the same set, SSD+GB and SSD+RBF beat plain
-/// SSD with FALK, IALK and FCLK too.
+/// SSD with FALK, IALK, FCLK and ESM too.
 #[test]
 fn illumination_models_help_the_forward_methods() {
     use regtrack::SmKind;
-    let sms = [SmKind::Falk, SmKind::Ialk, SmKind::Fclk];
+    let sms = [SmKind::Falk, SmKind::Ialk, SmKind::Fclk, SmKind::Esm];
     let ilms = [None, Some(IlmKind::Gb), Some(IlmKind::Rbf)];
     let per_image: Vec<Vec<Vec<f64>>> = FIXTURES
         .par_iter()

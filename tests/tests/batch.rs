@@ -38,13 +38,16 @@ fn a_batch_of_1000_equals_1000_single_trackers() {
     batch_equals_singles(TrackerConfig { res_x: 25, res_y: 25, ..Default::default() }, 1000);
 }
 
-/// Every search method, with Gauss-Newton and with Levenberg-Marquardt steps (issue 5).
+/// Every search method, with Gauss-Newton and with Levenberg-Marquardt steps, and with the
+/// photometric parameters of an illumination model (issue 5).
 #[test]
 fn a_batch_equals_single_trackers_for_every_search_method() {
     for sm in regtrack::SmKind::ALL {
         for lm in [false, true] {
             batch_equals_singles(TrackerConfig { sm, lm, res_x: 20, res_y: 20, ..Default::default() }, 200);
         }
+        let ilm = Some(regtrack::IlmKind::Gb);
+        batch_equals_singles(TrackerConfig { sm, ilm, res_x: 20, res_y: 20, ..Default::default() }, 100);
     }
 }
 

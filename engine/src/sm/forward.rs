@@ -147,8 +147,8 @@ pub(crate) fn evaluate(
         return ngf(sm, hessian, lanes, layout, grid, am, full, hess_template, jac, hess);
     }
     if layout.photometric > 0 {
-        let lanes = IlmLanes { it, valid, i0, r, sdt, basis, gain: wt, g: gt };
-        return ssd_ilm(lanes, layout, photometric, want_f, jac, hess);
+        let lanes = IlmLanes { it, valid, i0, r, sd, sdt, basis, gain: wt, g: gt };
+        return ssd_ilm(sm, lanes, layout, photometric, want_f, jac, hess);
     }
     let f = pixel_gradient(am, Role::Current, gt, r, it, i0, valid, inv_c0, want_f)?;
     jtr(&mut jac[..dof], sdt, gt, Accum::Replace);
@@ -224,6 +224,8 @@ struct IlmLanes<'a> {
     valid: &'a [f32],
     i0: &'a [f32],
     r: &'a mut [f32],
+    /// The template's steepest-descent planes (ESM).
+    sd: &'a [f32],
     sdt: &'a mut [f32],
     basis: &'a [f32],
     gain: &'a mut [f32],
@@ -234,7 +236,14 @@ struct IlmLanes<'a> {
 /// methods (thesis §5.3, Eq. 5.103-5.108; spec §3.7): `e = g − I_0`, `f = −½‖e‖²`, and the
 /// pixel Jacobian of `g` with respect to `p = [p_s; p_a]`: `gain ⊙ ∂I_t/∂p_s`, then `ω_j ⊙ I_t`
 /// and `1`. The Hessian is Gauss-Newton, `−H = JᵀJ` (SSD's current self Hessian).
+///
+/// ESM uses the mean of the two pixel Jacobians for the SSM part (the spec's `Original` ESM
+/// form, Benhimane and Malis): `J̄_s = ½ (gain ⊙ ∂I_t/∂p_s + ∂I_0/∂p_s)`, so its gradient is
+/// `½ (Ĵ_fc − Ĵ_ic)` over `p_s` and the current one over `p_a`, with `−H = J̄ᵀJ̄`. Without the
+/// photometric part this is half of the difference of Jacobians and, to first order, half of
+/// the sum of the two self Hessians (Eq. 4.10, 4.18): the same step.
 fn ssd_ilm(
+    sm: SmKind,
     l: IlmLanes<'_>,
     layout: &Layout,
     pa: &[f64],
@@ -242,7 +251,7 @@ fn ssd_ilm(
     jac: &mut [f64],
     hess: &mut [f64],
 ) -> Result<f64, Failure> {
-    let IlmLanes { it, valid, i0, r, sdt, basis, gain, g } = l;
+    let IlmLanes { it, valid, i0, r, sd, sdt, basis, gain, g } = l;
     let (np, dof, rp, p) = (layout.n_pad, layout.dof, layout.basis, layout.params());
     // gain = 1 + Σ α_j ω_j (masked), r = gain ⊙ I_t, g = ∂f/∂g = −e = I_0 − r − β.
     lincomb(gain, pa[0] as f32, &basis[..np], 0.0, i0, 1.0, valid);
@@ -251,8 +260,13 @@ fn ssd_ilm(
     }
     lincomb(r, 1.0, it, 0.0, it, 0.0, gain);
     lincomb(g, -1.0, r, 1.0, i0, -pa[rp] as f32, valid);
+    let esm = sm == SmKind::Esm;
     for j in 0..dof {
-        mul_in_place(&mut sdt[j * np..(j + 1) * np], gain, 1.0);
+        let plane = &mut sdt[j * np..(j + 1) * np];
+        mul_in_place(plane, gain, if esm { 0.5 } else { 1.0 });
+        if esm {
+            axpy(plane, 0.5, &sd[j * np..(j + 1) * np]);
+        }
     }
     for j in 0..rp {
         let plane = &mut sdt[(dof + j) * np..(dof + j + 1) * np];
@@ -260,6 +274,7 @@ fn ssd_ilm(
         mul_in_place(plane, &basis[j * np..(j + 1) * np], 1.0);
     }
     sdt[(dof + rp) * np..(dof + rp + 1) * np].copy_from_slice(valid);
+    // Pixels outside the image drop out: `g` and the jtj weights are masked.
     jtr(&mut jac[..p], sdt, g, Accum::Replace);
     let h = &mut hess[..p * p];
     jtj(h, p, sdt, valid, Accum::Replace);
@@ -515,8 +530,9 @@ mod tests {
         }
     }
 
-    /// SSD with an illumination model in FALK and FCLK: the Jacobian over `[p_s; p_a]` against
-    /// central differences of `f = −½‖g(I_t(w(p_s)), p_a) − I_0‖²` at a state away from
+    /// SSD with an illumination model in FALK, FCLK and ESM: the Jacobian over `[p_s; p_a]`
+    /// against central differences of `f = −½‖g(I_t(w(p_s)), p_a) − I_0‖²` (ESM: the mean of
+    /// moving the current patch and, negated, the template, over `p_s`) at a state away from
     /// alignment with non-zero photometric parameters (2 % of the gradient's norm).
     #[test]
     fn ilm_jacobians_match_central_differences() {
@@ -550,13 +566,13 @@ mod tests {
                 ilm.apply(&basis, &it, pa, &mut g);
                 -0.5 * g.iter().zip(&i0).map(|(x, y)| (x - y) * (x - y)).sum::<f64>()
             };
-            for sm in [SmKind::Falk, SmKind::Fclk] {
+            for sm in [SmKind::Falk, SmKind::Fclk, SmKind::Esm] {
                 let fw = ForwardWarp::new(sm, &ssm, &p_hat, &w, &b, &n_inv).unwrap();
                 let m = n_inv * w * b;
                 let (mut jac, mut hess) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS * MAX_PARAMS]);
                 evaluate(
                     sm,
-                    HessianKind::CurrentSelf,
+                    sm.default_hessian(),
                     layout.split(&mut block),
                     &layout,
                     &grid,
@@ -598,7 +614,21 @@ mod tests {
                                 f(&m, &pp)
                             }
                         };
-                        (at(1.0) - at(-1.0)) / (2.0 * h)
+                        let fd_fc = (at(1.0) - at(-1.0)) / (2.0 * h);
+                        if sm != SmKind::Esm || j >= dof {
+                            return fd_fc;
+                        }
+                        // ESM over p_s: ½ (Ĵ_fc − Ĵ_ic), Ĵ_ic by moving the template instead.
+                        let it = sample(&frame, &grid, &m);
+                        let mut g = vec![0.0; n];
+                        ilm.apply(&basis, &it, &pa, &mut g);
+                        let moved_template = |s: f64| {
+                            let mut q = vec![0.0; dof];
+                            q[j] = s * h;
+                            let t = sample(&frame, &grid, &(n_inv * ssm.matrix(&q).unwrap() * b));
+                            -0.5 * g.iter().zip(&t).map(|(x, y)| (x - y) * (x - y)).sum::<f64>()
+                        };
+                        0.5 * (fd_fc - (moved_template(1.0) - moved_template(-1.0)) / (2.0 * h))
                     })
                     .collect();
                 let norm_fd = fd.iter().map(|v| v * v).sum::<f64>().sqrt();
