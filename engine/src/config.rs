@@ -37,6 +37,14 @@ pub enum HessianKind {
     CurrentSelf,
     /// Their sum (Eq. 4.18; ESM's default).
     SumOfSelf,
+    /// The "Std" Hessian of spec §3.4: Eq. 4.3 at the actual pair `(I_0, I_t)` with the
+    /// method's pixel Jacobian, `Jᵀ ∂²f/∂I² J` with `∂²f/∂I_0²` for ICLK and `∂²f/∂I_t²` for
+    /// the others (ESM: the current one, with half the difference of Jacobians); with
+    /// [`TrackerConfig::second_order`] also `Σ_k ∂f/∂I_k ∂²I_k/∂p²`, the true Newton Hessian.
+    /// It runs through the `f64` reference models of [`crate::am`], not the batched kernels:
+    /// it is there to compare Hessians (the thesis and Baker-Matthews found it no better), not
+    /// for speed.
+    Std,
 }
 
 impl SmKind {
@@ -97,7 +105,8 @@ named_enum!(SmKind, "search method", [
 named_enum!(HessianKind, "Hessian", [
     HessianKind::InitialSelf => "initial" | "initial-self",
     HessianKind::CurrentSelf => "current" | "current-self",
-    HessianKind::SumOfSelf => "sum" | "sum-of-self"
+    HessianKind::SumOfSelf => "sum" | "sum-of-self",
+    HessianKind::Std => "std" | "newton"
 ]);
 
 /// How a batch spreads its trackers over threads.
@@ -129,6 +138,12 @@ pub struct TrackerConfig {
     pub ssm: SsmKind,
     /// The Hessian; `None` takes the search method's default ([`SmKind::default_hessian`]).
     pub hessian: Option<HessianKind>,
+    /// Adds the second-order term `Σ_k ∂f/∂I_k ∂²I_k/∂p²` (thesis Eq. 4.3, 4.14-4.16, Alg. 1's
+    /// second branch; spec §3.4 `sec_ord_hess`) to the [`HessianKind::Std`] Hessian, with the
+    /// image's second derivatives by central differences (1 px). Off by default, as in the
+    /// thesis. (With a self Hessian the term is identically zero: `∂f(I, I)/∂I = 0` for every
+    /// model here, so it is refused there.)
+    pub second_order: bool,
     /// Levenberg-Marquardt damping of the gradient-descent steps (thesis §4.1.2.1: δ = 0.01 at
     /// the start of every frame, ×10 and the step undone when the similarity drops, ÷10 when
     /// it rises); `false` (the default) takes plain Gauss-Newton steps.
@@ -160,6 +175,7 @@ impl Default for TrackerConfig {
             rgb: false,
             ssm: SsmKind::Homography,
             hessian: None,
+            second_order: false,
             lm: false,
             res_x: 50,
             res_y: 50,
@@ -225,6 +241,24 @@ impl TrackerConfig {
                     self.hessian_kind()
                 )));
             }
+        }
+        if self.hessian_kind() == HessianKind::Std && (self.ilm.is_some() || self.am == AmKind::Ngf) {
+            return Err(Error::Config(format!(
+                "the std Hessian runs with the pixel-wise models without an illumination model, not with {}{}",
+                self.am,
+                self.ilm.map(|i| format!("+{i}")).unwrap_or_default()
+            )));
+        }
+        if self.second_order && self.hessian_kind() != HessianKind::Std {
+            return Err(Error::Config(format!(
+                "the second-order term needs the std Hessian (--hessian std): with the {} self Hessian it is zero, since ∂f(I, I)/∂I = 0",
+                self.hessian_kind()
+            )));
+        }
+        if self.second_order && self.sm == SmKind::Ialk {
+            return Err(Error::Config(
+                "the second-order term is implemented for iclk, falk, fclk and esm; ialk's approximate pixel Hessian (Eq. 4.17) is not".into(),
+            ));
         }
         if let (Some(ilm), true) = (self.ilm, self.rgb) {
             return Err(Error::Config(format!("the illumination model {ilm} is implemented for gray tracking only")));

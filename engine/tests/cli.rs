@@ -235,7 +235,28 @@ fn search_methods_on_the_command_line() {
     }
     let j = track_json(&dir, &seq, &["--sm", "esm", "--am", "ngf", "--lm", "--ngf-eta", "10"]);
     assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "esm ngf");
-    assert_clean_error(&track_output(&dir, &seq, &["--sm", "esm", "--ilm", "gb"]), &["--ilm gb runs with iclk"]);
+    let j = track_json(&dir, &seq, &["--sm", "esm", "--ilm", "gb"]);
+    assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "esm ssd+gb");
+    assert_clean_error(
+        &track_output(&dir, &seq, &["--sm", "esm", "--ilm", "gb", "--hessian", "current"]),
+        &["--ilm gb runs with iclk"],
+    );
+    // The std Hessian, and the second-order term, which only goes with it.
+    for sm in ["iclk", "fclk"] {
+        let j = track_json(&dir, &seq, &["--sm", sm, "--hessian", "std"]);
+        assert_eq!(
+            (j["config"]["hessian"].as_str(), j["config"]["second_order"].as_bool()),
+            (Some("std"), Some(false))
+        );
+        assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "{sm} std");
+        let j = track_json(&dir, &seq, &["--sm", sm, "--hessian", "std", "--second-order"]);
+        assert_eq!(j["config"]["second_order"], true);
+    }
+    assert_clean_error(&track_output(&dir, &seq, &["--second-order"]), &["needs the std Hessian"]);
+    assert_clean_error(
+        &track_output(&dir, &seq, &["--hessian", "std", "--am", "ngf", "--lm"]),
+        &["std Hessian runs with"],
+    );
     let j = track_json(&dir, &seq, &["--sm", "fclk", "--ilm", "rbf"]);
     assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "fclk ssd+rbf");
     assert_clean_error(&track_output(&dir, &seq, &["--hessian", "current", "--ilm", "gb"]), &["current Hessian"]);

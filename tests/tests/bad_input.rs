@@ -58,7 +58,10 @@ fn a_patch_that_leaves_the_image_reports_failure_not_garbage() {
     let r = t.update(&frame(&shifted)).unwrap();
     match r.status {
         TrackStatus::Failed(f) => {
-            assert!(matches!(f, Failure::LeftImage | Failure::Diverged | Failure::Degenerate | Failure::NonFinite));
+            assert!(matches!(
+                f,
+                Failure::LeftImage | Failure::Diverged | Failure::Degenerate | Failure::NonFinite | Failure::Singular
+            ));
             assert!(r.corners.alignment_error(&init) < 1e-9, "a failed tracker keeps its last good corners");
         }
         // If it claims success, the answer must not be garbage: the quad stays valid.
@@ -67,6 +70,21 @@ fn a_patch_that_leaves_the_image_reports_failure_not_garbage() {
             assert!(r.corners.is_finite(), "{s:?}");
         }
     }
+}
+
+/// A method that differentiates the current patch has no step on a textureless frame: its
+/// Hessian is singular, and it says so.
+#[test]
+fn a_textureless_current_patch_is_a_singular_hessian() {
+    let src = fixture("camera.png");
+    let init = Quad::from_rect(180.0, 200.0, 120.0, 120.0);
+    let cfg = TrackerConfig { sm: regtrack::SmKind::Fclk, ..Default::default() };
+    let mut t = regtrack::Tracker::new(cfg).unwrap();
+    t.initialize(&frame(&src), &init).unwrap();
+    let flat = Plane::from_fn(512, 512, |_, _| 90.0);
+    let r = t.update(&frame(&flat)).unwrap();
+    assert_eq!(r.status, TrackStatus::Failed(Failure::Singular));
+    assert!(r.corners.alignment_error(&init) < 1e-9, "a failed tracker keeps its last good corners");
 }
 
 #[test]

@@ -79,17 +79,25 @@ fn every_search_method_converges_on_synthetic_warps() {
     assert!(failures.is_empty(), "{failures:?}");
 }
 
-/// Every search method with every Hessian (initial, current and sum of the self Hessians), SSD
-/// and NCC on homographies: printed for docs/RESULTS.md; the test asserts that each converges
-/// (E_AL < 0.5 px in at least 90 % of frames) on at least 5 of the 7 images.
+/// Every search method with every Hessian (initial, current and sum of the self Hessians, and
+/// the std Hessian at the actual pair), SSD and NCC on homographies: printed for
+/// docs/RESULTS.md; the test asserts that each converges (E_AL < 0.5 px in at least 90 % of
+/// frames) on at least 5 of the 7 images. The std Hessian with the second-order term (true
+/// Newton, SSD) is printed, not asserted: far from the optimum its Hessian is indefinite and
+/// the tracker reports `Singular` (spec §3.4: Baker-Matthews and the thesis found it worse).
 #[test]
 fn every_hessian_variant_converges() {
     let mut configs = Vec::new();
+    let variants = [HessianKind::InitialSelf, HessianKind::CurrentSelf, HessianKind::SumOfSelf, HessianKind::Std];
     for sm in SmKind::ALL {
-        for hessian in [HessianKind::InitialSelf, HessianKind::CurrentSelf, HessianKind::SumOfSelf] {
+        for hessian in variants {
             for am in [AmKind::Ssd, AmKind::Ncc] {
                 configs.push(TrackerConfig { sm, am, hessian: Some(hessian), par: Par::Seq, ..Default::default() });
             }
+        }
+        if sm != SmKind::Ialk {
+            let (hessian, second_order) = (Some(HessianKind::Std), true);
+            configs.push(TrackerConfig { sm, hessian, second_order, par: Par::Seq, ..Default::default() });
         }
     }
     let rows: Vec<(String, &str, f64, f64)> = FIXTURES
@@ -127,22 +135,27 @@ fn every_hessian_variant_converges() {
                             total += 1;
                         }
                     }
-                    let l = format!("{} {} {}", cfg.sm, cfg.hessian_kind(), cfg.am);
+                    let l = hessian_label(cfg);
                     (l, *name, fine as f64 / total as f64, ok as f64 / total as f64)
                 })
                 .collect::<Vec<_>>()
         })
         .collect();
     let mut failures = Vec::new();
-    let labels: Vec<String> = configs.iter().map(|c| format!("{} {} {}", c.sm, c.hessian_kind(), c.am)).collect();
-    for l in &labels {
-        let mine: Vec<_> = rows.iter().filter(|r| &r.0 == l).collect();
+    for cfg in &configs {
+        let l = hessian_label(cfg);
+        let mine: Vec<_> = rows.iter().filter(|r| r.0 == l).collect();
         let line: Vec<String> = mine.iter().map(|r| format!("{:5.1}/{:5.1}", 100.0 * r.2, 100.0 * r.3)).collect();
-        println!("{l:24} {}", line.join(" "));
-        if mine.iter().filter(|r| r.3 >= 0.9).count() < 5 {
+        println!("{l:28} {}", line.join(" "));
+        if !cfg.second_order && mine.iter().filter(|r| r.3 >= 0.9).count() < 5 {
             failures.push(l.clone());
         }
     }
     println!("(cells: % within 0.1 px / % within 0.5 px; columns: {})", FIXTURES.join(", "));
     assert!(failures.is_empty(), "{failures:?}");
+}
+
+fn hessian_label(cfg: &TrackerConfig) -> String {
+    let second = if cfg.second_order { "+2nd" } else { "" };
+    format!("{} {}{second} {}", cfg.sm, cfg.hessian_kind(), cfg.am)
 }

@@ -41,6 +41,9 @@ pub(crate) struct Layout {
     pub channels: usize,
     /// Whether the block has the current-patch lanes (`sdt`, `aux`).
     pub forward: bool,
+    /// Whether the matrix arena holds the template's pixel Hessians (ICLK with the
+    /// second-order term: `S(S+1)/2` packed planes of one lane, `f64`).
+    pub pixel_hessians: bool,
 }
 
 /// Mutable views of the lanes of one tracker block.
@@ -67,7 +70,7 @@ const FIXED_LANES: usize = 8;
 impl Layout {
     /// A layout without an illumination model.
     pub fn new(n: usize, n_pad: usize, dof: usize) -> Self {
-        Self { n, n_pad, dof, photometric: 0, basis: 0, channels: 1, forward: false }
+        Self { n, n_pad, dof, photometric: 0, basis: 0, channels: 1, forward: false, pixel_hessians: false }
     }
 
     /// Values per pixel lane: `C · n_pad`.
@@ -99,10 +102,20 @@ impl Layout {
     }
 
     /// `f64` values per tracker in the batch's matrix arena: the template's `P × P` Hessian
-    /// and its Cholesky factor, the last accepted state's Hessian and its `P` gradient.
+    /// and its Cholesky factor, the last accepted state's Hessian and its `P` gradient, then
+    /// the template's pixel Hessians when [`Self::pixel_hessians`].
     pub fn mats_len(&self) -> usize {
         let p = self.params();
-        3 * p * p + p
+        3 * p * p + p + self.pixel_hessians_len()
+    }
+
+    /// Length of the template's pixel Hessians in the matrix arena (0 without them).
+    pub fn pixel_hessians_len(&self) -> usize {
+        if self.pixel_hessians {
+            crate::sm::newton::packed(self.params()) * self.lane()
+        } else {
+            0
+        }
     }
 
     /// Splits one tracker block into its lanes.

@@ -26,7 +26,7 @@ use crate::error::{Error, Result};
 use crate::geometry::{cholesky_in_place, homography_from_quads, isotropic_normalization, Quad, MAX_PARAMS};
 use crate::grid::SamplingGrid;
 use crate::image::Frame;
-use crate::sm::{forward, iclk};
+use crate::sm::{forward, iclk, newton};
 use layout::Layout;
 use slot::SlotState;
 
@@ -61,6 +61,10 @@ pub enum Failure {
     /// Within one frame the corners moved farther than the image diagonal, or an edge of the
     /// quad shrank or grew by more than [`MAX_EDGE_RATIO`].
     Diverged,
+    /// The (damped) Hessian is not positive definite, so there is no step: a patch that lost
+    /// its texture inside the image, or the std Hessian with the second-order term far from
+    /// the optimum, where Newton's Hessian is indefinite.
+    Singular,
 }
 
 /// Outcome of the last update of a tracker.
@@ -150,6 +154,7 @@ impl TrackerBatch {
         }
         layout.channels = cfg.channels();
         layout.forward = cfg.sm.is_forward();
+        layout.pixel_hessians = cfg.sm == SmKind::Iclk && cfg.second_order;
         let mut b = Self {
             dw_scratch: vec![0.0; 2 * layout.dof * layout.n_pad],
             cfg,
@@ -255,6 +260,9 @@ impl TrackerBatch {
             // init_template checks −H with the same threshold, so this is a backstop.
             return Err(Error::Textureless(format!("the {} Hessian of the template is singular", self.cfg.am)));
         }
+        if self.layout.pixel_hessians {
+            self.template_pixel_hessians(slot, frame, &ssm, &geom)?;
+        }
         self.free.pop();
         let st = &mut self.states[slot as usize];
         st.generation = st.generation.wrapping_add(1);
@@ -272,6 +280,40 @@ impl TrackerBatch {
         st.result = TrackResult { corners: *corners, status: TrackStatus::Initialized, iterations: 0 };
         self.live += 1;
         Ok(TrackerId { slot, generation: st.generation })
+    }
+
+    /// ICLK's second-order term: the template's pixel Hessians `∂²I_0/∂p²` (`sm::newton`) into
+    /// the slot's matrix arena, from the lanes `init_template` left (the template points in
+    /// the image, `xs`, `ys`, and `∇_u I_0`, `gx`, `gy`) and the points in the template frame.
+    fn template_pixel_hessians(
+        &mut self,
+        slot: u32,
+        frame: &Frame,
+        ssm: &crate::ssm::Ssm,
+        geom: &iclk::TemplateGeometry,
+    ) -> Result<()> {
+        let (bl, ml, n, np) = (self.layout.block_len(), self.layout.mats_len(), self.layout.n, self.layout.n_pad);
+        let block = &mut self.blocks[slot as usize * bl..(slot as usize + 1) * bl];
+        let l = self.layout.split(block);
+        let warp = newton::PointWarp::iclk(ssm)
+            .ok_or_else(|| Error::Config(format!("the {} second derivatives are not available", ssm.kind())))?;
+        let mut planes = vec![[vec![0.0f32; np], vec![0.0f32; np], vec![0.0f32; np]]; self.layout.channels];
+        let mut mask = vec![0.0f32; np];
+        for (c, pl) in planes.iter_mut().enumerate() {
+            let h = frame.hessians_of(c);
+            for a in 0..3 {
+                regtrack_kernels::sample::sample_bilinear(&mut pl[a], &mut mask, &h[a].view(), l.xs, l.ys);
+            }
+        }
+        let h: Vec<[&[f32]; 3]> = planes.iter().map(|p| [0, 1, 2].map(|a| &p[a][..n])).collect();
+        let (mut ux, mut uy) = (vec![0.0f32; np], vec![0.0f32; np]);
+        let to_frame = crate::geometry::mat3_to_rows_f32(&geom.grid_to_frame);
+        regtrack_kernels::warp::warp_projective(&mut ux, &mut uy, self.grid.xs(), self.grid.ys(), &to_frame);
+        let mats = &mut self.mats[slot as usize * ml..(slot as usize + 1) * ml];
+        let out = &mut mats[ml - self.layout.pixel_hessians_len()..];
+        let s2 = 1.0 / (geom.frame_scale * geom.frame_scale);
+        warp.pixel_hessians(&self.layout, &ux, &uy, l.gx, l.gy, &h, s2, l.valid, out);
+        Ok(())
     }
 
     /// Removes a tracker; its slot is reused by a later [`add`](Self::add).
@@ -353,7 +395,10 @@ impl TrackerBatch {
             st.delta = LM_DELTA_INIT;
             st.f_accepted = f64::NAN;
         }
+        let hess_imgs = (self.cfg.second_order && self.cfg.sm.is_forward())
+            .then(|| (0..nc).map(|c| frame.hessians_of(c).each_ref().map(|p| p.view())).collect());
         let ctx = FrameCtx {
+            hess_imgs,
             cfg: &self.cfg,
             am: self.cfg.appearance_model(),
             grid: &self.grid,
@@ -393,6 +438,8 @@ struct FrameCtx<'a> {
     imgs: [ImageView<'a>; 3],
     /// Their gradients (the forward methods only).
     grads: Option<[(ImageView<'a>, ImageView<'a>); 3]>,
+    /// Their second derivatives (the forward methods' second-order term only).
+    hess_imgs: Option<Vec<[ImageView<'a>; 3]>>,
     min_valid: usize,
     diagonal: f64,
 }
@@ -425,7 +472,8 @@ impl FrameCtx<'_> {
         let p = self.layout.params();
         let (hess_template, rest) = mats.split_at_mut(p * p);
         let (factor_template, rest) = rest.split_at_mut(p * p);
-        let (hess_acc, jac_acc) = rest.split_at_mut(p * p);
+        let (hess_acc, rest) = rest.split_at_mut(p * p);
+        let (jac_acc, template_d2) = rest.split_at_mut(p);
         let (mut jac, mut hess) = ([0.0f64; MAX_PARAMS], [0.0f64; MAX_PARAMS * MAX_PARAMS]);
         let eval = match self.cfg.sm {
             SmKind::Iclk => iclk::evaluate(
@@ -470,6 +518,12 @@ impl FrameCtx<'_> {
                 }
             }
         };
+        let eval = match eval {
+            Ok(e) if self.cfg.hessian_kind() == crate::config::HessianKind::Std => self
+                .std_hessian(st, block, template_d2, &mut jac, &mut hess)
+                .map(|()| iclk::Evaluation { template_hessian: false, ..e }),
+            other => other,
+        };
         let dp = if self.cfg.lm {
             // Levenberg-Marquardt (thesis §4.1.2.1): a trial state that is worse than the last
             // accepted one (or cannot be evaluated) is undone and the damping raised; a better
@@ -506,7 +560,7 @@ impl FrameCtx<'_> {
             }
         };
         let Some(dp) = dp else {
-            return fail(st, Failure::LeftImage);
+            return fail(st, Failure::Singular);
         };
         let dof = self.layout.dof;
         let warp = match self.cfg.sm {
@@ -550,6 +604,53 @@ impl FrameCtx<'_> {
             st.running = false;
             st.result.status = TrackStatus::Converged;
         }
+    }
+}
+
+impl FrameCtx<'_> {
+    /// Replaces the gradient and Hessian of an evaluation with the std ones (`sm::newton`).
+    /// `template_d2`: ICLK's pixel Hessians of the template (the matrix arena's tail).
+    fn std_hessian(
+        &self,
+        st: &SlotState,
+        block: &mut [f32],
+        template_d2: &[f64],
+        jac: &mut [f64],
+        hess: &mut [f64],
+    ) -> std::result::Result<(), Failure> {
+        let l = self.layout.split(block);
+        let (lane, sm) = (self.layout.lane(), self.cfg.sm);
+        let warp = if self.cfg.second_order && sm.is_forward() {
+            let w = newton::PointWarp::forward(sm, &st.ssm, &st.p, &st.warp, &st.grid_to_frame, &st.frame_to_image);
+            Some(w.ok_or(Failure::NonFinite)?)
+        } else {
+            None
+        };
+        let second = match (&warp, sm) {
+            (None, SmKind::Iclk) if self.cfg.second_order => newton::SecondOrder::Template(template_d2),
+            (None, _) => newton::SecondOrder::Off,
+            (Some(warp), _) => newton::SecondOrder::Current {
+                warp,
+                grid: (self.grid.xs(), self.grid.ys()),
+                gx: &l.aux[..lane],
+                gy: &l.aux[lane..2 * lane],
+                hess_imgs: self.hess_imgs.as_deref().ok_or(Failure::NonFinite)?,
+            },
+        };
+        let inp = newton::StdInputs {
+            sm,
+            am: &self.am,
+            layout: &self.layout,
+            i0: l.i0,
+            valid: l.valid,
+            imgs: &self.imgs,
+            xs: l.xs,
+            ys: l.ys,
+            sd: l.sd,
+            sdt: sm.is_forward().then_some(&*l.sdt),
+            second,
+        };
+        newton::std_step(&inp, jac, hess)
     }
 }
 

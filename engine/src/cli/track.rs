@@ -41,9 +41,12 @@ pub struct TrackArgs {
     #[arg(long, default_value = "homography")]
     pub ssm: SsmKind,
     /// Hessian: initial, current or sum (of the self Hessians; default: the method's own,
-    /// initial for iclk, sum for esm, current otherwise).
+    /// initial for iclk, sum for esm, current otherwise), or std (at the actual pair).
     #[arg(long)]
     pub hessian: Option<regtrack::HessianKind>,
+    /// Add the second-order term Σ ∂f/∂I ∂²I/∂p² to the std Hessian (the true Newton step).
+    #[arg(long)]
+    pub second_order: bool,
     /// Levenberg-Marquardt damping (δ 0.01 per frame, ×10 after a worse step, which is undone,
     /// ÷10 after a better one) instead of plain Gauss-Newton steps. Needed by ngf.
     #[arg(long)]
@@ -127,6 +130,7 @@ pub fn run(a: TrackArgs) -> Result<()> {
         },
         ssm: a.ssm,
         hessian: a.hessian,
+        second_order: a.second_order,
         lm: a.lm,
         res_x,
         res_y,
@@ -178,7 +182,7 @@ fn report(a: &TrackArgs, c: &TrackerConfig, summary: super::run::Summary) -> Res
         let mut j = summary.json();
         j["output"] = serde_json::json!(a.out.display().to_string());
         j["pyramid_levels"] = serde_json::json!(a.pyramid.unwrap_or(1));
-        j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "am_params": {"c1": c.appearance_model().params.c1, "c2": c.appearance_model().params.c2, "riu_c": c.appearance_model().params.riu_c}, "ilm": c.ilm.map(|i| i.name()), "rgb": c.rgb, "ssm": c.ssm.name(), "hessian": c.hessian_kind().name(), "lm": c.lm, "ngf_eta": c.appearance_model().params.ngf_eta, "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
+        j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "am_params": {"c1": c.appearance_model().params.c1, "c2": c.appearance_model().params.c2, "riu_c": c.appearance_model().params.riu_c}, "ilm": c.ilm.map(|i| i.name()), "rgb": c.rgb, "ssm": c.ssm.name(), "hessian": c.hessian_kind().name(), "second_order": c.second_order, "lm": c.lm, "ngf_eta": c.appearance_model().params.ngf_eta, "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
         j["simd"] = serde_json::json!(regtrack_kernels::simd_backend());
         println!("{j}");
     } else {

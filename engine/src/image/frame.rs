@@ -1,9 +1,9 @@
 //! A preprocessed frame: the smoothed image (one gray channel, or three colour channels) and,
-//! computed on first use, the gradients of each channel.
+//! computed on first use, the gradients (and second derivatives) of each channel.
 use std::sync::OnceLock;
 
 use super::Smoothing;
-use super::{gradients, smooth, BorderPolicy, Plane};
+use super::{gradients, hessians, smooth, BorderPolicy, Plane};
 use crate::error::{Error, Result};
 
 /// What trackers consume: smoothed channels (thesis §8.3) of equal size, plus lazily computed
@@ -14,6 +14,7 @@ pub struct Frame {
     channels: Vec<Plane>,
     border: BorderPolicy,
     grad: OnceLock<Vec<(Plane, Plane)>>,
+    hess: OnceLock<Vec<[Plane; 3]>>,
 }
 
 impl Frame {
@@ -35,12 +36,12 @@ impl Frame {
             Some(s) => (rgb.iter().map(|p| smooth(p, s)).collect(), s.border),
             None => (rgb.to_vec(), BorderPolicy::default()),
         };
-        Ok(Self { channels, border, grad: OnceLock::new() })
+        Ok(Self { channels, border, grad: OnceLock::new(), hess: OnceLock::new() })
     }
 
     /// Wraps an already preprocessed gray image.
     pub fn from_smoothed(image: Plane, border: BorderPolicy) -> Self {
-        Self { channels: vec![image], border, grad: OnceLock::new() }
+        Self { channels: vec![image], border, grad: OnceLock::new(), hess: OnceLock::new() }
     }
 
     /// Number of channels (1 or 3).
@@ -73,5 +74,16 @@ impl Frame {
     pub fn gradients_of(&self, c: usize) -> (&Plane, &Plane) {
         let g = self.grad.get_or_init(|| self.channels.iter().map(|p| gradients(p, self.border)).collect());
         (&g[c].0, &g[c].1)
+    }
+
+    /// `(∂²I/∂x², ∂²I/∂x∂y, ∂²I/∂y²)` of channel `c`, by central differences with a 1 px
+    /// offset (all channels are computed on the first call; only the second-order Hessians
+    /// need them).
+    ///
+    /// # Panics
+    /// If `c >= channels()`.
+    pub fn hessians_of(&self, c: usize) -> &[Plane; 3] {
+        let h = self.hess.get_or_init(|| self.channels.iter().map(|p| hessians(p, self.border)).collect());
+        &h[c]
     }
 }

@@ -9,7 +9,7 @@ mod pyramid;
 
 pub use filter::{gaussian_kernel, smooth, BorderPolicy, Smoothing};
 pub use frame::Frame;
-pub use gradient::gradients;
+pub use gradient::{gradients, hessians};
 pub use load::{decode_gray, decode_rgb, load_gray, load_gray_from_memory, load_rgb, luma};
 pub use plane::Plane;
 pub use pyramid::gaussian_pyramid;

@@ -180,7 +180,8 @@ pub(crate) fn evaluate(
         return Err(Failure::Flat);
     }
     let h = &mut hess[..dof * dof];
-    if hessian == HessianKind::InitialSelf {
+    // (With the std Hessian the batch replaces `h`, `sm::newton`.)
+    if matches!(hessian, HessianKind::InitialSelf | HessianKind::Std) {
         h.fill(0.0);
     } else {
         neg_self_hessian(h, am, sdt, it, valid, wt, r, dof, &stats_t);
@@ -198,7 +199,7 @@ pub(crate) fn evaluate(
             jac[..dof].iter_mut().for_each(|v| *v *= 0.5);
         }
     }
-    if hessian != HessianKind::CurrentSelf {
+    if matches!(hessian, HessianKind::InitialSelf | HessianKind::SumOfSelf) {
         // The template's self Hessian over the pixels still inside the image (Eq. 4.18 adds it).
         let mut h0 = [0.0f64; MAX_PARAMS * MAX_PARAMS];
         if full {

@@ -353,8 +353,9 @@ pub(crate) fn evaluate(
     // the template's pixel Jacobian, before the gradient below overwrites `it`. The pixel-wise
     // models' weights from I_t go into the free `gx` lane (config: pixel-wise AMs only).
     let mut h_cur = [0.0f64; MAX_PARAMS * MAX_PARAMS];
-    let h_cur = &mut h_cur[..if hessian == HessianKind::InitialSelf { 0 } else { params * params }];
-    if hessian != HessianKind::InitialSelf {
+    let want_current = matches!(hessian, HessianKind::CurrentSelf | HessianKind::SumOfSelf);
+    let h_cur = &mut h_cur[..if want_current { params * params } else { 0 }];
+    if want_current {
         let st = patch_stats(it, valid);
         let stats_t = TemplateStats { mean: st.mean, norm: (st.variance * st.weight).sqrt() };
         for k in 0..it.len() {
@@ -474,7 +475,8 @@ pub(crate) fn evaluate(
         neg_self_hessian(hess, am, sd, i0, valid, gy, scratch, params, &t);
     }
     match hessian {
-        HessianKind::InitialSelf => {}
+        // (The batch replaces the Hessian with the std one, `sm::newton`.)
+        HessianKind::InitialSelf | HessianKind::Std => {}
         HessianKind::CurrentSelf => hess.copy_from_slice(h_cur),
         HessianKind::SumOfSelf => hess.iter_mut().zip(h_cur.iter()).for_each(|(a, b)| *a += b),
     }

@@ -5,3 +5,4 @@
 pub(crate) mod forward;
 pub(crate) mod gradient;
 pub(crate) mod iclk;
+pub(crate) mod newton;
