@@ -223,11 +223,11 @@ impl TrackerConfig {
             }
         }
         if self.sm == SmKind::Iclk
-            && self.hessian_kind() != HessianKind::InitialSelf
-            && (self.ilm.is_some() || self.am == AmKind::Ngf)
+            && matches!(self.hessian_kind(), HessianKind::CurrentSelf | HessianKind::SumOfSelf)
+            && self.ilm.is_some()
         {
             return Err(Error::Config(format!(
-                "iclk with the {} Hessian runs with the pixel-wise models without an illumination model",
+                "iclk with the {} Hessian runs without an illumination model",
                 self.hessian_kind()
             )));
         }

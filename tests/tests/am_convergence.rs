@@ -16,7 +16,7 @@
 use rayon::prelude::*;
 use regtrack::config::AmParams;
 use regtrack::synth::{default_box, generate};
-use regtrack::{AmKind, Par, SmKind, Tracker, TrackerConfig};
+use regtrack::{AmKind, HessianKind, Par, SmKind, Tracker, TrackerConfig};
 use regtrack_e2e::{fixture, frame, reset_error, FIXTURES};
 
 const FRAMES_PER_SIGMA: usize = 15;
@@ -85,6 +85,11 @@ fn every_differentiable_am_tracks_synthetic_homographies() {
         }
     }
     configs.extend(SmKind::ALL.iter().map(|&sm| config(sm, AmKind::Ngf, true, NGF_ETA)));
+    // ICLK + NGF with the current and the summed self Hessians too.
+    for hessian in [HessianKind::CurrentSelf, HessianKind::SumOfSelf] {
+        let (label, cfg) = config(SmKind::Iclk, AmKind::Ngf, true, NGF_ETA);
+        configs.push((format!("{label} {hessian}"), TrackerConfig { hessian: Some(hessian), ..cfg }));
+    }
     // IALK + NGF does not reach the bar (65-88 % on the textured images), as the thesis found:
     // "IALK ... does not work at all with this AM" (§9.2). IALK's approximate pixel Jacobian is
     // 20 % off NGF's even 0.16 px from alignment (measured in `sm::forward::tests`). Printed, not

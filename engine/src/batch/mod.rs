@@ -153,7 +153,9 @@ impl TrackerBatch {
             layout.basis = ilm.regions();
         }
         layout.channels = cfg.channels();
-        layout.forward = cfg.sm.is_forward();
+        // ICLK with NGF's current self Hessian needs the current-patch planes as scratch.
+        layout.forward = cfg.sm.is_forward()
+            || (cfg.am == crate::am::AmKind::Ngf && cfg.hessian_kind() != crate::config::HessianKind::InitialSelf);
         layout.pixel_hessians = cfg.sm == SmKind::Iclk && cfg.second_order;
         let mut b = Self {
             dw_scratch: vec![0.0; 2 * layout.dof * layout.n_pad],
@@ -422,6 +424,10 @@ impl TrackerBatch {
                 .par_chunks_mut(CHUNK)
                 .zip(self.blocks.par_chunks_mut(CHUNK * bl))
                 .zip(self.mats.par_chunks_mut(CHUNK * ml))
+                // One job per chunk from the start, so that a worker that wakes late (50-70 µs
+                // on the 2-core VM) takes single chunks instead of halves: at 100 trackers this
+                // took 2 threads from 0.83-1.10 ms to 0.80-0.84 ms (`bin/throughput`).
+                .with_max_len(1)
                 .for_each(|((s, b), m)| ctx.run_chunk(s, b, m)),
         }
         Ok(())

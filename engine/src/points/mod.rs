@@ -403,7 +403,11 @@ impl PointTracker {
         let (scratch, sorted) = (&mut self.scratch[..chunks], &mut self.sorted[..n]);
         match cfg.par {
             Par::Seq => sorted.chunks_mut(POINT_CHUNK).zip(scratch.iter_mut()).enumerate().for_each(run),
-            Par::Rayon => sorted.par_chunks_mut(POINT_CHUNK).zip(scratch.par_iter_mut()).enumerate().for_each(run),
+            // One job per unit from the start, as in the tracker batch (a late worker then takes
+            // single units): 1 % faster on 2 threads, 4 of 4 alternating runs.
+            Par::Rayon => {
+                sorted.par_chunks_mut(POINT_CHUNK).zip(scratch.par_iter_mut()).enumerate().with_max_len(1).for_each(run)
+            }
         }
         for (key, r) in self.order.iter().zip(sorted.iter()) {
             out[(key & 0xFFFF_FFFF) as usize] = *r;

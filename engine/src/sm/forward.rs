@@ -31,7 +31,7 @@ use regtrack_kernels::{
 };
 
 use super::gradient::{pixel_gradient, Role};
-use super::iclk::{neg_self_hessian, sample_current, TemplateStats};
+use super::iclk::{neg_self_hessian, ngf_current_planes, sample_current, TemplateStats};
 use crate::am::{Am, AmKind};
 use crate::batch::layout::{Lanes, Layout, AUX_LANES};
 use crate::batch::Failure;
@@ -353,16 +353,11 @@ fn ngf(
         h.copy_from_slice(&hess_template[..dof * dof]);
         return finish(jac, h, f, valid, n);
     }
-    // R_t sdt_j, written over sdt_j (its Jᵀ is taken above).
+    // R_t sdt_j, written over sdt_j one plane at a time (its Jᵀ is taken above).
     for j in 0..dof {
         let plane = &mut sdt[j * np..(j + 1) * np];
-        grid_gradient(r, wt, plane, rx, ry);
-        for k in 0..np {
-            let (ax, ay) = (xs[k] as f64, ys[k] as f64);
-            let n2 = ax * ax + ay * ay + eta2;
-            let a = eta2 / (n2 * n2);
-            plane[k] = if valid[k] > 0.0 { (a * (ax * r[k] as f64 + ay * wt[k] as f64)) as f32 } else { 0.0 };
-        }
+        gt[..np].copy_from_slice(plane);
+        ngf_current_planes(plane, &gt[..np], xs, ys, r, wt, valid, eta2, 1, np, rx, ry);
     }
     jtj(h, dof, sdt, valid, Accum::Replace);
     h.iter_mut().for_each(|v| *v *= 2.0);

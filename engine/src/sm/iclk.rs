@@ -312,7 +312,7 @@ pub(crate) fn evaluate(
     jac: &mut [f64],
     hess: &mut [f64],
 ) -> std::result::Result<Evaluation, Failure> {
-    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis, .. } = lanes;
+    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis, sdt, .. } = lanes;
     let params = layout.params();
     let np = layout.n_pad;
     // SSD without photometric parameters forms its residual while sampling.
@@ -351,11 +351,12 @@ pub(crate) fn evaluate(
     let w = count as f64;
     // The current self Hessian (CurrentSelf, SumOfSelf): the self Hessian at (I_t, I_t) with
     // the template's pixel Jacobian, before the gradient below overwrites `it`. The pixel-wise
-    // models' weights from I_t go into the free `gx` lane (config: pixel-wise AMs only).
+    // models' weights from I_t go into the free `gx` lane (config: no illumination model); NGF
+    // computes its own in its branch below (`gx`, `gy` hold the template's grid gradient).
     let mut h_cur = [0.0f64; MAX_PARAMS * MAX_PARAMS];
     let want_current = matches!(hessian, HessianKind::CurrentSelf | HessianKind::SumOfSelf);
     let h_cur = &mut h_cur[..if want_current { params * params } else { 0 }];
-    if want_current {
+    if want_current && am.kind != AmKind::Ngf {
         let st = patch_stats(it, valid);
         let stats_t = TemplateStats { mean: st.mean, norm: (st.variance * st.weight).sqrt() };
         for k in 0..it.len() {
@@ -455,6 +456,13 @@ pub(crate) fn evaluate(
             // g_t on the grid (into the no longer needed xs, ys), the weights 2 r A, then
             // ∂f/∂I_0 = G_xᵀ w_x + G_yᵀ w_y into xs.
             grid_gradient(xs, ys, it, rx, ry);
+            if want_current {
+                // The current self Hessian −2 (R_t sd)ᵀ(R_t sd) (`ngf_current_planes`), with the
+                // template's pixel Jacobian; `r` and `it` are free until the weights below.
+                ngf_current_planes(sdt, sd, xs, ys, r, it, valid, eta2 as f64, params, layout.n_pad, rx, ry);
+                jtj(h_cur, params, sdt, valid, Accum::Replace);
+                h_cur.iter_mut().for_each(|v| *v *= 2.0);
+            }
             let f = ngf_weights(r, it, gx, gy, xs, ys, eta2, valid);
             grid_adjoint(xs, r, it, rx, ry);
             (xs, f / w)
@@ -484,6 +492,38 @@ pub(crate) fn evaluate(
         Ok(Evaluation { f, template_hessian })
     } else {
         Err(Failure::NonFinite)
+    }
+}
+
+/// NGF's current self Hessian planes (thesis Eq. 5.100 at `(I_t, I_t)`, spec §10): for each
+/// pixel-Jacobian plane `j`, `out_j = valid ⊙ A ⊙ (g_x ⊙ G_x J_j + g_y ⊙ G_y J_j)` with the
+/// current patch's grid gradient `g = (gtx, gty)` and `A = η² / (‖g‖² + η²)²`, so that
+/// `−H_self = 2 outᵀ out`. `src` and `out` may be the same planes (the forward methods) or not
+/// (ICLK, from the template's Jacobian); `sx`, `sy` are scratch of one plane each.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn ngf_current_planes(
+    out: &mut [f32],
+    src: &[f32],
+    gtx: &[f32],
+    gty: &[f32],
+    sx: &mut [f32],
+    sy: &mut [f32],
+    valid: &[f32],
+    eta2: f64,
+    dof: usize,
+    np: usize,
+    rx: usize,
+    ry: usize,
+) {
+    for j in 0..dof {
+        grid_gradient(sx, sy, &src[j * np..(j + 1) * np], rx, ry);
+        let plane = &mut out[j * np..(j + 1) * np];
+        for k in 0..np {
+            let (ax, ay) = (gtx[k] as f64, gty[k] as f64);
+            let n2 = ax * ax + ay * ay + eta2;
+            let a = eta2 / (n2 * n2);
+            plane[k] = if valid[k] > 0.0 { (a * (ax * sx[k] as f64 + ay * sy[k] as f64)) as f32 } else { 0.0 };
+        }
     }
 }
 
@@ -936,6 +976,93 @@ mod ngf_tests {
         let scale = jac.iter().fold(0.0f64, |s, v| s.max(v.abs()));
         for j in 0..dof {
             assert!((dp[j] - jac[j]).abs() < 2e-3 * scale, "ngf dp[{j}]: kernels {} vs reference {}", dp[j], jac[j]);
+        }
+    }
+
+    /// ICLK + NGF with the current and the summed self Hessian: the kernels' `−Ĥ` equals the
+    /// thesis's form `2 (R_t sd)ᵀ(R_t sd)`, `R_t = A (g_x G_x + g_y G_y)`, `A = η²/(‖g‖² + η²)²`
+    /// with the current patch's grid gradient `g` (Eq. 5.100 at `(I_t, I_t)`), computed here in
+    /// `f64` (plus the template's for the sum), to 1e-3 relative.
+    #[test]
+    fn ngf_current_self_hessian_matches_the_reference() {
+        let frame = smooth_frame();
+        let (rx, ry) = (14, 11);
+        let grid = SamplingGrid::new(rx, ry).unwrap();
+        let quad = Quad::from_rect(40.0, 35.0, 70.0, 60.0);
+        let am = Am::with_grid(AmKind::Ngf, rx, ry);
+        let Template { layout, mut block, chol, stats: ts, b0, .. } =
+            template(&frame, &grid, &quad, crate::ssm::SsmKind::Affine, &am, None);
+        let m = mat3_from_rows([1.02, 0.01, 1.3, -0.01, 0.99, -0.8, 0.0, 0.0, 1.0]) * b0;
+        let (n, np, dof) = (layout.n, layout.n_pad, layout.dof);
+        for hessian in [HessianKind::CurrentSelf, HessianKind::SumOfSelf] {
+            let (mut jac, mut hess) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS * MAX_PARAMS]);
+            let imgs = [frame.image().view()];
+            evaluate(
+                layout.split(&mut block),
+                &layout,
+                &grid,
+                &imgs,
+                &m,
+                &chol,
+                &ts,
+                &am,
+                &[],
+                10,
+                false,
+                hessian,
+                &mut jac,
+                &mut hess,
+            )
+            .unwrap();
+            let l = layout.split(&mut block);
+            let (mut it, mut mask, mut xs, mut ys) =
+                (vec![0.0f32; np], vec![0.0f32; np], vec![0.0f32; np], vec![0.0f32; np]);
+            regtrack_kernels::warp::warp_projective_scalar(
+                &mut xs,
+                &mut ys,
+                grid.xs(),
+                grid.ys(),
+                &mat3_to_rows_f32(&m),
+            );
+            regtrack_kernels::sample::sample_bilinear_scalar(&mut it, &mut mask, &imgs[0], &xs, &ys);
+            let itd: Vec<f64> = it[..n].iter().map(|&v| v as f64).collect();
+            let sd: Vec<f64> =
+                (0..dof).flat_map(|j| (0..n).map(move |k| (j, k))).map(|(j, k)| l.sd[j * np + k] as f64).collect();
+            let st: Vec<[(usize, usize); 2]> = (0..n).map(|k| stencil(k, rx, ry)).collect();
+            let grad = |v: &dyn Fn(usize) -> f64, k: usize| {
+                let [(a, b), (c, d)] = st[k];
+                [0.5 * (v(a) - v(b)), 0.5 * (v(c) - v(d))]
+            };
+            let eta2 = am.params.ngf_eta * am.params.ngf_eta;
+            let rt: Vec<Vec<f64>> = (0..dof)
+                .map(|j| {
+                    (0..n)
+                        .map(|k| {
+                            let g = grad(&|x| itd[x], k);
+                            let gs = grad(&|x| sd[j * n + x], k);
+                            let n2 = g[0] * g[0] + g[1] * g[1] + eta2;
+                            eta2 / (n2 * n2) * (g[0] * gs[0] + g[1] * gs[1])
+                        })
+                        .collect()
+                })
+                .collect();
+            let mut want = vec![0.0; dof * dof];
+            for a in 0..dof {
+                for b in 0..dof {
+                    let h: f64 = (0..n).map(|k| rt[a][k] * rt[b][k]).sum();
+                    want[a * dof + b] =
+                        2.0 * h + if hessian == HessianKind::SumOfSelf { chol[a * dof + b] } else { 0.0 };
+                }
+            }
+            let scale = want.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+            for e in 0..dof * dof {
+                assert!(
+                    (hess[e] - want[e]).abs() < 1e-3 * scale,
+                    "{hessian} h[{e}]: kernels {} vs reference {}",
+                    hess[e],
+                    want[e]
+                );
+            }
         }
     }
 }
