@@ -43,7 +43,8 @@ pub enum HessianKind {
     /// [`TrackerConfig::second_order`] also `Σ_k ∂f/∂I_k ∂²I_k/∂p²`, the true Newton Hessian.
     /// It runs through the `f64` reference models of [`crate::am`], not the batched kernels:
     /// it is there to compare Hessians (the thesis and Baker-Matthews found it no better), not
-    /// for speed.
+    /// for speed. With NGF the whole sampling grid must stay inside the image, and the exact
+    /// Hessian of NGF is not negative definite, so the step usually fails (`Singular`).
     Std,
 }
 
@@ -242,12 +243,8 @@ impl TrackerConfig {
                 )));
             }
         }
-        if self.hessian_kind() == HessianKind::Std && (self.ilm.is_some() || self.am == AmKind::Ngf) {
-            return Err(Error::Config(format!(
-                "the std Hessian runs with the pixel-wise models without an illumination model, not with {}{}",
-                self.am,
-                self.ilm.map(|i| format!("+{i}")).unwrap_or_default()
-            )));
+        if let (HessianKind::Std, Some(ilm)) = (self.hessian_kind(), self.ilm) {
+            return Err(Error::Config(format!("the std Hessian runs without an illumination model, not with {ilm}")));
         }
         if self.second_order && self.hessian_kind() != HessianKind::Std {
             return Err(Error::Config(format!(

@@ -253,10 +253,7 @@ fn search_methods_on_the_command_line() {
         assert_eq!(j["config"]["second_order"], true);
     }
     assert_clean_error(&track_output(&dir, &seq, &["--second-order"]), &["needs the std Hessian"]);
-    assert_clean_error(
-        &track_output(&dir, &seq, &["--hessian", "std", "--am", "ngf", "--lm"]),
-        &["std Hessian runs with"],
-    );
+    assert_clean_error(&track_output(&dir, &seq, &["--hessian", "std", "--ilm", "gb"]), &["std Hessian runs without"]);
     let j = track_json(&dir, &seq, &["--sm", "fclk", "--ilm", "rbf"]);
     assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "fclk ssd+rbf");
     assert_clean_error(&track_output(&dir, &seq, &["--hessian", "current", "--ilm", "gb"]), &["current Hessian"]);

@@ -526,7 +526,7 @@ impl FrameCtx<'_> {
         };
         let eval = match eval {
             Ok(e) if self.cfg.hessian_kind() == crate::config::HessianKind::Std => self
-                .std_hessian(st, block, template_d2, &mut jac, &mut hess)
+                .std_hessian(st, &m, block, template_d2, &mut jac, &mut hess)
                 .map(|()| iclk::Evaluation { template_hessian: false, ..e }),
             other => other,
         };
@@ -619,6 +619,7 @@ impl FrameCtx<'_> {
     fn std_hessian(
         &self,
         st: &SlotState,
+        m: &DMat3,
         block: &mut [f32],
         template_d2: &[f64],
         jac: &mut [f64],
@@ -650,8 +651,8 @@ impl FrameCtx<'_> {
             i0: l.i0,
             valid: l.valid,
             imgs: &self.imgs,
-            xs: l.xs,
-            ys: l.ys,
+            grid: self.grid,
+            m,
             sd: l.sd,
             sdt: sm.is_forward().then_some(&*l.sdt),
             second,

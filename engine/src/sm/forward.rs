@@ -349,7 +349,8 @@ fn ngf(
         }
     }
     let h = &mut hess[..dof * dof];
-    if hessian == HessianKind::InitialSelf {
+    // (With the std Hessian the batch replaces `h`, `sm::newton`, from the intact `sdt`.)
+    if matches!(hessian, HessianKind::InitialSelf | HessianKind::Std) {
         h.copy_from_slice(&hess_template[..dof * dof]);
         return finish(jac, h, f, valid, n);
     }

@@ -22,12 +22,14 @@ use std::cell::RefCell;
 
 use glam::{DMat3, DVec2};
 
-use regtrack_kernels::{sample::sample_bilinear, ImageView};
+use regtrack_kernels::{sample::sample_bilinear, warp::warp_projective, ImageView};
 
 use crate::am::{Am, AmKind};
 use crate::batch::layout::Layout;
 use crate::batch::Failure;
 use crate::config::SmKind;
+use crate::geometry::mat3_to_rows_f32;
+use crate::grid::SamplingGrid;
 use crate::ssm::{derivatives::point_derivatives, MatrixHessian, MatrixJacobian, Ssm, MAX_DOF};
 
 /// Entries of the packed upper triangle of a `p × p` symmetric matrix (`i ≤ j`, row by row).
@@ -124,11 +126,11 @@ pub(crate) struct StdInputs<'a> {
     pub layout: &'a Layout,
     pub i0: &'a [f32],
     pub valid: &'a [f32],
-    /// The current frame's channels and the warped points (`I_t` is sampled again here: the
-    /// kernels may have reused its lane).
+    /// The current frame's channels, the sampling grid and the grid → image matrix: `I_t` is
+    /// warped and sampled again here (the kernels may have reused those lanes).
     pub imgs: &'a [ImageView<'a>],
-    pub xs: &'a [f32],
-    pub ys: &'a [f32],
+    pub grid: &'a SamplingGrid,
+    pub m: &'a DMat3,
     /// The template's steepest-descent planes.
     pub sd: &'a [f32],
     /// The current pixel Jacobian's planes (the forward methods).
@@ -170,8 +172,10 @@ struct Scratch {
     d2: Vec<f64>,
     hs: [Vec<f32>; 3],
     mask: Vec<f32>,
-    /// `I_t`, sampled again.
+    /// `I_t`, sampled again, at the warped points.
     cur: Vec<f32>,
+    xs: Vec<f32>,
+    ys: Vec<f32>,
 }
 
 thread_local! {
@@ -186,12 +190,20 @@ pub(crate) fn std_step(inp: &StdInputs<'_>, jac: &mut [f64], hess: &mut [f64]) -
 
 fn std_step_with(inp: &StdInputs<'_>, s: &mut Scratch, jac: &mut [f64], hess: &mut [f64]) -> Result<(), Failure> {
     let (lane, dof) = (inp.layout.lane(), inp.layout.dof);
-    let am = Am { kind: if inp.am.kind == AmKind::Zncc { AmKind::Ncc } else { inp.am.kind }, ..*inp.am };
+    let mut am = Am { kind: if inp.am.kind == AmKind::Zncc { AmKind::Ncc } else { inp.am.kind }, ..*inp.am };
     s.idx.clear();
     s.idx.extend((0..lane).filter(|&l| inp.valid[l] > 0.0));
     let m = s.idx.len();
     if m <= dof {
         return Err(Failure::LeftImage);
+    }
+    if am.kind == AmKind::Ngf {
+        // NGF differentiates along the sampling grid, so the reference model needs all of it:
+        // with the std Hessian, a point outside the image ends the frame.
+        if m != inp.layout.n {
+            return Err(Failure::LeftImage);
+        }
+        am.params.grid = (inp.grid.res_x(), inp.grid.res_y());
     }
     let gather = |out: &mut Vec<f64>, src: &[f32], planes: usize, idx: &[usize]| {
         out.clear();
@@ -202,8 +214,11 @@ fn std_step_with(inp: &StdInputs<'_>, s: &mut Scratch, jac: &mut [f64], hess: &m
     let np = inp.layout.n_pad;
     s.cur.resize(lane, 0.0);
     s.mask.resize(np, 0.0);
+    s.xs.resize(np, 0.0);
+    s.ys.resize(np, 0.0);
+    warp_projective(&mut s.xs, &mut s.ys, inp.grid.xs(), inp.grid.ys(), &mat3_to_rows_f32(inp.m));
     for (c, img) in inp.imgs.iter().enumerate().take(inp.layout.channels) {
-        sample_bilinear(&mut s.cur[c * np..(c + 1) * np], &mut s.mask, img, inp.xs, inp.ys);
+        sample_bilinear(&mut s.cur[c * np..(c + 1) * np], &mut s.mask, img, &s.xs, &s.ys);
     }
     gather(&mut s.i0, inp.i0, 1, &s.idx);
     gather(&mut s.it, &s.cur, 1, &s.idx);
@@ -228,7 +243,7 @@ fn std_step_with(inp: &StdInputs<'_>, s: &mut Scratch, jac: &mut [f64], hess: &m
         SecondOrder::Off => None,
         SecondOrder::Template(d) => Some(d),
         SecondOrder::Current { warp, grid, gx, gy, hess_imgs } => {
-            let (n, xs, ys) = (inp.layout.n, inp.xs, inp.ys);
+            let (n, xs, ys) = (inp.layout.n, &s.xs, &s.ys);
             s.d2.resize(packed(dof) * lane, 0.0);
             let mut d2 = std::mem::take(&mut s.d2);
             for h in &mut s.hs {
@@ -283,8 +298,7 @@ mod tests {
     use super::super::iclk::test_support::{smooth_frame, template, Template};
     use super::*;
     use crate::config::HessianKind;
-    use crate::geometry::{mat3_from_rows, mat3_to_rows_f32, project, Quad};
-    use crate::grid::SamplingGrid;
+    use crate::geometry::{mat3_from_rows, project, Quad};
     use crate::ssm::SsmKind;
     use regtrack_kernels::warp::warp_projective;
 
@@ -330,7 +344,7 @@ mod tests {
     /// The std Hessian with the second-order term is the Hessian of the method's objective:
     /// ICLK `f(I_0(w(x_0, Δp)), I_t)`, FALK `f(I_0, I_t(w(p)))` and FCLK `f(I_0, I_t(w(p̂ ∘ Δp)))`,
     /// against second differences of the analytic image `smooth_frame` samples, at a state 1-2 px
-    /// from alignment, for SSD, NCC and SSIM and homographies (within 2 % in Frobenius norm;
+    /// from alignment, for SSD, NCC, SSIM and NGF and homographies (within 2 % in Frobenius norm;
     /// the engine's patches are bilinear samples and its ∇I, ∇²I central differences of the
     /// sampled plane). Without the term the Hessian misses the target by far more: the test
     /// fails if the term is dropped. The gradient matches to 2 %. ESM's gradient is half the
@@ -346,8 +360,14 @@ mod tests {
         });
         let hess_imgs = vec![frame.hessians_of(0).each_ref().map(|p| p.view())];
         let imgs = [frame.image().view()];
-        for amk in [AmKind::Ssd, AmKind::Ncc, AmKind::Ssim] {
-            let am = Am::new(amk);
+        for amk in [AmKind::Ssd, AmKind::Ncc, AmKind::Ssim, AmKind::Ngf] {
+            let am = if amk == AmKind::Ngf {
+                let mut am = Am::with_grid(amk, grid.res_x(), grid.res_y());
+                am.params.ngf_eta = 10.0;
+                am
+            } else {
+                Am::new(amk)
+            };
             let Template { layout, mut block, chol, stats, b0, norm, ssm } =
                 template(&frame, &grid, &quad, SsmKind::Homography, &am, None);
             let (n, np, dof, lane) = (layout.n, layout.n_pad, layout.dof, layout.lane());
@@ -436,8 +456,8 @@ mod tests {
                     i0: l.i0,
                     valid: l.valid,
                     imgs: &imgs,
-                    xs: l.xs,
-                    ys: l.ys,
+                    grid: &grid,
+                    m: &m,
                     sd: l.sd,
                     sdt,
                     second,
