@@ -233,11 +233,15 @@ impl TrackerConfig {
             )));
         }
         if let (true, Some(ilm)) = (self.sm.is_forward(), self.ilm) {
-            // The forward methods' ILM path is Gauss-Newton on the current (ESM: the mean)
-            // pixel Jacobian, which is what their default Hessians are for SSD.
-            if self.hessian_kind() != self.sm.default_hessian() {
+            // The forward methods' ILM path takes the self Hessians of the current and the
+            // template's pixel Jacobians; ESM's mean Jacobian goes with its own sum only.
+            let ok = match self.sm {
+                SmKind::Esm => self.hessian_kind() == HessianKind::SumOfSelf,
+                _ => self.hessian_kind() != HessianKind::Std,
+            };
+            if !ok {
                 return Err(Error::Config(format!(
-                    "--ilm {ilm} runs with iclk, and with falk, ialk, fclk (current Hessian) and esm (sum Hessian); not with {} and the {} Hessian",
+                    "--ilm {ilm} runs with iclk (initial Hessian), falk, ialk and fclk (initial, current or sum) and esm (sum); not with {} and the {} Hessian",
                     self.sm,
                     self.hessian_kind()
                 )));

@@ -148,7 +148,8 @@ pub(crate) fn evaluate(
     }
     if layout.photometric > 0 {
         let lanes = IlmLanes { it, valid, i0, r, sd, sdt, basis, gain: wt, g: gt };
-        return ssd_ilm(sm, lanes, layout, photometric, want_f, jac, hess);
+        let template_h = full.then_some(hess_template);
+        return ssd_ilm(sm, hessian, lanes, layout, photometric, template_h, want_f, jac, hess);
     }
     let f = pixel_gradient(am, Role::Current, gt, r, it, i0, valid, inv_c0, want_f)?;
     jtr(&mut jac[..dof], sdt, gt, Accum::Replace);
@@ -243,11 +244,19 @@ struct IlmLanes<'a> {
 /// `½ (Ĵ_fc − Ĵ_ic)` over `p_s` and the current one over `p_a`, with `−H = J̄ᵀJ̄`. Without the
 /// photometric part this is half of the difference of Jacobians and, to first order, half of
 /// the sum of the two self Hessians (Eq. 4.10, 4.18): the same step.
+///
+/// FALK, IALK and FCLK also take the initial self Hessian or the sum (Eq. 4.18): the template's
+/// `J_0ᵀJ_0` with `J_0 = [∂I_0/∂p_s, ω_j ⊙ I_0, 1]`, which is the ICLK template Hessian with
+/// the sign of its photometric planes flipped (ICLK's planes are `−∂g/∂p_a`), over the pixels
+/// still inside the image (`template_h` when all are).
+#[allow(clippy::too_many_arguments)]
 fn ssd_ilm(
     sm: SmKind,
+    hessian: HessianKind,
     l: IlmLanes<'_>,
     layout: &Layout,
     pa: &[f64],
+    template_h: Option<&[f64]>,
     want_f: bool,
     jac: &mut [f64],
     hess: &mut [f64],
@@ -278,7 +287,26 @@ fn ssd_ilm(
     // Pixels outside the image drop out: `g` and the jtj weights are masked.
     jtr(&mut jac[..p], sdt, g, Accum::Replace);
     let h = &mut hess[..p * p];
-    jtj(h, p, sdt, valid, Accum::Replace);
+    if hessian == HessianKind::InitialSelf {
+        h.fill(0.0);
+    } else {
+        jtj(h, p, sdt, valid, Accum::Replace);
+    }
+    if esm || hessian == HessianKind::CurrentSelf {
+        // (ESM's mean Jacobian already carries the template's half.)
+    } else {
+        let mut h0 = [0.0f64; MAX_PARAMS * MAX_PARAMS];
+        match template_h {
+            Some(t) => h0[..p * p].copy_from_slice(&t[..p * p]),
+            None => jtj(&mut h0[..p * p], p, sd, valid, Accum::Replace),
+        }
+        for a in 0..p {
+            for b in 0..p {
+                let flip = if (a < dof) != (b < dof) { -1.0 } else { 1.0 };
+                h[a * p + b] += flip * h0[a * p + b];
+            }
+        }
+    }
     let w = valid.iter().map(|&v| v as f64).sum::<f64>();
     let f = if want_f { -0.5 * regtrack_kernels::reduce::dot(g, g) / w } else { 0.0 };
     if jac[..p].iter().all(|v| v.is_finite()) && h.iter().all(|v| v.is_finite()) && f.is_finite() {
@@ -637,6 +665,75 @@ mod tests {
                         fd[j]
                     );
                 }
+            }
+        }
+    }
+
+    /// SSD with an illumination model and the initial or summed self Hessian (FALK, FCLK): `−Ĥ`
+    /// is `J_0ᵀJ_0` (plus `J_tᵀJ_t` for the sum) with `J_0 = [sd_s, ω_j ⊙ I_0, 1]` the template's
+    /// pixel Jacobian and `J_t` the current one, computed here in `f64` from the lanes.
+    #[test]
+    fn ilm_initial_and_summed_hessians_are_the_template_and_current_gauss_newton_ones() {
+        use crate::am::IlmKind;
+        let frame = smooth_frame();
+        let grid = SamplingGrid::new(24, 20).unwrap();
+        let quad = Quad::from_rect(45.0, 40.0, 60.0, 50.0);
+        let grads = [0; 3].map(|_| {
+            let (gx, gy) = frame.gradients_of(0);
+            (gx.view(), gy.view())
+        });
+        let am = Am::new(AmKind::Ssd);
+        let ilm = IlmKind::Gb;
+        let Template { layout, mut block, chol, stats, b0, norm, ssm } =
+            template(&frame, &grid, &quad, SsmKind::Homography, &am, Some(ilm));
+        let (n, np, dof, p) = (layout.n, layout.n_pad, layout.dof, layout.params());
+        let (b, n_inv) = (norm * b0, norm.inverse());
+        let target = mat3_from_rows([1.01, 0.02, 0.03, -0.015, 0.99, -0.02, 0.002, -0.001, 1.0]);
+        let p_hat = fit(&ssm, &target);
+        let w = ssm.matrix(&p_hat).unwrap();
+        let pa: Vec<f64> = (0..p - dof).map(|j| if j + 1 < p - dof { 0.02 } else { 3.0 }).collect();
+        let gram = |planes: &dyn Fn(usize, usize) -> f64| -> Vec<f64> {
+            (0..p * p).map(|e| (0..n).map(|k| planes(e / p, k) * planes(e % p, k)).sum()).collect()
+        };
+        for sm in [SmKind::Falk, SmKind::Fclk] {
+            let fw = ForwardWarp::new(sm, &ssm, &p_hat, &w, &b, &n_inv).unwrap();
+            let m = n_inv * w * b;
+            let mut run = |hessian| {
+                let (mut jac, mut hess) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS * MAX_PARAMS]);
+                evaluate(
+                    sm,
+                    hessian,
+                    layout.split(&mut block),
+                    &layout,
+                    &grid,
+                    &[frame.image().view()],
+                    &grads,
+                    &m,
+                    &fw,
+                    &chol,
+                    &stats,
+                    &am,
+                    &pa,
+                    10,
+                    false,
+                    &mut jac,
+                    &mut hess,
+                )
+                .unwrap();
+                hess
+            };
+            let (h_init, h_cur, h_sum) =
+                (run(HessianKind::InitialSelf), run(HessianKind::CurrentSelf), run(HessianKind::SumOfSelf));
+            let l = layout.split(&mut block);
+            // J_0: ICLK's template planes, photometric ones negated back to +∂g/∂p_a.
+            let j0 = gram(&|j, k| if j < dof { l.sd[j * np + k] as f64 } else { -(l.sd[j * np + k] as f64) });
+            let jt = gram(&|j, k| l.sdt[j * np + k] as f64);
+            let scale = j0.iter().chain(&jt).fold(0.0f64, |s, v| s.max(v.abs()));
+            for e in 0..p * p {
+                assert!((h_init[e] - j0[e]).abs() < 1e-4 * scale, "{sm} initial h[{e}]: {} vs {}", h_init[e], j0[e]);
+                assert!((h_cur[e] - jt[e]).abs() < 1e-4 * scale, "{sm} current h[{e}]: {} vs {}", h_cur[e], jt[e]);
+                let sum = j0[e] + jt[e];
+                assert!((h_sum[e] - sum).abs() < 1e-4 * scale, "{sm} sum h[{e}]: {} vs {sum}", h_sum[e]);
             }
         }
     }
