@@ -223,15 +223,6 @@ impl TrackerConfig {
                 )));
             }
         }
-        if self.sm == SmKind::Iclk
-            && matches!(self.hessian_kind(), HessianKind::CurrentSelf | HessianKind::SumOfSelf)
-            && self.ilm.is_some()
-        {
-            return Err(Error::Config(format!(
-                "iclk with the {} Hessian runs without an illumination model",
-                self.hessian_kind()
-            )));
-        }
         if let (true, Some(ilm)) = (self.sm.is_forward(), self.ilm) {
             // The forward methods' ILM path takes the self Hessians of the current and the
             // template's pixel Jacobians; ESM's mean Jacobian goes with its own sum only.
@@ -241,7 +232,7 @@ impl TrackerConfig {
             };
             if !ok {
                 return Err(Error::Config(format!(
-                    "--ilm {ilm} runs with iclk (initial Hessian), falk, ialk and fclk (initial, current or sum) and esm (sum); not with {} and the {} Hessian",
+                    "--ilm {ilm} runs with iclk, falk, ialk and fclk with the self Hessians and with esm with the sum; not with {} and the {} Hessian",
                     self.sm,
                     self.hessian_kind()
                 )));
@@ -255,11 +246,6 @@ impl TrackerConfig {
                 "the second-order term needs the std Hessian (--hessian std): with the {} self Hessian it is zero, since ∂f(I, I)/∂I = 0",
                 self.hessian_kind()
             )));
-        }
-        if self.second_order && self.sm == SmKind::Ialk {
-            return Err(Error::Config(
-                "the second-order term is implemented for iclk, falk, fclk and esm; ialk's approximate pixel Hessian (Eq. 4.17) is not".into(),
-            ));
         }
         if let (Some(ilm), true) = (self.ilm, self.rgb) {
             return Err(Error::Config(format!("the illumination model {ilm} is implemented for gray tracking only")));

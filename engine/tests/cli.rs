@@ -256,7 +256,8 @@ fn search_methods_on_the_command_line() {
     assert_clean_error(&track_output(&dir, &seq, &["--hessian", "std", "--ilm", "gb"]), &["std Hessian runs without"]);
     let j = track_json(&dir, &seq, &["--sm", "fclk", "--ilm", "rbf"]);
     assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "fclk ssd+rbf");
-    assert_clean_error(&track_output(&dir, &seq, &["--hessian", "current", "--ilm", "gb"]), &["current Hessian"]);
+    let j = track_json(&dir, &seq, &["--hessian", "current", "--ilm", "gb"]);
+    assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "iclk ssd+gb, current Hessian");
     let j = track_json(&dir, &seq, &["--sm", "esm"]);
     assert_eq!(j["config"]["hessian"], "sum");
 }

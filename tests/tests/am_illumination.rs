@@ -66,8 +66,8 @@ fn robust_models_beat_ssd_under_illumination_change() {
 
 /// The forward methods with the illumination models (issue 5: photometric parameters for every
 /// gradient-descent method that supports them): on the same set, SSD+GB and SSD+RBF beat plain
-/// SSD with FALK, IALK, FCLK and ESM too, and FCLK with the initial and the summed self
-/// Hessians as well as the current one.
+/// SSD with FALK, IALK, FCLK and ESM too, FCLK with the initial and the summed self Hessians as
+/// well as the current one, and ICLK with the current and the summed one.
 #[test]
 fn illumination_models_help_the_forward_methods() {
     use regtrack::HessianKind;
@@ -79,6 +79,8 @@ fn illumination_models_help_the_forward_methods() {
         (SmKind::Esm, None),
         (SmKind::Fclk, Some(HessianKind::InitialSelf)),
         (SmKind::Fclk, Some(HessianKind::SumOfSelf)),
+        (SmKind::Iclk, Some(HessianKind::CurrentSelf)),
+        (SmKind::Iclk, Some(HessianKind::SumOfSelf)),
     ];
     let ilms = [None, Some(IlmKind::Gb), Some(IlmKind::Rbf)];
     let per_image: Vec<Vec<Vec<f64>>> = FIXTURES
@@ -108,8 +110,8 @@ fn illumination_models_help_the_forward_methods() {
         })
         .collect();
     let mut failures = Vec::new();
-    for (s, (sm, hessian)) in sms.iter().enumerate() {
-        let sm = format!("{sm}{}", hessian.map(|h| format!(" ({h} Hessian)")).unwrap_or_default());
+    for (s, (sm_kind, hessian)) in sms.iter().enumerate() {
+        let sm = format!("{sm_kind}{}", hessian.map(|h| format!(" ({h} Hessian)")).unwrap_or_default());
         let sr: Vec<f64> = (0..ilms.len())
             .map(|k| {
                 let all: Vec<f64> = per_image.iter().flat_map(|e| e[s * ilms.len() + k].iter().copied()).collect();
@@ -121,7 +123,7 @@ fn illumination_models_help_the_forward_methods() {
         // differs from the current Jacobian's (ω ⊙ I_t) by the very gain being estimated: under
         // this set's illumination changes its photometric steps are mis-scaled, and it loses to
         // plain SSD (measured: docs/RESULTS.md). Printed, not asserted.
-        let printed_only = *hessian == Some(HessianKind::InitialSelf);
+        let printed_only = (*sm_kind, *hessian) == (SmKind::Fclk, Some(HessianKind::InitialSelf));
         let beats_ssd = sr[1] > sr[0] && sr[2] > sr[0];
         if !printed_only && !beats_ssd {
             failures.push(format!("{sm}: {sr:?}"));

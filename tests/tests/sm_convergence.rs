@@ -95,10 +95,8 @@ fn every_hessian_variant_converges() {
                 configs.push(TrackerConfig { sm, am, hessian: Some(hessian), par: Par::Seq, ..Default::default() });
             }
         }
-        if sm != SmKind::Ialk {
-            let (hessian, second_order) = (Some(HessianKind::Std), true);
-            configs.push(TrackerConfig { sm, hessian, second_order, par: Par::Seq, ..Default::default() });
-        }
+        let (hessian, second_order) = (Some(HessianKind::Std), true);
+        configs.push(TrackerConfig { sm, hessian, second_order, par: Par::Seq, ..Default::default() });
     }
     let rows: Vec<(String, &str, f64, f64)> = FIXTURES
         .par_iter()

@@ -44,6 +44,9 @@ pub(crate) struct Layout {
     /// Whether the matrix arena holds the template's pixel Hessians (ICLK with the
     /// second-order term: `S(S+1)/2` packed planes of one lane, `f64`).
     pub pixel_hessians: bool,
+    /// Whether it holds the template's image second derivatives at the template points (IALK
+    /// with the second-order term: 3 planes of one lane, `f64`, template-frame units).
+    pub image_hessians: bool,
 }
 
 /// Mutable views of the lanes of one tracker block.
@@ -70,7 +73,17 @@ const FIXED_LANES: usize = 8;
 impl Layout {
     /// A layout without an illumination model.
     pub fn new(n: usize, n_pad: usize, dof: usize) -> Self {
-        Self { n, n_pad, dof, photometric: 0, basis: 0, channels: 1, forward: false, pixel_hessians: false }
+        Self {
+            n,
+            n_pad,
+            dof,
+            photometric: 0,
+            basis: 0,
+            channels: 1,
+            forward: false,
+            pixel_hessians: false,
+            image_hessians: false,
+        }
     }
 
     /// Values per pixel lane: `C · n_pad`.
@@ -113,6 +126,8 @@ impl Layout {
     pub fn pixel_hessians_len(&self) -> usize {
         if self.pixel_hessians {
             crate::sm::newton::packed(self.params()) * self.lane()
+        } else if self.image_hessians {
+            3 * self.lane()
         } else {
             0
         }

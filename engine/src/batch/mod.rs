@@ -157,6 +157,7 @@ impl TrackerBatch {
         layout.forward = cfg.sm.is_forward()
             || (cfg.am == crate::am::AmKind::Ngf && cfg.hessian_kind() != crate::config::HessianKind::InitialSelf);
         layout.pixel_hessians = cfg.sm == SmKind::Iclk && cfg.second_order;
+        layout.image_hessians = cfg.sm == SmKind::Ialk && cfg.second_order;
         let mut b = Self {
             dw_scratch: vec![0.0; 2 * layout.dof * layout.n_pad],
             cfg,
@@ -262,7 +263,7 @@ impl TrackerBatch {
             // init_template checks −H with the same threshold, so this is a backstop.
             return Err(Error::Textureless(format!("the {} Hessian of the template is singular", self.cfg.am)));
         }
-        if self.layout.pixel_hessians {
+        if self.layout.pixel_hessians || self.layout.image_hessians {
             self.template_pixel_hessians(slot, frame, &ssm, &geom)?;
         }
         self.free.pop();
@@ -314,6 +315,15 @@ impl TrackerBatch {
         let mats = &mut self.mats[slot as usize * ml..(slot as usize + 1) * ml];
         let out = &mut mats[ml - self.layout.pixel_hessians_len()..];
         let s2 = 1.0 / (geom.frame_scale * geom.frame_scale);
+        if self.layout.image_hessians {
+            // IALK: the template's second derivatives themselves, in template-frame units.
+            for a in 0..3 {
+                for k in 0..n {
+                    out[a * np + k] = h[0][a][k] as f64 * s2;
+                }
+            }
+            return Ok(());
+        }
         warp.pixel_hessians(&self.layout, &ux, &uy, l.gx, l.gy, &h, s2, l.valid, out);
         Ok(())
     }
@@ -627,14 +637,29 @@ impl FrameCtx<'_> {
     ) -> std::result::Result<(), Failure> {
         let l = self.layout.split(block);
         let (lane, sm) = (self.layout.lane(), self.cfg.sm);
-        let warp = if self.cfg.second_order && sm.is_forward() {
+        let warp = if self.cfg.second_order && sm.is_forward() && sm != SmKind::Ialk {
             let w = newton::PointWarp::forward(sm, &st.ssm, &st.p, &st.warp, &st.grid_to_frame, &st.frame_to_image);
             Some(w.ok_or(Failure::NonFinite)?)
         } else {
             None
         };
+        let ialk = if self.cfg.second_order && sm == SmKind::Ialk {
+            Some(newton::PointWarp::ialk(&st.ssm, &st.p, &st.grid_to_frame).ok_or(Failure::NonFinite)?)
+        } else {
+            None
+        };
         let second = match (&warp, sm) {
             (None, SmKind::Iclk) if self.cfg.second_order => newton::SecondOrder::Template(template_d2),
+            (None, SmKind::Ialk) if self.cfg.second_order => {
+                let (warp, local) = ialk.as_ref().ok_or(Failure::NonFinite)?;
+                newton::SecondOrder::Approximate {
+                    warp,
+                    local,
+                    b: st.grid_to_frame,
+                    g0: (&l.aux[4 * lane..5 * lane], &l.aux[5 * lane..6 * lane]),
+                    h0: template_d2,
+                }
+            }
             (None, _) => newton::SecondOrder::Off,
             (Some(warp), _) => newton::SecondOrder::Current {
                 warp,

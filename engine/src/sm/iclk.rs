@@ -369,6 +369,9 @@ pub(crate) fn evaluate(
         }
         // (Only SPSS and RIU use the scratch lane `r`; SSD's residual in it is kept.)
         neg_self_hessian(h_cur, am, sd, it, valid, gx, r, params, &stats_t);
+        if layout.photometric > 0 {
+            current_photometric_block(h_cur, layout, sd, basis, it, valid, gx);
+        }
     }
     // g = ∂f/∂I_0 (masked); the AMs' gradients are all affine combinations of I_t and I_0.
     // f is the similarity per valid pixel.
@@ -493,6 +496,43 @@ pub(crate) fn evaluate(
     } else {
         Err(Failure::NonFinite)
     }
+}
+
+/// SSD + ILM with ICLK's current self Hessian: the photometric rows and columns of `h`
+/// (`P × P`, from the template's planes) re-evaluated at the current patch, whose photometric
+/// planes are `−ω_j ⊙ I_t` and `−1` (the template's with `I_t` for `I_0`), over the valid
+/// pixels; the geometric block stays the template's (ICLK differentiates the template).
+/// `sq` is scratch of one lane.
+fn current_photometric_block(
+    h: &mut [f64],
+    layout: &Layout,
+    sd: &[f32],
+    basis: &[f32],
+    it: &[f32],
+    valid: &[f32],
+    sq: &mut [f32],
+) {
+    let (np, dof, rp, p) = (layout.n_pad, layout.dof, layout.basis, layout.params());
+    let plane = |j: usize| &sd[j * np..(j + 1) * np];
+    let omega = |j: usize| &basis[j * np..(j + 1) * np];
+    lincomb(sq, 1.0, it, 0.0, it, 0.0, it);
+    let mut set = |a: usize, b: usize, v: f64| {
+        h[a * p + b] = v;
+        h[b * p + a] = v;
+    };
+    for i in 0..dof {
+        for j in 0..rp {
+            set(i, dof + j, -dot_weighted(plane(i), omega(j), it));
+        }
+        set(i, dof + rp, -dot(plane(i), valid));
+    }
+    for j in 0..rp {
+        for l in j..rp {
+            set(dof + j, dof + l, dot_weighted(omega(j), omega(l), sq));
+        }
+        set(dof + j, dof + rp, dot_weighted(omega(j), it, valid));
+    }
+    set(dof + rp, dof + rp, valid.iter().map(|&v| v as f64).sum());
 }
 
 /// NGF's current self Hessian planes (thesis Eq. 5.100 at `(I_t, I_t)`, spec §10): for each
@@ -1059,6 +1099,97 @@ mod ngf_tests {
                 assert!(
                     (hess[e] - want[e]).abs() < 1e-3 * scale,
                     "{hessian} h[{e}]: kernels {} vs reference {}",
+                    hess[e],
+                    want[e]
+                );
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod ilm_hessian_tests {
+    use super::test_support::{smooth_frame, template, Template};
+    use super::*;
+    use crate::geometry::{mat3_from_rows, Quad};
+
+    /// ICLK + SSD + ILM with the current and the summed self Hessian: `−Ĥ = JᵀJ` with
+    /// `J = [sd_s, −ω_j ⊙ I_t, −1]` over the pixels inside the image (plus the template's `sdᵀsd`
+    /// over the same pixels for the sum), computed here in `f64`, with part of the grid outside
+    /// the image.
+    #[test]
+    fn ilm_current_self_hessian_is_the_current_gauss_newton_one() {
+        let frame = smooth_frame();
+        let grid = SamplingGrid::new(18, 15).unwrap();
+        let quad = Quad::from_rect(40.0, 35.0, 70.0, 60.0);
+        let ilm = IlmKind::Rbf;
+        let am = Am::new(AmKind::Ssd);
+        let Template { layout, mut block, chol, stats: ts, b0, .. } =
+            template(&frame, &grid, &quad, crate::ssm::SsmKind::Homography, &am, Some(ilm));
+        let pa: Vec<f64> = (0..ilm.state_size()).map(|j| if j + 1 < ilm.state_size() { 0.03 } else { 5.0 }).collect();
+        // Shifted so that the left columns of the grid leave the image.
+        let m = mat3_from_rows([1.0, 0.0, -55.0, 0.0, 1.0, 2.0, 0.0, 0.0, 1.0]) * b0;
+        let (np, dof, p) = (layout.n_pad, layout.dof, layout.params());
+        for hessian in [HessianKind::CurrentSelf, HessianKind::SumOfSelf] {
+            let (mut jac, mut hess) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS * MAX_PARAMS]);
+            let imgs = [frame.image().view()];
+            evaluate(
+                layout.split(&mut block),
+                &layout,
+                &grid,
+                &imgs,
+                &m,
+                &chol,
+                &ts,
+                &am,
+                &pa,
+                10,
+                false,
+                hessian,
+                &mut jac,
+                &mut hess,
+            )
+            .unwrap();
+            let l = layout.split(&mut block);
+            let (mut it, mut mask, mut xs, mut ys) =
+                (vec![0.0f32; np], vec![0.0f32; np], vec![0.0f32; np], vec![0.0f32; np]);
+            regtrack_kernels::warp::warp_projective_scalar(
+                &mut xs,
+                &mut ys,
+                grid.xs(),
+                grid.ys(),
+                &mat3_to_rows_f32(&m),
+            );
+            let count = regtrack_kernels::sample::sample_bilinear_scalar(&mut it, &mut mask, &imgs[0], &xs, &ys);
+            assert!(count > 10 && count < layout.n, "part of the grid must be outside: {count}");
+            let rp = layout.basis;
+            let plane = |j: usize, k: usize| -> f64 {
+                if j < dof {
+                    l.sd[j * np + k] as f64
+                } else if j < dof + rp {
+                    -(l.basis[(j - dof) * np + k] as f64) * it[k] as f64
+                } else {
+                    -1.0
+                }
+            };
+            // The template's planes (the sum adds their Hessian over the same pixels).
+            let plane0 = |j: usize, k: usize| -> f64 { l.sd[j * np + k] as f64 };
+            let sum = hessian == HessianKind::SumOfSelf;
+            let mut want = vec![0.0; p * p];
+            for a in 0..p {
+                for b in 0..p {
+                    let v: f64 = (0..np)
+                        .filter(|&k| mask[k] > 0.0)
+                        .map(|k| plane(a, k) * plane(b, k) + if sum { plane0(a, k) * plane0(b, k) } else { 0.0 })
+                        .sum();
+                    want[a * p + b] = v;
+                }
+            }
+            let scale = want.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+            for e in 0..p * p {
+                assert!(
+                    (hess[e] - want[e]).abs() < 1e-4 * scale,
+                    "{hessian} h[{e}]: kernels {} vs {}",
                     hess[e],
                     want[e]
                 );

@@ -12,7 +12,10 @@
 //! - ICLK: `w(u, Δp) = h⁻¹(G(Δp) h(u))` at `Δp = 0`, `u` in template-frame units, with
 //!   `∇_u I_0 = ∇_x I_0 / s` and `∇²_u I_0 = ∇²_x I_0 / s²`; computed once per template;
 //! - FALK: `h⁻¹(N⁻¹ G(p) B h(n))`; FCLK and ESM: `h⁻¹(N⁻¹ W G(Δp) B h(n))` at `Δp = 0`, every
-//!   iteration, with the sampled `∇I_t` and `∇²I_t` (central differences with a 1 px offset).
+//!   iteration, with the sampled `∇I_t` and `∇²I_t` (central differences with a 1 px offset);
+//! - IALK: `h⁻¹(G(p) B h(n))` in template-frame units, with the template's derivatives carried
+//!   through the warp instead of the current image's (Eq. 4.9, 4.17):
+//!   `∇I_t ≈ ∇I_0 J⁻¹`, `∇²I_t ≈ J⁻ᵀ (∇²I_0 − Σ_c (∇I_t)_c ∂²w_c/∂u²) J⁻¹`, `J = ∂w/∂u`.
 //!
 //! The gradient and both Hessian terms run through the `f64` reference models of
 //! [`crate::am`] over the pixels inside the image, so that the step is consistent whatever a
@@ -74,6 +77,78 @@ impl PointWarp {
             }
         }
         Some(Self { g: *n_inv * *w * *b, dg, d2g, dof })
+    }
+
+    /// IALK at the state `p`: the grid points' map `x(p) = h⁻¹(G(p) B h(n))` in template-frame
+    /// units (with `b = B`), and the local warp `w(u) = h⁻¹(G(p) h(u))` whose spatial
+    /// derivatives give the approximations of Eq. 4.9 and 4.17.
+    pub fn ialk(ssm: &Ssm, p: &[f64], b: &DMat3) -> Option<(Self, Self)> {
+        let dof = ssm.dof();
+        let g = ssm.matrix(&p[..dof]).ok()?;
+        let (dg0, d2g0) = (ssm.matrix_jacobian(&p[..dof]).ok()?, ssm.matrix_hessian(&p[..dof]).ok()?);
+        let mut dg = [DMat3::ZERO; MAX_DOF];
+        let mut d2g = [[DMat3::ZERO; MAX_DOF]; MAX_DOF];
+        for i in 0..dof {
+            dg[i] = dg0[i] * *b;
+            for j in 0..dof {
+                d2g[i][j] = d2g0[i][j] * *b;
+            }
+        }
+        Some((Self { g: g * *b, dg, d2g, dof }, Self { g, dg: dg0, d2g: d2g0, dof }))
+    }
+
+    /// IALK's approximate packed `D_k` (Eq. 4.17) into `out[ij * np + k]` (gray): with
+    /// `J = ∂w/∂u` at the template point `u_k`, `∇I_t ≈ ∇I_0 J⁻¹` and
+    /// `∇²I_t ≈ J⁻ᵀ (∇²I_0 − Σ_c (∇I_t)_c ∂²w_c/∂u²) J⁻¹`, from the template's gradient `g0`
+    /// and second derivatives `h0` (3 planes of `np`, template-frame units) at `u_k`; `self` is
+    /// the grid points' map and `local` the warp (from [`Self::ialk`]).
+    #[allow(clippy::too_many_arguments)]
+    pub fn ialk_pixel_hessians(
+        &self,
+        local: &PointWarp,
+        layout: &Layout,
+        grid: &SamplingGrid,
+        b: &DMat3,
+        g0: (&[f32], &[f32]),
+        h0: &[f64],
+        valid: &[f32],
+        out: &mut [f64],
+    ) {
+        let (n, np, dof) = (layout.n, layout.n_pad, self.dof);
+        for k in 0..n {
+            let nk = DVec2::new(grid.xs()[k] as f64, grid.ys()[k] as f64);
+            let pd = point_derivatives(&self.g, &self.dg, &self.d2g, dof, nk);
+            let u = crate::geometry::project(b, nk);
+            let lw = point_derivatives(&local.g, &local.dg, &local.d2g, dof, u);
+            let jm = glam::DMat2::from_cols_array(&[lw.dw_dx[0][0], lw.dw_dx[1][0], lw.dw_dx[0][1], lw.dw_dx[1][1]]);
+            let ok = valid[k] > 0.0 && jm.determinant().abs() > 1e-12;
+            let (g, hh) = if ok {
+                let ji = jm.inverse();
+                // ∇I_t ≈ ∇I_0 J⁻¹ (row vector): component c = Σ_a g0_a (J⁻¹)_{a c}.
+                let g0v = DVec2::new(g0.0[k] as f64, g0.1[k] as f64);
+                let gt = ji.transpose() * g0v;
+                let mut m = glam::DMat2::from_cols_array(&[h0[k], h0[np + k], h0[np + k], h0[2 * np + k]]);
+                for c in 0..2 {
+                    let gc = if c == 0 { gt.x } else { gt.y };
+                    let d2 = lw.d2w_dx2[c];
+                    m -= glam::DMat2::from_cols_array(&[d2[0][0], d2[1][0], d2[0][1], d2[1][1]]) * gc;
+                }
+                let ht = ji.transpose() * m * ji;
+                ([gt.x, gt.y], [ht.x_axis.x, ht.y_axis.x, ht.y_axis.y])
+            } else {
+                ([0.0; 2], [0.0; 3])
+            };
+            let mut ij = 0;
+            for i in 0..dof {
+                let xi = [pd.dw_dp[0][i], pd.dw_dp[1][i]];
+                for j in i..dof {
+                    let xj = [pd.dw_dp[0][j], pd.dw_dp[1][j]];
+                    let quad = xi[0] * (hh[0] * xj[0] + hh[1] * xj[1]) + xi[1] * (hh[1] * xj[0] + hh[2] * xj[1]);
+                    out[ij * np + k] = quad + g[0] * pd.d2w_dp2[0][i][j] + g[1] * pd.d2w_dp2[1][i][j];
+                    ij += 1;
+                }
+            }
+        }
     }
 
     /// Packed `D_k` (module docs) of the `n` points `(xs, ys)` of each of `nc` channels into
@@ -155,6 +230,9 @@ pub(crate) enum SecondOrder<'a> {
         gy: &'a [f32],
         hess_imgs: &'a [[ImageView<'a>; 3]],
     },
+    /// IALK's approximations (Eq. 4.17) from the template's gradient and second derivatives
+    /// at the template points (gray).
+    Approximate { warp: &'a PointWarp, local: &'a PointWarp, b: DMat3, g0: (&'a [f32], &'a [f32]), h0: &'a [f64] },
 }
 
 /// Reused `f64` buffers of the std step (one set per thread).
@@ -258,6 +336,11 @@ fn std_step_with(inp: &StdInputs<'_>, s: &mut Scratch, jac: &mut [f64], hess: &m
                 (0..inp.layout.channels).map(|c| [0, 1, 2].map(|a| &s.hs[a][c * np..c * np + n])).collect();
             warp.pixel_hessians(inp.layout, grid.0, grid.1, gx, gy, &h, 1.0, inp.valid, &mut d2);
             s.d2 = d2;
+            Some(&s.d2)
+        }
+        SecondOrder::Approximate { warp, local, b, g0, h0 } => {
+            s.d2.resize(packed(dof) * lane, 0.0);
+            warp.ialk_pixel_hessians(local, inp.layout, inp.grid, b, *g0, h0, inp.valid, &mut s.d2);
             Some(&s.d2)
         }
     };
@@ -504,4 +587,229 @@ mod tests {
     }
 
     const MAX_PARAMS_T: usize = crate::geometry::MAX_PARAMS;
+}
+
+#[cfg(test)]
+mod ialk_tests {
+    use super::super::forward::{self, ForwardWarp};
+    use super::super::iclk::test_support::{smooth_frame, template, Template};
+    use super::*;
+    use crate::config::HessianKind;
+    use crate::geometry::{mat3_from_rows, project, Quad, MAX_PARAMS};
+    use crate::ssm::SsmKind;
+
+    fn image(x: f64, y: f64) -> f64 {
+        128.0 + 60.0 * (x / 9.0).sin() * (y / 13.0).cos() + 30.0 * ((x + 2.0 * y) / 17.0).sin()
+    }
+
+    /// IALK's approximate second-order std Hessian (Eq. 4.17) near alignment, where its
+    /// approximations hold (a tenth of the 1-2 px state of the other methods' test), against
+    /// second differences of FALK's objective `f(I_0, I_t(w(p)))` on the analytic image, for SSD
+    /// and NCC: within 2 %. (So near alignment the term is small; the next test checks the
+    /// approximate pixel Hessians themselves.)
+    #[test]
+    fn ialk_second_order_hessian_is_close_near_alignment() {
+        let frame = smooth_frame();
+        let grid = SamplingGrid::new(24, 20).unwrap();
+        let quad = Quad::from_rect(45.0, 40.0, 60.0, 50.0);
+        let grads = [0; 3].map(|_| {
+            let (gx, gy) = frame.gradients_of(0);
+            (gx.view(), gy.view())
+        });
+        let imgs = [frame.image().view()];
+        for amk in [AmKind::Ssd, AmKind::Ncc] {
+            let am = Am::new(amk);
+            let Template { layout, mut block, chol, stats, b0, norm, ssm } =
+                template(&frame, &grid, &quad, SsmKind::Homography, &am, None);
+            let (n, np, dof) = (layout.n, layout.n_pad, layout.dof);
+            let (b, n_inv) = (norm * b0, norm.inverse());
+            let target = mat3_from_rows([1.01, 0.02, 0.03, -0.015, 0.99, -0.02, 0.002, -0.001, 1.0]);
+            let q = Quad(ssm.corners_ref().0.map(|c| project(&target, c)));
+            let p_far = ssm.params_from_corners(&q).unwrap()[..dof].to_vec();
+            let p: Vec<f64> = p_far.iter().zip(&ssm.identity()).map(|(a, i)| i + 0.1 * (a - i)).collect();
+            let w = ssm.matrix(&p).unwrap();
+            let m = n_inv * w * b;
+            // The template's second derivatives at the template points, template-frame units.
+            let s = norm.x_axis.x;
+            let mut h0 = vec![0.0; 3 * np];
+            {
+                let l = layout.split(&mut block);
+                let (mut hs, mut mask) = (vec![0.0f32; np], vec![0.0f32; np]);
+                let h = frame.hessians_of(0);
+                for a in 0..3 {
+                    sample_bilinear(&mut hs, &mut mask, &h[a].view(), l.xs, l.ys);
+                    for k in 0..n {
+                        h0[a * np + k] = hs[k] as f64 / (s * s);
+                    }
+                }
+            }
+            let fw = ForwardWarp::new(SmKind::Ialk, &ssm, &p, &w, &b, &n_inv).unwrap();
+            let (mut j2, mut h2) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS * MAX_PARAMS]);
+            forward::evaluate(
+                SmKind::Ialk,
+                HessianKind::Std,
+                layout.split(&mut block),
+                &layout,
+                &grid,
+                &imgs,
+                &grads,
+                &m,
+                &fw,
+                &chol,
+                &stats,
+                &am,
+                &[],
+                10,
+                false,
+                &mut j2,
+                &mut h2,
+            )
+            .unwrap();
+            let l = layout.split(&mut block);
+            let lane = layout.lane();
+            let (warp, local) = PointWarp::ialk(&ssm, &p, &b).unwrap();
+            let second = SecondOrder::Approximate {
+                warp: &warp,
+                local: &local,
+                b,
+                g0: (&l.aux[4 * lane..5 * lane], &l.aux[5 * lane..6 * lane]),
+                h0: &h0,
+            };
+            let inp = StdInputs {
+                sm: SmKind::Ialk,
+                am: &am,
+                layout: &layout,
+                i0: l.i0,
+                valid: l.valid,
+                imgs: &imgs,
+                grid: &grid,
+                m: &m,
+                sd: l.sd,
+                sdt: Some(&*l.sdt),
+                second,
+            };
+            let (mut jac, mut hess) = ([0.0; 8], [0.0; 64]);
+            std_step(&inp, &mut jac, &mut hess).unwrap();
+            let (mut jac1, mut hess1) = ([0.0; 8], [0.0; 64]);
+            std_step(&StdInputs { second: SecondOrder::Off, ..inp }, &mut jac1, &mut hess1).unwrap();
+            let i0_exact: Vec<f64> = (0..n)
+                .map(|k| {
+                    let q = project(&(n_inv * b), DVec2::new(grid.xs()[k] as f64, grid.ys()[k] as f64));
+                    image(q.x, q.y)
+                })
+                .collect();
+            let f = |d: &[f64]| {
+                let pp: Vec<f64> = p.iter().zip(d).map(|(a, b)| a + b).collect();
+                let mm = n_inv * ssm.matrix(&pp).unwrap() * b;
+                let it: Vec<f64> = (0..n)
+                    .map(|k| {
+                        let q = project(&mm, DVec2::new(grid.xs()[k] as f64, grid.ys()[k] as f64));
+                        image(q.x, q.y)
+                    })
+                    .collect();
+                am.similarity(&i0_exact, &it).unwrap()
+            };
+            let h = 1e-3;
+            let at = |d: &[(usize, f64)]| {
+                let mut q = vec![0.0; dof];
+                d.iter().for_each(|&(j, s)| q[j] += s * h);
+                f(&q)
+            };
+            let (mut err, mut err1, mut norm2) = (0.0f64, 0.0f64, 0.0f64);
+            for i in 0..dof {
+                for j in 0..dof {
+                    let fd = (at(&[(i, 1.0), (j, 1.0)]) - at(&[(i, 1.0), (j, -1.0)]) - at(&[(i, -1.0), (j, 1.0)])
+                        + at(&[(i, -1.0), (j, -1.0)]))
+                        / (4.0 * h * h);
+                    err += (-hess[i * dof + j] - fd).powi(2);
+                    err1 += (-hess1[i * dof + j] - fd).powi(2);
+                    norm2 += fd * fd;
+                }
+            }
+            let (e, e1) = ((err / norm2).sqrt(), (err1 / norm2).sqrt());
+            println!(
+                "ialk {amk}: approximate second-order std Hessian {:.2} % off (first order alone {:.2} %)",
+                100.0 * e,
+                100.0 * e1
+            );
+            assert!(e < 0.02, "ialk {amk}: {:.2} % off", 100.0 * e);
+        }
+    }
+
+    /// Eq. 4.17 itself: when the current image is exactly the template warped by the current
+    /// state, `I_t(w(u)) = I_0(u)`, IALK's approximate pixel Hessians from the template equal
+    /// FALK's from the current image's own derivatives, under a strong warp: within 0.5 % over
+    /// all pixels and parameter pairs (measured 0.12 %; without the `∂²w/∂u²` term of Eq. 4.17,
+    /// 1.6 %).
+    #[test]
+    fn ialk_pixel_hessians_equal_falks_on_an_exactly_warped_image() {
+        let frame = smooth_frame();
+        let grid = SamplingGrid::new(24, 20).unwrap();
+        let quad = Quad::from_rect(45.0, 40.0, 60.0, 50.0);
+        let am = Am::new(AmKind::Ssd);
+        let Template { layout, mut block, b0, norm, ssm, .. } =
+            template(&frame, &grid, &quad, SsmKind::Homography, &am, None);
+        let (n, np, dof) = (layout.n, layout.n_pad, layout.dof);
+        let (b, n_inv) = (norm * b0, norm.inverse());
+        // A strong warp (20 % scale, 10° rotation, clear perspective), so that J⁻¹ and ∂²w/∂u²
+        // matter.
+        let (c, sn) = (1.2 * 10f64.to_radians().cos(), 1.2 * 10f64.to_radians().sin());
+        let target = mat3_from_rows([c, -sn, 0.03, sn, c, -0.02, 0.06, -0.04, 1.0]);
+        let q = Quad(ssm.corners_ref().0.map(|c| project(&target, c)));
+        let p = ssm.params_from_corners(&q).unwrap()[..dof].to_vec();
+        let w = ssm.matrix(&p).unwrap();
+        // The current frame: the analytic image moved by H = N⁻¹ W N, so I_t(H x) = I_0(x).
+        let h_inv = (n_inv * w * norm).inverse();
+        let cur = crate::image::Frame::from_smoothed(
+            crate::image::Plane::from_fn(160, 140, |x, y| {
+                let q = project(&h_inv, DVec2::new(x as f64, y as f64));
+                image(q.x, q.y) as f32
+            }),
+            crate::image::BorderPolicy::Replicate,
+        );
+        let l = layout.split(&mut block);
+        let lane = layout.lane();
+        // FALK: the current image's gradient and second derivatives at x(p).
+        let (mut xs, mut ys, mut mask) = (vec![0.0f32; np], vec![0.0f32; np], vec![0.0f32; np]);
+        regtrack_kernels::warp::warp_projective(
+            &mut xs,
+            &mut ys,
+            grid.xs(),
+            grid.ys(),
+            &mat3_to_rows_f32(&(n_inv * w * b)),
+        );
+        let (gxp, gyp) = cur.gradients_of(0);
+        let (mut gx, mut gy) = (vec![0.0f32; np], vec![0.0f32; np]);
+        regtrack_kernels::sample::sample_gradient(&mut gx, &mut gy, &gxp.view(), &gyp.view(), &xs, &ys);
+        let mut hs = vec![vec![0.0f32; np]; 3];
+        for (plane, img) in hs.iter_mut().zip(cur.hessians_of(0)) {
+            sample_bilinear(plane, &mut mask, &img.view(), &xs, &ys);
+        }
+        let h = [[&hs[0][..n], &hs[1][..n], &hs[2][..n]]];
+        let mut d_falk = vec![0.0; packed(dof) * lane];
+        let falk = PointWarp::forward(SmKind::Falk, &ssm, &p, &w, &b, &n_inv).unwrap();
+        falk.pixel_hessians(&layout, grid.xs(), grid.ys(), &gx, &gy, &h, 1.0, l.valid, &mut d_falk);
+        // IALK: the template's, carried through the warp.
+        let s = norm.x_axis.x;
+        let mut h0 = vec![0.0; 3 * np];
+        let mut t = vec![0.0f32; np];
+        for a in 0..3 {
+            sample_bilinear(&mut t, &mut mask, &frame.hessians_of(0)[a].view(), l.xs, l.ys);
+            (0..n).for_each(|k| h0[a * np + k] = t[k] as f64 / (s * s));
+        }
+        let (warp, local) = PointWarp::ialk(&ssm, &p, &b).unwrap();
+        let mut d_ialk = vec![0.0; packed(dof) * lane];
+        let g0 = (&l.aux[4 * lane..5 * lane], &l.aux[5 * lane..6 * lane]);
+        warp.ialk_pixel_hessians(&local, &layout, &grid, &b, g0, &h0, l.valid, &mut d_ialk);
+        let (mut err, mut norm2) = (0.0f64, 0.0f64);
+        for ij in 0..packed(dof) {
+            for k in 0..n {
+                err += (d_ialk[ij * np + k] - d_falk[ij * np + k]).powi(2);
+                norm2 += d_falk[ij * np + k].powi(2);
+            }
+        }
+        let e = (err / norm2).sqrt();
+        println!("ialk pixel Hessians against falk's: {:.2} %", 100.0 * e);
+        assert!(e < 0.005, "ialk pixel Hessians {:.2} % off falk's", 100.0 * e);
+    }
 }
