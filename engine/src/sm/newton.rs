@@ -386,7 +386,7 @@ mod tests {
     use regtrack_kernels::warp::warp_projective;
 
     /// The analytic image `smooth_frame` samples at the integer pixels.
-    fn image(x: f64, y: f64) -> f64 {
+    pub(super) fn image(x: f64, y: f64) -> f64 {
         128.0 + 60.0 * (x / 9.0).sin() * (y / 13.0).cos() + 30.0 * ((x + 2.0 * y) / 17.0).sin()
     }
 
@@ -593,14 +593,11 @@ mod tests {
 mod ialk_tests {
     use super::super::forward::{self, ForwardWarp};
     use super::super::iclk::test_support::{smooth_frame, template, Template};
+    use super::tests::image;
     use super::*;
     use crate::config::HessianKind;
     use crate::geometry::{mat3_from_rows, project, Quad, MAX_PARAMS};
     use crate::ssm::SsmKind;
-
-    fn image(x: f64, y: f64) -> f64 {
-        128.0 + 60.0 * (x / 9.0).sin() * (y / 13.0).cos() + 30.0 * ((x + 2.0 * y) / 17.0).sin()
-    }
 
     /// IALK's approximate second-order std Hessian (Eq. 4.17) near alignment, where its
     /// approximations hold (a tenth of the 1-2 px state of the other methods' test), against
