@@ -163,15 +163,7 @@ pub(crate) fn init_template(
         let (rx, ry) = (grid.res_x(), grid.res_y());
         let eta2 = am.params.ngf_eta * am.params.ngf_eta;
         let m = &mut dw[..dof * np];
-        for j in 0..dof {
-            grid_gradient(&mut it[..np], &mut r[..np], &sd[j * np..(j + 1) * np], rx, ry);
-            for k in 0..np {
-                let (ax, ay) = (gx[k] as f64, gy[k] as f64);
-                let n2 = ax * ax + ay * ay + eta2;
-                let a = eta2 / (n2 * n2);
-                m[j * np + k] = valid[k] * (a * (ax * it[k] as f64 + ay * r[k] as f64)) as f32;
-            }
-        }
+        ngf_current_planes(m, sd, gx, gy, &mut it[..np], &mut r[..np], valid, eta2, dof, np, rx, ry);
         jtj(h, dof, m, valid, Accum::Replace);
         h.iter_mut().for_each(|v| *v *= 2.0);
         if Cholesky::new(h, dof, RCOND).is_none() {

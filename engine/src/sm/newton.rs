@@ -33,7 +33,7 @@ use crate::batch::Failure;
 use crate::config::SmKind;
 use crate::geometry::mat3_to_rows_f32;
 use crate::grid::SamplingGrid;
-use crate::ssm::{derivatives::point_derivatives, MatrixHessian, MatrixJacobian, Ssm, MAX_DOF};
+use crate::ssm::{derivatives::point_derivatives, MatrixHessian, MatrixJacobian, PointDerivatives, Ssm, MAX_DOF};
 
 /// Entries of the packed upper triangle of a `p × p` symmetric matrix (`i ≤ j`, row by row).
 pub(crate) const fn packed(p: usize) -> usize {
@@ -138,16 +138,7 @@ impl PointWarp {
             } else {
                 ([0.0; 2], [0.0; 3])
             };
-            let mut ij = 0;
-            for i in 0..dof {
-                let xi = [pd.dw_dp[0][i], pd.dw_dp[1][i]];
-                for j in i..dof {
-                    let xj = [pd.dw_dp[0][j], pd.dw_dp[1][j]];
-                    let quad = xi[0] * (hh[0] * xj[0] + hh[1] * xj[1]) + xi[1] * (hh[1] * xj[0] + hh[2] * xj[1]);
-                    out[ij * np + k] = quad + g[0] * pd.d2w_dp2[0][i][j] + g[1] * pd.d2w_dp2[1][i][j];
-                    ij += 1;
-                }
-            }
+            pack_pixel_hessian(&pd, dof, g, hh, out, np, k);
         }
     }
 
@@ -179,17 +170,31 @@ impl PointWarp {
                 } else {
                     ([0.0; 2], [0.0; 3])
                 };
-                let mut ij = 0;
-                for i in 0..dof {
-                    let xi = [pd.dw_dp[0][i], pd.dw_dp[1][i]];
-                    for j in i..dof {
-                        let xj = [pd.dw_dp[0][j], pd.dw_dp[1][j]];
-                        let quad = xi[0] * (hh[0] * xj[0] + hh[1] * xj[1]) + xi[1] * (hh[1] * xj[0] + hh[2] * xj[1]);
-                        out[ij * lane + l] = quad + g[0] * pd.d2w_dp2[0][i][j] + g[1] * pd.d2w_dp2[1][i][j];
-                        ij += 1;
-                    }
-                }
+                pack_pixel_hessian(&pd, dof, g, hh, out, lane, l);
             }
+        }
+    }
+}
+
+/// One point's packed `D = x_iᵀ ∇²I x_j + ∇I · x_ij` (`i ≤ j`) into `out[ij * stride + l]`, from
+/// its point derivatives, the gradient `g` and the second derivatives `h = (xx, xy, yy)`.
+fn pack_pixel_hessian(
+    pd: &PointDerivatives,
+    dof: usize,
+    g: [f64; 2],
+    h: [f64; 3],
+    out: &mut [f64],
+    stride: usize,
+    l: usize,
+) {
+    let mut ij = 0;
+    for i in 0..dof {
+        let xi = [pd.dw_dp[0][i], pd.dw_dp[1][i]];
+        for j in i..dof {
+            let xj = [pd.dw_dp[0][j], pd.dw_dp[1][j]];
+            let quad = xi[0] * (h[0] * xj[0] + h[1] * xj[1]) + xi[1] * (h[1] * xj[0] + h[2] * xj[1]);
+            out[ij * stride + l] = quad + g[0] * pd.d2w_dp2[0][i][j] + g[1] * pd.d2w_dp2[1][i][j];
+            ij += 1;
         }
     }
 }
