@@ -10,9 +10,9 @@
 //! * [`TrackerBatch`]: many trackers sharing struct-of-arrays buffers.
 //! * [`image`]: loading, smoothing, gradients, pyramids; [`Frame`] is what trackers consume.
 //! * [`io`]: sequence folders and the MTF ground-truth format; [`synth`]: synthetic sequences;
-//!   [`metrics`]: alignment error and success rate.
-//!
-//! Implemented so far: ICLK × SSD × {translation, homography}.
+//!   [`metrics`]: alignment error, success-rate curves and their areas; [`eval`]: the thesis's
+//!   evaluation (synthetic benchmark, dataset loaders, protocols, runner, reports);
+//!   [`spec`]: trackers as short strings (`esm/ncc/homography,lm`) or TOML.
 #![deny(missing_docs)]
 
 pub mod am;
@@ -20,6 +20,7 @@ pub mod batch;
 pub mod config;
 pub mod draw;
 pub mod error;
+pub mod eval;
 pub mod geometry;
 pub mod grid;
 pub mod image;
@@ -29,6 +30,7 @@ pub mod points;
 pub mod pyramidal;
 pub mod rng;
 pub(crate) mod sm;
+pub mod spec;
 pub mod ssm;
 pub mod synth;
 mod tracker;
@@ -38,5 +40,6 @@ pub use config::{AmKind, HessianKind, IlmKind, Par, SmKind, TrackerConfig};
 pub use error::{Error, Result};
 pub use geometry::Quad;
 pub use image::{Frame, Plane};
+pub use spec::TrackerSpec;
 pub use ssm::SsmKind;
 pub use tracker::Tracker;

@@ -1,6 +1,7 @@
 //! Command-line front end. Errors are printed as `error: …` (naming the file and line where
 //! there is one) with exit code 1; usage errors exit with 2 (clap).
 mod demo;
+mod eval_cmd;
 mod run;
 mod synth_cmd;
 mod track;
@@ -28,6 +29,10 @@ enum Command {
     Synth(synth_cmd::SynthArgs),
     /// Track points through a sequence with the `klt` preset (pyramidal translation ICLK).
     TrackPoints(track_points::TrackPointsArgs),
+    /// Evaluate trackers on datasets and synthetic benchmarks (thesis Ch. 8): success-rate
+    /// curves, failures, update times; resumable, shardable (`eval merge`), with plots
+    /// (`eval report`).
+    Eval(eval_cmd::EvalArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -37,6 +42,7 @@ pub fn main() -> ExitCode {
         Command::Track(a) => track::run(a),
         Command::Synth(a) => synth_cmd::run(a),
         Command::TrackPoints(a) => track_points::run(a),
+        Command::Eval(a) => eval_cmd::run_cmd(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

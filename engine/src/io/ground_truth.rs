@@ -39,6 +39,21 @@ pub fn read_corners(path: impl AsRef<Path>, allow_failed: bool) -> Result<Vec<Co
 
 /// Parses the text of a corners file; an error is `(1-based line, message)`.
 pub fn parse_corners(text: &str, allow_failed: bool) -> std::result::Result<Vec<CornerRow>, (usize, String)> {
+    Ok(parse_corners_numbered(text, allow_failed)?.into_iter().map(|(_, r)| r).collect())
+}
+
+/// Reads a corners file as [`read_corners`] does, keeping each row's 1-based line number.
+pub fn read_corners_numbered(path: impl AsRef<Path>, allow_failed: bool) -> Result<Vec<(usize, CornerRow)>> {
+    let path = path.as_ref();
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    parse_corners_numbered(&text, allow_failed).map_err(|(line, msg)| Error::Parse { path: path.into(), line, msg })
+}
+
+/// [`parse_corners`], keeping each row's 1-based line number.
+pub fn parse_corners_numbered(
+    text: &str,
+    allow_failed: bool,
+) -> std::result::Result<Vec<(usize, CornerRow)>, (usize, String)> {
     let mut rows = Vec::new();
     let mut seen_data = false;
     for (i, line) in text.lines().enumerate() {
@@ -56,7 +71,7 @@ pub fn parse_corners(text: &str, allow_failed: bool) -> std::result::Result<Vec<
         }
         seen_data = true;
         if allow_failed && t.len() == 2 && t[1] == FAILED {
-            rows.push(CornerRow { frame: t[0].to_string(), corners: None });
+            rows.push((lineno, CornerRow { frame: t[0].to_string(), corners: None }));
             continue;
         }
         if t.len() != 9 {
@@ -75,7 +90,7 @@ pub fn parse_corners(text: &str, allow_failed: bool) -> std::result::Result<Vec<
             }
             v[c] = x;
         }
-        rows.push(CornerRow { frame: t[0].to_string(), corners: Some(Quad::from_flat(v)) });
+        rows.push((lineno, CornerRow { frame: t[0].to_string(), corners: Some(Quad::from_flat(v)) }));
     }
     Ok(rows)
 }

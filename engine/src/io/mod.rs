@@ -4,5 +4,8 @@ mod ground_truth;
 mod sequence;
 
 pub use atomic::write_atomic;
-pub use ground_truth::{format_corners, parse_corners, read_corners, write_corners, CornerRow, HEADER};
+pub use ground_truth::{
+    format_corners, parse_corners, parse_corners_numbered, read_corners, read_corners_numbered, write_corners,
+    CornerRow, HEADER,
+};
 pub use sequence::{Sequence, IMAGE_EXTENSIONS};

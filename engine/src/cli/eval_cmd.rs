@@ -1,0 +1,288 @@
+//! `regtrack eval`: trackers × sequences with the thesis's protocols; `eval synth` makes the
+//! synthetic benchmark, `eval merge` combines shards, `eval report` draws the plots.
+use std::path::{Path, PathBuf};
+
+use clap::{Args, Subcommand};
+use regtrack::eval::dataset::{load_dataset, parse_dataset_arg};
+use regtrack::eval::report::write_report;
+use regtrack::eval::runner::{merge, run, Plan, RunOptions, Shard};
+use regtrack::eval::synthetic::{generate_benchmark, BenchmarkSpec, SyntheticSet};
+use regtrack::io::IMAGE_EXTENSIONS;
+use regtrack::{Error, Result, TrackerSpec};
+
+/// `regtrack eval [RUN OPTIONS] | eval synth | eval merge | eval report`.
+#[derive(Args, Debug)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct EvalArgs {
+    #[command(subcommand)]
+    command: Option<EvalCommand>,
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(Subcommand, Debug)]
+enum EvalCommand {
+    /// Write a synthetic benchmark (thesis §8.1.1) as datasets in the MTF layout.
+    Synth(SynthBenchArgs),
+    /// Combine the results folders of the shards of one run.
+    Merge(MergeArgs),
+    /// Draw the plots and the summary of a results folder.
+    Report(ReportArgs),
+}
+
+/// What to evaluate.
+#[derive(Args, Debug)]
+struct RunArgs {
+    /// A tracker: a short spec (SM/AM[/SSM][,options], e.g. esm/ncc/homography,lm) or a TOML
+    /// file of [[tracker]] tables. Repeat for more.
+    #[arg(long = "tracker", short = 't')]
+    trackers: Vec<String>,
+    /// A dataset as LAYOUT:PATH: mtf:ROOT/DATASET, pot:ROOT, folder:SEQ_DIR, synthetic:DIR.
+    /// Repeat for more.
+    #[arg(long = "dataset", short = 'd')]
+    datasets: Vec<String>,
+    /// Also evaluate on these synthetic sets (clean, noise, illumination, translation,
+    /// isometry, similitude, affine), made first (into --data) if they are not there yet.
+    #[arg(long = "synthetic")]
+    synthetic: Vec<SyntheticSet>,
+    #[command(flatten)]
+    bench: BenchSourceArgs,
+    /// Where the synthetic sets are kept (default: OUT/data).
+    #[arg(long)]
+    data: Option<PathBuf>,
+    /// Results folder (created; a folder with results resumes).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Run only the K-th of N equal parts of the pair list (1-based), e.g. 2/3.
+    #[arg(long)]
+    shard: Option<Shard>,
+    /// Threshold of the success rates in the tables, px (the thesis: 2; 4 for stochastic SMs).
+    #[arg(long, default_value_t = 2.0)]
+    tp: f64,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress output.
+    #[arg(long, short = 'q')]
+    quiet: bool,
+    /// Do not draw the report after the run.
+    #[arg(long)]
+    no_report: bool,
+}
+
+/// The source images and size of a synthetic benchmark.
+#[derive(Args, Debug)]
+struct BenchSourceArgs {
+    /// Source images: files, or folders whose images are taken in name order.
+    #[arg(long = "images")]
+    images: Vec<PathBuf>,
+    /// Use only the first N source images.
+    #[arg(long)]
+    count: Option<usize>,
+    /// Warp sigmas, px: a range A-B of integers or a list (e.g. 1-10, or 1,2,4,8).
+    #[arg(long, default_value = "1-10")]
+    sigmas: String,
+    /// Frames per sequence, the unwarped first one included (the thesis: 400).
+    #[arg(long, default_value_t = 400)]
+    frames: usize,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+#[derive(Args, Debug)]
+struct SynthBenchArgs {
+    /// The sets to make.
+    #[arg(required = true)]
+    sets: Vec<SyntheticSet>,
+    #[command(flatten)]
+    bench: BenchSourceArgs,
+    /// Output folder: OUT/synthetic-SET/ per set.
+    #[arg(long)]
+    out: PathBuf,
+    /// No progress output.
+    #[arg(long, short = 'q')]
+    quiet: bool,
+}
+
+#[derive(Args, Debug)]
+struct MergeArgs {
+    /// The merged results folder (created).
+    out: PathBuf,
+    /// The shards' results folders.
+    #[arg(required = true)]
+    shards: Vec<PathBuf>,
+    /// Do not draw the report after merging.
+    #[arg(long)]
+    no_report: bool,
+}
+
+#[derive(Args, Debug)]
+struct ReportArgs {
+    /// A results folder.
+    dir: PathBuf,
+    /// Threshold of the success rates, px (default: the run's).
+    #[arg(long)]
+    tp: Option<f64>,
+}
+
+fn parse_sigmas(s: &str) -> Result<Vec<f64>> {
+    let bad = || Error::Config(format!("sigmas '{s}': expected a range A-B of integers or a comma-separated list"));
+    if let Some((a, b)) = s.split_once('-').filter(|_| !s.contains(',')) {
+        let (a, b): (u32, u32) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+        if a > b {
+            return Err(bad());
+        }
+        return Ok((a..=b).map(f64::from).collect());
+    }
+    s.split(',').map(|t| t.trim().parse::<f64>().map_err(|_| bad())).collect()
+}
+
+fn source_images(a: &BenchSourceArgs) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for p in &a.images {
+        if p.is_dir() {
+            let mut v: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| Error::io(p, e))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|q| {
+                    q.extension()
+                        .and_then(|x| x.to_str())
+                        .is_some_and(|x| IMAGE_EXTENSIONS.contains(&x.to_ascii_lowercase().as_str()))
+                })
+                .collect();
+            v.sort();
+            out.extend(v);
+        } else if p.is_file() {
+            out.push(p.clone());
+        } else {
+            return Err(Error::io(p, std::io::Error::new(std::io::ErrorKind::NotFound, "no such image or folder")));
+        }
+    }
+    if let Some(n) = a.count {
+        if n > out.len() {
+            return Err(Error::Config(format!("--count {n}: only {} source images given", out.len())));
+        }
+        out.truncate(n);
+    }
+    if out.is_empty() {
+        return Err(Error::Config("a synthetic benchmark needs source images (--images FILE_OR_FOLDER)".into()));
+    }
+    Ok(out)
+}
+
+fn make_sets(sets: &[SyntheticSet], a: &BenchSourceArgs, out: &Path, quiet: bool) -> Result<Vec<PathBuf>> {
+    let images = source_images(a)?;
+    let sigmas = parse_sigmas(&a.sigmas)?;
+    let mut dirs = Vec::new();
+    for &set in sets {
+        let spec =
+            BenchmarkSpec { set, images: images.clone(), sigmas: sigmas.clone(), frames: a.frames, seed: a.seed };
+        let n = (images.len() * sigmas.len()) as u64;
+        let bar = if quiet {
+            indicatif::ProgressBar::hidden()
+        } else {
+            let b = indicatif::ProgressBar::new(n);
+            b.set_style(
+                indicatif::ProgressStyle::with_template("synthetic-{msg} [{bar:40}] {pos}/{len} sequences, ETA {eta}")
+                    .expect("valid template"),
+            );
+            b.set_message(set.to_string());
+            b
+        };
+        dirs.push(generate_benchmark(&spec, out, &|| bar.inc(1))?);
+        bar.finish_and_clear();
+    }
+    Ok(dirs)
+}
+
+pub fn run_cmd(a: EvalArgs) -> Result<()> {
+    match a.command {
+        Some(EvalCommand::Synth(s)) => {
+            for d in make_sets(&s.sets, &s.bench, &s.out, s.quiet)? {
+                println!("wrote {}", d.display());
+            }
+            Ok(())
+        }
+        Some(EvalCommand::Merge(m)) => {
+            let n = merge(&m.out, &m.shards)?;
+            println!("merged {n} pairs from {} shards into {}", m.shards.len(), m.out.display());
+            if !m.no_report {
+                report(&m.out, None)?;
+            }
+            Ok(())
+        }
+        Some(EvalCommand::Report(r)) => report(&r.dir, r.tp),
+        None => match a.run.threads {
+            Some(t) => rayon::ThreadPoolBuilder::new()
+                .num_threads(t.max(1))
+                .build()
+                .map_err(|e| Error::Config(format!("--threads {t}: {e}")))?
+                .install(|| evaluate(a.run)),
+            None => evaluate(a.run),
+        },
+    }
+}
+
+fn report(dir: &Path, tp: Option<f64>) -> Result<()> {
+    let tp = match tp {
+        Some(t) => t,
+        None => {
+            let p = dir.join("run.json");
+            let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
+            let m: regtrack::eval::runner::RunManifest = serde_json::from_str(&text).map_err(|e| Error::Parse {
+                path: p,
+                line: e.line(),
+                msg: format!("malformed run manifest: {e}"),
+            })?;
+            m.tp
+        }
+    };
+    let files = write_report(dir, tp)?;
+    println!("report: {} ({} plots, summary.md)", dir.join("report").display(), files.len());
+    Ok(())
+}
+
+fn evaluate(a: RunArgs) -> Result<()> {
+    let out = a.out.clone().ok_or_else(|| Error::Config("give the results folder: --out DIR".into()))?;
+    if !(a.tp.is_finite() && a.tp > 0.0) {
+        return Err(Error::Config(format!("--tp {}: must be a positive number of pixels", a.tp)));
+    }
+    let mut trackers = Vec::new();
+    for t in &a.trackers {
+        trackers.extend(TrackerSpec::parse_arg(t)?);
+    }
+    if trackers.is_empty() {
+        return Err(Error::Config("give at least one --tracker (e.g. iclk/ssd/homography)".into()));
+    }
+    let mut sequences = Vec::new();
+    if !a.synthetic.is_empty() {
+        let data = a.data.clone().unwrap_or_else(|| out.join("data"));
+        for d in make_sets(&a.synthetic, &a.bench, &data, a.quiet)? {
+            sequences.extend(load_dataset(regtrack::eval::dataset::Layout::Mtf, &d)?);
+        }
+    }
+    for d in &a.datasets {
+        let (layout, path) = parse_dataset_arg(d)?;
+        sequences.extend(load_dataset(layout, &path)?);
+    }
+    if sequences.is_empty() {
+        return Err(Error::Config("give at least one --dataset LAYOUT:PATH or --synthetic SET".into()));
+    }
+    let plan = Plan { trackers, sequences };
+    let opts = RunOptions { out: out.clone(), shard: a.shard, tp: a.tp, progress: !a.quiet };
+    let s = run(&plan, &opts)?;
+    println!(
+        "evaluated {} pairs ({} trackers x {} sequences{}; {} resumed) -> {}",
+        s.pairs,
+        plan.trackers.len(),
+        plan.sequences.len(),
+        a.shard.map(|s| format!(", shard {s}")).unwrap_or_default(),
+        s.resumed,
+        out.display()
+    );
+    if !a.no_report {
+        report(&out, Some(a.tp))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,287 @@
+//! Reports of a results folder (`regtrack eval report DIR`), as in thesis Ch. 9: per dataset,
+//! the success-rate curves over `t_p ∈ [0, 20]` with their areas in the legend (Figs. 9.1-9.2),
+//! for a synthetic benchmark the success rate at `t_p` against σ (Figs. 9.3-9.17), and the
+//! failures as bars; PNG and SVG each (plotters, drawing text with an embedded DejaVu Sans, so
+//! no system font library is needed), and `summary.md`, a markdown table of the same figures.
+use std::fmt::Write as _;
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::results::{aggregate, load_pairs, Aggregate};
+use crate::error::{Error, Result};
+use crate::io::write_atomic;
+use crate::metrics::curve_thresholds;
+
+type DrawResult = std::result::Result<(), Box<dyn std::error::Error>>;
+
+/// DejaVu Sans (Bitstream Vera licence, see `engine/assets/LICENSE-DejaVu.txt`).
+static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
+const FAMILY: &str = "sans-serif";
+
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // The font is a file of this crate; it parses (tested below).
+        let _ = plotters::style::register_font(FAMILY, FontStyle::Normal, FONT);
+    });
+}
+
+/// A chart that can be drawn on any backend.
+trait Chart {
+    fn size(&self) -> (u32, u32);
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static;
+}
+
+fn color(i: usize) -> RGBColor {
+    const C: [RGBColor; 10] = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+    ];
+    C[i % C.len()]
+}
+
+struct Lines<'a> {
+    title: String,
+    x_desc: &'a str,
+    y_desc: &'a str,
+    x_range: (f64, f64),
+    series: Vec<(String, Vec<(f64, f64)>)>,
+    points: bool,
+}
+
+impl Chart for Lines<'_> {
+    fn size(&self) -> (u32, u32) {
+        (900, 600)
+    }
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(root)
+            .caption(&self.title, (FAMILY, 22))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(55)
+            .build_cartesian_2d(self.x_range.0..self.x_range.1, 0f64..1.02f64)?;
+        chart.configure_mesh().x_desc(self.x_desc).y_desc(self.y_desc).label_style((FAMILY, 14)).draw()?;
+        for (i, (label, pts)) in self.series.iter().enumerate() {
+            let c = color(i);
+            chart
+                .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))?
+                .label(label.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], c.stroke_width(2)));
+            if self.points {
+                chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, c.filled())))?;
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FAMILY, 14))
+            .draw()?;
+        root.present()?;
+        Ok(())
+    }
+}
+
+struct Bars {
+    title: String,
+    bars: Vec<(String, f64)>,
+}
+
+impl Chart for Bars {
+    fn size(&self) -> (u32, u32) {
+        (900, 120 + 34 * self.bars.len() as u32)
+    }
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        root.fill(&WHITE)?;
+        let n = self.bars.len();
+        let max = self.bars.iter().map(|b| b.1).fold(0.0, f64::max).max(1.0) * 1.15;
+        let longest = self.bars.iter().map(|b| b.0.len()).max().unwrap_or(4) as u32;
+        let labels: Vec<String> = self.bars.iter().map(|b| b.0.clone()).collect();
+        let mut chart = ChartBuilder::on(root)
+            .caption(&self.title, (FAMILY, 22))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size((longest * 8 + 20).min(420))
+            .build_cartesian_2d(0f64..max, 0f64..n as f64)?;
+        chart
+            .configure_mesh()
+            .disable_y_mesh()
+            .y_labels(n.max(1))
+            .y_label_formatter(&|y| {
+                let i = (y - 0.5).round();
+                if (y - 0.5 - i).abs() < 1e-6 && i >= 0.0 {
+                    labels.get(n - 1 - i as usize).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            })
+            .x_desc("failures")
+            .label_style((FAMILY, 14))
+            .draw()?;
+        for (i, (_, v)) in self.bars.iter().enumerate() {
+            let y = (n - 1 - i) as f64;
+            chart.draw_series(std::iter::once(Rectangle::new([(0.0, y + 0.15), (*v, y + 0.85)], color(i).filled())))?;
+            chart.draw_series(std::iter::once(Text::new(format!("{v}"), (*v + max * 0.01, y + 0.7), (FAMILY, 14))))?;
+        }
+        root.present()?;
+        Ok(())
+    }
+}
+
+fn save(chart: &impl Chart, dir: &Path, stem: &str) -> Result<()> {
+    register_font();
+    let (w, h) = chart.size();
+    let err = |p: &Path, e: Box<dyn std::error::Error>| Error::io(p, std::io::Error::other(e.to_string()));
+    let png = dir.join(format!("{stem}.png"));
+    let mut buf = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        chart.draw(&root).map_err(|e| err(&png, e))?;
+    }
+    let img = image::RgbImage::from_raw(w, h, buf).expect("buffer size");
+    let mut bytes = Vec::new();
+    img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .map_err(|e| Error::io(&png, std::io::Error::other(e)))?;
+    write_atomic(&png, &bytes)?;
+    let svg = dir.join(format!("{stem}.svg"));
+    let mut s = String::new();
+    {
+        let root = SVGBackend::with_string(&mut s, (w, h)).into_drawing_area();
+        chart.draw(&root).map_err(|e| err(&svg, e))?;
+    }
+    write_atomic(&svg, s.as_bytes())
+}
+
+fn file_stem(s: &str) -> String {
+    s.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' }).collect()
+}
+
+/// Writes `DIR/report/`: the plots of every dataset and `summary.md`; returns the files'
+/// stems written.
+pub fn write_report(dir: &Path, tp: f64) -> Result<Vec<String>> {
+    let pairs = load_pairs(dir)?;
+    if pairs.is_empty() {
+        return Err(Error::Sequence { path: dir.into(), msg: "no results to report".into() });
+    }
+    let aggs = aggregate(&pairs, tp);
+    let out = dir.join("report");
+    std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
+    let mut datasets: Vec<&str> = aggs.iter().map(|a| a.dataset.as_str()).collect();
+    datasets.dedup();
+    let t = curve_thresholds();
+    let mut written = Vec::new();
+    let mut md = String::from("# Evaluation summary\n\n");
+    writeln!(
+        md,
+        "Success rate (SR) at t_p = {tp} px; AUC = area under the SR curve over t_p in [1, 20] (thesis legends, max ≈ 19); \
+         failures: re-initialisation test (real data) or frames with E_AL > 20 px (synthetic, reset to the initial box each frame); \
+         update time per frame, mean ± std.\n"
+    )
+    .expect("write to String");
+    for d in datasets {
+        let mine: Vec<&Aggregate> = aggs.iter().filter(|a| a.dataset == d).collect();
+        let stem = file_stem(d);
+        let curve = Lines {
+            title: format!("{d}: success rate"),
+            x_desc: "threshold t_p (px)",
+            y_desc: "success rate",
+            x_range: (0.0, 20.0),
+            series: mine
+                .iter()
+                .map(|a| {
+                    (format!("{}: {:.3}", a.tracker, a.auc), t.iter().copied().zip(a.curve.iter().copied()).collect())
+                })
+                .collect(),
+            points: false,
+        };
+        save(&curve, &out, &format!("sr_curve_{stem}"))?;
+        written.push(format!("sr_curve_{stem}"));
+        let synthetic = mine.iter().any(|a| !a.sr_vs_sigma.is_empty());
+        if synthetic {
+            let lo = mine.iter().flat_map(|a| a.sr_vs_sigma.iter().map(|p| p.0)).fold(f64::INFINITY, f64::min);
+            let hi = mine.iter().flat_map(|a| a.sr_vs_sigma.iter().map(|p| p.0)).fold(f64::NEG_INFINITY, f64::max);
+            let pad = ((hi - lo) * 0.03).max(0.25);
+            let mean_sr = |a: &Aggregate| a.sr_vs_sigma.iter().map(|p| p.1).sum::<f64>() / a.sr_vs_sigma.len() as f64;
+            let sigma = Lines {
+                title: format!("{d}: success rate at t_p = {tp} px against sigma"),
+                x_desc: "sigma (px)",
+                y_desc: "success rate",
+                x_range: (lo - pad, hi + pad),
+                series: mine
+                    .iter()
+                    .map(|a| (format!("{}: {:.3}", a.tracker, mean_sr(a)), a.sr_vs_sigma.clone()))
+                    .collect(),
+                points: true,
+            };
+            save(&sigma, &out, &format!("sr_vs_sigma_{stem}"))?;
+            written.push(format!("sr_vs_sigma_{stem}"));
+        }
+        let bars = Bars {
+            title: format!("{d}: failures"),
+            bars: mine.iter().map(|a| (a.tracker.clone(), a.failures as f64)).collect(),
+        };
+        save(&bars, &out, &format!("failures_{stem}"))?;
+        written.push(format!("failures_{stem}"));
+
+        writeln!(md, "## {d}\n").expect("write to String");
+        writeln!(md, "| tracker | sequences | frames | SR@{tp} | AUC | failures | update ms (mean ± std) |")
+            .expect("w");
+        writeln!(md, "|---|---:|---:|---:|---:|---:|---:|").expect("w");
+        for a in &mine {
+            writeln!(
+                md,
+                "| `{}` | {} | {} | {:.3} | {:.3} | {} | {:.3} ± {:.3} |",
+                a.tracker, a.sequences, a.frames, a.success_rate, a.auc, a.failures, a.timing.mean_ms, a.timing.std_ms
+            )
+            .expect("w");
+        }
+        if synthetic {
+            let sigmas: Vec<f64> = mine[0].sr_vs_sigma.iter().map(|p| p.0).collect();
+            writeln!(md, "\nSR@{tp} against sigma:\n").expect("w");
+            let head: Vec<String> = sigmas.iter().map(|s| format!("σ={s}")).collect();
+            writeln!(md, "| tracker | {} |", head.join(" | ")).expect("w");
+            writeln!(md, "|---|{}", "---:|".repeat(sigmas.len())).expect("w");
+            for a in &mine {
+                let v: Vec<String> = a.sr_vs_sigma.iter().map(|p| format!("{:.3}", p.1)).collect();
+                writeln!(md, "| `{}` | {} |", a.tracker, v.join(" | ")).expect("w");
+            }
+        }
+        writeln!(
+            md,
+            "\nPlots: `sr_curve_{stem}`, {}`failures_{stem}` (.png, .svg).\n",
+            if synthetic { format!("`sr_vs_sigma_{stem}`, ") } else { String::new() }
+        )
+        .expect("w");
+    }
+    write_atomic(out.join("summary.md"), md.as_bytes())?;
+    Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_embedded_font_parses() {
+        assert!(plotters::style::register_font(super::FAMILY, plotters::style::FontStyle::Normal, super::FONT).is_ok());
+    }
+}

@@ -1,0 +1,345 @@
+//! Tracker specifications: a [`TrackerConfig`] (plus an optional pyramid) written as a short
+//! string or as a TOML table, shared by `regtrack track --config` and `regtrack eval`.
+//!
+//! The short form is `SM/AM[/SSM][,OPTION...]`, for example `esm/ncc/homography`,
+//! `iclk/ssd/affine,lm,res=40` or `fclk/ssd,ilm=gb,hessian=sum`. The SSM defaults to
+//! `homography`. Options: the flags `lm`, `rgb` and `second-order`, and `hessian=`, `ilm=`,
+//! `res=`, `res-x=`, `res-y=`, `max-iters=`, `epsilon=`, `min-valid=`, `pyramid=`, `c1=`,
+//! `c2=`, `riu-c=`, `ngf-eta=`. [`TrackerSpec`]'s `Display` writes the canonical form: the
+//! three names and only the options that differ from the defaults, in a fixed order, so two
+//! specs of the same tracker print the same string (the evaluation runner keys its results on
+//! it).
+//!
+//! The TOML form has the same keys (`_` or `-`), one table per tracker:
+//!
+//! ```toml
+//! [[tracker]]
+//! sm = "esm"
+//! am = "ncc"
+//! ssm = "homography"
+//! lm = true
+//! res = 40
+//! ```
+//! A file may also hold a single tracker as top-level keys.
+use std::fmt;
+use std::path::Path;
+use std::str::FromStr;
+
+use crate::config::{AmParams, TrackerConfig};
+use crate::error::{Error, Result};
+
+/// A tracker as the command line and the evaluation runner name it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TrackerSpec {
+    /// The tracker's configuration.
+    pub config: TrackerConfig,
+    /// Coarse-to-fine levels ([`crate::pyramidal`]); `None` tracks at full resolution only.
+    pub pyramid: Option<usize>,
+}
+
+impl TrackerSpec {
+    /// Sets one option (`key` in the short form's spelling, `_` accepted for `-`); `value` is
+    /// `None` for a bare flag.
+    pub fn set(&mut self, key: &str, value: Option<&str>) -> std::result::Result<(), String> {
+        let key = key.trim().to_ascii_lowercase().replace('_', "-");
+        let c = &mut self.config;
+        fn need<'v>(key: &str, v: Option<&'v str>) -> std::result::Result<&'v str, String> {
+            v.map(str::trim).ok_or_else(|| format!("option '{key}' needs a value ({key}=...)"))
+        }
+        let flag = |v: Option<&str>| -> std::result::Result<bool, String> {
+            match v.map(|s| s.trim().to_ascii_lowercase()) {
+                None => Ok(true),
+                Some(s) if s == "true" || s == "1" || s == "yes" => Ok(true),
+                Some(s) if s == "false" || s == "0" || s == "no" => Ok(false),
+                Some(s) => Err(format!("option '{key}': '{s}' is not true or false")),
+            }
+        };
+        fn num<T: FromStr>(key: &str, v: &str) -> std::result::Result<T, String> {
+            v.parse().map_err(|_| format!("option '{key}': '{v}' is not a valid number"))
+        }
+        let params = |c: &mut TrackerConfig| -> AmParams { c.am_params.unwrap_or_else(|| AmParams::thesis(c.am)) };
+        match key.as_str() {
+            "sm" => c.sm = need(&key, value)?.parse()?,
+            "am" => c.am = need(&key, value)?.parse()?,
+            "ssm" => c.ssm = need(&key, value)?.parse()?,
+            "lm" => c.lm = flag(value)?,
+            "rgb" => c.rgb = flag(value)?,
+            "second-order" => c.second_order = flag(value)?,
+            "hessian" => c.hessian = Some(need(&key, value)?.parse()?),
+            "ilm" => {
+                let v = need(&key, value)?;
+                c.ilm = if v.eq_ignore_ascii_case("none") { None } else { Some(v.parse()?) };
+            }
+            "res" => {
+                let r = num(&key, need(&key, value)?)?;
+                (c.res_x, c.res_y) = (r, r);
+            }
+            "res-x" => c.res_x = num(&key, need(&key, value)?)?,
+            "res-y" => c.res_y = num(&key, need(&key, value)?)?,
+            "max-iters" => c.max_iters = num(&key, need(&key, value)?)?,
+            "epsilon" => c.epsilon = num(&key, need(&key, value)?)?,
+            "min-valid" | "min-valid-fraction" => c.min_valid_fraction = num(&key, need(&key, value)?)?,
+            "pyramid" => {
+                let l: usize = num(&key, need(&key, value)?)?;
+                if l == 0 {
+                    return Err("option 'pyramid': needs at least 1 level".into());
+                }
+                self.pyramid = (l > 1).then_some(l);
+            }
+            "c1" | "c2" | "riu-c" | "ngf-eta" => {
+                let v: f64 = num(&key, need(&key, value)?)?;
+                let mut p = params(c);
+                match key.as_str() {
+                    "c1" => p.c1 = v,
+                    "c2" => p.c2 = v,
+                    "riu-c" => p.riu_c = v,
+                    _ => p.ngf_eta = v,
+                }
+                c.am_params = Some(p);
+            }
+            _ => {
+                return Err(format!(
+                    "unknown option '{key}' (expected lm, rgb, second-order, hessian, ilm, res, res-x, res-y, max-iters, epsilon, min-valid, pyramid, c1, c2, riu-c, ngf-eta)"
+                ))
+            }
+        }
+        Ok(())
+    }
+
+    /// Drops settings equal to their defaults that are stored as overrides (the method's own
+    /// Hessian, the model's own constants), so that equal trackers compare equal.
+    pub fn normalize(&mut self) {
+        let c = &mut self.config;
+        if c.hessian == Some(c.sm.default_hessian()) {
+            c.hessian = None;
+        }
+        if c.am_params == Some(AmParams::thesis(c.am)) {
+            c.am_params = None;
+        }
+    }
+
+    /// Checks the configuration ([`TrackerConfig::validate`]) and the pyramid (gray only).
+    pub fn validate(&self) -> Result<()> {
+        self.config.validate()?;
+        if self.pyramid.is_some() && self.config.rgb {
+            return Err(Error::Config("a pyramid tracks gray frames; drop rgb".into()));
+        }
+        if self.config.res_x < 2 || self.config.res_y < 2 {
+            return Err(Error::Config(format!(
+                "the sampling grid {}x{} needs at least 2 points per axis",
+                self.config.res_x, self.config.res_y
+            )));
+        }
+        Ok(())
+    }
+
+    /// Reads `arg` as a TOML file when it names an existing file (or ends in `.toml`), else as
+    /// one short string. Errors name the file and line.
+    pub fn parse_arg(arg: &str) -> Result<Vec<TrackerSpec>> {
+        let path = Path::new(arg);
+        if path.is_file() || arg.ends_with(".toml") {
+            let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+            return parse_toml(&text).map_err(|(line, msg)| Error::Parse { path: path.into(), line, msg });
+        }
+        let s: TrackerSpec = arg.parse().map_err(|e| Error::Config(format!("tracker '{arg}': {e}")))?;
+        Ok(vec![s])
+    }
+}
+
+impl FromStr for TrackerSpec {
+    type Err = String;
+    /// Parses the short form (see the module doc) and validates it.
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        let mut parts = s.split(',');
+        let head = parts.next().unwrap_or_default().trim();
+        let names: Vec<&str> = head.split('/').map(str::trim).collect();
+        if !(2..=3).contains(&names.len()) || names.iter().any(|n| n.is_empty()) {
+            return Err(format!("'{head}': expected SM/AM or SM/AM/SSM, e.g. esm/ncc/homography"));
+        }
+        let mut spec = TrackerSpec::default();
+        spec.set("sm", Some(names[0]))?;
+        spec.set("am", Some(names[1]))?;
+        if let Some(ssm) = names.get(2) {
+            spec.set("ssm", Some(ssm))?;
+        }
+        for opt in parts {
+            let opt = opt.trim();
+            if opt.is_empty() {
+                continue;
+            }
+            match opt.split_once('=') {
+                Some((k, v)) => spec.set(k, Some(v))?,
+                None => spec.set(opt, None)?,
+            }
+        }
+        spec.normalize();
+        spec.validate().map_err(|e| e.to_string())?;
+        Ok(spec)
+    }
+}
+
+impl fmt::Display for TrackerSpec {
+    /// The canonical short form.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let c = &self.config;
+        let d = TrackerConfig::default();
+        write!(f, "{}/{}/{}", c.sm, c.am, c.ssm)?;
+        if c.lm {
+            f.write_str(",lm")?;
+        }
+        if c.rgb {
+            f.write_str(",rgb")?;
+        }
+        if let Some(h) = c.hessian.filter(|&h| h != c.sm.default_hessian()) {
+            write!(f, ",hessian={h}")?;
+        }
+        if c.second_order {
+            f.write_str(",second-order")?;
+        }
+        if let Some(i) = c.ilm {
+            write!(f, ",ilm={i}")?;
+        }
+        match (c.res_x, c.res_y) {
+            (x, y) if x == y && x != d.res_x => write!(f, ",res={x}")?,
+            (x, y) if x != y => write!(f, ",res-x={x},res-y={y}")?,
+            _ => {}
+        }
+        if c.max_iters != d.max_iters {
+            write!(f, ",max-iters={}", c.max_iters)?;
+        }
+        if c.epsilon != d.epsilon {
+            write!(f, ",epsilon={}", c.epsilon)?;
+        }
+        if c.min_valid_fraction != d.min_valid_fraction {
+            write!(f, ",min-valid={}", c.min_valid_fraction)?;
+        }
+        if let Some(l) = self.pyramid {
+            write!(f, ",pyramid={l}")?;
+        }
+        if let Some(p) = c.am_params {
+            let t = AmParams::thesis(c.am);
+            for (name, v, tv) in
+                [("c1", p.c1, t.c1), ("c2", p.c2, t.c2), ("riu-c", p.riu_c, t.riu_c), ("ngf-eta", p.ngf_eta, t.ngf_eta)]
+            {
+                if v != tv {
+                    write!(f, ",{name}={v}")?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Parses a TOML tracker file: `[[tracker]]` tables, or one tracker as top-level keys.
+/// An error is `(1-based line, message)`.
+pub fn parse_toml(text: &str) -> std::result::Result<Vec<TrackerSpec>, (usize, String)> {
+    let line_of = |offset: usize| text[..offset.min(text.len())].matches('\n').count() + 1;
+    let doc: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| (e.span().map_or(1, |s| line_of(s.start)), e.message().to_string()))?;
+    // Lines of the tables, to point errors at the tracker they concern.
+    let table_lines: Vec<usize> =
+        text.lines().enumerate().filter(|(_, l)| l.trim() == "[[tracker]]").map(|(i, _)| i + 1).collect();
+    let tables: Vec<(usize, &toml::Table)> = match doc.get("tracker") {
+        Some(toml::Value::Array(a)) => a
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let line = table_lines.get(i).copied().unwrap_or(1);
+                v.as_table().map(|t| (line, t)).ok_or((line, "each [[tracker]] must be a table".to_string()))
+            })
+            .collect::<std::result::Result<_, _>>()?,
+        Some(_) => return Err((1, "'tracker' must be an array of tables ([[tracker]])".into())),
+        None => vec![(1, &doc)],
+    };
+    if tables.is_empty() {
+        return Err((1, "no tracker in the file".into()));
+    }
+    let mut specs = Vec::with_capacity(tables.len());
+    for (line, t) in tables {
+        let key_line = |k: &str| {
+            text.lines()
+                .enumerate()
+                .skip(line.saturating_sub(1))
+                .find(|(_, l)| l.trim_start().starts_with(k))
+                .map_or(line, |(i, _)| i + 1)
+        };
+        let mut spec = TrackerSpec::default();
+        // sm / am first: the AM constants' defaults depend on the AM.
+        let mut keys: Vec<(&String, &toml::Value)> = t.iter().collect();
+        keys.sort_by_key(|(k, _)| !matches!(k.as_str(), "sm" | "am"));
+        for (k, v) in keys {
+            let value = match v {
+                toml::Value::String(s) => Some(s.clone()),
+                toml::Value::Integer(i) => Some(i.to_string()),
+                toml::Value::Float(x) => Some(x.to_string()),
+                toml::Value::Boolean(b) => Some(b.to_string()),
+                _ => return Err((key_line(k), format!("'{k}': expected a string, number or boolean"))),
+            };
+            spec.set(k, value.as_deref()).map_err(|e| (key_line(k), e))?;
+        }
+        if !t.contains_key("sm") || !t.contains_key("am") {
+            return Err((line, "a tracker needs at least 'sm' and 'am'".into()));
+        }
+        spec.normalize();
+        spec.validate().map_err(|e| (line, e.to_string()))?;
+        specs.push(spec);
+    }
+    Ok(specs)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{AmKind, SmKind};
+    use crate::ssm::SsmKind;
+
+    #[test]
+    fn short_strings_parse_and_print_canonically() {
+        let s: TrackerSpec = "ESM/ncc".parse().unwrap();
+        assert_eq!((s.config.sm, s.config.am, s.config.ssm), (SmKind::Esm, AmKind::Ncc, SsmKind::Homography));
+        assert_eq!(s.to_string(), "esm/ncc/homography");
+        let s: TrackerSpec = "iclk/ssd/affine, res=40 ,lm,hessian=initial,pyramid=3,epsilon=0.001".parse().unwrap();
+        assert_eq!(s.to_string(), "iclk/ssd/affine,lm,res=40,epsilon=0.001,pyramid=3");
+        assert_eq!(s.to_string().parse::<TrackerSpec>().unwrap(), s);
+        let s: TrackerSpec = "fclk/ssd,ilm=gb,hessian=sum".parse().unwrap();
+        assert_eq!(s.to_string(), "fclk/ssd/homography,hessian=sum,ilm=gb");
+        let s: TrackerSpec = "iclk/ngf,lm,ngf-eta=10".parse().unwrap();
+        assert_eq!(s.to_string(), "iclk/ngf/homography,lm,ngf-eta=10");
+        assert_eq!(s.config.appearance_model().params.ngf_eta, 10.0);
+    }
+
+    #[test]
+    fn bad_short_strings_say_why() {
+        for (s, needle) in [
+            ("esm", "expected SM/AM"),
+            ("lk/ssd", "unknown search method"),
+            ("esm/ssd/foo", "unknown SSM"),
+            ("esm/ssd,res=abc", "not a valid number"),
+            ("esm/ssd,bogus", "unknown option"),
+            ("esm/ssd,res", "needs a value"),
+            ("iclk/ssd,ilm=gb,rgb", "gray tracking only"),
+            ("esm/ssd,res=1", "at least 2"),
+        ] {
+            let e = s.parse::<TrackerSpec>().unwrap_err();
+            assert!(e.contains(needle), "{s}: {e}");
+        }
+    }
+
+    #[test]
+    fn toml_files_give_the_same_specs_and_line_numbered_errors() {
+        let text = "# two trackers\n[[tracker]]\nsm = \"esm\"\nam = \"ncc\"\n\n[[tracker]]\nsm = \"iclk\"\nam = \"ssd\"\nssm = \"affine\"\nlm = true\nres = 40\n";
+        let specs = parse_toml(text).unwrap();
+        assert_eq!(specs.len(), 2);
+        assert_eq!(specs[0], "esm/ncc".parse().unwrap());
+        assert_eq!(specs[1], "iclk/ssd/affine,lm,res=40".parse().unwrap());
+        let single = parse_toml("sm = \"fclk\"\nam = \"zncc\"\n").unwrap();
+        assert_eq!(single[0].to_string(), "fclk/zncc/homography");
+        let e = parse_toml("[[tracker]]\nsm = \"esm\"\nam = \"ncc\"\nres = \"x\"\n").unwrap_err();
+        assert_eq!(e.0, 4, "{e:?}");
+        let e = parse_toml("[[tracker]]\nsm = \"esm\"\n").unwrap_err();
+        assert!(e.1.contains("'sm' and 'am'"), "{e:?}");
+        let e = parse_toml("[[tracker]]\nsm = esm\n").unwrap_err();
+        assert_eq!(e.0, 2, "{e:?}");
+    }
+}
