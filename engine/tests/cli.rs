@@ -390,3 +390,28 @@ fn pyramidal_tracking_on_the_command_line() {
     assert_clean_error(&track_output(&dir, &seq, &["--pyramid", "0"]), &["pyramid levels = 0"]);
     assert_clean_error(&track_output(&dir, &seq, &["--pyramid", "2", "--rgb"]), &["--pyramid tracks gray"]);
 }
+
+#[test]
+fn track_takes_the_same_tracker_specs_as_eval() {
+    let dir = temp("config");
+    let seq = synth_seq(&dir, "5");
+    // A short spec gives the same configuration and result as the flags it stands for.
+    let by_spec = track_json(&dir, &seq, &["--config", "esm/ncc/affine,lm,res=40", "--reset-to-init"]);
+    let by_flags = track_json(
+        &dir,
+        &seq,
+        &["--sm", "esm", "--am", "ncc", "--ssm", "affine", "--lm", "--res", "40", "--reset-to-init"],
+    );
+    assert_eq!(by_spec["config"], by_flags["config"]);
+    assert_eq!(by_spec["mean_alignment_error_px"], by_flags["mean_alignment_error_px"]);
+    assert_eq!(by_spec["config"]["res_x"], 40);
+    // And a TOML file; a spec with a pyramid runs coarse to fine.
+    let toml = dir.join("t.toml");
+    std::fs::write(&toml, "sm = \"iclk\"\nam = \"ssd\"\npyramid = 2\n").unwrap();
+    let j = track_json(&dir, &seq, &["--config", toml.to_str().unwrap()]);
+    assert_eq!((j["config"]["sm"].as_str(), j["pyramid_levels"].as_u64()), (Some("iclk"), Some(2)));
+    // --config replaces the tracker flags, so both together are a usage error.
+    let o = track_output(&dir, &seq, &["--config", "esm/ncc", "--sm", "iclk"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert_clean_error(&track_output(&dir, &seq, &["--config", "esm/nope"]), &["unknown appearance model 'nope'"]);
+}

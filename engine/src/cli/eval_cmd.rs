@@ -229,6 +229,9 @@ fn report(dir: &Path, tp: Option<f64>) -> Result<()> {
         Some(t) => t,
         None => {
             let p = dir.join("run.json");
+            if !p.is_file() {
+                return Err(Error::Sequence { path: dir.into(), msg: "no run.json: not a results folder".into() });
+            }
             let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
             let m: regtrack::eval::runner::RunManifest = serde_json::from_str(&text).map_err(|e| Error::Parse {
                 path: p,

@@ -84,6 +84,13 @@ pub struct TrackArgs {
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// The tracker as a spec (SM/AM[/SSM][,options], e.g. esm/ncc/homography,lm,res=40) or a
+    /// TOML file with one tracker, as `regtrack eval` takes them; replaces the tracker options.
+    #[arg(long, conflicts_with_all = [
+        "sm", "am", "ssm", "c1", "c2", "riu_c", "ngf_eta", "rgb", "ilm", "hessian", "second_order", "lm",
+        "res", "res_x", "res_y", "max_iters", "epsilon", "pyramid",
+    ])]
+    pub config: Option<String>,
 }
 
 pub fn run(a: TrackArgs) -> Result<()> {
@@ -112,7 +119,7 @@ pub fn run(a: TrackArgs) -> Result<()> {
         (None, None) => return Err(Error::Config("give --gt GT.txt or --init x1,y1,...,x4,y4".into())),
     };
     let (res_x, res_y) = a.res.map_or((a.res_x, a.res_y), |r| (r, r));
-    let cfg = TrackerConfig {
+    let mut cfg = TrackerConfig {
         sm: a.sm,
         am: a.am,
         ilm: a.ilm,
@@ -138,6 +145,15 @@ pub fn run(a: TrackArgs) -> Result<()> {
         epsilon: a.epsilon,
         ..Default::default()
     };
+    let mut pyramid = a.pyramid;
+    if let Some(c) = &a.config {
+        let mut specs = regtrack::TrackerSpec::parse_arg(c)?;
+        if specs.len() != 1 {
+            return Err(Error::Config(format!("--config {c}: holds {} trackers; track takes one", specs.len())));
+        }
+        let spec = specs.remove(0);
+        (cfg, pyramid) = (spec.config, spec.pyramid);
+    }
     let smoothing = Smoothing::default();
     let init_error = |e: Error| match e {
         Error::DegenerateQuad { .. } | Error::QuadOutsideImage { .. } | Error::Textureless(_) => {
@@ -147,8 +163,8 @@ pub fn run(a: TrackArgs) -> Result<()> {
     };
     let protocol = if a.reset_to_init { Protocol::ResetToInit } else { Protocol::Continuous };
     let names = |i: usize| seq.name(i);
-    if let Some(levels) = a.pyramid {
-        if a.rgb {
+    if let Some(levels) = pyramid {
+        if cfg.rgb {
             return Err(Error::Config("--pyramid tracks gray frames; drop --rgb".into()));
         }
         let load = |i: usize| -> Result<FramePyramid> { Ok(FramePyramid::new(&seq.load(i)?, levels, &smoothing)) };
@@ -158,11 +174,12 @@ pub fn run(a: TrackArgs) -> Result<()> {
         let mut load = load;
         let (rows, summary) = track_frames(&mut tracker, seq.len(), &names, &mut load, &init, gt.as_deref(), protocol)?;
         write_corners(&a.out, &rows)?;
-        return report(&a, &cfg, summary);
+        return report(&a, &cfg, pyramid, summary);
     }
+    let rgb = cfg.rgb;
     let mut tracker = Tracker::new(cfg)?;
     let load_frame = |i: usize| -> Result<Frame> {
-        if a.rgb {
+        if rgb {
             Frame::new_rgb(&seq.load_rgb(i)?, Some(&smoothing))
         } else {
             Ok(Frame::new(&seq.load(i)?, Some(&smoothing)))
@@ -173,20 +190,20 @@ pub fn run(a: TrackArgs) -> Result<()> {
     let mut load = |i: usize| load_frame(i);
     let (rows, summary) = track_frames(&mut tracker, seq.len(), &names, &mut load, &init, gt.as_deref(), protocol)?;
     write_corners(&a.out, &rows)?;
-    report(&a, tracker.config(), summary)
+    report(&a, tracker.config(), pyramid, summary)
 }
 
 /// Prints the summary (text or JSON) with the configuration the tracker actually runs.
-fn report(a: &TrackArgs, c: &TrackerConfig, summary: super::run::Summary) -> Result<()> {
+fn report(a: &TrackArgs, c: &TrackerConfig, pyramid: Option<usize>, summary: super::run::Summary) -> Result<()> {
     if a.json {
         let mut j = summary.json();
         j["output"] = serde_json::json!(a.out.display().to_string());
-        j["pyramid_levels"] = serde_json::json!(a.pyramid.unwrap_or(1));
+        j["pyramid_levels"] = serde_json::json!(pyramid.unwrap_or(1));
         j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "am_params": {"c1": c.appearance_model().params.c1, "c2": c.appearance_model().params.c2, "riu_c": c.appearance_model().params.riu_c}, "ilm": c.ilm.map(|i| i.name()), "rgb": c.rgb, "ssm": c.ssm.name(), "hessian": c.hessian_kind().name(), "second_order": c.second_order, "lm": c.lm, "ngf_eta": c.appearance_model().params.ngf_eta, "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
         j["simd"] = serde_json::json!(regtrack_kernels::simd_backend());
         println!("{j}");
     } else {
-        println!("tracked {} with {}+{}+{} -> {}", a.seq_dir.display(), a.sm, a.am, a.ssm, a.out.display());
+        println!("tracked {} with {}+{}+{} -> {}", a.seq_dir.display(), c.sm, c.am, c.ssm, a.out.display());
         summary.print();
     }
     Ok(())

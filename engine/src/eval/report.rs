@@ -184,7 +184,14 @@ pub fn write_report(dir: &Path, tp: f64) -> Result<Vec<String>> {
     if pairs.is_empty() {
         return Err(Error::Sequence { path: dir.into(), msg: "no results to report".into() });
     }
-    let aggs = aggregate(&pairs, tp);
+    let mut aggs = aggregate(&pairs, tp);
+    // Trackers in the order the run listed them, where there is a run manifest.
+    if let Ok(text) = std::fs::read_to_string(dir.join("run.json")) {
+        if let Ok(m) = serde_json::from_str::<super::runner::RunManifest>(&text) {
+            let rank = |t: &str| m.trackers.iter().position(|x| x == t).unwrap_or(usize::MAX);
+            aggs.sort_by(|a, b| a.dataset.cmp(&b.dataset).then(rank(&a.tracker).cmp(&rank(&b.tracker))));
+        }
+    }
     let out = dir.join("report");
     std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
     let mut datasets: Vec<&str> = aggs.iter().map(|a| a.dataset.as_str()).collect();

@@ -155,6 +155,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary> {
     }
     let out = &opts.out;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    remove_stale_temporaries(&out.join("pairs"))?;
     let manifest = plan.manifest(opts.shard, opts.tp);
     write_atomic(out.join("run.json"), serde_json::to_string_pretty(&manifest).expect("serialises").as_bytes())?;
     let pairs = shard_pairs(plan, opts.shard);
@@ -214,6 +215,26 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary> {
         .collect::<Result<_>>()?;
     write_tables(out, &mine, opts.tp)?;
     Ok(RunSummary { pairs: pairs.len(), resumed })
+}
+
+/// Removes the temporary files that writes interrupted by a kill left (`.NAME.PID.tmp`).
+fn remove_stale_temporaries(dir: &Path) -> Result<()> {
+    if !dir.is_dir() {
+        return Ok(());
+    }
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).map_err(|e| Error::io(&d, e))? {
+            let p = e.map_err(|e| Error::io(&d, e))?.path();
+            let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            if p.is_dir() {
+                stack.push(p);
+            } else if name.starts_with('.') && name.ends_with(".tmp") {
+                std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
+            }
+        }
+    }
+    Ok(())
 }
 
 fn progress_bar(len: u64, show: bool) -> ProgressBar {
