@@ -281,4 +281,57 @@ mod tests {
         assert_eq!(sigma_label(3.0), "03");
         assert_eq!(sigma_label(2.5), "2p5");
     }
+
+    #[test]
+    fn generation_is_seeded_and_resumable() {
+        let base = std::env::temp_dir().join(format!("regtrack-bench-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&base);
+        let image = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/images/coins.png");
+        let spec = BenchmarkSpec {
+            set: SyntheticSet::Illumination,
+            images: vec![image],
+            sigmas: vec![2.0, 5.0],
+            frames: 3,
+            seed: 11,
+        };
+        let read_all = |dir: &Path| -> Vec<(String, Vec<u8>)> {
+            let mut v = Vec::new();
+            for seq in ["coins_s02", "coins_s05"] {
+                for f in 1..=3 {
+                    let name = format!("{seq}/frame{f:05}.jpg");
+                    v.push((name.clone(), std::fs::read(dir.join(&name)).unwrap()));
+                }
+                let gt = format!("{seq}.txt");
+                v.push((gt.clone(), std::fs::read(dir.join(&gt)).unwrap()));
+            }
+            v
+        };
+        let a = generate_benchmark(&spec, &base.join("a"), &|| {}).unwrap();
+        let b = generate_benchmark(&spec, &base.join("b"), &|| {}).unwrap();
+        assert_eq!(a.file_name().unwrap(), "synthetic-illumination");
+        let files = read_all(&a);
+        assert_eq!(files, read_all(&b), "the same spec gives the same files");
+        assert_ne!(files[1].1, files[5].1, "frames differ");
+        // An unfinished sequence (no ground truth yet) is made again, identically.
+        std::fs::remove_file(a.join("coins_s05.txt")).unwrap();
+        std::fs::remove_file(a.join("coins_s05/frame00003.jpg")).unwrap();
+        let calls = std::sync::atomic::AtomicUsize::new(0);
+        generate_benchmark(&spec, &base.join("a"), &|| {
+            calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        })
+        .unwrap();
+        assert_eq!(calls.into_inner(), 2);
+        assert_eq!(read_all(&a), files);
+        // Another seed is another benchmark, refused in the same folder.
+        let other = BenchmarkSpec { seed: 12, ..spec.clone() };
+        assert!(generate_benchmark(&other, &base.join("a"), &|| {})
+            .unwrap_err()
+            .to_string()
+            .contains("different benchmark"));
+        // It loads as a reset-to-init dataset with its sigmas.
+        let seqs = super::super::dataset::load_dataset(super::super::dataset::Layout::Mtf, &a).unwrap();
+        assert_eq!(seqs.iter().map(|s| s.sigma).collect::<Vec<_>>(), vec![Some(2.0), Some(5.0)]);
+        assert!(seqs.iter().all(|s| s.protocol == super::super::dataset::ProtocolKind::ResetToInit));
+        std::fs::remove_dir_all(&base).ok();
+    }
 }
