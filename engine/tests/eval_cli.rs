@@ -199,6 +199,14 @@ fn three_shards_merged_equal_the_unsharded_run() {
     let out = ok(&["eval", "report", s(&merged), "--tp", "4"]);
     assert!(out.contains("summary.md"), "{out}");
     assert!(std::fs::read_to_string(merged.join("report/summary.md")).unwrap().contains("SR@4"));
+    // ... and for some trackers only, into another folder.
+    let sub = dir.join("sub");
+    ok(&["eval", "report", s(&merged), "-t", "fclk/zncc/affine", "-t", "iclk/ssd", "--out", s(&sub)]);
+    let md = std::fs::read_to_string(sub.join("summary.md")).unwrap();
+    assert!(md.contains("`iclk/ssd/homography`") && !md.contains("esm/ncc"), "{md}");
+    assert!(md.find("fclk/zncc/affine").unwrap() < md.find("iclk/ssd/homography").unwrap(), "{md}");
+    let o = regtrack(&["eval", "report", s(&merged), "-t", "esm/ssd"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no results for tracker 'esm/ssd/homography'"));
     // A shard of a different plan does not merge.
     let other = dir.join("other");
     ok(&["eval", "-t", "iclk/ssd", "-d", &datasets[1], "--out", s(&other), "-q", "--no-report"]);

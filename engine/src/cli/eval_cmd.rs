@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, Subcommand};
 use regtrack::eval::dataset::{load_dataset, parse_dataset_arg};
-use regtrack::eval::report::write_report;
+use regtrack::eval::report::{write_report, ReportOptions};
 use regtrack::eval::runner::{merge, run, Plan, RunOptions, Shard};
 use regtrack::eval::synthetic::{generate_benchmark, BenchmarkSpec, SyntheticSet};
 use regtrack::io::IMAGE_EXTENSIONS;
@@ -124,6 +124,12 @@ struct ReportArgs {
     /// Threshold of the success rates, px (default: the run's).
     #[arg(long)]
     tp: Option<f64>,
+    /// Show only these trackers (specs), in this order; repeat for more.
+    #[arg(long = "tracker", short = 't')]
+    trackers: Vec<String>,
+    /// Output folder (default: DIR/report).
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 fn parse_sigmas(s: &str) -> Result<Vec<f64>> {
@@ -208,11 +214,17 @@ pub fn run_cmd(a: EvalArgs) -> Result<()> {
             let n = merge(&m.out, &m.shards)?;
             println!("merged {n} pairs from {} shards into {}", m.shards.len(), m.out.display());
             if !m.no_report {
-                report(&m.out, None)?;
+                report(&m.out, None, &ReportOptions::default())?;
             }
             Ok(())
         }
-        Some(EvalCommand::Report(r)) => report(&r.dir, r.tp),
+        Some(EvalCommand::Report(r)) => {
+            let mut trackers = Vec::new();
+            for t in &r.trackers {
+                trackers.extend(TrackerSpec::parse_arg(t)?.iter().map(|s| s.to_string()));
+            }
+            report(&r.dir, r.tp, &ReportOptions { trackers, out: r.out })
+        }
         None => match a.run.threads {
             Some(t) => rayon::ThreadPoolBuilder::new()
                 .num_threads(t.max(1))
@@ -224,7 +236,7 @@ pub fn run_cmd(a: EvalArgs) -> Result<()> {
     }
 }
 
-fn report(dir: &Path, tp: Option<f64>) -> Result<()> {
+fn report(dir: &Path, tp: Option<f64>, opts: &ReportOptions) -> Result<()> {
     let tp = match tp {
         Some(t) => t,
         None => {
@@ -241,8 +253,9 @@ fn report(dir: &Path, tp: Option<f64>) -> Result<()> {
             m.tp
         }
     };
-    let files = write_report(dir, tp)?;
-    println!("report: {} ({} plots, summary.md)", dir.join("report").display(), files.len());
+    let files = write_report(dir, tp, opts)?;
+    let out = opts.out.clone().unwrap_or_else(|| dir.join("report"));
+    println!("report: {} ({} plots, summary.md)", out.display(), files.len());
     Ok(())
 }
 
@@ -285,7 +298,7 @@ fn evaluate(a: RunArgs) -> Result<()> {
         out.display()
     );
     if !a.no_report {
-        report(&out, Some(a.tp))?;
+        report(&out, Some(a.tp), &ReportOptions::default())?;
     }
     Ok(())
 }

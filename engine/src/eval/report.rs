@@ -77,7 +77,13 @@ impl Chart for Lines<'_> {
             .x_label_area_size(45)
             .y_label_area_size(55)
             .build_cartesian_2d(self.x_range.0..self.x_range.1, 0f64..1.02f64)?;
-        chart.configure_mesh().x_desc(self.x_desc).y_desc(self.y_desc).label_style((FAMILY, 14)).draw()?;
+        chart
+            .configure_mesh()
+            .light_line_style(RGBColor(238, 238, 238))
+            .x_desc(self.x_desc)
+            .y_desc(self.y_desc)
+            .label_style((FAMILY, 14))
+            .draw()?;
         for (i, (label, pts)) in self.series.iter().enumerate() {
             let c = color(i);
             chart
@@ -123,26 +129,27 @@ impl Chart for Bars {
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size((longest * 8 + 20).min(420))
-            .build_cartesian_2d(0f64..max, 0f64..n as f64)?;
+            .build_cartesian_2d(0f64..max, (0..n).into_segmented())?;
         chart
             .configure_mesh()
             .disable_y_mesh()
             .y_labels(n.max(1))
-            .y_label_formatter(&|y| {
-                let i = (y - 0.5).round();
-                if (y - 0.5 - i).abs() < 1e-6 && i >= 0.0 {
-                    labels.get(n - 1 - i as usize).cloned().unwrap_or_default()
-                } else {
-                    String::new()
-                }
+            .y_label_formatter(&|y| match y {
+                // Row k (from the bottom) is bar n - 1 - k.
+                SegmentValue::CenterOf(k) if *k < n => labels[n - 1 - k].clone(),
+                _ => String::new(),
             })
+            .x_label_formatter(&|x| format!("{x:.0}"))
             .x_desc("failures")
             .label_style((FAMILY, 14))
             .draw()?;
         for (i, (_, v)) in self.bars.iter().enumerate() {
-            let y = (n - 1 - i) as f64;
-            chart.draw_series(std::iter::once(Rectangle::new([(0.0, y + 0.15), (*v, y + 0.85)], color(i).filled())))?;
-            chart.draw_series(std::iter::once(Text::new(format!("{v}"), (*v + max * 0.01, y + 0.7), (FAMILY, 14))))?;
+            let k = n - 1 - i;
+            let bar =
+                Rectangle::new([(0.0, SegmentValue::Exact(k)), (*v, SegmentValue::Exact(k + 1))], color(i).filled());
+            chart.draw_series(std::iter::once(bar))?;
+            let label = Text::new(format!("{v}"), (*v + max * 0.01, SegmentValue::CenterOf(k)), (FAMILY, 14));
+            chart.draw_series(std::iter::once(label))?;
         }
         root.present()?;
         Ok(())
@@ -159,9 +166,13 @@ fn save(chart: &impl Chart, dir: &Path, stem: &str) -> Result<()> {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
         chart.draw(&root).map_err(|e| err(&png, e))?;
     }
-    let img = image::RgbImage::from_raw(w, h, buf).expect("buffer size");
     let mut bytes = Vec::new();
-    img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+    let encoder = image::codecs::png::PngEncoder::new_with_quality(
+        &mut bytes,
+        image::codecs::png::CompressionType::Best,
+        image::codecs::png::FilterType::Adaptive,
+    );
+    image::ImageEncoder::write_image(encoder, &buf, w, h, image::ExtendedColorType::Rgb8)
         .map_err(|e| Error::io(&png, std::io::Error::other(e)))?;
     write_atomic(&png, &bytes)?;
     let svg = dir.join(format!("{stem}.svg"));
@@ -177,10 +188,25 @@ fn file_stem(s: &str) -> String {
     s.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' }).collect()
 }
 
-/// Writes `DIR/report/`: the plots of every dataset and `summary.md`; returns the files'
-/// stems written.
-pub fn write_report(dir: &Path, tp: f64) -> Result<Vec<String>> {
-    let pairs = load_pairs(dir)?;
+/// Which results a report shows and where it goes.
+#[derive(Clone, Debug, Default)]
+pub struct ReportOptions {
+    /// Only these trackers (canonical specs), in this order; empty: all.
+    pub trackers: Vec<String>,
+    /// The output folder; `None`: `DIR/report`.
+    pub out: Option<std::path::PathBuf>,
+}
+
+/// Writes the report of the results folder `dir` (default `DIR/report/`): the plots of every
+/// dataset and `summary.md`; returns the files' stems written.
+pub fn write_report(dir: &Path, tp: f64, opts: &ReportOptions) -> Result<Vec<String>> {
+    let mut pairs = load_pairs(dir)?;
+    if !opts.trackers.is_empty() {
+        if let Some(t) = opts.trackers.iter().find(|t| !pairs.iter().any(|p| &p.tracker == *t)) {
+            return Err(Error::Config(format!("no results for tracker '{t}' in {}", dir.display())));
+        }
+        pairs.retain(|p| opts.trackers.contains(&p.tracker));
+    }
     if pairs.is_empty() {
         return Err(Error::Sequence { path: dir.into(), msg: "no results to report".into() });
     }
@@ -188,11 +214,12 @@ pub fn write_report(dir: &Path, tp: f64) -> Result<Vec<String>> {
     // Trackers in the order the run listed them, where there is a run manifest.
     if let Ok(text) = std::fs::read_to_string(dir.join("run.json")) {
         if let Ok(m) = serde_json::from_str::<super::runner::RunManifest>(&text) {
-            let rank = |t: &str| m.trackers.iter().position(|x| x == t).unwrap_or(usize::MAX);
+            let order = if opts.trackers.is_empty() { &m.trackers } else { &opts.trackers };
+            let rank = |t: &str| order.iter().position(|x| x == t).unwrap_or(usize::MAX);
             aggs.sort_by(|a, b| a.dataset.cmp(&b.dataset).then(rank(&a.tracker).cmp(&rank(&b.tracker))));
         }
     }
-    let out = dir.join("report");
+    let out = opts.out.clone().unwrap_or_else(|| dir.join("report"));
     std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
     let mut datasets: Vec<&str> = aggs.iter().map(|a| a.dataset.as_str()).collect();
     datasets.dedup();
