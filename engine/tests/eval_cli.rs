@@ -133,6 +133,7 @@ fn synthetic_benchmark_killed_midway_resumes_to_the_same_results() {
         resumed >= done_at_kill && resumed < 300,
         "resumed {resumed} of 300 ({done_at_kill} written at the kill): {out}"
     );
+    eprintln!("killed with {done_at_kill} of 300 pairs written; the restart resumed {resumed}");
     assert_eq!(csv_without_timing(&killed), csv_without_timing(&whole));
     assert_eq!(json_without_timing(&killed), json_without_timing(&whole));
     // No temporary or partial file is left.
