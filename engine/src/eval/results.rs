@@ -128,6 +128,27 @@ pub fn read_pair(dir: &Path, dataset: &str, sequence: &str, tracker: &str) -> Op
     (r.tracker == tracker && r.dataset == dataset && r.sequence == sequence).then_some(r)
 }
 
+/// Every file below `dir` (recursively), with its file name; nothing when `dir` does not exist.
+pub(crate) fn files_under(dir: &Path) -> Result<Vec<(PathBuf, String)>> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        if !d.is_dir() {
+            continue;
+        }
+        for e in std::fs::read_dir(&d).map_err(|e| Error::io(&d, e))? {
+            let p = e.map_err(|e| Error::io(&d, e))?.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                out.push((p, name));
+            }
+        }
+    }
+    Ok(out)
+}
+
 /// Every pair result under `dir/pairs` (temporary files of an interrupted write are skipped),
 /// sorted by dataset, sequence and tracker.
 pub fn load_pairs(dir: &Path) -> Result<Vec<PairResult>> {
@@ -136,22 +157,15 @@ pub fn load_pairs(dir: &Path) -> Result<Vec<PairResult>> {
         return Err(Error::Sequence { path: dir.into(), msg: "no pairs/ folder: not a results folder".into() });
     }
     let mut out = Vec::new();
-    let mut stack = vec![root];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).map_err(|e| Error::io(&d, e))? {
-            let p = e.map_err(|e| Error::io(&d, e))?.path();
-            let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-            if p.is_dir() {
-                stack.push(p);
-            } else if name.ends_with(".json") && !name.starts_with('.') {
-                let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
-                let r: PairResult = serde_json::from_str(&text).map_err(|e| Error::Parse {
-                    path: p.clone(),
-                    line: e.line(),
-                    msg: format!("malformed pair result: {e}"),
-                })?;
-                out.push(r);
-            }
+    for (p, name) in files_under(&root)? {
+        if name.ends_with(".json") && !name.starts_with('.') {
+            let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
+            let r: PairResult = serde_json::from_str(&text).map_err(|e| Error::Parse {
+                path: p.clone(),
+                line: e.line(),
+                msg: format!("malformed pair result: {e}"),
+            })?;
+            out.push(r);
         }
     }
     out.sort_by(|a, b| (&a.dataset, &a.sequence, &a.tracker).cmp(&(&b.dataset, &b.sequence, &b.tracker)));

@@ -219,19 +219,9 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary> {
 
 /// Removes the temporary files that writes interrupted by a kill left (`.NAME.PID.tmp`).
 fn remove_stale_temporaries(dir: &Path) -> Result<()> {
-    if !dir.is_dir() {
-        return Ok(());
-    }
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).map_err(|e| Error::io(&d, e))? {
-            let p = e.map_err(|e| Error::io(&d, e))?.path();
-            let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-            if p.is_dir() {
-                stack.push(p);
-            } else if name.starts_with('.') && name.ends_with(".tmp") {
-                std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
-            }
+    for (p, name) in super::results::files_under(dir)? {
+        if name.starts_with('.') && name.ends_with(".tmp") {
+            std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
         }
     }
     Ok(())
