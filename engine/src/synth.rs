@@ -137,7 +137,7 @@ fn jpeg_round_trip(bytes: Vec<u8>, w: usize, h: usize, q: u8) -> Result<Vec<u8>>
 /// noise and JPEG, later frames also the illumination change on their ground-truth object.
 pub fn degrade(seq: &SyntheticSequence, degradation: &Degradation, seed: u64) -> Result<SyntheticSequence> {
     degradation.check()?;
-    let mut rng = seeded(seed ^ 0xde6a_d000);
+    let mut rng = seeded(seed ^ DEGRADATION_SEED);
     let frames = seq
         .frames
         .iter()
@@ -147,6 +147,9 @@ pub fn degrade(seq: &SyntheticSequence, degradation: &Degradation, seed: u64) ->
         .collect::<Result<Vec<_>>>()?;
     Ok(SyntheticSequence { frames, ground_truth: seq.ground_truth.clone(), warps: seq.warps.clone() })
 }
+
+/// Mixed into the seed of the degradations' random numbers.
+const DEGRADATION_SEED: u64 = 0xde6a_d000;
 
 /// A generated sequence: frames and their ground-truth corners.
 #[derive(Clone, Debug)]
@@ -232,30 +235,104 @@ pub fn generate_motion(
     n_frames: usize,
     seed: u64,
 ) -> Result<SyntheticSequence> {
-    object.validate()?;
-    if !(sigma.is_finite() && sigma >= 0.0) {
-        return Err(Error::Config(format!("sigma = {sigma}: must be a non-negative number")));
+    let mut seq = SyntheticSequence { frames: vec![], ground_truth: vec![], warps: vec![] };
+    for f in FrameStream::new(src, object, motion, sigma, n_frames, seed, None)? {
+        let f = f?;
+        seq.frames.push(f.frame);
+        seq.ground_truth.push(f.ground_truth);
+        seq.warps.push(f.warp);
     }
-    if n_frames == 0 {
-        return Err(Error::Config("the sequence needs at least one frame".into()));
-    }
-    let quantised = Plane::from_fn(src.width(), src.height(), |x, y| src.at(x, y).round().clamp(0.0, 255.0));
-    let mut rng = seeded(seed);
-    let mut frames = vec![quantised.clone()];
-    let mut gt = vec![*object];
-    let mut warps = vec![DMat3::IDENTITY];
-    while frames.len() < n_frames {
-        // A draw that folds the quad is redrawn (only possible for sigma comparable to the box).
-        let Ok(g) = random_motion(object, motion, sigma, &mut rng) else { continue };
-        let moved = Quad(object.0.map(|c| project(&g, c)));
-        if moved.validate().is_err() {
-            continue;
+    Ok(seq)
+}
+
+/// One frame of a [`FrameStream`].
+#[derive(Clone, Debug)]
+pub struct SyntheticFrame {
+    /// The frame (8-bit values stored as `f32`).
+    pub frame: Plane,
+    /// Its ground-truth corners.
+    pub ground_truth: Quad,
+    /// The warp of the whole image that made it (identity for frame 1).
+    pub warp: DMat3,
+}
+
+/// The frames of a synthetic sequence made one at a time, so that a long sequence of a large
+/// image never has to be in memory whole. With `degradation = None` it yields the frames of
+/// [`generate_motion`]; with `Some(d)`, those of `degrade(&generate_motion(…), d, seed)`, for
+/// the same arguments and seed.
+#[derive(Debug)]
+pub struct FrameStream {
+    src: Plane,
+    object: Quad,
+    motion: SsmKind,
+    sigma: f64,
+    n_frames: usize,
+    made: usize,
+    rng: crate::rng::Rng,
+    degradation: Option<(Degradation, crate::rng::Rng)>,
+}
+
+impl FrameStream {
+    /// Checks the arguments (as [`generate_motion`] and [`degrade`] do) and sets up the stream.
+    pub fn new(
+        src: &Plane,
+        object: &Quad,
+        motion: SsmKind,
+        sigma: f64,
+        n_frames: usize,
+        seed: u64,
+        degradation: Option<&Degradation>,
+    ) -> Result<Self> {
+        object.validate()?;
+        if !(sigma.is_finite() && sigma >= 0.0) {
+            return Err(Error::Config(format!("sigma = {sigma}: must be a non-negative number")));
         }
-        frames.push(warp_image(&quantised, &g));
-        gt.push(moved);
-        warps.push(g);
+        if n_frames == 0 {
+            return Err(Error::Config("the sequence needs at least one frame".into()));
+        }
+        if let Some(d) = degradation {
+            d.check()?;
+        }
+        Ok(Self {
+            src: Plane::from_fn(src.width(), src.height(), |x, y| src.at(x, y).round().clamp(0.0, 255.0)),
+            object: *object,
+            motion,
+            sigma,
+            n_frames,
+            made: 0,
+            rng: seeded(seed),
+            degradation: degradation.map(|d| (*d, seeded(seed ^ DEGRADATION_SEED))),
+        })
     }
-    Ok(SyntheticSequence { frames, ground_truth: gt, warps })
+
+    fn next_frame(&mut self) -> Result<SyntheticFrame> {
+        let (frame, gt, warp) = if self.made == 0 {
+            (self.src.clone(), self.object, DMat3::IDENTITY)
+        } else {
+            loop {
+                // A draw that folds the quad is redrawn (only possible for sigma comparable to
+                // the box).
+                let Ok(g) = random_motion(&self.object, self.motion, self.sigma, &mut self.rng) else { continue };
+                let moved = Quad(self.object.0.map(|c| project(&g, c)));
+                if moved.validate().is_ok() {
+                    break (warp_image(&self.src, &g), moved, g);
+                }
+            }
+        };
+        let frame = match &mut self.degradation {
+            Some((d, rng)) => d.apply(&frame, &gt, self.made > 0, rng)?,
+            None => frame,
+        };
+        self.made += 1;
+        Ok(SyntheticFrame { frame, ground_truth: gt, warp })
+    }
+}
+
+impl Iterator for FrameStream {
+    type Item = Result<SyntheticFrame>;
+    fn next(&mut self) -> Option<Self::Item> {
+        (self.made < self.n_frames).then(|| self.next_frame())
+    }
 }
 
 /// Writes `seq` to `dir` as `frame00001.png`, ... and `groundtruth.txt` (MTF format); every
@@ -307,6 +384,24 @@ mod tests {
         let jpeg = degrade(&seq, &Degradation { jpeg_quality: Some(25), ..Default::default() }, 5).unwrap();
         assert_ne!(jpeg.frames[0], seq.frames[0]);
         assert!(degrade(&seq, &Degradation { jpeg_quality: Some(0), ..Default::default() }, 5).is_err());
+    }
+
+    #[test]
+    fn the_stream_gives_the_frames_of_generate_then_degrade() {
+        let src = Plane::from_fn(96, 80, |x, y| 60.0 + ((x * 5 + y * 3) % 40) as f32 * 3.0 + 0.4);
+        let object = Quad::from_rect(24.0, 20.0, 48.0, 40.0);
+        let d = Degradation::thesis_illumination();
+        let whole = degrade(&generate_motion(&src, &object, SsmKind::Affine, 3.0, 4, 8).unwrap(), &d, 8).unwrap();
+        let streamed: Vec<SyntheticFrame> = FrameStream::new(&src, &object, SsmKind::Affine, 3.0, 4, 8, Some(&d))
+            .unwrap()
+            .map(|f| f.unwrap())
+            .collect();
+        assert_eq!(streamed.len(), 4);
+        for (i, f) in streamed.iter().enumerate() {
+            assert_eq!(f.frame, whole.frames[i], "frame {i}");
+            assert_eq!((f.ground_truth, f.warp), (whole.ground_truth[i], whole.warps[i]));
+        }
+        assert!(FrameStream::new(&src, &object, SsmKind::Affine, f64::NAN, 4, 8, None).is_err());
     }
 
     #[test]

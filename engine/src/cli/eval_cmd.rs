@@ -196,8 +196,13 @@ fn make_sets(sets: &[SyntheticSet], a: &BenchSourceArgs, out: &Path, quiet: bool
             b.set_message(set.to_string());
             b
         };
-        dirs.push(generate_benchmark(&spec, out, &|| bar.inc(1))?);
+        let t0 = std::time::Instant::now();
+        let dir = generate_benchmark(&spec, out, &|| bar.inc(1))?;
         bar.finish_and_clear();
+        if !quiet && bar.is_hidden() {
+            eprintln!("{}: {n} sequences ready ({:.0} s)", dir.display(), t0.elapsed().as_secs_f64());
+        }
+        dirs.push(dir);
     }
     Ok(dirs)
 }

@@ -22,7 +22,7 @@ use crate::error::{Error, Result};
 use crate::image::{load_gray, Plane};
 use crate::io::{write_atomic, write_corners, CornerRow};
 use crate::ssm::SsmKind;
-use crate::synth::{default_box, degrade, generate_motion, Degradation};
+use crate::synth::{default_box, Degradation, FrameStream};
 
 /// The JPEG quality of every synthetic frame (thesis §8.1.1).
 pub const JPEG_QUALITY: u8 = 25;
@@ -235,15 +235,18 @@ pub fn generate_benchmark(spec: &BenchmarkSpec, out: &Path, progress: &(dyn Fn()
         let src = load_gray(&spec.images[i])?;
         let object = default_box(src.width(), src.height());
         let seed = mix(spec.seed, i as u64, s as u64);
-        let seq = generate_motion(&src, &object, spec.set.motion(), entry.sigma, spec.frames, seed)?;
-        let seq = degrade(&seq, &spec.set.degradation(), seed)?;
+        let degradation = spec.set.degradation();
+        let frames =
+            FrameStream::new(&src, &object, spec.set.motion(), entry.sigma, spec.frames, seed, Some(&degradation))?;
         let seq_dir = dir.join(&entry.name);
         std::fs::create_dir_all(&seq_dir).map_err(|e| Error::io(&seq_dir, e))?;
-        let mut rows = Vec::with_capacity(seq.frames.len());
-        for (k, (frame, gt)) in seq.frames.iter().zip(&seq.ground_truth).enumerate() {
+        let mut rows = Vec::with_capacity(spec.frames);
+        // One frame at a time: written as soon as it is made.
+        for (k, f) in frames.enumerate() {
+            let f = f?;
             let name = format!("frame{:05}.jpg", k + 1);
-            write_atomic(seq_dir.join(&name), &encode_jpeg(frame, JPEG_QUALITY, &seq_dir.join(&name))?)?;
-            rows.push(CornerRow { frame: name, corners: Some(*gt) });
+            write_atomic(seq_dir.join(&name), &encode_jpeg(&f.frame, JPEG_QUALITY, &seq_dir.join(&name))?)?;
+            rows.push(CornerRow { frame: name, corners: Some(f.ground_truth) });
         }
         // The ground truth last: its presence marks the sequence complete.
         write_corners(&gt_path, &rows)?;
