@@ -174,6 +174,17 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary> {
             _ => groups.push((s, vec![t])),
         }
     }
+    // Fewer sequences than threads (a few long sequences, many trackers): split the trackers of
+    // each sequence so that every thread has work; each part decodes the frames itself, which
+    // costs little next to the tracking.
+    let per_group = rayon::current_num_threads().div_ceil(groups.len().max(1));
+    let groups: Vec<(usize, Vec<usize>)> = groups
+        .into_iter()
+        .flat_map(|(s, ts)| {
+            let size = ts.len().div_ceil(per_group.clamp(1, ts.len()));
+            ts.chunks(size).map(|c| (s, c.to_vec())).collect::<Vec<_>>()
+        })
+        .collect();
     let work: u64 = groups.iter().map(|(s, ts)| (plan.sequences[*s].frames.len() * ts.len()) as u64).sum();
     let bar = progress_bar(work, opts.progress);
     if resumed > 0 && opts.progress {
