@@ -208,6 +208,27 @@ fn three_shards_merged_equal_the_unsharded_run() {
     assert!(md.find("fclk/zncc/affine").unwrap() < md.find("iclk/ssd/homography").unwrap(), "{md}");
     let o = regtrack(&["eval", "report", s(&merged), "-t", "esm/ssd"]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("no results for tracker 'esm/ssd/homography'"));
+    // One sequence on two threads: its trackers are split between them; the same results.
+    let (one, two) = (dir.join("one"), dir.join("two"));
+    for (out, threads) in [(&one, "1"), (&two, "2")] {
+        let t = s(&trackers);
+        ok(&[
+            "eval",
+            "-t",
+            t,
+            "-t",
+            "fclk/zncc/affine",
+            "-d",
+            &datasets[3],
+            "--out",
+            s(out),
+            "-q",
+            "--threads",
+            threads,
+        ]);
+    }
+    assert_eq!(csv_without_timing(&one), csv_without_timing(&two));
+    assert_eq!(csv_without_timing(&one)[2..], csv_without_timing(&whole)[2 + 18..]);
     // A shard of a different plan does not merge.
     let other = dir.join("other");
     ok(&["eval", "-t", "iclk/ssd", "-d", &datasets[1], "--out", s(&other), "-q", "--no-report"]);
