@@ -188,7 +188,12 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary> {
     let work: u64 = groups.iter().map(|(s, ts)| (plan.sequences[*s].frames.len() * ts.len()) as u64).sum();
     let bar = progress_bar(work, opts.progress);
     if resumed > 0 && opts.progress {
-        bar.println(format!("resuming: {resumed} of {} pairs already done", pairs.len()));
+        let msg = format!("resuming: {resumed} of {} pairs already done", pairs.len());
+        if bar.is_hidden() {
+            eprintln!("{msg}");
+        } else {
+            bar.println(msg);
+        }
     }
     let done_groups = AtomicUsize::new(0);
     let started = Instant::now();
