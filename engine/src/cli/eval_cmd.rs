@@ -7,7 +7,7 @@ use regtrack::eval::dataset::{load_dataset, parse_dataset_arg};
 use regtrack::eval::report::{write_report, ReportOptions};
 use regtrack::eval::runner::{merge, run, Plan, RunOptions, Shard};
 use regtrack::eval::synthetic::{generate_benchmark, BenchmarkSpec, SyntheticSet};
-use regtrack::io::IMAGE_EXTENSIONS;
+use regtrack::io::is_image_file;
 use regtrack::{Error, Result, TrackerSpec};
 
 /// `regtrack eval [RUN OPTIONS] | eval synth | eval merge | eval report`.
@@ -151,11 +151,7 @@ fn source_images(a: &BenchSourceArgs) -> Result<Vec<PathBuf>> {
             let mut v: Vec<PathBuf> = std::fs::read_dir(p)
                 .map_err(|e| Error::io(p, e))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|q| {
-                    q.extension()
-                        .and_then(|x| x.to_str())
-                        .is_some_and(|x| IMAGE_EXTENSIONS.contains(&x.to_ascii_lowercase().as_str()))
-                })
+                .filter(|q| is_image_file(q))
                 .collect();
             v.sort();
             out.extend(v);

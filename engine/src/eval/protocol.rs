@@ -18,6 +18,16 @@ use crate::error::Result;
 use crate::geometry::Quad;
 use crate::metrics::{alignment_error, FAILED_ERROR, REINIT_SKIP, REINIT_THRESHOLD};
 
+/// An error as a success-rate run scores it: capped at [`FAILED_ERROR`], which also stands
+/// for a missing or non-finite estimate.
+fn scored(e: f64) -> f64 {
+    if e.is_finite() {
+        e.min(FAILED_ERROR)
+    } else {
+        FAILED_ERROR
+    }
+}
+
 /// A tracker as the protocols see it; `I` is the per-frame input.
 pub trait Trial<I> {
     /// Takes the region `corners` of `input` as the template; `Ok(false)` when the tracker
@@ -120,8 +130,7 @@ impl Run {
                         }
                     }
                     (Some(c), Some(g)) => {
-                        let e = alignment_error(Some(&c), g);
-                        let e = if e.is_finite() { e.min(FAILED_ERROR) } else { FAILED_ERROR };
+                        let e = scored(alignment_error(Some(&c), g));
                         scores.errors.push(e);
                         *stopped = e > diagonal;
                     }
@@ -175,8 +184,7 @@ impl Run {
                 trial.reset()?;
                 let corners = trial.step(&*input()?)?;
                 if let Some(g) = gt {
-                    let e = alignment_error(corners.as_ref(), g);
-                    let e = if e.is_finite() { e.min(FAILED_ERROR) } else { FAILED_ERROR };
+                    let e = scored(alignment_error(corners.as_ref(), g));
                     scores.errors.push(e);
                     scores.failures += usize::from(e > REINIT_THRESHOLD);
                 }

@@ -8,4 +8,4 @@ pub use ground_truth::{
     format_corners, parse_corners, parse_corners_numbered, read_corners, read_corners_numbered, write_corners,
     CornerRow, HEADER,
 };
-pub use sequence::{Sequence, IMAGE_EXTENSIONS};
+pub use sequence::{is_image_file, Sequence, IMAGE_EXTENSIONS};

@@ -7,6 +7,15 @@ use crate::image::{load_gray, load_rgb, Plane};
 /// File extensions read as frames (case-insensitive).
 pub const IMAGE_EXTENSIONS: &[&str] = &["jpg", "jpeg", "png", "bmp", "pgm", "ppm", "pnm", "tif", "tiff"];
 
+/// Whether `path` names an image file by its extension (one of [`IMAGE_EXTENSIONS`],
+/// case-insensitive) and is a file.
+pub fn is_image_file(path: &Path) -> bool {
+    path.extension()
+        .and_then(|x| x.to_str())
+        .is_some_and(|x| IMAGE_EXTENSIONS.contains(&x.to_ascii_lowercase().as_str()))
+        && path.is_file()
+}
+
 /// The frames of a sequence folder.
 #[derive(Clone, Debug)]
 pub struct Sequence {
@@ -41,11 +50,7 @@ impl Sequence {
         let mut frames = Vec::new();
         for e in entries {
             let p = e.map_err(|e| Error::io(&dir, e))?.path();
-            let is_image = p
-                .extension()
-                .and_then(|x| x.to_str())
-                .is_some_and(|x| IMAGE_EXTENSIONS.contains(&x.to_ascii_lowercase().as_str()));
-            if is_image && p.is_file() {
+            if is_image_file(&p) {
                 frames.push(p);
             }
         }
