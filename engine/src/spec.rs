@@ -261,7 +261,7 @@ pub fn parse_toml(text: &str) -> std::result::Result<Vec<TrackerSpec>, (usize, S
             text.lines()
                 .enumerate()
                 .skip(line.saturating_sub(1))
-                .find(|(_, l)| l.trim_start().starts_with(k))
+                .find(|(_, l)| l.trim_start().strip_prefix(k).is_some_and(|r| r.trim_start().starts_with('=')))
                 .map_or(line, |(i, _)| i + 1)
         };
         let mut spec = TrackerSpec::default();
@@ -337,6 +337,9 @@ mod tests {
         assert_eq!(single[0].to_string(), "fclk/zncc/homography");
         let e = parse_toml("[[tracker]]\nsm = \"esm\"\nam = \"ncc\"\nres = \"x\"\n").unwrap_err();
         assert_eq!(e.0, 4, "{e:?}");
+        // The line is the key's own, not that of a longer key it begins.
+        let e = parse_toml("[[tracker]]\nsm = \"esm\"\nam = \"ncc\"\nres_x = 40\nres = \"x\"\n").unwrap_err();
+        assert_eq!(e.0, 5, "{e:?}");
         let e = parse_toml("[[tracker]]\nsm = \"esm\"\n").unwrap_err();
         assert!(e.1.contains("'sm' and 'am'"), "{e:?}");
         let e = parse_toml("[[tracker]]\nsm = esm\n").unwrap_err();
