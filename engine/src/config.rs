@@ -219,8 +219,17 @@ impl TrackerConfig {
                     && p.ngf_eta > 0.0;
             if !ok {
                 return Err(Error::Config(format!(
-                    "invalid appearance-model constants {p:?} (C1, C2, eta > 0, C >= 0, all finite)"
+                    "invalid appearance-model constants: c1 = {}, c2 = {}, riu-c = {}, ngf-eta = {} (c1, c2, ngf-eta > 0, riu-c >= 0, all finite)",
+                    short(p.c1), short(p.c2), short(p.riu_c), short(p.ngf_eta)
                 )));
+            }
+            let t = AmParams::thesis(self.am);
+            for (name, v, tv) in
+                [("c1", p.c1, t.c1), ("c2", p.c2, t.c2), ("riu-c", p.riu_c, t.riu_c), ("ngf-eta", p.ngf_eta, t.ngf_eta)]
+            {
+                if v != tv && !self.am.constants().contains(&name) {
+                    return Err(Error::Config(unused_constant(name, self.am)));
+                }
             }
         }
         if let (true, Some(ilm)) = (self.sm.is_forward(), self.ilm) {
@@ -269,6 +278,26 @@ impl TrackerConfig {
     }
 }
 
+/// A number for a message: at most 6 decimals, trailing zeros dropped (`6.502500000000001`
+/// prints as `6.5025`).
+pub fn short(x: f64) -> String {
+    if !x.is_finite() {
+        return x.to_string();
+    }
+    let s = format!("{x:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" {
+        "0".into()
+    } else {
+        s.to_string()
+    }
+}
+
+/// The message for a model constant set for a model that does not read it.
+pub fn unused_constant(name: &str, am: AmKind) -> String {
+    format!("{name} is a constant of {}; {am} does not use it", AmKind::using_constant(name).join(" and "))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -280,6 +309,10 @@ mod tests {
         assert_eq!("esm".parse::<SmKind>().unwrap(), SmKind::Esm);
         assert!("lk".parse::<SmKind>().unwrap_err().contains("iclk"));
         TrackerConfig::default().validate().unwrap();
+        assert_eq!(
+            (short(6.502500000000001), short(-1.0), short(1e-4), short(58.5225)),
+            ("6.5025".into(), "-1".into(), "0.0001".into(), "58.5225".into())
+        );
         let bad = TrackerConfig { epsilon: f64::NAN, ..Default::default() };
         assert!(bad.validate().is_err());
     }

@@ -30,6 +30,28 @@ pub enum Error {
         /// What is wrong with that line.
         msg: String,
     },
+    /// An output location cannot be written, or names one of the command's inputs.
+    #[error("{}: {msg}", path.display())]
+    Output {
+        /// The output file or folder.
+        path: PathBuf,
+        /// What is wrong.
+        msg: String,
+    },
+    /// A frame of a sequence differs in size from the sequence's first frame.
+    #[error("{}: the frame is {width}x{height}, the sequence's first frame is {first_width}x{first_height}", path.display())]
+    FrameSize {
+        /// The frame file.
+        path: PathBuf,
+        /// Its width.
+        width: usize,
+        /// Its height.
+        height: usize,
+        /// The first frame's width.
+        first_width: usize,
+        /// The first frame's height.
+        first_height: usize,
+    },
     /// A sequence folder is unusable (no frames, too few ground-truth rows, ...).
     #[error("{}: {msg}", path.display())]
     Sequence {
@@ -81,6 +103,12 @@ pub enum Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
+    /// Whether this error concerns one frame's file only (it does not decode, or it has another
+    /// size than the first frame): what `--skip-bad-frames` turns into a per-frame failure.
+    pub fn is_bad_frame(&self) -> bool {
+        matches!(self, Error::Decode { .. } | Error::FrameSize { .. })
+    }
+
     /// An I/O error on `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io { path: path.into(), source }

@@ -13,6 +13,7 @@
 //!   [`metrics`]: alignment error, success-rate curves and their areas; [`eval`]: the thesis's
 //!   evaluation (synthetic benchmark, dataset loaders, protocols, runner, reports);
 //!   [`spec`]: trackers as short strings (`esm/ncc/homography,lm`) or TOML.
+//! * [`glam`] is re-exported: points are [`DVec2`], warps [`DMat3`].
 #![deny(missing_docs)]
 
 pub mod am;
@@ -27,6 +28,7 @@ pub mod image;
 pub mod io;
 pub mod metrics;
 pub mod points;
+pub mod progress;
 pub mod pyramidal;
 pub mod rng;
 pub(crate) mod sm;
@@ -34,6 +36,11 @@ pub mod spec;
 pub mod ssm;
 pub mod synth;
 mod tracker;
+
+/// The vector and matrix types of the public API (`DVec2` points, `DMat3` warps) come from
+/// glam; this re-export lets an embedder use them without pinning glam's version by hand.
+pub use glam;
+pub use glam::{DMat3, DVec2};
 
 pub use batch::{Failure, TrackResult, TrackStatus, TrackerBatch, TrackerId};
 pub use config::{AmKind, HessianKind, IlmKind, Par, SmKind, TrackerConfig};

@@ -55,7 +55,11 @@ impl TrackerSpec {
             }
         };
         fn num<T: FromStr>(key: &str, v: &str) -> std::result::Result<T, String> {
-            v.parse().map_err(|_| format!("option '{key}': '{v}' is not a valid number"))
+            v.parse().map_err(|_| match v.parse::<f64>() {
+                Ok(x) if x < 0.0 => format!("option '{key}': {v} is negative; it must be a positive whole number"),
+                Ok(_) => format!("option '{key}': '{v}' is not a whole number"),
+                Err(_) => format!("option '{key}': '{v}' is not a valid number"),
+            })
         }
         let params = |c: &mut TrackerConfig| -> AmParams { c.am_params.unwrap_or_else(|| AmParams::thesis(c.am)) };
         match key.as_str() {
@@ -87,6 +91,9 @@ impl TrackerSpec {
                 self.pyramid = (l > 1).then_some(l);
             }
             "c1" | "c2" | "riu-c" | "ngf-eta" => {
+                if !c.am.constants().contains(&key.as_str()) {
+                    return Err(crate::config::unused_constant(&key, c.am));
+                }
                 let v: f64 = num(&key, need(&key, value)?)?;
                 let mut p = params(c);
                 match key.as_str() {
@@ -104,6 +111,56 @@ impl TrackerSpec {
             }
         }
         Ok(())
+    }
+
+    /// Builds a spec from `(key, value)` options in any order (`sm` and `am` are set first: the
+    /// model constants depend on the model) and validates it. The rules every form shares (the
+    /// short string, TOML, the command line): a key may be given once; `res` sets both axes,
+    /// so it cannot be combined with `res-x` or `res-y`; a constant the model does not read is
+    /// an error. An error is `(index of the offending option, message)`.
+    pub fn from_options(options: &[(&str, Option<&str>)]) -> std::result::Result<TrackerSpec, (usize, String)> {
+        let canon = |k: &str| {
+            let k = k.trim().to_ascii_lowercase().replace('_', "-");
+            if k == "min-valid-fraction" {
+                "min-valid".to_string()
+            } else {
+                k
+            }
+        };
+        let keys: Vec<String> = options.iter().map(|(k, _)| canon(k)).collect();
+        for (i, k) in keys.iter().enumerate() {
+            if keys[..i].contains(k) {
+                return Err((i, format!("option '{k}' is given twice")));
+            }
+        }
+        if let (Some(r), Some(x)) =
+            (keys.iter().position(|k| k == "res"), keys.iter().position(|k| k == "res-x" || k == "res-y"))
+        {
+            return Err((
+                r.max(x),
+                format!("give res (both axes) or res-x / res-y, not both ('res' and '{}')", keys[x]),
+            ));
+        }
+        for name in ["sm", "am"] {
+            if !keys.iter().any(|k| k == name) {
+                return Err((0, "a tracker needs at least 'sm' and 'am'".into()));
+            }
+        }
+        let mut order: Vec<usize> = (0..options.len()).collect();
+        order.sort_by_key(|&i| !matches!(keys[i].as_str(), "sm" | "am"));
+        let mut spec = TrackerSpec::default();
+        for i in order {
+            spec.set(&keys[i], options[i].1).map_err(|e| (i, e))?;
+        }
+        spec.normalize();
+        spec.validate().map_err(|e| {
+            let msg = match e {
+                Error::Config(m) => m,
+                e => e.to_string(),
+            };
+            (options.len(), msg)
+        })?;
+        Ok(spec)
     }
 
     /// Drops settings equal to their defaults that are stored as overrides (the method's own
@@ -138,7 +195,7 @@ impl TrackerSpec {
     pub fn parse_arg(arg: &str) -> Result<Vec<TrackerSpec>> {
         let path = Path::new(arg);
         if path.is_file() || arg.ends_with(".toml") {
-            let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+            let text = crate::io::read_text(path)?;
             return parse_toml(&text).map_err(|(line, msg)| Error::Parse { path: path.into(), line, msg });
         }
         let s: TrackerSpec = arg.parse().map_err(|e| Error::Config(format!("tracker '{arg}': {e}")))?;
@@ -156,25 +213,24 @@ impl FromStr for TrackerSpec {
         if !(2..=3).contains(&names.len()) || names.iter().any(|n| n.is_empty()) {
             return Err(format!("'{head}': expected SM/AM or SM/AM/SSM, e.g. esm/ncc/homography"));
         }
-        let mut spec = TrackerSpec::default();
-        spec.set("sm", Some(names[0]))?;
-        spec.set("am", Some(names[1]))?;
+        let mut options: Vec<(&str, Option<&str>)> = vec![("sm", Some(names[0])), ("am", Some(names[1]))];
         if let Some(ssm) = names.get(2) {
-            spec.set("ssm", Some(ssm))?;
+            options.push(("ssm", Some(ssm)));
         }
         for opt in parts {
             let opt = opt.trim();
             if opt.is_empty() {
                 continue;
             }
+            if matches!(opt.split('=').next().map(str::trim), Some("sm" | "am" | "ssm")) {
+                return Err(format!("'{opt}': the SM, AM and SSM go in the SM/AM/SSM head"));
+            }
             match opt.split_once('=') {
-                Some((k, v)) => spec.set(k, Some(v))?,
-                None => spec.set(opt, None)?,
+                Some((k, v)) => options.push((k, Some(v))),
+                None => options.push((opt, None)),
             }
         }
-        spec.normalize();
-        spec.validate().map_err(|e| e.to_string())?;
-        Ok(spec)
+        TrackerSpec::from_options(&options).map_err(|(_, e)| e)
     }
 }
 
@@ -233,6 +289,8 @@ impl fmt::Display for TrackerSpec {
 /// Parses a TOML tracker file: `[[tracker]]` tables, or one tracker as top-level keys.
 /// An error is `(1-based line, message)`.
 pub fn parse_toml(text: &str) -> std::result::Result<Vec<TrackerSpec>, (usize, String)> {
+    // A UTF-8 byte-order mark (Windows editors write one) is not part of the TOML.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let line_of = |offset: usize| text[..offset.min(text.len())].matches('\n').count() + 1;
     let doc: toml::Table = text
         .parse()
@@ -264,25 +322,20 @@ pub fn parse_toml(text: &str) -> std::result::Result<Vec<TrackerSpec>, (usize, S
                 .find(|(_, l)| l.trim_start().strip_prefix(k).is_some_and(|r| r.trim_start().starts_with('=')))
                 .map_or(line, |(i, _)| i + 1)
         };
-        let mut spec = TrackerSpec::default();
-        // sm / am first: the AM constants' defaults depend on the AM.
-        let mut keys: Vec<(&String, &toml::Value)> = t.iter().collect();
-        keys.sort_by_key(|(k, _)| !matches!(k.as_str(), "sm" | "am"));
-        for (k, v) in keys {
+        let mut values: Vec<(&str, String)> = Vec::with_capacity(t.len());
+        for (k, v) in t {
             let value = match v {
-                toml::Value::String(s) => Some(s.clone()),
-                toml::Value::Integer(i) => Some(i.to_string()),
-                toml::Value::Float(x) => Some(x.to_string()),
-                toml::Value::Boolean(b) => Some(b.to_string()),
+                toml::Value::String(s) => s.clone(),
+                toml::Value::Integer(i) => i.to_string(),
+                toml::Value::Float(x) => x.to_string(),
+                toml::Value::Boolean(b) => b.to_string(),
                 _ => return Err((key_line(k), format!("'{k}': expected a string, number or boolean"))),
             };
-            spec.set(k, value.as_deref()).map_err(|e| (key_line(k), e))?;
+            values.push((k.as_str(), value));
         }
-        if !t.contains_key("sm") || !t.contains_key("am") {
-            return Err((line, "a tracker needs at least 'sm' and 'am'".into()));
-        }
-        spec.normalize();
-        spec.validate().map_err(|e| (line, e.to_string()))?;
+        let options: Vec<(&str, Option<&str>)> = values.iter().map(|(k, v)| (*k, Some(v.as_str()))).collect();
+        let spec = TrackerSpec::from_options(&options)
+            .map_err(|(i, e)| (options.get(i).map_or(line, |(k, _)| key_line(k)), e))?;
         specs.push(spec);
     }
     Ok(specs)
@@ -320,6 +373,14 @@ mod tests {
             ("esm/ssd,res", "needs a value"),
             ("iclk/ssd,ilm=gb,rgb", "gray tracking only"),
             ("esm/ssd,res=1", "at least 2"),
+            ("esm/ssd,res=40,res-x=30", "not both"),
+            ("esm/ssd,res-y=40,res=30", "not both"),
+            ("esm/ssd,lm,lm", "given twice"),
+            ("esm/ssd,c1=3", "c1 is a constant of ssim and spss; ssd does not use it"),
+            ("esm/ncc,ngf-eta=10", "ngf-eta is a constant of ngf; ncc does not use it"),
+            ("esm/ssd,res=-3", "negative"),
+            ("esm/ssd,max-iters=2.5", "not a whole number"),
+            ("esm/ssd,am=ncc", "SM/AM/SSM head"),
         ] {
             let e = s.parse::<TrackerSpec>().unwrap_err();
             assert!(e.contains(needle), "{s}: {e}");
@@ -338,8 +399,14 @@ mod tests {
         let e = parse_toml("[[tracker]]\nsm = \"esm\"\nam = \"ncc\"\nres = \"x\"\n").unwrap_err();
         assert_eq!(e.0, 4, "{e:?}");
         // The line is the key's own, not that of a longer key it begins.
-        let e = parse_toml("[[tracker]]\nsm = \"esm\"\nam = \"ncc\"\nres_x = 40\nres = \"x\"\n").unwrap_err();
+        let e = parse_toml("[[tracker]]\nsm = \"esm\"\nam = \"ncc\"\nepsilon_x = 1\nepsilon = \"x\"\n").unwrap_err();
         assert_eq!(e.0, 5, "{e:?}");
+        // One rule in every form: res or res-x / res-y.
+        let e = parse_toml("[[tracker]]\nsm = \"esm\"\nam = \"ncc\"\nres = 40\nres_x = 30\n").unwrap_err();
+        assert!(e.1.contains("not both"), "{e:?}");
+        assert_eq!(e.0, 5, "{e:?}");
+        let e = parse_toml("\u{feff}sm = \"esm\"\nam = \"ssd\"\nc1 = 3\n").unwrap_err();
+        assert!(e.1.contains("c1 is a constant of ssim and spss; ssd does not use it"), "{e:?}");
         let e = parse_toml("[[tracker]]\nsm = \"esm\"\n").unwrap_err();
         assert!(e.1.contains("'sm' and 'am'"), "{e:?}");
         let e = parse_toml("[[tracker]]\nsm = esm\n").unwrap_err();

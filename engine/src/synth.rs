@@ -305,19 +305,38 @@ impl FrameStream {
         })
     }
 
+    /// The next random warp and the object's corners under it. A draw that folds the quad is
+    /// redrawn (only possible for sigma comparable to the box).
+    fn draw(object: &Quad, motion: SsmKind, sigma: f64, rng: &mut crate::rng::Rng) -> (Quad, DMat3) {
+        loop {
+            let Ok(g) = random_motion(object, motion, sigma, rng) else { continue };
+            let moved = Quad(object.0.map(|c| project(&g, c)));
+            if moved.validate().is_ok() {
+                return (moved, g);
+            }
+        }
+    }
+
+    /// The ground truth of every frame still to come, without making the frames (the warps
+    /// are drawn from a copy of the stream's random state).
+    pub fn ground_truth(&self) -> Vec<Quad> {
+        let mut rng = self.rng.clone();
+        (self.made..self.n_frames)
+            .map(|i| if i == 0 { self.object } else { Self::draw(&self.object, self.motion, self.sigma, &mut rng).0 })
+            .collect()
+    }
+
+    /// The frames still to come.
+    pub fn remaining(&self) -> usize {
+        self.n_frames - self.made
+    }
+
     fn next_frame(&mut self) -> Result<SyntheticFrame> {
         let (frame, gt, warp) = if self.made == 0 {
             (self.src.clone(), self.object, DMat3::IDENTITY)
         } else {
-            loop {
-                // A draw that folds the quad is redrawn (only possible for sigma comparable to
-                // the box).
-                let Ok(g) = random_motion(&self.object, self.motion, self.sigma, &mut self.rng) else { continue };
-                let moved = Quad(self.object.0.map(|c| project(&g, c)));
-                if moved.validate().is_ok() {
-                    break (warp_image(&self.src, &g), moved, g);
-                }
-            }
+            let (moved, g) = Self::draw(&self.object, self.motion, self.sigma, &mut self.rng);
+            (warp_image(&self.src, &g), moved, g)
         };
         let frame = match &mut self.degradation {
             Some((d, rng)) => d.apply(&frame, &gt, self.made > 0, rng)?,
@@ -335,25 +354,39 @@ impl Iterator for FrameStream {
     }
 }
 
+/// The file name of frame `i` (0-based) of a written sequence: `frame00001.png`, ...
+pub fn frame_name(i: usize) -> String {
+    format!("frame{:05}.png", i + 1)
+}
+
+/// Writes one frame as an 8-bit PNG named [`frame_name`]`(i)` in `dir`, atomically; returns
+/// the name.
+pub fn write_frame(dir: &Path, i: usize, frame: &Plane) -> Result<String> {
+    let name = frame_name(i);
+    let bytes: Vec<u8> = frame.data().iter().map(|&v| v.round().clamp(0.0, 255.0) as u8).collect();
+    let img = image::GrayImage::from_raw(frame.width() as u32, frame.height() as u32, bytes).expect("size matches");
+    let mut png = Vec::new();
+    img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .map_err(|e| Error::io(dir.join(&name), std::io::Error::other(e)))?;
+    write_atomic(dir.join(&name), &png)?;
+    Ok(name)
+}
+
+/// Writes the ground truth of frames named by [`frame_name`] as `dir/groundtruth.txt` (MTF
+/// format), atomically.
+pub fn write_ground_truth(dir: &Path, ground_truth: &[Quad]) -> Result<()> {
+    let rows: Vec<CornerRow> =
+        ground_truth.iter().enumerate().map(|(i, q)| CornerRow { frame: frame_name(i), corners: Some(*q) }).collect();
+    write_corners(dir.join("groundtruth.txt"), &rows)
+}
+
 /// Writes `seq` to `dir` as `frame00001.png`, ... and `groundtruth.txt` (MTF format); every
 /// file is written atomically. Returns the frame file names.
 pub fn write_sequence(dir: impl AsRef<Path>, seq: &SyntheticSequence) -> Result<Vec<String>> {
     let dir = dir.as_ref();
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let mut names = Vec::with_capacity(seq.frames.len());
-    for (i, f) in seq.frames.iter().enumerate() {
-        let name = format!("frame{:05}.png", i + 1);
-        let bytes: Vec<u8> = f.data().iter().map(|&v| v.round().clamp(0.0, 255.0) as u8).collect();
-        let img = image::GrayImage::from_raw(f.width() as u32, f.height() as u32, bytes).expect("size matches");
-        let mut png = Vec::new();
-        img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-            .map_err(|e| Error::io(dir.join(&name), std::io::Error::other(e)))?;
-        write_atomic(dir.join(&name), &png)?;
-        names.push(name);
-    }
-    let rows: Vec<CornerRow> =
-        names.iter().zip(&seq.ground_truth).map(|(n, q)| CornerRow { frame: n.clone(), corners: Some(*q) }).collect();
-    write_corners(dir.join("groundtruth.txt"), &rows)?;
+    let names = seq.frames.iter().enumerate().map(|(i, f)| write_frame(dir, i, f)).collect::<Result<Vec<_>>>()?;
+    write_ground_truth(dir, &seq.ground_truth)?;
     Ok(names)
 }
 
@@ -397,6 +430,8 @@ mod tests {
             .map(|f| f.unwrap())
             .collect();
         assert_eq!(streamed.len(), 4);
+        let stream = FrameStream::new(&src, &object, SsmKind::Affine, 3.0, 4, 8, Some(&d)).unwrap();
+        assert_eq!(stream.ground_truth(), whole.ground_truth, "ground truth without making the frames");
         for (i, f) in streamed.iter().enumerate() {
             assert_eq!(f.frame, whole.frames[i], "frame {i}");
             assert_eq!((f.ground_truth, f.warp), (whole.ground_truth[i], whole.warps[i]));

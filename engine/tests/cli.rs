@@ -1,5 +1,5 @@
 //! The `regtrack` binary on good and bad input: bad input gives `error: …` naming the file
-//! (and line), exit code 1, and no panic.
+//! (and line), exit code 1 (2 for a usage error: an invalid configuration), and no panic.
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -29,10 +29,12 @@ fn synth_seq(dir: &Path, frames: &str) -> PathBuf {
     seq
 }
 
-/// Asserts a clean failure: exit code 1, an `error:` line containing every `needle`, no panic.
+/// Asserts a clean failure: exit code 1 (2 for an invalid configuration, a usage error), an
+/// `error:` line containing every `needle`, no panic.
 fn assert_clean_error(o: &Output, needles: &[&str]) {
     let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "exit code; stderr: {err}");
+    let code = if err.starts_with("error: invalid configuration: ") { 2 } else { 1 };
+    assert_eq!(o.status.code(), Some(code), "exit code; stderr: {err}");
     assert!(err.starts_with("error: "), "stderr: {err}");
     assert!(!err.contains("panicked"), "stderr: {err}");
     for n in needles {
@@ -201,7 +203,7 @@ fn every_ssm_is_selectable_on_the_command_line() {
     }
     let o = track_output(&dir, &seq, &["--ssm", "spline"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("expected one of"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("possible values: translation, isometry"));
 }
 
 #[test]
@@ -293,7 +295,7 @@ fn synth_harder_sets() {
     let o = regtrack(&[&["synth", &fixture("gravel.png"), seq.to_str().unwrap()][..], &args[..]].concat(), &dir);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(std::fs::read_dir(&seq).unwrap().count(), 4, "3 frames + groundtruth.txt");
-    let o = regtrack(&["synth", &fixture("gravel.png"), seq.to_str().unwrap(), "--jpeg-quality", "0"], &dir);
+    let o = regtrack(&["synth", &fixture("gravel.png"), "seq2", "--jpeg-quality", "0"], &dir);
     assert_clean_error(&o, &["JPEG quality 0"]);
 }
 
@@ -387,8 +389,8 @@ fn pyramidal_tracking_on_the_command_line() {
     let j = track_json(&dir, &seq, &["--pyramid", "3", "--sm", "fclk"]);
     assert_eq!(j["pyramid_levels"], 3);
     assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "{j}");
-    assert_clean_error(&track_output(&dir, &seq, &["--pyramid", "0"]), &["pyramid levels = 0"]);
-    assert_clean_error(&track_output(&dir, &seq, &["--pyramid", "2", "--rgb"]), &["--pyramid tracks gray"]);
+    assert_clean_error(&track_output(&dir, &seq, &["--pyramid", "0"]), &["'pyramid': needs at least 1 level"]);
+    assert_clean_error(&track_output(&dir, &seq, &["--pyramid", "2", "--rgb"]), &["a pyramid tracks gray frames"]);
 }
 
 #[test]

@@ -99,7 +99,7 @@ fn synthetic_benchmark_killed_midway_resumes_to_the_same_results() {
             assert!(std::fs::metadata(&p).map(|m| m.len() > 1000).unwrap_or(false), "{} missing or empty", p.display());
         }
     }
-    assert_eq!(csv_without_timing(&whole).len(), 2 + 300);
+    assert_eq!(csv_without_timing(&whole).len(), 1 + 300, "the header and one row per pair, no comment line");
     let summary = std::fs::read_to_string(whole.join("report/summary.md")).unwrap();
     assert!(summary.contains("`esm/ncc/homography`") && summary.contains("σ=10"), "{summary}");
 
@@ -261,7 +261,9 @@ fn bad_input_gives_clean_errors() {
     ] {
         let o = regtrack(&args);
         let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        // Usage errors (an invalid configuration) exit with 2, bad input with 1.
+        let code = if err.starts_with("error: invalid configuration: ") { 2 } else { 1 };
+        assert_eq!(o.status.code(), Some(code), "{args:?}: {err}");
         assert!(err.starts_with("error: ") && err.contains(needle) && !err.contains("panicked"), "{args:?}: {err}");
     }
     let bad_toml = dir.join("bad.toml");

@@ -44,6 +44,25 @@ impl AmKind {
     }
 }
 
+impl AmKind {
+    /// The constants of [`AmParams`] this model reads, by their option names (`c1`, `c2`,
+    /// `riu-c`, `ngf-eta`); setting any other one is a mistake the configuration refuses.
+    pub const fn constants(self) -> &'static [&'static str] {
+        match self {
+            AmKind::Ssim => &["c1", "c2"],
+            AmKind::Spss => &["c1"],
+            AmKind::Riu => &["riu-c"],
+            AmKind::Ngf => &["ngf-eta"],
+            AmKind::Ssd | AmKind::Sad | AmKind::Zncc | AmKind::Ncc => &[],
+        }
+    }
+
+    /// The models that read the constant `name` (see [`AmKind::constants`]).
+    pub fn using_constant(name: &str) -> Vec<&'static str> {
+        AmKind::ALL.iter().filter(|k| k.constants().contains(&name)).map(|k| k.name()).collect()
+    }
+}
+
 /// Constants of an appearance model.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AmParams {

@@ -1,64 +1,93 @@
 //! `regtrack demo`: a synthetic sequence from an embedded image, tracked with ICLK + SSD +
 //! homography under the thesis's synthetic protocol; writes corners, ground truth and an
 //! annotated preview.
+use std::cell::RefCell;
 use std::path::PathBuf;
 
 use clap::Args;
 use regtrack::draw::{draw_quad, to_rgb};
 use regtrack::image::{load_gray_from_memory, Smoothing};
-use regtrack::io::{write_atomic, write_corners, CornerRow};
-use regtrack::synth::{default_box, generate};
-use regtrack::{Error, Frame, Result, Tracker, TrackerConfig};
+use regtrack::io::{check_output_dir, write_atomic, write_corners, CornerRow};
+use regtrack::progress::Progress;
+use regtrack::synth::{default_box, frame_name, FrameStream};
+use regtrack::{Error, Frame, Result, SsmKind, Tracker, TrackerConfig};
 
-use super::run::{track_frames, Protocol};
+use super::run::{track_frames, BadFrames, Protocol};
 
 /// "camera" from the scikit-image sample data (CC0, see fixtures/LICENSES.md).
 const EMBEDDED: &[u8] = include_bytes!("../../../fixtures/images/camera.png");
 
 #[derive(Args, Debug)]
 pub struct DemoArgs {
-    /// Output folder (created).
+    /// Output folder (created; checked before the work starts).
     #[arg(long, default_value = "regtrack-demo")]
     pub out: PathBuf,
-    /// Frames in the synthetic sequence.
-    #[arg(long, default_value_t = 100)]
-    pub frames: usize,
+    /// Frames in the synthetic sequence (at least 2).
+    #[arg(long, default_value_t = 100, allow_negative_numbers = true)]
+    pub frames: i64,
     /// Corner perturbation, pixels.
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
     pub sigma: f64,
     /// Random seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// No progress output on stderr.
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
 }
 
 pub fn run(a: DemoArgs) -> Result<()> {
+    if a.frames < 2 {
+        return Err(Error::Config(format!("--frames {}: the demo needs at least 2 frames", a.frames)));
+    }
+    let n = a.frames as usize;
+    check_output_dir(&a.out, &[])?;
     let src = load_gray_from_memory(EMBEDDED)?;
     let object = default_box(src.width(), src.height());
-    let seq = generate(&src, &object, a.sigma, a.frames.max(2), a.seed)?;
+    // Frames are made one at a time as the tracker asks for them: memory does not grow with
+    // the sequence.
+    let stream = FrameStream::new(&src, &object, SsmKind::Homography, a.sigma, n, a.seed, None)?;
+    let ground_truth = stream.ground_truth();
+    // Preview: the frame with the largest perturbation; ground truth green, tracker red.
+    let worst = (1..n)
+        .max_by(|&i, &j| ground_truth[i].alignment_error(&object).total_cmp(&ground_truth[j].alignment_error(&object)))
+        .unwrap_or(0);
     let smoothing = Smoothing::default();
     let cfg = TrackerConfig::default();
     let mut tracker = Tracker::new(cfg.clone())?;
-    tracker.initialize(&Frame::new(&seq.frames[0], Some(&smoothing)), &object)?;
-    let names = |i: usize| format!("frame{:05}.png", i + 1);
-    let mut load = |i: usize| Ok(Frame::new(&seq.frames[i], Some(&smoothing)));
-    let n = seq.frames.len();
-    let (rows, summary) =
-        track_frames(&mut tracker, n, &names, &mut load, &object, Some(&seq.ground_truth), Protocol::ResetToInit)?;
+    let stream = RefCell::new(stream);
+    let preview = RefCell::new(None);
+    let mut next = |i: usize| -> Result<Frame> {
+        let f = stream.borrow_mut().next().expect("one frame per index")?;
+        if i == worst {
+            *preview.borrow_mut() = Some(f.frame.clone());
+        }
+        Ok(Frame::new(&f.frame, Some(&smoothing)))
+    };
+    tracker.initialize(&next(0)?, &object)?;
+    let names = |i: usize| frame_name(i);
+    let progress = Progress::new("demo", "frames", (n - 1) as u64, a.quiet);
+    let (rows, summary) = track_frames(
+        &mut tracker,
+        n,
+        &names,
+        &mut next,
+        &object,
+        Some(&ground_truth),
+        Protocol::ResetToInit,
+        BadFrames::Error,
+        &progress,
+    )?;
+    progress.finish();
 
     std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
     write_corners(a.out.join("corners.txt"), &rows)?;
-    let gt: Vec<CornerRow> =
-        (0..n).map(|i| CornerRow { frame: names(i), corners: Some(seq.ground_truth[i]) }).collect();
+    let gt: Vec<CornerRow> = (0..n).map(|i| CornerRow { frame: names(i), corners: Some(ground_truth[i]) }).collect();
     write_corners(a.out.join("groundtruth.txt"), &gt)?;
-    // Preview: the frame with the largest perturbation; ground truth green, tracker red.
-    let worst = (1..n)
-        .max_by(|&i, &j| {
-            seq.ground_truth[i].alignment_error(&object).total_cmp(&seq.ground_truth[j].alignment_error(&object))
-        })
-        .unwrap_or(0);
-    let mut img = to_rgb(&seq.frames[worst]);
+    let frame = preview.into_inner().expect("the worst frame was made");
+    let mut img = to_rgb(&frame);
     draw_quad(&mut img, &object, [80, 80, 255]);
-    draw_quad(&mut img, &seq.ground_truth[worst], [0, 220, 0]);
+    draw_quad(&mut img, &ground_truth[worst], [0, 220, 0]);
     if let Some(q) = rows[worst].corners {
         draw_quad(&mut img, &q, [255, 0, 0]);
     }

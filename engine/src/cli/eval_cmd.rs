@@ -3,11 +3,12 @@
 use std::path::{Path, PathBuf};
 
 use clap::{Args, Subcommand};
-use regtrack::eval::dataset::{load_dataset, parse_dataset_arg};
+use regtrack::eval::dataset::{load_dataset, load_synthetic_subset, parse_dataset_arg};
 use regtrack::eval::report::{write_report, ReportOptions};
 use regtrack::eval::runner::{merge, run, Plan, RunOptions, Shard};
-use regtrack::eval::synthetic::{generate_benchmark, BenchmarkSpec, SyntheticSet};
-use regtrack::io::is_image_file;
+use regtrack::eval::synthetic::{generate_benchmark_subset, BenchmarkManifest, BenchmarkSpec, SyntheticSet};
+use regtrack::io::{check_output_dir, is_image_file, Input};
+use regtrack::progress::Progress;
 use regtrack::{Error, Result, TrackerSpec};
 
 /// `regtrack eval [RUN OPTIONS] | eval synth | eval merge | eval report`.
@@ -68,6 +69,10 @@ struct RunArgs {
     /// Do not draw the report after the run.
     #[arg(long)]
     no_report: bool,
+    /// The results folder holds another plan's results: remove them (run.json, pairs/,
+    /// results.csv, results.json, report/; the synthetic data stays) instead of refusing.
+    #[arg(long)]
+    force: bool,
 }
 
 /// The source images and size of a synthetic benchmark.
@@ -79,15 +84,57 @@ struct BenchSourceArgs {
     /// Use only the first N source images.
     #[arg(long)]
     count: Option<usize>,
-    /// Warp sigmas, px: a range A-B of integers or a list (e.g. 1-10, or 1,2,4,8).
-    #[arg(long, default_value = "1-10")]
-    sigmas: String,
-    /// Frames per sequence, the unwarped first one included (the thesis: 400).
-    #[arg(long, default_value_t = 400)]
-    frames: usize,
-    /// Seed.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    /// Warp sigmas, px: a range A-B of integers or a list (e.g. 1-10, or 1,2,4,8) [default: 1-10].
+    #[arg(long)]
+    sigmas: Option<String>,
+    /// Frames per sequence, the unwarped first one included (the thesis: 400) [default: 400].
+    #[arg(long, allow_negative_numbers = true)]
+    frames: Option<i64>,
+    /// Seed [default: 1].
+    #[arg(long)]
+    seed: Option<u64>,
+}
+
+impl BenchSourceArgs {
+    /// The options given (they only mean something with a synthetic set).
+    fn given(&self) -> Vec<&'static str> {
+        let mut v = Vec::new();
+        if !self.images.is_empty() {
+            v.push("--images");
+        }
+        if self.count.is_some() {
+            v.push("--count");
+        }
+        if self.sigmas.is_some() {
+            v.push("--sigmas");
+        }
+        if self.frames.is_some() {
+            v.push("--frames");
+        }
+        if self.seed.is_some() {
+            v.push("--seed");
+        }
+        v
+    }
+
+    fn frames(&self) -> Result<usize> {
+        match self.frames {
+            None => Ok(400),
+            Some(n) if n >= 2 => Ok(n as usize),
+            Some(n) => Err(Error::Config(format!("--frames {n}: a synthetic sequence needs at least 2 frames"))),
+        }
+    }
+
+    /// The benchmark of `set`.
+    fn spec(&self, set: SyntheticSet) -> Result<BenchmarkSpec> {
+        Ok(BenchmarkSpec {
+            set,
+            images: source_images(self)?,
+            sigmas: parse_sigmas(self.sigmas.as_deref().unwrap_or("1-10"))?,
+            frames: self.frames()?,
+            seed: self.seed.unwrap_or(1),
+        })
+    }
 }
 
 #[derive(Args, Debug)]
@@ -107,8 +154,11 @@ struct SynthBenchArgs {
 
 #[derive(Args, Debug)]
 struct MergeArgs {
-    /// The merged results folder (created).
+    /// The merged results folder (created; not one of the shards).
     out: PathBuf,
+    /// The merged folder holds another plan's results: remove them instead of refusing.
+    #[arg(long)]
+    force: bool,
     /// The shards' results folders.
     #[arg(required = true)]
     shards: Vec<PathBuf>,
@@ -173,32 +223,29 @@ fn source_images(a: &BenchSourceArgs) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-fn make_sets(sets: &[SyntheticSet], a: &BenchSourceArgs, out: &Path, quiet: bool) -> Result<Vec<PathBuf>> {
-    let images = source_images(a)?;
-    let sigmas = parse_sigmas(&a.sigmas)?;
+/// Makes the synthetic sets under `out` (only the sequences `wanted` accepts) with progress
+/// on stderr: a bar on a terminal, a line every few seconds otherwise.
+fn make_sets(
+    sets: &[SyntheticSet],
+    a: &BenchSourceArgs,
+    out: &Path,
+    quiet: bool,
+    wanted: &(dyn Fn(&str, &str) -> bool + Sync),
+) -> Result<Vec<(PathBuf, BenchmarkManifest)>> {
     let mut dirs = Vec::new();
     for &set in sets {
-        let spec =
-            BenchmarkSpec { set, images: images.clone(), sigmas: sigmas.clone(), frames: a.frames, seed: a.seed };
-        let n = (images.len() * sigmas.len()) as u64;
-        let bar = if quiet {
-            indicatif::ProgressBar::hidden()
-        } else {
-            let b = indicatif::ProgressBar::new(n);
-            b.set_style(
-                indicatif::ProgressStyle::with_template("synthetic-{msg} [{bar:40}] {pos}/{len} sequences, ETA {eta}")
-                    .expect("valid template"),
-            );
-            b.set_message(set.to_string());
-            b
-        };
+        let spec = a.spec(set)?;
+        let manifest = spec.manifest()?;
+        let dataset = spec.dataset_dir(out).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let n = manifest.sequences.iter().filter(|s| wanted(&dataset, &s.name)).count() as u64;
+        let progress = Progress::new(format!("synthetic-{set}"), "sequences", n, quiet);
         let t0 = std::time::Instant::now();
-        let dir = generate_benchmark(&spec, out, &|| bar.inc(1))?;
-        bar.finish_and_clear();
-        if !quiet && bar.is_hidden() {
+        let dir = generate_benchmark_subset(&spec, out, &|name| wanted(&dataset, name), &|| progress.inc(1))?;
+        progress.finish();
+        if !quiet {
             eprintln!("{}: {n} sequences ready ({:.0} s)", dir.display(), t0.elapsed().as_secs_f64());
         }
-        dirs.push(dir);
+        dirs.push((dir, manifest));
     }
     Ok(dirs)
 }
@@ -206,20 +253,26 @@ fn make_sets(sets: &[SyntheticSet], a: &BenchSourceArgs, out: &Path, quiet: bool
 pub fn run_cmd(a: EvalArgs) -> Result<()> {
     match a.command {
         Some(EvalCommand::Synth(s)) => {
-            for d in make_sets(&s.sets, &s.bench, &s.out, s.quiet)? {
+            check_output_dir(&s.out, &[])?;
+            for (d, _) in make_sets(&s.sets, &s.bench, &s.out, s.quiet, &|_, _| true)? {
                 println!("wrote {}", d.display());
             }
             Ok(())
         }
         Some(EvalCommand::Merge(m)) => {
-            let n = merge(&m.out, &m.shards)?;
+            let inputs: Vec<Input> = m.shards.iter().map(|p| Input { what: "a shard", path: p }).collect();
+            check_output_dir(&m.out, &inputs)?;
+            let n = merge(&m.out, &m.shards, m.force)?;
             println!("merged {n} pairs from {} shards into {}", m.shards.len(), m.out.display());
-            if !m.no_report {
+            if !m.no_report && n > 0 {
                 report(&m.out, None, &ReportOptions::default())?;
             }
             Ok(())
         }
         Some(EvalCommand::Report(r)) => {
+            if let Some(o) = &r.out {
+                check_output_dir(o, &[Input { what: "the results folder", path: &r.dir }])?;
+            }
             let mut trackers = Vec::new();
             for t in &r.trackers {
                 trackers.extend(TrackerSpec::parse_arg(t)?.iter().map(|s| s.to_string()));
@@ -265,6 +318,14 @@ fn evaluate(a: RunArgs) -> Result<()> {
     if !(a.tp.is_finite() && a.tp > 0.0) {
         return Err(Error::Config(format!("--tp {}: must be a positive number of pixels", a.tp)));
     }
+    if a.synthetic.is_empty() {
+        if let Some(opt) = a.bench.given().first() {
+            return Err(Error::Config(format!("{opt} describes a synthetic benchmark: it needs --synthetic SET")));
+        }
+        if a.data.is_some() {
+            return Err(Error::Config("--data is where synthetic sets are kept: it needs --synthetic SET".into()));
+        }
+    }
     let mut trackers = Vec::new();
     for t in &a.trackers {
         trackers.extend(TrackerSpec::parse_arg(t)?);
@@ -272,22 +333,57 @@ fn evaluate(a: RunArgs) -> Result<()> {
     if trackers.is_empty() {
         return Err(Error::Config("give at least one --tracker (e.g. iclk/ssd/homography)".into()));
     }
-    let mut sequences = Vec::new();
-    if !a.synthetic.is_empty() {
-        let data = a.data.clone().unwrap_or_else(|| out.join("data"));
-        for d in make_sets(&a.synthetic, &a.bench, &data, a.quiet)? {
-            sequences.extend(load_dataset(regtrack::eval::dataset::Layout::Mtf, &d)?);
-        }
-    }
-    for d in &a.datasets {
-        let (layout, path) = parse_dataset_arg(d)?;
-        sequences.extend(load_dataset(layout, &path)?);
-    }
-    if sequences.is_empty() {
+    let datasets = a.datasets.iter().map(|d| parse_dataset_arg(d)).collect::<Result<Vec<_>>>()?;
+    if datasets.is_empty() && a.synthetic.is_empty() {
         return Err(Error::Config("give at least one --dataset LAYOUT:PATH or --synthetic SET".into()));
     }
+    // The output is checked before any data is made or read.
+    let mut inputs: Vec<Input> = datasets.iter().map(|(_, p)| Input { what: "a dataset", path: p }).collect();
+    let tracker_files: Vec<PathBuf> = a.trackers.iter().map(PathBuf::from).filter(|p| p.is_file()).collect();
+    inputs.extend(tracker_files.iter().map(|p| Input { what: "a tracker file", path: p }));
+    check_output_dir(&out, &inputs)?;
+    let data = a.data.clone().unwrap_or_else(|| out.join("data"));
+    if !a.synthetic.is_empty() {
+        check_output_dir(&data, &inputs)?;
+    }
+    // The plan's sequences: the synthetic sets' from their manifests (nothing made yet), then
+    // the datasets'.
+    let mut real = Vec::new();
+    for (layout, path) in &datasets {
+        real.extend(load_dataset(*layout, path)?);
+    }
+    let mut synthetic_names: Vec<(String, String)> = Vec::new();
+    for &set in &a.synthetic {
+        let spec = a.bench.spec(set)?;
+        let dataset = spec.dataset_dir(&data).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let mut names: Vec<String> = spec.manifest()?.sequences.into_iter().map(|s| s.name).collect();
+        names.sort();
+        synthetic_names.extend(names.into_iter().map(|n| (dataset.clone(), n)));
+    }
+    let all_names: Vec<(String, String)> =
+        synthetic_names.iter().cloned().chain(real.iter().map(|s| (s.dataset.clone(), s.name.clone()))).collect();
+    // Only the synthetic sequences this shard's pairs need are made.
+    let needed: std::collections::BTreeSet<usize> = match a.shard {
+        None => (0..all_names.len()).collect(),
+        Some(Shard { index, count }) => {
+            let total = all_names.len() * trackers.len();
+            let (lo, hi) = ((index - 1) * total / count, index * total / count);
+            (lo..hi).map(|k| k / trackers.len()).collect()
+        }
+    };
+    let wanted = |d: &str, n: &str| {
+        all_names.iter().position(|(a, b)| (a.as_str(), b.as_str()) == (d, n)).is_some_and(|i| needed.contains(&i))
+    };
+    let mut sequences = Vec::new();
+    if !a.synthetic.is_empty() {
+        for (dir, manifest) in make_sets(&a.synthetic, &a.bench, &data, a.quiet, &wanted)? {
+            let dataset = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            sequences.extend(load_synthetic_subset(&dir, &manifest, &|n| wanted(&dataset, n))?);
+        }
+    }
+    sequences.extend(real);
     let plan = Plan { trackers, sequences };
-    let opts = RunOptions { out: out.clone(), shard: a.shard, tp: a.tp, progress: !a.quiet };
+    let opts = RunOptions { out: out.clone(), shard: a.shard, tp: a.tp, progress: !a.quiet, force: a.force };
     let s = run(&plan, &opts)?;
     println!(
         "evaluated {} pairs ({} trackers x {} sequences{}; {} resumed) -> {}",
@@ -298,7 +394,11 @@ fn evaluate(a: RunArgs) -> Result<()> {
         s.resumed,
         out.display()
     );
-    if !a.no_report {
+    if s.pairs == 0 {
+        println!(
+            "this shard has no pairs (more shards than pairs): its results folder is empty, and eval merge takes it"
+        );
+    } else if !a.no_report {
         report(&out, Some(a.tp), &ReportOptions::default())?;
     }
     Ok(())

@@ -1,5 +1,7 @@
 //! Command-line front end. Errors are printed as `error: …` (naming the file and line where
-//! there is one) with exit code 1; usage errors exit with 2 (clap).
+//! there is one). Exit codes: 0 success; 1 bad input or a failed run (files, frames, ground
+//! truth, output locations); 2 a usage error (unknown or malformed options, values out of range,
+//! combinations that do not work), from clap or from the configuration checks.
 mod demo;
 mod eval_cmd;
 mod run;
@@ -48,7 +50,7 @@ pub fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
-            ExitCode::from(1)
+            ExitCode::from(exit_code(&e))
         }
     }
 }
@@ -68,4 +70,22 @@ pub(crate) fn parse_quad(s: &str) -> Result<regtrack::Quad, String> {
         out[i] = x;
     }
     Ok(regtrack::Quad::from_flat(out))
+}
+
+/// 2 for usage errors (a configuration out of range or not supported), 1 for everything else.
+fn exit_code(e: &regtrack::Error) -> u8 {
+    match e {
+        regtrack::Error::Config(_) => 2,
+        _ => 1,
+    }
+}
+
+/// A parser of one of `names` (case-insensitive), so that `--help` lists them.
+pub(crate) fn names_parser(names: &[&'static str]) -> clap::builder::PossibleValuesParser {
+    clap::builder::PossibleValuesParser::new(names.iter().map(|n| clap::builder::PossibleValue::new(*n)))
+}
+
+/// The frames of `seq` as inputs an output must not overwrite.
+pub(crate) fn sequence_inputs(seq: &regtrack::io::Sequence) -> Vec<regtrack::io::Input<'_>> {
+    (0..seq.len()).map(|i| regtrack::io::Input { what: "a frame of the sequence", path: seq.path(i) }).collect()
 }

@@ -3,47 +3,78 @@ use std::path::PathBuf;
 
 use clap::Args;
 use regtrack::image::Smoothing;
-use regtrack::io::{read_corners, write_corners, Sequence};
-use regtrack::{AmKind, Error, Frame, IlmKind, Quad, Result, SmKind, SsmKind, Tracker, TrackerConfig};
-
-use super::run::{track_frames, Protocol, Pyramidal};
+use regtrack::io::{check_output_file, read_corners, write_corners, Input, Sequence};
+use regtrack::progress::Progress;
 use regtrack::pyramidal::{FramePyramid, PyramidalBatch};
+use regtrack::{Error, Frame, Quad, Result, Tracker, TrackerConfig, TrackerSpec};
+
+use super::run::{track_frames, BadFrames, Protocol, Pyramidal};
+use super::{names_parser, sequence_inputs};
+
+/// The options of `track` as `TrackerSpec` keys; `--config` conflicts with all of them.
+const TRACKER_OPTIONS: [&str; 18] = [
+    "sm",
+    "am",
+    "ssm",
+    "c1",
+    "c2",
+    "riu_c",
+    "ngf_eta",
+    "rgb",
+    "ilm",
+    "hessian",
+    "second_order",
+    "lm",
+    "res",
+    "res_x",
+    "res_y",
+    "max_iters",
+    "epsilon",
+    "pyramid",
+];
 
 #[derive(Args, Debug)]
+#[command(after_long_help = "OUTPUT: one row per frame, 'NAME x_ul y_ul x_ur y_ur x_lr y_lr x_ll y_ll' (MTF format), \
+or 'NAME tracker_failed' for a lost frame (the tracker reported failure).\n\
+SUMMARY: frames; lost frames (reported failures; eval's 'failures' are frames over 20 px or \
+re-initialisations, another thing); mean update time; update-only frames/s; with ground truth the mean \
+alignment error over all frames (a lost frame counts 1000 px, as in eval) and over the frames not lost, \
+and the success rate at 2 px.")]
 pub struct TrackArgs {
     /// Folder of frames (frame00001.jpg, ...; any common image format, natural order).
     pub seq_dir: PathBuf,
-    /// Search method.
-    #[arg(long, default_value = "iclk")]
-    pub sm: SmKind,
-    /// Appearance model.
-    #[arg(long, default_value = "ssd")]
-    pub am: AmKind,
-    /// SSIM/SPSS constant C1 (default (0.01*255)^2 = 6.5025).
+    /// Search method [default: iclk].
+    #[arg(long, value_parser = names_parser(&regtrack::SmKind::ALL.map(|k| k.name())))]
+    pub sm: Option<String>,
+    /// Appearance model [default: ssd] (sad has no derivatives: for stochastic search methods).
+    #[arg(long, value_parser = names_parser(&regtrack::AmKind::ALL.map(|k| k.name())))]
+    pub am: Option<String>,
+    /// SSIM/SPSS constant C1 (default (0.01*255)^2 = 6.5025; only with ssim, spss).
     #[arg(long, allow_negative_numbers = true)]
     pub c1: Option<f64>,
-    /// SSIM constant C2 (default (0.03*255)^2 = 58.5225).
+    /// SSIM constant C2 (default (0.03*255)^2 = 58.5225; only with ssim).
     #[arg(long, allow_negative_numbers = true)]
     pub c2: Option<f64>,
-    /// RIU offset C (default 1).
+    /// RIU offset C (default 1; only with riu).
     #[arg(long, allow_negative_numbers = true)]
     pub riu_c: Option<f64>,
-    /// NGF constant η (default 100, the thesis's; 10 tracks better on 8-bit images, see RESULTS.md).
+    /// NGF constant η (default 100, the thesis's; 10 tracks better on 8-bit images, see
+    /// RESULTS.md; only with ngf).
     #[arg(long, allow_negative_numbers = true)]
     pub ngf_eta: Option<f64>,
     /// Track on the three colour channels (concatenated), not the gray image.
     #[arg(long)]
     pub rgb: bool,
-    /// Illumination model optimised with the warp (gb, pgb, rbf; with ssd).
-    #[arg(long)]
-    pub ilm: Option<IlmKind>,
-    /// State-space model.
-    #[arg(long, default_value = "homography")]
-    pub ssm: SsmKind,
+    /// Illumination model optimised with the warp (with ssd).
+    #[arg(long, value_parser = names_parser(&regtrack::IlmKind::ALL.map(|k| k.name())))]
+    pub ilm: Option<String>,
+    /// State-space model [default: homography].
+    #[arg(long, value_parser = names_parser(&regtrack::SsmKind::ALL.map(|k| k.name())))]
+    pub ssm: Option<String>,
     /// Hessian: initial, current or sum (of the self Hessians; default: the method's own,
     /// initial for iclk, sum for esm, current otherwise), or std (at the actual pair).
-    #[arg(long)]
-    pub hessian: Option<regtrack::HessianKind>,
+    #[arg(long, value_parser = names_parser(&["initial", "current", "sum", "std"]))]
+    pub hessian: Option<String>,
     /// Add the second-order term Σ ∂f/∂I ∂²I/∂p² to the std Hessian (the true Newton step).
     #[arg(long)]
     pub second_order: bool,
@@ -57,44 +88,100 @@ pub struct TrackArgs {
     /// Initial corners x1,y1,...,x4,y4 (UL, UR, LR, LL).
     #[arg(long, value_parser = super::parse_quad, allow_hyphen_values = true)]
     pub init: Option<Quad>,
-    /// Output corners file (MTF format), written atomically.
+    /// Output corners file (MTF format, see below), written atomically; checked before any
+    /// frame is read, and never one of the inputs.
     #[arg(long)]
     pub out: PathBuf,
-    /// Sampling resolution per axis (sets --res-x and --res-y).
-    #[arg(long)]
-    pub res: Option<usize>,
-    /// Sampling points per row.
-    #[arg(long, default_value_t = 50)]
-    pub res_x: usize,
-    /// Sampling points per column.
-    #[arg(long, default_value_t = 50)]
-    pub res_y: usize,
-    /// Maximum iterations per frame.
-    #[arg(long, default_value_t = 30)]
-    pub max_iters: u32,
-    /// Convergence threshold: L2 norm of the corner change, pixels.
-    #[arg(long, default_value_t = 1e-4)]
-    pub epsilon: f64,
+    /// Sampling resolution of both axes [default: 50] (or --res-x and --res-y, not both).
+    #[arg(long, allow_negative_numbers = true, conflicts_with_all = ["res_x", "res_y"])]
+    pub res: Option<i64>,
+    /// Sampling points per row [default: 50].
+    #[arg(long, allow_negative_numbers = true)]
+    pub res_x: Option<i64>,
+    /// Sampling points per column [default: 50].
+    #[arg(long, allow_negative_numbers = true)]
+    pub res_y: Option<i64>,
+    /// Maximum iterations per frame [default: 30].
+    #[arg(long, allow_negative_numbers = true)]
+    pub max_iters: Option<i64>,
+    /// Convergence threshold: L2 norm of the corner change, pixels [default: 1e-4].
+    #[arg(long, allow_negative_numbers = true)]
+    pub epsilon: Option<f64>,
     /// Start every frame from the initial region (the thesis's synthetic-sequence protocol).
     #[arg(long)]
     pub reset_to_init: bool,
     /// Track coarse to fine over a Gaussian pyramid of this many levels (gray only).
+    #[arg(long, allow_negative_numbers = true)]
+    pub pyramid: Option<i64>,
+    /// A frame that cannot be read (undecodable, truncated, another size than the first) is a
+    /// lost frame instead of an error; the tracker keeps its estimate.
     #[arg(long)]
-    pub pyramid: Option<usize>,
+    pub skip_bad_frames: bool,
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// No progress output on stderr.
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
     /// The tracker as a spec (SM/AM[/SSM][,options], e.g. esm/ncc/homography,lm,res=40) or a
     /// TOML file with one tracker, as `regtrack eval` takes them; replaces the tracker options.
-    #[arg(long, conflicts_with_all = [
-        "sm", "am", "ssm", "c1", "c2", "riu_c", "ngf_eta", "rgb", "ilm", "hessian", "second_order", "lm",
-        "res", "res_x", "res_y", "max_iters", "epsilon", "pyramid",
-    ])]
+    #[arg(long, conflicts_with_all = TRACKER_OPTIONS)]
     pub config: Option<String>,
 }
 
+impl TrackArgs {
+    /// The tracker: `--config`, or the options through the same rules as a spec string.
+    fn spec(&self) -> Result<TrackerSpec> {
+        if let Some(c) = &self.config {
+            let mut specs = TrackerSpec::parse_arg(c)?;
+            if specs.len() != 1 {
+                return Err(Error::Config(format!("--config {c}: holds {} trackers; track takes one", specs.len())));
+            }
+            return Ok(specs.remove(0));
+        }
+        let text = |v: Option<String>| v;
+        let num = |v: Option<i64>| v.map(|x| x.to_string());
+        let float = |v: Option<f64>| v.map(|x| x.to_string());
+        let flag = |b: bool| b.then(|| "true".to_string());
+        let values: [(&str, Option<String>); 18] = [
+            ("sm", Some(self.sm.clone().unwrap_or_else(|| "iclk".into()))),
+            ("am", Some(self.am.clone().unwrap_or_else(|| "ssd".into()))),
+            ("ssm", text(self.ssm.clone())),
+            ("c1", float(self.c1)),
+            ("c2", float(self.c2)),
+            ("riu-c", float(self.riu_c)),
+            ("ngf-eta", float(self.ngf_eta)),
+            ("rgb", flag(self.rgb)),
+            ("ilm", text(self.ilm.clone())),
+            ("hessian", text(self.hessian.clone())),
+            ("second-order", flag(self.second_order)),
+            ("lm", flag(self.lm)),
+            ("res", num(self.res)),
+            ("res-x", num(self.res_x)),
+            ("res-y", num(self.res_y)),
+            ("max-iters", num(self.max_iters)),
+            ("epsilon", float(self.epsilon)),
+            ("pyramid", num(self.pyramid)),
+        ];
+        let options: Vec<(&str, Option<&str>)> =
+            values.iter().filter_map(|(k, v)| v.as_deref().map(|v| (*k, Some(v)))).collect();
+        TrackerSpec::from_options(&options).map_err(|(_, e)| Error::Config(e))
+    }
+}
+
 pub fn run(a: TrackArgs) -> Result<()> {
+    let spec = a.spec()?;
     let seq = Sequence::open(&a.seq_dir)?;
+    // Check the output before any frame is read.
+    let mut inputs = sequence_inputs(&seq);
+    if let Some(g) = &a.gt {
+        inputs.push(Input { what: "the ground truth", path: g });
+    }
+    let config_path = a.config.as_deref().map(std::path::Path::new).filter(|p| p.is_file());
+    if let Some(c) = config_path {
+        inputs.push(Input { what: "the tracker config", path: c });
+    }
+    check_output_file(&a.out, &inputs)?;
     let gt = match &a.gt {
         Some(p) => {
             let rows = read_corners(p, false)?;
@@ -118,42 +205,7 @@ pub fn run(a: TrackArgs) -> Result<()> {
         (None, Some(g)) => g[0],
         (None, None) => return Err(Error::Config("give --gt GT.txt or --init x1,y1,...,x4,y4".into())),
     };
-    let (res_x, res_y) = a.res.map_or((a.res_x, a.res_y), |r| (r, r));
-    let mut cfg = TrackerConfig {
-        sm: a.sm,
-        am: a.am,
-        ilm: a.ilm,
-        rgb: a.rgb,
-        am_params: {
-            let t = regtrack::config::AmParams::thesis(a.am);
-            let p = regtrack::config::AmParams {
-                c1: a.c1.unwrap_or(t.c1),
-                c2: a.c2.unwrap_or(t.c2),
-                riu_c: a.riu_c.unwrap_or(t.riu_c),
-                ngf_eta: a.ngf_eta.unwrap_or(t.ngf_eta),
-                ..t
-            };
-            (p != t).then_some(p)
-        },
-        ssm: a.ssm,
-        hessian: a.hessian,
-        second_order: a.second_order,
-        lm: a.lm,
-        res_x,
-        res_y,
-        max_iters: a.max_iters,
-        epsilon: a.epsilon,
-        ..Default::default()
-    };
-    let mut pyramid = a.pyramid;
-    if let Some(c) = &a.config {
-        let mut specs = regtrack::TrackerSpec::parse_arg(c)?;
-        if specs.len() != 1 {
-            return Err(Error::Config(format!("--config {c}: holds {} trackers; track takes one", specs.len())));
-        }
-        let spec = specs.remove(0);
-        (cfg, pyramid) = (spec.config, spec.pyramid);
-    }
+    let (cfg, pyramid) = (spec.config, spec.pyramid);
     let smoothing = Smoothing::default();
     let init_error = |e: Error| match e {
         Error::DegenerateQuad { .. } | Error::QuadOutsideImage { .. } | Error::Textureless(_) => {
@@ -162,17 +214,18 @@ pub fn run(a: TrackArgs) -> Result<()> {
         e => e,
     };
     let protocol = if a.reset_to_init { Protocol::ResetToInit } else { Protocol::Continuous };
+    let bad = if a.skip_bad_frames { BadFrames::Skip } else { BadFrames::Error };
     let names = |i: usize| seq.name(i);
+    let progress = Progress::new("track", "frames", seq.len().saturating_sub(1) as u64, a.quiet || a.json);
     if let Some(levels) = pyramid {
-        if cfg.rgb {
-            return Err(Error::Config("--pyramid tracks gray frames; drop --rgb".into()));
-        }
         let load = |i: usize| -> Result<FramePyramid> { Ok(FramePyramid::new(&seq.load(i)?, levels, &smoothing)) };
         let mut batch = PyramidalBatch::new(cfg.clone(), levels)?;
         let id = batch.add(&load(0)?, &init).map_err(init_error)?;
         let mut tracker = Pyramidal { batch, id };
         let mut load = load;
-        let (rows, summary) = track_frames(&mut tracker, seq.len(), &names, &mut load, &init, gt.as_deref(), protocol)?;
+        let (rows, summary) =
+            track_frames(&mut tracker, seq.len(), &names, &mut load, &init, gt.as_deref(), protocol, bad, &progress)?;
+        progress.finish();
         write_corners(&a.out, &rows)?;
         return report(&a, &cfg, pyramid, summary);
     }
@@ -188,7 +241,9 @@ pub fn run(a: TrackArgs) -> Result<()> {
     let first = load_frame(0)?;
     tracker.initialize(&first, &init).map_err(init_error)?;
     let mut load = |i: usize| load_frame(i);
-    let (rows, summary) = track_frames(&mut tracker, seq.len(), &names, &mut load, &init, gt.as_deref(), protocol)?;
+    let (rows, summary) =
+        track_frames(&mut tracker, seq.len(), &names, &mut load, &init, gt.as_deref(), protocol, bad, &progress)?;
+    progress.finish();
     write_corners(&a.out, &rows)?;
     report(&a, tracker.config(), pyramid, summary)
 }
@@ -199,7 +254,9 @@ fn report(a: &TrackArgs, c: &TrackerConfig, pyramid: Option<usize>, summary: sup
         let mut j = summary.json();
         j["output"] = serde_json::json!(a.out.display().to_string());
         j["pyramid_levels"] = serde_json::json!(pyramid.unwrap_or(1));
-        j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "am_params": {"c1": c.appearance_model().params.c1, "c2": c.appearance_model().params.c2, "riu_c": c.appearance_model().params.riu_c}, "ilm": c.ilm.map(|i| i.name()), "rgb": c.rgb, "ssm": c.ssm.name(), "hessian": c.hessian_kind().name(), "second_order": c.second_order, "lm": c.lm, "ngf_eta": c.appearance_model().params.ngf_eta, "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
+        let p = c.appearance_model().params;
+        j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "am_params": {"c1": p.c1, "c2": p.c2, "riu_c": p.riu_c}, "ilm": c.ilm.map(|i| i.name()), "rgb": c.rgb, "ssm": c.ssm.name(), "hessian": c.hessian_kind().name(), "second_order": c.second_order, "lm": c.lm, "ngf_eta": p.ngf_eta, "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
+        j["spec"] = serde_json::json!(TrackerSpec { config: c.clone(), pyramid }.to_string());
         j["simd"] = serde_json::json!(regtrack_kernels::simd_backend());
         println!("{j}");
     } else {

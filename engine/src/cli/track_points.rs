@@ -6,9 +6,12 @@ use std::time::Instant;
 
 use clap::Args;
 use glam::DVec2;
-use regtrack::io::{write_atomic, Sequence};
-use regtrack::points::{shi_tomasi, KltConfig, PointPyramid, PointResult, PointStatus, PointTracker};
+use regtrack::io::{check_output_file, write_atomic, Input, Sequence};
+use regtrack::points::{shi_tomasi_avoiding, KltConfig, PointPyramid, PointResult, PointStatus, PointTracker};
+use regtrack::progress::Progress;
 use regtrack::{Error, Result};
+
+use super::sequence_inputs;
 
 #[derive(Args, Debug)]
 pub struct TrackPointsArgs {
@@ -17,9 +20,14 @@ pub struct TrackPointsArgs {
     /// Points to track in the first frame: one "x y" per line ('#' starts a comment).
     #[arg(long, conflicts_with = "detect")]
     pub points: Option<PathBuf>,
-    /// Detect this many Shi-Tomasi corners in the first frame instead.
-    #[arg(long)]
-    pub detect: Option<usize>,
+    /// Detect this many Shi-Tomasi corners in the first frame instead (at least 1).
+    #[arg(long, allow_negative_numbers = true)]
+    pub detect: Option<i64>,
+    /// Keep this many points alive: after each frame, detect new corners (at least
+    /// --min-distance from the live tracks) to replace the lost ones. They get new point ids
+    /// and the status 'detected'.
+    #[arg(long, allow_negative_numbers = true)]
+    pub redetect: Option<i64>,
     /// Minimum distance between detected corners, pixels.
     #[arg(long, default_value_t = 7.0)]
     pub min_distance: f64,
@@ -38,9 +46,16 @@ pub struct TrackPointsArgs {
     /// Flag points whose forward-backward round trip misses by more than this (pixels).
     #[arg(long)]
     pub fb_threshold: Option<f64>,
-    /// Output: one line per point and frame, "frame point x y status", written atomically.
+    /// Output: one line per live point and frame, "frame point x y status", written atomically
+    /// (checked before any frame is read). Status words: initial (first frame), detected (a
+    /// point added by --redetect), converged, max_iterations (tracked); and the point is lost
+    /// with left_image, flat (untextured window), non_finite, diverged, forward_backward
+    /// (--fb-threshold), after which it has no more lines.
     #[arg(long)]
     pub out: PathBuf,
+    /// No progress output on stderr.
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -48,7 +63,7 @@ pub struct TrackPointsArgs {
 
 /// Parses a points file: one "x y" pair of finite numbers per line.
 pub(crate) fn read_points(path: &Path) -> Result<Vec<DVec2>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = regtrack::io::read_text(path)?;
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let line = line.split('#').next().unwrap_or("").trim();
@@ -84,7 +99,17 @@ fn status_name(s: PointStatus) -> &'static str {
     }
 }
 
+/// A count option that must be at least 1.
+fn positive(flag: &str, v: Option<i64>) -> Result<Option<usize>> {
+    match v {
+        Some(n) if n < 1 => Err(Error::Config(format!("{flag} {n}: must be at least 1"))),
+        v => Ok(v.map(|n| n as usize)),
+    }
+}
+
 pub fn run(a: TrackPointsArgs) -> Result<()> {
+    let detect = positive("--detect", a.detect)?;
+    let redetect = positive("--redetect", a.redetect)?;
     let cfg = KltConfig {
         window: a.window,
         levels: a.levels,
@@ -95,66 +120,89 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
     };
     let mut tracker = PointTracker::new(cfg)?;
     let seq = Sequence::open(&a.seq_dir)?;
+    let mut inputs = sequence_inputs(&seq);
+    if let Some(p) = &a.points {
+        inputs.push(Input { what: "the points file", path: p });
+    }
+    check_output_file(&a.out, &inputs)?;
+    let detect_corners =
+        |img: &regtrack::Plane, n: usize, live: &[DVec2]| shi_tomasi_avoiding(img, n, 0.01, a.min_distance, 3, live);
     let first = seq.load(0)?;
-    let mut points = match (&a.points, a.detect) {
+    let initial = match (&a.points, detect) {
         (Some(p), _) => read_points(p)?,
-        (None, Some(n)) => shi_tomasi(&first, n, 0.01, a.min_distance, 3)?,
+        (None, Some(n)) => detect_corners(&first, n, &[])?,
         (None, None) => return Err(Error::Config("give --points FILE or --detect N".into())),
     };
-    let n = points.len();
-    let mut alive = vec![true; n];
+    // The live tracks: (point id, position).
+    let mut ids: Vec<usize> = (0..initial.len()).collect();
+    let mut points = initial;
+    let mut next_id = points.len();
     let mut lines = vec!["frame point x y status".to_string()];
-    for (i, p) in points.iter().enumerate() {
+    for (i, p) in ids.iter().zip(&points) {
         lines.push(format!("{} {i} {:.4} {:.4} initial", seq.name(0), p.x, p.y));
     }
     let mut prev = PointPyramid::new(&first, &cfg);
     let mut next = PointPyramid::default();
     let blank =
         PointResult { position: DVec2::ZERO, status: PointStatus::Flat, iterations: 0, residual: 0.0, fb_error: 0.0 };
-    let mut results = vec![blank; n];
-    let (mut busy, mut tracked_sum, mut lost_total) = (0.0f64, 0usize, 0usize);
+    let mut results = Vec::new();
+    let (mut busy, mut tracked_sum, mut lost_total, mut detected_total, mut point_updates) = (0.0f64, 0, 0, 0, 0);
+    let progress = Progress::new("track-points", "frames", seq.len().saturating_sub(1) as u64, a.quiet || a.json);
     for f in 1..seq.len() {
         let frame = seq.load(f)?;
         let t = Instant::now();
         next.rebuild(&frame, &cfg);
+        results.resize(points.len(), blank);
         tracker.track_into(&prev, &next, &points, None, &mut results)?;
         busy += t.elapsed().as_secs_f64();
-        for (i, r) in results.iter().enumerate() {
-            if !alive[i] {
-                continue;
-            }
+        point_updates += points.len();
+        let (mut keep_ids, mut keep_points) = (Vec::with_capacity(ids.len()), Vec::with_capacity(ids.len()));
+        for ((&id, r), _) in ids.iter().zip(&results).zip(&points) {
             if r.status.is_ok() {
-                points[i] = r.position;
+                keep_ids.push(id);
+                keep_points.push(r.position);
                 tracked_sum += 1;
             } else {
-                alive[i] = false;
                 lost_total += 1;
             }
             lines.push(format!(
-                "{} {i} {:.4} {:.4} {}",
+                "{} {id} {:.4} {:.4} {}",
                 seq.name(f),
                 r.position.x,
                 r.position.y,
                 status_name(r.status)
             ));
         }
+        (ids, points) = (keep_ids, keep_points);
+        if let Some(want) = redetect.filter(|&w| points.len() < w) {
+            for p in detect_corners(&frame, want - points.len(), &points)? {
+                lines.push(format!("{} {next_id} {:.4} {:.4} detected", seq.name(f), p.x, p.y));
+                ids.push(next_id);
+                points.push(p);
+                next_id += 1;
+                detected_total += 1;
+            }
+        }
         std::mem::swap(&mut prev, &mut next);
+        progress.inc(1);
     }
+    progress.finish();
     write_atomic(&a.out, (lines.join("\n") + "\n").as_bytes())?;
     let updates = seq.len().saturating_sub(1);
-    let alive_now = alive.iter().filter(|&&x| x).count();
-    let rate = if busy > 0.0 { (updates * n) as f64 / busy } else { 0.0 };
+    let alive_now = points.len();
+    let rate = if busy > 0.0 { point_updates as f64 / busy } else { 0.0 };
+    let n = next_id - detected_total;
     if a.json {
         let j = serde_json::json!({
-            "frames": seq.len(), "points": n, "alive_at_end": alive_now, "lost": lost_total,
+            "frames": seq.len(), "points": n, "alive_at_end": alive_now, "lost": lost_total, "detected": detected_total,
             "tracked_point_updates": tracked_sum, "mean_update_ms": if updates > 0 { 1e3 * busy / updates as f64 } else { 0.0 },
             "points_per_s": rate, "simd": regtrack_kernels::simd_backend(), "output": a.out,
-            "config": {"window": cfg.window, "levels": cfg.levels, "max_iters": cfg.max_iters, "epsilon": cfg.epsilon, "fb_threshold": cfg.fb_threshold},
+            "config": {"window": cfg.window, "levels": cfg.levels, "max_iters": cfg.max_iters, "epsilon": cfg.epsilon, "fb_threshold": cfg.fb_threshold, "redetect": redetect},
         });
         println!("{j}");
     } else {
         println!("frames:               {}", seq.len());
-        println!("points:               {n} ({alive_now} still tracked at the end, {lost_total} lost)");
+        println!("points:               {n} at the start, {detected_total} detected later, {lost_total} lost, {alive_now} alive at the end");
         println!(
             "mean update time:     {:.3} ms/frame (pyramid + tracking)",
             if updates > 0 { 1e3 * busy / updates as f64 } else { 0.0 }

@@ -149,6 +149,38 @@ fn frame_paths(seq: &Sequence) -> Vec<PathBuf> {
     (0..seq.len()).map(|i| seq.path(i).to_path_buf()).collect()
 }
 
+/// The sequences of a synthetic benchmark folder `root` (see [`super::synthetic`]) in the
+/// order [`load_dataset`] gives them, with only those `wanted` loaded: the others (not made,
+/// because no pair of this shard needs them) have no frames and are never evaluated.
+pub fn load_synthetic_subset(
+    root: &Path,
+    manifest: &super::synthetic::BenchmarkManifest,
+    wanted: &dyn Fn(&str) -> bool,
+) -> Result<Vec<EvalSequence>> {
+    let dataset = folder_name(root);
+    let mut entries: Vec<&super::synthetic::ManifestSequence> = manifest.sequences.iter().collect();
+    entries.sort_by(|a, b| a.name.cmp(&b.name));
+    entries
+        .into_iter()
+        .map(|e| {
+            let (frames, ground_truth) = if wanted(&e.name) {
+                let seq = Sequence::open(root.join(&e.name))?;
+                (frame_paths(&seq), read_mtf_ground_truth(&root.join(format!("{}.txt", e.name)), &seq)?)
+            } else {
+                (Vec::new(), Vec::new())
+            };
+            Ok(EvalSequence {
+                dataset: dataset.clone(),
+                name: e.name.clone(),
+                frames,
+                ground_truth,
+                sigma: Some(e.sigma),
+                protocol: ProtocolKind::ResetToInit,
+            })
+        })
+        .collect()
+}
+
 fn load_mtf(root: &Path) -> Result<Vec<EvalSequence>> {
     let dataset = folder_name(root);
     let manifest = super::synthetic::read_manifest(root)?;
@@ -269,7 +301,7 @@ fn load_pot(root: &Path) -> Result<Vec<EvalSequence>> {
                 }
             })?;
         let seq = Sequence::open(&dir)?;
-        let text = std::fs::read_to_string(&gt_path).map_err(|e| Error::io(&gt_path, e))?;
+        let text = crate::io::read_text(&gt_path)?;
         let mut gt = parse_pot_points(&text).map_err(|(l, m)| parse_err(&gt_path, l, m))?;
         let data_lines: Vec<usize> =
             text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()).map(|(i, _)| i + 1).collect();
@@ -284,7 +316,7 @@ fn load_pot(root: &Path) -> Result<Vec<EvalSequence>> {
         }
         let flag_path = ann.join(format!("{name}_flag.txt"));
         if flag_path.is_file() {
-            let text = std::fs::read_to_string(&flag_path).map_err(|e| Error::io(&flag_path, e))?;
+            let text = crate::io::read_text(&flag_path)?;
             let mut n = 0;
             for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
                 let flag: i64 = line

@@ -46,6 +46,11 @@ pub struct Scores {
     pub errors: Vec<f64>,
     /// Failures counted (re-initialisation test and reset-to-init runs).
     pub failures: usize,
+    /// Times the tracker could not be initialised on the ground truth (the region leaves the
+    /// image, is degenerate or has no texture): a subsequence or reset-to-init run that never
+    /// started (its frames score [`FAILED_ERROR`]), or a re-initialisation moved to a later
+    /// frame.
+    pub not_initialised: usize,
 }
 
 /// One run of one tracker over one sequence.
@@ -69,6 +74,8 @@ pub enum Run {
     ResetToInit {
         /// Whether it has started (on the first annotated frame).
         started: bool,
+        /// Whether the tracker could not be initialised there: every frame then fails.
+        refused: bool,
     },
 }
 
@@ -85,7 +92,7 @@ impl Run {
 
     /// A reset-to-init run.
     pub fn reset_to_init() -> Self {
-        Run::ResetToInit { started: false }
+        Run::ResetToInit { started: false, refused: false }
     }
 
     /// Processes frame `f` with its ground truth `gt`; `input` loads the frame (called only if
@@ -110,6 +117,7 @@ impl Run {
                             *started = true;
                             // A run that cannot start scores all its frames as failed.
                             *stopped = !trial.start(&*input()?, g)?;
+                            scores.not_initialised += usize::from(*stopped);
                         }
                         None => *start = f + 1,
                     }
@@ -145,7 +153,11 @@ impl Run {
                     // Not annotated, or the tracker cannot start there: try the next frame.
                     *restart_at = match gt {
                         Some(g) if trial.start(&*input()?, g)? => None,
-                        _ => Some(f + 1),
+                        Some(_) => {
+                            scores.not_initialised += 1;
+                            Some(f + 1)
+                        }
+                        None => Some(f + 1),
                     };
                     return Ok(());
                 }
@@ -168,21 +180,21 @@ impl Run {
                     *restart_at = Some(f + REINIT_SKIP);
                 }
             }
-            Run::ResetToInit { started } => {
+            Run::ResetToInit { started, refused } => {
                 if !*started {
                     if let Some(g) = gt {
-                        if !trial.start(&*input()?, g)? {
-                            return Err(crate::error::Error::Config(format!(
-                                "the tracker cannot start on the initial box {g:?} of frame {}",
-                                f + 1
-                            )));
-                        }
                         *started = true;
+                        *refused = !trial.start(&*input()?, g)?;
+                        scores.not_initialised += usize::from(*refused);
                     }
                     return Ok(());
                 }
-                trial.reset()?;
-                let corners = trial.step(&*input()?)?;
+                let corners = if *refused {
+                    None
+                } else {
+                    trial.reset()?;
+                    trial.step(&*input()?)?
+                };
                 if let Some(g) = gt {
                     let e = scored(alignment_error(corners.as_ref(), g));
                     scores.errors.push(e);
@@ -269,7 +281,7 @@ mod tests {
         o[2] = Some(40.0);
         let mut t = Scripted { refuse: vec![7], ..scripted(o) };
         let s = drive(&mut Run::reinit(), &mut t, &[true; 12], 1e9);
-        assert_eq!((s.failures, t.starts.clone(), s.errors.len()), (1, vec![0, 7, 8], 4));
+        assert_eq!((s.failures, t.starts.clone(), s.errors.len(), s.not_initialised), (1, vec![0, 7, 8], 4, 1));
     }
 
     #[test]
@@ -299,7 +311,7 @@ mod tests {
         // One that cannot start scores every frame as failed.
         let mut t = Scripted { refuse: vec![3], ..scripted(vec![Some(0.5); 10]) };
         let s = drive(&mut Run::subsequence(3), &mut t, &[true; 10], 200.0);
-        assert_eq!(s.errors, vec![FAILED_ERROR; 6]);
+        assert_eq!((s.errors, s.not_initialised), (vec![FAILED_ERROR; 6], 1));
     }
 
     #[test]
@@ -311,6 +323,11 @@ mod tests {
         let s = drive(&mut Run::reset_to_init(), &mut t, &[true; 6], 1e9);
         assert_eq!(t.resets, 5);
         assert_eq!(s.errors, vec![0.5, 20.5, FAILED_ERROR, 0.5, 0.5]);
-        assert_eq!(s.failures, 2);
+        assert_eq!((s.failures, s.not_initialised), (2, 0));
+        // A tracker that cannot be initialised (a textureless first frame) fails every frame,
+        // and says so.
+        let mut t = Scripted { refuse: vec![0], ..scripted(vec![Some(0.5); 6]) };
+        let s = drive(&mut Run::reset_to_init(), &mut t, &[true; 6], 1e9);
+        assert_eq!((s.errors, s.failures, s.not_initialised, t.resets), (vec![FAILED_ERROR; 5], 5, 1, 0));
     }
 }

@@ -163,7 +163,8 @@ fn save(chart: &impl Chart, dir: &Path, stem: &str) -> Result<()> {
     let png = dir.join(format!("{stem}.png"));
     let mut buf = vec![0u8; (w * h * 3) as usize];
     {
-        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        let backend = super::glyphs::GlyphBackend::new(&mut buf, (w, h), FONT).map_err(|e| err(&png, Box::new(e)))?;
+        let root = backend.into_drawing_area();
         chart.draw(&root).map_err(|e| err(&png, e))?;
     }
     let mut bytes = Vec::new();
@@ -201,6 +202,14 @@ pub struct ReportOptions {
 /// dataset and `summary.md`; returns the files' stems written.
 pub fn write_report(dir: &Path, tp: f64, opts: &ReportOptions) -> Result<Vec<String>> {
     let mut pairs = load_pairs(dir)?;
+    // Only the pairs of the run's plan: a results folder shows what its run.json says.
+    let manifest: Option<super::runner::RunManifest> =
+        std::fs::read_to_string(dir.join("run.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
+    if let Some(m) = &manifest {
+        pairs.retain(|p| {
+            m.trackers.contains(&p.tracker) && m.sequences.iter().any(|(d, s)| (d, s) == (&p.dataset, &p.sequence))
+        });
+    }
     if !opts.trackers.is_empty() {
         if let Some(t) = opts.trackers.iter().find(|t| !pairs.iter().any(|p| &p.tracker == *t)) {
             return Err(Error::Config(format!("no results for tracker '{t}' in {}", dir.display())));
@@ -212,12 +221,10 @@ pub fn write_report(dir: &Path, tp: f64, opts: &ReportOptions) -> Result<Vec<Str
     }
     let mut aggs = aggregate(&pairs, tp);
     // Trackers in the order the run listed them, where there is a run manifest.
-    if let Ok(text) = std::fs::read_to_string(dir.join("run.json")) {
-        if let Ok(m) = serde_json::from_str::<super::runner::RunManifest>(&text) {
-            let order = if opts.trackers.is_empty() { &m.trackers } else { &opts.trackers };
-            let rank = |t: &str| order.iter().position(|x| x == t).unwrap_or(usize::MAX);
-            aggs.sort_by(|a, b| a.dataset.cmp(&b.dataset).then(rank(&a.tracker).cmp(&rank(&b.tracker))));
-        }
+    if let Some(m) = &manifest {
+        let order = if opts.trackers.is_empty() { &m.trackers } else { &opts.trackers };
+        let rank = |t: &str| order.iter().position(|x| x == t).unwrap_or(usize::MAX);
+        aggs.sort_by(|a, b| a.dataset.cmp(&b.dataset).then(rank(&a.tracker).cmp(&rank(&b.tracker))));
     }
     let out = opts.out.clone().unwrap_or_else(|| dir.join("report"));
     std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
@@ -230,7 +237,8 @@ pub fn write_report(dir: &Path, tp: f64, opts: &ReportOptions) -> Result<Vec<Str
         md,
         "Success rate (SR) at t_p = {tp} px; AUC = area under the SR curve over t_p in [1, 20] (thesis legends, max ≈ 19); \
          failures: re-initialisation test (real data) or frames with E_AL > 20 px (synthetic, reset to the initial box each frame); \
-         update time per frame, mean ± std.\n"
+         not initialised: times the tracker could not be initialised on the ground truth (a textureless, degenerate or out-of-image region; \
+         those runs score every frame as failed); update time per frame, mean ± std.\n"
     )
     .expect("write to String");
     for d in datasets {
@@ -279,16 +287,36 @@ pub fn write_report(dir: &Path, tp: f64, opts: &ReportOptions) -> Result<Vec<Str
         written.push(format!("failures_{stem}"));
 
         writeln!(md, "## {d}\n").expect("write to String");
-        writeln!(md, "| tracker | sequences | frames | SR@{tp} | AUC | failures | update ms (mean ± std) |")
-            .expect("w");
-        writeln!(md, "|---|---:|---:|---:|---:|---:|---:|").expect("w");
+        writeln!(
+            md,
+            "| tracker | sequences | frames | SR@{tp} | AUC | failures | not initialised | update ms (mean ± std) |"
+        )
+        .expect("w");
+        writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|").expect("w");
         for a in &mine {
             writeln!(
                 md,
-                "| `{}` | {} | {} | {:.3} | {:.3} | {} | {:.3} ± {:.3} |",
-                a.tracker, a.sequences, a.frames, a.success_rate, a.auc, a.failures, a.timing.mean_ms, a.timing.std_ms
+                "| `{}` | {} | {} | {:.3} | {:.3} | {} | {} | {:.3} ± {:.3} |",
+                a.tracker,
+                a.sequences,
+                a.frames,
+                a.success_rate,
+                a.auc,
+                a.failures,
+                a.not_initialised,
+                a.timing.mean_ms,
+                a.timing.std_ms
             )
             .expect("w");
+        }
+        let refused: Vec<&super::results::PairResult> =
+            pairs.iter().filter(|p| p.dataset == d && p.not_initialised > 0).collect();
+        if !refused.is_empty() {
+            writeln!(md, "\n**The tracker could not be initialised** (its frames there score as failed):\n")
+                .expect("w");
+            for p in refused {
+                writeln!(md, "- `{}` on `{}`: {} time(s)", p.tracker, p.sequence, p.not_initialised).expect("w");
+            }
         }
         if synthetic {
             let sigmas: Vec<f64> = mine[0].sr_vs_sigma.iter().map(|p| p.0).collect();

@@ -77,6 +77,12 @@ pub struct PairResult {
     pub failures: usize,
     /// Frames the re-initialisation test scored (0 for reset-to-init).
     pub reinit_frames: usize,
+    /// Times the tracker could not be initialised on the ground truth (a textureless, degenerate
+    /// or out-of-image region): runs that never started, whose frames all score as failed, or
+    /// re-initialisations moved to a later frame. Not 0 means the scores say little of the
+    /// tracker's accuracy on this sequence.
+    #[serde(default)]
+    pub not_initialised: usize,
     /// Update time.
     pub timing: Timing,
 }
@@ -191,6 +197,8 @@ pub struct Aggregate {
     pub auc: f64,
     /// Failures, summed.
     pub failures: usize,
+    /// Initialisations refused, summed ([`PairResult::not_initialised`]).
+    pub not_initialised: usize,
     /// `(σ, success rate at t_p)` for a synthetic benchmark.
     pub sr_vs_sigma: Vec<(f64, f64)>,
     /// Pooled update time.
@@ -231,6 +239,7 @@ pub fn aggregate(pairs: &[PairResult], tp: f64) -> Vec<Aggregate> {
                 curve: curve.to_vec(),
                 auc: curve_area(&curve),
                 failures: g.iter().map(|p| p.failures).sum(),
+                not_initialised: g.iter().map(|p| p.not_initialised).sum(),
                 sr_vs_sigma,
                 timing: Timing::pool(g.iter().map(|p| &p.timing)),
             }
@@ -247,16 +256,18 @@ fn csv_field(s: &str) -> String {
 }
 
 /// The CSV header of `results.csv`; the timing columns come last.
-pub const CSV_HEADER: &str = "tracker,dataset,sequence,sigma,protocol,frames,scored_frames,success_rate_tp,auc,mean_error_px,failures,updates,mean_update_ms,std_update_ms";
+pub const CSV_HEADER: &str = "tracker,dataset,sequence,sigma,protocol,frames,scored_frames,success_rate_tp,auc,mean_error_px,failures,not_initialised,updates,mean_update_ms,std_update_ms";
 
 /// `results.csv`: one row per pair.
 pub fn format_csv(pairs: &[PairResult], tp: f64) -> String {
-    let mut s = format!("# success_rate_tp at t_p = {tp} px\n{CSV_HEADER}\n");
+    // No comment line: a plain CSV reader must load it; t_p is in run.json and results.json.
+    let _ = tp;
+    let mut s = format!("{CSV_HEADER}\n");
     for p in pairs {
         let auc = curve_area(&success_curve(&p.errors));
         writeln!(
             s,
-            "{},{},{},{},{},{},{},{:.6},{:.6},{},{},{},{:.6},{:.6}",
+            "{},{},{},{},{},{},{},{:.6},{:.6},{},{},{},{},{:.6},{:.6}",
             csv_field(&p.tracker),
             csv_field(&p.dataset),
             csv_field(&p.sequence),
@@ -268,6 +279,7 @@ pub fn format_csv(pairs: &[PairResult], tp: f64) -> String {
             auc,
             p.mean_error().map(|e| format!("{e:.6}")).unwrap_or_default(),
             p.failures,
+            p.not_initialised,
             p.timing.updates,
             p.timing.mean_ms,
             p.timing.std_ms,
@@ -286,7 +298,7 @@ pub fn format_json(pairs: &[PairResult], tp: f64) -> String {
                 "tracker": p.tracker, "dataset": p.dataset, "sequence": p.sequence, "sigma": p.sigma,
                 "protocol": p.protocol, "frames": p.frames, "scored_frames": p.errors.len(),
                 "success_rate_tp": p.success_rate(tp), "auc": curve_area(&success_curve(&p.errors)),
-                "mean_error_px": p.mean_error(), "failures": p.failures, "reinit_frames": p.reinit_frames,
+                "mean_error_px": p.mean_error(), "failures": p.failures, "not_initialised": p.not_initialised, "reinit_frames": p.reinit_frames,
                 "timing": p.timing,
             })
         })
@@ -321,6 +333,7 @@ mod tests {
             errors,
             failures,
             reinit_frames: 0,
+            not_initialised: 0,
             timing: Timing::from_sums(2, 3.0, 5.0),
         }
     }
@@ -341,7 +354,8 @@ mod tests {
         assert_eq!(a[0].timing.updates, 4);
         assert!((a[0].timing.mean_ms - 1.5).abs() < 1e-12 && (a[0].timing.std_ms - 0.5).abs() < 1e-12);
         let csv = format_csv(&pairs, 2.0);
-        assert!(csv.lines().nth(4).unwrap().starts_with("\"x/y/z,lm\",d,s1,1,reset-to-init,2,1,1.000000,"), "{csv}");
+        assert!(csv.lines().nth(3).unwrap().starts_with("\"x/y/z,lm\",d,s1,1,reset-to-init,2,1,1.000000,"), "{csv}");
+        assert!(csv.starts_with(CSV_HEADER), "no comment line before the header: {csv}");
         assert_eq!(pairs[0].mean_error(), Some(5.0 / 3.0));
     }
 

@@ -135,6 +135,71 @@ pub struct RunOptions {
     pub tp: f64,
     /// Show progress (a bar on a terminal, a line per sequence otherwise).
     pub progress: bool,
+    /// Clear the results of another plan found in `out` instead of refusing to run.
+    pub force: bool,
+}
+
+/// The files and folders a run writes in its results folder; `--force` removes these and
+/// nothing else (the synthetic data under `OUT/data` stays).
+pub const RESULT_ENTRIES: [&str; 5] = ["run.json", "pairs", "results.csv", "results.json", "report"];
+
+/// Makes `out` ready for a run of `manifest`: a folder of the same plan resumes; one that holds
+/// another plan's results (or results without a `run.json`) is refused, or cleared with
+/// `force`, so that its tables and report never mix two plans.
+pub fn prepare_results_dir(out: &Path, manifest: &RunManifest, force: bool) -> Result<()> {
+    let run_json = out.join("run.json");
+    let other = if run_json.is_file() {
+        let text = std::fs::read_to_string(&run_json).map_err(|e| Error::io(&run_json, e))?;
+        match serde_json::from_str::<RunManifest>(&text) {
+            Ok(old) if &old == manifest => return Ok(()),
+            Ok(old) => describe_difference(&old, manifest),
+            Err(_) => "an unreadable run.json".to_string(),
+        }
+    } else if RESULT_ENTRIES.iter().any(|e| out.join(e).exists()) {
+        "results without a run.json".to_string()
+    } else {
+        return Ok(());
+    };
+    if !force {
+        return Err(Error::Output {
+            path: out.to_path_buf(),
+            msg: format!(
+                "holds the results of another plan ({other}); give another --out, or --force to remove them ({})",
+                RESULT_ENTRIES.join(", ")
+            ),
+        });
+    }
+    for e in RESULT_ENTRIES {
+        let p = out.join(e);
+        let r = if p.is_dir() { std::fs::remove_dir_all(&p) } else { std::fs::remove_file(&p) };
+        match r {
+            Err(err) if err.kind() != std::io::ErrorKind::NotFound => return Err(Error::io(&p, err)),
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// What differs between two plans, in a few words.
+fn describe_difference(old: &RunManifest, new: &RunManifest) -> String {
+    let mut d = Vec::new();
+    if old.trackers != new.trackers {
+        d.push(format!("trackers {} vs {}", old.trackers.len(), new.trackers.len()));
+    }
+    if old.sequences != new.sequences {
+        d.push(format!("sequences {} vs {}", old.sequences.len(), new.sequences.len()));
+    }
+    if old.shard != new.shard {
+        d.push(format!(
+            "shard {} vs {}",
+            old.shard.as_deref().unwrap_or("none"),
+            new.shard.as_deref().unwrap_or("none")
+        ));
+    }
+    if old.tp != new.tp {
+        d.push(format!("t_p {} vs {}", old.tp, new.tp));
+    }
+    format!("it ran {}", d.join(", "))
 }
 
 /// What a run did.
@@ -154,9 +219,11 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary> {
         t.validate()?;
     }
     let out = &opts.out;
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    remove_stale_temporaries(&out.join("pairs"))?;
     let manifest = plan.manifest(opts.shard, opts.tp);
+    prepare_results_dir(out, &manifest, opts.force)?;
+    // pairs/ exists even when this shard has no pairs: an empty results folder is a valid one.
+    std::fs::create_dir_all(out.join("pairs")).map_err(|e| Error::io(out, e))?;
+    remove_stale_temporaries(&out.join("pairs"))?;
     write_atomic(out.join("run.json"), serde_json::to_string_pretty(&manifest).expect("serialises").as_bytes())?;
     let pairs = shard_pairs(plan, opts.shard);
     let names: Vec<String> = manifest.trackers.clone();
@@ -258,7 +325,7 @@ fn progress_bar(len: u64, show: bool) -> ProgressBar {
 
 /// Merges the results folders of the shards of one plan into `out` and writes its tables.
 /// Errors: folders of different plans, conflicting results for a pair, pairs missing.
-pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize> {
+pub fn merge(out: &Path, shards: &[PathBuf], force: bool) -> Result<usize> {
     if shards.is_empty() {
         return Err(Error::Config("give the shards' results folders to merge".into()));
     }
@@ -304,12 +371,23 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize> {
         .map(|(d, s, t)| format!("{t} on {d}/{s}"))
         .collect();
     if !missing.is_empty() {
-        return Err(Error::Config(format!(
-            "{} pairs of the plan are in none of the shards (first: {}); finish those shards first",
-            missing.len(),
-            missing[0]
-        )));
+        return Err(Error::Sequence {
+            path: out.to_path_buf(),
+            msg: format!(
+                "{} pairs of the plan are in none of the shards (first: {}); finish those shards first",
+                missing.len(),
+                missing[0]
+            ),
+        });
     }
+    let merged = RunManifest { shard: None, ..plan.clone() };
+    if let Some(s) = shards.iter().find(|s| crate::io::same_path(s, out)) {
+        return Err(Error::Output {
+            path: out.to_path_buf(),
+            msg: format!("is the shard {}; merge into a new folder", s.display()),
+        });
+    }
+    prepare_results_dir(out, &merged, force)?;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     for r in &all {
         write_pair(out, r)?;
@@ -323,7 +401,6 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize> {
             all.iter().find(|a| (&a.dataset, &a.sequence, &a.tracker) == (d, s, t)).cloned().expect("checked above")
         })
         .collect();
-    let merged = RunManifest { shard: None, ..plan };
     write_atomic(out.join("run.json"), serde_json::to_string_pretty(&merged).expect("serialises").as_bytes())?;
     write_tables(out, &ordered, merged.tp)?;
     Ok(ordered.len())
@@ -433,7 +510,10 @@ impl Trial<FrameInputs> for EngineTrial {
 pub fn evaluate_sequence(seq: &EvalSequence, trackers: &[&TrackerSpec], tick: &dyn Fn()) -> Result<Vec<PairResult>> {
     let n = seq.frames.len();
     if seq.ground_truth.len() != n {
-        return Err(Error::Config(format!("{}/{}: ground truth and frames differ in number", seq.dataset, seq.name)));
+        return Err(Error::Sequence {
+            path: seq.frames.first().cloned().unwrap_or_default(),
+            msg: format!("{}/{}: ground truth and frames differ in number", seq.dataset, seq.name),
+        });
     }
     // Per tracker: its runs, their trials and scores.
     let mut runs: Vec<Vec<(Run, EngineTrial, Scores)>> = Vec::with_capacity(trackers.len());
@@ -503,10 +583,11 @@ pub fn evaluate_sequence(seq: &EvalSequence, trackers: &[&TrackerSpec], tick: &d
         .zip(runs)
         .map(|(spec, tracker_runs)| {
             let mut errors = Vec::new();
-            let (mut failures, mut reinit_frames) = (0, 0);
+            let (mut failures, mut reinit_frames, mut not_initialised) = (0, 0, 0);
             let (mut tn, mut ts, mut tq) = (0, 0.0, 0.0);
             for (run, trial, scores) in tracker_runs {
                 (tn, ts, tq) = (tn + trial.n, ts + trial.sum, tq + trial.sum_sq);
+                not_initialised += scores.not_initialised;
                 match run {
                     Run::Reinit { .. } => {
                         failures += scores.failures;
@@ -528,6 +609,7 @@ pub fn evaluate_sequence(seq: &EvalSequence, trackers: &[&TrackerSpec], tick: &d
                 errors,
                 failures,
                 reinit_frames,
+                not_initialised,
                 timing: Timing::from_sums(tn, ts, tq),
             }
         })

@@ -207,6 +207,17 @@ impl BenchmarkSpec {
 /// Writes the benchmark under `out` (see the module doc) and returns its dataset folder.
 /// Sequences already complete are kept; `progress` is called once per sequence written.
 pub fn generate_benchmark(spec: &BenchmarkSpec, out: &Path, progress: &(dyn Fn() + Sync)) -> Result<PathBuf> {
+    generate_benchmark_subset(spec, out, &|_| true, progress)
+}
+
+/// [`generate_benchmark`] for the sequences whose names `wanted` accepts (those a shard's
+/// pairs need); the manifest lists them all.
+pub fn generate_benchmark_subset(
+    spec: &BenchmarkSpec,
+    out: &Path,
+    wanted: &(dyn Fn(&str) -> bool + Sync),
+    progress: &(dyn Fn() + Sync),
+) -> Result<PathBuf> {
     let manifest = spec.manifest()?;
     let dir = spec.dataset_dir(out);
     std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
@@ -223,8 +234,10 @@ pub fn generate_benchmark(spec: &BenchmarkSpec, out: &Path, progress: &(dyn Fn()
             write_atomic(dir.join("benchmark.json"), json.as_bytes())?;
         }
     }
-    let jobs: Vec<(usize, usize)> =
-        (0..spec.images.len()).flat_map(|i| (0..spec.sigmas.len()).map(move |s| (i, s))).collect();
+    let jobs: Vec<(usize, usize)> = (0..spec.images.len())
+        .flat_map(|i| (0..spec.sigmas.len()).map(move |s| (i, s)))
+        .filter(|&(i, s)| wanted(&manifest.sequences[i * spec.sigmas.len() + s].name))
+        .collect();
     jobs.par_iter().with_max_len(1).try_for_each(|&(i, s)| -> Result<()> {
         let entry = &manifest.sequences[i * spec.sigmas.len() + s];
         let gt_path = dir.join(format!("{}.txt", entry.name));

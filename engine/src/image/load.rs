@@ -16,19 +16,44 @@ pub fn luma(r: f32, g: f32, b: f32) -> f32 {
 /// grayscale plane. Errors name the file.
 pub fn load_gray(path: impl AsRef<Path>) -> Result<Plane> {
     let path = path.as_ref();
-    let reader = image::ImageReader::open(path).map_err(|e| Error::io(path, e))?;
-    let reader = reader.with_guessed_format().map_err(|e| Error::io(path, e))?;
-    let img = reader.decode().map_err(|e| Error::Decode { path: path.into(), msg: e.to_string() })?;
+    let img = decode_file(path)?;
     decode_gray(&img).map_err(|e| Error::Decode { path: path.into(), msg: e.to_string() })
+}
+
+/// Reads and decodes a whole image file. A file that does not decode completely is an error:
+/// the decoders fill a truncated JPEG's missing rows with gray and report success, so a JPEG
+/// whose last scan has no end-of-image marker after it is refused here.
+fn decode_file(path: &Path) -> Result<DynamicImage> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let reader = image::ImageReader::new(std::io::Cursor::new(&bytes[..]))
+        .with_guessed_format()
+        .map_err(|e| Error::io(path, e))?;
+    if reader.format() == Some(image::ImageFormat::Jpeg) && !jpeg_is_complete(&bytes) {
+        return Err(Error::Decode {
+            path: path.into(),
+            msg: "truncated JPEG: no end-of-image marker after the last scan".into(),
+        });
+    }
+    reader.decode().map_err(|e| Error::Decode { path: path.into(), msg: e.to_string() })
+}
+
+/// Whether a JPEG stream has an end-of-image marker (`FF D9`) after its last start-of-scan
+/// (`FF DA`). Inside entropy-coded data `FF` is always followed by `00` or a restart marker, so
+/// an `FF D9` there is the real end; an embedded thumbnail's markers all come before the main
+/// image's scans.
+pub fn jpeg_is_complete(bytes: &[u8]) -> bool {
+    let last_sos = bytes.windows(2).rposition(|w| w == [0xFF, 0xDA]);
+    match last_sos {
+        Some(s) => bytes[s..].windows(2).any(|w| w == [0xFF, 0xD9]),
+        None => false,
+    }
 }
 
 /// Loads an image file as three colour planes (R, G, B) on the 8-bit scale; gray images give
 /// three equal planes. Errors name the file.
 pub fn load_rgb(path: impl AsRef<Path>) -> Result<[Plane; 3]> {
     let path = path.as_ref();
-    let reader = image::ImageReader::open(path).map_err(|e| Error::io(path, e))?;
-    let reader = reader.with_guessed_format().map_err(|e| Error::io(path, e))?;
-    let img = reader.decode().map_err(|e| Error::Decode { path: path.into(), msg: e.to_string() })?;
+    let img = decode_file(path)?;
     decode_rgb(&img).map_err(|e| Error::Decode { path: path.into(), msg: e.to_string() })
 }
 
@@ -92,6 +117,20 @@ mod tests {
         std::fs::write(&corrupt, b"\x89PNG\r\n\x1a\nthis is not a png").unwrap();
         let e = load_gray(&corrupt).unwrap_err().to_string();
         assert!(e.contains("corrupt.png") && e.contains("decode"), "{e}");
+        // Truncated files: the JPEG decoder alone would return a partly gray image.
+        let img = image::GrayImage::from_fn(64, 48, |x, y| Luma([((x * 7 + y * 13) % 251) as u8]));
+        for (name, format) in [("cut.jpg", image::ImageFormat::Jpeg), ("cut.png", image::ImageFormat::Png)] {
+            let mut bytes = Vec::new();
+            img.write_to(&mut std::io::Cursor::new(&mut bytes), format).unwrap();
+            let whole = dir.join(format!("whole-{name}"));
+            std::fs::write(&whole, &bytes).unwrap();
+            load_gray(&whole).unwrap();
+            let cut = dir.join(name);
+            std::fs::write(&cut, &bytes[..bytes.len() * 6 / 10]).unwrap();
+            let e = load_gray(&cut).unwrap_err().to_string();
+            assert!(e.contains(name), "{e}");
+            assert!(load_rgb(&cut).is_err());
+        }
         std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -33,7 +33,7 @@ pub struct CornerRow {
 /// finite numbers. Errors name the file and the line.
 pub fn read_corners(path: impl AsRef<Path>, allow_failed: bool) -> Result<Vec<CornerRow>> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::io::read_text(path)?;
     parse_corners(&text, allow_failed).map_err(|(line, msg)| Error::Parse { path: path.into(), line, msg })
 }
 
@@ -45,7 +45,7 @@ pub fn parse_corners(text: &str, allow_failed: bool) -> std::result::Result<Vec<
 /// Reads a corners file as [`read_corners`] does, keeping each row's 1-based line number.
 pub fn read_corners_numbered(path: impl AsRef<Path>, allow_failed: bool) -> Result<Vec<(usize, CornerRow)>> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::io::read_text(path)?;
     parse_corners_numbered(&text, allow_failed).map_err(|(line, msg)| Error::Parse { path: path.into(), line, msg })
 }
 
@@ -54,6 +54,8 @@ pub fn parse_corners_numbered(
     text: &str,
     allow_failed: bool,
 ) -> std::result::Result<Vec<(usize, CornerRow)>, (usize, String)> {
+    // A UTF-8 byte-order mark (Windows editors write one) is not part of the first line.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut rows = Vec::new();
     let mut seen_data = false;
     for (i, line) in text.lines().enumerate() {
@@ -129,6 +131,7 @@ mod tests {
         assert!(text.starts_with(HEADER));
         assert_eq!(parse_corners(&text, true).unwrap(), rows);
         assert_eq!(parse_corners(&text, false).unwrap_err().0, 3);
+        assert_eq!(parse_corners(&format!("\u{feff}{text}"), true).unwrap(), rows, "a byte-order mark is skipped");
     }
 
     #[test]

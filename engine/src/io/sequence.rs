@@ -1,5 +1,6 @@
 //! A sequence folder: image files (`frame00001.jpg`, ... any common format) in natural order.
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 use crate::error::{Error, Result};
 use crate::image::{load_gray, load_rgb, Plane};
@@ -16,11 +17,27 @@ pub fn is_image_file(path: &Path) -> bool {
         && path.is_file()
 }
 
-/// The frames of a sequence folder.
+/// The frames of a sequence folder. Every frame must have the size of the first one.
 #[derive(Clone, Debug)]
 pub struct Sequence {
     dir: PathBuf,
     frames: Vec<PathBuf>,
+    first_size: OnceLock<(usize, usize)>,
+}
+
+/// Checks that `plane`, decoded from `path`, has the size `first` of the sequence's first
+/// frame.
+pub fn check_frame_size(path: &Path, plane: &Plane, first: (usize, usize)) -> Result<()> {
+    if (plane.width(), plane.height()) == first {
+        return Ok(());
+    }
+    Err(Error::FrameSize {
+        path: path.to_path_buf(),
+        width: plane.width(),
+        height: plane.height(),
+        first_width: first.0,
+        first_height: first.1,
+    })
 }
 
 /// Natural-order key: digit runs compare by value (`frame2` < `frame10`).
@@ -63,7 +80,7 @@ impl Sequence {
         frames.sort_by_cached_key(|p| {
             natural_key(&p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default())
         });
-        Ok(Self { dir, frames })
+        Ok(Self { dir, frames, first_size: OnceLock::new() })
     }
 
     /// The folder.
@@ -86,20 +103,36 @@ impl Sequence {
     pub fn name(&self, i: usize) -> String {
         self.frames[i].file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
     }
-    /// Loads frame `i` as a grayscale plane; errors name the file.
+    /// The size of the first frame (read from its header once).
+    pub fn first_size(&self) -> Result<(usize, usize)> {
+        if let Some(s) = self.first_size.get() {
+            return Ok(*s);
+        }
+        let p = &self.frames[0];
+        let reader = image::ImageReader::open(p).and_then(|r| r.with_guessed_format()).map_err(|e| Error::io(p, e))?;
+        let (w, h) = reader.into_dimensions().map_err(|e| Error::Decode { path: p.clone(), msg: e.to_string() })?;
+        Ok(*self.first_size.get_or_init(|| (w as usize, h as usize)))
+    }
+
+    /// Loads frame `i` as a grayscale plane. Errors name the file: it cannot be read, does not
+    /// decode completely, or differs in size from the first frame ([`Error::FrameSize`]).
     ///
     /// # Panics
     /// If `i >= len()`.
     pub fn load(&self, i: usize) -> Result<Plane> {
-        load_gray(&self.frames[i])
+        let p = load_gray(&self.frames[i])?;
+        check_frame_size(&self.frames[i], &p, self.first_size()?)?;
+        Ok(p)
     }
 
-    /// Loads frame `i` as three colour planes; errors name the file.
+    /// Loads frame `i` as three colour planes, with the checks of [`Sequence::load`].
     ///
     /// # Panics
     /// If `i >= len()`.
     pub fn load_rgb(&self, i: usize) -> Result<[Plane; 3]> {
-        load_rgb(&self.frames[i])
+        let p = load_rgb(&self.frames[i])?;
+        check_frame_size(&self.frames[i], &p[0], self.first_size()?)?;
+        Ok(p)
     }
 }
 

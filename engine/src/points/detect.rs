@@ -17,6 +17,20 @@ pub fn shi_tomasi(
     min_distance: f64,
     block: usize,
 ) -> Result<Vec<DVec2>> {
+    shi_tomasi_avoiding(img, max_corners, quality, min_distance, block, &[])
+}
+
+/// [`shi_tomasi`], keeping the new corners at least `min_distance` from every point of
+/// `existing` too: the re-detection that keeps a point tracker at a number of live tracks
+/// (new corners where tracks were lost, none on top of the tracks still alive).
+pub fn shi_tomasi_avoiding(
+    img: &Plane,
+    max_corners: usize,
+    quality: f64,
+    min_distance: f64,
+    block: usize,
+    existing: &[DVec2],
+) -> Result<Vec<DVec2>> {
     if !(quality > 0.0 && quality < 1.0 && min_distance >= 0.0 && min_distance.is_finite()) || block < 1 {
         return Err(Error::Config(format!(
             "shi_tomasi: quality {quality} must be in (0, 1), min_distance {min_distance} >= 0, block {block} >= 1"
@@ -79,10 +93,15 @@ pub fn shi_tomasi(
     let cell = min_distance.max(1.0);
     let (gw, gh) = ((w as f64 / cell).ceil() as usize + 1, (h as f64 / cell).ceil() as usize + 1);
     let mut grid: Vec<Vec<DVec2>> = vec![Vec::new(); gw * gh];
+    let bucket = |p: DVec2| ((p.x / cell) as usize, (p.y / cell) as usize);
+    for &p in existing.iter().filter(|p| p.x >= 0.0 && p.y >= 0.0 && p.x < w as f64 && p.y < h as f64) {
+        let (cx, cy) = bucket(p);
+        grid[cy * gw + cx].push(p);
+    }
     let mut out = Vec::new();
     for (_, x, y) in cand {
         let p = DVec2::new(x as f64, y as f64);
-        let (cx, cy) = ((p.x / cell) as usize, (p.y / cell) as usize);
+        let (cx, cy) = bucket(p);
         let near = (cy.saturating_sub(1)..=(cy + 1).min(gh - 1)).any(|gy| {
             (cx.saturating_sub(1)..=(cx + 1).min(gw - 1))
                 .any(|gx| grid[gy * gw + gx].iter().any(|q| q.distance(p) < min_distance))

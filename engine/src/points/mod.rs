@@ -17,7 +17,7 @@
 //! threshold.
 mod detect;
 
-pub use detect::shi_tomasi;
+pub use detect::{shi_tomasi, shi_tomasi_avoiding};
 
 use glam::DVec2;
 use rayon::prelude::*;

@@ -185,3 +185,17 @@ fn pyramid_levels_are_the_separable_gaussian_of_the_finer_level() {
         }
     }
 }
+
+#[test]
+fn redetection_keeps_away_from_the_live_tracks() {
+    let (a, _, _) = warped_pair([1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
+    let all = shi_tomasi(&a, 300, 0.01, 7.0, 3).unwrap();
+    let (live, _) = all.split_at(150);
+    let new = shi_tomasi_avoiding(&a, 100, 0.01, 7.0, 3, live).unwrap();
+    assert!(new.len() > 50, "{} new corners", new.len());
+    for p in &new {
+        assert!(live.iter().all(|q| q.distance(*p) >= 7.0), "{p} is on a live track");
+    }
+    // With no live track it is plain detection.
+    assert_eq!(shi_tomasi_avoiding(&a, 300, 0.01, 7.0, 3, &[]).unwrap(), all);
+}
