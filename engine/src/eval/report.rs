@@ -121,34 +121,38 @@ impl Chart for Bars {
     {
         root.fill(&WHITE)?;
         let n = self.bars.len();
-        let max = self.bars.iter().map(|b| b.1).fold(0.0, f64::max).max(1.0) * 1.15;
+        // Counts on an integer axis (no repeated "0 0 1 1" ticks), with room for the value
+        // labels; one row per bar (rows 0..=n-1, none left empty).
+        let top = (self.bars.iter().map(|b| b.1).fold(0.0, f64::max) * 1.15).ceil().max(1.0) as u32;
         let longest = self.bars.iter().map(|b| b.0.len()).max().unwrap_or(4) as u32;
         let labels: Vec<String> = self.bars.iter().map(|b| b.0.clone()).collect();
+        let rows = n.max(1) as i32;
         let mut chart = ChartBuilder::on(root)
             .caption(&self.title, (FAMILY, 22))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size((longest * 8 + 20).min(420))
-            .build_cartesian_2d(0f64..max, (0..n).into_segmented())?;
+            .build_cartesian_2d(0u32..top, (0..rows - 1).into_segmented())?;
         chart
             .configure_mesh()
             .disable_y_mesh()
             .y_labels(n.max(1))
+            .x_labels((top as usize + 1).min(11))
             .y_label_formatter(&|y| match y {
                 // Row k (from the bottom) is bar n - 1 - k.
-                SegmentValue::CenterOf(k) if *k < n => labels[n - 1 - k].clone(),
+                SegmentValue::CenterOf(k) if (*k as usize) < n => labels[n - 1 - *k as usize].clone(),
                 _ => String::new(),
             })
-            .x_label_formatter(&|x| format!("{x:.0}"))
             .x_desc("failures")
             .label_style((FAMILY, 14))
             .draw()?;
         for (i, (_, v)) in self.bars.iter().enumerate() {
-            let k = n - 1 - i;
-            let bar =
-                Rectangle::new([(0.0, SegmentValue::Exact(k)), (*v, SegmentValue::Exact(k + 1))], color(i).filled());
+            let k = (n - 1 - i) as i32;
+            let v = v.round() as u32;
+            let bar = Rectangle::new([(0, SegmentValue::Exact(k)), (v, SegmentValue::Exact(k + 1))], color(i).filled());
             chart.draw_series(std::iter::once(bar))?;
-            let label = Text::new(format!("{v}"), (*v + max * 0.01, SegmentValue::CenterOf(k)), (FAMILY, 14));
+            let label =
+                EmptyElement::at((v, SegmentValue::CenterOf(k))) + Text::new(format!("{v}"), (6, -7), (FAMILY, 14));
             chart.draw_series(std::iter::once(label))?;
         }
         root.present()?;
