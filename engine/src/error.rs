@@ -95,7 +95,7 @@ pub enum Error {
     #[error("the tracker has not been initialised")]
     NotInitialized,
     /// A tracker id does not name a live tracker of this batch.
-    #[error("unknown tracker id {0:?}")]
+    #[error("unknown tracker id {0} (removed, or of another batch)")]
     UnknownTracker(crate::batch::TrackerId),
 }
 

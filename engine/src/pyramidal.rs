@@ -113,7 +113,11 @@ impl PyramidalBatch {
 
     /// Removes a tracker.
     pub fn remove(&mut self, id: PyramidalId) -> Result<()> {
-        let ids = self.ids.get_mut(id.0).and_then(Option::take).ok_or(Error::Config(format!("no tracker {id:?}")))?;
+        let ids = self
+            .ids
+            .get_mut(id.0)
+            .and_then(Option::take)
+            .ok_or(Error::Config(format!("no tracker #{} in this pyramidal batch", id.0)))?;
         for (b, i) in self.levels.iter_mut().zip(ids) {
             b.remove(i)?;
         }
@@ -121,7 +125,10 @@ impl PyramidalBatch {
     }
 
     fn ids(&self, id: PyramidalId) -> Result<&[TrackerId]> {
-        self.ids.get(id.0).and_then(Option::as_deref).ok_or(Error::Config(format!("no tracker {id:?}")))
+        self.ids
+            .get(id.0)
+            .and_then(Option::as_deref)
+            .ok_or(Error::Config(format!("no tracker #{} in this pyramidal batch", id.0)))
     }
 
     /// Puts a tracker back on its initial region at every level.

@@ -200,6 +200,16 @@ fn the_cli_explains_itself() {
     let e = usage(&["--am", "ssim", "--c2", "-1"], &["c2 = -1"]);
     assert!(!e.contains("AmParams") && !e.contains("6.502500000000001"), "{e}");
     usage(&["--res", "-3"], &["negative"]);
+    for (args, needle) in [
+        (vec!["track-points", s(&seq), "--detect", "5", "--window", "-3", "--out", s(&out)], "--window -3"),
+        (vec!["track-points", s(&seq), "--detect", "5", "--epsilon", "-1", "--out", s(&out)], "epsilon"),
+        (vec!["eval", "-t", "iclk/ssd", "-d", "folder:x", "--tp", "-1", "--out", s(&out)], "--tp -1"),
+        (vec!["eval", "-t", "iclk/ssd", "-d", "folder:x", "--threads", "-2", "--out", s(&out)], "--threads -2"),
+        (vec!["demo", "--frames", "-5", "--out", s(&out)], "--frames -5"),
+    ] {
+        let e = fails(&args, 2, &[needle]);
+        assert!(!e.contains("tip:"), "no clap advice: {e}");
+    }
     // One rule for res against res-x / res-y, here as in specs and TOML.
     let o = regtrack(&track(&["--res", "40", "--res-x", "30"]).iter().map(String::as_str).collect::<Vec<_>>());
     assert_eq!(o.status.code(), Some(2));

@@ -47,6 +47,13 @@ pub struct TrackerId {
     generation: u32,
 }
 
+impl std::fmt::Display for TrackerId {
+    /// `#SLOT.GENERATION`, as error messages name a tracker.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "#{}.{}", self.slot, self.generation)
+    }
+}
+
 /// Why a tracker gave up on a frame. Its corners are then those at the start of the frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Failure {

@@ -62,7 +62,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
         if i == worst {
             *preview.borrow_mut() = Some(f.frame.clone());
         }
-        Ok(Frame::new(&f.frame, Some(&smoothing)))
+        Ok(Frame::from_plane(f.frame, Some(&smoothing)))
     };
     tracker.initialize(&next(0)?, &object)?;
     let names = |i: usize| frame_name(i);

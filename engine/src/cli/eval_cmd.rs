@@ -58,11 +58,11 @@ struct RunArgs {
     #[arg(long)]
     shard: Option<Shard>,
     /// Threshold of the success rates in the tables, px (the thesis: 2; 4 for stochastic SMs).
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 2.0, allow_negative_numbers = true)]
     tp: f64,
     /// Worker threads (default: all cores).
-    #[arg(long)]
-    threads: Option<usize>,
+    #[arg(long, allow_negative_numbers = true)]
+    threads: Option<i64>,
     /// No progress output.
     #[arg(long, short = 'q')]
     quiet: bool,
@@ -82,8 +82,8 @@ struct BenchSourceArgs {
     #[arg(long = "images")]
     images: Vec<PathBuf>,
     /// Use only the first N source images.
-    #[arg(long)]
-    count: Option<usize>,
+    #[arg(long, allow_negative_numbers = true)]
+    count: Option<i64>,
     /// Warp sigmas, px: a range A-B of integers or a list (e.g. 1-10, or 1,2,4,8) [default: 1-10].
     #[arg(long)]
     sigmas: Option<String>,
@@ -172,7 +172,7 @@ struct ReportArgs {
     /// A results folder.
     dir: PathBuf,
     /// Threshold of the success rates, px (default: the run's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     tp: Option<f64>,
     /// Show only these trackers (specs), in this order; repeat for more.
     #[arg(long = "tracker", short = 't')]
@@ -212,6 +212,10 @@ fn source_images(a: &BenchSourceArgs) -> Result<Vec<PathBuf>> {
         }
     }
     if let Some(n) = a.count {
+        if n < 1 {
+            return Err(Error::Config(format!("--count {n}: must be at least 1")));
+        }
+        let n = n as usize;
         if n > out.len() {
             return Err(Error::Config(format!("--count {n}: only {} source images given", out.len())));
         }
@@ -280,8 +284,9 @@ pub fn run_cmd(a: EvalArgs) -> Result<()> {
             report(&r.dir, r.tp, &ReportOptions { trackers, out: r.out })
         }
         None => match a.run.threads {
+            Some(t) if t < 1 => Err(Error::Config(format!("--threads {t}: must be at least 1"))),
             Some(t) => rayon::ThreadPoolBuilder::new()
-                .num_threads(t.max(1))
+                .num_threads(t as usize)
                 .build()
                 .map_err(|e| Error::Config(format!("--threads {t}: {e}")))?
                 .install(|| evaluate(a.run)),
@@ -292,6 +297,9 @@ pub fn run_cmd(a: EvalArgs) -> Result<()> {
 
 fn report(dir: &Path, tp: Option<f64>, opts: &ReportOptions) -> Result<()> {
     let tp = match tp {
+        Some(t) if !(t.is_finite() && t > 0.0) => {
+            return Err(Error::Config(format!("--tp {t}: must be a positive number of pixels")))
+        }
         Some(t) => t,
         None => {
             let p = dir.join("run.json");

@@ -235,11 +235,12 @@ pub fn run(a: TrackArgs) -> Result<()> {
         if rgb {
             Frame::new_rgb(&seq.load_rgb(i)?, Some(&smoothing))
         } else {
-            Ok(Frame::new(&seq.load(i)?, Some(&smoothing)))
+            Ok(Frame::from_plane(seq.load(i)?, Some(&smoothing)))
         }
     };
-    let first = load_frame(0)?;
-    tracker.initialize(&first, &init).map_err(init_error)?;
+    // The first frame (with the gradients the template took) is dropped before tracking: on
+    // large frames it is most of the memory.
+    tracker.initialize(&load_frame(0)?, &init).map_err(init_error)?;
     let mut load = |i: usize| load_frame(i);
     let (rows, summary) =
         track_frames(&mut tracker, seq.len(), &names, &mut load, &init, gt.as_deref(), protocol, bad, &progress)?;

@@ -29,22 +29,22 @@ pub struct TrackPointsArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub redetect: Option<i64>,
     /// Minimum distance between detected corners, pixels.
-    #[arg(long, default_value_t = 7.0)]
+    #[arg(long, default_value_t = 7.0, allow_negative_numbers = true)]
     pub min_distance: f64,
     /// Window side (odd).
-    #[arg(long, default_value_t = 21)]
-    pub window: usize,
+    #[arg(long, default_value_t = 21, allow_negative_numbers = true)]
+    pub window: i64,
     /// Pyramid levels (the full image included).
-    #[arg(long, default_value_t = 4)]
-    pub levels: usize,
+    #[arg(long, default_value_t = 4, allow_negative_numbers = true)]
+    pub levels: i64,
     /// Iterations per level.
-    #[arg(long, default_value_t = 30)]
-    pub max_iters: u32,
+    #[arg(long, default_value_t = 30, allow_negative_numbers = true)]
+    pub max_iters: i64,
     /// Convergence threshold per level, pixels.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
     pub epsilon: f64,
     /// Flag points whose forward-backward round trip misses by more than this (pixels).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub fb_threshold: Option<f64>,
     /// Output: one line per live point and frame, "frame point x y status", written atomically
     /// (checked before any frame is read). Status words: initial (first frame), detected (a
@@ -111,9 +111,10 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
     let detect = positive("--detect", a.detect)?;
     let redetect = positive("--redetect", a.redetect)?;
     let cfg = KltConfig {
-        window: a.window,
-        levels: a.levels,
-        max_iters: a.max_iters,
+        window: positive("--window", Some(a.window))?.expect("given"),
+        levels: positive("--levels", Some(a.levels))?.expect("given"),
+        max_iters: u32::try_from(positive("--max-iters", Some(a.max_iters))?.expect("given"))
+            .map_err(|_| Error::Config(format!("--max-iters {}: too large", a.max_iters)))?,
         epsilon: a.epsilon,
         fb_threshold: a.fb_threshold,
         ..Default::default()

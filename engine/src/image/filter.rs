@@ -68,6 +68,66 @@ pub fn smooth(src: &Plane, s: &Smoothing) -> Plane {
     convolve_cols(&tmp, &k, s.border)
 }
 
+/// [`smooth`] in place, bit for bit the same result, with `O(kernel × width)` scratch instead of
+/// a whole second image: each row is filtered from a copy of itself, and each column pass
+/// keeps the `r` source rows above the current one in a ring (reflect-101 and replicate borders
+/// only ever read rows `y - r ..= y + r`). Images shorter or narrower than the kernel go through
+/// [`smooth`].
+pub fn smooth_in_place(img: &mut Plane, s: &Smoothing) {
+    let k = gaussian_kernel(s.size, s.sigma);
+    let r = k.len() / 2;
+    let (w, h) = (img.width(), img.height());
+    if r == 0 {
+        return;
+    }
+    if w <= 2 * r + 1 || h <= 2 * r + 1 {
+        *img = smooth(img, s);
+        return;
+    }
+    let border = s.border;
+    let data = img.data_mut();
+    // Rows: the same expression as `convolve_rows`, on a copy of the row.
+    let mut row = vec![0.0f32; w];
+    for y in 0..h {
+        row.copy_from_slice(&data[y * w..(y + 1) * w]);
+        let o = &mut data[y * w..(y + 1) * w];
+        for (x, ov) in o.iter_mut().enumerate() {
+            let interior = x >= r && x + r < w;
+            *ov = if interior {
+                k.iter().enumerate().map(|(i, kv)| kv * row[x + i - r]).sum()
+            } else {
+                k.iter()
+                    .enumerate()
+                    .map(|(i, kv)| kv * row[border.index(x as isize + i as isize - r as isize, w)])
+                    .sum()
+            };
+        }
+    }
+    // Columns: as `convolve_cols`; source rows above y were overwritten, so they come from the
+    // ring (row sy lives at slot sy % (r + 1); the slot of y itself is refilled each step).
+    let mut ring = vec![0.0f32; (r + 1) * w];
+    let mut out = vec![0.0f32; w];
+    for y in 0..h {
+        let slot = (y % (r + 1)) * w;
+        ring[slot..slot + w].copy_from_slice(&data[y * w..(y + 1) * w]);
+        out.iter_mut().for_each(|v| *v = 0.0);
+        for (i, kv) in k.iter().enumerate() {
+            let sy = border.index(y as isize + i as isize - r as isize, h);
+            let src = if sy <= y {
+                debug_assert!(y - sy <= r, "the kernel reads only rows y - r ..= y + r");
+                let s = (sy % (r + 1)) * w;
+                &ring[s..s + w]
+            } else {
+                &data[sy * w..(sy + 1) * w]
+            };
+            for (ov, &v) in out.iter_mut().zip(src) {
+                *ov += kv * v;
+            }
+        }
+        data[y * w..(y + 1) * w].copy_from_slice(&out);
+    }
+}
+
 fn convolve_rows(src: &Plane, k: &[f32], border: BorderPolicy) -> Plane {
     let (w, h) = (src.width(), src.height());
     let r = k.len() / 2;
@@ -112,6 +172,21 @@ fn convolve_cols(src: &Plane, k: &[f32], border: BorderPolicy) -> Plane {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn in_place_smoothing_equals_smooth_bit_for_bit() {
+        for (w, h) in [(3, 3), (5, 7), (6, 6), (17, 9), (40, 33)] {
+            let src = Plane::from_fn(w, h, |x, y| ((x * 37 + y * 101) % 251) as f32 * 0.7 + (x * y) as f32 * 0.01);
+            for border in [BorderPolicy::Reflect101, BorderPolicy::Replicate] {
+                for (size, sigma) in [(5, 3.0), (3, 0.8), (7, 2.0), (1, 1.0)] {
+                    let s = Smoothing { size, sigma, border };
+                    let mut p = src.clone();
+                    smooth_in_place(&mut p, &s);
+                    assert_eq!(p.data(), smooth(&src, &s).data(), "{w}x{h} {border:?} {size}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn kernel_is_normalised_and_symmetric() {

@@ -18,6 +18,18 @@ pub struct Frame {
 }
 
 impl Frame {
+    /// [`Frame::new`] taking the plane by value and smoothing it in place: no second copy of
+    /// the image is made (a 10000 × 10000 frame is 400 MB as `f32`).
+    pub fn from_plane(mut gray: Plane, smoothing: Option<&Smoothing>) -> Self {
+        match smoothing {
+            Some(s) => {
+                super::smooth_in_place(&mut gray, s);
+                Self::from_smoothed(gray, s.border)
+            }
+            None => Self::from_smoothed(gray, BorderPolicy::default()),
+        }
+    }
+
     /// A gray frame: `gray` smoothed with `smoothing` (`None`: used as is).
     pub fn new(gray: &Plane, smoothing: Option<&Smoothing>) -> Self {
         match smoothing {

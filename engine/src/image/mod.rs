@@ -7,7 +7,7 @@ mod load;
 mod plane;
 mod pyramid;
 
-pub use filter::{gaussian_kernel, smooth, BorderPolicy, Smoothing};
+pub use filter::{gaussian_kernel, smooth, smooth_in_place, BorderPolicy, Smoothing};
 pub use frame::Frame;
 pub use gradient::{gradients, hessians};
 pub use load::{decode_gray, decode_rgb, load_gray, load_gray_from_memory, load_rgb, luma};

@@ -68,6 +68,10 @@ impl Plane {
     pub fn view(&self) -> ImageView<'_> {
         ImageView::new(&self.data, self.width, self.height, self.width)
     }
+    /// The pixels, for filters that work in place (they keep every value finite).
+    pub(crate) fn data_mut(&mut self) -> &mut [f32] {
+        &mut self.data
+    }
     /// Builds a plane from data known to be valid (internal filters).
     pub(crate) fn from_parts(width: usize, height: usize, data: Vec<f32>) -> Self {
         debug_assert_eq!(data.len(), width * height);
