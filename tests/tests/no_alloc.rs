@@ -1,7 +1,7 @@
 //! Steady-state frames allocate nothing: a sequential batch update runs under a counting
 //! allocator and must not allocate after warm-up.
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use regtrack::geometry::mat3_from_rows;
 use regtrack::synth::warp_image;
@@ -9,18 +9,32 @@ use regtrack::{AmKind, IlmKind, Par, Quad, SsmKind, TrackerBatch, TrackerConfig}
 use regtrack_e2e::{fixture, frame};
 
 struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    /// Allocations made by this thread. Only the test's own thread is counted: the batch runs
+    /// with `Par::Seq` on it, and other threads (libtest's main thread prints "has been running
+    /// for over 60 seconds" on a slow machine, which allocates) must not count.
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+}
+
+fn allocs() -> usize {
+    ALLOCS.with(Cell::get)
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.realloc(p, l, n) }
     }
 }
@@ -41,13 +55,13 @@ fn check(cfg: TrackerConfig, frames: &[regtrack::Frame]) {
     for f in frames {
         batch.update(f).unwrap();
     }
-    let before = ALLOCS.load(Ordering::Relaxed);
+    let before = allocs();
     for _ in 0..25 {
         for f in frames {
             batch.update(f).unwrap();
         }
     }
-    let n = ALLOCS.load(Ordering::Relaxed) - before;
+    let n = allocs() - before;
     assert_eq!(n, 0, "{n} allocations in 100 steady-state batch updates with {cfg:?}");
 }
 
