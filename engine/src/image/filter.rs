@@ -86,22 +86,11 @@ pub fn smooth_in_place(img: &mut Plane, s: &Smoothing) {
     }
     let border = s.border;
     let data = img.data_mut();
-    // Rows: the same expression as `convolve_rows`, on a copy of the row.
+    // Rows: as `convolve_rows`, each from a copy of itself.
     let mut row = vec![0.0f32; w];
     for y in 0..h {
         row.copy_from_slice(&data[y * w..(y + 1) * w]);
-        let o = &mut data[y * w..(y + 1) * w];
-        for (x, ov) in o.iter_mut().enumerate() {
-            let interior = x >= r && x + r < w;
-            *ov = if interior {
-                k.iter().enumerate().map(|(i, kv)| kv * row[x + i - r]).sum()
-            } else {
-                k.iter()
-                    .enumerate()
-                    .map(|(i, kv)| kv * row[border.index(x as isize + i as isize - r as isize, w)])
-                    .sum()
-            };
-        }
+        convolve_row(&row, &mut data[y * w..(y + 1) * w], &k, border);
     }
     // Columns: as `convolve_cols`; source rows above y were overwritten, so they come from the
     // ring (row sy lives at slot sy % (r + 1); the slot of y itself is refilled each step).
@@ -130,25 +119,25 @@ pub fn smooth_in_place(img: &mut Plane, s: &Smoothing) {
 
 fn convolve_rows(src: &Plane, k: &[f32], border: BorderPolicy) -> Plane {
     let (w, h) = (src.width(), src.height());
-    let r = k.len() / 2;
     let mut out = vec![0.0f32; w * h];
     let data = src.data();
     for y in 0..h {
-        let row = &data[y * w..(y + 1) * w];
-        let o = &mut out[y * w..(y + 1) * w];
-        for (x, ov) in o.iter_mut().enumerate() {
-            let interior = x >= r && x + r < w;
-            *ov = if interior {
-                k.iter().enumerate().map(|(i, kv)| kv * row[x + i - r]).sum()
-            } else {
-                k.iter()
-                    .enumerate()
-                    .map(|(i, kv)| kv * row[border.index(x as isize + i as isize - r as isize, w)])
-                    .sum()
-            };
-        }
+        convolve_row(&data[y * w..(y + 1) * w], &mut out[y * w..(y + 1) * w], k, border);
     }
     Plane::from_parts(w, h, out)
+}
+
+/// One row convolved with `k` into `out` (same length), borders by `border`.
+fn convolve_row(row: &[f32], out: &mut [f32], k: &[f32], border: BorderPolicy) {
+    let (w, r) = (row.len(), k.len() / 2);
+    for (x, ov) in out.iter_mut().enumerate() {
+        let interior = x >= r && x + r < w;
+        *ov = if interior {
+            k.iter().enumerate().map(|(i, kv)| kv * row[x + i - r]).sum()
+        } else {
+            k.iter().enumerate().map(|(i, kv)| kv * row[border.index(x as isize + i as isize - r as isize, w)]).sum()
+        };
+    }
 }
 
 fn convolve_cols(src: &Plane, k: &[f32], border: BorderPolicy) -> Plane {
