@@ -383,3 +383,80 @@ fn a_shard_makes_only_the_synthetic_sequences_its_pairs_need() {
     assert!(o.contains("merged 4 pairs"), "{o}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `(x, y, text)` of the `<text>` elements of an SVG with the given anchor.
+fn svg_texts(svg: &str, anchor: &str) -> Vec<(i64, i64, String)> {
+    let attr = |el: &str, name: &str| -> i64 {
+        let k = el.find(&format!(" {name}=\"")).unwrap() + name.len() + 3;
+        el[k..].split('"').next().unwrap().parse::<f64>().unwrap() as i64
+    };
+    svg.split("<text")
+        .skip(1)
+        .filter(|t| t.contains(&format!("text-anchor=\"{anchor}\"")))
+        .map(|t| {
+            let (head, rest) = t.split_once('>').unwrap();
+            (attr(head, "x"), attr(head, "y"), rest.split("</text>").next().unwrap().trim().to_string())
+        })
+        .collect()
+}
+
+#[test]
+fn failure_bars_have_integer_ticks_and_no_empty_row() {
+    let dir = temp("bars");
+    let seq = synth(&dir, "seq", "4");
+    let out = dir.join("r");
+    let d = format!("folder:{}", s(&seq));
+    ok(&["eval", "-t", "iclk/ssd", "-t", "esm/ssd", "-t", "fclk/ncc", "-d", &d, "--out", s(&out), "-q"]);
+    let svg = std::fs::read_to_string(out.join("report/failures_seq.svg")).unwrap();
+    // The x-axis labels: the middle-anchored texts on the most common baseline.
+    let middle = svg_texts(&svg, "middle");
+    let axis_y = middle.iter().map(|t| t.1).max_by_key(|y| middle.iter().filter(|t| t.1 == *y).count()).unwrap();
+    let ticks: Vec<&str> = middle.iter().filter(|t| t.1 == axis_y).map(|t| t.2.as_str()).collect();
+    assert!(ticks.len() >= 2, "{ticks:?}");
+    for (i, t) in ticks.iter().enumerate() {
+        assert!(t.parse::<u64>().is_ok(), "integer ticks: {ticks:?}");
+        assert!(!ticks[..i].contains(t), "no repeated tick: {ticks:?}");
+    }
+    // One row per tracker: the bars tile the plot height, the top row included.
+    let rects: Vec<(i64, i64)> = svg
+        .split("<rect")
+        .skip(1)
+        .filter(|r| !r.contains("#FFFFFF"))
+        .map(|r| {
+            let num = |n: &str| {
+                let k = r.find(&format!(" {n}=\"")).unwrap() + n.len() + 3;
+                r[k..].split('"').next().unwrap().parse::<i64>().unwrap()
+            };
+            (num("y"), num("y") + num("height"))
+        })
+        .collect();
+    assert_eq!(rects.len(), 3);
+    let labels = svg_texts(&svg, "end");
+    assert_eq!(labels.len(), 3, "one label per tracker: {labels:?}");
+    let (top, bottom) = (rects.iter().map(|r| r.0).min().unwrap(), rects.iter().map(|r| r.1).max().unwrap());
+    let row = (bottom - top) as f64 / 3.0;
+    for l in &labels {
+        let k = ((l.1 - top) as f64 / row).floor() as i64;
+        assert!((0..3).contains(&k), "label {l:?} outside the rows {top}..{bottom}");
+    }
+    // The plot area (the y axis line) ends where the top bar does: no empty row above it.
+    let axis_top = svg
+        .split("points=\"")
+        .skip(1)
+        .filter_map(|p| {
+            let pts: Vec<(i64, i64)> = p
+                .split('"')
+                .next()?
+                .split_whitespace()
+                .filter_map(|xy| {
+                    let (x, y) = xy.split_once(',')?;
+                    Some((x.parse().ok()?, y.parse().ok()?))
+                })
+                .collect();
+            (pts.len() == 2 && pts[0].0 == pts[1].0 && (pts[0].1 - pts[1].1).abs() > 20).then(|| pts[0].1.min(pts[1].1))
+        })
+        .min()
+        .unwrap();
+    assert!((axis_top - top).abs() <= 1, "the top row is a bar's: axis top {axis_top}, top bar {top}");
+    std::fs::remove_dir_all(&dir).ok();
+}
