@@ -164,6 +164,12 @@ fn bad_frames_are_errors_naming_the_file_or_lost_frames_when_asked() {
     let gt2 = seq2.join("groundtruth.txt");
     fails(&["track", s(&seq2), "--gt", s(&gt2), "--out", s(&out)], 1, &["frame00004.png", "100x80", "first frame"]);
     fails(&["track-points", s(&seq2), "--detect", "20", "--out", s(&out)], 1, &["frame00004.png", "100x80"]);
+    let folder = format!("folder:{}", s(&seq2));
+    fails(
+        &["eval", "-t", "iclk/ssd", "-d", &folder, "--out", s(&dir.join("r")), "-q"],
+        1,
+        &["frame00004.png", "100x80"],
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 

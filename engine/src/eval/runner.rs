@@ -537,6 +537,11 @@ pub fn evaluate_sequence(seq: &EvalSequence, trackers: &[&TrackerSpec], tick: &d
     levels.dedup();
     let smoothing = Smoothing::default();
     let mut diagonal = f64::INFINITY;
+    // Every frame must have the first one's size (an error naming the file otherwise).
+    let first_size = match seq.frames.first() {
+        Some(p) => crate::io::image_size(p)?,
+        None => (0, 0),
+    };
     for f in 0..n {
         let mut cached: Option<Rc<FrameInputs>> = None;
         let path = &seq.frames[f];
@@ -545,6 +550,7 @@ pub fn evaluate_sequence(seq: &EvalSequence, trackers: &[&TrackerSpec], tick: &d
                 return Ok(c.clone());
             }
             let gray = crate::image::load_gray(path)?;
+            crate::io::check_frame_size(path, &gray, first_size)?;
             let inputs = FrameInputs {
                 gray: need_gray.then(|| Frame::new(&gray, Some(&smoothing))),
                 rgb: if need_rgb {

@@ -10,7 +10,7 @@ pub use ground_truth::{
     CornerRow, HEADER,
 };
 pub use output::{check_not_an_input, check_output_dir, check_output_file, same_path, Input};
-pub use sequence::{check_frame_size, is_image_file, Sequence, IMAGE_EXTENSIONS};
+pub use sequence::{check_frame_size, image_size, is_image_file, Sequence, IMAGE_EXTENSIONS};
 
 /// Reads a text file (ground truth, points, configs), dropping a leading UTF-8 byte-order mark
 /// (Windows editors write one). Errors name the file.

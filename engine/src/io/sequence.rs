@@ -25,6 +25,13 @@ pub struct Sequence {
     first_size: OnceLock<(usize, usize)>,
 }
 
+/// The `(width, height)` of an image file, read from its header.
+pub fn image_size(p: &Path) -> Result<(usize, usize)> {
+    let reader = image::ImageReader::open(p).and_then(|r| r.with_guessed_format()).map_err(|e| Error::io(p, e))?;
+    let (w, h) = reader.into_dimensions().map_err(|e| Error::Decode { path: p.to_path_buf(), msg: e.to_string() })?;
+    Ok((w as usize, h as usize))
+}
+
 /// Checks that `plane`, decoded from `path`, has the size `first` of the sequence's first
 /// frame.
 pub fn check_frame_size(path: &Path, plane: &Plane, first: (usize, usize)) -> Result<()> {
@@ -108,10 +115,8 @@ impl Sequence {
         if let Some(s) = self.first_size.get() {
             return Ok(*s);
         }
-        let p = &self.frames[0];
-        let reader = image::ImageReader::open(p).and_then(|r| r.with_guessed_format()).map_err(|e| Error::io(p, e))?;
-        let (w, h) = reader.into_dimensions().map_err(|e| Error::Decode { path: p.clone(), msg: e.to_string() })?;
-        Ok(*self.first_size.get_or_init(|| (w as usize, h as usize)))
+        let size = image_size(&self.frames[0])?;
+        Ok(*self.first_size.get_or_init(|| size))
     }
 
     /// Loads frame `i` as a grayscale plane. Errors name the file: it cannot be read, does not
