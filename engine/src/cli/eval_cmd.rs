@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use clap::{Args, Subcommand};
 use regtrack::eval::dataset::{load_dataset, load_synthetic_subset, parse_dataset_arg};
 use regtrack::eval::report::{write_report, ReportOptions};
-use regtrack::eval::runner::{merge, run, Plan, RunOptions, Shard};
+use regtrack::eval::runner::{merge, run, shard_range, Plan, RunOptions, Shard};
 use regtrack::eval::synthetic::{generate_benchmark_subset, BenchmarkManifest, BenchmarkSpec, SyntheticSet};
 use regtrack::io::{check_output_dir, is_image_file, Input};
 use regtrack::progress::Progress;
@@ -227,24 +227,22 @@ fn source_images(a: &BenchSourceArgs) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-/// Makes the synthetic sets under `out` (only the sequences `wanted` accepts) with progress
-/// on stderr: a bar on a terminal, a line every few seconds otherwise.
+/// Makes the synthetic benchmarks `specs` under `out` (only the sequences `wanted` accepts) with
+/// progress on stderr: a bar on a terminal, a line every few seconds otherwise.
 fn make_sets(
-    sets: &[SyntheticSet],
-    a: &BenchSourceArgs,
+    specs: &[BenchmarkSpec],
     out: &Path,
     quiet: bool,
     wanted: &(dyn Fn(&str, &str) -> bool + Sync),
 ) -> Result<Vec<(PathBuf, BenchmarkManifest)>> {
     let mut dirs = Vec::new();
-    for &set in sets {
-        let spec = a.spec(set)?;
+    for spec in specs {
         let manifest = spec.manifest()?;
-        let dataset = spec.dataset_dir(out).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let dataset = spec.dataset_name();
         let n = manifest.sequences.iter().filter(|s| wanted(&dataset, &s.name)).count() as u64;
-        let progress = Progress::new(format!("synthetic-{set}"), "sequences", n, quiet);
+        let progress = Progress::new(&dataset, "sequences", n, quiet);
         let t0 = std::time::Instant::now();
-        let dir = generate_benchmark_subset(&spec, out, &|name| wanted(&dataset, name), &|| progress.inc(1))?;
+        let dir = generate_benchmark_subset(spec, out, &|name| wanted(&dataset, name), &|| progress.inc(1))?;
         progress.finish();
         if !quiet {
             eprintln!("{}: {n} sequences ready ({:.0} s)", dir.display(), t0.elapsed().as_secs_f64());
@@ -258,7 +256,8 @@ pub fn run_cmd(a: EvalArgs) -> Result<()> {
     match a.command {
         Some(EvalCommand::Synth(s)) => {
             check_output_dir(&s.out, &[])?;
-            for (d, _) in make_sets(&s.sets, &s.bench, &s.out, s.quiet, &|_, _| true)? {
+            let specs = s.sets.iter().map(|&set| s.bench.spec(set)).collect::<Result<Vec<_>>>()?;
+            for (d, _) in make_sets(&specs, &s.out, s.quiet, &|_, _| true)? {
                 println!("wrote {}", d.display());
             }
             Ok(())
@@ -360,31 +359,25 @@ fn evaluate(a: RunArgs) -> Result<()> {
     for (layout, path) in &datasets {
         real.extend(load_dataset(*layout, path)?);
     }
+    let specs = a.synthetic.iter().map(|&set| a.bench.spec(set)).collect::<Result<Vec<_>>>()?;
     let mut synthetic_names: Vec<(String, String)> = Vec::new();
-    for &set in &a.synthetic {
-        let spec = a.bench.spec(set)?;
-        let dataset = spec.dataset_dir(&data).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    for spec in &specs {
         let mut names: Vec<String> = spec.manifest()?.sequences.into_iter().map(|s| s.name).collect();
         names.sort();
-        synthetic_names.extend(names.into_iter().map(|n| (dataset.clone(), n)));
+        synthetic_names.extend(names.into_iter().map(|n| (spec.dataset_name(), n)));
     }
     let all_names: Vec<(String, String)> =
         synthetic_names.iter().cloned().chain(real.iter().map(|s| (s.dataset.clone(), s.name.clone()))).collect();
-    // Only the synthetic sequences this shard's pairs need are made.
-    let needed: std::collections::BTreeSet<usize> = match a.shard {
-        None => (0..all_names.len()).collect(),
-        Some(Shard { index, count }) => {
-            let total = all_names.len() * trackers.len();
-            let (lo, hi) = ((index - 1) * total / count, index * total / count);
-            (lo..hi).map(|k| k / trackers.len()).collect()
-        }
-    };
+    // Only the synthetic sequences this shard's pairs need are made (the pair list is
+    // sequence-major, as the runner's).
+    let needed: std::collections::BTreeSet<usize> =
+        shard_range(all_names.len() * trackers.len(), a.shard).map(|k| k / trackers.len()).collect();
     let wanted = |d: &str, n: &str| {
         all_names.iter().position(|(a, b)| (a.as_str(), b.as_str()) == (d, n)).is_some_and(|i| needed.contains(&i))
     };
     let mut sequences = Vec::new();
     if !a.synthetic.is_empty() {
-        for (dir, manifest) in make_sets(&a.synthetic, &a.bench, &data, a.quiet, &wanted)? {
+        for (dir, manifest) in make_sets(&specs, &data, a.quiet, &wanted)? {
             let dataset = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
             sequences.extend(load_synthetic_subset(&dir, &manifest, &|n| wanted(&dataset, n))?);
         }

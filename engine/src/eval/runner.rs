@@ -113,14 +113,17 @@ impl Plan {
 
 /// The pairs `(sequence index, tracker index)` of a shard, in plan order.
 pub fn shard_pairs(plan: &Plan, shard: Option<Shard>) -> Vec<(usize, usize)> {
-    let all: Vec<(usize, usize)> =
-        (0..plan.sequences.len()).flat_map(|s| (0..plan.trackers.len()).map(move |t| (s, t))).collect();
+    let t = plan.trackers.len();
+    shard_range(plan.sequences.len() * t, shard).map(|k| (k / t, k % t)).collect()
+}
+
+/// The positions, in the sequence-major pair list of `pairs` pairs, that `shard` takes: the
+/// `index`-th of `count` contiguous blocks (all of them without a shard). Pair `k` is sequence
+/// `k / trackers`, tracker `k % trackers`.
+pub fn shard_range(pairs: usize, shard: Option<Shard>) -> std::ops::Range<usize> {
     match shard {
-        None => all,
-        Some(Shard { index, count }) => {
-            let (lo, hi) = ((index - 1) * all.len() / count, index * all.len() / count);
-            all[lo..hi].to_vec()
-        }
+        None => 0..pairs,
+        Some(Shard { index, count }) => (index - 1) * pairs / count..index * pairs / count,
     }
 }
 

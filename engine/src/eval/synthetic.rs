@@ -200,7 +200,12 @@ impl BenchmarkSpec {
 
     /// The dataset folder under `out`.
     pub fn dataset_dir(&self, out: &Path) -> PathBuf {
-        out.join(format!("synthetic-{}", self.set))
+        out.join(self.dataset_name())
+    }
+
+    /// The dataset's name, its folder's (`synthetic-SET`), as the loaders and results name it.
+    pub fn dataset_name(&self) -> String {
+        format!("synthetic-{}", self.set)
     }
 }
 
