@@ -100,20 +100,20 @@ fn status_name(s: PointStatus) -> &'static str {
 }
 
 /// A count option that must be at least 1.
-fn positive(flag: &str, v: Option<i64>) -> Result<Option<usize>> {
-    match v {
-        Some(n) if n < 1 => Err(Error::Config(format!("{flag} {n}: must be at least 1"))),
-        v => Ok(v.map(|n| n as usize)),
+fn positive(flag: &str, n: i64) -> Result<usize> {
+    if n < 1 {
+        return Err(Error::Config(format!("{flag} {n}: must be at least 1")));
     }
+    Ok(n as usize)
 }
 
 pub fn run(a: TrackPointsArgs) -> Result<()> {
-    let detect = positive("--detect", a.detect)?;
-    let redetect = positive("--redetect", a.redetect)?;
+    let detect = a.detect.map(|n| positive("--detect", n)).transpose()?;
+    let redetect = a.redetect.map(|n| positive("--redetect", n)).transpose()?;
     let cfg = KltConfig {
-        window: positive("--window", Some(a.window))?.expect("given"),
-        levels: positive("--levels", Some(a.levels))?.expect("given"),
-        max_iters: u32::try_from(positive("--max-iters", Some(a.max_iters))?.expect("given"))
+        window: positive("--window", a.window)?,
+        levels: positive("--levels", a.levels)?,
+        max_iters: u32::try_from(positive("--max-iters", a.max_iters)?)
             .map_err(|_| Error::Config(format!("--max-iters {}: too large", a.max_iters)))?,
         epsilon: a.epsilon,
         fb_threshold: a.fb_threshold,
@@ -158,7 +158,7 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
         busy += t.elapsed().as_secs_f64();
         point_updates += points.len();
         let (mut keep_ids, mut keep_points) = (Vec::with_capacity(ids.len()), Vec::with_capacity(ids.len()));
-        for ((&id, r), _) in ids.iter().zip(&results).zip(&points) {
+        for (&id, r) in ids.iter().zip(&results) {
             if r.status.is_ok() {
                 keep_ids.push(id);
                 keep_points.push(r.position);
