@@ -28,6 +28,16 @@ pub fn success_rate(errors: &[f64], threshold: f64) -> f64 {
 /// `invalid_tracker_state`, `evaluation.md` §1.2, §2.4). It exceeds every threshold.
 pub const FAILED_ERROR: f64 = 1e3;
 
+/// An error as the evaluation scores it: capped at [`FAILED_ERROR`], which also stands for a
+/// missing or non-finite estimate (a lost frame).
+pub fn scored_error(e: f64) -> f64 {
+    if e.is_finite() {
+        e.min(FAILED_ERROR)
+    } else {
+        FAILED_ERROR
+    }
+}
+
 /// The re-initialisation test's failure threshold on `E_AL`, pixels (thesis §8.2.3).
 pub const REINIT_THRESHOLD: f64 = 20.0;
 

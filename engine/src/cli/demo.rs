@@ -1,15 +1,14 @@
 //! `regtrack demo`: a synthetic sequence from an embedded image, tracked with ICLK + SSD +
 //! homography under the thesis's synthetic protocol; writes corners, ground truth and an
 //! annotated preview.
-use std::cell::RefCell;
 use std::path::PathBuf;
 
 use clap::Args;
 use regtrack::draw::{draw_quad, to_rgb};
 use regtrack::image::{load_gray_from_memory, Smoothing};
-use regtrack::io::{check_output_dir, write_atomic, write_corners, CornerRow};
+use regtrack::io::{check_output_dir, write_atomic, write_corners};
 use regtrack::progress::Progress;
-use regtrack::synth::{default_box, frame_name, FrameStream};
+use regtrack::synth::{default_box, frame_name, write_ground_truth, FrameStream};
 use regtrack::{Error, Frame, Result, SsmKind, Tracker, TrackerConfig};
 
 use super::run::{track_frames, BadFrames, Protocol};
@@ -55,12 +54,12 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let smoothing = Smoothing::default();
     let cfg = TrackerConfig::default();
     let mut tracker = Tracker::new(cfg.clone())?;
-    let stream = RefCell::new(stream);
-    let preview = RefCell::new(None);
+    let mut stream = stream;
+    let mut preview = None;
     let mut next = |i: usize| -> Result<Frame> {
-        let f = stream.borrow_mut().next().expect("one frame per index")?;
+        let f = stream.next().expect("one frame per index")?;
         if i == worst {
-            *preview.borrow_mut() = Some(f.frame.clone());
+            preview = Some(f.frame.clone());
         }
         Ok(Frame::from_plane(f.frame, Some(&smoothing)))
     };
@@ -82,9 +81,8 @@ pub fn run(a: DemoArgs) -> Result<()> {
 
     std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
     write_corners(a.out.join("corners.txt"), &rows)?;
-    let gt: Vec<CornerRow> = (0..n).map(|i| CornerRow { frame: names(i), corners: Some(ground_truth[i]) }).collect();
-    write_corners(a.out.join("groundtruth.txt"), &gt)?;
-    let frame = preview.into_inner().expect("the worst frame was made");
+    write_ground_truth(&a.out, &ground_truth)?;
+    let frame = preview.expect("the worst frame was made");
     let mut img = to_rgb(&frame);
     draw_quad(&mut img, &object, [80, 80, 255]);
     draw_quad(&mut img, &ground_truth[worst], [0, 220, 0]);

@@ -2,7 +2,7 @@
 use std::time::Instant;
 
 use regtrack::io::CornerRow;
-use regtrack::metrics::{alignment_error, mean_finite, success_rate, FAILED_ERROR};
+use regtrack::metrics::{alignment_error, mean_finite, scored_error, success_rate, FAILED_ERROR};
 use regtrack::progress::Progress;
 use regtrack::pyramidal::{FramePyramid, PyramidalBatch, PyramidalId};
 use regtrack::{Frame, Quad, Result, TrackResult, Tracker};
@@ -197,8 +197,7 @@ pub fn track_frames<T: FrameTracker>(
         progress.inc(1);
     }
     let has_gt = gt.is_some() && n > 1;
-    let scored: Vec<f64> =
-        errors.iter().map(|&e| if e.is_finite() { e.min(FAILED_ERROR) } else { FAILED_ERROR }).collect();
+    let scored: Vec<f64> = errors.iter().map(|&e| scored_error(e)).collect();
     let summary = Summary {
         frames: n,
         tracked: n.saturating_sub(1),

@@ -16,17 +16,7 @@
 //! that should start on one starts on the next annotated frame.
 use crate::error::Result;
 use crate::geometry::Quad;
-use crate::metrics::{alignment_error, FAILED_ERROR, REINIT_SKIP, REINIT_THRESHOLD};
-
-/// An error as a success-rate run scores it: capped at [`FAILED_ERROR`], which also stands
-/// for a missing or non-finite estimate.
-fn scored(e: f64) -> f64 {
-    if e.is_finite() {
-        e.min(FAILED_ERROR)
-    } else {
-        FAILED_ERROR
-    }
-}
+use crate::metrics::{alignment_error, scored_error as scored, FAILED_ERROR, REINIT_SKIP, REINIT_THRESHOLD};
 
 /// A tracker as the protocols see it; `I` is the per-frame input.
 pub trait Trial<I> {
