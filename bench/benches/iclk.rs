@@ -1,8 +1,11 @@
 //! ICLK + SSD + homography at 50×50:
-//! * `iclk_iteration/<simd|scalar>`: the per-iteration kernel sequence (warp → sample → residual
-//!   → Jᵀr), through the SIMD kernels and through their scalar references;
-//! * `iclk_step/<kernel>/<simd|scalar>`: each kernel of that sequence alone (its share), and
-//!   `iclk_step/sample_object_<s>px/simd`: the sampling over objects of 32 and 256 px;
+//! * `iclk_iteration/<path>`: the per-iteration kernel sequence (warp → sample with the residual
+//!   → Jᵀr) on every SIMD path the CPU supports and on the scalar references (`scalar`);
+//! * `iclk_step/<kernel>/<path>`: each kernel of that sequence alone (its share), and
+//!   `iclk_step/sample_object_<s>px/<path>`: the sampling over objects of 32 and 256 px;
+//!
+//! The other groups run the tracker on the process's path (`REGTRACK_SIMD` forces one; the
+//! path is printed first).
 //! * `iclk_frame/50x50`: one full tracker update on a synthetic frame (reset to the initial box
 //!   first, so every sample does the same work);
 //! * `iclk_frame_ssm/<ssm>`: one update at 50×50 for every SSM, on a σ = 4 frame of that SSM's
@@ -23,9 +26,11 @@ use regtrack::synth::{default_box, generate, generate_motion, warp_image};
 use regtrack::{AmKind, Quad, SsmKind, Tracker, TrackerBatch, TrackerConfig};
 use regtrack_bench::{IterationBuffers, IterationData};
 use regtrack_e2e::{fixture, frame};
+use regtrack_kernels::isa::Isa;
 use regtrack_kernels::{reduce, residual, sample, warp, Accum};
 
 fn config() -> Criterion {
+    eprintln!("SIMD path of the tracker benches: {} (REGTRACK_SIMD forces one)", regtrack_kernels::simd_backend());
     Criterion::default()
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(2))
@@ -38,40 +43,40 @@ fn iteration(c: &mut Criterion) {
     let img = d.frame.image().view();
     let mut g = c.benchmark_group("iclk_iteration");
     g.throughput(Throughput::Elements(d.n as u64));
-    g.bench_function("simd", |bch| {
-        bch.iter(|| {
-            warp::warp_projective(&mut b.xs, &mut b.ys, &d.gx, &d.gy, black_box(&d.m));
-            sample::sample_bilinear(&mut b.it, &mut b.valid, &img, &b.xs, &b.ys);
-            residual::residual(&mut b.r, &b.it, &d.i0, &b.valid);
-            reduce::jtr(&mut b.g, &d.sd, &b.r, Accum::Replace);
-            black_box(b.g[0])
-        })
-    });
-    g.bench_function("scalar", |bch| {
-        bch.iter(|| {
-            warp::warp_projective_scalar(&mut b.xs, &mut b.ys, &d.gx, &d.gy, black_box(&d.m));
-            sample::sample_bilinear_scalar(&mut b.it, &mut b.valid, &img, &b.xs, &b.ys);
-            residual::residual_scalar(&mut b.r, &b.it, &d.i0, &b.valid);
-            reduce::jtr_scalar(&mut b.g, &d.sd, &b.r, Accum::Replace);
-            black_box(b.g[0])
-        })
-    });
+    for isa in Isa::supported() {
+        g.bench_function(isa.name(), |bch| {
+            bch.iter(|| {
+                warp::warp_projective_on(isa, &mut b.xs, &mut b.ys, &d.gx, &d.gy, black_box(&d.m));
+                sample::sample_residual_on(isa, &mut b.it, &mut b.valid, &mut b.r, &img, &b.xs, &b.ys, &d.i0);
+                reduce::jtr_on(isa, &mut b.g, &d.sd, &b.r, Accum::Replace);
+                black_box(b.g[0])
+            })
+        });
+    }
     g.finish();
 
     let mut g = c.benchmark_group("iclk_step");
     g.throughput(Throughput::Elements(d.n as u64));
-    g.bench_function("warp/simd", |x| {
-        x.iter(|| warp::warp_projective(&mut b.xs, &mut b.ys, &d.gx, &d.gy, black_box(&d.m)))
-    });
-    g.bench_function("warp/scalar", |x| {
-        x.iter(|| warp::warp_projective_scalar(&mut b.xs, &mut b.ys, &d.gx, &d.gy, black_box(&d.m)))
-    });
-    g.bench_function("sample/simd", |x| {
-        x.iter(|| sample::sample_bilinear(&mut b.it, &mut b.valid, &img, black_box(&b.xs), &b.ys))
-    });
-    g.bench_function("sample/scalar", |x| {
-        x.iter(|| sample::sample_bilinear_scalar(&mut b.it, &mut b.valid, &img, black_box(&b.xs), &b.ys))
-    });
+    for isa in Isa::supported() {
+        let p = isa.name();
+        g.bench_function(format!("warp/{p}"), |x| {
+            x.iter(|| warp::warp_projective_on(isa, &mut b.xs, &mut b.ys, &d.gx, &d.gy, black_box(&d.m)))
+        });
+        g.bench_function(format!("sample/{p}"), |x| {
+            x.iter(|| sample::sample_bilinear_on(isa, &mut b.it, &mut b.valid, &img, black_box(&b.xs), &b.ys))
+        });
+        g.bench_function(format!("sample_residual/{p}"), |x| {
+            x.iter(|| {
+                sample::sample_residual_on(isa, &mut b.it, &mut b.valid, &mut b.r, &img, black_box(&b.xs), &b.ys, &d.i0)
+            })
+        });
+        g.bench_function(format!("residual/{p}"), |x| {
+            x.iter(|| residual::residual_on(isa, &mut b.r, black_box(&b.it), &d.i0, &b.valid))
+        });
+        g.bench_function(format!("jtr/{p}"), |x| {
+            x.iter(|| reduce::jtr_on(isa, &mut b.g, black_box(&d.sd), &b.r, Accum::Replace))
+        });
+    }
     // The same 50×50 grid over objects of 32 and 256 px: whether sampling is bound by the
     // image region's cache misses (it would then be much faster on the small object).
     for size in [32.0, 256.0] {
@@ -81,16 +86,10 @@ fn iteration(c: &mut Criterion) {
         );
         let (mut xs, mut ys) = (vec![0.0; d.n], vec![0.0; d.n]);
         warp::warp_projective(&mut xs, &mut ys, &d.gx, &d.gy, &m);
-        g.bench_function(format!("sample_object_{size}px/simd"), |x| {
+        g.bench_function(format!("sample_object_{size}px/{}", regtrack_kernels::simd_backend()), |x| {
             x.iter(|| sample::sample_bilinear(&mut b.it, &mut b.valid, &img, black_box(&xs), &ys))
         });
     }
-    g.bench_function("residual/simd", |x| x.iter(|| residual::residual(&mut b.r, black_box(&b.it), &d.i0, &b.valid)));
-    g.bench_function("residual/scalar", |x| {
-        x.iter(|| residual::residual_scalar(&mut b.r, black_box(&b.it), &d.i0, &b.valid))
-    });
-    g.bench_function("jtr/simd", |x| x.iter(|| reduce::jtr(&mut b.g, black_box(&d.sd), &b.r, Accum::Replace)));
-    g.bench_function("jtr/scalar", |x| x.iter(|| reduce::jtr_scalar(&mut b.g, black_box(&d.sd), &b.r, Accum::Replace)));
     g.finish();
 }
 

@@ -80,10 +80,10 @@ mod tests {
     fn grid_spans_the_unit_square_row_major() {
         let g = SamplingGrid::new(3, 2).unwrap();
         assert_eq!(g.len(), 6);
-        assert_eq!(g.padded_len(), 8);
+        assert_eq!(g.padded_len(), 16);
         assert_eq!(&g.xs()[..6], &[-0.5, 0.0, 0.5, -0.5, 0.0, 0.5]);
         assert_eq!(&g.ys()[..6], &[-0.5, -0.5, -0.5, 0.5, 0.5, 0.5]);
-        assert!(g.xs()[6].is_nan() && g.ys()[7].is_nan());
+        assert!(g.xs()[6].is_nan() && g.ys()[15].is_nan());
         assert!(SamplingGrid::new(1, 50).is_err());
         assert!(SamplingGrid::new(50, 1001).is_err());
     }

@@ -31,6 +31,7 @@ pub mod points;
 pub mod progress;
 pub mod pyramidal;
 pub mod rng;
+pub mod simd;
 pub(crate) mod sm;
 pub mod spec;
 pub mod ssm;

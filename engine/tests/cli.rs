@@ -417,3 +417,48 @@ fn track_takes_the_same_tracker_specs_as_eval() {
     assert_eq!(o.status.code(), Some(2));
     assert_clean_error(&track_output(&dir, &seq, &["--config", "esm/nope"]), &["unknown appearance model 'nope'"]);
 }
+
+#[test]
+fn simd_path_is_reported_and_forced_by_regtrack_simd() {
+    let dir = temp("simd");
+    let seq = synth_seq(&dir, "3");
+    let gt = seq.join("groundtruth.txt");
+    let run = |path: &str, args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_regtrack"))
+            .args(args)
+            .env("REGTRACK_SIMD", path)
+            .current_dir(&dir)
+            .output()
+            .expect("run regtrack")
+    };
+    let track = ["track", seq.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--out", "x.txt", "--json"];
+    let points = ["track-points", seq.to_str().unwrap(), "--detect", "50", "--out", "p.txt", "--json"];
+    let json = |o: &Output| -> serde_json::Value {
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap()
+    };
+    // With no override the fastest supported path runs.
+    let best = regtrack::simd::Isa::detect().name();
+    assert_eq!(json(&run("", &track))["simd"], best);
+    for isa in regtrack::simd::Isa::supported() {
+        let name = isa.name();
+        let t = json(&run(name, &track));
+        assert_eq!(t["simd"], name, "{t}");
+        let p = json(&run(name, &points));
+        assert_eq!(p["simd"], name, "{p}");
+        let demo = run(name, &["demo", "--frames", "10", "--out", dir.join(format!("demo-{name}")).to_str().unwrap()]);
+        assert!(String::from_utf8_lossy(&demo.stdout).contains(&format!("SIMD path: {name}")), "{demo:?}");
+    }
+    // A name that is not a path: a usage error naming the variable and the paths.
+    let o = run("avx9", &track);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.starts_with("error: invalid configuration: REGTRACK_SIMD=\"avx9\" is not a SIMD path"), "{err}");
+    assert!(err.contains("scalar, sse2") && !err.contains("panicked"), "{err}");
+    // A path this CPU lacks (only testable on such a CPU; `isa::tests` covers the logic on any).
+    for isa in regtrack::simd::Isa::ALL.into_iter().filter(|i| !i.is_supported()) {
+        let o = run(isa.name(), &track);
+        assert_eq!(o.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&o.stderr).contains("does not support"));
+    }
+}

@@ -2,9 +2,7 @@
 //! `res_x × res_y` patch, `G_x v` and `G_y v` (central differences `/2` inside, one-sided
 //! differences still `/2` on the border rows and columns), the adjoint `G_xᵀ a + G_yᵀ b`,
 //! and the per-pixel NGF weights.
-use wide::f32x8;
-
-use crate::LANES;
+use crate::simd::{dispatch, Simd};
 
 fn check_grid(n: usize, res_x: usize, res_y: usize) {
     assert!(res_x >= 2 && res_y >= 2, "grid: at least 2x2 points");
@@ -50,24 +48,26 @@ pub fn grid_gradient_scalar(out_x: &mut [f32], out_y: &mut [f32], v: &[f32], res
     out_y[m..].fill(0.0);
 }
 
-/// Grid gradient (SIMD over the interior rows; the border values use the reference formulas).
-pub fn grid_gradient(out_x: &mut [f32], out_y: &mut [f32], v: &[f32], res_x: usize, res_y: usize) {
-    if crate::FORCE_SCALAR {
-        return grid_gradient_scalar(out_x, out_y, v, res_x, res_y);
-    }
+dispatch! {
+    /// Grid gradient (SIMD over the interior rows; the border values use the reference formulas).
+    pub fn grid_gradient / grid_gradient_on(out_x: &mut [f32], out_y: &mut [f32], v: &[f32], res_x: usize, res_y: usize)
+        = grid_gradient_body, grid_gradient_scalar;
+}
+
+#[inline(always)]
+fn grid_gradient_body<S: Simd>(s: S, out_x: &mut [f32], out_y: &mut [f32], v: &[f32], res_x: usize, res_y: usize) {
     let n = v.len();
     assert!(out_x.len() == n && out_y.len() == n, "grid_gradient: lane lengths differ");
     check_grid(n, res_x, res_y);
-    let (m, half) = (res_x * res_y, f32x8::splat(0.5));
+    let (m, half, lanes) = (res_x * res_y, s.splat(0.5), S::LANES);
     for y in 0..res_y {
         let row = y * res_x;
-        // x differences: interior columns 1..res_x-1 in blocks of 8, the rest scalar.
+        // x differences: interior columns 1..res_x-1 in whole vectors, the rest scalar.
         let mut x = 1;
-        while x + LANES < res_x {
+        while x + lanes < res_x {
             let k = row + x;
-            let d = half * (f32x8::from(&v[k + 1..k + 1 + LANES]) - f32x8::from(&v[k - 1..k - 1 + LANES]));
-            out_x[k..k + LANES].copy_from_slice(d.as_array());
-            x += LANES;
+            s.store(&mut out_x[k..], half * (s.load(&v[k + 1..]) - s.load(&v[k - 1..])));
+            x += lanes;
         }
         for x in (x..res_x - 1).chain([0, res_x - 1]) {
             let k = row + x;
@@ -81,10 +81,9 @@ pub fn grid_gradient(out_x: &mut [f32], out_y: &mut [f32], v: &[f32], res_x: usi
             _ => (row + res_x, row - res_x),
         };
         let mut x = 0;
-        while x + LANES <= res_x {
-            let d = half * (f32x8::from(&v[up + x..up + x + LANES]) - f32x8::from(&v[down + x..down + x + LANES]));
-            out_y[row + x..row + x + LANES].copy_from_slice(d.as_array());
-            x += LANES;
+        while x + lanes <= res_x {
+            s.store(&mut out_y[row + x..], half * (s.load(&v[up + x..]) - s.load(&v[down + x..])));
+            x += lanes;
         }
         for x in x..res_x {
             out_y[row + x] = 0.5 * (v[up + x] - v[down + x]);
@@ -161,9 +160,24 @@ pub fn ngf_weights_scalar(
     f
 }
 
-/// NGF weights (SIMD); same contract as [`ngf_weights_scalar`].
+dispatch! {
+    /// NGF weights (SIMD); same contract as [`ngf_weights_scalar`].
+    pub fn ngf_weights / ngf_weights_on(
+        out_x: &mut [f32],
+        out_y: &mut [f32],
+        ax: &[f32],
+        ay: &[f32],
+        bx: &[f32],
+        by: &[f32],
+        eta2: f32,
+        mask: &[f32],
+    ) -> f64 = ngf_weights_body, ngf_weights_scalar;
+}
+
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub fn ngf_weights(
+fn ngf_weights_body<S: Simd>(
+    s: S,
     out_x: &mut [f32],
     out_y: &mut [f32],
     ax: &[f32],
@@ -173,26 +187,22 @@ pub fn ngf_weights(
     eta2: f32,
     mask: &[f32],
 ) -> f64 {
-    if crate::FORCE_SCALAR {
-        return ngf_weights_scalar(out_x, out_y, ax, ay, bx, by, eta2, mask);
-    }
     let n = check_ngf(out_x, out_y, ax, ay, bx, by, mask);
-    let body = n - n % LANES;
-    let (e, two) = (f32x8::splat(eta2), f32x8::splat(2.0));
-    let mut acc = f32x8::ZERO;
-    for k in (0..body).step_by(LANES) {
-        let l = |s: &[f32]| f32x8::from(&s[k..k + LANES]);
-        let (a_x, a_y, b_x, b_y) = (l(ax), l(ay), l(bx), l(by));
+    let body = n - n % S::LANES;
+    let (e, two) = (s.splat(eta2), s.splat(2.0));
+    let mut acc = s.splat(0.0);
+    for k in (0..body).step_by(S::LANES) {
+        let (a_x, a_y, b_x, b_y) = (s.load(&ax[k..]), s.load(&ay[k..]), s.load(&bx[k..]), s.load(&by[k..]));
         let na2 = a_x * a_x + a_y * a_y + e;
-        let nab = (na2 * (b_x * b_x + b_y * b_y + e)).sqrt();
+        let nab = s.sqrt(na2 * (b_x * b_x + b_y * b_y + e));
         let r1 = a_x * b_x + a_y * b_y;
-        let (m, rk) = (l(mask), r1 / nab);
-        let s = m * two * rk / nab;
+        let (m, rk) = (s.load(&mask[k..]), r1 / nab);
+        let sc = m * two * rk / nab;
         acc += m * rk * rk;
-        out_x[k..k + LANES].copy_from_slice((s * (b_x - r1 * a_x / na2)).as_array());
-        out_y[k..k + LANES].copy_from_slice((s * (b_y - r1 * a_y / na2)).as_array());
+        s.store(&mut out_x[k..], sc * (b_x - r1 * a_x / na2));
+        s.store(&mut out_y[k..], sc * (b_y - r1 * a_y / na2));
     }
-    acc.reduce_add() as f64
+    s.reduce_add(acc) as f64
         + ngf_weights_scalar(
             &mut out_x[body..],
             &mut out_y[body..],
@@ -217,10 +227,12 @@ mod tests {
             let n = crate::pad_to_lanes(rx * ry) + 3;
             let v = uniform_vec(&mut rng, n, 0.0, 255.0);
             let (mut a, mut b, mut c, mut d) = (vec![9.0; n], vec![9.0; n], vec![9.0; n], vec![9.0; n]);
-            grid_gradient(&mut a, &mut b, &v, rx, ry);
             grid_gradient_scalar(&mut c, &mut d, &v, rx, ry);
-            assert_close_slices(&a, &c, 1e-5, "grid_gradient x");
-            assert_close_slices(&b, &d, 1e-5, "grid_gradient y");
+            for isa in simd_paths() {
+                grid_gradient_on(isa, &mut a, &mut b, &v, rx, ry);
+                assert_close_slices(&a, &c, 1e-5, &format!("grid_gradient x ({isa})"));
+                assert_close_slices(&b, &d, 1e-5, &format!("grid_gradient y ({isa})"));
+            }
             // <G v, (p, q)> = <v, Gᵀ (p, q)>.
             let p = uniform_vec(&mut rng, n, -1.0, 1.0);
             let q = uniform_vec(&mut rng, n, -1.0, 1.0);
@@ -235,11 +247,11 @@ mod tests {
     #[test]
     fn ngf_weights_match_scalar_reference() {
         let mut rng = rng(81);
-        for &n in TEST_LENGTHS {
+        for (isa, &n) in paths_and_lengths() {
             let g: Vec<Vec<f32>> = (0..4).map(|_| uniform_vec(&mut rng, n, -60.0, 60.0)).collect();
             let m: Vec<f32> = (0..n).map(|k| (k % 4 != 1) as u8 as f32).collect();
             let (mut a, mut b, mut c, mut d) = (vec![9.0; n], vec![9.0; n], vec![9.0; n], vec![9.0; n]);
-            let f1 = ngf_weights(&mut a, &mut b, &g[0], &g[1], &g[2], &g[3], 1e4, &m);
+            let f1 = ngf_weights_on(isa, &mut a, &mut b, &g[0], &g[1], &g[2], &g[3], 1e4, &m);
             let f2 = ngf_weights_scalar(&mut c, &mut d, &g[0], &g[1], &g[2], &g[3], 1e4, &m);
             assert_close_reduction(f1, f2, n as f64, 1e-5, "ngf f");
             for k in 0..n {

@@ -6,23 +6,25 @@
 //! * `op_scalar`: the plain loop that *is* the specification;
 //! * `op`: the `wide::f32x8` version used by the engine.
 //!
-//! The SIMD version processes whole groups of [`LANES`] elements and hands any remainder to the
-//! scalar reference, so callers may pass any length (the engine pads its buffers to a multiple of
-//! [`LANES`], so in practice there is no tail).
+//! The SIMD version processes whole vectors and hands any remainder to the scalar reference (or,
+//! on AVX-512, to masked loads), so callers may pass any length; the engine pads its buffers
+//! to a multiple of [`LANES`], the widest vector, so in practice there is no tail.
 //!
 //! ## Instruction set
-//! `wide` selects its code path at **compile time** from the enabled target features: the
-//! default `x86_64` build uses SSE2 (an `f32x8` is two `f32x4` halves), a build with
-//! `RUSTFLAGS="-C target-cpu=x86-64-v3"` (or `native`) uses AVX2 + FMA. There is no runtime
-//! dispatch. The feature `force-scalar` routes every public `op` to `op_scalar`, so the scalar
-//! reference can be run end to end.
+//! Every SIMD kernel is written once, generic over the path (`simd`), and compiled for each:
+//! the baseline (SSE2 on x86-64, `wide`'s portable code elsewhere), AVX2 + FMA and AVX-512.
+//! The path is chosen at **run time**, once per process ([`isa`]): the fastest the CPU supports,
+//! or the one the environment variable `REGTRACK_SIMD` names. Each kernel `op` also comes as
+//! `op_on(isa, ...)`, which runs a given path (the tests compare every supported path with the
+//! scalar reference that way).
 //!
 //! ## Numerical contract
-//! SIMD and scalar results may differ in the last bits (fused multiply-add only with FMA,
+//! SIMD and scalar results may differ in the last bits (fused multiply-add on AVX2 and AVX-512,
 //! different summation order in reductions); tests compare them by relative tolerance.
 #![deny(missing_docs)]
 
 pub mod grid;
+pub mod isa;
 pub mod lincomb;
 pub mod pixelwise;
 pub mod projective;
@@ -30,6 +32,7 @@ pub mod reduce;
 pub mod residual;
 pub mod sample;
 pub mod sd;
+pub(crate) mod simd;
 pub mod stats;
 pub mod warp;
 pub mod window;
@@ -37,13 +40,14 @@ pub mod window;
 #[cfg(test)]
 pub(crate) mod testutil;
 
-/// Number of `f32` lanes of the SIMD type the kernels use (`wide::f32x8`).
-pub const LANES: usize = 8;
+/// Lanes of the widest vector (AVX-512: 16 `f32`). Buffers padded to a multiple of it have no
+/// tail on any path.
+pub const LANES: usize = 16;
 
 /// `n` rounded up to a multiple of [`LANES`].
 ///
 /// ```
-/// assert_eq!(regtrack_kernels::pad_to_lanes(2500), 2504);
+/// assert_eq!(regtrack_kernels::pad_to_lanes(2500), 2512);
 /// assert_eq!(regtrack_kernels::pad_to_lanes(16), 16);
 /// ```
 pub const fn pad_to_lanes(n: usize) -> usize {
@@ -59,23 +63,10 @@ pub enum Accum {
     Add,
 }
 
-/// True when the crate was built with the `force-scalar` feature, i.e. every public kernel
-/// runs its scalar reference.
-pub const FORCE_SCALAR: bool = cfg!(feature = "force-scalar");
-
-/// A short description of the instruction set the SIMD kernels were compiled for.
+/// The name of the path the kernels run on in this process (`scalar`, `sse2`, `avx2`,
+/// `avx512`): [`isa::active`].
 pub fn simd_backend() -> &'static str {
-    if FORCE_SCALAR {
-        "scalar (force-scalar feature)"
-    } else if cfg!(all(target_feature = "avx2", target_feature = "fma")) {
-        "avx2+fma"
-    } else if cfg!(target_feature = "avx") {
-        "avx"
-    } else if cfg!(target_feature = "sse2") {
-        "sse2"
-    } else {
-        "portable fallback"
-    }
+    isa::active().name()
 }
 
 /// A read-only view of a single-channel `f32` image, row-major with a row stride.

@@ -1,9 +1,7 @@
 //! Masked affine combination of two pixel vectors, `out = m ⊙ (a·x + b·y + c)`: the pixel
 //! gradients `∂f/∂I` of the L2 and correlation appearance models (thesis §5.1, §5.2.1) are all
 //! of this form once the patch statistics are known (SSD: `a = 1, b = −1, c = 0`).
-use wide::f32x8;
-
-use crate::LANES;
+use crate::simd::{dispatch, Simd};
 
 fn check(out: &[f32], x: &[f32], y: &[f32], mask: &[f32]) -> usize {
     let n = out.len();
@@ -23,19 +21,21 @@ pub fn lincomb_scalar(out: &mut [f32], a: f32, x: &[f32], b: f32, y: &[f32], c: 
     }
 }
 
-/// `out = mask ⊙ (a x + b y + c)` (SIMD); same contract as [`lincomb_scalar`].
+dispatch! {
+    /// `out = mask ⊙ (a x + b y + c)` (SIMD); same contract as [`lincomb_scalar`].
+    pub fn lincomb / lincomb_on(out: &mut [f32], a: f32, x: &[f32], b: f32, y: &[f32], c: f32, mask: &[f32])
+        = lincomb_body, lincomb_scalar;
+}
+
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub fn lincomb(out: &mut [f32], a: f32, x: &[f32], b: f32, y: &[f32], c: f32, mask: &[f32]) {
-    if crate::FORCE_SCALAR {
-        return lincomb_scalar(out, a, x, b, y, c, mask);
-    }
+fn lincomb_body<S: Simd>(s: S, out: &mut [f32], a: f32, x: &[f32], b: f32, y: &[f32], c: f32, mask: &[f32]) {
     let n = check(out, x, y, mask);
-    let body = n - n % LANES;
-    let (av, bv, cv) = (f32x8::splat(a), f32x8::splat(b), f32x8::splat(c));
-    for k in (0..body).step_by(LANES) {
-        let v = f32x8::from(&mask[k..k + LANES])
-            * (av * f32x8::from(&x[k..k + LANES]) + bv * f32x8::from(&y[k..k + LANES]) + cv);
-        out[k..k + LANES].copy_from_slice(v.as_array());
+    let body = n - n % S::LANES;
+    let (av, bv, cv) = (s.splat(a), s.splat(b), s.splat(c));
+    for k in (0..body).step_by(S::LANES) {
+        let v = s.mul_add(av, s.load(&x[k..]), s.mul_add(bv, s.load(&y[k..]), cv));
+        s.store(&mut out[k..], s.load(&mask[k..]) * v);
     }
     lincomb_scalar(&mut out[body..], a, &x[body..], b, &y[body..], c, &mask[body..]);
 }
@@ -49,18 +49,20 @@ pub fn axpy_scalar(y: &mut [f32], a: f32, x: &[f32]) {
     y.iter_mut().zip(x).for_each(|(b, v)| *b += a * v);
 }
 
-/// `y += a x` (SIMD); same contract as [`axpy_scalar`].
-pub fn axpy(y: &mut [f32], a: f32, x: &[f32]) {
-    if crate::FORCE_SCALAR {
-        return axpy_scalar(y, a, x);
-    }
+dispatch! {
+    /// `y += a x` (SIMD); same contract as [`axpy_scalar`].
+    pub fn axpy / axpy_on(y: &mut [f32], a: f32, x: &[f32]) = axpy_body, axpy_scalar;
+}
+
+#[inline(always)]
+fn axpy_body<S: Simd>(s: S, y: &mut [f32], a: f32, x: &[f32]) {
     assert_eq!(x.len(), y.len(), "axpy: slice lengths differ");
     let n = y.len();
-    let body = n - n % LANES;
-    let av = f32x8::splat(a);
-    for k in (0..body).step_by(LANES) {
-        let v = f32x8::from(&y[k..k + LANES]) + av * f32x8::from(&x[k..k + LANES]);
-        y[k..k + LANES].copy_from_slice(v.as_array());
+    let body = n - n % S::LANES;
+    let av = s.splat(a);
+    for k in (0..body).step_by(S::LANES) {
+        let v = s.mul_add(av, s.load(&x[k..]), s.load(&y[k..]));
+        s.store(&mut y[k..], v);
     }
     axpy_scalar(&mut y[body..], a, &x[body..]);
 }
@@ -74,18 +76,20 @@ pub fn mul_in_place_scalar(x: &mut [f32], y: &[f32], scale: f32) {
     x.iter_mut().zip(y).for_each(|(a, b)| *a *= scale * b);
 }
 
-/// `x ⊙= scale · y` (SIMD); same contract as [`mul_in_place_scalar`].
-pub fn mul_in_place(x: &mut [f32], y: &[f32], scale: f32) {
-    if crate::FORCE_SCALAR {
-        return mul_in_place_scalar(x, y, scale);
-    }
+dispatch! {
+    /// `x ⊙= scale · y` (SIMD); same contract as [`mul_in_place_scalar`].
+    pub fn mul_in_place / mul_in_place_on(x: &mut [f32], y: &[f32], scale: f32) = mul_in_place_body, mul_in_place_scalar;
+}
+
+#[inline(always)]
+fn mul_in_place_body<S: Simd>(s: S, x: &mut [f32], y: &[f32], scale: f32) {
     assert_eq!(x.len(), y.len(), "mul_in_place: slice lengths differ");
     let n = x.len();
-    let body = n - n % LANES;
-    let s = f32x8::splat(scale);
-    for k in (0..body).step_by(LANES) {
-        let v = f32x8::from(&x[k..k + LANES]) * (s * f32x8::from(&y[k..k + LANES]));
-        x[k..k + LANES].copy_from_slice(v.as_array());
+    let body = n - n % S::LANES;
+    let sv = s.splat(scale);
+    for k in (0..body).step_by(S::LANES) {
+        let v = s.load(&x[k..]) * (sv * s.load(&y[k..]));
+        s.store(&mut x[k..], v);
     }
     mul_in_place_scalar(&mut x[body..], &y[body..], scale);
 }
@@ -98,24 +102,28 @@ mod tests {
     #[test]
     fn axpy_matches_scalar_reference() {
         let mut rng = rng(62);
-        for &n in TEST_LENGTHS {
+        for (isa, &n) in paths_and_lengths() {
             let x = uniform_vec(&mut rng, n, -100.0, 100.0);
             let y = uniform_vec(&mut rng, n, -100.0, 100.0);
             let (mut a, mut b) = (y.clone(), y.clone());
-            axpy(&mut a, 0.37, &x);
+            axpy_on(isa, &mut a, 0.37, &x);
             axpy_scalar(&mut b, 0.37, &x);
-            assert_close_slices(&a, &b, 1e-6, "axpy");
+            // Relative to the terms: the sum can cancel (and FMA rounds once, the reference twice).
+            for k in 0..n {
+                let scale = (0.37 * x[k]).abs() + y[k].abs() + 1.0;
+                assert!((a[k] - b[k]).abs() <= 1e-6 * scale, "axpy ({isa})[{k}]: {} vs {}", a[k], b[k]);
+            }
         }
     }
 
     #[test]
     fn mul_in_place_matches_scalar_reference() {
         let mut rng = rng(61);
-        for &n in TEST_LENGTHS {
+        for (isa, &n) in paths_and_lengths() {
             let x = uniform_vec(&mut rng, n, -100.0, 100.0);
             let y = uniform_vec(&mut rng, n, -3.0, 3.0);
             let (mut a, mut b) = (x.clone(), x.clone());
-            mul_in_place(&mut a, &y, -0.7);
+            mul_in_place_on(isa, &mut a, &y, -0.7);
             mul_in_place_scalar(&mut b, &y, -0.7);
             assert_close_slices(&a, &b, 1e-6, "mul_in_place");
         }
@@ -124,14 +132,14 @@ mod tests {
     #[test]
     fn lincomb_matches_scalar_reference() {
         let mut rng = rng(60);
-        for &n in TEST_LENGTHS {
+        for (isa, &n) in paths_and_lengths() {
             let x = uniform_vec(&mut rng, n, 0.0, 255.0);
             let y = uniform_vec(&mut rng, n, 0.0, 255.0);
             let m: Vec<f32> = (0..n).map(|k| (k % 5 != 2) as u8 as f32).collect();
             let (a, b, c) =
                 (uniform(&mut rng, -2.0, 2.0), uniform(&mut rng, -2.0, 2.0), uniform(&mut rng, -50.0, 50.0));
             let (mut o1, mut o2) = (vec![9.0; n], vec![9.0; n]);
-            lincomb(&mut o1, a, &x, b, &y, c, &m);
+            lincomb_on(isa, &mut o1, a, &x, b, &y, c, &m);
             lincomb_scalar(&mut o2, a, &x, b, &y, c, &m);
             // Cancellation between a·x and b·y: compare relative to the size of the terms.
             for k in 0..n {

@@ -2,9 +2,7 @@
 //!
 //! SPSS (thesis §5.2.5): `f_k = (2 a b + C1)/(a² + b² + C1)`; the gradient with respect to the
 //! first argument is `∂f_k/∂a = 2 (b − a f_k)/(a² + b² + C1)`.
-use wide::f32x8;
-
-use crate::LANES;
+use crate::simd::{dispatch, Simd};
 
 fn check(out: &[f32], a: &[f32], b: &[f32], mask: &[f32]) -> usize {
     let n = out.len();
@@ -31,25 +29,27 @@ pub fn spss_grad_scalar(out: &mut [f32], a: &[f32], b: &[f32], c1: f32, mask: &[
     f
 }
 
-/// SPSS gradient (SIMD); same contract as [`spss_grad_scalar`].
-pub fn spss_grad(out: &mut [f32], a: &[f32], b: &[f32], c1: f32, mask: &[f32]) -> f64 {
-    if crate::FORCE_SCALAR {
-        return spss_grad_scalar(out, a, b, c1, mask);
-    }
+dispatch! {
+    /// SPSS gradient (SIMD); same contract as [`spss_grad_scalar`].
+    pub fn spss_grad / spss_grad_on(out: &mut [f32], a: &[f32], b: &[f32], c1: f32, mask: &[f32]) -> f64
+        = spss_grad_body, spss_grad_scalar;
+}
+
+#[inline(always)]
+fn spss_grad_body<S: Simd>(s: S, out: &mut [f32], a: &[f32], b: &[f32], c1: f32, mask: &[f32]) -> f64 {
     let n = check(out, a, b, mask);
-    let body = n - n % LANES;
-    let (c, two) = (f32x8::splat(c1), f32x8::splat(2.0));
-    let mut acc = f32x8::ZERO;
-    for k in (0..body).step_by(LANES) {
-        let (x, y, m) =
-            (f32x8::from(&a[k..k + LANES]), f32x8::from(&b[k..k + LANES]), f32x8::from(&mask[k..k + LANES]));
-        let den = x * x + y * y + c;
-        let fk = (two * x * y + c) / den;
+    let body = n - n % S::LANES;
+    let (c, two) = (s.splat(c1), s.splat(2.0));
+    let mut acc = s.splat(0.0);
+    for k in (0..body).step_by(S::LANES) {
+        let (x, y, m) = (s.load(&a[k..]), s.load(&b[k..]), s.load(&mask[k..]));
+        let den = s.mul_add(x, x, s.mul_add(y, y, c));
+        let fk = s.mul_add(two * x, y, c) / den;
         let v = m * two * (y - x * fk) / den;
-        out[k..k + LANES].copy_from_slice(v.as_array());
-        acc += m * fk;
+        s.store(&mut out[k..], v);
+        acc = s.mul_add(m, fk, acc);
     }
-    acc.reduce_add() as f64 + spss_grad_scalar(&mut out[body..], &a[body..], &b[body..], c1, &mask[body..])
+    s.reduce_add(acc) as f64 + spss_grad_scalar(&mut out[body..], &a[body..], &b[body..], c1, &mask[body..])
 }
 
 #[cfg(test)]
@@ -60,12 +60,12 @@ mod tests {
     #[test]
     fn spss_grad_matches_scalar_reference() {
         let mut rng = rng(70);
-        for &n in TEST_LENGTHS {
+        for (isa, &n) in paths_and_lengths() {
             let a = uniform_vec(&mut rng, n, 0.0, 255.0);
             let b = uniform_vec(&mut rng, n, 0.0, 255.0);
             let m: Vec<f32> = (0..n).map(|k| (k % 3 != 1) as u8 as f32).collect();
             let (mut o1, mut o2) = (vec![9.0; n], vec![9.0; n]);
-            let f1 = spss_grad(&mut o1, &a, &b, 6.5025, &m);
+            let f1 = spss_grad_on(isa, &mut o1, &a, &b, 6.5025, &m);
             let f2 = spss_grad_scalar(&mut o2, &a, &b, 6.5025, &m);
             assert_close_reduction(f1, f2, n as f64, 1e-5, "spss f");
             // Values are O(1/255); compare relative to the gradient scale 2/den.

@@ -10,6 +10,17 @@
 //! sd_j    = ∇I · ∂x/∂p_j                       (one steepest-descent plane)
 //! ```
 //!
+//! All `S` planes at once ([`sd_planes`]): every search method's `∂T/∂p_j` factors as
+//! `L · ∂G/∂p_j · B` with a sparse generator `∂G/∂p_j` (one entry per parameter for the
+//! homography), so with `ĝ = (g_x, g_y, −(g_x x + g_y y)) / Z`,
+//!
+//! ```text
+//! sd_j = ĝ · (L ∂G/∂p_j B h(n)) = (Lᵀ ĝ)ᵀ ∂G/∂p_j (B h(n))
+//! ```
+//!
+//! one pass computes `Lᵀĝ` and `B h(n)` once per pixel and each plane from the generator's
+//! non-zero entries (a product each), instead of one pass per plane with a division per pixel.
+//!
 //! For IALK the current image's gradient is approximated by the template's through the
 //! inverse of the warp's spatial Jacobian (Eq. 4.9): `∇I_t ≈ ∇I_0 (∂w/∂u)⁻¹`, with
 //! `w(u) = h⁻¹(G h(u))` and `u = h⁻¹(B h(n))`:
@@ -20,9 +31,7 @@
 //!
 //! Matrices are row-major `[m00, m01, m02, m10, …, m22]`. Points with `mask = 0` (outside the
 //! image, or NaN grid padding) give exactly 0.
-use wide::f32x8;
-
-use crate::LANES;
+use crate::simd::{dispatch, Simd};
 
 fn check(n: usize, lens: &[usize], what: &str) {
     assert!(lens.iter().all(|&l| l == n), "{what}: slice lengths differ");
@@ -60,10 +69,25 @@ pub fn sd_projective_scalar(
     }
 }
 
-/// One steepest-descent plane of a projective warp (SIMD); same contract as
-/// [`sd_projective_scalar`].
+dispatch! {
+    /// One steepest-descent plane of a projective warp (SIMD); same contract as
+    /// [`sd_projective_scalar`].
+    pub fn sd_projective / sd_projective_on(
+        out: &mut [f32],
+        gx: &[f32],
+        gy: &[f32],
+        nx: &[f32],
+        ny: &[f32],
+        t: &[f32; 9],
+        d: &[f32; 9],
+        mask: &[f32],
+    ) = sd_projective_body, sd_projective_scalar;
+}
+
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub fn sd_projective(
+fn sd_projective_body<S: Simd>(
+    s: S,
     out: &mut [f32],
     gx: &[f32],
     gy: &[f32],
@@ -73,27 +97,174 @@ pub fn sd_projective(
     d: &[f32; 9],
     mask: &[f32],
 ) {
-    if crate::FORCE_SCALAR {
-        return sd_projective_scalar(out, gx, gy, nx, ny, t, d, mask);
-    }
     let n = out.len();
     check(n, &[gx.len(), gy.len(), nx.len(), ny.len(), mask.len()], "sd_projective");
-    let body = n - n % LANES;
-    let (tv, dv) = (t.map(f32x8::splat), d.map(f32x8::splat));
-    for k in (0..body).step_by(LANES) {
-        let l = |s: &[f32]| f32x8::from(&s[k..k + LANES]);
-        let (u, v) = (l(nx), l(ny));
-        let z = tv[6] * u + tv[7] * v + tv[8];
-        let x = (tv[0] * u + tv[1] * v + tv[2]) / z;
-        let y = (tv[3] * u + tv[4] * v + tv[5]) / z;
-        let p = dv[0] * u + dv[1] * v + dv[2];
-        let q = dv[3] * u + dv[4] * v + dv[5];
-        let r = dv[6] * u + dv[7] * v + dv[8];
-        let val = (l(gx) * (p - x * r) + l(gy) * (q - y * r)) / z;
-        let keep = l(mask).simd_gt(f32x8::ZERO);
-        out[k..k + LANES].copy_from_slice(keep.select(val, f32x8::ZERO).as_array());
+    let body = n - n % S::LANES;
+    let (tv, dv) = (t.map(|v| s.splat(v)), d.map(|v| s.splat(v)));
+    let zero = s.splat(0.0);
+    for k in (0..body).step_by(S::LANES) {
+        let (u, v) = (s.load(&nx[k..]), s.load(&ny[k..]));
+        let row = |m: &[S::F; 9], i: usize| s.mul_add(m[3 * i], u, s.mul_add(m[3 * i + 1], v, m[3 * i + 2]));
+        let z = row(&tv, 2);
+        let (x, y) = (row(&tv, 0) / z, row(&tv, 1) / z);
+        let (p, q, r) = (row(&dv, 0), row(&dv, 1), row(&dv, 2));
+        let val = (s.load(&gx[k..]) * (p - x * r) + s.load(&gy[k..]) * (q - y * r)) / z;
+        s.store(&mut out[k..], s.select(s.gt(s.load(&mask[k..]), zero), val, zero));
     }
     sd_projective_scalar(&mut out[body..], &gx[body..], &gy[body..], &nx[body..], &ny[body..], t, d, &mask[body..]);
+}
+
+/// The most planes [`sd_planes`] writes (the SSMs' largest DOF).
+pub const MAX_PLANES: usize = 8;
+
+fn check_planes(out: &[f32], n: usize, stride: usize, gens: &[[f32; 9]], lens: &[usize]) {
+    assert!(gens.len() <= MAX_PLANES, "sd_planes: at most {MAX_PLANES} planes");
+    assert!(stride >= n, "sd_planes: the plane stride must be at least n");
+    assert!(
+        gens.is_empty() || out.len() >= (gens.len() - 1) * stride + n,
+        "sd_planes: out must hold one plane of n values per generator, `stride` apart"
+    );
+    check(n, lens, "sd_planes");
+}
+
+/// Every steepest-descent plane of a projective warp `T` whose derivatives are
+/// `∂T/∂p_j = L · gens[j] · B` (module docs), scalar reference: plane `j` of `out`, the
+/// `n = gx.len()` values from `j * stride`, is `mask > 0 ? (Lᵀĝ)ᵀ gens[j] (B h(n)) : 0` with
+/// `ĝ = (gx, gy, −(gx x + gy y)) / Z`, `(X, Y, Z) = T h(n)`, `x = X/Z`, `y = Y/Z`.
+///
+/// # Panics
+/// If the slices differ in length, `stride < n`, `out` is shorter than `gens.len()` planes
+/// `stride` apart, or there are more than [`MAX_PLANES`] generators.
+#[allow(clippy::too_many_arguments)]
+pub fn sd_planes_scalar(
+    out: &mut [f32],
+    stride: usize,
+    gx: &[f32],
+    gy: &[f32],
+    nx: &[f32],
+    ny: &[f32],
+    t: &[f32; 9],
+    l: &[f32; 9],
+    b: &[f32; 9],
+    gens: &[[f32; 9]],
+    mask: &[f32],
+) {
+    let n = gx.len();
+    check_planes(out, n, stride, gens, &[gy.len(), nx.len(), ny.len(), mask.len()]);
+    for k in 0..n {
+        if mask[k] <= 0.0 {
+            (0..gens.len()).for_each(|j| out[j * stride + k] = 0.0);
+            continue;
+        }
+        let (u, v) = (nx[k], ny[k]);
+        let z = t[6] * u + t[7] * v + t[8];
+        let x = (t[0] * u + t[1] * v + t[2]) / z;
+        let y = (t[3] * u + t[4] * v + t[5]) / z;
+        let gh = [gx[k] / z, gy[k] / z, -(gx[k] * x + gy[k] * y) / z];
+        let gt: [f32; 3] = core::array::from_fn(|a| l[a] * gh[0] + l[3 + a] * gh[1] + l[6 + a] * gh[2]);
+        let yv: [f32; 3] = core::array::from_fn(|a| b[3 * a] * u + b[3 * a + 1] * v + b[3 * a + 2]);
+        for (j, g) in gens.iter().enumerate() {
+            out[j * stride + k] = (0..9).map(|e| g[e] * gt[e / 3] * yv[e % 3]).sum();
+        }
+    }
+}
+
+dispatch! {
+    /// Every steepest-descent plane in one pass (SIMD); same contract as [`sd_planes_scalar`].
+    /// Each plane costs one product per non-zero entry of its generator.
+    pub fn sd_planes / sd_planes_on(
+        out: &mut [f32],
+        stride: usize,
+        gx: &[f32],
+        gy: &[f32],
+        nx: &[f32],
+        ny: &[f32],
+        t: &[f32; 9],
+        l: &[f32; 9],
+        b: &[f32; 9],
+        gens: &[[f32; 9]],
+        mask: &[f32],
+    ) = sd_planes_body, sd_planes_scalar;
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn sd_planes_body<S: Simd>(
+    s: S,
+    out: &mut [f32],
+    stride: usize,
+    gx: &[f32],
+    gy: &[f32],
+    nx: &[f32],
+    ny: &[f32],
+    t: &[f32; 9],
+    l: &[f32; 9],
+    b: &[f32; 9],
+    gens: &[[f32; 9]],
+    mask: &[f32],
+) {
+    let n = gx.len();
+    check_planes(out, n, stride, gens, &[gy.len(), nx.len(), ny.len(), mask.len()]);
+    // The non-zero entries of each generator: (entry e = 3a + b, coefficient), plane by plane.
+    let mut terms = [(0usize, 0.0f32); 9 * MAX_PLANES];
+    let mut ends = [0usize; MAX_PLANES];
+    let mut count = 0;
+    for (j, g) in gens.iter().enumerate() {
+        for (e, &c) in g.iter().enumerate() {
+            if c != 0.0 {
+                terms[count] = (e, c);
+                count += 1;
+            }
+        }
+        ends[j] = count;
+    }
+    let body = n - n % S::LANES;
+    let (tv, lv, bv) = (t.map(|v| s.splat(v)), l.map(|v| s.splat(v)), b.map(|v| s.splat(v)));
+    let zero = s.splat(0.0);
+    for k in (0..body).step_by(S::LANES) {
+        let (u, v) = (s.load(&nx[k..]), s.load(&ny[k..]));
+        let row = |m: &[S::F; 9], i: usize| s.mul_add(m[3 * i], u, s.mul_add(m[3 * i + 1], v, m[3 * i + 2]));
+        let keep = s.gt(s.load(&mask[k..]), zero);
+        let iz = s.recip(row(&tv, 2));
+        let (x, y) = (row(&tv, 0) * iz, row(&tv, 1) * iz);
+        let (gxk, gyk) = (s.load(&gx[k..]), s.load(&gy[k..]));
+        let (g0, g1) = (gxk * iz, gyk * iz);
+        let g2 = zero - s.mul_add(g0, x, g1 * y);
+        let gt: [S::F; 3] = core::array::from_fn(|a| s.mul_add(lv[a], g0, s.mul_add(lv[3 + a], g1, lv[6 + a] * g2)));
+        let yv: [S::F; 3] = core::array::from_fn(|a| row(&bv, a));
+        let o: [S::F; 9] = core::array::from_fn(|e| gt[e / 3] * yv[e % 3]);
+        let mut start = 0;
+        for (j, &end) in ends[..gens.len()].iter().enumerate() {
+            let mut acc = zero;
+            for &(e, c) in &terms[start..end] {
+                acc = s.mul_add(s.splat(c), o[e], acc);
+            }
+            // Masked lanes (outside the image, or NaN grid padding) are exactly 0.
+            s.store(&mut out[j * stride + k..], s.select(keep, acc, zero));
+            start = end;
+        }
+    }
+    // The tail: the reference on the remaining pixels, plane by plane.
+    if body < n {
+        let m = n - body;
+        let mut tail = [0.0f32; MAX_PLANES * 16];
+        sd_planes_scalar(
+            &mut tail[..gens.len() * m],
+            m,
+            &gx[body..],
+            &gy[body..],
+            &nx[body..],
+            &ny[body..],
+            t,
+            l,
+            b,
+            gens,
+            &mask[body..],
+        );
+        for j in 0..gens.len() {
+            out[j * stride + body..j * stride + n].copy_from_slice(&tail[j * m..(j + 1) * m]);
+        }
+    }
 }
 
 /// IALK's approximate current gradient `∇I_0 (∂w/∂u)⁻¹` (scalar reference; module docs), for
@@ -137,10 +308,26 @@ pub fn inverse_warp_gradient_scalar(
     }
 }
 
-/// IALK's approximate current gradient (SIMD); same contract as
-/// [`inverse_warp_gradient_scalar`].
+dispatch! {
+    /// IALK's approximate current gradient (SIMD); same contract as
+    /// [`inverse_warp_gradient_scalar`].
+    pub fn inverse_warp_gradient / inverse_warp_gradient_on(
+        out_x: &mut [f32],
+        out_y: &mut [f32],
+        gx: &[f32],
+        gy: &[f32],
+        nx: &[f32],
+        ny: &[f32],
+        b: &[f32; 9],
+        g: &[f32; 9],
+        mask: &[f32],
+    ) = inverse_warp_gradient_body, inverse_warp_gradient_scalar;
+}
+
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub fn inverse_warp_gradient(
+fn inverse_warp_gradient_body<S: Simd>(
+    s: S,
     out_x: &mut [f32],
     out_y: &mut [f32],
     gx: &[f32],
@@ -151,16 +338,13 @@ pub fn inverse_warp_gradient(
     g: &[f32; 9],
     mask: &[f32],
 ) {
-    if crate::FORCE_SCALAR {
-        return inverse_warp_gradient_scalar(out_x, out_y, gx, gy, nx, ny, b, g, mask);
-    }
     let n = out_x.len();
     check(n, &[out_y.len(), gx.len(), gy.len(), nx.len(), ny.len(), mask.len()], "inverse_warp_gradient");
-    let body = n - n % LANES;
-    let (bv, gv) = (b.map(f32x8::splat), g.map(f32x8::splat));
-    for k in (0..body).step_by(LANES) {
-        let l = |s: &[f32]| f32x8::from(&s[k..k + LANES]);
-        let (a, c) = (l(nx), l(ny));
+    let body = n - n % S::LANES;
+    let (bv, gv) = (b.map(|v| s.splat(v)), g.map(|v| s.splat(v)));
+    let (zero, inf) = (s.splat(0.0), s.splat(f32::INFINITY));
+    for k in (0..body).step_by(S::LANES) {
+        let (a, c) = (s.load(&nx[k..]), s.load(&ny[k..]));
         let bz = bv[6] * a + bv[7] * c + bv[8];
         let u = (bv[0] * a + bv[1] * c + bv[2]) / bz;
         let v = (bv[3] * a + bv[4] * c + bv[5]) / bz;
@@ -170,13 +354,13 @@ pub fn inverse_warp_gradient(
         let (a00, a01) = ((gv[0] - wx * gv[6]) / z, (gv[1] - wx * gv[7]) / z);
         let (a10, a11) = ((gv[3] - wy * gv[6]) / z, (gv[4] - wy * gv[7]) / z);
         let det = a00 * a11 - a01 * a10;
-        let (x, y) = (l(gx), l(gy));
+        let (x, y) = (s.load(&gx[k..]), s.load(&gy[k..]));
         let (ox, oy) = ((x * a11 - y * a10) / det, (y * a00 - x * a01) / det);
         // NaN (singular or padding) fails `abs < ∞`, as does an infinite quotient.
-        let inf = f32x8::splat(f32::INFINITY);
-        let keep = l(mask).simd_gt(f32x8::ZERO) & inf.simd_gt(det.abs()) & det.abs().simd_gt(f32x8::ZERO);
-        out_x[k..k + LANES].copy_from_slice(keep.select(ox, f32x8::ZERO).as_array());
-        out_y[k..k + LANES].copy_from_slice(keep.select(oy, f32x8::ZERO).as_array());
+        let ad = s.abs(det);
+        let keep = s.gt(s.load(&mask[k..]), zero) & s.gt(inf, ad) & s.gt(ad, zero);
+        s.store(&mut out_x[k..], s.select(keep, ox, zero));
+        s.store(&mut out_y[k..], s.select(keep, oy, zero));
     }
     inverse_warp_gradient_scalar(
         &mut out_x[body..],
@@ -217,11 +401,11 @@ mod tests {
     #[test]
     fn sd_projective_matches_scalar_reference_and_central_differences() {
         let mut rng = rng(90);
-        for &n in TEST_LENGTHS {
+        for (isa, &n) in paths_and_lengths() {
             let [gx, gy, nx, ny, mask] = inputs(&mut rng, n);
             let (t, d) = (matrix(&mut rng, 0.2), matrix(&mut rng, 0.2));
             let (mut a, mut b) = (vec![9.0; n], vec![9.0; n]);
-            sd_projective(&mut a, &gx, &gy, &nx, &ny, &t, &d, &mask);
+            sd_projective_on(isa, &mut a, &gx, &gy, &nx, &ny, &t, &d, &mask);
             sd_projective_scalar(&mut b, &gx, &gy, &nx, &ny, &t, &d, &mask);
             for k in 0..n {
                 assert!((a[k] - b[k]).abs() <= 1e-4 * (b[k].abs() + 1.0), "sd_projective[{k}]: {} vs {}", a[k], b[k]);
@@ -247,11 +431,11 @@ mod tests {
     #[test]
     fn inverse_warp_gradient_matches_scalar_reference_and_inverts_the_jacobian() {
         let mut rng = rng(91);
-        for &n in TEST_LENGTHS {
+        for (isa, &n) in paths_and_lengths() {
             let [gx, gy, nx, ny, mask] = inputs(&mut rng, n);
             let (b, g) = (matrix(&mut rng, 0.2), matrix(&mut rng, 0.1));
             let (mut ax, mut ay, mut bx, mut by) = (vec![9.0; n], vec![9.0; n], vec![9.0; n], vec![9.0; n]);
-            inverse_warp_gradient(&mut ax, &mut ay, &gx, &gy, &nx, &ny, &b, &g, &mask);
+            inverse_warp_gradient_on(isa, &mut ax, &mut ay, &gx, &gy, &nx, &ny, &b, &g, &mask);
             inverse_warp_gradient_scalar(&mut bx, &mut by, &gx, &gy, &nx, &ny, &b, &g, &mask);
             assert_close_slices(&ax, &bx, 1e-4, "inverse_warp_gradient x");
             assert_close_slices(&ay, &by, 1e-4, "inverse_warp_gradient y");
@@ -276,6 +460,41 @@ mod tests {
                 let scale = (gx[k].abs() + gy[k].abs()) as f64 + 1.0;
                 assert!((back.0 - gx[k] as f64).abs() < 1e-3 * scale, "x: {} vs {}", back.0, gx[k]);
                 assert!((back.1 - gy[k] as f64).abs() < 1e-3 * scale, "y: {} vs {}", back.1, gy[k]);
+            }
+        }
+    }
+
+    #[test]
+    fn sd_planes_match_scalar_reference_and_one_sd_projective_per_plane() {
+        let mut rng = rng(92);
+        for (isa, &n) in paths_and_lengths() {
+            let [gx, gy, nx, ny, mask] = inputs(&mut rng, n);
+            let (l, bm) = (matrix(&mut rng, 0.2), matrix(&mut rng, 0.2));
+            // T = L B (FCLK at the identity), generators: the homography's 8 plus a dense one.
+            let mul = |a: &[f32; 9], c: &[f32; 9]| -> [f32; 9] {
+                core::array::from_fn(|e| (0..3).map(|q| a[3 * (e / 3) + q] * c[3 * q + e % 3]).sum())
+            };
+            let t = mul(&l, &bm);
+            let mut gens: Vec<[f32; 9]> = (0..7).map(|j| core::array::from_fn(|e| (e == j) as u8 as f32)).collect();
+            gens.push(matrix(&mut rng, 0.5));
+            let planes = gens.len();
+            // Planes `st = n + 5` apart; the gaps must stay untouched.
+            let st = n + 5;
+            let (mut a, mut b) = (vec![9.0; planes * st], vec![9.0; planes * st]);
+            sd_planes_on(isa, &mut a, st, &gx, &gy, &nx, &ny, &t, &l, &bm, &gens, &mask);
+            sd_planes_scalar(&mut b, st, &gx, &gy, &nx, &ny, &t, &l, &bm, &gens, &mask);
+            assert!((0..planes).all(|j| a[j * st + n..j * st + st].iter().all(|&v| v == 9.0)), "gap written");
+            for (j, g) in gens.iter().enumerate() {
+                // The same plane by the one-plane kernel, with D = L G B.
+                let d = mul(&mul(&l, g), &bm);
+                let mut c = vec![0.0; n];
+                sd_projective_scalar(&mut c, &gx, &gy, &nx, &ny, &t, &d, &mask);
+                for k in 0..n {
+                    let (x, y, z) = (a[j * st + k], b[j * st + k], c[k]);
+                    let scale = z.abs() + 1.0;
+                    assert!((x - y).abs() <= 1e-4 * scale, "sd_planes ({isa}) [{j}][{k}]: {x} vs {y}");
+                    assert!((y - z).abs() <= 1e-4 * scale, "sd_planes reference [{j}][{k}]: {y} vs sd_projective {z}");
+                }
             }
         }
     }

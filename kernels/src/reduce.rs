@@ -3,13 +3,10 @@
 //!
 //! The steepest-descent images `sd` (`∂I/∂p`, N×S) are stored plane by plane:
 //! `sd[j*n + k]` is `∂I_k/∂p_j`. The scalar references accumulate in `f64` and are the
-//! specification; the SIMD versions accumulate in `f32x8` registers (`dot`: four, 32 partial
-//! sums; `jtr`: one per plane) and return `f64`.
-use wide::f32x8;
-
-use crate::{Accum, LANES};
-
-const BLOCK: usize = 4 * LANES;
+//! specification; the SIMD versions accumulate in `f32` vector registers (`dot`: four vectors;
+//! `jtr`: one per plane; `jtj`: one per entry of a tile of the Hessian) and return `f64`.
+use crate::simd::{dispatch, Simd};
+use crate::Accum;
 
 /// `Σ_k a[k] b[k]`, scalar reference (accumulated in `f64`).
 ///
@@ -20,26 +17,29 @@ pub fn dot_scalar(a: &[f32], b: &[f32]) -> f64 {
     a.iter().zip(b).map(|(&x, &y)| x as f64 * y as f64).sum()
 }
 
-/// `Σ_k a[k] b[k]` (SIMD); same contract as [`dot_scalar`].
-pub fn dot(a: &[f32], b: &[f32]) -> f64 {
-    if crate::FORCE_SCALAR {
-        return dot_scalar(a, b);
-    }
+dispatch! {
+    /// `Σ_k a[k] b[k]` (SIMD); same contract as [`dot_scalar`].
+    pub fn dot / dot_on(a: &[f32], b: &[f32]) -> f64 = dot_body, dot_scalar;
+}
+
+#[inline(always)]
+fn dot_body<S: Simd>(s: S, a: &[f32], b: &[f32]) -> f64 {
     assert_eq!(a.len(), b.len(), "dot: slice lengths differ");
     let n = a.len();
-    let blocks = n - n % BLOCK;
-    let mut acc = [f32x8::ZERO; 4];
-    for k in (0..blocks).step_by(BLOCK) {
+    let block = 4 * S::LANES;
+    let blocks = n - n % block;
+    let mut acc = [s.splat(0.0); 4];
+    for k in (0..blocks).step_by(block) {
         for (i, acc) in acc.iter_mut().enumerate() {
-            let o = k + i * LANES;
-            *acc = f32x8::from(&a[o..o + LANES]).mul_add(f32x8::from(&b[o..o + LANES]), *acc);
+            let o = k + i * S::LANES;
+            *acc = s.mul_add(s.load(&a[o..]), s.load(&b[o..]), *acc);
         }
     }
-    let body = n - n % LANES;
-    for k in (blocks..body).step_by(LANES) {
-        acc[0] = f32x8::from(&a[k..k + LANES]).mul_add(f32x8::from(&b[k..k + LANES]), acc[0]);
+    let body = n - n % S::LANES;
+    for k in (blocks..body).step_by(S::LANES) {
+        acc[0] = s.mul_add(s.load(&a[k..]), s.load(&b[k..]), acc[0]);
     }
-    let simd = ((acc[0] + acc[1]) + (acc[2] + acc[3])).reduce_add() as f64;
+    let simd = s.reduce_add((acc[0] + acc[1]) + (acc[2] + acc[3])) as f64;
     simd + dot_scalar(&a[body..], &b[body..])
 }
 
@@ -52,27 +52,31 @@ pub fn dot_weighted_scalar(a: &[f32], b: &[f32], w: &[f32]) -> f64 {
     (0..a.len()).map(|k| a[k] as f64 * b[k] as f64 * w[k] as f64).sum()
 }
 
-/// `Σ_k a[k] b[k] w[k]` (SIMD); same contract as [`dot_weighted_scalar`].
-pub fn dot_weighted(a: &[f32], b: &[f32], w: &[f32]) -> f64 {
-    if crate::FORCE_SCALAR {
-        return dot_weighted_scalar(a, b, w);
-    }
+dispatch! {
+    /// `Σ_k a[k] b[k] w[k]` (SIMD); same contract as [`dot_weighted_scalar`].
+    pub fn dot_weighted / dot_weighted_on(a: &[f32], b: &[f32], w: &[f32]) -> f64
+        = dot_weighted_body, dot_weighted_scalar;
+}
+
+#[inline(always)]
+fn dot_weighted_body<S: Simd>(s: S, a: &[f32], b: &[f32], w: &[f32]) -> f64 {
     assert!(a.len() == b.len() && a.len() == w.len(), "dot_weighted: slice lengths differ");
     let n = a.len();
-    let blocks = n - n % BLOCK;
-    let mut acc = [f32x8::ZERO; 4];
-    let load3 =
-        |o: usize| f32x8::from(&a[o..o + LANES]) * f32x8::from(&b[o..o + LANES]) * f32x8::from(&w[o..o + LANES]);
-    for k in (0..blocks).step_by(BLOCK) {
+    let block = 4 * S::LANES;
+    let blocks = n - n % block;
+    let mut acc = [s.splat(0.0); 4];
+    let ab = |o: usize| s.load(&a[o..]) * s.load(&b[o..]);
+    for k in (0..blocks).step_by(block) {
         for (i, acc) in acc.iter_mut().enumerate() {
-            *acc += load3(k + i * LANES);
+            let o = k + i * S::LANES;
+            *acc = s.mul_add(ab(o), s.load(&w[o..]), *acc);
         }
     }
-    let body = n - n % LANES;
-    for k in (blocks..body).step_by(LANES) {
-        acc[0] += load3(k);
+    let body = n - n % S::LANES;
+    for k in (blocks..body).step_by(S::LANES) {
+        acc[0] = s.mul_add(ab(k), s.load(&w[k..]), acc[0]);
     }
-    let simd = ((acc[0] + acc[1]) + (acc[2] + acc[3])).reduce_add() as f64;
+    let simd = s.reduce_add((acc[0] + acc[1]) + (acc[2] + acc[3])) as f64;
     simd + dot_weighted_scalar(&a[body..], &b[body..], &w[body..])
 }
 
@@ -95,27 +99,33 @@ pub fn jtr_scalar(out: &mut [f64], sd: &[f32], r: &[f32], acc: Accum) {
     }
 }
 
-/// `Jᵀr` (SIMD); same contract as [`jtr_scalar`].
-///
-/// The planes are taken [`JTR_GROUP`] at a time with one accumulator each, so that each load
-/// of `r` serves that many products.
-pub fn jtr(out: &mut [f64], sd: &[f32], r: &[f32], acc: Accum) {
-    if crate::FORCE_SCALAR {
-        return jtr_scalar(out, sd, r, acc);
-    }
-    let (s, n) = check_jtr(out, sd, r);
+dispatch! {
+    /// `Jᵀr` (SIMD); same contract as [`jtr_scalar`].
+    ///
+    /// The planes are taken up to eight at a time (four on the baseline path, whose registers
+    /// hold fewer accumulators) with one accumulator each, so that each load of `r` serves that
+    /// many products. Measured at 2504 pixels and eight planes before run-time dispatch:
+    /// AVX2 0.77 µs (0.81 with four planes, 1.32 plane by plane), SSE2 1.14 µs (1.18 with eight
+    /// planes, 1.56 plane by plane).
+    pub fn jtr / jtr_on(out: &mut [f64], sd: &[f32], r: &[f32], acc: Accum) = jtr_body, jtr_scalar;
+}
+
+#[inline(always)]
+fn jtr_body<S: Simd>(s: S, out: &mut [f64], sd: &[f32], r: &[f32], acc: Accum) {
+    let (planes, n) = check_jtr(out, sd, r);
+    let group = S::ACCUMULATORS.min(8);
     let mut j = 0;
-    while j < s {
-        let g = (s - j).min(JTR_GROUP);
+    while j < planes {
+        let g = (planes - j).min(group);
         let sums = match g {
-            8 => jtr_planes::<8>(sd, n, j, r),
-            7 => jtr_planes::<7>(sd, n, j, r),
-            6 => jtr_planes::<6>(sd, n, j, r),
-            5 => jtr_planes::<5>(sd, n, j, r),
-            4 => jtr_planes::<4>(sd, n, j, r),
-            3 => jtr_planes::<3>(sd, n, j, r),
-            2 => jtr_planes::<2>(sd, n, j, r),
-            _ => jtr_planes::<1>(sd, n, j, r),
+            8 => jtr_planes::<S, 8>(s, sd, n, j, r),
+            7 => jtr_planes::<S, 7>(s, sd, n, j, r),
+            6 => jtr_planes::<S, 6>(s, sd, n, j, r),
+            5 => jtr_planes::<S, 5>(s, sd, n, j, r),
+            4 => jtr_planes::<S, 4>(s, sd, n, j, r),
+            3 => jtr_planes::<S, 3>(s, sd, n, j, r),
+            2 => jtr_planes::<S, 2>(s, sd, n, j, r),
+            _ => jtr_planes::<S, 1>(s, sd, n, j, r),
         };
         for (o, v) in out[j..j + g].iter_mut().zip(sums) {
             *o = if acc == Accum::Add { *o + v } else { v };
@@ -124,27 +134,31 @@ pub fn jtr(out: &mut [f64], sd: &[f32], r: &[f32], acc: Accum) {
     }
 }
 
-/// Planes per pass of [`jtr`]: eight with AVX (sixteen 256-bit registers hold the eight
-/// accumulators), four with SSE2 (an `f32x8` takes two of its sixteen 128-bit registers).
-/// Measured at 2504 pixels and eight planes: x86-64-v3 0.77 µs (0.81 with four planes, 1.32
-/// plane by plane), SSE2 1.14 µs (1.18 with eight planes, 1.56 plane by plane).
-pub const JTR_GROUP: usize = if cfg!(target_feature = "avx") { 8 } else { 4 };
+/// Pixels per f32 partial sum of the reductions (a multiple of every path's lanes).
+const BLOCK_PIXELS: usize = 256;
 
 /// `Σ_k sd[(j0 + g) n + k] r[k]` for the `G` planes from `j0` (the body of [`jtr`]).
 #[inline(always)]
-fn jtr_planes<const G: usize>(sd: &[f32], n: usize, j0: usize, r: &[f32]) -> [f64; 8] {
-    let body = n - n % LANES;
+fn jtr_planes<S: Simd, const G: usize>(s: S, sd: &[f32], n: usize, j0: usize, r: &[f32]) -> [f64; 8] {
+    let body = n - n % S::LANES;
     let planes: [&[f32]; G] = core::array::from_fn(|g| &sd[(j0 + g) * n..(j0 + g + 1) * n]);
-    let mut acc = [f32x8::ZERO; G];
-    for k in (0..body).step_by(LANES) {
-        let rv = f32x8::from(&r[k..k + LANES]);
-        for (a, p) in acc.iter_mut().zip(&planes) {
-            *a = f32x8::from(&p[k..k + LANES]).mul_add(rv, *a);
+    let mut out = [0.0f64; 8];
+    // f32 partial sums over blocks of `BLOCK_PIXELS`, added up in f64: the rounding error grows
+    // with the block, not with the patch.
+    for b0 in (0..body).step_by(BLOCK_PIXELS) {
+        let mut acc = [s.splat(0.0); G];
+        for k in (b0..body.min(b0 + BLOCK_PIXELS)).step_by(S::LANES) {
+            let rv = s.load(&r[k..]);
+            for (a, p) in acc.iter_mut().zip(&planes) {
+                *a = s.mul_add(s.load(&p[k..]), rv, *a);
+            }
+        }
+        for g in 0..G {
+            out[g] += s.reduce_add(acc[g]) as f64;
         }
     }
-    let mut out = [0.0f64; 8];
     for g in 0..G {
-        out[g] = acc[g].reduce_add() as f64 + dot_scalar(&planes[g][body..], &r[body..]);
+        out[g] += dot_scalar(&planes[g][body..], &r[body..]);
     }
     out
 }
@@ -166,10 +180,74 @@ pub fn jtj_scalar(out: &mut [f64], dof: usize, sd: &[f32], w: &[f32], acc: Accum
     jtj_with(out, dof, acc, |a, b| dot_weighted_scalar(&sd[a * n..(a + 1) * n], &sd[b * n..(b + 1) * n], w));
 }
 
-/// `JᵀWJ` (SIMD); same contract as [`jtj_scalar`].
-pub fn jtj(out: &mut [f64], dof: usize, sd: &[f32], w: &[f32], acc: Accum) {
+dispatch! {
+    /// `JᵀWJ` (SIMD); same contract as [`jtj_scalar`].
+    ///
+    /// One pass over the pixels per tile of the upper triangle (4×4 entries on AVX-512, 2×4 on
+    /// AVX2, 2×2 on the baseline: as many accumulators as the registers hold), so each plane
+    /// is loaded once per tile instead of once per entry.
+    pub fn jtj / jtj_on(out: &mut [f64], dof: usize, sd: &[f32], w: &[f32], acc: Accum) = jtj_body, jtj_scalar;
+}
+
+#[inline(always)]
+fn jtj_body<S: Simd>(s: S, out: &mut [f64], dof: usize, sd: &[f32], w: &[f32], acc: Accum) {
     let n = check_jtj(out, dof, sd, w);
-    jtj_with(out, dof, acc, |a, b| dot_weighted(&sd[a * n..(a + 1) * n], &sd[b * n..(b + 1) * n], w));
+    match S::ACCUMULATORS {
+        16.. => jtj_tiles::<S, 4, 4>(s, out, dof, sd, w, n, acc),
+        8.. => jtj_tiles::<S, 2, 4>(s, out, dof, sd, w, n, acc),
+        _ => jtj_tiles::<S, 2, 2>(s, out, dof, sd, w, n, acc),
+    }
+}
+
+/// [`jtj`] by `RA × RB` tiles of the upper triangle.
+#[inline(always)]
+fn jtj_tiles<S: Simd, const RA: usize, const RB: usize>(
+    s: S,
+    out: &mut [f64],
+    dof: usize,
+    sd: &[f32],
+    w: &[f32],
+    n: usize,
+    acc: Accum,
+) {
+    let body = n - n % S::LANES;
+    let plane = |j: usize| &sd[j * n..(j + 1) * n];
+    let mut set = |a: usize, b: usize, v: f64| {
+        for (i, j) in [(a, b), (b, a)] {
+            let o = &mut out[i * dof + j];
+            *o = if acc == Accum::Add { *o + v } else { v };
+            if a == b {
+                break;
+            }
+        }
+    };
+    for a0 in (0..dof).step_by(RA) {
+        // Past the last plane a tile repeats it; those entries are computed and dropped.
+        let rows: [&[f32]; RA] = core::array::from_fn(|i| plane((a0 + i).min(dof - 1)));
+        for b0 in (a0..dof).step_by(RB) {
+            let cols: [&[f32]; RB] = core::array::from_fn(|j| plane((b0 + j).min(dof - 1)));
+            let mut t = [[s.splat(0.0); RB]; RA];
+            for k in (0..body).step_by(S::LANES) {
+                let wk = s.load(&w[k..]);
+                let c: [S::F; RB] = core::array::from_fn(|j| s.load(&cols[j][k..]));
+                for i in 0..RA {
+                    let r = s.load(&rows[i][k..]) * wk;
+                    for j in 0..RB {
+                        t[i][j] = s.mul_add(r, c[j], t[i][j]);
+                    }
+                }
+            }
+            for i in 0..RA {
+                for j in 0..RB {
+                    let (a, b) = (a0 + i, b0 + j);
+                    if a < dof && b < dof && a <= b {
+                        let tail = dot_weighted_scalar(&rows[i][body..], &cols[j][body..], &w[body..]);
+                        set(a, b, s.reduce_add(t[i][j]) as f64 + tail);
+                    }
+                }
+            }
+        }
+    }
 }
 
 fn jtj_with(out: &mut [f64], dof: usize, acc: Accum, entry: impl Fn(usize, usize) -> f64) {
@@ -195,16 +273,16 @@ mod tests {
     #[test]
     fn dot_matches_scalar_reference_over_magnitudes() {
         let mut rng = rng(20);
-        for &n in TEST_LENGTHS {
+        for (isa, &n) in paths_and_lengths() {
             for scale in [1e-30f32, 1e-3, 1.0, 1e3, 1e15] {
                 let a: Vec<f32> = uniform_vec(&mut rng, n, -1.0, 1.0).iter().map(|v| v * scale).collect();
                 let b = uniform_vec(&mut rng, n, -255.0, 255.0);
                 let w = uniform_vec(&mut rng, n, 0.0, 1.0);
                 let abs: f64 = a.iter().zip(&b).map(|(&x, &y)| (x as f64 * y as f64).abs()).sum();
-                assert_close_reduction(dot(&a, &b), dot_scalar(&a, &b), abs, 1e-5, "dot");
+                assert_close_reduction(dot_on(isa, &a, &b), dot_scalar(&a, &b), abs, 1e-5, &format!("dot ({isa})"));
                 let absw: f64 = (0..n).map(|k| (a[k] as f64 * b[k] as f64 * w[k] as f64).abs()).sum();
                 assert_close_reduction(
-                    dot_weighted(&a, &b, &w),
+                    dot_weighted_on(isa, &a, &b, &w),
                     dot_weighted_scalar(&a, &b, &w),
                     absw,
                     1e-5,
@@ -217,25 +295,31 @@ mod tests {
     #[test]
     fn jtr_and_jtj_match_scalar_reference() {
         let mut rng = rng(21);
-        for dof in 2..=8 {
-            for &n in TEST_LENGTHS {
+        for dof in (1..=10).chain([17]) {
+            for (isa, &n) in paths_and_lengths() {
                 let sd = uniform_vec(&mut rng, dof * n, -500.0, 500.0);
                 let r = uniform_vec(&mut rng, n, -50.0, 50.0);
                 let w: Vec<f32> = (0..n).map(|k| if k % 11 == 3 { 0.0 } else { 1.0 }).collect();
                 let (mut a, mut b) = (vec![1.0; dof], vec![1.0; dof]);
-                jtr(&mut a, &sd, &r, Accum::Add);
+                jtr_on(isa, &mut a, &sd, &r, Accum::Add);
                 jtr_scalar(&mut b, &sd, &r, Accum::Add);
                 for j in 0..dof {
                     let abs: f64 = (0..n).map(|k| (sd[j * n + k] as f64 * r[k] as f64).abs()).sum::<f64>() + 1.0;
-                    assert_close_reduction(a[j], b[j], abs, 1e-5, "jtr");
+                    assert_close_reduction(a[j], b[j], abs, 1e-5, &format!("jtr ({isa})"));
                 }
                 let (mut ha, mut hb) = (vec![0.0; dof * dof], vec![0.0; dof * dof]);
-                jtj(&mut ha, dof, &sd, &w, Accum::Replace);
+                jtj_on(isa, &mut ha, dof, &sd, &w, Accum::Replace);
                 jtj_scalar(&mut hb, dof, &sd, &w, Accum::Replace);
                 for i in 0..dof {
                     for j in 0..dof {
                         let abs: f64 = (0..n).map(|k| (sd[i * n + k] as f64 * sd[j * n + k] as f64).abs()).sum();
-                        assert_close_reduction(ha[i * dof + j], hb[i * dof + j], abs, 1e-5, "jtj");
+                        assert_close_reduction(
+                            ha[i * dof + j],
+                            hb[i * dof + j],
+                            abs,
+                            1e-5,
+                            &format!("jtj ({isa}, {dof})"),
+                        );
                         assert_eq!(ha[i * dof + j], ha[j * dof + i], "jtj not symmetric");
                     }
                 }

@@ -12,12 +12,11 @@
 //! ```
 //!
 //! Invalid points get value `0` and mask `0`; valid points get mask `1`. The SIMD version
-//! computes indices, weights and masks eight lanes at a time, gathers the four taps, then
-//! blends in SIMD. `wide` has no gather: the SSE2 build gathers lane by lane, and a build with
-//! AVX2 (x86-64-v3) uses `vgatherdps` through `core::arch`, four per eight samples.
-use wide::{f32x8, i32x8};
-
-use crate::{ImageView, LANES};
+//! computes indices, weights and masks a vector at a time, gathers the four taps, then blends
+//! in SIMD. The baseline path loads each row's tap pair as one 8-byte word; AVX2 and AVX-512
+//! gather with `vgatherdps`, four gathers per vector of samples (8 or 16 lanes).
+use crate::simd::{dispatch, Simd};
+use crate::ImageView;
 
 #[inline(always)]
 fn taps_scalar(img: &ImageView, x: f32, y: f32) -> Option<(usize, f32, f32)> {
@@ -66,23 +65,35 @@ pub fn sample_bilinear_scalar(out: &mut [f32], mask: &mut [f32], img: &ImageView
     count
 }
 
-/// Bilinear sampling (SIMD); same contract as [`sample_bilinear_scalar`].
-pub fn sample_bilinear(out: &mut [f32], mask: &mut [f32], img: &ImageView, xs: &[f32], ys: &[f32]) -> usize {
+dispatch! {
+    /// Bilinear sampling (SIMD); same contract as [`sample_bilinear_scalar`].
+    pub fn sample_bilinear / sample_bilinear_on(out: &mut [f32], mask: &mut [f32], img: &ImageView, xs: &[f32], ys: &[f32]) -> usize
+        = sample_bilinear_body, sample_bilinear_scalar;
+}
+
+#[inline(always)]
+fn sample_bilinear_body<S: Simd>(
+    s: S,
+    out: &mut [f32],
+    mask: &mut [f32],
+    img: &ImageView,
+    xs: &[f32],
+    ys: &[f32],
+) -> usize {
     // The SIMD path indexes the image with i32 lanes.
-    if crate::FORCE_SCALAR || img.data().len() > i32::MAX as usize {
+    if img.data().len() > i32::MAX as usize {
         return sample_bilinear_scalar(out, mask, img, xs, ys);
     }
     let n = xs.len();
     assert!(ys.len() == n && out.len() == n && mask.len() == n, "sample_bilinear: slice lengths differ");
-    let body = n - n % LANES;
+    let body = n - n % S::LANES;
     let mut count = 0;
-    for k in (0..body).step_by(LANES) {
-        let t = Taps::new(img, &xs[k..k + LANES], &ys[k..k + LANES]);
+    for k in (0..body).step_by(S::LANES) {
+        let t = Taps::new(s, img, &xs[k..], &ys[k..]);
         // SAFETY: the taps were computed from `img` itself.
-        out[k..k + LANES].copy_from_slice(unsafe { t.blend(img.data()) }.as_array());
-        let m = t.valid.select(f32x8::ONE, f32x8::ZERO);
-        count += t.valid.to_bitmask().count_ones() as usize;
-        mask[k..k + LANES].copy_from_slice(m.as_array());
+        s.store(&mut out[k..], unsafe { t.blend(s, img.data()) });
+        count += s.count(t.valid) as usize;
+        s.store(&mut mask[k..], s.select(t.valid, s.splat(1.0), s.splat(0.0)));
     }
     count + sample_bilinear_scalar(&mut out[body..], &mut mask[body..], img, &xs[body..], &ys[body..])
 }
@@ -107,10 +118,25 @@ pub fn sample_residual_scalar(
     count
 }
 
-/// Bilinear sampling followed by the SSD residual (SIMD), in one pass so the residual is
-/// formed while the sample is still in a register (ICLK + SSD, 0.2 µs of a 4.7 µs iteration
-/// at 50×50 with AVX2); same contract as [`sample_residual_scalar`].
-pub fn sample_residual(
+dispatch! {
+    /// Bilinear sampling followed by the SSD residual (SIMD), in one pass so the residual is
+    /// formed while the sample is still in a register; same contract as
+    /// [`sample_residual_scalar`].
+    pub fn sample_residual / sample_residual_on(
+        out: &mut [f32],
+        mask: &mut [f32],
+        r: &mut [f32],
+        img: &ImageView,
+        xs: &[f32],
+        ys: &[f32],
+        i0: &[f32],
+    ) -> usize = sample_residual_body, sample_residual_scalar;
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn sample_residual_body<S: Simd>(
+    s: S,
     out: &mut [f32],
     mask: &mut [f32],
     r: &mut [f32],
@@ -119,7 +145,7 @@ pub fn sample_residual(
     ys: &[f32],
     i0: &[f32],
 ) -> usize {
-    if crate::FORCE_SCALAR || img.data().len() > i32::MAX as usize {
+    if img.data().len() > i32::MAX as usize {
         return sample_residual_scalar(out, mask, r, img, xs, ys, i0);
     }
     let n = xs.len();
@@ -127,18 +153,17 @@ pub fn sample_residual(
         ys.len() == n && out.len() == n && mask.len() == n && r.len() == n && i0.len() == n,
         "sample_residual: slice lengths differ"
     );
-    let body = n - n % LANES;
+    let body = n - n % S::LANES;
     let mut count = 0;
-    for k in (0..body).step_by(LANES) {
-        let t = Taps::new(img, &xs[k..k + LANES], &ys[k..k + LANES]);
+    for k in (0..body).step_by(S::LANES) {
+        let t = Taps::new(s, img, &xs[k..], &ys[k..]);
         // SAFETY: the taps were computed from `img` itself.
-        let v = unsafe { t.blend(img.data()) };
-        let m = t.valid.select(f32x8::ONE, f32x8::ZERO);
-        count += t.valid.to_bitmask().count_ones() as usize;
-        let e = m * (v - f32x8::from(&i0[k..k + LANES]));
-        out[k..k + LANES].copy_from_slice(v.as_array());
-        mask[k..k + LANES].copy_from_slice(m.as_array());
-        r[k..k + LANES].copy_from_slice(e.as_array());
+        let v = unsafe { t.blend(s, img.data()) };
+        let m = s.select(t.valid, s.splat(1.0), s.splat(0.0));
+        count += s.count(t.valid) as usize;
+        s.store(&mut out[k..], v);
+        s.store(&mut mask[k..], m);
+        s.store(&mut r[k..], m * (v - s.load(&i0[k..])));
     }
     count
         + sample_residual_scalar(
@@ -180,19 +205,40 @@ pub fn sample_gradient_scalar(
     }
 }
 
-/// Bilinear sampling of two gradient planes (SIMD); same contract as [`sample_gradient_scalar`].
-pub fn sample_gradient(out_gx: &mut [f32], out_gy: &mut [f32], gx: &ImageView, gy: &ImageView, xs: &[f32], ys: &[f32]) {
-    if crate::FORCE_SCALAR || gx.data().len().max(gy.data().len()) > i32::MAX as usize {
+dispatch! {
+    /// Bilinear sampling of two gradient planes (SIMD); same contract as
+    /// [`sample_gradient_scalar`].
+    pub fn sample_gradient / sample_gradient_on(
+        out_gx: &mut [f32],
+        out_gy: &mut [f32],
+        gx: &ImageView,
+        gy: &ImageView,
+        xs: &[f32],
+        ys: &[f32],
+    ) = sample_gradient_body, sample_gradient_scalar;
+}
+
+#[inline(always)]
+fn sample_gradient_body<S: Simd>(
+    s: S,
+    out_gx: &mut [f32],
+    out_gy: &mut [f32],
+    gx: &ImageView,
+    gy: &ImageView,
+    xs: &[f32],
+    ys: &[f32],
+) {
+    if gx.data().len().max(gy.data().len()) > i32::MAX as usize {
         return sample_gradient_scalar(out_gx, out_gy, gx, gy, xs, ys);
     }
     let n = check_gradient_args(out_gx, out_gy, gx, gy, xs, ys);
-    let body = n - n % LANES;
-    for k in (0..body).step_by(LANES) {
-        let t = Taps::new(gx, &xs[k..k + LANES], &ys[k..k + LANES]);
+    let body = n - n % S::LANES;
+    for k in (0..body).step_by(S::LANES) {
+        let t = Taps::new(s, gx, &xs[k..], &ys[k..]);
         // SAFETY: `check_gradient_args` asserted that gx and gy have the same size and stride.
-        let (vx, vy) = unsafe { (t.blend(gx.data()), t.blend(gy.data())) };
-        out_gx[k..k + LANES].copy_from_slice(vx.as_array());
-        out_gy[k..k + LANES].copy_from_slice(vy.as_array());
+        let (vx, vy) = unsafe { (t.blend(s, gx.data()), t.blend(s, gy.data())) };
+        s.store(&mut out_gx[k..], vx);
+        s.store(&mut out_gy[k..], vy);
     }
     sample_gradient_scalar(&mut out_gx[body..], &mut out_gy[body..], gx, gy, &xs[body..], &ys[body..]);
 }
@@ -214,120 +260,55 @@ fn check_gradient_args(
     n
 }
 
-/// Indices and weights of eight bilinear samples.
-struct Taps {
+/// Indices and weights of one vector of bilinear samples.
+struct Taps<S: Simd> {
     /// Index of the top-left tap, per lane (0 for invalid lanes).
-    vidx: i32x8,
+    vidx: S::I,
     stride: usize,
-    fx: f32x8,
-    fy: f32x8,
-    /// All-ones lanes where the point is inside the image.
-    valid: f32x8,
+    fx: S::F,
+    fy: S::F,
+    /// The lanes whose point is inside the image.
+    valid: S::M,
 }
 
-impl Taps {
+impl<S: Simd> Taps<S> {
     #[inline(always)]
-    fn new(img: &ImageView, xs: &[f32], ys: &[f32]) -> Self {
-        let zero = f32x8::ZERO;
-        let x = f32x8::from(xs);
-        let y = f32x8::from(ys);
-        let wm1 = f32x8::splat((img.width() - 1) as f32);
-        let hm1 = f32x8::splat((img.height() - 1) as f32);
-        let valid = x.simd_ge(zero) & x.simd_le(wm1) & y.simd_ge(zero) & y.simd_le(hm1);
+    fn new(s: S, img: &ImageView, xs: &[f32], ys: &[f32]) -> Self {
+        let zero = s.splat(0.0);
+        let (x, y) = (s.load(xs), s.load(ys));
+        let wm1 = s.splat((img.width() - 1) as f32);
+        let hm1 = s.splat((img.height() - 1) as f32);
+        let valid = s.ge(x, zero) & s.le(x, wm1) & s.ge(y, zero) & s.le(y, hm1);
         // Invalid (and NaN) lanes become 0, so every lane is in [0, size-1] and truncation is
-        // floor. (`f32x8::floor` has no SSE2 instruction; truncation does: cvttps2dq.)
-        let xc = valid.select(x, zero);
-        let yc = valid.select(y, zero);
-        let xi = xc.fast_trunc_int().min(i32x8::splat(img.width() as i32 - 2));
-        let yi = yc.fast_trunc_int().min(i32x8::splat(img.height() as i32 - 2));
-        let (x0, y0) = (f32x8::from_i32x8(xi), f32x8::from_i32x8(yi));
+        // floor (which SSE2 has no instruction for; truncation it has: cvttps2dq).
+        let xc = s.select(valid, x, zero);
+        let yc = s.select(valid, y, zero);
+        let xi = s.min_i(s.trunc(xc), s.splat_i(img.width() as i32 - 2));
+        let yi = s.min_i(s.trunc(yc), s.splat_i(img.height() as i32 - 2));
         let stride = img.stride();
         // ImageView guarantees stride * height fits the data; the gather needs it in i32.
-        let vidx = yi * i32x8::splat(stride as i32) + xi;
-        Self { vidx, stride, fx: xc - x0, fy: yc - y0, valid }
+        let vidx = s.mul_add_i(yi, s.splat_i(stride as i32), xi);
+        Self { vidx, stride, fx: xc - s.to_float(xi), fy: yc - s.to_float(yi), valid }
     }
 
-    /// The eight interpolated values from `data`.
+    /// The interpolated values from `data` (0 in invalid lanes).
     ///
     /// # Safety
     /// `data` must be the data of an [`ImageView`] with the width, height and stride of the
     /// view given to [`Taps::new`]. The taps are then in bounds by construction, so they are
-    /// not checked per chunk: `new` clamps every lane to 0 <= x0 <= width-2 and
+    /// not checked per vector: `new` clamps every lane to 0 <= x0 <= width-2 and
     /// 0 <= y0 <= height-2, hence idx + stride + 1 <= (height-1)*stride + width-1, which
     /// `ImageView::new` guarantees is inside `data` (it also guarantees width, height >= 2,
     /// so the clamps are not negative).
     #[inline(always)]
-    unsafe fn blend(&self, data: &[f32]) -> f32x8 {
-        let s = self.stride;
-        debug_assert!((self.vidx.reduce_max().max(0) as usize + s + 1) < data.len());
-        let (a, b, c, d) = self.gather(data, s);
-        let top = a + self.fx * (b - a);
-        let bot = c + self.fx * (d - c);
-        let v = top + self.fy * (bot - top);
-        self.valid.select(v, f32x8::ZERO)
-    }
-
-    /// The four taps; every index + `s + 1` is inside `data` (the contract of `blend`).
-    /// Each row's two taps are adjacent: one 8-byte load per pair (`movsd`/`movhpd`), then
-    /// de-interleaved with `shufps` (measured 5.25 µs for 2504 samples against 6.4 µs with
-    /// four scalar loads per sample).
-    #[cfg(all(target_arch = "x86_64", not(target_feature = "avx2")))]
-    #[inline(always)]
-    fn gather(&self, data: &[f32], s: usize) -> (f32x8, f32x8, f32x8, f32x8) {
-        use core::arch::x86_64::{__m128, _mm_castpd_ps, _mm_load_sd, _mm_loadh_pd, _mm_shuffle_ps, _mm_storeu_ps};
-        let idx = self.vidx.to_array().map(|i| i as usize);
+    unsafe fn blend(&self, s: S, data: &[f32]) -> S::F {
         let p = data.as_ptr();
-        // SAFETY: SSE2 is part of x86_64; every pair read below starts at an index in bounds
-        // with its successor (the contract of `blend`), and the loads are unaligned ones.
-        unsafe {
-            // [v(i), v(i+1), v(j), v(j+1)].
-            let pairs = |i: usize, j: usize| -> __m128 {
-                let lo = _mm_load_sd(p.add(i).cast::<f64>());
-                _mm_castpd_ps(_mm_loadh_pd(lo, p.add(j).cast::<f64>()))
-            };
-            let row = |off: usize| -> (f32x8, f32x8) {
-                let q: [__m128; 4] = core::array::from_fn(|h| pairs(idx[2 * h] + off, idx[2 * h + 1] + off));
-                let (mut left, mut right) = ([0.0f32; LANES], [0.0f32; LANES]);
-                for h in 0..2 {
-                    let (x, y) = (q[2 * h], q[2 * h + 1]);
-                    _mm_storeu_ps(left.as_mut_ptr().add(4 * h), _mm_shuffle_ps::<0b10_00_10_00>(x, y));
-                    _mm_storeu_ps(right.as_mut_ptr().add(4 * h), _mm_shuffle_ps::<0b11_01_11_01>(x, y));
-                }
-                (f32x8::from(left), f32x8::from(right))
-            };
-            let ((a, b), (c, d)) = (row(0), row(s));
-            (a, b, c, d)
-        }
-    }
-
-    /// The four taps, portable version (four scalar loads per sample); every index + `s + 1`
-    /// is inside `data` (the contract of `blend`).
-    #[cfg(not(target_arch = "x86_64"))]
-    #[inline(always)]
-    fn gather(&self, data: &[f32], s: usize) -> (f32x8, f32x8, f32x8, f32x8) {
-        let idx = self.vidx.to_array().map(|i| i as usize);
-        // SAFETY: every index below is in bounds (the contract of `blend`).
-        let g = |off: usize| f32x8::new(core::array::from_fn(|l| unsafe { *data.get_unchecked(idx[l] + off) }));
-        (g(0), g(1), g(s), g(s + 1))
-    }
-
-    /// The four taps with `vgatherdps`; every index + `s + 1` is inside `data` (the contract
-    /// of `blend`), and `data.len()` fits in `i32` (the image was indexed with `i32` lanes above).
-    /// (Gathering adjacent tap pairs with 64-bit gathers, half the load µops, measured no faster:
-    /// sampling a 50×50 grid over a 256×256 px region of an `f32` image is bound by L1 misses.)
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
-    #[inline(always)]
-    fn gather(&self, data: &[f32], s: usize) -> (f32x8, f32x8, f32x8, f32x8) {
-        use core::arch::x86_64::{__m256, __m256i, _mm256_i32gather_ps};
-        // SAFETY: avx2 is enabled at compile time (cfg above); `i32x8` and `__m256i`, `f32x8`
-        // and `__m256` are both 32-byte plain vectors; every gathered address is an index
-        // in bounds by the contract of `blend` plus an offset of at most `s + 1`, inside `data`.
-        unsafe {
-            let vi: __m256i = core::mem::transmute::<i32x8, __m256i>(self.vidx);
-            let p = data.as_ptr();
-            let g = |off: usize| core::mem::transmute::<__m256, f32x8>(_mm256_i32gather_ps::<4>(p.add(off), vi));
-            (g(0), g(1), g(s), g(s + 1))
-        }
+        // SAFETY: every tap index + 1, in both rows, is inside `data` (above).
+        let ((a, b), (c, d)) = unsafe { (s.gather_pair(p, self.vidx), s.gather_pair(p.add(self.stride), self.vidx)) };
+        let top = s.mul_add(self.fx, b - a, a);
+        let bot = s.mul_add(self.fx, d - c, c);
+        let v = s.mul_add(self.fy, bot - top, top);
+        s.select(self.valid, v, s.splat(0.0))
     }
 }
 
@@ -362,14 +343,14 @@ mod tests {
         for &(w, h, stride) in &[(2, 2, 2), (17, 9, 17), (31, 12, 40), (64, 48, 64)] {
             let data = image(&mut rng, h, stride);
             let img = ImageView::new(&data, w, h, stride);
-            for &n in TEST_LENGTHS {
+            for (isa, &n) in paths_and_lengths() {
                 let (xs, ys) = points(&mut rng, n, w, h);
                 let (mut a, mut am, mut b, mut bm) = (vec![9.0; n], vec![9.0; n], vec![9.0; n], vec![9.0; n]);
-                let ca = sample_bilinear(&mut a, &mut am, &img, &xs, &ys);
+                let ca = sample_bilinear_on(isa, &mut a, &mut am, &img, &xs, &ys);
                 let cb = sample_bilinear_scalar(&mut b, &mut bm, &img, &xs, &ys);
                 assert_eq!(ca, cb, "valid counts differ");
                 assert_eq!(am, bm, "masks differ");
-                assert_close_slices(&a, &b, 1e-5, "sample_bilinear");
+                assert_close_slices(&a, &b, 1e-5, &format!("sample_bilinear ({isa})"));
             }
         }
     }
@@ -380,12 +361,12 @@ mod tests {
         for &(w, h, stride) in &[(2, 2, 2), (31, 12, 40)] {
             let data = image(&mut rng, h, stride);
             let img = ImageView::new(&data, w, h, stride);
-            for &n in TEST_LENGTHS {
+            for (isa, &n) in paths_and_lengths() {
                 let (xs, ys) = points(&mut rng, n, w, h);
                 let i0 = uniform_vec(&mut rng, n, 0.0, 255.0);
                 let (mut a, mut am, mut ar) = (vec![9.0; n], vec![9.0; n], vec![9.0; n]);
                 let (mut b, mut bm, mut br) = (vec![9.0; n], vec![9.0; n], vec![9.0; n]);
-                let ca = sample_residual(&mut a, &mut am, &mut ar, &img, &xs, &ys, &i0);
+                let ca = sample_residual_on(isa, &mut a, &mut am, &mut ar, &img, &xs, &ys, &i0);
                 let cb = sample_residual_scalar(&mut b, &mut bm, &mut br, &img, &xs, &ys, &i0);
                 assert_eq!(ca, cb, "valid counts differ");
                 assert_eq!(am, bm, "masks differ");
@@ -393,8 +374,8 @@ mod tests {
                 assert_close_slices(&ar, &br, 1e-3, "sample_residual residuals");
                 // The same as the two kernels in turn.
                 let (mut c, mut cm, mut cr) = (vec![9.0; n], vec![9.0; n], vec![9.0; n]);
-                assert_eq!(sample_bilinear(&mut c, &mut cm, &img, &xs, &ys), ca);
-                crate::residual::residual(&mut cr, &c, &i0, &cm);
+                assert_eq!(sample_bilinear_on(isa, &mut c, &mut cm, &img, &xs, &ys), ca);
+                crate::residual::residual_on(isa, &mut cr, &c, &i0, &cm);
                 assert_eq!((a.clone(), am.clone(), ar.clone()), (c, cm, cr), "fused and unfused SIMD differ");
             }
         }
@@ -407,10 +388,10 @@ mod tests {
         let gx = image(&mut rng, h, w);
         let gy = image(&mut rng, h, w);
         let (vx, vy) = (ImageView::new(&gx, w, h, w), ImageView::new(&gy, w, h, w));
-        for &n in TEST_LENGTHS {
+        for (isa, &n) in paths_and_lengths() {
             let (xs, ys) = points(&mut rng, n, w, h);
             let (mut a, mut b, mut c, mut d) = (vec![9.0; n], vec![9.0; n], vec![9.0; n], vec![9.0; n]);
-            sample_gradient(&mut a, &mut b, &vx, &vy, &xs, &ys);
+            sample_gradient_on(isa, &mut a, &mut b, &vx, &vy, &xs, &ys);
             sample_gradient_scalar(&mut c, &mut d, &vx, &vy, &xs, &ys);
             assert_close_slices(&a, &c, 1e-5, "sample_gradient x");
             assert_close_slices(&b, &d, 1e-5, "sample_gradient y");

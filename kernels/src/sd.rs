@@ -11,9 +11,7 @@
 //!
 //! The warp Jacobian is passed as planes so one kernel serves every SSM with S = 2..8; the
 //! SSM fills `dwx_dp`, `dwy_dp` (once per template for the compositional methods).
-use wide::f32x8;
-
-use crate::LANES;
+use crate::simd::{dispatch, Simd};
 
 fn check(out: &[f32], dof: usize, gx: &[f32], gy: &[f32], dwx_dp: &[f32], dwy_dp: &[f32]) -> usize {
     let n = gx.len();
@@ -40,19 +38,29 @@ pub fn steepest_descent_scalar(out: &mut [f32], dof: usize, gx: &[f32], gy: &[f3
     }
 }
 
-/// Steepest-descent images (SIMD); same contract as [`steepest_descent_scalar`].
-pub fn steepest_descent(out: &mut [f32], dof: usize, gx: &[f32], gy: &[f32], dwx_dp: &[f32], dwy_dp: &[f32]) {
-    if crate::FORCE_SCALAR {
-        return steepest_descent_scalar(out, dof, gx, gy, dwx_dp, dwy_dp);
-    }
+dispatch! {
+    /// Steepest-descent images (SIMD); same contract as [`steepest_descent_scalar`].
+    pub fn steepest_descent / steepest_descent_on(out: &mut [f32], dof: usize, gx: &[f32], gy: &[f32], dwx_dp: &[f32], dwy_dp: &[f32])
+        = steepest_descent_body, steepest_descent_scalar;
+}
+
+#[inline(always)]
+fn steepest_descent_body<S: Simd>(
+    s: S,
+    out: &mut [f32],
+    dof: usize,
+    gx: &[f32],
+    gy: &[f32],
+    dwx_dp: &[f32],
+    dwy_dp: &[f32],
+) {
     let n = check(out, dof, gx, gy, dwx_dp, dwy_dp);
-    let body = n - n % LANES;
+    let body = n - n % S::LANES;
     for j in 0..dof {
         let o = j * n;
-        for k in (0..body).step_by(LANES) {
-            let v = f32x8::from(&gx[k..k + LANES]) * f32x8::from(&dwx_dp[o + k..o + k + LANES])
-                + f32x8::from(&gy[k..k + LANES]) * f32x8::from(&dwy_dp[o + k..o + k + LANES]);
-            out[o + k..o + k + LANES].copy_from_slice(v.as_array());
+        for k in (0..body).step_by(S::LANES) {
+            let v = s.mul_add(s.load(&gx[k..]), s.load(&dwx_dp[o + k..]), s.load(&gy[k..]) * s.load(&dwy_dp[o + k..]));
+            s.store(&mut out[o + k..], v);
         }
         for k in body..n {
             out[o + k] = gx[k] * dwx_dp[o + k] + gy[k] * dwy_dp[o + k];
@@ -69,13 +77,13 @@ mod tests {
     fn steepest_descent_matches_scalar_reference() {
         let mut rng = rng(40);
         for dof in 2..=8 {
-            for &n in TEST_LENGTHS {
+            for (isa, &n) in paths_and_lengths() {
                 let gx = uniform_vec(&mut rng, n, -100.0, 100.0);
                 let gy = uniform_vec(&mut rng, n, -100.0, 100.0);
                 let dx = uniform_vec(&mut rng, dof * n, -2.0, 2.0);
                 let dy = uniform_vec(&mut rng, dof * n, -2.0, 2.0);
                 let (mut a, mut b) = (vec![0.0; dof * n], vec![0.0; dof * n]);
-                steepest_descent(&mut a, dof, &gx, &gy, &dx, &dy);
+                steepest_descent_on(isa, &mut a, dof, &gx, &gy, &dx, &dy);
                 steepest_descent_scalar(&mut b, dof, &gx, &gy, &dx, &dy);
                 assert_close_slices(&a, &b, 1e-5, "steepest_descent");
             }

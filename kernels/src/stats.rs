@@ -2,10 +2,8 @@
 //! detect textureless templates, and by the normalised AMs of thesis Ch. 5).
 //!
 //! Two passes (mean, then squared deviations) avoid the cancellation of `E[v²] − E[v]²`.
-use wide::f32x8;
-
-use crate::reduce::{dot, dot_scalar};
-use crate::LANES;
+use crate::reduce::dot_scalar;
+use crate::simd::{dispatch, Simd};
 
 /// Statistics of a weighted patch.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -33,31 +31,36 @@ pub fn patch_stats_scalar(vals: &[f32], w: &[f32]) -> PatchStats {
     PatchStats { weight, mean, variance: ss / weight }
 }
 
-/// Weighted statistics of `vals` (SIMD); same contract as [`patch_stats_scalar`].
-pub fn patch_stats(vals: &[f32], w: &[f32]) -> PatchStats {
-    if crate::FORCE_SCALAR {
-        return patch_stats_scalar(vals, w);
-    }
+dispatch! {
+    /// Weighted statistics of `vals` (SIMD); same contract as [`patch_stats_scalar`].
+    pub fn patch_stats / patch_stats_on(vals: &[f32], w: &[f32]) -> PatchStats = patch_stats_body, patch_stats_scalar;
+}
+
+#[inline(always)]
+fn patch_stats_body<S: Simd>(s: S, vals: &[f32], w: &[f32]) -> PatchStats {
     assert_eq!(vals.len(), w.len(), "patch_stats: slice lengths differ");
     let n = vals.len();
-    let body = n - n % LANES;
-    let mut wsum = f32x8::ZERO;
-    for k in (0..body).step_by(LANES) {
-        wsum += f32x8::from(&w[k..k + LANES]);
+    let body = n - n % S::LANES;
+    // Σw and Σ w v in one pass.
+    let (mut wsum, mut wv) = (s.splat(0.0), s.splat(0.0));
+    for k in (0..body).step_by(S::LANES) {
+        let wk = s.load(&w[k..]);
+        wsum += wk;
+        wv = s.mul_add(wk, s.load(&vals[k..]), wv);
     }
-    let weight = wsum.reduce_add() as f64 + w[body..].iter().map(|&x| x as f64).sum::<f64>();
+    let weight = s.reduce_add(wsum) as f64 + w[body..].iter().map(|&x| x as f64).sum::<f64>();
     if weight <= 0.0 {
         return PatchStats { weight, mean: 0.0, variance: 0.0 };
     }
-    let mean = dot(vals, w) / weight;
-    let m = f32x8::splat(mean as f32);
-    let mut ss = f32x8::ZERO;
-    for k in (0..body).step_by(LANES) {
-        let d = f32x8::from(&vals[k..k + LANES]) - m;
-        ss += f32x8::from(&w[k..k + LANES]) * d * d;
+    let mean = (s.reduce_add(wv) as f64 + dot_scalar(&vals[body..], &w[body..])) / weight;
+    let m = s.splat(mean as f32);
+    let mut ss = s.splat(0.0);
+    for k in (0..body).step_by(S::LANES) {
+        let d = s.load(&vals[k..]) - m;
+        ss = s.mul_add(s.load(&w[k..]) * d, d, ss);
     }
     let tail: f64 = (body..n).map(|k| w[k] as f64 * (vals[k] as f64 - mean).powi(2)).sum();
-    PatchStats { weight, mean, variance: (ss.reduce_add() as f64 + tail) / weight }
+    PatchStats { weight, mean, variance: (s.reduce_add(ss) as f64 + tail) / weight }
 }
 
 #[cfg(test)]
@@ -68,10 +71,10 @@ mod tests {
     #[test]
     fn stats_match_scalar_reference() {
         let mut rng = rng(50);
-        for &n in TEST_LENGTHS {
+        for (isa, &n) in paths_and_lengths() {
             let v = uniform_vec(&mut rng, n, 100.0, 140.0);
             let w: Vec<f32> = (0..n).map(|k| if k % 4 == 1 { 0.0 } else { 1.0 }).collect();
-            let (a, b) = (patch_stats(&v, &w), patch_stats_scalar(&v, &w));
+            let (a, b) = (patch_stats_on(isa, &v, &w), patch_stats_scalar(&v, &w));
             assert_close_reduction(a.weight, b.weight, b.weight, 1e-6, "weight");
             assert_close_reduction(a.mean, b.mean, b.mean.abs(), 1e-5, "mean");
             assert_close_reduction(a.variance, b.variance, b.variance, 1e-4, "variance");

@@ -4,7 +4,7 @@ use rand_xoshiro::rand_core::{RngCore, SeedableRng};
 pub type Rng = rand_xoshiro::Xoshiro256PlusPlus;
 
 /// Lengths that exercise empty input, a pure tail, exact lane multiples and body + tail.
-pub const TEST_LENGTHS: &[usize] = &[0, 1, 7, 8, 9, 15, 16, 17, 63, 64, 65, 1023, 2500];
+pub const TEST_LENGTHS: &[usize] = &[0, 1, 7, 8, 9, 15, 16, 17, 31, 33, 63, 64, 65, 1023, 2500];
 
 pub fn rng(seed: u64) -> Rng {
     Rng::seed_from_u64(0x5eed_0000_0000_0000 ^ seed)
@@ -39,4 +39,16 @@ pub fn assert_close_reduction(a: f64, b: f64, abs_terms: f64, tol: f64, what: &s
         err <= tol * abs_terms.max(f64::MIN_POSITIVE),
         "{what}: simd {a} vs scalar {b} (error {err}, scale {abs_terms})"
     );
+}
+
+pub use crate::isa::Isa;
+
+/// Every SIMD path this CPU supports (not the scalar reference itself).
+pub fn simd_paths() -> Vec<Isa> {
+    Isa::supported().into_iter().filter(|&i| i != Isa::Scalar).collect()
+}
+
+/// Every supported SIMD path crossed with [`TEST_LENGTHS`].
+pub fn paths_and_lengths() -> Vec<(Isa, &'static usize)> {
+    simd_paths().into_iter().flat_map(|i| TEST_LENGTHS.iter().map(move |n| (i, n))).collect()
 }

@@ -3,8 +3,9 @@
 //!
 //! Under a pure translation every sample of a `w × h` window shares one fractional offset, so
 //! bilinear interpolation uses one set of four weights and consecutive samples of a row are
-//! consecutive pixels: the SIMD version loads 8 pixels of two rows at a time instead of
-//! gathering 4 taps per sample.
+//! consecutive pixels: the SIMD version loads a vector of pixels of two rows at a time instead
+//! of gathering 4 taps per sample. Rows are taken a vector at a time (8 lanes, or 16 on
+//! AVX-512 with a masked vector for the rest of a row).
 //!
 //! ```text
 //! out[j*w + i] = (1−fy) ((1−fx) I[y][x+i] + fx I[y][x+i+1]) + fy ((1−fx) I[y+1][x+i] + fx I[y+1][x+i+1])
@@ -12,9 +13,22 @@
 //! ```
 //! Taps outside the image take the nearest border pixel (replicated border), so every window
 //! can be sampled; callers decide when a window has left the image.
-use wide::f32x8;
+use crate::simd::{dispatch, Simd};
+use crate::ImageView;
 
-use crate::{ImageView, LANES};
+/// Window rows are padded to a multiple of this many lanes (`ws`), the vector width of the
+/// baseline and AVX2 paths.
+pub const ROW_LANES: usize = 8;
+
+/// Loads `n` values of `v` from `i`: a whole vector when `n == LANES`, a partial one otherwise.
+#[inline(always)]
+fn load_n<S: Simd>(s: S, v: &[f32], i: usize, n: usize) -> S::F {
+    if n == S::LANES {
+        s.load(&v[i..])
+    } else {
+        s.load_partial(&v[i..i + n])
+    }
+}
 
 fn setup(out: &[f32], img: &ImageView, x0: f32, y0: f32, w: usize, h: usize) -> Option<(isize, isize, f32, f32)> {
     assert_eq!(out.len(), w * h, "sample_window: out must hold w*h values");
@@ -56,12 +70,15 @@ pub fn sample_window_scalar(out: &mut [f32], img: &ImageView, x0: f32, y0: f32, 
     true
 }
 
-/// Window sampling with row loads (SIMD); same contract as [`sample_window_scalar`]. Windows
-/// whose taps all lie inside the image take the fast path; the others the reference.
-pub fn sample_window(out: &mut [f32], img: &ImageView, x0: f32, y0: f32, w: usize, h: usize) -> bool {
-    if crate::FORCE_SCALAR {
-        return sample_window_scalar(out, img, x0, y0, w, h);
-    }
+dispatch! {
+    /// Window sampling with row loads (SIMD); same contract as [`sample_window_scalar`].
+    /// Windows whose taps all lie inside the image take the fast path; the others the reference.
+    pub fn sample_window / sample_window_on(out: &mut [f32], img: &ImageView, x0: f32, y0: f32, w: usize, h: usize) -> bool
+        = sample_window_body, sample_window_scalar;
+}
+
+#[inline(always)]
+fn sample_window_body<S: Simd>(s: S, out: &mut [f32], img: &ImageView, x0: f32, y0: f32, w: usize, h: usize) -> bool {
     let Some((xi, yi, fx, fy)) = setup(out, img, x0, y0, w, h) else {
         return false;
     };
@@ -80,21 +97,20 @@ pub fn sample_window(out: &mut [f32], img: &ImageView, x0: f32, y0: f32, w: usiz
         return true;
     }
     let (w00, w01, w10, w11) = ((1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy);
-    let body = w - w % LANES;
-    // Column blocks of 8, rows inner: each image row is interpolated horizontally once and
-    // shared by the two output rows it contributes to.
-    let (cx, cy) = (f32x8::splat(1.0 - fx), f32x8::splat(fx));
-    let (ry0, ry1) = (f32x8::splat(1.0 - fy), f32x8::splat(fy));
+    let body = w - w % S::LANES;
+    // Column blocks of a vector, rows inner: each image row is interpolated horizontally once
+    // and shared by the two output rows it contributes to.
+    let (cx, cy) = (s.splat(1.0 - fx), s.splat(fx));
+    let (ry0, ry1) = (s.splat(1.0 - fy), s.splat(fy));
     let row = |y: usize, i: usize| {
-        let r = &data[y * stride + xi + i..y * stride + xi + i + LANES + 1];
-        cx * f32x8::from(&r[..LANES]) + cy * f32x8::from(&r[1..LANES + 1])
+        let r = &data[y * stride + xi + i..y * stride + xi + i + S::LANES + 1];
+        s.mul_add(cx, s.load(r), cy * s.load(&r[1..]))
     };
-    for i in (0..body).step_by(LANES) {
+    for i in (0..body).step_by(S::LANES) {
         let mut above = row(yi, i);
         for j in 0..h {
             let below = row(yi + j + 1, i);
-            let v = ry0 * above + ry1 * below;
-            out[j * w + i..j * w + i + LANES].copy_from_slice(v.as_array());
+            s.store(&mut out[j * w + i..], s.mul_add(ry0, above, ry1 * below));
             above = below;
         }
     }
@@ -146,12 +162,29 @@ pub fn window_jtr_scalar(
     Some(acc)
 }
 
-/// [`window_jtr_scalar`] with row loads (SIMD), the inner loop of the point trackers: sampling,
-/// residual and both reductions in one pass. Lanes `w..ws` must hold `gx = gy = 0` (they are
-/// masked out of `Σ |r|`); `ws` must be a multiple of 8 for the fast path, which also needs the
-/// rows' 8-lane reads inside the image; other windows take the reference.
+dispatch! {
+    /// [`window_jtr_scalar`] with row loads (SIMD), the inner loop of the point trackers:
+    /// sampling, residual and both reductions in one pass. Lanes `w..ws` must hold
+    /// `gx = gy = 0` (they are masked out of `Σ |r|`); `ws` must be a multiple of
+    /// [`ROW_LANES`] for the fast path, which also needs the rows' reads inside the image; other
+    /// windows take the reference.
+    pub fn window_jtr / window_jtr_on(
+        img: &ImageView,
+        x0: f32,
+        y0: f32,
+        w: usize,
+        h: usize,
+        ws: usize,
+        t: &[f32],
+        gx: &[f32],
+        gy: &[f32],
+    ) -> Option<[f64; 3]> = window_jtr_body, window_jtr_scalar;
+}
+
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub fn window_jtr(
+fn window_jtr_body<S: Simd>(
+    s: S,
     img: &ImageView,
     x0: f32,
     y0: f32,
@@ -162,12 +195,9 @@ pub fn window_jtr(
     gx: &[f32],
     gy: &[f32],
 ) -> Option<[f64; 3]> {
-    if crate::FORCE_SCALAR {
-        return window_jtr_scalar(img, x0, y0, w, h, ws, t, gx, gy);
-    }
     assert!(ws >= w && t.len() >= ws * h && gx.len() >= ws * h && gy.len() >= ws * h, "window_jtr: sizes");
     let (xi, yi, fx, fy) = setup(&t[..0], img, x0, y0, 0, 0)?;
-    let fast = ws.is_multiple_of(LANES)
+    let fast = ws.is_multiple_of(ROW_LANES)
         && xi >= 0
         && yi >= 0
         && (xi as usize) + ws < img.width()
@@ -178,28 +208,30 @@ pub fn window_jtr(
     }
     let (xi, yi) = (xi as usize, yi as usize);
     let (data, stride) = (img.data(), img.stride());
-    let (a, b) = (f32x8::splat((1.0 - fx) * (1.0 - fy)), f32x8::splat(fx * (1.0 - fy)));
-    let (c, d) = (f32x8::splat((1.0 - fx) * fy), f32x8::splat(fx * fy));
-    let lane_ids = f32x8::from([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]);
-    let (mut ax, mut ay, mut aa) = (f32x8::ZERO, f32x8::ZERO, f32x8::ZERO);
+    let (a, b) = (s.splat((1.0 - fx) * (1.0 - fy)), s.splat(fx * (1.0 - fy)));
+    let (c, d) = (s.splat((1.0 - fx) * fy), s.splat(fx * fy));
+    let (lane_ids, wf, zero) = (s.iota(), s.splat(w as f32), s.splat(0.0));
+    let (mut ax, mut ay, mut aa) = (zero, zero, zero);
     for j in 0..h {
         let r0 = &data[(yi + j) * stride + xi..(yi + j) * stride + xi + ws + 1];
         let r1 = &data[(yi + j + 1) * stride + xi..(yi + j + 1) * stride + xi + ws + 1];
         let o = j * ws;
-        for i in (0..ws).step_by(LANES) {
-            let v = a * f32x8::from(&r0[i..i + LANES])
-                + b * f32x8::from(&r0[i + 1..i + 1 + LANES])
-                + c * f32x8::from(&r1[i..i + LANES])
-                + d * f32x8::from(&r1[i + 1..i + 1 + LANES]);
-            let r = v - f32x8::from(&t[o + i..o + i + LANES]);
-            ax += r * f32x8::from(&gx[o + i..o + i + LANES]);
-            ay += r * f32x8::from(&gy[o + i..o + i + LANES]);
+        for i in (0..ws).step_by(S::LANES) {
+            let n = S::LANES.min(ws - i);
+            let v = s.mul_add(
+                a,
+                load_n(s, r0, i, n),
+                s.mul_add(b, load_n(s, r0, i + 1, n), s.mul_add(c, load_n(s, r1, i, n), d * load_n(s, r1, i + 1, n))),
+            );
+            let r = v - load_n(s, t, o + i, n);
+            ax = s.mul_add(r, load_n(s, gx, o + i, n), ax);
+            ay = s.mul_add(r, load_n(s, gy, o + i, n), ay);
             // |r| of the lanes inside the window only.
-            let inside = (lane_ids + f32x8::splat(i as f32)).simd_lt(f32x8::splat(w as f32));
-            aa += inside.select(r.abs(), f32x8::ZERO);
+            let inside = s.lt(lane_ids + s.splat(i as f32), wf);
+            aa += s.select(inside, s.abs(r), zero);
         }
     }
-    Some([ax.reduce_add() as f64, ay.reduce_add() as f64, aa.reduce_add() as f64])
+    Some([s.reduce_add(ax) as f64, s.reduce_add(ay) as f64, s.reduce_add(aa) as f64])
 }
 
 /// The correlations of a window's four integer-shifted taps with the template gradients
@@ -242,11 +274,26 @@ pub fn window_correlations_scalar(
     c
 }
 
-/// [`window_correlations_scalar`] with row loads (SIMD): `ws` a multiple of 8, padding lanes of
-/// `gx`, `gy` zero, and the rows' 8-lane reads inside the image; other windows take the
-/// reference.
+dispatch! {
+    /// [`window_correlations_scalar`] with row loads (SIMD): `ws` a multiple of [`ROW_LANES`],
+    /// padding lanes of `gx`, `gy` zero, and the rows' reads inside the image; other windows
+    /// take the reference.
+    pub fn window_correlations / window_correlations_on(
+        img: &ImageView,
+        xi: isize,
+        yi: isize,
+        w: usize,
+        h: usize,
+        ws: usize,
+        gx: &[f32],
+        gy: &[f32],
+    ) -> [f64; 8] = window_correlations_body, window_correlations_scalar;
+}
+
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub fn window_correlations(
+fn window_correlations_body<S: Simd>(
+    s: S,
     img: &ImageView,
     xi: isize,
     yi: isize,
@@ -256,11 +303,8 @@ pub fn window_correlations(
     gx: &[f32],
     gy: &[f32],
 ) -> [f64; 8] {
-    if crate::FORCE_SCALAR {
-        return window_correlations_scalar(img, xi, yi, w, h, ws, gx, gy);
-    }
     assert!(ws >= w && gx.len() >= ws * h && gy.len() >= ws * h, "window_correlations: sizes");
-    let fast = ws.is_multiple_of(LANES)
+    let fast = ws.is_multiple_of(ROW_LANES)
         && xi >= 0
         && yi >= 0
         && (xi as usize) + ws < img.width()
@@ -270,26 +314,22 @@ pub fn window_correlations(
     }
     let (xi, yi) = (xi as usize, yi as usize);
     let (data, stride) = (img.data(), img.stride());
-    let mut acc = [f32x8::ZERO; 8];
+    let mut acc = [s.splat(0.0); 8];
     for j in 0..h {
         let r0 = &data[(yi + j) * stride + xi..(yi + j) * stride + xi + ws + 1];
         let r1 = &data[(yi + j + 1) * stride + xi..(yi + j + 1) * stride + xi + ws + 1];
         let o = j * ws;
-        for i in (0..ws).step_by(LANES) {
-            let (gxv, gyv) = (f32x8::from(&gx[o + i..o + i + LANES]), f32x8::from(&gy[o + i..o + i + LANES]));
-            let taps = [
-                f32x8::from(&r0[i..i + LANES]),
-                f32x8::from(&r0[i + 1..i + 1 + LANES]),
-                f32x8::from(&r1[i..i + LANES]),
-                f32x8::from(&r1[i + 1..i + 1 + LANES]),
-            ];
-            for (n, t) in taps.iter().enumerate() {
-                acc[n] += *t * gxv;
-                acc[4 + n] += *t * gyv;
+        for i in (0..ws).step_by(S::LANES) {
+            let n = S::LANES.min(ws - i);
+            let (gxv, gyv) = (load_n(s, gx, o + i, n), load_n(s, gy, o + i, n));
+            let taps = [load_n(s, r0, i, n), load_n(s, r0, i + 1, n), load_n(s, r1, i, n), load_n(s, r1, i + 1, n)];
+            for (q, t) in taps.iter().enumerate() {
+                acc[q] = s.mul_add(*t, gxv, acc[q]);
+                acc[4 + q] = s.mul_add(*t, gyv, acc[4 + q]);
             }
         }
     }
-    acc.map(|v| v.reduce_add() as f64)
+    acc.map(|v| s.reduce_add(v) as f64)
 }
 
 /// The template side of a point tracker's level (scalar reference): from `ext`, a window one
@@ -339,8 +379,23 @@ pub fn window_template_scalar(
     acc
 }
 
-/// [`window_template_scalar`] in SIMD (`ws` a multiple of 8; otherwise the reference).
-pub fn window_template(
+dispatch! {
+    /// [`window_template_scalar`] in SIMD (`ws` a multiple of 8; otherwise the reference).
+    pub fn window_template / window_template_on(
+        ext: &[f32],
+        e: usize,
+        w: usize,
+        ws: usize,
+        t: &mut [f32],
+        gx: &mut [f32],
+        gy: &mut [f32],
+    ) -> [f64; 5] = window_template_body, window_template_scalar;
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn window_template_body<S: Simd>(
+    s: S,
     ext: &[f32],
     e: usize,
     w: usize,
@@ -349,7 +404,7 @@ pub fn window_template(
     gx: &mut [f32],
     gy: &mut [f32],
 ) -> [f64; 5] {
-    if crate::FORCE_SCALAR || !ws.is_multiple_of(LANES) {
+    if !ws.is_multiple_of(ROW_LANES) {
         return window_template_scalar(ext, e, w, ws, t, gx, gy);
     }
     assert!(
@@ -361,35 +416,38 @@ pub fn window_template(
             && gy.len() >= ws * w,
         "window_template: sizes"
     );
-    let lane_ids = f32x8::from([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]);
-    let half = f32x8::splat(0.5);
-    let (mut xx, mut xy, mut yy) = (f32x8::ZERO, f32x8::ZERO, f32x8::ZERO);
-    let (mut tx, mut ty) = (f32x8::ZERO, f32x8::ZERO);
+    let (lane_ids, half, zero, wf) = (s.iota(), s.splat(0.5), s.splat(0.0), s.splat(w as f32));
+    let (mut xx, mut xy, mut yy, mut tx, mut ty) = (zero, zero, zero, zero, zero);
     for j in 0..w {
         let (above, row, below) =
             (&ext[j * e..(j + 1) * e], &ext[(j + 1) * e..(j + 2) * e], &ext[(j + 2) * e..(j + 3) * e]);
-        for i in (0..ws).step_by(LANES) {
-            let l = |s: &[f32], o: usize| f32x8::from(&s[i + o..i + o + LANES]);
+        for i in (0..ws).step_by(S::LANES) {
+            let n = S::LANES.min(ws - i);
+            let l = |v: &[f32], o: usize| load_n(s, v, i + o, n);
             let (mut tv, mut dx, mut dy) =
                 (l(row, 1), half * (l(row, 2) - l(row, 0)), half * (l(below, 1) - l(above, 1)));
-            // Only the last block of a row reaches past the window.
-            if i + LANES > w {
-                let inside = (lane_ids + f32x8::splat(i as f32)).simd_lt(f32x8::splat(w as f32));
-                (tv, dx, dy) =
-                    (inside.select(tv, f32x8::ZERO), inside.select(dx, f32x8::ZERO), inside.select(dy, f32x8::ZERO));
+            if i + S::LANES > w {
+                let inside = s.lt(lane_ids + s.splat(i as f32), wf);
+                (tv, dx, dy) = (s.select(inside, tv, zero), s.select(inside, dx, zero), s.select(inside, dy, zero));
             }
             let k = j * ws + i;
-            t[k..k + LANES].copy_from_slice(tv.as_array());
-            gx[k..k + LANES].copy_from_slice(dx.as_array());
-            gy[k..k + LANES].copy_from_slice(dy.as_array());
-            xx += dx * dx;
-            xy += dx * dy;
-            yy += dy * dy;
-            tx += tv * dx;
-            ty += tv * dy;
+            if n == S::LANES {
+                s.store(&mut t[k..], tv);
+                s.store(&mut gx[k..], dx);
+                s.store(&mut gy[k..], dy);
+            } else {
+                s.store_partial(&mut t[k..k + n], tv);
+                s.store_partial(&mut gx[k..k + n], dx);
+                s.store_partial(&mut gy[k..k + n], dy);
+            }
+            xx = s.mul_add(dx, dx, xx);
+            xy = s.mul_add(dx, dy, xy);
+            yy = s.mul_add(dy, dy, yy);
+            tx = s.mul_add(tv, dx, tx);
+            ty = s.mul_add(tv, dy, ty);
         }
     }
-    [xx, xy, yy, tx, ty].map(|v| v.reduce_add() as f64)
+    [xx, xy, yy, tx, ty].map(|v| s.reduce_add(v) as f64)
 }
 
 #[cfg(test)]
@@ -404,7 +462,7 @@ mod tests {
         let data = uniform_vec(&mut rng, iw * ih, 0.0, 255.0);
         let img = ImageView::new(&data, iw, ih, iw);
         for &(w, h) in &[(1, 1), (7, 3), (8, 8), (9, 5), (21, 21), (17, 2)] {
-            for _ in 0..40 {
+            for isa in (0..40).flat_map(|_| simd_paths()) {
                 let (mut x0, mut y0) =
                     (uniform(&mut rng, -6.0, iw as f32 + 2.0), uniform(&mut rng, -6.0, ih as f32 + 2.0));
                 if uniform(&mut rng, 0.0, 1.0) < 0.25 {
@@ -412,7 +470,7 @@ mod tests {
                     (x0, y0) = (x0.floor(), y0.floor());
                 }
                 let (mut a, mut b) = (vec![9.0; w * h], vec![9.0; w * h]);
-                assert!(sample_window(&mut a, &img, x0, y0, w, h));
+                assert!(sample_window_on(isa, &mut a, &img, x0, y0, w, h));
                 assert!(sample_window_scalar(&mut b, &img, x0, y0, w, h));
                 assert_close_slices(&a, &b, 1e-5, "sample_window");
                 // Inside, the reference equals per-sample bilinear interpolation.
@@ -432,7 +490,7 @@ mod tests {
             }
         }
         let mut o = vec![0.0; 4];
-        assert!(!sample_window(&mut o, &img, f32::NAN, 1.0, 2, 2));
+        assert!(!sample_window_on(Isa::detect(), &mut o, &img, f32::NAN, 1.0, 2, 2));
         assert!(!sample_window_scalar(&mut o, &img, 1.0, f32::INFINITY, 2, 2));
     }
 
@@ -442,7 +500,7 @@ mod tests {
         let (iw, ih) = (61, 47);
         let data = uniform_vec(&mut rng, iw * ih, 0.0, 255.0);
         let img = ImageView::new(&data, iw, ih, iw);
-        for &(w, h, ws) in &[(21, 21, 24), (7, 5, 8), (8, 3, 8), (21, 9, 21), (3, 3, 8)] {
+        for &(w, h, ws) in &[(21, 21, 24), (7, 5, 8), (8, 3, 8), (21, 9, 21), (3, 3, 8), (16, 4, 16), (33, 5, 40)] {
             let t = uniform_vec(&mut rng, ws * h, 0.0, 255.0);
             let mut gx = uniform_vec(&mut rng, ws * h, -30.0, 30.0);
             let mut gy = uniform_vec(&mut rng, ws * h, -30.0, 30.0);
@@ -452,10 +510,10 @@ mod tests {
                     gy[j * ws + i] = 0.0;
                 }
             }
-            for _ in 0..40 {
+            for isa in (0..40).flat_map(|_| simd_paths()) {
                 let x0 = uniform(&mut rng, -8.0, iw as f32 + 2.0);
                 let y0 = uniform(&mut rng, -8.0, ih as f32 + 2.0);
-                let a = window_jtr(&img, x0, y0, w, h, ws, &t, &gx, &gy).unwrap();
+                let a = window_jtr_on(isa, &img, x0, y0, w, h, ws, &t, &gx, &gy).unwrap();
                 let b = window_jtr_scalar(&img, x0, y0, w, h, ws, &t, &gx, &gy).unwrap();
                 let scale = (w * h) as f64 * 255.0 * 30.0;
                 for k in 0..3 {
@@ -476,18 +534,23 @@ mod tests {
                 assert!((sx - b[0]).abs() < 1e-5 * scale);
             }
         }
-        assert!(window_jtr(&img, f32::NAN, 0.0, 3, 3, 8, &[0.0; 24], &[0.0; 24], &[0.0; 24]).is_none());
+        assert!(
+            window_jtr_on(Isa::detect(), &img, f32::NAN, 0.0, 3, 3, 8, &[0.0; 24], &[0.0; 24], &[0.0; 24]).is_none()
+        );
     }
 
     #[test]
     fn window_template_matches_scalar_reference() {
         let mut rng = rng(102);
-        for &(w, ws) in &[(21, 24), (7, 8), (8, 8), (3, 8), (5, 5)] {
+        for (isa, &(w, ws)) in simd_paths()
+            .into_iter()
+            .flat_map(|i| [(21, 24), (7, 8), (8, 8), (3, 8), (5, 5), (16, 16), (33, 40)].iter().map(move |c| (i, c)))
+        {
             let e = ws + 2 + (w % 3);
             let ext = uniform_vec(&mut rng, e * (w + 2), 0.0, 255.0);
             let (mut t1, mut x1, mut y1) = (vec![9.0; ws * w], vec![9.0; ws * w], vec![9.0; ws * w]);
             let (mut t2, mut x2, mut y2) = (vec![7.0; ws * w], vec![7.0; ws * w], vec![7.0; ws * w]);
-            let a = window_template(&ext, e, w, ws, &mut t1, &mut x1, &mut y1);
+            let a = window_template_on(isa, &ext, e, w, ws, &mut t1, &mut x1, &mut y1);
             let b = window_template_scalar(&ext, e, w, ws, &mut t2, &mut x2, &mut y2);
             assert_close_slices(&t1, &t2, 1e-6, "t");
             assert_close_slices(&x1, &x2, 1e-6, "gx");
@@ -516,10 +579,10 @@ mod tests {
                     gy[j * ws + i] = 0.0;
                 }
             }
-            for _ in 0..40 {
+            for isa in (0..40).flat_map(|_| simd_paths()) {
                 let (x0, y0) = (uniform(&mut rng, -8.0, iw as f32 + 2.0), uniform(&mut rng, -8.0, ih as f32 + 2.0));
                 let (xi, yi) = (x0.floor() as isize, y0.floor() as isize);
-                let a = window_correlations(&img, xi, yi, w, h, ws, &gx, &gy);
+                let a = window_correlations_on(isa, &img, xi, yi, w, h, ws, &gx, &gy);
                 let b = window_correlations_scalar(&img, xi, yi, w, h, ws, &gx, &gy);
                 let scale = (w * h) as f64 * 255.0 * 30.0;
                 for k in 0..8 {

@@ -107,7 +107,7 @@ fn track(dir: &Path, threads: usize, repeat: usize) {
         1e3 * median,
         pts.len() as f64 / median,
         times.len(),
-        regtrack_kernels::simd_backend()
+        regtrack::simd::active_name()
     );
 }
 

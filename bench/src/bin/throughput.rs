@@ -79,7 +79,7 @@ fn main() {
                 1e3 * med,
                 n as f64 / med,
                 iters as f64 / n as f64,
-                regtrack_kernels::simd_backend()
+                regtrack::simd::active_name()
             );
         }
     }

@@ -141,6 +141,7 @@ impl TrackerBatch {
 
     /// An empty batch with room for `capacity` trackers before its arena grows.
     pub fn with_capacity(cfg: TrackerConfig, capacity: usize) -> Result<Self> {
+        crate::simd::init()?;
         cfg.validate()?;
         if cfg.am == crate::am::AmKind::Ngf && !cfg.lm {
             return Err(Error::Config(

@@ -99,7 +99,10 @@ pub fn run(a: DemoArgs) -> Result<()> {
         "  {n} frames, corner noise sigma = {} px, seed {}, every frame starts from the initial box",
         a.sigma, a.seed
     );
-    println!("  SIMD backend: {}", regtrack_kernels::simd_backend());
+    println!(
+        "  SIMD path: {} (chosen at run time; REGTRACK_SIMD=scalar|sse2|avx2|avx512 forces one)",
+        regtrack::simd::active_name()
+    );
     summary.print();
     println!(
         "wrote {0}/corners.txt, {0}/groundtruth.txt and {0}/preview.png (frame {1}: blue = initial box, green = truth, red = tracker)",

@@ -39,6 +39,10 @@ enum Command {
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Err(e) = regtrack::simd::init() {
+        eprintln!("error: {e}");
+        return ExitCode::from(exit_code(&e));
+    }
     let result = match cli.command {
         Command::Demo(a) => demo::run(a),
         Command::Track(a) => track::run(a),

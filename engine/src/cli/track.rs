@@ -258,7 +258,7 @@ fn report(a: &TrackArgs, c: &TrackerConfig, pyramid: Option<usize>, summary: sup
         let p = c.appearance_model().params;
         j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "am_params": {"c1": p.c1, "c2": p.c2, "riu_c": p.riu_c}, "ilm": c.ilm.map(|i| i.name()), "rgb": c.rgb, "ssm": c.ssm.name(), "hessian": c.hessian_kind().name(), "second_order": c.second_order, "lm": c.lm, "ngf_eta": p.ngf_eta, "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
         j["spec"] = serde_json::json!(TrackerSpec { config: c.clone(), pyramid }.to_string());
-        j["simd"] = serde_json::json!(regtrack_kernels::simd_backend());
+        j["simd"] = serde_json::json!(regtrack::simd::active_name());
         println!("{j}");
     } else {
         println!("tracked {} with {}+{}+{} -> {}", a.seq_dir.display(), c.sm, c.am, c.ssm, a.out.display());

@@ -197,7 +197,7 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
         let j = serde_json::json!({
             "frames": seq.len(), "points": n, "alive_at_end": alive_now, "lost": lost_total, "detected": detected_total,
             "tracked_point_updates": tracked_sum, "mean_update_ms": if updates > 0 { 1e3 * busy / updates as f64 } else { 0.0 },
-            "points_per_s": rate, "simd": regtrack_kernels::simd_backend(), "output": a.out,
+            "points_per_s": rate, "simd": regtrack::simd::active_name(), "output": a.out,
             "config": {"window": cfg.window, "levels": cfg.levels, "max_iters": cfg.max_iters, "epsilon": cfg.epsilon, "fb_threshold": cfg.fb_threshold, "redetect": redetect},
         });
         println!("{j}");

@@ -21,8 +21,8 @@ pub use detect::{shi_tomasi, shi_tomasi_avoiding};
 
 use glam::DVec2;
 use rayon::prelude::*;
+use regtrack_kernels::window::ROW_LANES as LANES;
 use regtrack_kernels::window::{sample_window, window_correlations, window_jtr, window_template};
-use regtrack_kernels::LANES;
 
 use crate::config::Par;
 use crate::error::{Error, Result};
@@ -169,7 +169,7 @@ impl PointPyramid {
 
 /// Row stride of the trackers' window buffers: the side rounded up to the SIMD width.
 fn window_stride(w: usize) -> usize {
-    w.div_ceil(regtrack_kernels::LANES) * regtrack_kernels::LANES
+    w.div_ceil(LANES) * LANES
 }
 
 /// `w × h` values with a replicated border of `b` pixels, into `out` (resized).
@@ -320,6 +320,7 @@ impl std::fmt::Debug for ScratchCell {
 impl PointTracker {
     /// A tracker with configuration `cfg` (checked here).
     pub fn new(cfg: KltConfig) -> Result<Self> {
+        crate::simd::init()?;
         cfg.validate()?;
         Ok(Self { cfg, scratch: Vec::new(), order: Vec::new(), sorted: Vec::new() })
     }

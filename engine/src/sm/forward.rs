@@ -10,7 +10,7 @@
 //! I_t = I_t(x), mask                           bilinear
 //! ∇   = ∇I_t(x)                                FALK, FCLK, ESM: sampled image gradient
 //!     = ∇_u I_0 (∂w/∂u)⁻¹                      IALK: the template's, through the warp (Eq. 4.9)
-//! sdt_j = ∇ · ∂h⁻¹(T h(n))/∂p_j                one plane per parameter, T and ∂T/∂p_j per SM:
+//! sdt_j = ∇ · ∂h⁻¹(T h(n))/∂p_j                all planes in one pass (sd_planes), T and ∂T/∂p_j per SM:
 //!     FCLK, ESM: T = N⁻¹ W B,  ∂T/∂p_j = N⁻¹ W ∂G/∂p_j(0) B   (B = N B_0)
 //!     FALK:      T = N⁻¹ G(p) B, ∂T/∂p_j = N⁻¹ ∂G/∂p_j(p) B
 //!     IALK:      T = G(p) B,   ∂T/∂p_j = ∂G/∂p_j(p) B        (template-frame units)
@@ -23,7 +23,7 @@ use glam::DMat3;
 use regtrack_kernels::{
     grid::{grid_adjoint, grid_gradient, ngf_weights, stencil},
     lincomb::{axpy, lincomb, mul_in_place},
-    projective::{inverse_warp_gradient, sd_projective},
+    projective::{inverse_warp_gradient, sd_planes},
     reduce::{jtj, jtr},
     sample::sample_gradient,
     stats::patch_stats,
@@ -40,12 +40,18 @@ use crate::geometry::{mat3_to_rows_f32, mat3_to_rows_f32_unscaled, MAX_PARAMS};
 use crate::grid::SamplingGrid;
 use crate::ssm::{Ssm, MAX_DOF};
 
-/// The matrices the current pixel Jacobian is built from (module docs).
+/// The matrices the current pixel Jacobian is built from (module docs): the warp
+/// `T = L · G_c · B` of the grid into the coordinates the gradient is expressed in, and its
+/// derivatives `∂T/∂p_j = L · ∂G/∂p_j · B` (`kernels::projective::sd_planes`).
 pub(crate) struct ForwardWarp {
     /// Grid → the coordinates the gradient is expressed in: `T`.
     pub t: DMat3,
-    /// `∂T/∂p_j`.
-    pub dt: [DMat3; MAX_DOF],
+    /// The left factor `L` of `∂T/∂p_j`.
+    pub l: DMat3,
+    /// The right factor `B` of `∂T/∂p_j` (grid → template frame).
+    pub b: DMat3,
+    /// The generators `∂G/∂p_j`, at the identity (FCLK, ESM) or at `p` (FALK, IALK).
+    pub gens: [DMat3; MAX_DOF],
     /// IALK: grid → template frame `B` and the warp `G(p)`.
     pub ialk: Option<(DMat3, DMat3)>,
 }
@@ -56,25 +62,21 @@ impl ForwardWarp {
     /// `n_inv = N⁻¹` (template frame → image).
     pub fn new(sm: SmKind, ssm: &Ssm, p: &[f64], w: &DMat3, b: &DMat3, n_inv: &DMat3) -> Option<Self> {
         let (dof, (b, n_inv, w)) = (ssm.dof(), (*b, *n_inv, *w));
-        let mut dt = [DMat3::ZERO; MAX_DOF];
-        match sm {
-            SmKind::Fclk | SmKind::Esm => {
-                let dg = ssm.matrix_jacobian(&ssm.identity()[..dof]).ok()?;
-                (0..dof).for_each(|j| dt[j] = n_inv * w * dg[j] * b);
-                Some(Self { t: n_inv * w * b, dt, ialk: None })
-            }
-            SmKind::Falk => {
-                let dg = ssm.matrix_jacobian(&p[..dof]).ok()?;
-                (0..dof).for_each(|j| dt[j] = n_inv * dg[j] * b);
-                Some(Self { t: n_inv * w * b, dt, ialk: None })
-            }
-            SmKind::Ialk => {
-                let dg = ssm.matrix_jacobian(&p[..dof]).ok()?;
-                (0..dof).for_each(|j| dt[j] = dg[j] * b);
-                Some(Self { t: w * b, dt, ialk: Some((b, w)) })
-            }
-            SmKind::Iclk => None,
-        }
+        let mut gens = [DMat3::ZERO; MAX_DOF];
+        let identity = ssm.identity();
+        let at: &[f64] = if matches!(sm, SmKind::Fclk | SmKind::Esm) { &identity } else { p };
+        let dg = ssm.matrix_jacobian(&at[..dof]).ok()?;
+        gens[..dof].copy_from_slice(&dg[..dof]);
+        let (t, l, ialk) = match sm {
+            // ∂T/∂p_j = N⁻¹ W ∂G/∂p_j(0) B.
+            SmKind::Fclk | SmKind::Esm => (n_inv * w * b, n_inv * w, None),
+            // ∂T/∂p_j = N⁻¹ ∂G/∂p_j(p) B.
+            SmKind::Falk => (n_inv * w * b, n_inv, None),
+            // ∂T/∂p_j = ∂G/∂p_j(p) B, in template-frame units.
+            SmKind::Ialk => (w * b, DMat3::IDENTITY, Some((b, w))),
+            SmKind::Iclk => return None,
+        };
+        Some(Self { t, l, b, gens, ialk })
     }
 }
 
@@ -109,9 +111,11 @@ pub(crate) fn evaluate(
     let mut next = || lanes_aux.next().expect("AUX_LANES lanes");
     let (ax, ay, gt, wt, tx, ty, inv_c0) = (next(), next(), next(), next(), next(), next(), next());
     debug_assert_eq!(AUX_LANES, 7);
-    // T and ∂T/∂p_j share one scale: the derivative (P − x R)/Z is not scale invariant.
-    let t = mat3_to_rows_f32_unscaled(&fw.t);
-    let dt: [[f32; 9]; MAX_DOF] = fw.dt.map(|d| mat3_to_rows_f32_unscaled(&d));
+    // T and ∂T/∂p_j = L ∂G/∂p_j B share one scale: the derivative (P − x R)/Z is not scale
+    // invariant.
+    let (t, l, b) =
+        (mat3_to_rows_f32_unscaled(&fw.t), mat3_to_rows_f32_unscaled(&fw.l), mat3_to_rows_f32_unscaled(&fw.b));
+    let gens: [[f32; 9]; MAX_DOF] = fw.gens.map(|d| mat3_to_rows_f32_unscaled(&d));
     for c in 0..nc {
         let seg = c * np..(c + 1) * np;
         match (sm, fw.ialk) {
@@ -128,19 +132,19 @@ pub(crate) fn evaluate(
             ),
             _ => sample_gradient(&mut ax[seg.clone()], &mut ay[seg.clone()], &grads[c].0, &grads[c].1, xs, ys),
         }
-        for (j, dtj) in dt.iter().enumerate().take(dof) {
-            let plane = &mut sdt[j * lane + c * np..j * lane + (c + 1) * np];
-            sd_projective(
-                plane,
-                &ax[seg.clone()],
-                &ay[seg.clone()],
-                grid.xs(),
-                grid.ys(),
-                &t,
-                dtj,
-                &valid[seg.clone()],
-            );
-        }
+        sd_planes(
+            &mut sdt[c * np..],
+            lane,
+            &ax[seg.clone()],
+            &ay[seg.clone()],
+            grid.xs(),
+            grid.ys(),
+            &t,
+            &l,
+            &b,
+            &gens[..dof],
+            &valid[seg.clone()],
+        );
     }
     if am.kind == AmKind::Ngf {
         let lanes = NgfLanes { xs, ys, it, valid, g0x: gx, g0y: gy, r, sd, sdt, wt, gt };
@@ -155,8 +159,13 @@ pub(crate) fn evaluate(
     jtr(&mut jac[..dof], sdt, gt, Accum::Replace);
     // The current self Hessian: the AM's self Hessian at (I_t, I_t) with the current pixel
     // Jacobian; the pixel-wise models' weights from I_t.
-    let st = patch_stats(it, valid);
-    let stats_t = TemplateStats { mean: st.mean, norm: (st.variance * st.weight).sqrt() };
+    // The current patch's statistics, for the models whose self Hessian uses them.
+    let stats_t = if matches!(am.kind, AmKind::Ncc | AmKind::Zncc | AmKind::Ssim) {
+        let st = patch_stats(it, valid);
+        TemplateStats { mean: st.mean, norm: (st.variance * st.weight).sqrt() }
+    } else {
+        TemplateStats { mean: 0.0, norm: 0.0 }
+    };
     match am.kind {
         AmKind::Spss => {
             for k in 0..lane {
