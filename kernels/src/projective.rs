@@ -218,6 +218,8 @@ fn sd_planes_body<S: Simd>(
         }
         ends[j] = count;
     }
+    // Whether every generator has exactly one entry: then `terms[j]` is plane j's.
+    let single = ends[..gens.len()].iter().enumerate().all(|(j, &e)| e == j + 1);
     let body = n - n % S::LANES;
     let (tv, lv, bv) = (t.map(|v| s.splat(v)), l.map(|v| s.splat(v)), b.map(|v| s.splat(v)));
     let zero = s.splat(0.0);
@@ -232,16 +234,24 @@ fn sd_planes_body<S: Simd>(
         let g2 = zero - s.mul_add(g0, x, g1 * y);
         let gt: [S::F; 3] = core::array::from_fn(|a| s.mul_add(lv[a], g0, s.mul_add(lv[3 + a], g1, lv[6 + a] * g2)));
         let yv: [S::F; 3] = core::array::from_fn(|a| row(&bv, a));
-        let o: [S::F; 9] = core::array::from_fn(|e| gt[e / 3] * yv[e % 3]);
-        let mut start = 0;
-        for (j, &end) in ends[..gens.len()].iter().enumerate() {
-            let mut acc = zero;
-            for &(e, c) in &terms[start..end] {
-                acc = s.mul_add(s.splat(c), o[e], acc);
+        // The nine products, padded to 16 so that an entry index `& 15` needs no bounds check.
+        let o: [S::F; 16] = core::array::from_fn(|e| if e < 9 { gt[e / 3] * yv[e % 3] } else { zero });
+        if single {
+            // One entry per generator (the homography, affine and translation SSMs).
+            for (j, &(e, c)) in terms[..gens.len()].iter().enumerate() {
+                s.store(&mut out[j * stride + k..], s.select(keep, s.splat(c) * o[e & 15], zero));
             }
-            // Masked lanes (outside the image, or NaN grid padding) are exactly 0.
-            s.store(&mut out[j * stride + k..], s.select(keep, acc, zero));
-            start = end;
+        } else {
+            let mut start = 0;
+            for (j, &end) in ends[..gens.len()].iter().enumerate() {
+                let mut acc = zero;
+                for &(e, c) in &terms[start..end] {
+                    acc = s.mul_add(s.splat(c), o[e & 15], acc);
+                }
+                // Masked lanes (outside the image, or NaN grid padding) are exactly 0.
+                s.store(&mut out[j * stride + k..], s.select(keep, acc, zero));
+                start = end;
+            }
         }
     }
     // The tail: the reference on the remaining pixels, plane by plane.
@@ -475,8 +485,12 @@ mod tests {
                 core::array::from_fn(|e| (0..3).map(|q| a[3 * (e / 3) + q] * c[3 * q + e % 3]).sum())
             };
             let t = mul(&l, &bm);
-            let mut gens: Vec<[f32; 9]> = (0..7).map(|j| core::array::from_fn(|e| (e == j) as u8 as f32)).collect();
-            gens.push(matrix(&mut rng, 0.5));
+            // Single-entry generators (the fast path), then with a dense one (the general path).
+            let mut gens: Vec<[f32; 9]> =
+                (0..8).map(|j| core::array::from_fn(|e| if e == j { 0.5 + j as f32 } else { 0.0 })).collect();
+            if n % 2 == 1 {
+                gens[7] = matrix(&mut rng, 0.5);
+            }
             let planes = gens.len();
             // Planes `st = n + 5` apart; the gaps must stay untouched.
             let st = n + 5;

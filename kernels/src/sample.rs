@@ -243,6 +243,101 @@ fn sample_gradient_body<S: Simd>(
     sample_gradient_scalar(&mut out_gx[body..], &mut out_gy[body..], gx, gy, &xs[body..], &ys[body..]);
 }
 
+/// Bilinear sampling of an image and its two gradient planes at the same points, scalar
+/// reference: [`sample_bilinear_scalar`] into `out`, `mask` (the count is returned) and
+/// [`sample_gradient_scalar`] into `out_gx`, `out_gy`.
+///
+/// # Panics
+/// If the slices differ in length or the three planes differ in size or stride.
+#[allow(clippy::too_many_arguments)]
+pub fn sample_with_gradient_scalar(
+    out: &mut [f32],
+    mask: &mut [f32],
+    out_gx: &mut [f32],
+    out_gy: &mut [f32],
+    img: &ImageView,
+    gx: &ImageView,
+    gy: &ImageView,
+    xs: &[f32],
+    ys: &[f32],
+) -> usize {
+    check_same_size(img, gx);
+    let count = sample_bilinear_scalar(out, mask, img, xs, ys);
+    sample_gradient_scalar(out_gx, out_gy, gx, gy, xs, ys);
+    count
+}
+
+dispatch! {
+    /// An image and its gradient sampled in one pass (SIMD), sharing the tap indices and
+    /// weights (the forward search methods' per-iteration sampling); same contract as
+    /// [`sample_with_gradient_scalar`].
+    pub fn sample_with_gradient / sample_with_gradient_on(
+        out: &mut [f32],
+        mask: &mut [f32],
+        out_gx: &mut [f32],
+        out_gy: &mut [f32],
+        img: &ImageView,
+        gx: &ImageView,
+        gy: &ImageView,
+        xs: &[f32],
+        ys: &[f32],
+    ) -> usize = sample_with_gradient_body, sample_with_gradient_scalar;
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn sample_with_gradient_body<S: Simd>(
+    s: S,
+    out: &mut [f32],
+    mask: &mut [f32],
+    out_gx: &mut [f32],
+    out_gy: &mut [f32],
+    img: &ImageView,
+    gx: &ImageView,
+    gy: &ImageView,
+    xs: &[f32],
+    ys: &[f32],
+) -> usize {
+    check_same_size(img, gx);
+    if img.data().len().max(gx.data().len()).max(gy.data().len()) > i32::MAX as usize {
+        return sample_with_gradient_scalar(out, mask, out_gx, out_gy, img, gx, gy, xs, ys);
+    }
+    let n = check_gradient_args(out_gx, out_gy, gx, gy, xs, ys);
+    assert!(out.len() == n && mask.len() == n, "sample_with_gradient: slice lengths differ");
+    let body = n - n % S::LANES;
+    let mut count = 0;
+    for k in (0..body).step_by(S::LANES) {
+        let t = Taps::new(s, img, &xs[k..], &ys[k..]);
+        // SAFETY: the taps were computed from `img`, and the gradient planes have its size and
+        // stride (checked above).
+        let (v, vx, vy) = unsafe { (t.blend(s, img.data()), t.blend(s, gx.data()), t.blend(s, gy.data())) };
+        count += s.count(t.valid) as usize;
+        s.store(&mut out[k..], v);
+        s.store(&mut mask[k..], s.select(t.valid, s.splat(1.0), s.splat(0.0)));
+        s.store(&mut out_gx[k..], vx);
+        s.store(&mut out_gy[k..], vy);
+    }
+    count
+        + sample_with_gradient_scalar(
+            &mut out[body..],
+            &mut mask[body..],
+            &mut out_gx[body..],
+            &mut out_gy[body..],
+            img,
+            gx,
+            gy,
+            &xs[body..],
+            &ys[body..],
+        )
+}
+
+fn check_same_size(a: &ImageView, b: &ImageView) {
+    assert!(
+        a.width() == b.width() && a.height() == b.height() && a.stride() == b.stride(),
+        "sample_with_gradient: the image and its gradient planes differ in size"
+    );
+}
+
 fn check_gradient_args(
     out_gx: &[f32],
     out_gy: &[f32],
@@ -414,5 +509,31 @@ mod tests {
             assert!((v[k] - (2.0 * xs[k] + 3.0 * ys[k] + 1.0)).abs() < 1e-4, "point {k}: {}", v[k]);
         }
         assert_eq!(&v[4..], &[0.0, 0.0]);
+    }
+
+    #[test]
+    fn sample_with_gradient_is_the_two_kernels() {
+        let mut rng = rng(13);
+        let (w, h) = (29, 17);
+        let planes: Vec<Vec<f32>> = (0..3).map(|_| image(&mut rng, h, w)).collect();
+        let v: Vec<ImageView> = planes.iter().map(|p| ImageView::new(p, w, h, w)).collect();
+        for (isa, &n) in paths_and_lengths() {
+            let (xs, ys) = points(&mut rng, n, w, h);
+            let mut a: Vec<Vec<f32>> = (0..4).map(|_| vec![9.0; n]).collect();
+            let mut b: Vec<Vec<f32>> = (0..4).map(|_| vec![7.0; n]).collect();
+            let [a0, a1, a2, a3] = &mut a[..] else { unreachable!() };
+            let ca = sample_with_gradient_on(isa, a0, a1, a2, a3, &v[0], &v[1], &v[2], &xs, &ys);
+            let [b0, b1, b2, b3] = &mut b[..] else { unreachable!() };
+            let cb = sample_bilinear_on(isa, b0, b1, &v[0], &xs, &ys);
+            sample_gradient_on(isa, b2, b3, &v[1], &v[2], &xs, &ys);
+            assert_eq!(ca, cb);
+            assert_eq!(a, b, "{isa}: fused and separate sampling differ");
+            let mut c: Vec<Vec<f32>> = (0..4).map(|_| vec![5.0; n]).collect();
+            let [c0, c1, c2, c3] = &mut c[..] else { unreachable!() };
+            assert_eq!(sample_with_gradient_scalar(c0, c1, c2, c3, &v[0], &v[1], &v[2], &xs, &ys), ca);
+            for q in 0..4 {
+                assert_close_slices(&a[q], &c[q], 1e-5, &format!("sample_with_gradient ({isa}) output {q}"));
+            }
+        }
     }
 }

@@ -1,7 +1,7 @@
 //! The batch engine: many trackers of one configuration sharing struct-of-arrays buffers.
 //!
 //! A [`TrackerBatch`] owns one arena (`Vec<f32>`) of per-tracker blocks (layout in
-//! `layout.rs` and `docs/ARCHITECTURE.md`) plus a vector of small per-tracker states. One
+//! `sm/layout.rs` and `docs/ARCHITECTURE.md`) plus a vector of small per-tracker states. One
 //! frame update:
 //!
 //! 1. every live tracker is marked *running*;
@@ -14,7 +14,6 @@
 //!
 //! Trackers can be added and removed between frames; slots are recycled and the arena grows
 //! (doubling) only when all slots are taken, so steady-state frames allocate nothing.
-pub(crate) mod layout;
 mod slot;
 
 use glam::DMat3;
@@ -26,8 +25,9 @@ use crate::error::{Error, Result};
 use crate::geometry::{cholesky_in_place, homography_from_quads, isotropic_normalization, Quad, MAX_PARAMS};
 use crate::grid::SamplingGrid;
 use crate::image::Frame;
+pub use crate::sm::failure::Failure;
+use crate::sm::layout::Layout;
 use crate::sm::{forward, iclk, newton};
-use layout::Layout;
 use slot::SlotState;
 
 /// Trackers per unit of parallel work. 2 balances the load of two threads better than 4 at 100
@@ -52,26 +52,6 @@ impl std::fmt::Display for TrackerId {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "#{}.{}", self.slot, self.generation)
     }
-}
-
-/// Why a tracker gave up on a frame. Its corners are then those at the start of the frame.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Failure {
-    /// Too few sampling points inside the image (see `min_valid_fraction`).
-    LeftImage,
-    /// A step or the corners became NaN or infinite.
-    NonFinite,
-    /// The current patch has no contrast, so the normalised models are undefined.
-    Flat,
-    /// The quad became degenerate (collinear, self-intersecting or concave corners).
-    Degenerate,
-    /// Within one frame the corners moved farther than the image diagonal, or an edge of the
-    /// quad shrank or grew by more than [`MAX_EDGE_RATIO`].
-    Diverged,
-    /// The (damped) Hessian is not positive definite, so there is no step: a patch that lost
-    /// its texture inside the image, or the std Hessian with the second-order term far from
-    /// the optimum, where Newton's Hessian is indefinite.
-    Singular,
 }
 
 /// Outcome of the last update of a tracker.

@@ -25,16 +25,17 @@ use regtrack_kernels::{
     lincomb::{axpy, lincomb, mul_in_place},
     projective::{inverse_warp_gradient, sd_planes},
     reduce::{jtj, jtr},
-    sample::sample_gradient,
+    sample::sample_with_gradient,
     stats::patch_stats,
+    warp::warp_projective,
     Accum, ImageView,
 };
 
+use super::failure::Failure;
 use super::gradient::{pixel_gradient, Role};
 use super::iclk::{neg_self_hessian, ngf_current_planes, sample_current, TemplateStats};
+use super::layout::{Lanes, Layout, AUX_LANES};
 use crate::am::{Am, AmKind};
-use crate::batch::layout::{Lanes, Layout, AUX_LANES};
-use crate::batch::Failure;
 use crate::config::{HessianKind, SmKind};
 use crate::geometry::{mat3_to_rows_f32, mat3_to_rows_f32_unscaled, MAX_PARAMS};
 use crate::grid::SamplingGrid;
@@ -105,12 +106,36 @@ pub(crate) fn evaluate(
 ) -> Result<f64, Failure> {
     let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, sdt, aux, basis } = lanes;
     let (np, dof, nc, lane) = (layout.n_pad, layout.dof, layout.channels, layout.lane());
-    let count = sample_current(xs, ys, it, valid, layout, grid, imgs, m, min_valid)?;
-    let full = count == layout.pixels();
     let mut lanes_aux = aux.chunks_exact_mut(lane);
     let mut next = || lanes_aux.next().expect("AUX_LANES lanes");
     let (ax, ay, gt, wt, tx, ty, inv_c0) = (next(), next(), next(), next(), next(), next(), next());
     debug_assert_eq!(AUX_LANES, 7);
+    let count = if sm == SmKind::Ialk {
+        sample_current(xs, ys, it, valid, layout, grid, imgs, m, min_valid)?
+    } else {
+        // The current patch and its image gradient in one pass over the points.
+        warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
+        let mut count = 0;
+        for (c, img) in imgs.iter().enumerate().take(nc) {
+            let seg = c * np..(c + 1) * np;
+            count += sample_with_gradient(
+                &mut it[seg.clone()],
+                &mut valid[seg.clone()],
+                &mut ax[seg.clone()],
+                &mut ay[seg],
+                img,
+                &grads[c].0,
+                &grads[c].1,
+                xs,
+                ys,
+            );
+        }
+        if count < min_valid * nc {
+            return Err(Failure::LeftImage);
+        }
+        count
+    };
+    let full = count == layout.pixels();
     // T and ∂T/∂p_j = L ∂G/∂p_j B share one scale: the derivative (P − x R)/Z is not scale
     // invariant.
     let (t, l, b) =
@@ -118,8 +143,8 @@ pub(crate) fn evaluate(
     let gens: [[f32; 9]; MAX_DOF] = fw.gens.map(|d| mat3_to_rows_f32_unscaled(&d));
     for c in 0..nc {
         let seg = c * np..(c + 1) * np;
-        match (sm, fw.ialk) {
-            (SmKind::Ialk, Some((b, g))) => inverse_warp_gradient(
+        if let (SmKind::Ialk, Some((b, g))) = (sm, fw.ialk) {
+            inverse_warp_gradient(
                 &mut ax[seg.clone()],
                 &mut ay[seg.clone()],
                 &tx[seg.clone()],
@@ -129,8 +154,7 @@ pub(crate) fn evaluate(
                 &mat3_to_rows_f32(&b),
                 &mat3_to_rows_f32(&g),
                 &valid[seg.clone()],
-            ),
-            _ => sample_gradient(&mut ax[seg.clone()], &mut ay[seg.clone()], &grads[c].0, &grads[c].1, xs, ys),
+            );
         }
         sd_planes(
             &mut sdt[c * np..],

@@ -13,8 +13,8 @@ use regtrack_kernels::{
     stats::patch_stats,
 };
 
+use super::failure::Failure;
 use crate::am::{Am, AmKind};
-use crate::batch::Failure;
 
 /// Which argument of `f(I_0, I_t)` the derivative is taken with respect to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

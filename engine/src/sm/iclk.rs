@@ -29,9 +29,9 @@ use regtrack_kernels::{
     Accum, ImageView,
 };
 
+use super::failure::Failure;
+use super::layout::{Lanes, Layout};
 use crate::am::{Am, AmKind, IlmKind};
-use crate::batch::layout::{Lanes, Layout};
-use crate::batch::Failure;
 use crate::config::HessianKind;
 use crate::error::{Error, Result};
 use crate::geometry::{cholesky_in_place, cholesky_solve, mat3_to_rows_f32, Cholesky, MAX_PARAMS};

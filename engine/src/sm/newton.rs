@@ -27,18 +27,13 @@ use glam::{DMat3, DVec2};
 
 use regtrack_kernels::{sample::sample_bilinear, warp::warp_projective, ImageView};
 
+use super::failure::Failure;
+use super::layout::{packed, Layout};
 use crate::am::{Am, AmKind};
-use crate::batch::layout::Layout;
-use crate::batch::Failure;
 use crate::config::SmKind;
 use crate::geometry::mat3_to_rows_f32;
 use crate::grid::SamplingGrid;
 use crate::ssm::{derivatives::point_derivatives, MatrixHessian, MatrixJacobian, PointDerivatives, Ssm, MAX_DOF};
-
-/// Entries of the packed upper triangle of a `p × p` symmetric matrix (`i ≤ j`, row by row).
-pub(crate) const fn packed(p: usize) -> usize {
-    p * (p + 1) / 2
-}
 
 /// The point map `x(p) = h⁻¹(g(p) h(x))` of a method near its current state: `g`, `∂g/∂p_j` and
 /// `∂²g/∂p_i∂p_j` (module docs).

@@ -229,7 +229,7 @@ fn check_weighted(samples: &[Params], weights: &[f64]) -> Result<f64> {
 
 /// The weighted mean of a sample set, as each SSM defines it: the arithmetic mean of the
 /// parameters, with a circular mean for the isometry angle and the iterative Lie-group mean for
-/// SL3 (Kwon et al., thesis [1] Alg. 1, stopping on `‖Δ‖_F < 1e-10`, at most 20 iterations).
+/// SL3 (Kwon et al., thesis \[1\] Alg. 1, stopping on `‖Δ‖_F < 1e-10`, at most 20 iterations).
 pub fn weighted_mean(ssm: &Ssm, samples: &[Params], weights: &[f64]) -> Result<Params> {
     let total = check_weighted(samples, weights)?;
     let d = ssm.dof();

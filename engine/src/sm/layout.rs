@@ -1,7 +1,8 @@
-//! The per-tracker block of the batch arena: struct-of-arrays lanes of `n_pad` values each.
+//! The per-tracker block of the batch arena (the data every SM step works on, so it sits below
+//! both the steps and the batch): struct-of-arrays lanes of `n_pad` values each.
 //!
 //! ```text
-//! block of one tracker (n_pad = N rounded up to 8; padding lanes are masked out):
+//! block of one tracker (n_pad = N rounded up to 16; padding lanes are masked out):
 //!   xs | ys | it | valid | i0 | gx | gy | r | sd_0 | ... | sd_{S+A-1} | ω_0 | ... | ω_{R-1}
 //!   xs, ys   warped sampling points in the current image     w(x_0, p)
 //!   it       current pixel values                            I_t(w(x_0, p))
@@ -23,6 +24,11 @@
 //!
 //! Blocks of all trackers sit back to back in one `Vec<f32>`, so a chunk of trackers is one
 //! contiguous slice that rayon can hand to a thread.
+
+/// Entries of the packed upper triangle of a `p × p` symmetric matrix (`i ≤ j`, row by row).
+pub(crate) const fn packed(p: usize) -> usize {
+    p * (p + 1) / 2
+}
 
 /// Sizes of a tracker block.
 #[derive(Clone, Copy, Debug)]
@@ -125,7 +131,7 @@ impl Layout {
     /// Length of the template's pixel Hessians in the matrix arena (0 without them).
     pub fn pixel_hessians_len(&self) -> usize {
         if self.pixel_hessians {
-            crate::sm::newton::packed(self.params()) * self.lane()
+            packed(self.params()) * self.lane()
         } else if self.image_hessians {
             3 * self.lane()
         } else {

@@ -1,0 +1,21 @@
+//! Why a tracker gave up on a frame: the failures the SM steps and the batch's guards report.
+
+/// Why a tracker gave up on a frame. Its corners are then those at the start of the frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Failure {
+    /// Too few sampling points inside the image (see `min_valid_fraction`).
+    LeftImage,
+    /// A step or the corners became NaN or infinite.
+    NonFinite,
+    /// The current patch has no contrast, so the normalised models are undefined.
+    Flat,
+    /// The quad became degenerate (collinear, self-intersecting or concave corners).
+    Degenerate,
+    /// Within one frame the corners moved farther than the image diagonal, or an edge of the
+    /// quad shrank or grew by more than [`MAX_EDGE_RATIO`](crate::batch::MAX_EDGE_RATIO).
+    Diverged,
+    /// The (damped) Hessian is not positive definite, so there is no step: a patch that lost
+    /// its texture inside the image, or the std Hessian with the second-order term far from
+    /// the optimum, where Newton's Hessian is indefinite.
+    Singular,
+}
