@@ -27,13 +27,12 @@ use regtrack_kernels::{
     reduce::{jtj, jtr},
     sample::sample_with_gradient,
     stats::patch_stats,
-    warp::warp_projective,
     Accum, ImageView,
 };
 
 use super::failure::Failure;
 use super::gradient::{pixel_gradient, Role};
-use super::iclk::{neg_self_hessian, ngf_current_planes, sample_current, TemplateStats};
+use super::iclk::{neg_self_hessian, ngf_current_planes, sample_current, warp_and_sample, TemplateStats};
 use super::layout::{Lanes, Layout, AUX_LANES};
 use crate::am::{Am, AmKind};
 use crate::config::{HessianKind, SmKind};
@@ -114,26 +113,20 @@ pub(crate) fn evaluate(
         sample_current(xs, ys, it, valid, layout, grid, imgs, m, min_valid)?
     } else {
         // The current patch and its image gradient in one pass over the points.
-        warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
-        let mut count = 0;
-        for (c, img) in imgs.iter().enumerate().take(nc) {
-            let seg = c * np..(c + 1) * np;
-            count += sample_with_gradient(
+        warp_and_sample(xs, ys, layout, grid, m, min_valid, |c, seg, xs, ys| {
+            let (gx, gy) = &grads[c];
+            sample_with_gradient(
                 &mut it[seg.clone()],
                 &mut valid[seg.clone()],
                 &mut ax[seg.clone()],
                 &mut ay[seg],
-                img,
-                &grads[c].0,
-                &grads[c].1,
+                &imgs[c],
+                gx,
+                gy,
                 xs,
                 ys,
-            );
-        }
-        if count < min_valid * nc {
-            return Err(Failure::LeftImage);
-        }
-        count
+            )
+        })?
     };
     let full = count == layout.pixels();
     // T and ∂T/∂p_j = L ∂G/∂p_j B share one scale: the derivative (P − x R)/Z is not scale

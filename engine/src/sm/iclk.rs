@@ -310,25 +310,17 @@ pub(crate) fn evaluate(
     // SSD without photometric parameters forms its residual while sampling.
     let fused_ssd = am.kind == AmKind::Ssd && layout.photometric == 0;
     let count = if fused_ssd {
-        let (np, nc) = (layout.n_pad, layout.channels);
-        warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
-        let mut count = 0;
-        for (c, img) in imgs.iter().enumerate().take(nc) {
-            let seg = c * np..(c + 1) * np;
-            count += sample_residual(
+        warp_and_sample(xs, ys, layout, grid, m, min_valid, |c, seg, xs, ys| {
+            sample_residual(
                 &mut it[seg.clone()],
                 &mut valid[seg.clone()],
                 &mut r[seg.clone()],
-                img,
+                &imgs[c],
                 xs,
                 ys,
                 &i0[seg],
-            );
-        }
-        if count < min_valid * nc {
-            return Err(Failure::LeftImage);
-        }
-        count
+            )
+        })?
     } else {
         sample_current(xs, ys, it, valid, layout, grid, imgs, m, min_valid)?
     };
@@ -575,12 +567,27 @@ pub(crate) fn sample_current(
     m: &DMat3,
     min_valid: usize,
 ) -> std::result::Result<usize, Failure> {
+    warp_and_sample(xs, ys, layout, grid, m, min_valid, |c, seg, xs, ys| {
+        sample_bilinear(&mut it[seg.clone()], &mut valid[seg], &imgs[c], xs, ys)
+    })
+}
+
+/// Warps the grid by `m` (grid → image) into `xs`, `ys`, then runs `sample(c, lanes, xs, ys)`
+/// for every channel `c` (it samples that channel into its `lanes` of the block and returns
+/// how many points were inside the image). Returns the count over all channels, or `LeftImage`
+/// when fewer than `min_valid` points per channel are inside.
+pub(crate) fn warp_and_sample(
+    xs: &mut [f32],
+    ys: &mut [f32],
+    layout: &Layout,
+    grid: &SamplingGrid,
+    m: &DMat3,
+    min_valid: usize,
+    mut sample: impl FnMut(usize, std::ops::Range<usize>, &[f32], &[f32]) -> usize,
+) -> std::result::Result<usize, Failure> {
     warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
     let (nc, np) = (layout.channels, layout.n_pad);
-    let mut count = 0;
-    for (c, img) in imgs.iter().enumerate().take(nc) {
-        count += sample_bilinear(&mut it[c * np..(c + 1) * np], &mut valid[c * np..(c + 1) * np], img, xs, ys);
-    }
+    let count: usize = (0..nc).map(|c| sample(c, c * np..(c + 1) * np, xs, ys)).sum();
     if count < min_valid * nc {
         return Err(Failure::LeftImage);
     }
