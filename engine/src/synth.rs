@@ -270,6 +270,9 @@ pub struct FrameStream {
     made: usize,
     rng: crate::rng::Rng,
     degradation: Option<(Degradation, crate::rng::Rng)>,
+    /// A random walk ([`FrameStream::random_walk`]): the object's current corners and the
+    /// warp of the image that put them there.
+    walk: Option<(Quad, DMat3)>,
 }
 
 impl FrameStream {
@@ -302,7 +305,59 @@ impl FrameStream {
             made: 0,
             rng: seeded(seed),
             degradation: degradation.map(|d| (*d, seeded(seed ^ DEGRADATION_SEED))),
+            walk: None,
         })
+    }
+
+    /// Makes the stream a random walk: each frame moves the object's **current** corners by
+    /// `N(0, σ²)` px (a warp of kind `motion` fitted to them) and composes that step with the
+    /// warp so far, so the motion accumulates and a tracker must follow it frame to frame
+    /// (the continuous-tracking counterpart of the reset-to-init protocol). A step that would
+    /// fold the quad, take a corner within 2 px of the image border, or scale the object's
+    /// area outside [1/2, 2] of the initial one is redrawn.
+    ///
+    /// # Errors
+    /// If a frame has already been made, or the object does not lie 2 px inside the image.
+    pub fn random_walk(mut self) -> Result<Self> {
+        if self.made > 0 {
+            return Err(Error::Config("random_walk must be chosen before the first frame".into()));
+        }
+        if !Self::walkable(&self.object, &self.object, &self.src) {
+            return Err(Error::Config(format!(
+                "the object {} must lie 2 px inside the {}x{} image for a random walk",
+                self.object,
+                self.src.width(),
+                self.src.height()
+            )));
+        }
+        self.walk = Some((self.object, DMat3::IDENTITY));
+        Ok(self)
+    }
+
+    /// Whether `q` is a valid walk position: a proper quad 2 px inside `src`, its area within
+    /// [1/2, 2] of `initial`'s.
+    fn walkable(q: &Quad, initial: &Quad, src: &Plane) -> bool {
+        const MARGIN: f64 = 2.0;
+        let (w, h) = (src.width() as f64, src.height() as f64);
+        let inside =
+            q.0.iter().all(|c| c.x >= MARGIN && c.y >= MARGIN && c.x <= w - 1.0 - MARGIN && c.y <= h - 1.0 - MARGIN);
+        let area = |q: &Quad| {
+            let c = &q.0;
+            0.5 * (0..4).map(|i| c[i].x * c[(i + 1) % 4].y - c[(i + 1) % 4].x * c[i].y).sum::<f64>().abs()
+        };
+        let ratio = area(q) / area(initial);
+        q.validate().is_ok() && inside && (0.5..=2.0).contains(&ratio)
+    }
+
+    /// The next walk step from `current` (with the warp so far `total`): the new corners and
+    /// the new total warp.
+    fn step(&self, current: &Quad, total: &DMat3, rng: &mut crate::rng::Rng) -> (Quad, DMat3) {
+        loop {
+            let (moved, g) = Self::draw(current, self.motion, self.sigma, rng);
+            if Self::walkable(&moved, &self.object, &self.src) {
+                return (moved, g * *total);
+            }
+        }
     }
 
     /// The next random warp and the object's corners under it. A draw that folds the quad is
@@ -321,8 +376,16 @@ impl FrameStream {
     /// are drawn from a copy of the stream's random state).
     pub fn ground_truth(&self) -> Vec<Quad> {
         let mut rng = self.rng.clone();
+        let mut walk = self.walk;
         (self.made..self.n_frames)
-            .map(|i| if i == 0 { self.object } else { Self::draw(&self.object, self.motion, self.sigma, &mut rng).0 })
+            .map(|i| match (&mut walk, i) {
+                (_, 0) => self.object,
+                (Some((q, total)), _) => {
+                    (*q, *total) = self.step(q, total, &mut rng);
+                    *q
+                }
+                (None, _) => Self::draw(&self.object, self.motion, self.sigma, &mut rng).0,
+            })
             .collect()
     }
 
@@ -334,6 +397,12 @@ impl FrameStream {
     fn next_frame(&mut self) -> Result<SyntheticFrame> {
         let (frame, gt, warp) = if self.made == 0 {
             (self.src.clone(), self.object, DMat3::IDENTITY)
+        } else if let Some((q, total)) = self.walk {
+            let mut rng = self.rng.clone();
+            let (moved, g) = self.step(&q, &total, &mut rng);
+            self.rng = rng;
+            self.walk = Some((moved, g));
+            (warp_image(&self.src, &g), moved, g)
         } else {
             let (moved, g) = Self::draw(&self.object, self.motion, self.sigma, &mut self.rng);
             (warp_image(&self.src, &g), moved, g)
@@ -483,5 +552,37 @@ mod tests {
         let (px, py) = (p.x.round() as usize, p.y.round() as usize);
         let back = project(&g.inverse(), DVec2::new(px as f64, py as f64));
         assert!((a.frames[1].at(px, py) - bilinear_or_zero(&src, back).round()).abs() < 1e-3);
+    }
+
+    #[test]
+    fn a_random_walk_accumulates_its_steps_and_stays_inside() {
+        let src = Plane::from_fn(120, 100, |x, y| ((x * 7 + y * 3) % 50) as f32 * 5.0);
+        let object = Quad::from_rect(40.0, 30.0, 40.0, 36.0);
+        let walk =
+            || FrameStream::new(&src, &object, SsmKind::Homography, 3.0, 40, 5, None).unwrap().random_walk().unwrap();
+        let expected = walk().ground_truth();
+        let frames: Vec<SyntheticFrame> = walk().map(|f| f.unwrap()).collect();
+        let gt: Vec<Quad> = frames.iter().map(|f| f.ground_truth).collect();
+        assert_eq!(gt, expected, "ground_truth() must predict the frames");
+        assert_eq!(gt[0], object);
+        let mut far = 0.0f64;
+        for (k, f) in frames.iter().enumerate().skip(1) {
+            // The warp so far maps the initial box onto this frame's corners.
+            let mapped = Quad(object.0.map(|c| project(&f.warp, c)));
+            assert!(mapped.alignment_error(&f.ground_truth) < 1e-9, "frame {k}");
+            // Each step is a small move of the previous corners, not of the initial ones.
+            let step = f.ground_truth.alignment_error(&gt[k - 1]);
+            assert!(step > 0.1 && step < 15.0, "frame {k}: step {step}");
+            assert!(f.ground_truth.is_inside(120, 100), "frame {k}");
+            far = far.max(f.ground_truth.alignment_error(&object));
+        }
+        // It wanders: after 40 steps of 3 px it has gone farther than one step.
+        assert!(far > 6.0, "farthest {far}");
+        // An object too close to the border, and a walk chosen too late, are errors.
+        let edge = Quad::from_rect(0.0, 0.0, 30.0, 30.0);
+        assert!(FrameStream::new(&src, &edge, SsmKind::Homography, 3.0, 4, 5, None).unwrap().random_walk().is_err());
+        let mut started = FrameStream::new(&src, &object, SsmKind::Homography, 3.0, 4, 5, None).unwrap();
+        started.next();
+        assert!(started.random_walk().is_err());
     }
 }

@@ -1,0 +1,85 @@
+//! Update-only frames per second of one tracker on one core: a random walk of a fixture image
+//! (`synth::FrameStream::random_walk`, the object's corners moved by N(0, σ²) px per frame from
+//! their current position), 50×50 grid, homography, 30 iterations at most, ε = 1e-4 px, tracked
+//! continuously from the first frame. The frames are made, smoothed and their whole-image
+//! gradients computed (what the forward methods sample; cached per frame) before the clock
+//! starts; only `Tracker::update` is timed. The first line gives that per-frame preprocessing
+//! time; then one JSON line per tracker spec: the SIMD path, mean and median update time,
+//! frames/s (1 / mean), the mean iterations, and how well it tracked (frames whose alignment
+//! error exceeds 5 px, error on the last frame).
+//!
+//! `cargo run --release -p regtrack-bench --bin frames_per_s [-- --frames N --sigma S --image NAME SPEC...]`
+//! (default: 300 frames, σ = 2 px, `camera.png`, and the issue-13 specs `iclk/ssd fclk/ssd
+//! esm/ssd esm/ncc iclk/ncc`). `REGTRACK_SIMD` forces a path.
+use std::time::Instant;
+
+use regtrack::synth::FrameStream;
+use regtrack::{Par, Quad, SsmKind, Tracker, TrackerSpec};
+use regtrack_e2e::{fixture, frame};
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let (mut frames, mut sigma, mut image, mut specs) = (300usize, 2.0f64, "camera.png".to_string(), vec![]);
+    while let Some(a) = args.next() {
+        let mut value = |what: &str| args.next().unwrap_or_else(|| panic!("{what} needs a value"));
+        match a.as_str() {
+            "--frames" => frames = value("--frames").parse().expect("--frames N"),
+            "--sigma" => sigma = value("--sigma").parse().expect("--sigma S"),
+            "--image" => image = value("--image"),
+            s => specs.push(s.to_string()),
+        }
+    }
+    if specs.is_empty() {
+        specs = ["iclk/ssd", "fclk/ssd", "esm/ssd", "esm/ncc", "iclk/ncc"].map(String::from).to_vec();
+    }
+    let src = fixture(&image);
+    let (w, h) = (src.width() as f64, src.height() as f64);
+    let object = Quad::from_rect((w * 0.3).round(), (h * 0.3).round(), (w * 0.4).round(), (h * 0.4).round());
+    let stream = FrameStream::new(&src, &object, SsmKind::Homography, sigma, frames, 13, None)
+        .and_then(FrameStream::random_walk)
+        .expect("walk");
+    let made: Vec<_> = stream.map(|f| f.expect("frame")).collect();
+    let start = Instant::now();
+    let seq: Vec<_> = made.iter().map(|f| frame(&f.frame)).collect();
+    let smoothing = start.elapsed().as_secs_f64() / frames as f64;
+    let start = Instant::now();
+    seq.iter().for_each(|f| {
+        f.gradients();
+    });
+    let gradients = start.elapsed().as_secs_f64() / frames as f64;
+    println!(
+        "{}",
+        serde_json::json!({"image": image, "width": w, "height": h, "smoothing_us_per_frame": 1e6 * smoothing,
+            "gradients_us_per_frame": 1e6 * gradients})
+    );
+    let truth: Vec<Quad> = made.iter().map(|f| f.ground_truth).collect();
+    for spec in &specs {
+        let parsed: TrackerSpec = spec.parse().unwrap_or_else(|e| panic!("{spec}: {e}"));
+        let mut cfg = parsed.config;
+        (cfg.par, cfg.max_iters, cfg.epsilon, cfg.ssm) = (Par::Seq, 30, 1e-4, SsmKind::Homography);
+        let mut t = Tracker::new(cfg).expect("tracker");
+        t.initialize(&seq[0], &object).expect("init");
+        let (mut times, mut iters, mut lost) = (Vec::with_capacity(frames), 0u64, 0usize);
+        for (f, gt) in seq.iter().zip(&truth).skip(1) {
+            let start = Instant::now();
+            let r = t.update(f).expect("update");
+            times.push(start.elapsed().as_secs_f64());
+            iters += r.iterations as u64;
+            if r.corners.alignment_error(gt) > 5.0 {
+                lost += 1;
+            }
+        }
+        let n = times.len() as f64;
+        let mean = times.iter().sum::<f64>() / n;
+        times.sort_by(f64::total_cmp);
+        let last = t.corners().expect("corners").alignment_error(truth.last().expect("frames"));
+        println!(
+            "{}",
+            serde_json::json!({
+                "spec": spec, "simd": regtrack::simd::active_name(), "image": image, "frames": frames, "sigma": sigma,
+                "mean_us": 1e6 * mean, "median_us": 1e6 * times[times.len() / 2], "frames_per_s": 1.0 / mean,
+                "mean_iterations": iters as f64 / n, "frames_over_5px": lost, "last_error_px": last,
+            })
+        );
+    }
+}
