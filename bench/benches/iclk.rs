@@ -30,7 +30,7 @@ use regtrack_kernels::isa::Isa;
 use regtrack_kernels::{reduce, residual, sample, warp, Accum};
 
 fn config() -> Criterion {
-    eprintln!("SIMD path of the tracker benches: {} (REGTRACK_SIMD forces one)", regtrack_kernels::simd_backend());
+    eprintln!("SIMD path of the tracker benches: {} (REGTRACK_SIMD forces one)", regtrack::simd::active_name());
     Criterion::default()
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(2))
@@ -86,7 +86,7 @@ fn iteration(c: &mut Criterion) {
         );
         let (mut xs, mut ys) = (vec![0.0; d.n], vec![0.0; d.n]);
         warp::warp_projective(&mut xs, &mut ys, &d.gx, &d.gy, &m);
-        g.bench_function(format!("sample_object_{size}px/{}", regtrack_kernels::simd_backend()), |x| {
+        g.bench_function(format!("sample_object_{size}px/{}", regtrack::simd::active_name()), |x| {
             x.iter(|| sample::sample_bilinear(&mut b.it, &mut b.valid, &img, black_box(&xs), &ys))
         });
     }

@@ -11,7 +11,7 @@ use regtrack_kernels::{reduce, residual, sample, sd, stats, warp, Accum};
 const GRIDS: [usize; 3] = [25, 50, 100];
 
 fn config() -> Criterion {
-    eprintln!("SIMD path of the tracker benches: {} (REGTRACK_SIMD forces one)", regtrack_kernels::simd_backend());
+    eprintln!("SIMD path of the tracker benches: {} (REGTRACK_SIMD forces one)", regtrack::simd::active_name());
     Criterion::default()
         .warm_up_time(Duration::from_millis(300))
         .measurement_time(Duration::from_secs(1))

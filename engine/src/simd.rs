@@ -15,6 +15,4 @@ pub fn init() -> Result<Isa> {
 }
 
 /// The name of the path the kernels run on (`scalar`, `sse2`, `avx2`, `avx512`).
-pub fn active_name() -> &'static str {
-    regtrack_kernels::isa::active().name()
-}
+pub use regtrack_kernels::simd_backend as active_name;

@@ -37,7 +37,8 @@ fn check(n: usize, lens: &[usize], what: &str) {
     assert!(lens.iter().all(|&l| l == n), "{what}: slice lengths differ");
 }
 
-/// One steepest-descent plane of a projective warp (scalar reference):
+/// One steepest-descent plane of a projective warp (the reference [`sd_planes`] is checked
+/// against, plane by plane):
 /// `out[k] = mask[k] > 0 ? (gx (P − x R) + gy (Q − y R)) / Z : 0` (module docs).
 ///
 /// # Panics
@@ -67,51 +68,6 @@ pub fn sd_projective_scalar(
         let (p, q, r) = (d[0] * u + d[1] * v + d[2], d[3] * u + d[4] * v + d[5], d[6] * u + d[7] * v + d[8]);
         out[k] = (gx[k] * (p - x * r) + gy[k] * (q - y * r)) / z;
     }
-}
-
-dispatch! {
-    /// One steepest-descent plane of a projective warp (SIMD); same contract as
-    /// [`sd_projective_scalar`].
-    pub fn sd_projective / sd_projective_on(
-        out: &mut [f32],
-        gx: &[f32],
-        gy: &[f32],
-        nx: &[f32],
-        ny: &[f32],
-        t: &[f32; 9],
-        d: &[f32; 9],
-        mask: &[f32],
-    ) = sd_projective_body, sd_projective_scalar;
-}
-
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn sd_projective_body<S: Simd>(
-    s: S,
-    out: &mut [f32],
-    gx: &[f32],
-    gy: &[f32],
-    nx: &[f32],
-    ny: &[f32],
-    t: &[f32; 9],
-    d: &[f32; 9],
-    mask: &[f32],
-) {
-    let n = out.len();
-    check(n, &[gx.len(), gy.len(), nx.len(), ny.len(), mask.len()], "sd_projective");
-    let body = n - n % S::LANES;
-    let (tv, dv) = (t.map(|v| s.splat(v)), d.map(|v| s.splat(v)));
-    let zero = s.splat(0.0);
-    for k in (0..body).step_by(S::LANES) {
-        let (u, v) = (s.load(&nx[k..]), s.load(&ny[k..]));
-        let row = |m: &[S::F; 9], i: usize| s.mul_add(m[3 * i], u, s.mul_add(m[3 * i + 1], v, m[3 * i + 2]));
-        let z = row(&tv, 2);
-        let (x, y) = (row(&tv, 0) / z, row(&tv, 1) / z);
-        let (p, q, r) = (row(&dv, 0), row(&dv, 1), row(&dv, 2));
-        let val = (s.load(&gx[k..]) * (p - x * r) + s.load(&gy[k..]) * (q - y * r)) / z;
-        s.store(&mut out[k..], s.select(s.gt(s.load(&mask[k..]), zero), val, zero));
-    }
-    sd_projective_scalar(&mut out[body..], &gx[body..], &gy[body..], &nx[body..], &ny[body..], t, d, &mask[body..]);
 }
 
 /// The most planes [`sd_planes`] writes (the SSMs' largest DOF).
@@ -409,16 +365,14 @@ mod tests {
     }
 
     #[test]
-    fn sd_projective_matches_scalar_reference_and_central_differences() {
+    fn sd_projective_matches_central_differences() {
         let mut rng = rng(90);
-        for (isa, &n) in paths_and_lengths() {
+        for &n in TEST_LENGTHS {
             let [gx, gy, nx, ny, mask] = inputs(&mut rng, n);
             let (t, d) = (matrix(&mut rng, 0.2), matrix(&mut rng, 0.2));
-            let (mut a, mut b) = (vec![9.0; n], vec![9.0; n]);
-            sd_projective_on(isa, &mut a, &gx, &gy, &nx, &ny, &t, &d, &mask);
+            let mut b = vec![9.0; n];
             sd_projective_scalar(&mut b, &gx, &gy, &nx, &ny, &t, &d, &mask);
             for k in 0..n {
-                assert!((a[k] - b[k]).abs() <= 1e-4 * (b[k].abs() + 1.0), "sd_projective[{k}]: {} vs {}", a[k], b[k]);
                 if mask[k] == 0.0 {
                     assert_eq!(b[k], 0.0);
                     continue;

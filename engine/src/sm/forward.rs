@@ -52,8 +52,8 @@ pub(crate) struct ForwardWarp {
     pub b: DMat3,
     /// The generators `∂G/∂p_j`, at the identity (FCLK, ESM) or at `p` (FALK, IALK).
     pub gens: [DMat3; MAX_DOF],
-    /// IALK: grid → template frame `B` and the warp `G(p)`.
-    pub ialk: Option<(DMat3, DMat3)>,
+    /// IALK: the warp `G(p)` (its template gradient goes through `G` and `B`).
+    pub ialk: Option<DMat3>,
 }
 
 impl ForwardWarp {
@@ -73,7 +73,7 @@ impl ForwardWarp {
             // ∂T/∂p_j = N⁻¹ ∂G/∂p_j(p) B.
             SmKind::Falk => (n_inv * w * b, n_inv, None),
             // ∂T/∂p_j = ∂G/∂p_j(p) B, in template-frame units.
-            SmKind::Ialk => (w * b, DMat3::IDENTITY, Some((b, w))),
+            SmKind::Ialk => (w * b, DMat3::IDENTITY, Some(w)),
             SmKind::Iclk => return None,
         };
         Some(Self { t, l, b, gens, ialk })
@@ -136,7 +136,7 @@ pub(crate) fn evaluate(
     let gens: [[f32; 9]; MAX_DOF] = fw.gens.map(|d| mat3_to_rows_f32_unscaled(&d));
     for c in 0..nc {
         let seg = c * np..(c + 1) * np;
-        if let (SmKind::Ialk, Some((b, g))) = (sm, fw.ialk) {
+        if let (SmKind::Ialk, Some(g)) = (sm, fw.ialk) {
             inverse_warp_gradient(
                 &mut ax[seg.clone()],
                 &mut ay[seg.clone()],
@@ -144,7 +144,7 @@ pub(crate) fn evaluate(
                 &ty[seg.clone()],
                 grid.xs(),
                 grid.ys(),
-                &mat3_to_rows_f32(&b),
+                &mat3_to_rows_f32(&fw.b),
                 &mat3_to_rows_f32(&g),
                 &valid[seg.clone()],
             );
