@@ -242,5 +242,21 @@ fn batch(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group! { name = benches; config = config(); targets = iteration, full_frame, ssm_frames, am_iterations, iteration_counts, sm_iterations, batch }
+/// The per-frame preprocessing: the 5×5 Gaussian smoothing (allocating and in place) and the
+/// whole-image gradients of a 512×512 frame.
+fn preprocess(c: &mut Criterion) {
+    use regtrack::image::{gradients, smooth, smooth_in_place, BorderPolicy, Smoothing};
+    let src = fixture("camera.png");
+    let s = Smoothing::default();
+    let mut g = c.benchmark_group("preprocess");
+    g.throughput(Throughput::Elements((src.width() * src.height()) as u64));
+    g.bench_function("smooth/512x512", |b| b.iter(|| black_box(smooth(&src, &s))));
+    g.bench_function("smooth_in_place/512x512", |b| {
+        b.iter_batched_ref(|| src.clone(), |work| smooth_in_place(work, &s), criterion::BatchSize::LargeInput)
+    });
+    g.bench_function("gradients/512x512", |b| b.iter(|| black_box(gradients(&src, BorderPolicy::Reflect101))));
+    g.finish();
+}
+
+criterion_group! { name = benches; config = config(); targets = preprocess, iteration, full_frame, ssm_frames, am_iterations, iteration_counts, sm_iterations, batch }
 criterion_main!(benches);

@@ -35,8 +35,16 @@ pub enum HessianKind {
     /// The current patch's self Hessian, `H_self(I_t)` with the method's current pixel Jacobian
     /// (every iteration; the default of FALK, IALK and FCLK).
     CurrentSelf,
-    /// Their sum (Eq. 4.18; ESM's default).
+    /// Their sum (Eq. 4.18; the thesis's ESM default).
     SumOfSelf,
+    /// ESM only, and its default: the self Hessian of the **mean** pixel Jacobian
+    /// `(J_0 + J_t)/2`, the Gauss-Newton Hessian of ESM's own linearisation (Benhimane and
+    /// Malis's form; MTF's `esm_hess_type 3`, "Original"). Half the sum of the self Hessians
+    /// exceeds it by `(J_0 − J_t)ᵀ(J_0 − J_t)/4`, a damping that grows with the misalignment:
+    /// the sum's steps are short far from the optimum, and on large motion ESM with the sum runs
+    /// out of iterations where this one converges (docs/RESULTS.md, "ESM's basin"). With an
+    /// illumination model it is ESM's only Hessian.
+    MeanOfJacobians,
     /// The "Std" Hessian of spec §3.4: Eq. 4.3 at the actual pair `(I_0, I_t)` with the
     /// method's pixel Jacobian, `Jᵀ ∂²f/∂I² J` with `∂²f/∂I_0²` for ICLK and `∂²f/∂I_t²` for
     /// the others (ESM: the current one, with half the difference of Jacobians); with
@@ -53,7 +61,7 @@ impl SmKind {
     pub fn default_hessian(self) -> HessianKind {
         match self {
             SmKind::Iclk => HessianKind::InitialSelf,
-            SmKind::Esm => HessianKind::SumOfSelf,
+            SmKind::Esm => HessianKind::MeanOfJacobians,
             _ => HessianKind::CurrentSelf,
         }
     }
@@ -107,6 +115,7 @@ named_enum!(HessianKind, "Hessian", [
     HessianKind::InitialSelf => "initial" | "initial-self",
     HessianKind::CurrentSelf => "current" | "current-self",
     HessianKind::SumOfSelf => "sum" | "sum-of-self",
+    HessianKind::MeanOfJacobians => "mean" | "mean-of-jacobians",
     HessianKind::Std => "std" | "newton"
 ]);
 
@@ -232,16 +241,22 @@ impl TrackerConfig {
                 }
             }
         }
+        if self.hessian_kind() == HessianKind::MeanOfJacobians && self.sm != SmKind::Esm {
+            return Err(Error::Config(format!(
+                "the mean-of-Jacobians Hessian is ESM's (the mean of the template's and the current pixel Jacobian); {} has no such pair",
+                self.sm
+            )));
+        }
         if let (true, Some(ilm)) = (self.sm.is_forward(), self.ilm) {
             // The forward methods' ILM path takes the self Hessians of the current and the
-            // template's pixel Jacobians; ESM's mean Jacobian goes with its own sum only.
+            // template's pixel Jacobians; ESM's takes that of their mean only.
             let ok = match self.sm {
-                SmKind::Esm => self.hessian_kind() == HessianKind::SumOfSelf,
+                SmKind::Esm => self.hessian_kind() == HessianKind::MeanOfJacobians,
                 _ => self.hessian_kind() != HessianKind::Std,
             };
             if !ok {
                 return Err(Error::Config(format!(
-                    "--ilm {ilm} runs with iclk, falk, ialk and fclk with the self Hessians and with esm with the sum; not with {} and the {} Hessian",
+                    "--ilm {ilm} runs with iclk, falk, ialk and fclk with the self Hessians and with esm with the mean of Jacobians; not with {} and the {} Hessian",
                     self.sm,
                     self.hessian_kind()
                 )));
@@ -315,5 +330,31 @@ mod tests {
         );
         let bad = TrackerConfig { epsilon: f64::NAN, ..Default::default() };
         assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn the_mean_of_jacobians_hessian_is_esms_alone() {
+        assert_eq!("mean".parse::<HessianKind>().unwrap(), HessianKind::MeanOfJacobians);
+        let mean = |sm, am, ilm| TrackerConfig {
+            sm,
+            am,
+            ilm,
+            hessian: Some(HessianKind::MeanOfJacobians),
+            ..Default::default()
+        };
+        assert_eq!(SmKind::Esm.default_hessian(), HessianKind::MeanOfJacobians);
+        for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Ngf] {
+            mean(SmKind::Esm, am, None).validate().unwrap();
+        }
+        mean(SmKind::Esm, AmKind::Ssd, Some(IlmKind::Gb)).validate().unwrap();
+        for sm in [SmKind::Iclk, SmKind::Fclk, SmKind::Falk, SmKind::Ialk] {
+            let e = mean(sm, AmKind::Ssd, None).validate().unwrap_err().to_string();
+            assert!(e.contains("mean-of-Jacobians Hessian is ESM's"), "{e}");
+        }
+        let sum_ilm = TrackerConfig {
+            hessian: Some(HessianKind::SumOfSelf),
+            ..mean(SmKind::Esm, AmKind::Ssd, Some(IlmKind::Gb))
+        };
+        assert!(sum_ilm.validate().unwrap_err().to_string().contains("esm with the mean of Jacobians"));
     }
 }

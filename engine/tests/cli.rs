@@ -223,6 +223,30 @@ fn synth_low_dof_motion() {
 }
 
 #[test]
+fn synth_random_walk_accumulates_its_steps_and_is_tracked_continuously() {
+    let dir = temp("walk");
+    let seq = dir.join("seq");
+    let o = regtrack(
+        &["synth", &fixture("coffee.png"), seq.to_str().unwrap(), "--walk", "--sigma", "2", "--frames", "30"],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("homography random walk"));
+    let gt: Vec<_> = regtrack::io::read_corners(seq.join("groundtruth.txt"), false)
+        .unwrap()
+        .into_iter()
+        .map(|r| r.corners.unwrap())
+        .collect();
+    // Steps of about 1.25 sigma per corner, while the distance from the start grows like a
+    // random walk's (about 1.25 sigma sqrt(k)); without --walk both are about one step.
+    let step = gt.windows(2).map(|w| w[1].alignment_error(&w[0])).sum::<f64>() / 29.0;
+    let far = gt[20..].iter().map(|q| q.alignment_error(&gt[0])).sum::<f64>() / 10.0;
+    assert!(step < 4.0 && far > 2.0 * step, "mean step {step} px, mean distance from the start {far} px");
+    let j = track_json(&dir, &seq, &["--sm", "esm"]);
+    assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "{j}");
+}
+
+#[test]
 fn search_methods_on_the_command_line() {
     let dir = temp("sms");
     let seq = synth_seq(&dir, "3");
@@ -261,7 +285,10 @@ fn search_methods_on_the_command_line() {
     let j = track_json(&dir, &seq, &["--hessian", "current", "--ilm", "gb"]);
     assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "iclk ssd+gb, current Hessian");
     let j = track_json(&dir, &seq, &["--sm", "esm"]);
-    assert_eq!(j["config"]["hessian"], "sum");
+    assert_eq!(j["config"]["hessian"], "mean");
+    let j = track_json(&dir, &seq, &["--sm", "esm", "--hessian", "sum"]);
+    assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "esm, the thesis's sum of self Hessians");
+    assert_clean_error(&track_output(&dir, &seq, &["--sm", "fclk", "--hessian", "mean"]), &["is ESM's"]);
 }
 
 #[test]

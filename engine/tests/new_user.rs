@@ -183,7 +183,7 @@ fn the_cli_explains_itself() {
         "possible values: falk, ialk, fclk, iclk, esm",
         "ssd, sad, zncc, ncc, ssim, spss, riu, ngf",
         "translation, isometry, similitude, affine, homography, sl3, cbh, ist, ast",
-        "initial, current, sum, std",
+        "initial, current, sum, mean, std",
         "tracker_failed",
     ] {
         assert!(help.contains(needle), "track --help lacks '{needle}'");

@@ -4,7 +4,7 @@
 //! Every kernel `op` comes as a pair in the same file:
 //!
 //! * `op_scalar`: the plain loop that *is* the specification;
-//! * `op`: the `wide::f32x8` version used by the engine.
+//! * `op`: the SIMD version used by the engine, on the path chosen at run time (below).
 //!
 //! The SIMD version processes whole vectors and hands any remainder to the scalar reference (or,
 //! on AVX-512, to masked loads), so callers may pass any length; the engine pads its buffers
@@ -23,6 +23,7 @@
 //! different summation order in reductions); tests compare them by relative tolerance.
 #![deny(missing_docs)]
 
+pub mod convolve;
 pub mod grid;
 pub mod isa;
 pub mod lincomb;

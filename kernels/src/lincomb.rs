@@ -67,6 +67,34 @@ fn axpy_body<S: Simd>(s: S, y: &mut [f32], a: f32, x: &[f32]) {
     axpy_scalar(&mut y[body..], a, &x[body..]);
 }
 
+/// `y[k] = a * x[k] + b * y[k]`, scalar reference.
+///
+/// # Panics
+/// If the slices differ in length.
+pub fn axpby_scalar(y: &mut [f32], a: f32, x: &[f32], b: f32) {
+    assert_eq!(x.len(), y.len(), "axpby: slice lengths differ");
+    y.iter_mut().zip(x).for_each(|(v, u)| *v = a * u + b * *v);
+}
+
+dispatch! {
+    /// `y = a x + b y` (SIMD), in one pass (ESM's mean Jacobian, `(J_t + J_0)/2`); same contract
+    /// as [`axpby_scalar`].
+    pub fn axpby / axpby_on(y: &mut [f32], a: f32, x: &[f32], b: f32) = axpby_body, axpby_scalar;
+}
+
+#[inline(always)]
+fn axpby_body<S: Simd>(s: S, y: &mut [f32], a: f32, x: &[f32], b: f32) {
+    assert_eq!(x.len(), y.len(), "axpby: slice lengths differ");
+    let n = y.len();
+    let body = n - n % S::LANES;
+    let (av, bv) = (s.splat(a), s.splat(b));
+    for k in (0..body).step_by(S::LANES) {
+        let v = s.mul_add(av, s.load(&x[k..]), bv * s.load(&y[k..]));
+        s.store(&mut y[k..], v);
+    }
+    axpby_scalar(&mut y[body..], a, &x[body..], b);
+}
+
 /// `x[k] *= scale * y[k]`, scalar reference.
 ///
 /// # Panics
@@ -112,6 +140,22 @@ mod tests {
             for k in 0..n {
                 let scale = (0.37 * x[k]).abs() + y[k].abs() + 1.0;
                 assert!((a[k] - b[k]).abs() <= 1e-6 * scale, "axpy ({isa})[{k}]: {} vs {}", a[k], b[k]);
+            }
+        }
+    }
+
+    #[test]
+    fn axpby_matches_scalar_reference() {
+        let mut rng = rng(63);
+        for (isa, &n) in paths_and_lengths() {
+            let x = uniform_vec(&mut rng, n, -100.0, 100.0);
+            let y = uniform_vec(&mut rng, n, -100.0, 100.0);
+            let (mut a, mut b) = (y.clone(), y.clone());
+            axpby_on(isa, &mut a, 0.5, &x, -0.75);
+            axpby_scalar(&mut b, 0.5, &x, -0.75);
+            for k in 0..n {
+                let scale = (0.5 * x[k]).abs() + (0.75 * y[k]).abs() + 1.0;
+                assert!((a[k] - b[k]).abs() <= 1e-6 * scale, "axpby ({isa})[{k}]: {} vs {}", a[k], b[k]);
             }
         }
     }

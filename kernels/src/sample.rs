@@ -13,8 +13,10 @@
 //!
 //! Invalid points get value `0` and mask `0`; valid points get mask `1`. The SIMD version
 //! computes indices, weights and masks a vector at a time, gathers the four taps, then blends
-//! in SIMD. The baseline path loads each row's tap pair as one 8-byte word; AVX2 and AVX-512
-//! gather with `vgatherdps`, four gathers per vector of samples (8 or 16 lanes).
+//! in SIMD. Every path loads each row's tap pair as one 8-byte word and deinterleaves the pairs
+//! with shuffles (`Simd::gather_pair`): two loads per lane instead of four `vgatherdps`, which
+//! measured slower on this project's CPUs (and is slow under the gather-data-sampling
+//! microcode mitigation).
 use crate::simd::{dispatch, Simd};
 use crate::ImageView;
 

@@ -79,8 +79,8 @@ fn every_search_method_converges_on_synthetic_warps() {
     assert!(failures.is_empty(), "{failures:?}");
 }
 
-/// Every search method with every Hessian (initial, current and sum of the self Hessians, and
-/// the std Hessian at the actual pair), SSD and NCC on homographies: printed for
+/// Every search method with every Hessian (initial, current and sum of the self Hessians, ESM's
+/// mean of Jacobians, and the std Hessian at the actual pair), SSD and NCC on homographies: printed for
 /// docs/RESULTS.md; the test asserts that each converges (E_AL < 0.5 px in at least 90 % of
 /// frames) on at least 5 of the 7 images. The std Hessian with the second-order term (true
 /// Newton, SSD) is printed, not asserted: far from the optimum its Hessian is indefinite and
@@ -90,7 +90,8 @@ fn every_hessian_variant_converges() {
     let mut configs = Vec::new();
     let variants = [HessianKind::InitialSelf, HessianKind::CurrentSelf, HessianKind::SumOfSelf, HessianKind::Std];
     for sm in SmKind::ALL {
-        for hessian in variants {
+        let esm_mean = (sm == SmKind::Esm).then_some(HessianKind::MeanOfJacobians);
+        for hessian in variants.into_iter().chain(esm_mean) {
             for am in [AmKind::Ssd, AmKind::Ncc] {
                 configs.push(TrackerConfig { sm, am, hessian: Some(hessian), par: Par::Seq, ..Default::default() });
             }

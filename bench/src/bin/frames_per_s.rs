@@ -5,10 +5,13 @@
 //! gradients computed (what the forward methods sample; cached per frame) before the clock
 //! starts; only `Tracker::update` is timed. The first line gives that per-frame preprocessing
 //! time; then one JSON line per tracker spec: the SIMD path, mean and median update time,
-//! frames/s (1 / mean), the mean iterations, and how well it tracked (frames whose alignment
+//! frames/s (1 / mean), the least-squares split of an update into a per-frame and a
+//! per-iteration cost, the mean iterations, and how well it tracked (frames whose alignment
 //! error exceeds 5 px, error on the last frame).
 //!
-//! `cargo run --release -p regtrack-bench --bin frames_per_s [-- --frames N --sigma S --image NAME SPEC...]`
+//! `cargo run --release -p regtrack-bench --bin frames_per_s [-- --frames N --sigma S --image NAME --repeat K SPEC...]`
+//! (`--repeat K` tracks the sequence K times from the first frame: more samples, and a profile
+//! dominated by the updates rather than by making the frames)
 //! (default: 300 frames, σ = 2 px, `camera.png`, and the issue-13 specs `iclk/ssd fclk/ssd
 //! esm/ssd esm/ncc iclk/ncc`). `REGTRACK_SIMD` forces a path.
 use std::time::Instant;
@@ -20,12 +23,14 @@ use regtrack_e2e::{fixture, frame};
 fn main() {
     let mut args = std::env::args().skip(1);
     let (mut frames, mut sigma, mut image, mut specs) = (300usize, 2.0f64, "camera.png".to_string(), vec![]);
+    let mut repeat = 1usize;
     while let Some(a) = args.next() {
         let mut value = |what: &str| args.next().unwrap_or_else(|| panic!("{what} needs a value"));
         match a.as_str() {
             "--frames" => frames = value("--frames").parse().expect("--frames N"),
             "--sigma" => sigma = value("--sigma").parse().expect("--sigma S"),
             "--image" => image = value("--image"),
+            "--repeat" => repeat = value("--repeat").parse().expect("--repeat N"),
             s => specs.push(s.to_string()),
         }
     }
@@ -58,18 +63,23 @@ fn main() {
         let mut cfg = parsed.config;
         (cfg.par, cfg.max_iters, cfg.epsilon, cfg.ssm) = (Par::Seq, 30, 1e-4, SsmKind::Homography);
         let mut t = Tracker::new(cfg).expect("tracker");
-        t.initialize(&seq[0], &object).expect("init");
-        let (mut times, mut iters, mut lost) = (Vec::with_capacity(frames), 0u64, 0usize);
-        for (f, gt) in seq.iter().zip(&truth).skip(1) {
-            let start = Instant::now();
-            let r = t.update(f).expect("update");
-            times.push(start.elapsed().as_secs_f64());
-            iters += r.iterations as u64;
-            if r.corners.alignment_error(gt) > 5.0 {
-                lost += 1;
+        let (mut times, mut iters, mut lost) = (Vec::with_capacity(frames * repeat), 0u64, 0usize);
+        let mut per_iter = Vec::with_capacity(frames * repeat);
+        for _ in 0..repeat {
+            t.initialize(&seq[0], &object).expect("init");
+            for (f, gt) in seq.iter().zip(&truth).skip(1) {
+                let start = Instant::now();
+                let r = t.update(f).expect("update");
+                times.push(start.elapsed().as_secs_f64());
+                per_iter.push((r.iterations as f64, *times.last().expect("pushed")));
+                iters += r.iterations as u64;
+                if r.corners.alignment_error(gt) > 5.0 {
+                    lost += 1;
+                }
             }
         }
         let n = times.len() as f64;
+        let (per_frame, per_iteration) = least_squares_line(&per_iter);
         let mean = times.iter().sum::<f64>() / n;
         times.sort_by(f64::total_cmp);
         let last = t.corners().expect("corners").alignment_error(truth.last().expect("frames"));
@@ -78,8 +88,21 @@ fn main() {
             serde_json::json!({
                 "spec": spec, "simd": regtrack::simd::active_name(), "image": image, "frames": frames, "sigma": sigma,
                 "mean_us": 1e6 * mean, "median_us": 1e6 * times[times.len() / 2], "frames_per_s": 1.0 / mean,
+                "fit_us_per_frame": 1e6 * per_frame, "fit_us_per_iteration": 1e6 * per_iteration,
                 "mean_iterations": iters as f64 / n, "frames_over_5px": lost, "last_error_px": last,
             })
         );
     }
+}
+
+/// The least-squares line `time = a + b · iterations` through `(iterations, time)` pairs: `a`
+/// is what an update costs besides its iterations (first touches of the frame, setup), `b` the
+/// marginal iteration.
+fn least_squares_line(xy: &[(f64, f64)]) -> (f64, f64) {
+    let n = xy.len() as f64;
+    let (mx, my) = (xy.iter().map(|p| p.0).sum::<f64>() / n, xy.iter().map(|p| p.1).sum::<f64>() / n);
+    let sxy: f64 = xy.iter().map(|(x, y)| (x - mx) * (y - my)).sum();
+    let sxx: f64 = xy.iter().map(|(x, _)| (x - mx) * (x - mx)).sum();
+    let b = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+    (my - b * mx, b)
 }

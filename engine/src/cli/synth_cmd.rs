@@ -1,4 +1,4 @@
-//! `regtrack synth IMAGE OUT_DIR --sigma S --frames N --seed K`.
+//! `regtrack synth IMAGE OUT_DIR --sigma S --frames N --seed K [--walk]`.
 use std::path::{Path, PathBuf};
 
 use clap::Args;
@@ -47,6 +47,12 @@ pub struct SynthArgs {
     /// Compress every frame as JPEG with this quality (the thesis: 25).
     #[arg(long)]
     pub jpeg_quality: Option<u8>,
+    /// A random walk: each frame moves the object from where it is in the previous frame (the
+    /// steps accumulate, so a tracker must follow them frame to frame), instead of from the
+    /// initial box. The walk stays 2 px inside the image and within half to twice the initial
+    /// area.
+    #[arg(long)]
+    pub walk: bool,
     /// Object box x1,y1,...,x4,y4 (UL, UR, LR, LL); default: centred, half the image size.
     #[arg(long = "box", value_parser = super::parse_quad, allow_hyphen_values = true)]
     pub object: Option<Quad>,
@@ -85,6 +91,7 @@ pub fn run(a: SynthArgs) -> Result<()> {
     };
     let degrade = (degradation != Degradation::default()).then_some(&degradation);
     let stream = FrameStream::new(&src, &object, motion, a.sigma, n, a.seed, degrade)?;
+    let stream = if a.walk { stream.random_walk()? } else { stream };
     for p in &existing {
         std::fs::remove_file(p).map_err(|e| Error::io(p, e))?;
     }
@@ -101,8 +108,9 @@ pub fn run(a: SynthArgs) -> Result<()> {
     progress.finish();
     write_ground_truth(&a.out_dir, &ground_truth)?;
     println!(
-        "wrote {n} frames and groundtruth.txt to {} ({motion} motion, sigma {} px, seed {})",
+        "wrote {n} frames and groundtruth.txt to {} ({motion} {}, sigma {} px, seed {})",
         a.out_dir.display(),
+        if a.walk { "random walk" } else { "motion" },
         a.sigma,
         a.seed
     );

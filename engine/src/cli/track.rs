@@ -71,9 +71,10 @@ pub struct TrackArgs {
     /// State-space model [default: homography].
     #[arg(long, value_parser = names_parser(&regtrack::SsmKind::ALL.map(|k| k.name())))]
     pub ssm: Option<String>,
-    /// Hessian: initial, current or sum (of the self Hessians; default: the method's own,
-    /// initial for iclk, sum for esm, current otherwise), or std (at the actual pair).
-    #[arg(long, value_parser = names_parser(&["initial", "current", "sum", "std"]))]
+    /// Hessian: initial, current or sum (of the self Hessians), mean (esm: the self Hessian of
+    /// the mean of the two pixel Jacobians), or std (at the actual pair). Default: the
+    /// method's own, initial for iclk, mean for esm, current otherwise.
+    #[arg(long, value_parser = names_parser(&["initial", "current", "sum", "mean", "std"]))]
     pub hessian: Option<String>,
     /// Add the second-order term Σ ∂f/∂I ∂²I/∂p² to the std Hessian (the true Newton step).
     #[arg(long)]

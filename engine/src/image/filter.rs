@@ -61,18 +61,28 @@ pub fn gaussian_kernel(size: usize, sigma: f32) -> Vec<f32> {
     g.iter().map(|v| (v / s) as f32).collect()
 }
 
-/// Separable Gaussian smoothing of `src`.
+/// Separable Gaussian smoothing of `src`: a copy smoothed in place ([`smooth_in_place`]), so
+/// one new image is allocated, not two (a fresh megabyte costs more in page faults than the
+/// filter itself).
 pub fn smooth(src: &Plane, s: &Smoothing) -> Plane {
+    let mut out = src.clone();
+    smooth_in_place(&mut out, s);
+    out
+}
+
+/// The two-pass smoothing into new images (rows, then columns); [`smooth_in_place`] is bit for
+/// bit the same and runs it on images too small for its ring of rows.
+fn smooth_two_pass(src: &Plane, s: &Smoothing) -> Plane {
     let k = gaussian_kernel(s.size, s.sigma);
     let tmp = convolve_rows(src, &k, s.border);
     convolve_cols(&tmp, &k, s.border)
 }
 
-/// [`smooth`] in place, bit for bit the same result, with `O(kernel × width)` scratch instead of
-/// a whole second image: each row is filtered from a copy of itself, and each column pass
+/// Separable Gaussian smoothing in place, bit for bit the two-pass filter, with `O(kernel ×
+/// width)` scratch instead of a whole second image: each row is filtered from a copy of itself, and each column pass
 /// keeps the `r` source rows above the current one in a ring (reflect-101 and replicate borders
-/// only ever read rows `y - r ..= y + r`). Images shorter or narrower than the kernel go through
-/// [`smooth`].
+/// only ever read rows `y - r ..= y + r`). Images shorter or narrower than the kernel, and
+/// kernels of more than [`MAX_IN_PLACE_TAPS`] taps, go through the two-pass filter.
 pub fn smooth_in_place(img: &mut Plane, s: &Smoothing) {
     let k = gaussian_kernel(s.size, s.sigma);
     let r = k.len() / 2;
@@ -80,8 +90,8 @@ pub fn smooth_in_place(img: &mut Plane, s: &Smoothing) {
     if r == 0 {
         return;
     }
-    if w <= 2 * r + 1 || h <= 2 * r + 1 {
-        *img = smooth(img, s);
+    if w <= 2 * r + 1 || h <= 2 * r + 1 || k.len() > MAX_IN_PLACE_TAPS {
+        *img = smooth_two_pass(img, s);
         return;
     }
     let border = s.border;
@@ -99,23 +109,25 @@ pub fn smooth_in_place(img: &mut Plane, s: &Smoothing) {
     for y in 0..h {
         let slot = (y % (r + 1)) * w;
         ring[slot..slot + w].copy_from_slice(&data[y * w..(y + 1) * w]);
-        out.iter_mut().for_each(|v| *v = 0.0);
-        for (i, kv) in k.iter().enumerate() {
+        let mut rows: [&[f32]; MAX_IN_PLACE_TAPS] = [&[]; MAX_IN_PLACE_TAPS];
+        for (i, row) in rows.iter_mut().enumerate().take(k.len()) {
             let sy = border.index(y as isize + i as isize - r as isize, h);
-            let src = if sy <= y {
+            *row = if sy <= y {
                 debug_assert!(y - sy <= r, "the kernel reads only rows y - r ..= y + r");
                 let s = (sy % (r + 1)) * w;
                 &ring[s..s + w]
             } else {
                 &data[sy * w..(sy + 1) * w]
             };
-            for (ov, &v) in out.iter_mut().zip(src) {
-                *ov += kv * v;
-            }
         }
+        regtrack_kernels::convolve::correlate_rows(&mut out, &rows[..k.len()], &k);
         data[y * w..(y + 1) * w].copy_from_slice(&out);
     }
 }
+
+/// The longest kernel [`smooth_in_place`] filters in place (its per-row list of source rows
+/// lives on the stack).
+pub const MAX_IN_PLACE_TAPS: usize = 31;
 
 fn convolve_rows(src: &Plane, k: &[f32], border: BorderPolicy) -> Plane {
     let (w, h) = (src.width(), src.height());
@@ -127,16 +139,25 @@ fn convolve_rows(src: &Plane, k: &[f32], border: BorderPolicy) -> Plane {
     Plane::from_parts(w, h, out)
 }
 
-/// One row convolved with `k` into `out` (same length), borders by `border`.
+/// One row convolved with `k` into `out` (same length), borders by `border`: the interior by
+/// the SIMD [`correlate`](regtrack_kernels::convolve::correlate) kernel (bit for bit the
+/// scalar sum on every path), the `r` pixels at each end through the border policy.
 fn convolve_row(row: &[f32], out: &mut [f32], k: &[f32], border: BorderPolicy) {
     let (w, r) = (row.len(), k.len() / 2);
-    for (x, ov) in out.iter_mut().enumerate() {
-        let interior = x >= r && x + r < w;
-        *ov = if interior {
-            k.iter().enumerate().map(|(i, kv)| kv * row[x + i - r]).sum()
-        } else {
-            k.iter().enumerate().map(|(i, kv)| kv * row[border.index(x as isize + i as isize - r as isize, w)]).sum()
-        };
+    let border_px = |x: usize| -> f32 {
+        let mut acc = 0.0f32;
+        for (i, kv) in k.iter().enumerate() {
+            acc += kv * row[border.index(x as isize + i as isize - r as isize, w)];
+        }
+        acc
+    };
+    if w <= 2 * r {
+        out.iter_mut().enumerate().for_each(|(x, o)| *o = border_px(x));
+        return;
+    }
+    regtrack_kernels::convolve::correlate(&mut out[r..w - r], row, k);
+    for x in (0..r).chain(w - r..w) {
+        out[x] = border_px(x);
     }
 }
 
@@ -145,15 +166,14 @@ fn convolve_cols(src: &Plane, k: &[f32], border: BorderPolicy) -> Plane {
     let r = k.len() / 2;
     let mut out = vec![0.0f32; w * h];
     let data = src.data();
+    let mut rows: Vec<&[f32]> = Vec::with_capacity(k.len());
     for y in 0..h {
-        let o = &mut out[y * w..(y + 1) * w];
-        for (i, kv) in k.iter().enumerate() {
+        rows.clear();
+        rows.extend((0..k.len()).map(|i| {
             let sy = border.index(y as isize + i as isize - r as isize, h);
-            let row = &data[sy * w..(sy + 1) * w];
-            for (ov, &v) in o.iter_mut().zip(row) {
-                *ov += kv * v;
-            }
-        }
+            &data[sy * w..(sy + 1) * w]
+        }));
+        regtrack_kernels::convolve::correlate_rows(&mut out[y * w..(y + 1) * w], &rows, k);
     }
     Plane::from_parts(w, h, out)
 }
@@ -163,15 +183,15 @@ mod tests {
     use super::*;
 
     #[test]
-    fn in_place_smoothing_equals_smooth_bit_for_bit() {
-        for (w, h) in [(3, 3), (5, 7), (6, 6), (17, 9), (40, 33)] {
+    fn in_place_smoothing_equals_the_two_pass_filter_bit_for_bit() {
+        for (w, h) in [(3, 3), (5, 7), (6, 6), (17, 9), (40, 33), (67, 21)] {
             let src = Plane::from_fn(w, h, |x, y| ((x * 37 + y * 101) % 251) as f32 * 0.7 + (x * y) as f32 * 0.01);
             for border in [BorderPolicy::Reflect101, BorderPolicy::Replicate] {
                 for (size, sigma) in [(5, 3.0), (3, 0.8), (7, 2.0), (1, 1.0)] {
                     let s = Smoothing { size, sigma, border };
                     let mut p = src.clone();
                     smooth_in_place(&mut p, &s);
-                    assert_eq!(p.data(), smooth(&src, &s).data(), "{w}x{h} {border:?} {size}");
+                    assert_eq!(p.data(), smooth_two_pass(&src, &s).data(), "{w}x{h} {border:?} {size}");
                 }
             }
         }
@@ -199,22 +219,25 @@ mod tests {
         for &v in smooth(&c, &Smoothing::default()).data() {
             assert!((v - 42.0).abs() < 1e-4);
         }
-        let p = Plane::from_fn(9, 8, |x, y| ((x * 31 + y * 17) % 23) as f32);
-        for border in [BorderPolicy::Replicate, BorderPolicy::Reflect101] {
-            let s = Smoothing { border, ..Default::default() };
-            let out = smooth(&p, &s);
-            let k = gaussian_kernel(5, 3.0);
-            for y in 0..8 {
-                for x in 0..9 {
-                    let mut acc = 0.0;
-                    for j in 0..5 {
-                        for i in 0..5 {
-                            let sx = border.index(x as isize + i as isize - 2, 9);
-                            let sy = border.index(y as isize + j as isize - 2, 8);
-                            acc += k[i] * k[j] * p.at(sx, sy);
+        // 9x8: borders only; 45x11: SIMD interiors with a tail on every path.
+        for (w, h) in [(9, 8), (45, 11)] {
+            let p = Plane::from_fn(w, h, |x, y| ((x * 31 + y * 17) % 23) as f32);
+            for border in [BorderPolicy::Replicate, BorderPolicy::Reflect101] {
+                let s = Smoothing { border, ..Default::default() };
+                let out = smooth(&p, &s);
+                let k = gaussian_kernel(5, 3.0);
+                for y in 0..h {
+                    for x in 0..w {
+                        let mut acc = 0.0;
+                        for j in 0..5 {
+                            for i in 0..5 {
+                                let sx = border.index(x as isize + i as isize - 2, w);
+                                let sy = border.index(y as isize + j as isize - 2, h);
+                                acc += k[i] * k[j] * p.at(sx, sy);
+                            }
                         }
+                        assert!((out.at(x, y) - acc).abs() < 1e-3, "{w}x{h} ({x},{y}) {border:?}");
                     }
-                    assert!((out.at(x, y) - acc).abs() < 1e-3, "({x},{y}) {border:?}");
                 }
             }
         }

@@ -22,7 +22,7 @@
 use glam::DMat3;
 use regtrack_kernels::{
     grid::{grid_adjoint, grid_gradient, ngf_weights, stencil},
-    lincomb::{axpy, lincomb, mul_in_place},
+    lincomb::{axpby, axpy, lincomb, mul_in_place},
     projective::{inverse_warp_gradient, sd_planes},
     reduce::{jtj, jtr},
     sample::sample_with_gradient,
@@ -208,7 +208,7 @@ pub(crate) fn evaluate(
     }
     let h = &mut hess[..dof * dof];
     // (With the std Hessian the batch replaces `h`, `sm::newton`.)
-    if matches!(hessian, HessianKind::InitialSelf | HessianKind::Std) {
+    if matches!(hessian, HessianKind::InitialSelf | HessianKind::Std | HessianKind::MeanOfJacobians) {
         h.fill(0.0);
     } else {
         neg_self_hessian(h, am, sdt, it, valid, wt, r, dof, &stats_t);
@@ -224,6 +224,12 @@ pub(crate) fn evaluate(
             // sum of the two self Hessians; with one of them alone it is halved (the mean of
             // the two Jacobians, the original ESM form), or the step is twice too long.
             jac[..dof].iter_mut().for_each(|v| *v *= 0.5);
+        }
+        if hessian == HessianKind::MeanOfJacobians {
+            // The self Hessian of (J_0 + J_t)/2, the mean planes written over sdt (its Jᵀ
+            // has been taken; nothing reads it after this evaluation).
+            mean_of_jacobians(sdt, sd, lane, dof);
+            neg_self_hessian(h, am, sdt, it, valid, wt, r, dof, &stats_t);
         }
     }
     if matches!(hessian, HessianKind::InitialSelf | HessianKind::SumOfSelf) {
@@ -244,6 +250,13 @@ pub(crate) fn evaluate(
     } else {
         Err(Failure::NonFinite)
     }
+}
+
+/// ESM's mean pixel Jacobian `(J_0 + J_t)/2` over the current planes `sdt` (`dof` planes of
+/// `lane` values, every channel), from the template's `sd`.
+fn mean_of_jacobians(sdt: &mut [f32], sd: &[f32], lane: usize, dof: usize) {
+    // The planes are contiguous: one pass over all of them.
+    axpby(&mut sdt[..dof * lane], 0.5, &sd[..dof * lane], 0.5);
 }
 
 /// The lanes SSD with an illumination model works on.
@@ -408,6 +421,12 @@ fn ngf(
         h.copy_from_slice(&hess_template[..dof * dof]);
         return finish(jac, h, f, valid, n);
     }
+    if hessian == HessianKind::MeanOfJacobians {
+        // The self Hessian of the mean pixel Jacobian, with the current weights R_t (whose grid
+        // differences read neighbours: the planes are masked as `sdt` is).
+        mean_of_jacobians(sdt, sd, np, dof);
+        sdt.chunks_exact_mut(np).take(dof).for_each(|plane| mul_in_place(plane, &valid[..np], 1.0));
+    }
     // R_t sdt_j, written over sdt_j one plane at a time (its Jᵀ is taken above).
     for j in 0..dof {
         let plane = &mut sdt[j * np..(j + 1) * np];
@@ -435,7 +454,7 @@ fn finish(jac: &[f64], h: &[f64], f: f64, valid: &[f32], n: usize) -> Result<f64
 
 #[cfg(test)]
 mod tests {
-    use super::super::iclk::test_support::{smooth_frame, template, Template};
+    use super::super::iclk::test_support::{gradient_views, smooth_frame, template, Template};
     use super::*;
     use crate::geometry::{mat3_from_rows, Quad};
     use crate::image::Frame;
@@ -470,10 +489,7 @@ mod tests {
         let frame = smooth_frame();
         let grid = SamplingGrid::new(30, 25).unwrap();
         let quad = Quad::from_rect(45.0, 40.0, 60.0, 50.0);
-        let grads = [0; 3].map(|_| {
-            let (gx, gy) = frame.gradients_of(0);
-            (gx.view(), gy.view())
-        });
+        let grads = gradient_views(&frame);
         for kind in [SsmKind::Translation, SsmKind::Affine, SsmKind::Homography] {
             for amk in [AmKind::Ssd, AmKind::Ncc, AmKind::Ngf] {
                 let am = if amk == AmKind::Ngf { Am::with_grid(amk, grid.res_x(), grid.res_y()) } else { Am::new(amk) };
@@ -502,9 +518,12 @@ mod tests {
                     let fw = ForwardWarp::new(sm, &ssm, &p, &w, &b, &n_inv).unwrap();
                     let m = n_inv * w * b;
                     let (mut jac, mut hess) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS * MAX_PARAMS]);
+                    // ESM with the sum of self Hessians returns Ĵ_fc − Ĵ_ic itself (Eq. 4.10);
+                    // with its default, the mean of Jacobians, half of it.
+                    let hessian = if sm == SmKind::Esm { HessianKind::SumOfSelf } else { sm.default_hessian() };
                     evaluate(
                         sm,
-                        sm.default_hessian(),
+                        hessian,
                         layout.split(&mut block),
                         &layout,
                         &grid,
@@ -591,10 +610,7 @@ mod tests {
         let frame = smooth_frame();
         let grid = SamplingGrid::new(24, 20).unwrap();
         let quad = Quad::from_rect(45.0, 40.0, 60.0, 50.0);
-        let grads = [0; 3].map(|_| {
-            let (gx, gy) = frame.gradients_of(0);
-            (gx.view(), gy.view())
-        });
+        let grads = gradient_views(&frame);
         for ilm in [IlmKind::Gb, IlmKind::Rbf] {
             let am = Am::new(AmKind::Ssd);
             let Template { layout, mut block, chol, stats, b0, norm, ssm } =
@@ -704,10 +720,7 @@ mod tests {
         let frame = smooth_frame();
         let grid = SamplingGrid::new(24, 20).unwrap();
         let quad = Quad::from_rect(45.0, 40.0, 60.0, 50.0);
-        let grads = [0; 3].map(|_| {
-            let (gx, gy) = frame.gradients_of(0);
-            (gx.view(), gy.view())
-        });
+        let grads = gradient_views(&frame);
         let am = Am::new(AmKind::Ssd);
         let ilm = IlmKind::Gb;
         let Template { layout, mut block, chol, stats, b0, norm, ssm } =
@@ -762,6 +775,87 @@ mod tests {
                 assert!((h_sum[e] - sum).abs() < 1e-4 * scale, "{sm} sum h[{e}]: {} vs {sum}", h_sum[e]);
             }
         }
+    }
+
+    /// ESM + SSD's mean-of-Jacobians Hessian is the Gram matrix of `(J_0 + J_t)/2`, and half
+    /// the sum of the self Hessians exceeds it by exactly `(J_0 − J_t)ᵀ(J_0 − J_t)/4`: the
+    /// damping of the default, larger the further the patch is from alignment. `J_0` are
+    /// ICLK's template planes, `J_t` the current ones, taken from the lanes in `f64`.
+    #[test]
+    fn esm_mean_of_jacobians_hessian_is_the_gram_of_the_mean_and_the_sum_is_damped() {
+        let frame = smooth_frame();
+        let grid = SamplingGrid::new(24, 20).unwrap();
+        let quad = Quad::from_rect(45.0, 40.0, 60.0, 50.0);
+        let grads = gradient_views(&frame);
+        let am = Am::new(AmKind::Ssd);
+        let Template { layout, mut block, chol, stats, b0, norm, ssm } =
+            template(&frame, &grid, &quad, SsmKind::Homography, &am, None);
+        let (n, np, dof) = (layout.n, layout.n_pad, layout.dof);
+        let (b, n_inv) = (norm * b0, norm.inverse());
+        let gram = |x: &dyn Fn(usize, usize) -> f64| -> Vec<f64> {
+            (0..dof * dof).map(|e| (0..n).map(|k| x(e / dof, k) * x(e % dof, k)).sum()).collect()
+        };
+        // Near alignment and 3-4 px away: the damping is small, then large.
+        let mut damping = vec![];
+        for target in [
+            mat3_from_rows([1.001, 0.0005, 0.003, -0.0005, 0.999, -0.002, 0.0001, 0.0, 1.0]),
+            mat3_from_rows([1.02, 0.02, 0.07, -0.02, 0.98, -0.06, 0.002, -0.001, 1.0]),
+        ] {
+            let p_hat = fit(&ssm, &target);
+            let w = ssm.matrix(&p_hat).unwrap();
+            let fw = ForwardWarp::new(SmKind::Esm, &ssm, &p_hat, &w, &b, &n_inv).unwrap();
+            let m = n_inv * w * b;
+            let run = |hessian, block: &mut [f32]| {
+                let (mut jac, mut hess) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS * MAX_PARAMS]);
+                let (lanes, imgs) = (layout.split(block), [frame.image().view()]);
+                evaluate(
+                    SmKind::Esm,
+                    hessian,
+                    lanes,
+                    &layout,
+                    &grid,
+                    &imgs,
+                    &grads,
+                    &m,
+                    &fw,
+                    &chol,
+                    &stats,
+                    &am,
+                    &[],
+                    10,
+                    false,
+                    &mut jac,
+                    &mut hess,
+                )
+                .unwrap();
+                (jac, hess)
+            };
+            let (jac_sum, h_sum) = run(HessianKind::SumOfSelf, &mut block);
+            let l = layout.split(&mut block);
+            let (j0, jt): (Vec<f64>, Vec<f64>) = (
+                l.sd[..dof * np].iter().map(|&v| v as f64).collect(),
+                l.sdt[..dof * np].iter().map(|&v| v as f64).collect(),
+            );
+            let valid: Vec<f64> = l.valid[..n].iter().map(|&v| v as f64).collect();
+            let (jac_mean, h_mean) = run(HessianKind::MeanOfJacobians, &mut block);
+            let mean = gram(&|j, k| valid[k] * 0.5 * (j0[j * np + k] + jt[j * np + k]));
+            let diff = gram(&|j, k| valid[k] * 0.5 * (j0[j * np + k] - jt[j * np + k]));
+            let scale = mean.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+            for e in 0..dof * dof {
+                assert!((h_mean[e] - mean[e]).abs() < 1e-4 * scale, "mean h[{e}]: {} vs {}", h_mean[e], mean[e]);
+                let damped = mean[e] + diff[e];
+                assert!((0.5 * h_sum[e] - damped).abs() < 1e-4 * scale, "sum/2 h[{e}]: {} vs {damped}", 0.5 * h_sum[e]);
+            }
+            // Both pair their Hessian with ESM's Jacobian on the same scale (the sum with
+            // the difference of Jacobians, the mean with half of it).
+            for j in 0..dof {
+                assert!((jac_mean[j] - 0.5 * jac_sum[j]).abs() <= 1e-9 * jac_sum[j].abs().max(1.0), "jac[{j}]");
+            }
+            damping.push(
+                (0..dof).map(|j| diff[j * dof + j]).sum::<f64>() / (0..dof).map(|j| mean[j * dof + j]).sum::<f64>(),
+            );
+        }
+        assert!(damping[1] > 4.0 * damping[0], "trace(damping)/trace(mean): {damping:?}");
     }
 
     /// Least-squares SSM parameters closest to the matrix `g` (by the corners).

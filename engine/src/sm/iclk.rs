@@ -470,8 +470,9 @@ pub(crate) fn evaluate(
         neg_self_hessian(hess, am, sd, i0, valid, gy, scratch, params, &t);
     }
     match hessian {
-        // (The batch replaces the Hessian with the std one, `sm::newton`.)
-        HessianKind::InitialSelf | HessianKind::Std => {}
+        // (The batch replaces the Hessian with the std one, `sm::newton`; the mean of
+        // Jacobians is ESM's and refused for ICLK by `TrackerConfig::validate`.)
+        HessianKind::InitialSelf | HessianKind::Std | HessianKind::MeanOfJacobians => {}
         HessianKind::CurrentSelf => hess.copy_from_slice(h_cur),
         HessianKind::SumOfSelf => hess.iter_mut().zip(h_cur.iter()).for_each(|(a, b)| *a += b),
     }
@@ -783,6 +784,15 @@ pub(crate) mod test_support {
             128.0 + 60.0 * (x / 9.0).sin() * (y / 13.0).cos() + 30.0 * ((x + 2.0 * y) / 17.0).sin()
         });
         Frame::from_smoothed(img, BorderPolicy::Replicate)
+    }
+
+    /// The frame's gray gradient planes as the three per-channel views the forward methods
+    /// take.
+    pub(crate) fn gradient_views(frame: &Frame) -> [(ImageView<'_>, ImageView<'_>); 3] {
+        [0; 3].map(|_| {
+            let (gx, gy) = frame.gradients_of(0);
+            (gx.view(), gy.view())
+        })
     }
 
     /// A tracker block with its template built on `quad`.

@@ -378,7 +378,7 @@ fn std_step_with(inp: &StdInputs<'_>, s: &mut Scratch, jac: &mut [f64], hess: &m
 #[cfg(test)]
 mod tests {
     use super::super::forward::{self, ForwardWarp};
-    use super::super::iclk::test_support::{smooth_frame, template, Template};
+    use super::super::iclk::test_support::{gradient_views, smooth_frame, template, Template};
     use super::*;
     use crate::config::HessianKind;
     use crate::geometry::{mat3_from_rows, project, Quad};
@@ -437,10 +437,7 @@ mod tests {
         let frame = smooth_frame();
         let grid = SamplingGrid::new(24, 20).unwrap();
         let quad = Quad::from_rect(45.0, 40.0, 60.0, 50.0);
-        let grads = [0; 3].map(|_| {
-            let (gx, gy) = frame.gradients_of(0);
-            (gx.view(), gy.view())
-        });
+        let grads = gradient_views(&frame);
         let hess_imgs = vec![frame.hessians_of(0).each_ref().map(|p| p.view())];
         let imgs = [frame.image().view()];
         for amk in [AmKind::Ssd, AmKind::Ncc, AmKind::Ssim, AmKind::Ngf] {
@@ -592,7 +589,7 @@ mod tests {
 #[cfg(test)]
 mod ialk_tests {
     use super::super::forward::{self, ForwardWarp};
-    use super::super::iclk::test_support::{smooth_frame, template, Template};
+    use super::super::iclk::test_support::{gradient_views, smooth_frame, template, Template};
     use super::tests::image;
     use super::*;
     use crate::config::HessianKind;
@@ -609,10 +606,7 @@ mod ialk_tests {
         let frame = smooth_frame();
         let grid = SamplingGrid::new(24, 20).unwrap();
         let quad = Quad::from_rect(45.0, 40.0, 60.0, 50.0);
-        let grads = [0; 3].map(|_| {
-            let (gx, gy) = frame.gradients_of(0);
-            (gx.view(), gy.view())
-        });
+        let grads = gradient_views(&frame);
         let imgs = [frame.image().view()];
         for amk in [AmKind::Ssd, AmKind::Ncc] {
             let am = Am::new(amk);
