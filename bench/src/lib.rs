@@ -1,8 +1,8 @@
 //! Shared setup of the benches: realistic kernel inputs built from a real fixture image (a 50×50
 //! grid warped by a homography onto `camera.png`, as in one ICLK iteration).
 use regtrack::geometry::{homography_from_quads, mat3_to_rows_f32, Quad};
-use regtrack::synth::default_box;
-use regtrack::{Frame, Plane};
+use regtrack::synth::{default_box, FrameStream};
+use regtrack::{Frame, Par, Plane, SsmKind, TrackerConfig};
 use regtrack_kernels::{pad_to_lanes, sample::sample_bilinear_scalar, warp::warp_projective_scalar};
 
 /// Fixed seed of every bench input.
@@ -76,4 +76,28 @@ impl IterationBuffers {
     pub fn new(n: usize) -> Self {
         Self { xs: vec![0.0; n], ys: vec![0.0; n], it: vec![0.0; n], valid: vec![0.0; n], r: vec![0.0; n], g: [0.0; 8] }
     }
+}
+
+/// The object the random-walk benches track: the central box of 40 % of `src`'s size.
+pub fn walk_box(src: &Plane) -> Quad {
+    let (w, h) = (src.width() as f64, src.height() as f64);
+    Quad::from_rect((w * 0.3).round(), (h * 0.3).round(), (w * 0.4).round(), (h * 0.4).round())
+}
+
+/// A random walk (`FrameStream::random_walk`, homography steps of `N(0, sigma²)` px per corner)
+/// of [`walk_box`] over `src`: the smoothed frames and their ground truth.
+pub fn walk(src: &Plane, sigma: f64, frames: usize, seed: u64) -> (Vec<Frame>, Vec<Quad>) {
+    FrameStream::new(src, &walk_box(src), SsmKind::Homography, sigma, frames, seed, None)
+        .and_then(FrameStream::random_walk)
+        .expect("walk")
+        .map(|f| f.expect("frame"))
+        .map(|f| (regtrack_e2e::frame(&f.frame), f.ground_truth))
+        .unzip()
+}
+
+/// `cfg` with the settings of the issue-13 walks: one core, homography, at most `max_iters`
+/// iterations, ε = 1e-4 px.
+pub fn on_one_core(mut cfg: TrackerConfig, max_iters: u32) -> TrackerConfig {
+    (cfg.par, cfg.max_iters, cfg.epsilon, cfg.ssm) = (Par::Seq, max_iters, 1e-4, SsmKind::Homography);
+    cfg
 }

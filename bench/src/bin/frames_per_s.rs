@@ -9,15 +9,16 @@
 //! per-iteration cost, the mean iterations, and how well it tracked (frames whose alignment
 //! error exceeds 5 px, error on the last frame).
 //!
-//! `cargo run --release -p regtrack-bench --bin frames_per_s [-- --frames N --sigma S --image NAME --repeat K SPEC...]`
-//! (`--repeat K` tracks the sequence K times from the first frame: more samples, and a profile
-//! dominated by the updates rather than by making the frames)
-//! (default: 300 frames, σ = 2 px, `camera.png`, and the issue-13 specs `iclk/ssd fclk/ssd
-//! esm/ssd esm/ncc iclk/ncc`). `REGTRACK_SIMD` forces a path.
+//! `cargo run --release -p regtrack-bench --bin frames_per_s [-- --frames N --sigma S --image NAME
+//! --repeat K SPEC...]` (default: 300 frames, σ = 2 px, `camera.png`, once, and the issue-13
+//! specs `iclk/ssd fclk/ssd esm/ssd esm/ncc iclk/ncc`). `--repeat K` tracks the sequence K times
+//! from the first frame: more samples, and a profile dominated by the updates rather than by
+//! making the frames. `REGTRACK_SIMD` forces a path.
 use std::time::Instant;
 
 use regtrack::synth::FrameStream;
-use regtrack::{Par, Quad, SsmKind, Tracker, TrackerSpec};
+use regtrack::{Quad, SsmKind, Tracker, TrackerSpec};
+use regtrack_bench::{on_one_core, walk_box};
 use regtrack_e2e::{fixture, frame};
 
 fn main() {
@@ -39,11 +40,14 @@ fn main() {
     }
     let src = fixture(&image);
     let (w, h) = (src.width() as f64, src.height() as f64);
-    let object = Quad::from_rect((w * 0.3).round(), (h * 0.3).round(), (w * 0.4).round(), (h * 0.4).round());
-    let stream = FrameStream::new(&src, &object, SsmKind::Homography, sigma, frames, 13, None)
+    let object = walk_box(&src);
+    // Made first, then smoothed under the clock (so not through `regtrack_bench::walk`, which
+    // does both at once).
+    let made: Vec<_> = FrameStream::new(&src, &object, SsmKind::Homography, sigma, frames, 13, None)
         .and_then(FrameStream::random_walk)
-        .expect("walk");
-    let made: Vec<_> = stream.map(|f| f.expect("frame")).collect();
+        .expect("walk")
+        .map(|f| f.expect("frame"))
+        .collect();
     let start = Instant::now();
     let seq: Vec<_> = made.iter().map(|f| frame(&f.frame)).collect();
     let smoothing = start.elapsed().as_secs_f64() / frames as f64;
@@ -60,27 +64,24 @@ fn main() {
     let truth: Vec<Quad> = made.iter().map(|f| f.ground_truth).collect();
     for spec in &specs {
         let parsed: TrackerSpec = spec.parse().unwrap_or_else(|e| panic!("{spec}: {e}"));
-        let mut cfg = parsed.config;
-        (cfg.par, cfg.max_iters, cfg.epsilon, cfg.ssm) = (Par::Seq, 30, 1e-4, SsmKind::Homography);
-        let mut t = Tracker::new(cfg).expect("tracker");
-        let (mut times, mut iters, mut lost) = (Vec::with_capacity(frames * repeat), 0u64, 0usize);
-        let mut per_iter = Vec::with_capacity(frames * repeat);
+        let mut t = Tracker::new(on_one_core(parsed.config, 30)).expect("tracker");
+        // (iterations, seconds) per update.
+        let (mut updates, mut lost) = (Vec::with_capacity(frames * repeat), 0usize);
         for _ in 0..repeat {
             t.initialize(&seq[0], &object).expect("init");
             for (f, gt) in seq.iter().zip(&truth).skip(1) {
                 let start = Instant::now();
                 let r = t.update(f).expect("update");
-                times.push(start.elapsed().as_secs_f64());
-                per_iter.push((r.iterations as f64, *times.last().expect("pushed")));
-                iters += r.iterations as u64;
+                updates.push((r.iterations as f64, start.elapsed().as_secs_f64()));
                 if r.corners.alignment_error(gt) > 5.0 {
                     lost += 1;
                 }
             }
         }
-        let n = times.len() as f64;
-        let (per_frame, per_iteration) = least_squares_line(&per_iter);
-        let mean = times.iter().sum::<f64>() / n;
+        let n = updates.len() as f64;
+        let (per_frame, per_iteration) = least_squares_line(&updates);
+        let mean = updates.iter().map(|u| u.1).sum::<f64>() / n;
+        let mut times: Vec<f64> = updates.iter().map(|u| u.1).collect();
         times.sort_by(f64::total_cmp);
         let last = t.corners().expect("corners").alignment_error(truth.last().expect("frames"));
         println!(
@@ -89,7 +90,8 @@ fn main() {
                 "spec": spec, "simd": regtrack::simd::active_name(), "image": image, "frames": frames, "sigma": sigma,
                 "mean_us": 1e6 * mean, "median_us": 1e6 * times[times.len() / 2], "frames_per_s": 1.0 / mean,
                 "fit_us_per_frame": 1e6 * per_frame, "fit_us_per_iteration": 1e6 * per_iteration,
-                "mean_iterations": iters as f64 / n, "frames_over_5px": lost, "last_error_px": last,
+                "mean_iterations": updates.iter().map(|u| u.0).sum::<f64>() / n, "frames_over_5px": lost,
+                "last_error_px": last,
             })
         );
     }

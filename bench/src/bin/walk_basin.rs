@@ -16,9 +16,9 @@
 //! Jacobians) and with each self Hessian, and the other GD methods with SSD).
 use std::collections::BTreeMap;
 
-use regtrack::synth::FrameStream;
-use regtrack::{Par, Quad, SsmKind, Tracker, TrackerSpec};
-use regtrack_e2e::{fixture, frame};
+use regtrack::{Tracker, TrackerSpec};
+use regtrack_bench::{on_one_core, walk, walk_box};
+use regtrack_e2e::fixture;
 
 /// The alignment error (px) past which the object counts as lost.
 const LOST_PX: f64 = 5.0;
@@ -63,19 +63,12 @@ fn main() {
     let mut tracked: BTreeMap<(usize, u64), Vec<usize>> = BTreeMap::new();
     for image in &images {
         let src = fixture(image);
-        let (w, h) = (src.width() as f64, src.height() as f64);
-        let object = Quad::from_rect((w * 0.3).round(), (h * 0.3).round(), (w * 0.4).round(), (h * 0.4).round());
+        let object = walk_box(&src);
         for &sigma in &sigmas {
             for seed in 0..seeds {
-                let stream = FrameStream::new(&src, &object, SsmKind::Homography, sigma, frames, seed, None)
-                    .and_then(FrameStream::random_walk)
-                    .expect("walk");
-                let (seq, truth): (Vec<_>, Vec<Quad>) =
-                    stream.map(|f| f.expect("frame")).map(|f| (frame(&f.frame), f.ground_truth)).unzip();
+                let (seq, truth) = walk(&src, sigma, frames, seed);
                 for (i, spec) in parsed.iter().enumerate() {
-                    let mut cfg = spec.config.clone();
-                    (cfg.par, cfg.max_iters, cfg.epsilon, cfg.ssm) = (Par::Seq, max_iters, 1e-4, SsmKind::Homography);
-                    let mut t = Tracker::new(cfg).expect("tracker");
+                    let mut t = Tracker::new(on_one_core(spec.config.clone(), max_iters)).expect("tracker");
                     t.initialize(&seq[0], &object).expect("init");
                     let lost = seq.iter().zip(&truth).skip(1).position(|(f, gt)| match t.update(f) {
                         Ok(r) => !r.status.is_ok() || r.corners.alignment_error(gt) > LOST_PX,
