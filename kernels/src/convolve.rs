@@ -1,9 +1,9 @@
 //! One-dimensional correlation with a short kernel: the two passes of the separable Gaussian
 //! pre-smoothing (thesis §8.3, 5×5, σ = 3), along a row's interior and across rows.
 //!
-//! `out[j] = Σ_i k[i] · row[j + i]` (and `Σ_i k[i] · rows[i][j]`), summed in the order `i = 0, 1, …` from `0.0`, with a
-//! separate multiply and add (no fused multiply-add). Every path therefore rounds exactly
-//! as the scalar reference does, and a smoothed frame is bit for bit the same on every path:
+//! `out[j] = Σ_i k[i] · row[j + i]` (and `Σ_i k[i] · rows[i][j]`), summed in the order
+//! `i = 0, 1, …` from `0.0`, with a separate multiply and add (no fused multiply-add). Every
+//! path therefore rounds exactly as the scalar reference does, and a smoothed frame is bit for bit the same on every path:
 //! tracker results do not depend on the path through their input.
 use crate::simd::{dispatch, Simd};
 
@@ -57,7 +57,13 @@ fn correlate_body<S: Simd>(s: S, out: &mut [f32], row: &[f32], k: &[f32]) {
 /// If `rows` and `k` differ in length, `k` is empty, or a row is shorter than `out`.
 pub fn correlate_rows_scalar(out: &mut [f32], rows: &[&[f32]], k: &[f32]) {
     check_rows(out, rows, k);
-    for (x, o) in out.iter_mut().enumerate() {
+    correlate_rows_from(out, rows, k, 0);
+}
+
+/// The scalar loop of [`correlate_rows_scalar`] over `out[from..]` (the SIMD path's tail: the
+/// rows cannot be re-sliced without building a new list of them).
+fn correlate_rows_from(out: &mut [f32], rows: &[&[f32]], k: &[f32], from: usize) {
+    for (x, o) in out.iter_mut().enumerate().skip(from) {
         let mut acc = 0.0f32;
         for (row, &kv) in rows.iter().zip(k) {
             acc += kv * row[x];
@@ -89,13 +95,7 @@ fn correlate_rows_body<S: Simd>(s: S, out: &mut [f32], rows: &[&[f32]], k: &[f32
         }
         s.store(&mut out[x..], acc);
     }
-    for (x, o) in out.iter_mut().enumerate().skip(body) {
-        let mut acc = 0.0f32;
-        for (row, &kv) in rows.iter().zip(k) {
-            acc += kv * row[x];
-        }
-        *o = acc;
-    }
+    correlate_rows_from(out, rows, k, body);
 }
 
 #[cfg(test)]

@@ -795,7 +795,8 @@ mod tests {
         let gram = |x: &dyn Fn(usize, usize) -> f64| -> Vec<f64> {
             (0..dof * dof).map(|e| (0..n).map(|k| x(e / dof, k) * x(e % dof, k)).sum()).collect()
         };
-        // Near alignment and 3-4 px away: the damping is small, then large.
+        // Near alignment, then about 2 px away (the normalised frame's unit is 28 px here): the
+        // damping is small, then large.
         let mut damping = vec![];
         for target in [
             mat3_from_rows([1.001, 0.0005, 0.003, -0.0005, 0.999, -0.002, 0.0001, 0.0, 1.0]),
