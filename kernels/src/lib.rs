@@ -112,6 +112,30 @@ impl<'a> ImageView<'a> {
     pub fn stride(&self) -> usize {
         self.stride
     }
+    /// The part of the image from pixel `(x, y)` to its bottom-right corner: pixel `(0, 0)` of
+    /// the result is pixel `(x, y)` of `self`, with the same stride.
+    ///
+    /// Points sampled in a sub-view are small numbers when `(x, y)` is near them, and the
+    /// `f32` resolution of a coordinate is that of its size: 3.8e-6 px at 32-64 px against
+    /// 3.05e-5 px at 256-512 px.
+    ///
+    /// # Panics
+    /// If `x > width - 2` or `y > height - 2` (the result must be at least 2×2).
+    pub fn sub_view(&self, x: usize, y: usize) -> ImageView<'a> {
+        assert!(
+            x + 2 <= self.width && y + 2 <= self.height,
+            "sub-view from ({x}, {y}) of a {}x{} image",
+            self.width,
+            self.height
+        );
+        Self {
+            data: &self.data[y * self.stride + x..],
+            width: self.width - x,
+            height: self.height - y,
+            stride: self.stride,
+        }
+    }
+
     /// The value of pixel `(x, y)`.
     ///
     /// # Panics

@@ -538,4 +538,42 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn a_sub_view_samples_the_same_pixels_at_shifted_points() {
+        let mut rng = rng(14);
+        let (w, h, stride) = (37, 21, 40);
+        let planes: Vec<Vec<f32>> = (0..3).map(|_| image(&mut rng, h, stride)).collect();
+        let v: Vec<ImageView> = planes.iter().map(|p| ImageView::new(p, w, h, stride)).collect();
+        for &(ox, oy) in &[(0, 0), (18, 10), (35, 19), (1, 0)] {
+            let sub: Vec<ImageView> = v.iter().map(|p| p.sub_view(ox, oy)).collect();
+            assert_eq!((sub[0].width(), sub[0].height(), sub[0].at(0, 0)), (w - ox, h - oy, v[0].at(ox, oy)));
+            for isa in std::iter::once(Isa::Scalar).chain(simd_paths()) {
+                for &n in TEST_LENGTHS {
+                    // Points on a 1/1024 lattice, so that the shift by the origin is exact.
+                    let (mut xs, mut ys) = points(&mut rng, n, w, h);
+                    for (x, y) in xs.iter_mut().zip(ys.iter_mut()) {
+                        *x = (*x * 1024.0).round() / 1024.0;
+                        *y = (*y * 1024.0).round() / 1024.0;
+                    }
+                    let shift = |v: &[f32], o: usize| v.iter().map(|&a| a - o as f32).collect::<Vec<_>>();
+                    let (rx, ry) = (shift(&xs, ox), shift(&ys, oy));
+                    let mut a: Vec<Vec<f32>> = (0..4).map(|_| vec![9.0; n]).collect();
+                    let mut b: Vec<Vec<f32>> = (0..4).map(|_| vec![7.0; n]).collect();
+                    let [a0, a1, a2, a3] = &mut a[..] else { unreachable!() };
+                    let ca = sample_with_gradient_on(isa, a0, a1, a2, a3, &sub[0], &sub[1], &sub[2], &rx, &ry);
+                    let [b0, b1, b2, b3] = &mut b[..] else { unreachable!() };
+                    let cb = sample_with_gradient_on(isa, b0, b1, b2, b3, &v[0], &v[1], &v[2], &xs, &ys);
+                    assert!(cb >= ca, "{isa}: the sub-view has more valid points than the image");
+                    // The points above and left of the sub-view are outside it.
+                    let inside = |k: usize| xs[k] >= ox as f32 && ys[k] >= oy as f32;
+                    assert_eq!(ca, (0..n).filter(|&k| inside(k) && b[1][k] > 0.0).count(), "{isa}: valid counts");
+                    for k in 0..n {
+                        let want = if inside(k) { [b[0][k], b[1][k], b[2][k], b[3][k]] } else { [0.0, 0.0, 0.0, 0.0] };
+                        assert_eq!([a[0][k], a[1][k], a[2][k], a[3][k]], want, "{isa}, ({ox}, {oy}), point {k}");
+                    }
+                }
+            }
+        }
+    }
 }

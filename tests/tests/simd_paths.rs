@@ -2,11 +2,13 @@
 //! `klt` points) run on every path this CPU supports, and every path's results are set against
 //! the scalar references'.
 //!
-//! The bounds: a tracker that converged on both paths (its last step under `ε = 1e-4` px) ends
-//! within `ε` of the reference; one that stopped at the iteration limit (an ill-conditioned
-//! box, still moving) within 0.05 px; `klt` points within 1e-5 px. Tracker corners cannot agree
-//! to much better than 1e-4: the sample positions are `f32` image coordinates, whose resolution
-//! is 3e-5 px at 256-512 px, and FMA, reciprocals and summation order move them by an ulp.
+//! The bounds: a tracker that converged on both paths at the same iteration ends within
+//! 1e-5 px of the reference; one that converged at different iterations (one path took one more
+//! step, below the stopping threshold `ε = 1e-4` px) within `ε`; one that stopped at the
+//! iteration limit (an ill-conditioned box, still moving) within 0.05 px; `klt` points within
+//! 1e-5 px. The 1e-5 needs the patches' points relative to an integer pixel of the patch
+//! (`PatchOrigin`): in image coordinates their `f32` resolution is 3e-5 px at 256-512 px, and
+//! the fixed points of the paths, which round differently, were up to 6e-5 px apart.
 //!
 //! This file holds one test, so forcing the process-wide path (`regtrack::simd::set_active`)
 //! cannot race with another test.
@@ -18,9 +20,12 @@ use regtrack::DVec2;
 use regtrack::{AmKind, Par, Quad, SmKind, TrackerBatch, TrackerConfig};
 use regtrack_e2e::{fixture, frame};
 
+/// Corners, "converged", iterations.
+type Outcome = ([f64; 8], bool, u32);
+
 /// Corners of 100 trackers (10×10 boxes of 40 px on `gravel.png`) after one update on a warped
 /// frame, with `cfg`.
-fn batch_corners(cfg: &TrackerConfig, f0: &regtrack::Frame, f1: &regtrack::Frame) -> Vec<([f64; 8], bool)> {
+fn batch_corners(cfg: &TrackerConfig, f0: &regtrack::Frame, f1: &regtrack::Frame) -> Vec<Outcome> {
     let mut batch = TrackerBatch::new(TrackerConfig { par: Par::Seq, ..cfg.clone() }).unwrap();
     let ids: Vec<_> = (0..100)
         .map(|k| {
@@ -32,7 +37,7 @@ fn batch_corners(cfg: &TrackerConfig, f0: &regtrack::Frame, f1: &regtrack::Frame
     ids.iter()
         .map(|&id| {
             let r = batch.result(id).unwrap();
-            (r.corners.to_flat(), r.status == regtrack::TrackStatus::Converged)
+            (r.corners.to_flat(), r.status == regtrack::TrackStatus::Converged, r.iterations)
         })
         .collect()
 }
@@ -44,39 +49,54 @@ fn every_path_gives_the_scalar_results() {
     let (f0, f1) = (frame(&src), frame(&warp_image(&src, &warp)));
     let paths = Isa::supported();
     println!("paths: {paths:?}");
-    let configs = [
+    let methods = [
         TrackerConfig::default(),
         TrackerConfig { sm: SmKind::Fclk, ..Default::default() },
         TrackerConfig { sm: SmKind::Esm, am: AmKind::Ncc, ..Default::default() },
         TrackerConfig { sm: SmKind::Falk, ..Default::default() },
         TrackerConfig { sm: SmKind::Ialk, ..Default::default() },
     ];
-    for cfg in &configs {
+    for cfg in &methods {
         set_active(Isa::Scalar).unwrap();
         let reference = batch_corners(cfg, &f0, &f1);
         for &isa in &paths[1..] {
             set_active(isa).unwrap();
             let got = batch_corners(cfg, &f0, &f1);
-            let diffs: Vec<(f64, bool)> = got
+            // (difference, class): 0 converged at the same iteration, 1 at different ones, 2 not.
+            let diffs: Vec<(f64, usize)> = got
                 .iter()
                 .zip(&reference)
-                .map(|(a, b)| (a.0.iter().zip(&b.0).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max), a.1 && b.1))
+                .map(|(a, b)| {
+                    let d = a.0.iter().zip(&b.0).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+                    (
+                        d,
+                        if !(a.1 && b.1) {
+                            2
+                        } else if a.2 == b.2 {
+                            0
+                        } else {
+                            1
+                        },
+                    )
+                })
                 .collect();
-            let worst = |converged: bool| diffs.iter().filter(|d| d.1 == converged).map(|d| d.0).fold(0.0, f64::max);
-            let (wc, wn) = (worst(true), worst(false));
-            let nc = diffs.iter().filter(|d| d.1).count();
+            let worst = |class| diffs.iter().filter(|d| d.1 == class).map(|d| d.0).fold(0.0, f64::max);
+            let count = |class| diffs.iter().filter(|d| d.1 == class).count();
+            let what = format!("{} {} (ε {:e}) on {isa}", cfg.sm, cfg.am, cfg.epsilon);
             println!(
-                "{} {} {isa}: worst corner difference {wc:.2e} px over the {nc} converged trackers, {wn:.2e} px over the others",
-                cfg.sm, cfg.am
+                "{what}: worst corner difference {:.2e} px over the {} trackers converged at the same iteration, \
+                 {:.2e} px over the {} at different ones, {:.2e} px over the {} others",
+                worst(0),
+                count(0),
+                worst(1),
+                count(1),
+                worst(2),
+                count(2)
             );
-            assert!(nc >= 50, "{} {} on {isa}: only {nc} trackers converged", cfg.sm, cfg.am);
-            assert!(
-                wc <= 1e-4,
-                "{} {} on {isa}: converged corners differ from the scalar path by {wc:.3e} px",
-                cfg.sm,
-                cfg.am
-            );
-            assert!(wn <= 0.05, "{} {} on {isa}: corners differ from the scalar path by {wn:.3e} px", cfg.sm, cfg.am);
+            assert!(count(0) + count(1) >= 50, "{what}: only {} trackers converged", count(0) + count(1));
+            assert!(worst(0) <= 1e-5, "{what}: converged corners differ from the scalar path by {:.3e} px", worst(0));
+            assert!(worst(1) <= cfg.epsilon, "{what}: converged corners differ by {:.3e} px", worst(1));
+            assert!(worst(2) <= 0.05, "{what}: corners differ from the scalar path by {:.3e} px", worst(2));
         }
     }
     // The point tracker: 500 points on a grid.

@@ -290,10 +290,12 @@ impl TrackerBatch {
             .ok_or_else(|| Error::Config(format!("the {} second derivatives are not available", ssm.kind())))?;
         let mut planes = vec![[vec![0.0f32; np], vec![0.0f32; np], vec![0.0f32; np]]; self.layout.channels];
         let mut mask = vec![0.0f32; np];
+        // The template step left its points relative to the patch's origin.
+        let o = iclk::PatchOrigin::of(&geom.grid_to_image, &frame.image().view());
         for (c, pl) in planes.iter_mut().enumerate() {
             let h = frame.hessians_of(c);
             for a in 0..3 {
-                regtrack_kernels::sample::sample_bilinear(&mut pl[a], &mut mask, &h[a].view(), l.xs, l.ys);
+                regtrack_kernels::sample::sample_bilinear(&mut pl[a], &mut mask, &o.view(&h[a].view()), l.xs, l.ys);
             }
         }
         let h: Vec<[&[f32]; 3]> = planes.iter().map(|p| [0, 1, 2].map(|a| &p[a][..n])).collect();

@@ -113,16 +113,16 @@ pub(crate) fn evaluate(
         sample_current(xs, ys, it, valid, layout, grid, imgs, m, min_valid)?
     } else {
         // The current patch and its image gradient in one pass over the points.
-        warp_and_sample(xs, ys, layout, grid, m, min_valid, |c, seg, xs, ys| {
+        warp_and_sample(xs, ys, layout, grid, &imgs[0], m, min_valid, |c, seg, xs, ys, o| {
             let (gx, gy) = &grads[c];
             sample_with_gradient(
                 &mut it[seg.clone()],
                 &mut valid[seg.clone()],
                 &mut ax[seg.clone()],
                 &mut ay[seg],
-                &imgs[c],
-                gx,
-                gy,
+                &o.view(&imgs[c]),
+                &o.view(gx),
+                &o.view(gy),
                 xs,
                 ys,
             )

@@ -81,18 +81,23 @@ pub(crate) fn init_template(
     let (n, np, dof, nc) = (layout.n, layout.n_pad, layout.dof, layout.channels);
     let lane = layout.lane();
     let img = frame.image().view();
-    warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(&geom.grid_to_image));
+    // The template points relative to the patch's origin, as every iteration's (a reciprocal
+    // that is off by 1e-7 moves a point by 3e-5 px at 300 px, by 3e-6 px at 30 px).
+    let o = PatchOrigin::of(&geom.grid_to_image, &img);
+    warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(&o.relative(&geom.grid_to_image)));
     // The quad was checked to lie inside the image in f64; a point of a corner on the border
     // can still round 1e-5 px outside in f32, so clamp the real points (not the NaN padding).
-    let (wm1, hm1) = ((img.width() - 1) as f32, (img.height() - 1) as f32);
+    let sub = o.view(&img);
+    let (wm1, hm1) = ((sub.width() - 1) as f32, (sub.height() - 1) as f32);
     xs[..n].iter_mut().for_each(|x| *x = x.clamp(0.0, wm1));
     ys[..n].iter_mut().for_each(|y| *y = y.clamp(0.0, hm1));
     let mut count = 0;
     for c in 0..nc {
         let seg = c * np..(c + 1) * np;
-        count += sample_bilinear(&mut i0[seg.clone()], &mut valid[seg.clone()], &frame.channel(c).view(), xs, ys);
+        count +=
+            sample_bilinear(&mut i0[seg.clone()], &mut valid[seg.clone()], &o.view(&frame.channel(c).view()), xs, ys);
         let (gxp, gyp) = frame.gradients_of(c);
-        sample_gradient(&mut gx[seg.clone()], &mut gy[seg], &gxp.view(), &gyp.view(), xs, ys);
+        sample_gradient(&mut gx[seg.clone()], &mut gy[seg], &o.view(&gxp.view()), &o.view(&gyp.view()), xs, ys);
     }
     if count < nc * n {
         return Err(Error::QuadOutsideImage {
@@ -310,12 +315,12 @@ pub(crate) fn evaluate(
     // SSD without photometric parameters forms its residual while sampling.
     let fused_ssd = am.kind == AmKind::Ssd && layout.photometric == 0;
     let count = if fused_ssd {
-        warp_and_sample(xs, ys, layout, grid, m, min_valid, |c, seg, xs, ys| {
+        warp_and_sample(xs, ys, layout, grid, &imgs[0], m, min_valid, |c, seg, xs, ys, o| {
             sample_residual(
                 &mut it[seg.clone()],
                 &mut valid[seg.clone()],
                 &mut r[seg.clone()],
-                &imgs[c],
+                &o.view(&imgs[c]),
                 xs,
                 ys,
                 &i0[seg],
@@ -568,27 +573,71 @@ pub(crate) fn sample_current(
     m: &DMat3,
     min_valid: usize,
 ) -> std::result::Result<usize, Failure> {
-    warp_and_sample(xs, ys, layout, grid, m, min_valid, |c, seg, xs, ys| {
-        sample_bilinear(&mut it[seg.clone()], &mut valid[seg], &imgs[c], xs, ys)
+    warp_and_sample(xs, ys, layout, grid, &imgs[0], m, min_valid, |c, seg, xs, ys, o| {
+        sample_bilinear(&mut it[seg.clone()], &mut valid[seg], &o.view(&imgs[c]), xs, ys)
     })
 }
 
-/// Warps the grid by `m` (grid → image) into `xs`, `ys`, then runs `sample(c, lanes, xs, ys)`
-/// for every channel `c` (it samples that channel into its `lanes` of the block and returns
-/// how many points were inside the image). Returns the count over all channels, or `LeftImage`
-/// when fewer than `min_valid` points per channel are inside.
+/// The pixel that a patch's warped points are taken relative to: a pixel above and left of
+/// every point of the patch, the top-left of the sub-image the patch is sampled in
+/// (`ImageView::sub_view`). Relative points are at most the patch's size, so their `f32`
+/// resolution is the patch's (3.8e-6 px at 32-64 px) instead of the image's (3.05e-5 px at
+/// 256-512 px). At image resolution the Gauss-Newton fixed point is only defined to that
+/// resolution, and the SIMD paths, which round differently, landed up to 6e-5 px apart.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct PatchOrigin(pub usize, pub usize);
+
+impl PatchOrigin {
+    /// The origin of the patch that `m` (grid → image) maps the grid's unit square
+    /// `[−0.5, 0.5]²` to, in an image the size of `img`: one pixel above and left of the
+    /// square's image (a homography that keeps the four corners in front maps the square into
+    /// the convex hull of their images), clamped to `[0, size − 2]`. `(0, 0)`, the whole image,
+    /// when a corner is not in front or not finite.
+    pub(crate) fn of(m: &DMat3, img: &ImageView<'_>) -> Self {
+        let (mut x0, mut y0) = (f64::INFINITY, f64::INFINITY);
+        for (u, v) in [(-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)] {
+            let q = *m * glam::DVec3::new(u, v, 1.0);
+            if !(q.z > 0.0 && q.x.is_finite() && q.y.is_finite()) {
+                return Self(0, 0);
+            }
+            (x0, y0) = (x0.min(q.x / q.z), y0.min(q.y / q.z));
+        }
+        // `as` saturates (negative → 0); the clamps keep a sub-view of at least 2×2.
+        let at = |c: f64, size: usize| ((c.floor() - 1.0) as usize).min(size - 2);
+        Self(at(x0, img.width()), at(y0, img.height()))
+    }
+
+    /// `m` followed by the shift to the origin: grid → points relative to the origin.
+    pub(crate) fn relative(self, m: &DMat3) -> DMat3 {
+        DMat3::from_translation(glam::DVec2::new(-(self.0 as f64), -(self.1 as f64))) * *m
+    }
+
+    /// The part of `img` that starts at this origin: the view the relative points sample.
+    pub(crate) fn view<'a>(self, img: &ImageView<'a>) -> ImageView<'a> {
+        img.sub_view(self.0, self.1)
+    }
+}
+
+/// Warps the grid by `m` (grid → image) into `xs`, `ys`, relative to the patch's
+/// [`PatchOrigin`] `o` in `frame` (a channel of the current frame: its size), then runs `sample(c, lanes, xs, ys, o)` for every channel `c` (it
+/// samples that channel, through views with origin `o`, into its `lanes` of the block and
+/// returns how many points were inside the image). Returns the count over all channels, or
+/// `LeftImage` when fewer than `min_valid` points per channel are inside.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn warp_and_sample(
     xs: &mut [f32],
     ys: &mut [f32],
     layout: &Layout,
     grid: &SamplingGrid,
+    frame: &ImageView<'_>,
     m: &DMat3,
     min_valid: usize,
-    mut sample: impl FnMut(usize, std::ops::Range<usize>, &[f32], &[f32]) -> usize,
+    mut sample: impl FnMut(usize, std::ops::Range<usize>, &[f32], &[f32], PatchOrigin) -> usize,
 ) -> std::result::Result<usize, Failure> {
-    warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(m));
+    let o = PatchOrigin::of(m, frame);
+    warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(&o.relative(m)));
     let (nc, np) = (layout.channels, layout.n_pad);
-    let count: usize = (0..nc).map(|c| sample(c, c * np..(c + 1) * np, xs, ys)).sum();
+    let count: usize = (0..nc).map(|c| sample(c, c * np..(c + 1) * np, xs, ys, o)).sum();
     if count < min_valid * nc {
         return Err(Failure::LeftImage);
     }
@@ -678,6 +727,47 @@ mod tests {
     use crate::geometry::{homography_from_quads, isotropic_normalization, Quad};
     use crate::image::{BorderPolicy, Plane};
     use regtrack_kernels::{pad_to_lanes, sample::sample_bilinear_scalar, warp::warp_projective_scalar};
+
+    /// No point of a patch inside the image is left of or above its origin (it would be outside
+    /// the sub-view), for shifted, rotated, scaled and perspective boxes partly outside the
+    /// image too; the origin leaves a sub-view of at least 2×2; a patch
+    /// with a corner behind the camera, or not finite, takes the whole image.
+    #[test]
+    fn a_patch_origin_is_above_and_left_of_every_point() {
+        let data = vec![0.0f32; 300 * 200];
+        let img = ImageView::new(&data, 300, 200, 300);
+        let grid = SamplingGrid::new(17, 13).unwrap();
+        let mut checked = 0;
+        for k in 0..400 {
+            let t = k as f64;
+            let (a, s) = (0.37 * t, 5.0 + (t * 0.71) % 60.0);
+            let (c, sn) = (s * a.cos(), s * a.sin());
+            let (tx, ty) = ((t * 37.3) % 360.0 - 30.0, (t * 21.7) % 260.0 - 30.0);
+            let (p0, p1) = (((t * 0.013) % 0.02) - 0.01, ((t * 0.029) % 0.02) - 0.01);
+            let m = crate::geometry::mat3_from_rows([c, -sn, tx, sn, c, ty, p0, p1, 1.0]);
+            let o = PatchOrigin::of(&m, &img);
+            assert!(o.0 <= 298 && o.1 <= 198, "{o:?}");
+            let corners_in_front =
+                [(-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)].iter().all(|&(u, v)| p0 * u + p1 * v + 1.0 > 0.0);
+            if !corners_in_front {
+                assert_eq!(o, PatchOrigin(0, 0));
+                continue;
+            }
+            for j in 0..grid.len() {
+                let q = crate::geometry::project(&m, glam::DVec2::new(grid.xs()[j] as f64, grid.ys()[j] as f64));
+                let inside = q.x >= 0.0 && q.y >= 0.0 && q.x <= 299.0 && q.y <= 199.0;
+                if inside {
+                    assert!(q.x >= o.0 as f64 && q.y >= o.1 as f64, "point {q} left of or above {o:?}");
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 10_000, "{checked} points checked");
+        let behind = crate::geometry::mat3_from_rows([40.0, 0.0, 100.0, 0.0, 40.0, 100.0, 3.0, 0.0, 1.0]);
+        assert_eq!(PatchOrigin::of(&behind, &img), PatchOrigin(0, 0));
+        let nan = crate::geometry::mat3_from_rows([f64::NAN, 0.0, 100.0, 0.0, 40.0, 100.0, 0.0, 0.0, 1.0]);
+        assert_eq!(PatchOrigin::of(&nan, &img), PatchOrigin(0, 0));
+    }
 
     /// `sd = ∂I_0(N⁻¹ G(p) N B_0 n)/∂p` at p = 0, against central differences of the sampled
     /// image on a smooth analytic image (bilinear sampling and central-difference gradients
@@ -886,7 +976,9 @@ mod am_tests {
                 let i0: Vec<f64> = keep.iter().map(|&k| l.i0[k] as f64).collect();
                 let mut it = vec![0.0f32; np];
                 let mut mask = vec![0.0f32; np];
-                regtrack_kernels::sample::sample_bilinear_scalar(&mut it, &mut mask, &frame.image().view(), l.xs, l.ys);
+                // The iteration left the points relative to the patch's origin.
+                let img = PatchOrigin::of(&m, &frame.image().view()).view(&frame.image().view());
+                regtrack_kernels::sample::sample_bilinear_scalar(&mut it, &mut mask, &img, l.xs, l.ys);
                 let it: Vec<f64> = keep.iter().map(|&k| it[k] as f64).collect();
                 let sd: Vec<f64> = (0..dof)
                     .flat_map(|j| keep.iter().map(move |&k| (j, k)))
@@ -954,7 +1046,9 @@ mod ilm_tests {
             let (n, np, q) = (layout.n, layout.n_pad, layout.params());
             let mut it = vec![0.0f32; np];
             let mut mask = vec![0.0f32; np];
-            regtrack_kernels::sample::sample_bilinear_scalar(&mut it, &mut mask, &frame.image().view(), l.xs, l.ys);
+            // The iteration left the points relative to the patch's origin.
+            let img = PatchOrigin::of(&m, &frame.image().view()).view(&frame.image().view());
+            regtrack_kernels::sample::sample_bilinear_scalar(&mut it, &mut mask, &img, l.xs, l.ys);
             let basis: Vec<f64> = (0..ilm.regions())
                 .flat_map(|j| (0..n).map(move |k| (j, k)))
                 .map(|(j, k)| l.basis[j * np + k] as f64)

@@ -28,6 +28,7 @@ use glam::{DMat3, DVec2};
 use regtrack_kernels::{sample::sample_bilinear, warp::warp_projective, ImageView};
 
 use super::failure::Failure;
+use super::iclk::PatchOrigin;
 use super::layout::{packed, Layout};
 use crate::am::{Am, AmKind};
 use crate::config::SmKind;
@@ -294,9 +295,11 @@ fn std_step_with(inp: &StdInputs<'_>, s: &mut Scratch, jac: &mut [f64], hess: &m
     s.mask.resize(np, 0.0);
     s.xs.resize(np, 0.0);
     s.ys.resize(np, 0.0);
-    warp_projective(&mut s.xs, &mut s.ys, inp.grid.xs(), inp.grid.ys(), &mat3_to_rows_f32(inp.m));
+    // The same points, relative to the same origin, as the iteration's own sampling.
+    let o = PatchOrigin::of(inp.m, &inp.imgs[0]);
+    warp_projective(&mut s.xs, &mut s.ys, inp.grid.xs(), inp.grid.ys(), &mat3_to_rows_f32(&o.relative(inp.m)));
     for (c, img) in inp.imgs.iter().enumerate().take(inp.layout.channels) {
-        sample_bilinear(&mut s.cur[c * np..(c + 1) * np], &mut s.mask, img, &s.xs, &s.ys);
+        sample_bilinear(&mut s.cur[c * np..(c + 1) * np], &mut s.mask, &o.view(img), &s.xs, &s.ys);
     }
     gather(&mut s.i0, inp.i0, 1, &s.idx);
     gather(&mut s.it, &s.cur, 1, &s.idx);
@@ -329,7 +332,7 @@ fn std_step_with(inp: &StdInputs<'_>, s: &mut Scratch, jac: &mut [f64], hess: &m
             }
             for (c, imgs) in hess_imgs.iter().enumerate().take(inp.layout.channels) {
                 for (a, img) in imgs.iter().enumerate() {
-                    sample_bilinear(&mut s.hs[a][c * np..(c + 1) * np], &mut s.mask, img, xs, ys);
+                    sample_bilinear(&mut s.hs[a][c * np..(c + 1) * np], &mut s.mask, &o.view(img), xs, ys);
                 }
             }
             let h: Vec<[&[f32]; 3]> =
@@ -466,8 +469,10 @@ mod tests {
                 let (mut ux, mut uy) = (vec![0.0f32; np], vec![0.0f32; np]);
                 warp_projective(&mut ux, &mut uy, grid.xs(), grid.ys(), &mat3_to_rows_f32(&b));
                 let (mut hs, mut mask) = (vec![vec![0.0f32; np]; 3], vec![0.0f32; np]);
+                // The template step's points, relative to the template patch's origin.
+                let o = PatchOrigin::of(&b0, &imgs[0]);
                 for a in 0..3 {
-                    sample_bilinear(&mut hs[a], &mut mask, &hess_imgs[0][a], l.xs, l.ys);
+                    sample_bilinear(&mut hs[a], &mut mask, &o.view(&hess_imgs[0][a]), l.xs, l.ys);
                 }
                 let h = [[&hs[0][..n], &hs[1][..n], &hs[2][..n]]];
                 let s = norm.x_axis.x;
@@ -627,8 +632,9 @@ mod ialk_tests {
                 let l = layout.split(&mut block);
                 let (mut hs, mut mask) = (vec![0.0f32; np], vec![0.0f32; np]);
                 let h = frame.hessians_of(0);
+                let o = PatchOrigin::of(&b0, &imgs[0]);
                 for a in 0..3 {
-                    sample_bilinear(&mut hs, &mut mask, &h[a].view(), l.xs, l.ys);
+                    sample_bilinear(&mut hs, &mut mask, &o.view(&h[a].view()), l.xs, l.ys);
                     for k in 0..n {
                         h0[a * np + k] = hs[k] as f64 / (s * s);
                     }
@@ -784,8 +790,9 @@ mod ialk_tests {
         let s = norm.x_axis.x;
         let mut h0 = vec![0.0; 3 * np];
         let mut t = vec![0.0f32; np];
+        let o = PatchOrigin::of(&b0, &frame.image().view());
         for a in 0..3 {
-            sample_bilinear(&mut t, &mut mask, &frame.hessians_of(0)[a].view(), l.xs, l.ys);
+            sample_bilinear(&mut t, &mut mask, &o.view(&frame.hessians_of(0)[a].view()), l.xs, l.ys);
             (0..n).for_each(|k| h0[a * np + k] = t[k] as f64 / (s * s));
         }
         let (warp, local) = PointWarp::ialk(&ssm, &p, &b).unwrap();

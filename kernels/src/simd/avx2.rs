@@ -105,10 +105,17 @@ impl Simd for Avx2 {
         V(unsafe { _mm256_fmadd_ps(a.0, b.0, c.0) })
     }
     #[inline(always)]
+    /// `vrcpps` is good to 12 bits, so one Newton step leaves a one-sided error of up to
+    /// 1.4e-7 (the square of 3.7e-4): in the warps a systematic shrink of the points by that
+    /// factor. Two steps, each `x + x (1 − a x)` with FMA, give about half an ulp (measured:
+    /// ESM + NCC trackers' corners then agree with the scalar path's to 8e-6 px instead of
+    /// 5e-5).
     fn recip(self, a: V) -> V {
         unsafe {
+            let one = _mm256_set1_ps(1.0);
             let x = _mm256_rcp_ps(a.0);
-            V(_mm256_mul_ps(x, _mm256_fnmadd_ps(a.0, x, _mm256_set1_ps(2.0))))
+            let x = _mm256_fmadd_ps(x, _mm256_fnmadd_ps(a.0, x, one), x);
+            V(_mm256_fmadd_ps(x, _mm256_fnmadd_ps(a.0, x, one), x))
         }
     }
     #[inline(always)]

@@ -51,9 +51,9 @@ pub(crate) trait Simd: Copy {
     fn store_partial(self, s: &mut [f32], v: Self::F);
     /// `a * b + c`, fused where the path has FMA.
     fn mul_add(self, a: Self::F, b: Self::F, c: Self::F) -> Self::F;
-    /// `1 / a` to about an ulp: the approximate reciprocal and one Newton step on AVX2 and
-    /// AVX-512 (a division costs 16 cycles per 16 lanes there), an exact division on the
-    /// baseline. `a = 0` or `±∞` may give NaN instead of `±∞` or `0`.
+    /// `1 / a` to about an ulp: the approximate reciprocal and Newton steps on AVX2 (two) and
+    /// AVX-512 (one, from its 14-bit estimate; a division costs 16 cycles per 16 lanes there),
+    /// an exact division on the baseline. `a = 0` or `±∞` may give NaN instead of `±∞` or `0`.
     fn recip(self, a: Self::F) -> Self::F;
     /// `|a|`.
     fn abs(self, a: Self::F) -> Self::F;
