@@ -216,15 +216,7 @@ pub(crate) fn evaluate(
     if sm == SmKind::Esm {
         // Ĵ_esm = Ĵ_fc − Ĵ_ic (Eq. 4.10).
         pixel_gradient(am, Role::Template, gt, r, i0, it, valid, inv_c0, false)?;
-        let mut jic = [0.0f64; MAX_PARAMS];
-        jtr(&mut jic[..dof], sd, gt, Accum::Replace);
-        jac[..dof].iter_mut().zip(&jic).for_each(|(a, b)| *a -= b);
-        if hessian != HessianKind::SumOfSelf {
-            // The difference of Jacobians is about twice either Jacobian, and pairs with the
-            // sum of the two self Hessians; with one of them alone it is halved (the mean of
-            // the two Jacobians, the original ESM form), or the step is twice too long.
-            jac[..dof].iter_mut().for_each(|v| *v *= 0.5);
-        }
+        esm_jacobian(&mut jac[..dof], sd, gt, hessian);
         if hessian == HessianKind::MeanOfJacobians {
             // The self Hessian of (J_0 + J_t)/2, the mean planes written over sdt (its Jᵀ
             // has been taken; nothing reads it after this evaluation).
@@ -250,6 +242,18 @@ pub(crate) fn evaluate(
     } else {
         Err(Failure::NonFinite)
     }
+}
+
+/// ESM's Jacobian from the forward one in `jac` (FCLK's, `Ĵ_fc`): `Ĵ_fc − Ĵ_ic` (Eq. 4.10), with
+/// `Ĵ_ic = g_0ᵀ sd` from the template's planes `sd` and the template-side `∂f/∂I_0` in `g0`.
+/// The difference is about twice either Jacobian and pairs with the sum of the two self
+/// Hessians; with any other Hessian it is halved (the mean of the two Jacobians, the original
+/// ESM form), or the step would be twice too long.
+fn esm_jacobian(jac: &mut [f64], sd: &[f32], g0: &[f32], hessian: HessianKind) {
+    let mut jic = [0.0f64; MAX_PARAMS];
+    jtr(&mut jic[..jac.len()], sd, g0, Accum::Replace);
+    let scale = if hessian == HessianKind::SumOfSelf { 1.0 } else { 0.5 };
+    jac.iter_mut().zip(&jic).for_each(|(a, b)| *a = (*a - b) * scale);
 }
 
 /// ESM's mean pixel Jacobian `(J_0 + J_t)/2` over the current planes `sdt` (`dof` planes of
@@ -408,12 +412,7 @@ fn ngf(
     if sm == SmKind::Esm {
         ngf_weights(r, wt, g0x, g0y, xs, ys, eta2 as f32, valid);
         grid_adjoint(gt, r, wt, rx, ry);
-        let mut jic = [0.0f64; MAX_PARAMS];
-        jtr(&mut jic[..dof], sd, gt, Accum::Replace);
-        jac[..dof].iter_mut().zip(&jic).for_each(|(a, b)| *a -= b);
-        if hessian != HessianKind::SumOfSelf {
-            jac[..dof].iter_mut().for_each(|v| *v *= 0.5);
-        }
+        esm_jacobian(&mut jac[..dof], sd, gt, hessian);
     }
     let h = &mut hess[..dof * dof];
     // (With the std Hessian the batch replaces `h`, `sm::newton`, from the intact `sdt`.)
