@@ -234,6 +234,41 @@ impl FromStr for TrackerSpec {
     }
 }
 
+impl TrackerSpec {
+    /// Every setting written out, the defaults resolved (the Hessian the search method takes,
+    /// the appearance model's constants): what the tracker runs with in this version. The
+    /// short form ([`fmt::Display`]) leaves defaults out, so it names the same tracker across
+    /// versions even when a default changes (ESM's Hessian did); a results folder records both
+    /// and resumes only with the same settings. Not meant to be parsed back.
+    pub fn settings(&self) -> String {
+        let c = &self.config;
+        let p = c.am_params.unwrap_or(AmParams::thesis(c.am));
+        let opt = |v: Option<String>| v.unwrap_or_else(|| "none".into());
+        format!(
+            "{}/{}/{},lm={},rgb={},hessian={},second-order={},ilm={},res-x={},res-y={},max-iters={},epsilon={},\
+             min-valid={},pyramid={},c1={},c2={},riu-c={},ngf-eta={}",
+            c.sm,
+            c.am,
+            c.ssm,
+            c.lm,
+            c.rgb,
+            c.hessian_kind(),
+            c.second_order,
+            opt(c.ilm.map(|i| i.to_string())),
+            c.res_x,
+            c.res_y,
+            c.max_iters,
+            c.epsilon,
+            c.min_valid_fraction,
+            opt(self.pyramid.map(|l| l.to_string())),
+            p.c1,
+            p.c2,
+            p.riu_c,
+            p.ngf_eta
+        )
+    }
+}
+
 impl fmt::Display for TrackerSpec {
     /// The canonical short form.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {

@@ -78,6 +78,11 @@ pub struct RunManifest {
     pub shard: Option<String>,
     /// `t_p` of the tables.
     pub tp: f64,
+    /// Every tracker's full settings, defaults resolved ([`TrackerSpec::settings`]), in the
+    /// order of `trackers`: a folder started by a version with other defaults (or by one that
+    /// did not record them: empty) is not resumed.
+    #[serde(default)]
+    pub settings: Vec<String>,
 }
 
 impl Plan {
@@ -88,6 +93,7 @@ impl Plan {
             sequences: self.sequences.iter().map(|s| (s.dataset.clone(), s.name.clone())).collect(),
             shard: shard.map(|s| s.to_string()),
             tp,
+            settings: self.trackers.iter().map(|t| t.settings()).collect(),
         }
     }
 
@@ -201,6 +207,12 @@ fn describe_difference(old: &RunManifest, new: &RunManifest) -> String {
     }
     if old.tp != new.tp {
         d.push(format!("t_p {} vs {}", old.tp, new.tp));
+    }
+    if old.trackers == new.trackers && old.settings != new.settings {
+        match old.trackers.iter().zip(&old.settings).zip(&new.settings).find(|((_, a), b)| a != b) {
+            Some(((t, a), b)) => d.push(format!("'{t}' with other settings ({a} vs {b} now)")),
+            None => d.push("a version that did not record the trackers' settings".into()),
+        }
     }
     format!("it ran {}", d.join(", "))
 }
@@ -623,4 +635,49 @@ pub fn evaluate_sequence(seq: &EvalSequence, trackers: &[&TrackerSpec], tick: &d
             }
         })
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn manifest(specs: &[&str]) -> RunManifest {
+        let t: Vec<TrackerSpec> = specs.iter().map(|s| s.parse().unwrap()).collect();
+        RunManifest {
+            trackers: t.iter().map(|t| t.to_string()).collect(),
+            sequences: vec![("d".into(), "s".into())],
+            shard: None,
+            tp: 2.0,
+            settings: t.iter().map(|t| t.settings()).collect(),
+        }
+    }
+
+    /// A folder resumes only when its trackers had the same settings: ESM's default Hessian
+    /// changed (the sum of the self Hessians before), and `esm/ssd` names both; a `run.json`
+    /// from before the settings were recorded is refused too; `force` clears the folder.
+    #[test]
+    fn a_folder_resumes_only_with_the_same_settings() {
+        let dir = std::env::temp_dir().join(format!("regtrack-runner-settings-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("pairs")).unwrap();
+        let now = manifest(&["esm/ssd", "iclk/ncc"]);
+        assert!(now.settings[0].contains("hessian=mean"), "{}", now.settings[0]);
+        let write = |text: String| std::fs::write(dir.join("run.json"), text).unwrap();
+        write(serde_json::to_string(&now).unwrap());
+        prepare_results_dir(&dir, &now, false).unwrap();
+        let mut old = now.clone();
+        old.settings[0] = manifest(&["esm/ssd,hessian=sum"]).settings[0].clone();
+        assert_eq!(old.trackers, now.trackers);
+        write(serde_json::to_string(&old).unwrap());
+        let e = prepare_results_dir(&dir, &now, false).unwrap_err().to_string();
+        assert!(e.contains("'esm/ssd/homography' with other settings") && e.contains("hessian=sum"), "{e}");
+        let mut unrecorded = serde_json::to_value(&now).unwrap();
+        unrecorded.as_object_mut().unwrap().remove("settings");
+        write(unrecorded.to_string());
+        let e = prepare_results_dir(&dir, &now, false).unwrap_err().to_string();
+        assert!(e.contains("did not record the trackers' settings") && e.contains("--force"), "{e}");
+        prepare_results_dir(&dir, &now, true).unwrap();
+        assert!(!dir.join("run.json").exists() && !dir.join("pairs").exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
