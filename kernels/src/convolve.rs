@@ -3,8 +3,8 @@
 //!
 //! `out[j] = Σ_i k[i] · row[j + i]` (and `Σ_i k[i] · rows[i][j]`), summed in the order
 //! `i = 0, 1, …` from `0.0`, with a separate multiply and add (no fused multiply-add). Every
-//! path therefore rounds exactly as the scalar reference does, and a smoothed frame is bit for bit the same on every path:
-//! tracker results do not depend on the path through their input.
+//! path therefore rounds exactly as the scalar reference does, and a smoothed frame is bit for
+//! bit the same on every path: tracker results do not depend on the path through their input.
 use crate::simd::{dispatch, Simd};
 
 /// Correlation of `row` with `k` over the interior, scalar reference: `out[j] = Σ_i k[i] ·

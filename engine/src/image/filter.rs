@@ -81,8 +81,9 @@ fn smooth_two_pass(src: &Plane, s: &Smoothing) -> Plane {
 /// Separable Gaussian smoothing in place, bit for bit the two-pass filter, with `O(kernel ×
 /// width)` scratch instead of a whole second image: each row is filtered from a copy of
 /// itself, and each column pass keeps the `r` source rows above the current one in a ring
-/// (reflect-101 and replicate borders only ever read rows `y - r ..= y + r`). Images shorter or narrower than the kernel, and
-/// kernels of more than [`MAX_IN_PLACE_TAPS`] taps, go through the two-pass filter.
+/// (reflect-101 and replicate borders only ever read rows `y - r ..= y + r`). Images shorter
+/// or narrower than the kernel, and kernels of more than [`MAX_IN_PLACE_TAPS`] taps, go
+/// through the two-pass filter.
 pub fn smooth_in_place(img: &mut Plane, s: &Smoothing) {
     let k = gaussian_kernel(s.size, s.sigma);
     let r = k.len() / 2;

@@ -83,8 +83,7 @@ pub(crate) fn init_template(
     let img = frame.image().view();
     // The template points relative to the patch's origin, as every iteration's (a reciprocal
     // that is off by 1e-7 moves a point by 3e-5 px at 300 px, by 3e-6 px at 30 px).
-    let o = PatchOrigin::of(&geom.grid_to_image, &img);
-    warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(&o.relative(&geom.grid_to_image)));
+    let o = PatchOrigin::warp(xs, ys, grid, &geom.grid_to_image, &img);
     // The quad was checked to lie inside the image in f64; a point of a corner on the border
     // can still round 1e-5 px outside in f32, so clamp the real points (not the NaN padding).
     let sub = o.view(&img);
@@ -612,6 +611,14 @@ impl PatchOrigin {
         DMat3::from_translation(glam::DVec2::new(-(self.0 as f64), -(self.1 as f64))) * *m
     }
 
+    /// Warps the grid by `m` (grid → image) into `xs`, `ys`, relative to the origin of the patch
+    /// in an image the size of `img` ([`PatchOrigin::of`]), and returns that origin.
+    pub(crate) fn warp(xs: &mut [f32], ys: &mut [f32], grid: &SamplingGrid, m: &DMat3, img: &ImageView<'_>) -> Self {
+        let o = Self::of(m, img);
+        warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(&o.relative(m)));
+        o
+    }
+
     /// The part of `img` that starts at this origin: the view the relative points sample.
     pub(crate) fn view<'a>(self, img: &ImageView<'a>) -> ImageView<'a> {
         img.sub_view(self.0, self.1)
@@ -619,9 +626,10 @@ impl PatchOrigin {
 }
 
 /// Warps the grid by `m` (grid → image) into `xs`, `ys`, relative to the patch's
-/// [`PatchOrigin`] `o` in `frame` (a channel of the current frame: its size), then runs `sample(c, lanes, xs, ys, o)` for every channel `c` (it
-/// samples that channel, through views with origin `o`, into its `lanes` of the block and
-/// returns how many points were inside the image). Returns the count over all channels, or
+/// [`PatchOrigin`] `o` in `frame` (a channel of the current frame: its size), then runs
+/// `sample(c, lanes, xs, ys, o)` for every channel `c` (it samples that channel, through the
+/// sub-views at `o`, into its `lanes` of the block and returns how many points were inside the
+/// image). Returns the count over all channels, or
 /// `LeftImage` when fewer than `min_valid` points per channel are inside.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn warp_and_sample(
@@ -634,8 +642,7 @@ pub(crate) fn warp_and_sample(
     min_valid: usize,
     mut sample: impl FnMut(usize, std::ops::Range<usize>, &[f32], &[f32], PatchOrigin) -> usize,
 ) -> std::result::Result<usize, Failure> {
-    let o = PatchOrigin::of(m, frame);
-    warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(&o.relative(m)));
+    let o = PatchOrigin::warp(xs, ys, grid, m, frame);
     let (nc, np) = (layout.channels, layout.n_pad);
     let count: usize = (0..nc).map(|c| sample(c, c * np..(c + 1) * np, xs, ys, o)).sum();
     if count < min_valid * nc {

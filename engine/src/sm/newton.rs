@@ -25,14 +25,13 @@ use std::cell::RefCell;
 
 use glam::{DMat3, DVec2};
 
-use regtrack_kernels::{sample::sample_bilinear, warp::warp_projective, ImageView};
+use regtrack_kernels::{sample::sample_bilinear, ImageView};
 
 use super::failure::Failure;
 use super::iclk::PatchOrigin;
 use super::layout::{packed, Layout};
 use crate::am::{Am, AmKind};
 use crate::config::SmKind;
-use crate::geometry::mat3_to_rows_f32;
 use crate::grid::SamplingGrid;
 use crate::ssm::{derivatives::point_derivatives, MatrixHessian, MatrixJacobian, PointDerivatives, Ssm, MAX_DOF};
 
@@ -296,8 +295,7 @@ fn std_step_with(inp: &StdInputs<'_>, s: &mut Scratch, jac: &mut [f64], hess: &m
     s.xs.resize(np, 0.0);
     s.ys.resize(np, 0.0);
     // The same points, relative to the same origin, as the iteration's own sampling.
-    let o = PatchOrigin::of(inp.m, &inp.imgs[0]);
-    warp_projective(&mut s.xs, &mut s.ys, inp.grid.xs(), inp.grid.ys(), &mat3_to_rows_f32(&o.relative(inp.m)));
+    let o = PatchOrigin::warp(&mut s.xs, &mut s.ys, inp.grid, inp.m, &inp.imgs[0]);
     for (c, img) in inp.imgs.iter().enumerate().take(inp.layout.channels) {
         sample_bilinear(&mut s.cur[c * np..(c + 1) * np], &mut s.mask, &o.view(img), &s.xs, &s.ys);
     }
@@ -384,7 +382,7 @@ mod tests {
     use super::super::iclk::test_support::{gradient_views, smooth_frame, template, Template};
     use super::*;
     use crate::config::HessianKind;
-    use crate::geometry::{mat3_from_rows, project, Quad};
+    use crate::geometry::{mat3_from_rows, mat3_to_rows_f32, project, Quad};
     use crate::ssm::SsmKind;
     use regtrack_kernels::warp::warp_projective;
 
@@ -598,7 +596,7 @@ mod ialk_tests {
     use super::tests::image;
     use super::*;
     use crate::config::HessianKind;
-    use crate::geometry::{mat3_from_rows, project, Quad, MAX_PARAMS};
+    use crate::geometry::{mat3_from_rows, mat3_to_rows_f32, project, Quad, MAX_PARAMS};
     use crate::ssm::SsmKind;
 
     /// IALK's approximate second-order std Hessian (Eq. 4.17) near alignment, where its
