@@ -88,9 +88,14 @@ fn check_planes(out: &[f32], n: usize, stride: usize, gens: &[[f32; 9]], lens: &
 /// `n = gx.len()` values from `j * stride`, is `mask > 0 ? (Lᵀĝ)ᵀ gens[j] (B h(n)) : 0` with
 /// `ĝ = (gx, gy, −(gx x + gy y)) / Z`, `(X, Y, Z) = T h(n)`, `x = X/Z`, `y = Y/Z`.
 ///
+/// With `mean_with = Some(m)` each value is instead the mean `½ (plane + m)` with the value of
+/// `m` at the same position (ESM's mean of the current and the template's pixel Jacobians, in
+/// the same pass; masked points then hold `½ m`).
+///
 /// # Panics
 /// If the slices differ in length, `stride < n`, `out` is shorter than `gens.len()` planes
-/// `stride` apart, or there are more than [`MAX_PLANES`] generators.
+/// `stride` apart, `mean_with` is shorter than `out`, or there are more than [`MAX_PLANES`]
+/// generators.
 #[allow(clippy::too_many_arguments)]
 pub fn sd_planes_scalar(
     out: &mut [f32],
@@ -104,12 +109,15 @@ pub fn sd_planes_scalar(
     b: &[f32; 9],
     gens: &[[f32; 9]],
     mask: &[f32],
+    mean_with: Option<&[f32]>,
 ) {
     let n = gx.len();
     check_planes(out, n, stride, gens, &[gy.len(), nx.len(), ny.len(), mask.len()]);
+    check_mean_with(mean_with, out.len());
     for k in 0..n {
+        let mean = |j: usize, v: f32| mean_with.map_or(v, |m| 0.5 * (v + m[j * stride + k]));
         if mask[k] <= 0.0 {
-            (0..gens.len()).for_each(|j| out[j * stride + k] = 0.0);
+            (0..gens.len()).for_each(|j| out[j * stride + k] = mean(j, 0.0));
             continue;
         }
         let (u, v) = (nx[k], ny[k]);
@@ -120,9 +128,16 @@ pub fn sd_planes_scalar(
         let gt: [f32; 3] = core::array::from_fn(|a| l[a] * gh[0] + l[3 + a] * gh[1] + l[6 + a] * gh[2]);
         let yv: [f32; 3] = core::array::from_fn(|a| b[3 * a] * u + b[3 * a + 1] * v + b[3 * a + 2]);
         for (j, g) in gens.iter().enumerate() {
-            out[j * stride + k] = (0..9).map(|e| g[e] * gt[e / 3] * yv[e % 3]).sum();
+            out[j * stride + k] = mean(j, (0..9).map(|e| g[e] * gt[e / 3] * yv[e % 3]).sum());
         }
     }
+}
+
+fn check_mean_with(mean_with: Option<&[f32]>, len: usize) {
+    assert!(
+        mean_with.is_none_or(|m| m.len() >= len),
+        "sd_planes: mean_with must hold the planes at the same positions as out"
+    );
 }
 
 dispatch! {
@@ -140,7 +155,40 @@ dispatch! {
         b: &[f32; 9],
         gens: &[[f32; 9]],
         mask: &[f32],
+        mean_with: Option<&[f32]>,
     ) = sd_planes_body, sd_planes_scalar;
+}
+
+/// What [`sd_planes`] reads per pixel, and its matrices splatted.
+struct PlaneInputs<'a, F> {
+    gx: &'a [f32],
+    gy: &'a [f32],
+    nx: &'a [f32],
+    ny: &'a [f32],
+    mask: &'a [f32],
+    t: [F; 9],
+    l: [F; 9],
+    b: [F; 9],
+}
+
+/// The two factors of every plane at the pixels `k..k + LANES`: `gt = Lᵀĝ` and `yv = B h(n)`
+/// (module docs), both 0 in masked lanes (outside the image, or NaN grid padding), so every
+/// plane is exactly 0 there. The fourth entries are 0, for indices `& 3`.
+#[inline(always)]
+fn plane_factors<S: Simd>(s: S, p: &PlaneInputs<'_, S::F>, k: usize) -> ([S::F; 4], [S::F; 4]) {
+    let at = k..k + S::LANES;
+    let zero = s.splat(0.0);
+    let (u, v) = (s.load(&p.nx[at.clone()]), s.load(&p.ny[at.clone()]));
+    let row = |m: &[S::F; 9], i: usize| s.mul_add(m[3 * i], u, s.mul_add(m[3 * i + 1], v, m[3 * i + 2]));
+    let keep = s.gt(s.load(&p.mask[at.clone()]), zero);
+    let iz = s.recip(row(&p.t, 2));
+    let (x, y) = (row(&p.t, 0) * iz, row(&p.t, 1) * iz);
+    let (g0, g1) = (s.load(&p.gx[at.clone()]) * iz, s.load(&p.gy[at]) * iz);
+    let g2 = zero - s.mul_add(g0, x, g1 * y);
+    let l = &p.l;
+    let gt = |a: usize| s.select(keep, s.mul_add(l[a], g0, s.mul_add(l[3 + a], g1, l[6 + a] * g2)), zero);
+    let yv = |a: usize| s.select(keep, row(&p.b, a), zero);
+    ([gt(0), gt(1), gt(2), zero], [yv(0), yv(1), yv(2), zero])
 }
 
 #[inline(always)]
@@ -158,9 +206,12 @@ fn sd_planes_body<S: Simd>(
     b: &[f32; 9],
     gens: &[[f32; 9]],
     mask: &[f32],
+    mean_with: Option<&[f32]>,
 ) {
     let n = gx.len();
     check_planes(out, n, stride, gens, &[gy.len(), nx.len(), ny.len(), mask.len()]);
+    check_mean_with(mean_with, out.len());
+    let dof = gens.len();
     // The non-zero entries of each generator: (entry e = 3a + b, coefficient), plane by plane.
     let mut terms = [(0usize, 0.0f32); 9 * MAX_PLANES];
     let mut ends = [0usize; MAX_PLANES];
@@ -174,48 +225,83 @@ fn sd_planes_body<S: Simd>(
         }
         ends[j] = count;
     }
-    // Whether every generator has exactly one entry: then `terms[j]` is plane j's.
-    let single = ends[..gens.len()].iter().enumerate().all(|(j, &e)| e == j + 1);
+    // Whether every generator has exactly one entry: then `terms[j]` is plane j's, and the
+    // plane is `c · gt[a] · yv[b]` for its entry `e = 3a + b`.
+    let single = ends[..dof].iter().enumerate().all(|(j, &e)| e == j + 1);
+    let one: [(usize, usize, S::F); MAX_PLANES] = core::array::from_fn(|j| {
+        let (e, c) = terms[j];
+        (e / 3, e % 3, s.splat(c))
+    });
+    // Each plane as its own slice of exactly `n` values, so a store needs one bounds check.
+    let mut planes: [&mut [f32]; MAX_PLANES] = Default::default();
+    for (p, chunk) in planes.iter_mut().zip(out.chunks_mut(stride)).take(dof) {
+        *p = &mut chunk[..n];
+    }
+    let planes = &mut planes[..dof];
+    // The planes of `mean_with` at the same positions, likewise.
+    let mut means: [&[f32]; MAX_PLANES] = Default::default();
+    if let Some(m) = mean_with {
+        for (p, chunk) in means.iter_mut().zip(m.chunks(stride)).take(dof) {
+            *p = &chunk[..n];
+        }
+    }
+    let (gx, gy, nx, ny, mask) = (&gx[..n], &gy[..n], &nx[..n], &ny[..n], &mask[..n]);
     let body = n - n % S::LANES;
     let (tv, lv, bv) = (t.map(|v| s.splat(v)), l.map(|v| s.splat(v)), b.map(|v| s.splat(v)));
-    let zero = s.splat(0.0);
-    for k in (0..body).step_by(S::LANES) {
-        let (u, v) = (s.load(&nx[k..]), s.load(&ny[k..]));
-        let row = |m: &[S::F; 9], i: usize| s.mul_add(m[3 * i], u, s.mul_add(m[3 * i + 1], v, m[3 * i + 2]));
-        let keep = s.gt(s.load(&mask[k..]), zero);
-        let iz = s.recip(row(&tv, 2));
-        let (x, y) = (row(&tv, 0) * iz, row(&tv, 1) * iz);
-        let (gxk, gyk) = (s.load(&gx[k..]), s.load(&gy[k..]));
-        let (g0, g1) = (gxk * iz, gyk * iz);
-        let g2 = zero - s.mul_add(g0, x, g1 * y);
-        let gt: [S::F; 3] = core::array::from_fn(|a| s.mul_add(lv[a], g0, s.mul_add(lv[3 + a], g1, lv[6 + a] * g2)));
-        let yv: [S::F; 3] = core::array::from_fn(|a| row(&bv, a));
-        // The nine products, padded to 16 so that an entry index `& 15` needs no bounds check.
-        let o: [S::F; 16] = core::array::from_fn(|e| if e < 9 { gt[e / 3] * yv[e % 3] } else { zero });
-        if single {
-            // One entry per generator (the homography, affine and translation SSMs).
-            for (j, &(e, c)) in terms[..gens.len()].iter().enumerate() {
-                s.store(&mut out[j * stride + k..], s.select(keep, s.splat(c) * o[e & 15], zero));
-            }
-        } else {
-            let mut start = 0;
-            for (j, &end) in ends[..gens.len()].iter().enumerate() {
-                let mut acc = zero;
-                for &(e, c) in &terms[start..end] {
-                    acc = s.mul_add(s.splat(c), o[e & 15], acc);
+    let (zero, half) = (s.splat(0.0), s.splat(0.5));
+    let inputs = PlaneInputs { gx, gy, nx, ny, mask, t: tv, l: lv, b: bv };
+    let factors = |k: usize| plane_factors(s, &inputs, k);
+    // Three loops, so that the common ones test nothing per plane.
+    match (single, mean_with.is_some()) {
+        // One entry per generator (the homography, affine and translation SSMs).
+        (true, false) => {
+            for k in (0..body).step_by(S::LANES) {
+                let (gt, yv) = factors(k);
+                for (plane, &(a, b, c)) in planes.iter_mut().zip(&one) {
+                    s.store(&mut plane[k..k + S::LANES], c * gt[a & 3] * yv[b & 3]);
                 }
-                // Masked lanes (outside the image, or NaN grid padding) are exactly 0.
-                s.store(&mut out[j * stride + k..], s.select(keep, acc, zero));
-                start = end;
+            }
+        }
+        (true, true) => {
+            for k in (0..body).step_by(S::LANES) {
+                let (gt, yv) = factors(k);
+                for ((plane, mean), &(a, b, c)) in planes.iter_mut().zip(&means).zip(&one) {
+                    let at = k..k + S::LANES;
+                    s.store(&mut plane[at.clone()], half * s.mul_add(c * gt[a & 3], yv[b & 3], s.load(&mean[at])));
+                }
+            }
+        }
+        (false, with_mean) => {
+            for k in (0..body).step_by(S::LANES) {
+                let (gt, yv) = factors(k);
+                // The nine products, padded to 16 so that an entry index `& 15` needs no bounds
+                // check.
+                let o: [S::F; 16] = core::array::from_fn(|e| if e < 9 { gt[e / 3] * yv[e % 3] } else { zero });
+                let mut start = 0;
+                for ((plane, mean), &end) in planes.iter_mut().zip(&means).zip(&ends) {
+                    let mut acc = zero;
+                    for &(e, c) in &terms[start..end] {
+                        acc = s.mul_add(s.splat(c), o[e & 15], acc);
+                    }
+                    let at = k..k + S::LANES;
+                    let v = if with_mean { half * (acc + s.load(&mean[at.clone()])) } else { acc };
+                    s.store(&mut plane[at], v);
+                    start = end;
+                }
             }
         }
     }
     // The tail: the reference on the remaining pixels, plane by plane.
     if body < n {
         let m = n - body;
-        let mut tail = [0.0f32; MAX_PLANES * 16];
+        let (mut tail, mut tail_means) = ([0.0f32; MAX_PLANES * 16], [0.0f32; MAX_PLANES * 16]);
+        if mean_with.is_some() {
+            for (t, plane) in tail_means.chunks_exact_mut(m).zip(&means[..dof]) {
+                t.copy_from_slice(&plane[body..]);
+            }
+        }
         sd_planes_scalar(
-            &mut tail[..gens.len() * m],
+            &mut tail[..dof * m],
             m,
             &gx[body..],
             &gy[body..],
@@ -226,9 +312,10 @@ fn sd_planes_body<S: Simd>(
             b,
             gens,
             &mask[body..],
+            mean_with.map(|_| &tail_means[..dof * m]),
         );
-        for j in 0..gens.len() {
-            out[j * stride + body..j * stride + n].copy_from_slice(&tail[j * m..(j + 1) * m]);
+        for (plane, t) in planes.iter_mut().zip(tail.chunks_exact(m)) {
+            plane[body..].copy_from_slice(t);
         }
     }
 }
@@ -449,9 +536,20 @@ mod tests {
             // Planes `st = n + 5` apart; the gaps must stay untouched.
             let st = n + 5;
             let (mut a, mut b) = (vec![9.0; planes * st], vec![9.0; planes * st]);
-            sd_planes_on(isa, &mut a, st, &gx, &gy, &nx, &ny, &t, &l, &bm, &gens, &mask);
-            sd_planes_scalar(&mut b, st, &gx, &gy, &nx, &ny, &t, &l, &bm, &gens, &mask);
+            sd_planes_on(isa, &mut a, st, &gx, &gy, &nx, &ny, &t, &l, &bm, &gens, &mask, None);
+            sd_planes_scalar(&mut b, st, &gx, &gy, &nx, &ny, &t, &l, &bm, &gens, &mask, None);
             assert!((0..planes).all(|j| a[j * st + n..j * st + st].iter().all(|&v| v == 9.0)), "gap written");
+            // The mean with other planes (ESM), against the mean of the planes just computed.
+            let other = uniform_vec(&mut rng, planes * st, -5.0, 5.0);
+            let mut m = vec![9.0; planes * st];
+            sd_planes_on(isa, &mut m, st, &gx, &gy, &nx, &ny, &t, &l, &bm, &gens, &mask, Some(&other));
+            for j in 0..planes {
+                for k in 0..st {
+                    let i = j * st + k;
+                    let want = if k < n { 0.5 * (a[i] + other[i]) } else { 9.0 };
+                    assert!((m[i] - want).abs() <= 1e-5 * (want.abs() + 1.0), "sd_planes mean ({isa}) [{j}][{k}]");
+                }
+            }
             for (j, g) in gens.iter().enumerate() {
                 // The same plane by the one-plane kernel, with D = L G B.
                 let d = mul(&mul(&l, g), &bm);

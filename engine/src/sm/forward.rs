@@ -1,8 +1,8 @@
 //! The search methods that differentiate the current patch (thesis §4.1.1-4.1.3; Algs. 2-5):
 //! FALK (Eq. 4.4, additive), IALK (Eq. 4.8-4.9, additive), FCLK (Eq. 4.5-4.6, compositional)
 //! and ESM (Eq. 4.10, 4.18, compositional), with the default Hessians of spec §3.4: the current
-//! self Hessian for FALK, IALK and FCLK, the sum of the initial and current self Hessians for
-//! ESM.
+//! self Hessian for FALK, IALK and FCLK; for ESM the self Hessian of the mean of the two pixel
+//! Jacobians (the sum of the initial and current self Hessians, Eq. 4.18, is an option).
 //!
 //! Each iteration, per tracker block (every step a batched kernel):
 //! ```text
@@ -14,8 +14,11 @@
 //!     FCLK, ESM: T = N⁻¹ W B,  ∂T/∂p_j = N⁻¹ W ∂G/∂p_j(0) B   (B = N B_0)
 //!     FALK:      T = N⁻¹ G(p) B, ∂T/∂p_j = N⁻¹ ∂G/∂p_j(p) B
 //!     IALK:      T = G(p) B,   ∂T/∂p_j = ∂G/∂p_j(p) B        (template-frame units)
+//!     ESM, mean of Jacobians: the same pass writes m_j = ½ (sdt_j + sd_j) instead
 //! Ĵᵀ  = sdtᵀ ∂f/∂I_t                           ESM: − sdᵀ ∂f/∂I_0 (difference of Jacobians)
+//!                                              ESM, mean: ½ of it, = mᵀg_t − ½ sdᵀ(g_t + g_0)
 //! −Ĥ  = −H_self(I_t, sdt)                      ESM: + the template's −H_self(I_0, sd)
+//!                                              ESM, mean: −H_self(I_t, m)
 //! ```
 //! The step `Δp = (−Ĥ)⁻¹ Ĵᵀ` (damped with LM) is applied by the batch: `p ← p + Δp` for FALK
 //! and IALK, `W ← W G(Δp)` for FCLK and ESM.
@@ -31,7 +34,7 @@ use regtrack_kernels::{
 };
 
 use super::failure::Failure;
-use super::gradient::{pixel_gradient, Role};
+use super::gradient::{pixel_gradient, PairStats, Role};
 use super::iclk::{neg_self_hessian, ngf_current_planes, sample_current, warp_and_sample, TemplateStats};
 use super::layout::{Lanes, Layout, AUX_LANES};
 use crate::am::{Am, AmKind};
@@ -134,6 +137,12 @@ pub(crate) fn evaluate(
     let (t, l, b) =
         (mat3_to_rows_f32_unscaled(&fw.t), mat3_to_rows_f32_unscaled(&fw.l), mat3_to_rows_f32_unscaled(&fw.b));
     let gens: [[f32; 9]; MAX_DOF] = fw.gens.map(|d| mat3_to_rows_f32_unscaled(&d));
+    // ESM with the self Hessian of the mean Jacobian (its default), pixel-wise: the planes are
+    // written as that mean, `m_j = ½ (sdt_j + sd_j)`, in the same pass.
+    let mean_planes = sm == SmKind::Esm
+        && hessian == HessianKind::MeanOfJacobians
+        && am.kind != AmKind::Ngf
+        && layout.photometric == 0;
     for c in 0..nc {
         let seg = c * np..(c + 1) * np;
         if let (SmKind::Ialk, Some(g)) = (sm, fw.ialk) {
@@ -161,6 +170,7 @@ pub(crate) fn evaluate(
             &b,
             &gens[..dof],
             &valid[seg.clone()],
+            mean_planes.then(|| &sd[c * np..]),
         );
     }
     if am.kind == AmKind::Ngf {
@@ -172,17 +182,27 @@ pub(crate) fn evaluate(
         let template_h = full.then_some(hess_template);
         return ssd_ilm(sm, hessian, lanes, layout, photometric, template_h, want_f, jac, hess);
     }
-    let f = pixel_gradient(am, Role::Current, gt, r, it, i0, valid, inv_c0, want_f)?;
+    let stats = PairStats::of(am, it, i0, valid);
+    let f = pixel_gradient(am, Role::Current, gt, r, it, i0, valid, inv_c0, want_f, stats.as_ref())?;
     jtr(&mut jac[..dof], sdt, gt, Accum::Replace);
+    if mean_planes {
+        // sdt holds m = ½ (sdt + sd), so Ĵ_fc = 2 mᵀg_t − sdᵀg_t and the halved ESM Jacobian
+        // ½ (Ĵ_fc − Ĵ_ic) is mᵀg_t − ½ sdᵀ(g_t + g_0); for SSD g_0 = −g_t exactly.
+        if am.kind != AmKind::Ssd {
+            pixel_gradient(am, Role::Template, ax, r, i0, it, valid, inv_c0, false, stats.as_ref())?;
+            axpby(ax, 1.0, gt, 1.0);
+            let mut both = [0.0f64; MAX_PARAMS];
+            jtr(&mut both[..dof], sd, ax, Accum::Replace);
+            jac.iter_mut().zip(&both[..dof]).for_each(|(a, b)| *a -= 0.5 * b);
+        }
+    }
     // The current self Hessian: the AM's self Hessian at (I_t, I_t) with the current pixel
     // Jacobian; the pixel-wise models' weights from I_t.
     // The current patch's statistics, for the models whose self Hessian uses them.
-    let stats_t = if matches!(am.kind, AmKind::Ncc | AmKind::Zncc | AmKind::Ssim) {
-        let st = patch_stats(it, valid);
-        TemplateStats { mean: st.mean, norm: (st.variance * st.weight).sqrt() }
-    } else {
-        TemplateStats { mean: 0.0, norm: 0.0 }
-    };
+    let stats_t = stats.map_or(TemplateStats { mean: 0.0, norm: 0.0 }, |st| TemplateStats {
+        mean: st.current.mean,
+        norm: (st.current.variance * st.current.weight).sqrt(),
+    });
     match am.kind {
         AmKind::Spss => {
             for k in 0..lane {
@@ -213,16 +233,13 @@ pub(crate) fn evaluate(
     } else {
         neg_self_hessian(h, am, sdt, it, valid, wt, r, dof, &stats_t);
     }
-    if sm == SmKind::Esm {
+    if mean_planes {
+        // The self Hessian of the mean Jacobian m.
+        neg_self_hessian(h, am, sdt, it, valid, wt, r, dof, &stats_t);
+    } else if sm == SmKind::Esm {
         // Ĵ_esm = Ĵ_fc − Ĵ_ic (Eq. 4.10).
-        pixel_gradient(am, Role::Template, gt, r, i0, it, valid, inv_c0, false)?;
+        pixel_gradient(am, Role::Template, gt, r, i0, it, valid, inv_c0, false, stats.as_ref())?;
         esm_jacobian(&mut jac[..dof], sd, gt, hessian);
-        if hessian == HessianKind::MeanOfJacobians {
-            // The self Hessian of (J_0 + J_t)/2, the mean planes written over sdt (its Jᵀ
-            // has been taken; nothing reads it after this evaluation).
-            mean_of_jacobians(sdt, sd, lane, dof);
-            neg_self_hessian(h, am, sdt, it, valid, wt, r, dof, &stats_t);
-        }
     }
     if matches!(hessian, HessianKind::InitialSelf | HessianKind::SumOfSelf) {
         // The template's self Hessian over the pixels still inside the image (Eq. 4.18 adds it).
@@ -504,9 +521,16 @@ mod tests {
                 let w = ssm.matrix(&p_hat).unwrap();
                 let near: Vec<f64> = p_hat.iter().zip(&ssm.identity()).map(|(a, i)| i + 0.1 * (a - i)).collect();
                 let w_near = ssm.matrix(&near).unwrap();
-                for (sm, at_alignment) in
-                    [(SmKind::Falk, false), (SmKind::Fclk, false), (SmKind::Ialk, true), (SmKind::Esm, false)]
-                {
+                // ESM with the sum of self Hessians returns Ĵ_fc − Ĵ_ic itself (Eq. 4.10); with
+                // its default, the mean of Jacobians (taken over the mean planes), half of it.
+                let esm_mean = (SmKind::Esm, false, HessianKind::MeanOfJacobians);
+                for (sm, at_alignment, hessian) in [
+                    (SmKind::Falk, false, SmKind::Falk.default_hessian()),
+                    (SmKind::Fclk, false, SmKind::Fclk.default_hessian()),
+                    (SmKind::Ialk, true, SmKind::Ialk.default_hessian()),
+                    (SmKind::Esm, false, HessianKind::SumOfSelf),
+                    esm_mean,
+                ] {
                     if (sm, amk) == (SmKind::Ialk, AmKind::Ngf) {
                         // IALK's pixel Jacobian is not accurate enough for NGF's grid differences
                         // even near alignment (measured: 20 % off at 0.16 px; the thesis finds that
@@ -517,9 +541,6 @@ mod tests {
                     let fw = ForwardWarp::new(sm, &ssm, &p, &w, &b, &n_inv).unwrap();
                     let m = n_inv * w * b;
                     let (mut jac, mut hess) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS * MAX_PARAMS]);
-                    // ESM with the sum of self Hessians returns Ĵ_fc − Ĵ_ic itself (Eq. 4.10);
-                    // with its default, the mean of Jacobians, half of it.
-                    let hessian = if sm == SmKind::Esm { HessianKind::SumOfSelf } else { sm.default_hessian() };
                     evaluate(
                         sm,
                         hessian,
@@ -540,6 +561,9 @@ mod tests {
                         &mut hess,
                     )
                     .unwrap();
+                    if (sm, at_alignment, hessian) == esm_mean {
+                        jac.iter_mut().for_each(|v| *v *= 2.0);
+                    }
                     let fd: Vec<f64> = (0..dof)
                         .map(|j| {
                             let h = 1e-4;
@@ -577,7 +601,7 @@ mod tests {
                         .collect();
                     let norm_fd = fd.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-12);
                     let worst = (0..dof).map(|j| (jac[j] - fd[j]).abs() / norm_fd).fold(0.0, f64::max);
-                    println!("{sm} {kind} {amk}: worst error {:.2} % of |fd|", 100.0 * worst);
+                    println!("{sm} ({hessian:?}) {kind} {amk}: worst error {:.2} % of |fd|", 100.0 * worst);
                     for j in 0..dof {
                         let an = jac[j];
                         // NGF differentiates grid differences of the steepest-descent images, which
@@ -847,9 +871,16 @@ mod tests {
                 assert!((0.5 * h_sum[e] - damped).abs() < 1e-4 * scale, "sum/2 h[{e}]: {} vs {damped}", 0.5 * h_sum[e]);
             }
             // Both pair their Hessian with ESM's Jacobian on the same scale (the sum with
-            // the difference of Jacobians, the mean with half of it).
+            // the difference of Jacobians, the mean with half of it). The mean's Jacobian is
+            // taken over the mean planes, rounded to f32 (ε = 6e-8): it agrees to rounding.
+            let top = jac_sum[..dof].iter().fold(0.0f64, |s, v| s.max(v.abs()));
             for j in 0..dof {
-                assert!((jac_mean[j] - 0.5 * jac_sum[j]).abs() <= 1e-9 * jac_sum[j].abs().max(1.0), "jac[{j}]");
+                assert!(
+                    (jac_mean[j] - 0.5 * jac_sum[j]).abs() <= 1e-6 * top,
+                    "jac[{j}]: {} vs {}",
+                    jac_mean[j],
+                    0.5 * jac_sum[j]
+                );
             }
             damping.push(
                 (0..dof).map(|j| diff[j * dof + j]).sum::<f64>() / (0..dof).map(|j| mean[j * dof + j]).sum::<f64>(),

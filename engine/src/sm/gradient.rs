@@ -10,7 +10,7 @@ use regtrack_kernels::{
     lincomb::{lincomb, mul_in_place},
     pixelwise::spss_grad,
     reduce::dot,
-    stats::patch_stats,
+    stats::{patch_stats, PatchStats},
 };
 
 use super::failure::Failure;
@@ -25,9 +25,37 @@ pub(crate) enum Role {
     Current,
 }
 
+/// The statistics of both patches over the valid pixels, for the models whose derivative uses
+/// them (NCC, ZNCC, SSIM): computed once per evaluation and shared by both roles and the self
+/// Hessian.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PairStats {
+    /// Of the current patch `I_t`.
+    pub current: PatchStats,
+    /// Of the template `I_0`.
+    pub template: PatchStats,
+}
+
+impl PairStats {
+    /// The statistics `am` needs, `None` for the models that use none.
+    pub(crate) fn of(am: &Am, it: &[f32], i0: &[f32], valid: &[f32]) -> Option<Self> {
+        matches!(am.kind, AmKind::Ncc | AmKind::Zncc | AmKind::Ssim)
+            .then(|| Self { current: patch_stats(it, valid), template: patch_stats(i0, valid) })
+    }
+
+    /// `(stats of x, stats of y)` for the derivative with respect to the patch of `role`.
+    fn for_role(&self, role: Role) -> (PatchStats, PatchStats) {
+        match role {
+            Role::Current => (self.current, self.template),
+            Role::Template => (self.template, self.current),
+        }
+    }
+}
+
 /// Writes `∂f/∂x` into `out` and returns `f / W` (the similarity per valid pixel, `W` the
 /// valid count) when `want_f`, else 0. `scratch` is a free lane; `inv_c0` holds
-/// `1/(I_0 + C)` (RIU only; any lane otherwise).
+/// `1/(I_0 + C)` (RIU only; any lane otherwise); `stats` are [`PairStats::of`] the two
+/// patches (computed here when `None`).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn pixel_gradient(
     am: &Am,
@@ -39,16 +67,17 @@ pub(crate) fn pixel_gradient(
     valid: &[f32],
     inv_c0: &[f32],
     want_f: bool,
+    stats: Option<&PairStats>,
 ) -> Result<f64, Failure> {
+    let pair = || stats.map_or_else(|| (patch_stats(x, valid), patch_stats(y, valid)), |st| st.for_role(role));
     match am.kind {
         AmKind::Ssd => {
             // f = −½‖x − y‖², ∂f/∂x = y − x.
             lincomb(out, -1.0, x, 1.0, y, 0.0, valid);
-            let w: f64 = patch_stats(valid, valid).weight;
-            Ok(if want_f { -0.5 * dot(out, out) / w } else { 0.0 })
+            Ok(if want_f { -0.5 * dot(out, out) / patch_stats(valid, valid).weight } else { 0.0 })
         }
         AmKind::Ncc | AmKind::Zncc => {
-            let (sx, sy) = (patch_stats(x, valid), patch_stats(y, valid));
+            let (sx, sy) = pair();
             let (bx, by) = ((sx.variance * sx.weight).sqrt(), (sy.variance * sy.weight).sqrt());
             if !(bx > 1e-6 * (1.0 + sx.mean.abs()) && by > 1e-6 * (1.0 + sy.mean.abs())) {
                 return Err(Failure::Flat);
@@ -61,7 +90,7 @@ pub(crate) fn pixel_gradient(
             Ok(f)
         }
         AmKind::Ssim => {
-            let (sx, sy) = (patch_stats(x, valid), patch_stats(y, valid));
+            let (sx, sy) = pair();
             let w = sx.weight;
             lincomb(scratch, 0.0, x, 1.0, y, -sy.mean as f32, valid);
             let cov = (dot(scratch, x) - sx.mean * dot(scratch, valid)) / (w - 1.0);

@@ -226,7 +226,7 @@ pub(crate) fn neg_self_hessian(
     }
     if am.kind == AmKind::Riu {
         // −H_self = (2/W) (KᵀK − (1ᵀK)ᵀ(1ᵀK)/W), K = diag(1/(I_0 + C)) sd, over the valid pixels.
-        let w: f64 = valid.iter().map(|&v| v as f64).sum();
+        let w = patch_stats(valid, valid).weight;
         lincomb(scratch, 1.0, weights, 0.0, weights, 0.0, weights);
         mul_in_place(scratch, valid, 1.0);
         jtj(h, dof, sd, scratch, Accum::Replace);
@@ -244,7 +244,7 @@ pub(crate) fn neg_self_hessian(
     jtj(h, dof, sd, valid, Accum::Replace);
     if am.kind == AmKind::Ssim {
         // −H_self = (2/(cd)) [ d/W² s sᵀ + c/(W−1) (A − s sᵀ/W) ], c = 2μ_0² + C1, d = 2σ_0² + C2.
-        let w: f64 = valid.iter().map(|&v| v as f64).sum();
+        let w = patch_stats(valid, valid).weight;
         let mut s = [0.0f64; 8];
         jtr(&mut s[..dof], sd, valid, Accum::Replace);
         let c = 2.0 * t.mean * t.mean + am.params.c1;
@@ -259,12 +259,13 @@ pub(crate) fn neg_self_hessian(
     }
     if matches!(am.kind, AmKind::Ncc | AmKind::Zncc) {
         // −H_self = (A − s sᵀ/W − û ûᵀ) / c², A = sdᵀ W sd, s = sdᵀ w, û = sdᵀ (w ⊙ (I_0 − μ_0)) / c.
-        let w: f64 = valid.iter().map(|&v| v as f64).sum();
+        let w = patch_stats(valid, valid).weight;
         let (mut s, mut u) = ([0.0f64; 8], [0.0f64; 8]);
         jtr(&mut s[..dof], sd, valid, Accum::Replace);
-        for j in 0..dof {
-            u[j] = (dot_weighted(&sd[j * np..(j + 1) * np], i0, valid) - t.mean * s[j]) / t.norm;
-        }
+        // w ⊙ (I_0 − μ_0) into scratch: û in one pass over the planes.
+        lincomb(scratch, 1.0, i0, 0.0, i0, -t.mean as f32, valid);
+        jtr(&mut u[..dof], sd, scratch, Accum::Replace);
+        u.iter_mut().for_each(|v| *v /= t.norm);
         let c2 = t.norm * t.norm;
         for a in 0..dof {
             for b in 0..dof {
@@ -355,7 +356,8 @@ pub(crate) fn evaluate(
                 _ => 0.0,
             };
         }
-        // (Only SPSS and RIU use the scratch lane `r`; SSD's residual in it is kept.)
+        // (SPSS, RIU, NCC and ZNCC use the scratch lane `r`, which only SSD reads below: its
+        // residual, kept because SSD does not touch the scratch.)
         neg_self_hessian(h_cur, am, sd, it, valid, gx, r, params, &stats_t);
         if layout.photometric > 0 {
             current_photometric_block(h_cur, layout, sd, basis, it, valid, gx);
