@@ -29,7 +29,6 @@ use regtrack_kernels::{
     projective::{inverse_warp_gradient, sd_planes},
     reduce::{jtj, jtr},
     sample::sample_with_gradient,
-    stats::patch_stats,
     Accum, ImageView,
 };
 
@@ -199,10 +198,7 @@ pub(crate) fn evaluate(
     // The current self Hessian: the AM's self Hessian at (I_t, I_t) with the current pixel
     // Jacobian; the pixel-wise models' weights from I_t.
     // The current patch's statistics, for the models whose self Hessian uses them.
-    let stats_t = stats.map_or(TemplateStats { mean: 0.0, norm: 0.0 }, |st| TemplateStats {
-        mean: st.current.mean,
-        norm: (st.current.variance * st.current.weight).sqrt(),
-    });
+    let stats_t = stats.map_or(TemplateStats::default(), |st| st.current.into());
     match am.kind {
         AmKind::Spss => {
             for k in 0..lane {
@@ -247,9 +243,9 @@ pub(crate) fn evaluate(
         if full {
             h0[..dof * dof].copy_from_slice(&hess_template[..dof * dof]);
         } else {
-            let s0 = patch_stats(i0, valid);
-            let t0 = TemplateStats { mean: s0.mean, norm: (s0.variance * s0.weight).sqrt() };
-            let t0 = if matches!(am.kind, AmKind::Ssd | AmKind::Spss | AmKind::Riu) { *tstats } else { t0 };
+            // Over those pixels for the models that use the statistics (computed above), the
+            // template's own for the others.
+            let t0 = stats.map_or(*tstats, |st| st.template.into());
             neg_self_hessian(&mut h0[..dof * dof], am, sd, i0, valid, gy, r, dof, &t0);
         }
         h.iter_mut().zip(&h0).for_each(|(a, b)| *a += b);

@@ -24,7 +24,7 @@ use regtrack_kernels::{
     reduce::{dot, dot_weighted, jtj, jtr},
     sample::{sample_bilinear, sample_gradient, sample_residual},
     sd::steepest_descent,
-    stats::patch_stats,
+    stats::{patch_stats, PatchStats},
     warp::warp_projective,
     Accum, ImageView,
 };
@@ -59,6 +59,13 @@ pub(crate) struct TemplateGeometry {
 pub(crate) struct TemplateStats {
     pub mean: f64,
     pub norm: f64,
+}
+
+impl From<PatchStats> for TemplateStats {
+    /// The mean and the centred norm `sqrt(variance · weight)` of a patch's statistics.
+    fn from(s: PatchStats) -> Self {
+        Self { mean: s.mean, norm: (s.variance * s.weight).sqrt() }
+    }
 }
 
 /// Fills the template lanes (`i0`, `sd`) of a tracker block, writes `−H_self` (row-major,
@@ -155,7 +162,7 @@ pub(crate) fn init_template(
     if stats.variance < MIN_TEMPLATE_VARIANCE {
         return Err(Error::Textureless(format!("the template has intensity variance {:.3e}", stats.variance)));
     }
-    let tstats = TemplateStats { mean: stats.mean, norm: (stats.variance * stats.weight).sqrt() };
+    let tstats = TemplateStats::from(stats);
     if am.kind == AmKind::Ngf {
         // The template's grid gradients g_0 replace the image gradients in gx, gy.
         grid_gradient(gx, gy, i0, grid.res_x(), grid.res_y());
@@ -334,8 +341,7 @@ pub(crate) fn evaluate(
     let t = if full || matches!(am.kind, AmKind::Ssd | AmKind::Spss | AmKind::Riu) {
         *tstats
     } else {
-        let s = patch_stats(i0, valid);
-        TemplateStats { mean: s.mean, norm: (s.variance * s.weight).sqrt() }
+        patch_stats(i0, valid).into()
     };
     let w = count as f64;
     // The current self Hessian (CurrentSelf, SumOfSelf): the self Hessian at (I_t, I_t) with
@@ -346,8 +352,7 @@ pub(crate) fn evaluate(
     let want_current = matches!(hessian, HessianKind::CurrentSelf | HessianKind::SumOfSelf);
     let h_cur = &mut h_cur[..if want_current { params * params } else { 0 }];
     if want_current && am.kind != AmKind::Ngf {
-        let st = patch_stats(it, valid);
-        let stats_t = TemplateStats { mean: st.mean, norm: (st.variance * st.weight).sqrt() };
+        let stats_t = TemplateStats::from(patch_stats(it, valid));
         for k in 0..it.len() {
             let v = it[k] as f64;
             gx[k] = match am.kind {
