@@ -4,8 +4,15 @@
 //! Under a pure translation every sample of a `w × h` window shares one fractional offset, so
 //! bilinear interpolation uses one set of four weights and consecutive samples of a row are
 //! consecutive pixels: the SIMD version loads a vector of pixels of two rows at a time instead
-//! of gathering 4 taps per sample. Rows are taken a vector at a time (8 lanes, or 16 on
-//! AVX-512 with a masked vector for the rest of a row).
+//! of gathering 4 taps per sample. The kernels walk column blocks of a vector, rows inner:
+//! each image row of a block is loaded once and serves the two output rows it lies between,
+//! and the region a window reads is checked once, so the row loops carry no bounds checks.
+//!
+//! The vectors are 8 lanes on every path, AVX-512 included (`avx512 runs avx2` below): a
+//! 21-pixel row is 24 lanes, three 8-lane blocks or one 16-lane and one half-masked block,
+//! and every unaligned 16-lane load splits a cache line. Measured with
+//! `klt_compare track --threads 1` (2000 points, `bench/compare_opencv`'s data): 20.5 ms per run
+//! with 16 lanes against 13.9-14.2 ms with 8 on the same AVX-512 CPU.
 //!
 //! ```text
 //! out[j*w + i] = (1−fy) ((1−fx) I[y][x+i] + fx I[y][x+i+1]) + fy ((1−fx) I[y+1][x+i] + fx I[y+1][x+i+1])
@@ -16,17 +23,41 @@
 use crate::simd::{dispatch, Simd};
 use crate::ImageView;
 
-/// Window rows are padded to a multiple of this many lanes (`ws`), the vector width of the
-/// baseline and AVX2 paths.
+/// Window rows are padded to a multiple of this many lanes (`ws`), the vector width the
+/// window kernels run at on every path.
 pub const ROW_LANES: usize = 8;
 
-/// Loads `n` values of `v` from `i`: a whole vector when `n == LANES`, a partial one otherwise.
+/// `n` values from `p`: a whole vector when `FULL` (then `n == LANES`), a partial one
+/// otherwise. The window kernels walk column blocks of a vector, rows inner, and pick
+/// `FULL` once per block, so the row loops carry no bounds checks and no lane-count branches.
+///
+/// # Safety
+/// `p..p + n` must be readable.
 #[inline(always)]
-fn load_n<S: Simd>(s: S, v: &[f32], i: usize, n: usize) -> S::F {
-    if n == S::LANES {
-        s.load(&v[i..])
-    } else {
-        s.load_partial(&v[i..i + n])
+unsafe fn ld<S: Simd, const FULL: bool>(s: S, p: *const f32, n: usize) -> S::F {
+    // SAFETY: the caller's contract.
+    unsafe {
+        if FULL {
+            s.load_ptr(p)
+        } else {
+            s.load_ptr_partial(p, n)
+        }
+    }
+}
+
+/// Stores the first `n` lanes of `v` at `p` (all of them when `FULL`).
+///
+/// # Safety
+/// `p..p + n` must be writable.
+#[inline(always)]
+unsafe fn st<S: Simd, const FULL: bool>(s: S, p: *mut f32, n: usize, v: S::F) {
+    // SAFETY: the caller's contract.
+    unsafe {
+        if FULL {
+            s.store_ptr(p, v)
+        } else {
+            s.store_ptr_partial(p, n, v)
+        }
     }
 }
 
@@ -74,7 +105,7 @@ dispatch! {
     /// Window sampling with row loads (SIMD); same contract as [`sample_window_scalar`].
     /// Windows whose taps all lie inside the image take the fast path; the others the reference.
     pub fn sample_window / sample_window_on(out: &mut [f32], img: &ImageView, x0: f32, y0: f32, w: usize, h: usize) -> bool
-        = sample_window_body, sample_window_scalar;
+        = sample_window_body, sample_window_scalar; avx512 runs avx2;
 }
 
 #[inline(always)]
@@ -102,16 +133,22 @@ fn sample_window_body<S: Simd>(s: S, out: &mut [f32], img: &ImageView, x0: f32, 
     // and shared by the two output rows it contributes to.
     let (cx, cy) = (s.splat(1.0 - fx), s.splat(fx));
     let (ry0, ry1) = (s.splat(1.0 - fy), s.splat(fy));
-    let row = |y: usize, i: usize| {
-        let r = &data[y * stride + xi + i..y * stride + xi + i + S::LANES + 1];
-        s.mul_add(cx, s.load(r), cy * s.load(&r[1..]))
-    };
+    let first = data[yi * stride + xi..].as_ptr();
     for i in (0..body).step_by(S::LANES) {
-        let mut above = row(yi, i);
-        for j in 0..h {
-            let below = row(yi + j + 1, i);
-            s.store(&mut out[j * w + i..], s.mul_add(ry0, above, ry1 * below));
-            above = below;
+        // SAFETY: the taps of rows yi..=yi + h, columns xi..=xi + w are inside the image
+        // (`inside`; the view's data holds (height − 1) · stride + width values), and the
+        // block reads columns xi + i..=xi + i + LANES ≤ xi + w; `out` holds w · h values.
+        unsafe {
+            let row = |p: *const f32| s.mul_add(cx, s.load_ptr(p), cy * s.load_ptr(p.add(1)));
+            let (mut p, mut o) = (first.add(i), out.as_mut_ptr().add(i));
+            let mut above = row(p);
+            for _ in 0..h {
+                p = p.add(stride);
+                let below = row(p);
+                s.store_ptr(o, s.mul_add(ry0, above, ry1 * below));
+                above = below;
+                o = o.add(w);
+            }
         }
     }
     for j in 0..h {
@@ -178,7 +215,7 @@ dispatch! {
         t: &[f32],
         gx: &[f32],
         gy: &[f32],
-    ) -> Option<[f64; 3]> = window_jtr_body, window_jtr_scalar;
+    ) -> Option<[f64; 3]> = window_jtr_body, window_jtr_scalar; avx512 runs avx2;
 }
 
 #[inline(always)]
@@ -207,31 +244,70 @@ fn window_jtr_body<S: Simd>(
         return window_jtr_scalar(img, x0, y0, w, h, ws, t, gx, gy);
     }
     let (xi, yi) = (xi as usize, yi as usize);
-    let (data, stride) = (img.data(), img.stride());
-    let (a, b) = (s.splat((1.0 - fx) * (1.0 - fy)), s.splat(fx * (1.0 - fy)));
-    let (c, d) = (s.splat((1.0 - fx) * fy), s.splat(fx * fy));
-    let (lane_ids, wf, zero) = (s.iota(), s.splat(w as f32), s.splat(0.0));
-    let (mut ax, mut ay, mut aa) = (zero, zero, zero);
-    for j in 0..h {
-        let r0 = &data[(yi + j) * stride + xi..(yi + j) * stride + xi + ws + 1];
-        let r1 = &data[(yi + j + 1) * stride + xi..(yi + j + 1) * stride + xi + ws + 1];
-        let o = j * ws;
-        for i in (0..ws).step_by(S::LANES) {
-            let n = S::LANES.min(ws - i);
-            let v = s.mul_add(
-                a,
-                load_n(s, r0, i, n),
-                s.mul_add(b, load_n(s, r0, i + 1, n), s.mul_add(c, load_n(s, r1, i, n), d * load_n(s, r1, i + 1, n))),
-            );
-            let r = v - load_n(s, t, o + i, n);
-            ax = s.mul_add(r, load_n(s, gx, o + i, n), ax);
-            ay = s.mul_add(r, load_n(s, gy, o + i, n), ay);
-            // |r| of the lanes inside the window only.
-            let inside = s.lt(lane_ids + s.splat(i as f32), wf);
-            aa += s.select(inside, s.abs(r), zero);
+    let first = img.data()[yi * img.stride() + xi..].as_ptr();
+    let mut acc = [s.splat(0.0); 3];
+    let mut i = 0;
+    while i < ws {
+        let n = S::LANES.min(ws - i);
+        // SAFETY: the block reads image rows yi..=yi + h at columns xi + i..=xi + i + n ≤ xi + ws
+        // (inside the image: `fast`) and `t`, `gx`, `gy` at j · ws + i..+ n ≤ ws · h (asserted).
+        unsafe {
+            let args = (s, first.add(i), img.stride(), (t.as_ptr().add(i), gx.as_ptr().add(i), gy.as_ptr().add(i)));
+            if n == S::LANES {
+                jtr_block::<S, true>(args, ws, h, n, i, w, fx, fy, &mut acc);
+            } else {
+                jtr_block::<S, false>(args, ws, h, n, i, w, fx, fy, &mut acc);
+            }
+        }
+        i += n;
+    }
+    Some(acc.map(|v| s.reduce_add(v) as f64))
+}
+
+/// The column block `i..i + n` of [`window_jtr_body`]: image rows from `img` (stride
+/// `stride`), the template planes from `planes` (stride `ws`); adds `Σ r gx`, `Σ r gy` and
+/// `Σ |r|` (the lanes inside the window) to `acc`.
+///
+/// # Safety
+/// Rows `0..=h` of `img` from `img` to `img + n` and rows `0..h` of the planes from the
+/// block's start to `+ n` must be readable.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn jtr_block<S: Simd, const FULL: bool>(
+    (s, img, stride, (t, gx, gy)): (S, *const f32, usize, (*const f32, *const f32, *const f32)),
+    ws: usize,
+    h: usize,
+    n: usize,
+    i: usize,
+    w: usize,
+    fx: f32,
+    fy: f32,
+    acc: &mut [S::F; 3],
+) {
+    let (cx, cy) = (s.splat(1.0 - fx), s.splat(fx));
+    let (ry0, ry1) = (s.splat(1.0 - fy), s.splat(fy));
+    // |r| of the lanes inside the window only (the padding lanes of gx, gy are 0).
+    let crosses = i + n > w;
+    let inside = s.lt(s.iota() + s.splat(i as f32), s.splat(w as f32));
+    let zero = s.splat(0.0);
+    let [mut ax, mut ay, mut aa] = *acc;
+    // SAFETY: the caller's contract.
+    unsafe {
+        let row = |p: *const f32| s.mul_add(cx, ld::<S, FULL>(s, p, n), cy * ld::<S, FULL>(s, p.add(1), n));
+        let mut p = img;
+        let mut above = row(p);
+        for j in 0..h {
+            p = p.add(stride);
+            let below = row(p);
+            let k = j * ws;
+            let r = s.mul_add(ry0, above, ry1 * below) - ld::<S, FULL>(s, t.add(k), n);
+            ax = s.mul_add(r, ld::<S, FULL>(s, gx.add(k), n), ax);
+            ay = s.mul_add(r, ld::<S, FULL>(s, gy.add(k), n), ay);
+            aa += if crosses { s.select(inside, s.abs(r), zero) } else { s.abs(r) };
+            above = below;
         }
     }
-    Some([s.reduce_add(ax) as f64, s.reduce_add(ay) as f64, s.reduce_add(aa) as f64])
+    *acc = [ax, ay, aa];
 }
 
 /// The correlations of a window's four integer-shifted taps with the template gradients
@@ -287,7 +363,7 @@ dispatch! {
         ws: usize,
         gx: &[f32],
         gy: &[f32],
-    ) -> [f64; 8] = window_correlations_body, window_correlations_scalar;
+    ) -> [f64; 8] = window_correlations_body, window_correlations_scalar; avx512 runs avx2;
 }
 
 #[inline(always)]
@@ -313,23 +389,63 @@ fn window_correlations_body<S: Simd>(
         return window_correlations_scalar(img, xi, yi, w, h, ws, gx, gy);
     }
     let (xi, yi) = (xi as usize, yi as usize);
-    let (data, stride) = (img.data(), img.stride());
+    let first = img.data()[yi * img.stride() + xi..].as_ptr();
     let mut acc = [s.splat(0.0); 8];
-    for j in 0..h {
-        let r0 = &data[(yi + j) * stride + xi..(yi + j) * stride + xi + ws + 1];
-        let r1 = &data[(yi + j + 1) * stride + xi..(yi + j + 1) * stride + xi + ws + 1];
-        let o = j * ws;
-        for i in (0..ws).step_by(S::LANES) {
-            let n = S::LANES.min(ws - i);
-            let (gxv, gyv) = (load_n(s, gx, o + i, n), load_n(s, gy, o + i, n));
-            let taps = [load_n(s, r0, i, n), load_n(s, r0, i + 1, n), load_n(s, r1, i, n), load_n(s, r1, i + 1, n)];
-            for (q, t) in taps.iter().enumerate() {
-                acc[q] = s.mul_add(*t, gxv, acc[q]);
-                acc[4 + q] = s.mul_add(*t, gyv, acc[4 + q]);
+    let mut i = 0;
+    while i < ws {
+        let n = S::LANES.min(ws - i);
+        // SAFETY: the block reads image rows yi..=yi + h at columns xi + i..=xi + i + n ≤ xi + ws
+        // (inside the image: `fast`) and `gx`, `gy` at j · ws + i..+ n ≤ ws · h (asserted).
+        unsafe {
+            let args = (s, first.add(i), img.stride(), (gx.as_ptr().add(i), gy.as_ptr().add(i)));
+            if n == S::LANES {
+                correlation_block::<S, true>(args, ws, h, n, &mut acc);
+            } else {
+                correlation_block::<S, false>(args, ws, h, n, &mut acc);
             }
         }
+        i += n;
     }
     acc.map(|v| s.reduce_add(v) as f64)
+}
+
+/// The column block of [`window_correlations_body`] that starts at `img` (image stride
+/// `stride`) and at `gx`, `gy` (stride `ws`), `n` lanes wide; adds its eight correlations to
+/// `acc`. Each image row is loaded once, as the lower taps of one output row and the upper
+/// taps of the next.
+///
+/// # Safety
+/// Rows `0..=h` of `img` from `img` to `img + n` and rows `0..h` of `gx`, `gy` to `+ n` must
+/// be readable.
+#[inline(always)]
+unsafe fn correlation_block<S: Simd, const FULL: bool>(
+    (s, img, stride, (gx, gy)): (S, *const f32, usize, (*const f32, *const f32)),
+    ws: usize,
+    h: usize,
+    n: usize,
+    acc: &mut [S::F; 8],
+) {
+    let mut a = *acc;
+    // SAFETY: the caller's contract.
+    unsafe {
+        let mut p = img;
+        let (mut t0, mut t1) = (ld::<S, FULL>(s, p, n), ld::<S, FULL>(s, p.add(1), n));
+        for j in 0..h {
+            p = p.add(stride);
+            let (b0, b1) = (ld::<S, FULL>(s, p, n), ld::<S, FULL>(s, p.add(1), n));
+            let (gxv, gyv) = (ld::<S, FULL>(s, gx.add(j * ws), n), ld::<S, FULL>(s, gy.add(j * ws), n));
+            a[0] = s.mul_add(t0, gxv, a[0]);
+            a[1] = s.mul_add(t1, gxv, a[1]);
+            a[2] = s.mul_add(b0, gxv, a[2]);
+            a[3] = s.mul_add(b1, gxv, a[3]);
+            a[4] = s.mul_add(t0, gyv, a[4]);
+            a[5] = s.mul_add(t1, gyv, a[5]);
+            a[6] = s.mul_add(b0, gyv, a[6]);
+            a[7] = s.mul_add(b1, gyv, a[7]);
+            (t0, t1) = (b0, b1);
+        }
+    }
+    *acc = a;
 }
 
 /// The template side of a point tracker's level (scalar reference): from `ext`, a window one
@@ -389,7 +505,7 @@ dispatch! {
         t: &mut [f32],
         gx: &mut [f32],
         gy: &mut [f32],
-    ) -> [f64; 5] = window_template_body, window_template_scalar;
+    ) -> [f64; 5] = window_template_body, window_template_scalar; avx512 runs avx2;
 }
 
 #[inline(always)]
@@ -416,38 +532,71 @@ fn window_template_body<S: Simd>(
             && gy.len() >= ws * w,
         "window_template: sizes"
     );
-    let (lane_ids, half, zero, wf) = (s.iota(), s.splat(0.5), s.splat(0.0), s.splat(w as f32));
-    let (mut xx, mut xy, mut yy, mut tx, mut ty) = (zero, zero, zero, zero, zero);
-    for j in 0..w {
-        let (above, row, below) =
-            (&ext[j * e..(j + 1) * e], &ext[(j + 1) * e..(j + 2) * e], &ext[(j + 2) * e..(j + 3) * e]);
-        for i in (0..ws).step_by(S::LANES) {
-            let n = S::LANES.min(ws - i);
-            let l = |v: &[f32], o: usize| load_n(s, v, i + o, n);
-            let (mut tv, mut dx, mut dy) =
-                (l(row, 1), half * (l(row, 2) - l(row, 0)), half * (l(below, 1) - l(above, 1)));
-            if i + S::LANES > w {
-                let inside = s.lt(lane_ids + s.splat(i as f32), wf);
+    let mut acc = [s.splat(0.0); 5];
+    let mut i = 0;
+    while i < ws {
+        let n = S::LANES.min(ws - i);
+        // SAFETY: the block reads `ext` rows 0..w + 2 at columns i..i + n + 2 ≤ ws + 2 ≤ e and
+        // writes rows 0..w of the outputs at columns i..i + n ≤ ws (sizes asserted above).
+        unsafe {
+            let outs = (t.as_mut_ptr().add(i), gx.as_mut_ptr().add(i), gy.as_mut_ptr().add(i));
+            let args = (s, ext.as_ptr().add(i), e, outs);
+            if n == S::LANES {
+                template_block::<S, true>(args, ws, w, n, i, &mut acc);
+            } else {
+                template_block::<S, false>(args, ws, w, n, i, &mut acc);
+            }
+        }
+        i += n;
+    }
+    acc.map(|v| s.reduce_add(v) as f64)
+}
+
+/// The column block `i..i + n` of [`window_template_body`]: `ext` from the block's start
+/// (stride `e`), the outputs from theirs (stride `ws`); adds the block's five sums to `acc`.
+/// Lanes at or past the window side `w` are written as 0.
+///
+/// # Safety
+/// Rows `0..w + 2` of `ext` to `+ n + 2` must be readable and rows `0..w` of the outputs to
+/// `+ n` writable.
+#[inline(always)]
+unsafe fn template_block<S: Simd, const FULL: bool>(
+    (s, ext, e, (t, gx, gy)): (S, *const f32, usize, (*mut f32, *mut f32, *mut f32)),
+    ws: usize,
+    w: usize,
+    n: usize,
+    i: usize,
+    acc: &mut [S::F; 5],
+) {
+    let (half, zero) = (s.splat(0.5), s.splat(0.0));
+    let crosses = i + n > w;
+    let inside = s.lt(s.iota() + s.splat(i as f32), s.splat(w as f32));
+    let [mut xx, mut xy, mut yy, mut tx, mut ty] = *acc;
+    // SAFETY: the caller's contract.
+    unsafe {
+        let l = |p: *const f32| ld::<S, FULL>(s, p, n);
+        // The centre column of the rows above and at the output row.
+        let (mut above, mut mid) = (l(ext.add(1)), l(ext.add(e + 1)));
+        for j in 0..w {
+            let row = ext.add((j + 1) * e);
+            let below = l(row.add(e + 1));
+            let (mut tv, mut dx, mut dy) = (mid, half * (l(row.add(2)) - l(row)), half * (below - above));
+            if crosses {
                 (tv, dx, dy) = (s.select(inside, tv, zero), s.select(inside, dx, zero), s.select(inside, dy, zero));
             }
-            let k = j * ws + i;
-            if n == S::LANES {
-                s.store(&mut t[k..], tv);
-                s.store(&mut gx[k..], dx);
-                s.store(&mut gy[k..], dy);
-            } else {
-                s.store_partial(&mut t[k..k + n], tv);
-                s.store_partial(&mut gx[k..k + n], dx);
-                s.store_partial(&mut gy[k..k + n], dy);
-            }
+            let k = j * ws;
+            st::<S, FULL>(s, t.add(k), n, tv);
+            st::<S, FULL>(s, gx.add(k), n, dx);
+            st::<S, FULL>(s, gy.add(k), n, dy);
             xx = s.mul_add(dx, dx, xx);
             xy = s.mul_add(dx, dy, xy);
             yy = s.mul_add(dy, dy, yy);
             tx = s.mul_add(tv, dx, tx);
             ty = s.mul_add(tv, dy, ty);
+            (above, mid) = (mid, below);
         }
     }
-    [xx, xy, yy, tx, ty].map(|v| s.reduce_add(v) as f64)
+    *acc = [xx, xy, yy, tx, ty];
 }
 
 #[cfg(test)]

@@ -137,10 +137,7 @@ impl PointPyramid {
             let (pw, _) = self.sizes[l - 1];
             let (nw, nh) = self.sizes[l];
             let (done, rest) = self.levels.split_at_mut(l);
-            pyr_down(&done[l - 1], pw + 2 * border, border, nw, nh, &mut self.scratch);
-            let down = std::mem::take(&mut self.scratch);
-            pad_into(&mut rest[0], &down[..nw * nh], nw, nh, border);
-            self.scratch = down;
+            pyr_down(&done[l - 1], pw + 2 * border, border, nw, nh, &mut rest[0], &mut self.scratch);
         }
     }
 
@@ -187,31 +184,35 @@ fn pad_into(out: &mut Vec<f32>, data: &[f32], w: usize, h: usize, b: usize) {
 
 /// Smoothing and subsampling of a padded level (row stride `stride`, border `b ≥ 2`): the
 /// `nw × nh` values `Σ k_i k_j L(2x + i, 2y + j)`, `i, j ∈ −2..=2`, `k` the normalised 5-tap
-/// Gaussian of σ = 1, into `out[..nw * nh]` (`out` is also the scratch of the horizontal pass).
+/// Gaussian of σ = 1, written with a replicated border of `b` into `out` (resized; only
+/// grown, never cleared: every value is written). `row` is the scratch of one output row's
+/// vertical pass, which stays in L1.
 /// (OpenCV's `pyrDown` kernel `[1 4 6 4 1]/16` smooths slightly less; on the gravel fixture
 /// it let 5 % of the corners near a black image border run away at the coarsest level,
 /// measured in `points::tests`, and σ = 1 did not.)
-fn pyr_down(src: &[f32], stride: usize, b: usize, nw: usize, nh: usize, out: &mut Vec<f32>) {
+fn pyr_down(src: &[f32], stride: usize, b: usize, nw: usize, nh: usize, out: &mut Vec<f32>, row: &mut Vec<f32>) {
     const K: [f32; 5] = [0.054_488_685, 0.244_201_34, 0.402_619_95, 0.244_201_34, 0.054_488_685];
-    // Vertical pass first, over whole padded rows (contiguous, so it vectorises), at the even
-    // output rows only; then the horizontal pass at the even columns of those rows.
+    let (pw, ph) = (nw + 2 * b, nh + 2 * b);
+    out.resize(pw * ph, 0.0);
+    // Per output row: the vertical pass over the padded source row span (contiguous: SIMD),
+    // then the horizontal pass at its even columns.
     let ncols = 2 * nw + 3;
-    out.clear();
-    out.resize(nw * nh + nh * ncols, 0.0);
-    let (dst, tmp) = out.split_at_mut(nw * nh);
+    row.resize(ncols, 0.0);
     for y in 0..nh {
-        let row = |j: usize| &src[(2 * y + j + b - 2) * stride + b - 2..][..ncols];
-        let (r0, r1, r2, r3, r4) = (row(0), row(1), row(2), row(3), row(4));
-        for (x, o) in tmp[y * ncols..(y + 1) * ncols].iter_mut().enumerate() {
-            *o = K[0] * (r0[x] + r4[x]) + K[1] * (r1[x] + r3[x]) + K[2] * r2[x];
+        let rows: [&[f32]; 5] = std::array::from_fn(|j| &src[(2 * y + j + b - 2) * stride + b - 2..][..ncols]);
+        regtrack_kernels::convolve::correlate_rows(&mut row[..ncols], &rows, &K);
+        let dst = &mut out[(y + b) * pw..(y + b + 1) * pw];
+        for (x, o) in dst[b..b + nw].iter_mut().enumerate() {
+            let t = &row[2 * x..2 * x + 5];
+            *o = K[0] * (t[0] + t[4]) + K[1] * (t[1] + t[3]) + K[2] * t[2];
         }
+        let (first, last) = (dst[b], dst[b + nw - 1]);
+        dst[..b].fill(first);
+        dst[b + nw..].fill(last);
     }
-    for y in 0..nh {
-        let t = &tmp[y * ncols..(y + 1) * ncols];
-        for (x, o) in dst[y * nw..(y + 1) * nw].iter_mut().enumerate() {
-            let c = 2 * x + 2;
-            *o = K[0] * (t[c - 2] + t[c + 2]) + K[1] * (t[c - 1] + t[c + 1]) + K[2] * t[c];
-        }
+    for y in 0..b {
+        out.copy_within(b * pw..(b + 1) * pw, y * pw);
+        out.copy_within((b + nh - 1) * pw..(b + nh) * pw, (b + nh + y) * pw);
     }
 }
 

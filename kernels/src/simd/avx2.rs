@@ -60,6 +60,14 @@ impl AddAssign for V {
     }
 }
 
+impl Avx2 {
+    /// The `maskload` mask of the first `n` lanes (`n <= 8`): lanes `l < n` all ones.
+    #[inline(always)]
+    fn first(n: usize) -> __m256i {
+        unsafe { _mm256_cmpgt_epi32(_mm256_set1_epi32(n as i32), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7)) }
+    }
+}
+
 impl Simd for Avx2 {
     const LANES: usize = 8;
     const ACCUMULATORS: usize = 8;
@@ -88,17 +96,24 @@ impl Simd for Avx2 {
         unsafe { _mm256_storeu_ps(s.as_mut_ptr(), v.0) }
     }
     #[inline(always)]
-    fn load_partial(self, s: &[f32]) -> V {
-        let mut a = [0.0f32; 8];
-        a[..s.len()].copy_from_slice(s);
-        self.load(&a)
+    unsafe fn load_ptr(self, p: *const f32) -> V {
+        // SAFETY: 8 readable values (the caller's contract), unaligned load.
+        V(unsafe { _mm256_loadu_ps(p) })
     }
     #[inline(always)]
-    fn store_partial(self, s: &mut [f32], v: V) {
-        let mut a = [0.0f32; 8];
-        self.store(&mut a, v);
-        let n = s.len();
-        s.copy_from_slice(&a[..n]);
+    unsafe fn load_ptr_partial(self, p: *const f32, n: usize) -> V {
+        // SAFETY: the masked-off lanes are not read (no fault), the others are readable.
+        unsafe { V(_mm256_maskload_ps(p, Self::first(n))) }
+    }
+    #[inline(always)]
+    unsafe fn store_ptr(self, p: *mut f32, v: V) {
+        // SAFETY: 8 writable values (the caller's contract), unaligned store.
+        unsafe { _mm256_storeu_ps(p, v.0) }
+    }
+    #[inline(always)]
+    unsafe fn store_ptr_partial(self, p: *mut f32, n: usize, v: V) {
+        // SAFETY: the masked-off lanes are not written, the others are writable.
+        unsafe { _mm256_maskstore_ps(p, Self::first(n), v.0) }
     }
     #[inline(always)]
     fn mul_add(self, a: V, b: V, c: V) -> V {

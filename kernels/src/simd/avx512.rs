@@ -110,16 +110,24 @@ impl Simd for Avx512 {
         unsafe { _mm512_storeu_ps(s.as_mut_ptr(), v.0) }
     }
     #[inline(always)]
-    fn load_partial(self, s: &[f32]) -> V {
-        debug_assert!(s.len() < 16);
-        // SAFETY: masked-off lanes are not read (no fault), the others are in `s`.
-        V(unsafe { _mm512_maskz_loadu_ps(Self::first(s.len()), s.as_ptr()) })
+    unsafe fn load_ptr(self, p: *const f32) -> V {
+        // SAFETY: 16 readable values (the caller's contract), unaligned load.
+        V(unsafe { _mm512_loadu_ps(p) })
     }
     #[inline(always)]
-    fn store_partial(self, s: &mut [f32], v: V) {
-        debug_assert!(s.len() < 16);
-        // SAFETY: masked-off lanes are not written, the others are in `s`.
-        unsafe { _mm512_mask_storeu_ps(s.as_mut_ptr(), Self::first(s.len()), v.0) }
+    unsafe fn load_ptr_partial(self, p: *const f32, n: usize) -> V {
+        // SAFETY: the masked-off lanes are not read (no fault), the others are readable.
+        V(unsafe { _mm512_maskz_loadu_ps(Self::first(n), p) })
+    }
+    #[inline(always)]
+    unsafe fn store_ptr(self, p: *mut f32, v: V) {
+        // SAFETY: 16 writable values (the caller's contract), unaligned store.
+        unsafe { _mm512_storeu_ps(p, v.0) }
+    }
+    #[inline(always)]
+    unsafe fn store_ptr_partial(self, p: *mut f32, n: usize, v: V) {
+        // SAFETY: the masked-off lanes are not written, the others are writable.
+        unsafe { _mm512_mask_storeu_ps(p, Self::first(n), v.0) }
     }
     #[inline(always)]
     fn mul_add(self, a: V, b: V, c: V) -> V {

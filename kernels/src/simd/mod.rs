@@ -45,10 +45,27 @@ pub(crate) trait Simd: Copy {
     fn load(self, s: &[f32]) -> Self::F;
     /// Stores into the first `LANES` values of `s` (panics if `s` is shorter).
     fn store(self, s: &mut [f32], v: Self::F);
-    /// The values of `s` (`s.len() < LANES`), zero in the lanes past its end.
-    fn load_partial(self, s: &[f32]) -> Self::F;
-    /// Stores the first `s.len()` lanes (`s.len() < LANES`).
-    fn store_partial(self, s: &mut [f32], v: Self::F);
+    /// `LANES` values from `p`: [`Simd::load`] without the bounds check, for kernels that check
+    /// a whole region once (the window kernels).
+    ///
+    /// # Safety
+    /// `p..p + LANES` must be readable.
+    unsafe fn load_ptr(self, p: *const f32) -> Self::F;
+    /// The `n < LANES` values from `p`, zero in the other lanes (nothing past `p + n` is read).
+    ///
+    /// # Safety
+    /// `p..p + n` must be readable.
+    unsafe fn load_ptr_partial(self, p: *const f32, n: usize) -> Self::F;
+    /// Stores `LANES` values at `p`.
+    ///
+    /// # Safety
+    /// `p..p + LANES` must be writable.
+    unsafe fn store_ptr(self, p: *mut f32, v: Self::F);
+    /// Stores the first `n < LANES` lanes at `p` (nothing past `p + n` is written).
+    ///
+    /// # Safety
+    /// `p..p + n` must be writable.
+    unsafe fn store_ptr_partial(self, p: *mut f32, n: usize, v: Self::F);
     /// `a * b + c`, fused where the path has FMA.
     fn mul_add(self, a: Self::F, b: Self::F, c: Self::F) -> Self::F;
     /// `1 / a` to about an ulp: the approximate reciprocal and Newton steps on AVX2 (two) and
@@ -108,8 +125,31 @@ pub(crate) trait Simd: Copy {
 ///
 /// # Panics
 /// `$on` panics if `isa` is not supported by this CPU.
+///
+/// With `avx512 runs avx2;` after the names, the `avx512` path runs the 8-lane body (compiled
+/// with the AVX-512 features, so with 32 registers): for kernels whose rows are too short for
+/// 16 lanes, measured slower at 16 (the window kernels).
 macro_rules! dispatch {
     (
+        $(#[$doc:meta])*
+        pub fn $name:ident / $on:ident ( $($arg:ident : $ty:ty),* $(,)? ) $(-> $ret:ty)?
+            = $body:ident, $scalar:ident;
+    ) => {
+        $crate::simd::dispatch! { @emit [$crate::simd::avx512::Avx512]
+            $(#[$doc])* pub fn $name / $on ( $($arg : $ty),* ) $(-> $ret)? = $body, $scalar;
+        }
+    };
+    (
+        $(#[$doc:meta])*
+        pub fn $name:ident / $on:ident ( $($arg:ident : $ty:ty),* $(,)? ) $(-> $ret:ty)?
+            = $body:ident, $scalar:ident; avx512 runs avx2;
+    ) => {
+        $crate::simd::dispatch! { @emit [$crate::simd::avx2::Avx2]
+            $(#[$doc])* pub fn $name / $on ( $($arg : $ty),* ) $(-> $ret)? = $body, $scalar;
+        }
+    };
+    (
+        @emit [$wide:path]
         $(#[$doc:meta])*
         pub fn $name:ident / $on:ident ( $($arg:ident : $ty:ty),* $(,)? ) $(-> $ret:ty)?
             = $body:ident, $scalar:ident;
@@ -147,8 +187,9 @@ macro_rules! dispatch {
                     #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq,avx2,fma")]
                     #[allow(clippy::too_many_arguments)]
                     fn avx512($($arg: $ty),*) $(-> $ret)? {
-                        // SAFETY: this function only runs on CPUs with AVX-512 (checked below).
-                        $body(unsafe { $crate::simd::avx512::Avx512::new_unchecked() }, $($arg),*)
+                        // SAFETY: this function only runs on CPUs with AVX-512, AVX2 and FMA (checked below),
+                        // which is what either token (`Avx512`, or `Avx2` for the 8-lane kernels) needs.
+                        $body(unsafe { <$wide>::new_unchecked() }, $($arg),*)
                     }
                     assert!(isa.is_supported(), "{isa} is not supported by this CPU");
                     // SAFETY: the CPU supports AVX-512 F, BW, VL, DQ, AVX2 and FMA (asserted).
