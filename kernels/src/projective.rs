@@ -176,14 +176,18 @@ struct PlaneInputs<'a, F> {
 /// plane is exactly 0 there. The fourth entries are 0, for indices `& 3`.
 #[inline(always)]
 fn plane_factors<S: Simd>(s: S, p: &PlaneInputs<'_, S::F>, k: usize) -> ([S::F; 4], [S::F; 4]) {
-    let at = k..k + S::LANES;
+    // Every input holds the same number of values (sliced by the caller).
+    assert!(k + S::LANES <= p.mask.len());
+    // SAFETY: k + LANES ≤ the length of each input (asserted; `sd_planes_body` slices them all
+    // to n, and LLVM hoists the assertion out of the pixel loop).
+    let ld = |v: &[f32]| unsafe { s.load_ptr(v.as_ptr().add(k)) };
     let zero = s.splat(0.0);
-    let (u, v) = (s.load(&p.nx[at.clone()]), s.load(&p.ny[at.clone()]));
+    let (u, v) = (ld(p.nx), ld(p.ny));
     let row = |m: &[S::F; 9], i: usize| s.mul_add(m[3 * i], u, s.mul_add(m[3 * i + 1], v, m[3 * i + 2]));
-    let keep = s.gt(s.load(&p.mask[at.clone()]), zero);
+    let keep = s.gt(ld(p.mask), zero);
     let iz = s.recip(row(&p.t, 2));
     let (x, y) = (row(&p.t, 0) * iz, row(&p.t, 1) * iz);
-    let (g0, g1) = (s.load(&p.gx[at.clone()]) * iz, s.load(&p.gy[at]) * iz);
+    let (g0, g1) = (ld(p.gx) * iz, ld(p.gy) * iz);
     let g2 = zero - s.mul_add(g0, x, g1 * y);
     let l = &p.l;
     let gt = |a: usize| s.select(keep, s.mul_add(l[a], g0, s.mul_add(l[3 + a], g1, l[6 + a] * g2)), zero);
@@ -255,20 +259,32 @@ fn sd_planes_body<S: Simd>(
     match (single, mean_with.is_some()) {
         // One entry per generator (the homography, affine and translation SSMs).
         (true, false) => {
-            for k in (0..body).step_by(S::LANES) {
+            let out: [*mut f32; MAX_PLANES] =
+                core::array::from_fn(|j| planes.get_mut(j).map_or(core::ptr::null_mut(), |p| p.as_mut_ptr()));
+            let mut k = 0;
+            while k < body {
                 let (gt, yv) = factors(k);
-                for (plane, &(a, b, c)) in planes.iter_mut().zip(&one) {
-                    s.store(&mut plane[k..k + S::LANES], c * gt[a & 3] * yv[b & 3]);
+                for (&o, &(a, b, c)) in out[..dof].iter().zip(&one) {
+                    // SAFETY: k + LANES ≤ body ≤ n, the length of every plane.
+                    unsafe { s.store_ptr(o.add(k), c * gt[a & 3] * yv[b & 3]) };
                 }
+                k += S::LANES;
             }
         }
         (true, true) => {
-            for k in (0..body).step_by(S::LANES) {
+            let out: [*mut f32; MAX_PLANES] =
+                core::array::from_fn(|j| planes.get_mut(j).map_or(core::ptr::null_mut(), |p| p.as_mut_ptr()));
+            let mut k = 0;
+            while k < body {
                 let (gt, yv) = factors(k);
-                for ((plane, mean), &(a, b, c)) in planes.iter_mut().zip(&means).zip(&one) {
-                    let at = k..k + S::LANES;
-                    s.store(&mut plane[at.clone()], half * s.mul_add(c * gt[a & 3], yv[b & 3], s.load(&mean[at])));
+                for ((&o, mean), &(a, b, c)) in out[..dof].iter().zip(&means).zip(&one) {
+                    // SAFETY: k + LANES ≤ body ≤ n, the length of every plane and mean plane.
+                    unsafe {
+                        let m = s.load_ptr(mean.as_ptr().add(k));
+                        s.store_ptr(o.add(k), half * s.mul_add(c * gt[a & 3], yv[b & 3], m));
+                    }
                 }
+                k += S::LANES;
             }
         }
         (false, with_mean) => {

@@ -147,11 +147,17 @@ fn jtr_planes<S: Simd, const G: usize>(s: S, sd: &[f32], n: usize, j0: usize, r:
     // with the block, not with the patch.
     for b0 in (0..body).step_by(BLOCK_PIXELS) {
         let mut acc = [s.splat(0.0); G];
-        for k in (b0..body.min(b0 + BLOCK_PIXELS)).step_by(S::LANES) {
-            let rv = s.load(&r[k..]);
-            for (a, p) in acc.iter_mut().zip(&planes) {
-                *a = s.mul_add(s.load(&p[k..]), rv, *a);
+        let (pp, rp) = (planes.map(<[f32]>::as_ptr), r.as_ptr());
+        let (mut k, end) = (b0, body.min(b0 + BLOCK_PIXELS));
+        while k < end {
+            // SAFETY: k + LANES ≤ body ≤ n, and `r` and every plane hold n values (checked).
+            unsafe {
+                let rv = s.load_ptr(rp.add(k));
+                for (a, p) in acc.iter_mut().zip(&pp) {
+                    *a = s.mul_add(s.load_ptr(p.add(k)), rv, *a);
+                }
             }
+            k += S::LANES;
         }
         for g in 0..G {
             out[g] += s.reduce_add(acc[g]) as f64;
@@ -227,15 +233,21 @@ fn jtj_tiles<S: Simd, const RA: usize, const RB: usize>(
         for b0 in (a0..dof).step_by(RB) {
             let cols: [&[f32]; RB] = core::array::from_fn(|j| plane((b0 + j).min(dof - 1)));
             let mut t = [[s.splat(0.0); RB]; RA];
-            for k in (0..body).step_by(S::LANES) {
-                let wk = s.load(&w[k..]);
-                let c: [S::F; RB] = core::array::from_fn(|j| s.load(&cols[j][k..]));
-                for i in 0..RA {
-                    let r = s.load(&rows[i][k..]) * wk;
-                    for j in 0..RB {
-                        t[i][j] = s.mul_add(r, c[j], t[i][j]);
+            let (rp, cp, wp) = (rows.map(<[f32]>::as_ptr), cols.map(<[f32]>::as_ptr), w.as_ptr());
+            let mut k = 0;
+            while k < body {
+                // SAFETY: k + LANES ≤ body ≤ n, and `w` and every plane hold n values (checked).
+                unsafe {
+                    let wk = s.load_ptr(wp.add(k));
+                    let c: [S::F; RB] = core::array::from_fn(|j| s.load_ptr(cp[j].add(k)));
+                    for i in 0..RA {
+                        let r = s.load_ptr(rp[i].add(k)) * wk;
+                        for j in 0..RB {
+                            t[i][j] = s.mul_add(r, c[j], t[i][j]);
+                        }
                     }
                 }
+                k += S::LANES;
             }
             for i in 0..RA {
                 for j in 0..RB {
