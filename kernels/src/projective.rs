@@ -255,8 +255,27 @@ fn sd_planes_body<S: Simd>(
     let (zero, half) = (s.splat(0.0), s.splat(0.5));
     let inputs = PlaneInputs { gx, gy, nx, ny, mask, t: tv, l: lv, b: bv };
     let factors = |k: usize| plane_factors(s, &inputs, k);
+    // Whether plane j's one entry is entry j (the homography's 8 and the affine's 6 generators
+    // in this engine's parameterisation): then every index is known at compile time and the
+    // factors stay in registers.
+    let diagonal = single && (dof == 8 || dof == 6) && (0..dof).all(|j| terms[j].0 == j);
+    if diagonal {
+        let coef: [f32; MAX_PLANES] = core::array::from_fn(|j| if j < dof { terms[j].1 } else { 0.0 });
+        let out: [*mut f32; MAX_PLANES] =
+            core::array::from_fn(|j| planes.get_mut(j).map_or(core::ptr::null_mut(), |p| p.as_mut_ptr()));
+        let means = mean_with.map(|_| means.map(<[f32]>::as_ptr));
+        // SAFETY: the planes and mean planes hold n ≥ body values each (sliced above).
+        unsafe {
+            if dof == 8 {
+                diagonal_planes::<S, 8>(s, &inputs, body, &coef, &out, means.as_ref());
+            } else {
+                diagonal_planes::<S, 6>(s, &inputs, body, &coef, &out, means.as_ref());
+            }
+        }
+    }
     // Three loops, so that the common ones test nothing per plane.
     match (single, mean_with.is_some()) {
+        _ if diagonal => {}
         // One entry per generator (the homography, affine and translation SSMs).
         (true, false) => {
             let out: [*mut f32; MAX_PLANES] =
@@ -333,6 +352,41 @@ fn sd_planes_body<S: Simd>(
         for (plane, t) in planes.iter_mut().zip(tail.chunks_exact(m)) {
             plane[body..].copy_from_slice(t);
         }
+    }
+}
+
+/// The planes of `D` generators whose entry `j` is plane `j`'s only one, coefficient `coef[j]`:
+/// plane `j` is `coef[j] · gt[j / 3] · yv[j % 3]` (or its mean with `means[j]`), over the pixels
+/// `0..body` (a multiple of the lanes).
+///
+/// # Safety
+/// `out[j]` (and `means[j]`) must point to at least `body` values for `j < D`.
+#[inline(always)]
+unsafe fn diagonal_planes<S: Simd, const D: usize>(
+    s: S,
+    inputs: &PlaneInputs<'_, S::F>,
+    body: usize,
+    coef: &[f32; MAX_PLANES],
+    out: &[*mut f32; MAX_PLANES],
+    means: Option<&[*const f32; MAX_PLANES]>,
+) {
+    let c: [S::F; D] = core::array::from_fn(|j| s.splat(coef[j]));
+    let half = s.splat(0.5);
+    let mut k = 0;
+    while k < body {
+        let (gt, yv) = plane_factors(s, inputs, k);
+        let cg: [S::F; 3] = [gt[0], gt[1], gt[2]];
+        for j in 0..D {
+            let v = c[j] * cg[j / 3] * yv[j % 3];
+            // SAFETY: k + LANES ≤ body ≤ the planes' lengths (the caller's contract).
+            unsafe {
+                match means {
+                    None => s.store_ptr(out[j].add(k), v),
+                    Some(m) => s.store_ptr(out[j].add(k), half * (v + s.load_ptr(m[j].add(k)))),
+                }
+            }
+        }
+        k += S::LANES;
     }
 }
 

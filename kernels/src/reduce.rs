@@ -199,15 +199,52 @@ dispatch! {
 fn jtj_body<S: Simd>(s: S, out: &mut [f64], dof: usize, sd: &[f32], w: &[f32], acc: Accum) {
     let n = check_jtj(out, dof, sd, w);
     match S::ACCUMULATORS {
-        16.. => jtj_tiles::<S, 4, 4>(s, out, dof, sd, w, n, acc),
-        8.. => jtj_tiles::<S, 2, 4>(s, out, dof, sd, w, n, acc),
-        _ => jtj_tiles::<S, 2, 2>(s, out, dof, sd, w, n, acc),
+        16.. => jtj_tiles::<S, 4, 4, true>(s, out, dof, sd, w, n, acc),
+        8.. => jtj_tiles::<S, 2, 4, true>(s, out, dof, sd, w, n, acc),
+        _ => jtj_tiles::<S, 2, 2, true>(s, out, dof, sd, w, n, acc),
     }
 }
 
-/// [`jtj`] by `RA × RB` tiles of the upper triangle.
+fn check_gram(out: &[f64], dof: usize, sd: &[f32]) -> usize {
+    assert_eq!(out.len(), dof * dof, "jtj_unweighted: out must be dof x dof");
+    assert!(dof > 0 && sd.len().is_multiple_of(dof), "jtj_unweighted: sd must hold dof planes of equal length");
+    sd.len() / dof
+}
+
+/// `out[a*dof + b] (+)= Σ_k sd[a*n + k] sd[b*n + k]` with `n = sd.len() / dof`: the
+/// unweighted Gauss-Newton Hessian `JᵀJ` (for planes that are already 0 where a pixel drops
+/// out), scalar reference.
+///
+/// # Panics
+/// If `out.len() != dof²`, `dof == 0` or `sd.len()` is not a multiple of `dof`.
+pub fn jtj_unweighted_scalar(out: &mut [f64], dof: usize, sd: &[f32], acc: Accum) {
+    let n = check_gram(out, dof, sd);
+    jtj_with(out, dof, acc, |a, b| dot_scalar(&sd[a * n..(a + 1) * n], &sd[b * n..(b + 1) * n]));
+}
+
+dispatch! {
+    /// `JᵀJ` (SIMD); same contract as [`jtj_unweighted_scalar`], the tiles of [`jtj`] without
+    /// the weight loads and products.
+    pub fn jtj_unweighted / jtj_unweighted_on(out: &mut [f64], dof: usize, sd: &[f32], acc: Accum)
+        = jtj_unweighted_body, jtj_unweighted_scalar;
+}
+
 #[inline(always)]
-fn jtj_tiles<S: Simd, const RA: usize, const RB: usize>(
+fn jtj_unweighted_body<S: Simd>(s: S, out: &mut [f64], dof: usize, sd: &[f32], acc: Accum) {
+    let n = check_gram(out, dof, sd);
+    // (The weights are not read: any slice of n values will do.)
+    let w = &sd[..n];
+    match S::ACCUMULATORS {
+        16.. => jtj_tiles::<S, 4, 4, false>(s, out, dof, sd, w, n, acc),
+        8.. => jtj_tiles::<S, 2, 4, false>(s, out, dof, sd, w, n, acc),
+        _ => jtj_tiles::<S, 2, 2, false>(s, out, dof, sd, w, n, acc),
+    }
+}
+
+/// [`jtj`] (`W`: weighted by `w`) or [`jtj_unweighted`] by `RA × RB` tiles of the upper
+/// triangle.
+#[inline(always)]
+fn jtj_tiles<S: Simd, const RA: usize, const RB: usize, const W: bool>(
     s: S,
     out: &mut [f64],
     dof: usize,
@@ -238,10 +275,10 @@ fn jtj_tiles<S: Simd, const RA: usize, const RB: usize>(
             while k < body {
                 // SAFETY: k + LANES ≤ body ≤ n, and `w` and every plane hold n values (checked).
                 unsafe {
-                    let wk = s.load_ptr(wp.add(k));
                     let c: [S::F; RB] = core::array::from_fn(|j| s.load_ptr(cp[j].add(k)));
+                    let wk = if W { s.load_ptr(wp.add(k)) } else { s.splat(1.0) };
                     for i in 0..RA {
-                        let r = s.load_ptr(rp[i].add(k)) * wk;
+                        let r = if W { s.load_ptr(rp[i].add(k)) * wk } else { s.load_ptr(rp[i].add(k)) };
                         for j in 0..RB {
                             t[i][j] = s.mul_add(r, c[j], t[i][j]);
                         }
@@ -253,7 +290,8 @@ fn jtj_tiles<S: Simd, const RA: usize, const RB: usize>(
                 for j in 0..RB {
                     let (a, b) = (a0 + i, b0 + j);
                     if a < dof && b < dof && a <= b {
-                        let tail = dot_weighted_scalar(&rows[i][body..], &cols[j][body..], &w[body..]);
+                        let (x, y) = (&rows[i][body..], &cols[j][body..]);
+                        let tail = if W { dot_weighted_scalar(x, y, &w[body..]) } else { dot_scalar(x, y) };
                         set(a, b, s.reduce_add(t[i][j]) as f64 + tail);
                     }
                 }
@@ -333,6 +371,20 @@ mod tests {
                             &format!("jtj ({isa}, {dof})"),
                         );
                         assert_eq!(ha[i * dof + j], ha[j * dof + i], "jtj not symmetric");
+                    }
+                }
+                // Unweighted, against the reference and against `jtj` with unit weights.
+                if n > 0 {
+                    let ones = vec![1.0f32; n];
+                    let (mut ua, mut ub, mut uw) = (vec![0.0; dof * dof], vec![0.0; dof * dof], vec![0.0; dof * dof]);
+                    jtj_unweighted_on(isa, &mut ua, dof, &sd, Accum::Replace);
+                    jtj_unweighted_scalar(&mut ub, dof, &sd, Accum::Replace);
+                    jtj_scalar(&mut uw, dof, &sd, &ones, Accum::Replace);
+                    for e in 0..dof * dof {
+                        let (i, j) = (e / dof, e % dof);
+                        let abs: f64 = (0..n).map(|k| (sd[i * n + k] as f64 * sd[j * n + k] as f64).abs()).sum();
+                        assert_close_reduction(ua[e], ub[e], abs, 1e-5, &format!("jtj_unweighted ({isa}, {dof})"));
+                        assert_eq!(ub[e], uw[e], "jtj_unweighted_scalar is jtj_scalar with unit weights");
                     }
                 }
             }

@@ -27,7 +27,7 @@ use regtrack_kernels::{
     grid::{grid_adjoint, grid_gradient, ngf_weights, stencil},
     lincomb::{axpby, axpy, lincomb, mul_in_place},
     projective::{inverse_warp_gradient, sd_planes},
-    reduce::{jtj, jtr},
+    reduce::{jtj, jtj_unweighted, jtr},
     sample::sample_with_gradient,
     Accum, ImageView,
 };
@@ -226,6 +226,10 @@ pub(crate) fn evaluate(
     // (With the std Hessian the batch replaces `h`, `sm::newton`.)
     if matches!(hessian, HessianKind::InitialSelf | HessianKind::Std | HessianKind::MeanOfJacobians) {
         h.fill(0.0);
+    } else if am.kind == AmKind::Ssd {
+        // SSD's −H_self = sdtᵀ diag(valid) sdt, and the current planes are already 0 where a
+        // pixel dropped out (`sd_planes` masks them): no weights to load and multiply.
+        jtj_unweighted(h, dof, &sdt[..dof * lane], Accum::Replace);
     } else {
         neg_self_hessian(h, am, sdt, it, valid, wt, r, dof, &stats_t);
     }
