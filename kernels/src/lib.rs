@@ -6,9 +6,9 @@
 //! * `op_scalar`: the plain loop that *is* the specification;
 //! * `op`: the SIMD version used by the engine, on the path chosen at run time (below).
 //!
-//! The SIMD version processes whole vectors and hands any remainder to the scalar reference (or,
-//! on AVX-512, to masked loads), so callers may pass any length; the engine pads its buffers
-//! to a multiple of [`LANES`], the widest vector, so in practice there is no tail.
+//! The SIMD version processes whole vectors and hands any remainder to the scalar reference, so
+//! callers may pass any length; the engine pads its buffers to a multiple of [`LANES`], the
+//! widest vector, so in practice there is no tail.
 //!
 //! ## Instruction set
 //! Every SIMD kernel is written once, generic over the path (`simd`), and compiled for each:

@@ -259,10 +259,11 @@ fn sd_planes_body<S: Simd>(
     // in this engine's parameterisation): then every index is known at compile time and the
     // factors stay in registers.
     let diagonal = single && (dof == 8 || dof == 6) && (0..dof).all(|j| terms[j].0 == j);
+    // The planes' starts, for the single-entry loops' unchecked stores.
+    let out: [*mut f32; MAX_PLANES] =
+        core::array::from_fn(|j| planes.get_mut(j).map_or(core::ptr::null_mut(), |p| p.as_mut_ptr()));
     if diagonal {
         let coef: [f32; MAX_PLANES] = core::array::from_fn(|j| if j < dof { terms[j].1 } else { 0.0 });
-        let out: [*mut f32; MAX_PLANES] =
-            core::array::from_fn(|j| planes.get_mut(j).map_or(core::ptr::null_mut(), |p| p.as_mut_ptr()));
         let means = mean_with.map(|_| means.map(<[f32]>::as_ptr));
         // SAFETY: the planes and mean planes hold n ≥ body values each (sliced above).
         unsafe {
@@ -275,11 +276,10 @@ fn sd_planes_body<S: Simd>(
     }
     // Three loops, so that the common ones test nothing per plane.
     match (single, mean_with.is_some()) {
+        // Written above.
         _ if diagonal => {}
         // One entry per generator (the homography, affine and translation SSMs).
         (true, false) => {
-            let out: [*mut f32; MAX_PLANES] =
-                core::array::from_fn(|j| planes.get_mut(j).map_or(core::ptr::null_mut(), |p| p.as_mut_ptr()));
             let mut k = 0;
             while k < body {
                 let (gt, yv) = factors(k);
@@ -291,8 +291,6 @@ fn sd_planes_body<S: Simd>(
             }
         }
         (true, true) => {
-            let out: [*mut f32; MAX_PLANES] =
-                core::array::from_fn(|j| planes.get_mut(j).map_or(core::ptr::null_mut(), |p| p.as_mut_ptr()));
             let mut k = 0;
             while k < body {
                 let (gt, yv) = factors(k);

@@ -24,42 +24,9 @@ use crate::simd::{dispatch, Simd};
 use crate::ImageView;
 
 /// Window rows are padded to a multiple of this many lanes (`ws`), the vector width the
-/// window kernels run at on every path.
+/// window kernels run at on every path (a body at another width takes the scalar reference
+/// for rows that are not a multiple of its lanes).
 pub const ROW_LANES: usize = 8;
-
-/// `n` values from `p`: a whole vector when `FULL` (then `n == LANES`), a partial one
-/// otherwise. The window kernels walk column blocks of a vector, rows inner, and pick
-/// `FULL` once per block, so the row loops carry no bounds checks and no lane-count branches.
-///
-/// # Safety
-/// `p..p + n` must be readable.
-#[inline(always)]
-unsafe fn ld<S: Simd, const FULL: bool>(s: S, p: *const f32, n: usize) -> S::F {
-    // SAFETY: the caller's contract.
-    unsafe {
-        if FULL {
-            s.load_ptr(p)
-        } else {
-            s.load_ptr_partial(p, n)
-        }
-    }
-}
-
-/// Stores the first `n` lanes of `v` at `p` (all of them when `FULL`).
-///
-/// # Safety
-/// `p..p + n` must be writable.
-#[inline(always)]
-unsafe fn st<S: Simd, const FULL: bool>(s: S, p: *mut f32, n: usize, v: S::F) {
-    // SAFETY: the caller's contract.
-    unsafe {
-        if FULL {
-            s.store_ptr(p, v)
-        } else {
-            s.store_ptr_partial(p, n, v)
-        }
-    }
-}
 
 fn setup(out: &[f32], img: &ImageView, x0: f32, y0: f32, w: usize, h: usize) -> Option<(isize, isize, f32, f32)> {
     assert_eq!(out.len(), w * h, "sample_window: out must hold w*h values");
@@ -234,7 +201,7 @@ fn window_jtr_body<S: Simd>(
 ) -> Option<[f64; 3]> {
     assert!(ws >= w && t.len() >= ws * h && gx.len() >= ws * h && gy.len() >= ws * h, "window_jtr: sizes");
     let (xi, yi, fx, fy) = setup(&t[..0], img, x0, y0, 0, 0)?;
-    let fast = ws.is_multiple_of(ROW_LANES)
+    let fast = ws.is_multiple_of(S::LANES)
         && xi >= 0
         && yi >= 0
         && (xi as usize) + ws < img.width()
@@ -246,38 +213,34 @@ fn window_jtr_body<S: Simd>(
     let (xi, yi) = (xi as usize, yi as usize);
     let first = img.data()[yi * img.stride() + xi..].as_ptr();
     let mut acc = [s.splat(0.0); 3];
-    let mut i = 0;
-    while i < ws {
-        let n = S::LANES.min(ws - i);
-        // SAFETY: the block reads image rows yi..=yi + h at columns xi + i..=xi + i + n ≤ xi + ws
-        // (inside the image: `fast`) and `t`, `gx`, `gy` at j · ws + i..+ n ≤ ws · h (asserted).
+    for i in (0..ws).step_by(S::LANES) {
+        // SAFETY: the block reads image rows yi..=yi + h at columns xi + i..=xi + i + LANES ≤
+        // xi + ws (inside the image: `fast`) and `t`, `gx`, `gy` at j · ws + i..+ LANES ≤ ws · h
+        // (asserted; ws is a multiple of the lanes).
         unsafe {
-            let args = (s, first.add(i), img.stride(), (t.as_ptr().add(i), gx.as_ptr().add(i), gy.as_ptr().add(i)));
-            if n == S::LANES {
-                jtr_block::<S, true>(args, ws, h, n, i, w, fx, fy, &mut acc);
-            } else {
-                jtr_block::<S, false>(args, ws, h, n, i, w, fx, fy, &mut acc);
-            }
+            let planes = (t.as_ptr().add(i), gx.as_ptr().add(i), gy.as_ptr().add(i));
+            jtr_block(s, first.add(i), img.stride(), planes, ws, h, i, w, fx, fy, &mut acc);
         }
-        i += n;
     }
     Some(acc.map(|v| s.reduce_add(v) as f64))
 }
 
-/// The column block `i..i + n` of [`window_jtr_body`]: image rows from `img` (stride
-/// `stride`), the template planes from `planes` (stride `ws`); adds `Σ r gx`, `Σ r gy` and
-/// `Σ |r|` (the lanes inside the window) to `acc`.
+/// The column block `i..i + LANES` of [`window_jtr_body`]: image rows from `img` (stride
+/// `stride`), the template planes `(t, gx, gy)` from the block's start (stride `ws`); adds
+/// `Σ r gx`, `Σ r gy` and `Σ |r|` (the lanes inside the window) to `acc`.
 ///
 /// # Safety
-/// Rows `0..=h` of `img` from `img` to `img + n` and rows `0..h` of the planes from the
-/// block's start to `+ n` must be readable.
+/// Rows `0..=h` of `img` from `img` to `img + LANES` and rows `0..h` of the planes from the
+/// block's start to `+ LANES` must be readable.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-unsafe fn jtr_block<S: Simd, const FULL: bool>(
-    (s, img, stride, (t, gx, gy)): (S, *const f32, usize, (*const f32, *const f32, *const f32)),
+unsafe fn jtr_block<S: Simd>(
+    s: S,
+    img: *const f32,
+    stride: usize,
+    (t, gx, gy): (*const f32, *const f32, *const f32),
     ws: usize,
     h: usize,
-    n: usize,
     i: usize,
     w: usize,
     fx: f32,
@@ -287,22 +250,22 @@ unsafe fn jtr_block<S: Simd, const FULL: bool>(
     let (cx, cy) = (s.splat(1.0 - fx), s.splat(fx));
     let (ry0, ry1) = (s.splat(1.0 - fy), s.splat(fy));
     // |r| of the lanes inside the window only (the padding lanes of gx, gy are 0).
-    let crosses = i + n > w;
+    let crosses = i + S::LANES > w;
     let inside = s.lt(s.iota() + s.splat(i as f32), s.splat(w as f32));
     let zero = s.splat(0.0);
     let [mut ax, mut ay, mut aa] = *acc;
     // SAFETY: the caller's contract.
     unsafe {
-        let row = |p: *const f32| s.mul_add(cx, ld::<S, FULL>(s, p, n), cy * ld::<S, FULL>(s, p.add(1), n));
+        let row = |p: *const f32| s.mul_add(cx, s.load_ptr(p), cy * s.load_ptr(p.add(1)));
         let mut p = img;
         let mut above = row(p);
         for j in 0..h {
             p = p.add(stride);
             let below = row(p);
             let k = j * ws;
-            let r = s.mul_add(ry0, above, ry1 * below) - ld::<S, FULL>(s, t.add(k), n);
-            ax = s.mul_add(r, ld::<S, FULL>(s, gx.add(k), n), ax);
-            ay = s.mul_add(r, ld::<S, FULL>(s, gy.add(k), n), ay);
+            let r = s.mul_add(ry0, above, ry1 * below) - s.load_ptr(t.add(k));
+            ax = s.mul_add(r, s.load_ptr(gx.add(k)), ax);
+            ay = s.mul_add(r, s.load_ptr(gy.add(k)), ay);
             aa += if crosses { s.select(inside, s.abs(r), zero) } else { s.abs(r) };
             above = below;
         }
@@ -380,7 +343,7 @@ fn window_correlations_body<S: Simd>(
     gy: &[f32],
 ) -> [f64; 8] {
     assert!(ws >= w && gx.len() >= ws * h && gy.len() >= ws * h, "window_correlations: sizes");
-    let fast = ws.is_multiple_of(ROW_LANES)
+    let fast = ws.is_multiple_of(S::LANES)
         && xi >= 0
         && yi >= 0
         && (xi as usize) + ws < img.width()
@@ -391,49 +354,44 @@ fn window_correlations_body<S: Simd>(
     let (xi, yi) = (xi as usize, yi as usize);
     let first = img.data()[yi * img.stride() + xi..].as_ptr();
     let mut acc = [s.splat(0.0); 8];
-    let mut i = 0;
-    while i < ws {
-        let n = S::LANES.min(ws - i);
-        // SAFETY: the block reads image rows yi..=yi + h at columns xi + i..=xi + i + n ≤ xi + ws
-        // (inside the image: `fast`) and `gx`, `gy` at j · ws + i..+ n ≤ ws · h (asserted).
+    for i in (0..ws).step_by(S::LANES) {
+        // SAFETY: the block reads image rows yi..=yi + h at columns xi + i..=xi + i + LANES ≤
+        // xi + ws (inside the image: `fast`) and `gx`, `gy` at j · ws + i..+ LANES ≤ ws · h
+        // (asserted; ws is a multiple of the lanes).
         unsafe {
-            let args = (s, first.add(i), img.stride(), (gx.as_ptr().add(i), gy.as_ptr().add(i)));
-            if n == S::LANES {
-                correlation_block::<S, true>(args, ws, h, n, &mut acc);
-            } else {
-                correlation_block::<S, false>(args, ws, h, n, &mut acc);
-            }
-        }
-        i += n;
+            correlation_block(s, first.add(i), img.stride(), (gx.as_ptr().add(i), gy.as_ptr().add(i)), ws, h, &mut acc)
+        };
     }
     acc.map(|v| s.reduce_add(v) as f64)
 }
 
 /// The column block of [`window_correlations_body`] that starts at `img` (image stride
-/// `stride`) and at `gx`, `gy` (stride `ws`), `n` lanes wide; adds its eight correlations to
+/// `stride`) and at `gx`, `gy` (stride `ws`), one vector wide; adds its eight correlations to
 /// `acc`. Each image row is loaded once, as the lower taps of one output row and the upper
 /// taps of the next.
 ///
 /// # Safety
-/// Rows `0..=h` of `img` from `img` to `img + n` and rows `0..h` of `gx`, `gy` to `+ n` must
-/// be readable.
+/// Rows `0..=h` of `img` from `img` to `img + LANES` and rows `0..h` of `gx`, `gy` to
+/// `+ LANES` must be readable.
 #[inline(always)]
-unsafe fn correlation_block<S: Simd, const FULL: bool>(
-    (s, img, stride, (gx, gy)): (S, *const f32, usize, (*const f32, *const f32)),
+unsafe fn correlation_block<S: Simd>(
+    s: S,
+    img: *const f32,
+    stride: usize,
+    (gx, gy): (*const f32, *const f32),
     ws: usize,
     h: usize,
-    n: usize,
     acc: &mut [S::F; 8],
 ) {
     let mut a = *acc;
     // SAFETY: the caller's contract.
     unsafe {
         let mut p = img;
-        let (mut t0, mut t1) = (ld::<S, FULL>(s, p, n), ld::<S, FULL>(s, p.add(1), n));
+        let (mut t0, mut t1) = (s.load_ptr(p), s.load_ptr(p.add(1)));
         for j in 0..h {
             p = p.add(stride);
-            let (b0, b1) = (ld::<S, FULL>(s, p, n), ld::<S, FULL>(s, p.add(1), n));
-            let (gxv, gyv) = (ld::<S, FULL>(s, gx.add(j * ws), n), ld::<S, FULL>(s, gy.add(j * ws), n));
+            let (b0, b1) = (s.load_ptr(p), s.load_ptr(p.add(1)));
+            let (gxv, gyv) = (s.load_ptr(gx.add(j * ws)), s.load_ptr(gy.add(j * ws)));
             a[0] = s.mul_add(t0, gxv, a[0]);
             a[1] = s.mul_add(t1, gxv, a[1]);
             a[2] = s.mul_add(b0, gxv, a[2]);
@@ -520,7 +478,7 @@ fn window_template_body<S: Simd>(
     gx: &mut [f32],
     gy: &mut [f32],
 ) -> [f64; 5] {
-    if !ws.is_multiple_of(ROW_LANES) {
+    if !ws.is_multiple_of(S::LANES) {
         return window_template_scalar(ext, e, w, ws, t, gx, gy);
     }
     assert!(
@@ -533,48 +491,44 @@ fn window_template_body<S: Simd>(
         "window_template: sizes"
     );
     let mut acc = [s.splat(0.0); 5];
-    let mut i = 0;
-    while i < ws {
-        let n = S::LANES.min(ws - i);
-        // SAFETY: the block reads `ext` rows 0..w + 2 at columns i..i + n + 2 ≤ ws + 2 ≤ e and
-        // writes rows 0..w of the outputs at columns i..i + n ≤ ws (sizes asserted above).
+    for i in (0..ws).step_by(S::LANES) {
+        // SAFETY: the block reads `ext` rows 0..w + 2 at columns i..i + LANES + 2 ≤ ws + 2 ≤ e
+        // and writes rows 0..w of the outputs at columns i..i + LANES ≤ ws (sizes asserted
+        // above; ws is a multiple of the lanes).
         unsafe {
             let outs = (t.as_mut_ptr().add(i), gx.as_mut_ptr().add(i), gy.as_mut_ptr().add(i));
-            let args = (s, ext.as_ptr().add(i), e, outs);
-            if n == S::LANES {
-                template_block::<S, true>(args, ws, w, n, i, &mut acc);
-            } else {
-                template_block::<S, false>(args, ws, w, n, i, &mut acc);
-            }
+            template_block(s, ext.as_ptr().add(i), e, outs, ws, w, i, &mut acc);
         }
-        i += n;
     }
     acc.map(|v| s.reduce_add(v) as f64)
 }
 
-/// The column block `i..i + n` of [`window_template_body`]: `ext` from the block's start
-/// (stride `e`), the outputs from theirs (stride `ws`); adds the block's five sums to `acc`.
-/// Lanes at or past the window side `w` are written as 0.
+/// The column block `i..i + LANES` of [`window_template_body`]: `ext` from the block's start
+/// (stride `e`), the outputs `(t, gx, gy)` from theirs (stride `ws`); adds the block's five
+/// sums to `acc`. Lanes at or past the window side `w` are written as 0.
 ///
 /// # Safety
-/// Rows `0..w + 2` of `ext` to `+ n + 2` must be readable and rows `0..w` of the outputs to
-/// `+ n` writable.
+/// Rows `0..w + 2` of `ext` to `+ LANES + 2` must be readable and rows `0..w` of the outputs
+/// to `+ LANES` writable.
 #[inline(always)]
-unsafe fn template_block<S: Simd, const FULL: bool>(
-    (s, ext, e, (t, gx, gy)): (S, *const f32, usize, (*mut f32, *mut f32, *mut f32)),
+#[allow(clippy::too_many_arguments)]
+unsafe fn template_block<S: Simd>(
+    s: S,
+    ext: *const f32,
+    e: usize,
+    (t, gx, gy): (*mut f32, *mut f32, *mut f32),
     ws: usize,
     w: usize,
-    n: usize,
     i: usize,
     acc: &mut [S::F; 5],
 ) {
     let (half, zero) = (s.splat(0.5), s.splat(0.0));
-    let crosses = i + n > w;
+    let crosses = i + S::LANES > w;
     let inside = s.lt(s.iota() + s.splat(i as f32), s.splat(w as f32));
     let [mut xx, mut xy, mut yy, mut tx, mut ty] = *acc;
     // SAFETY: the caller's contract.
     unsafe {
-        let l = |p: *const f32| ld::<S, FULL>(s, p, n);
+        let l = |p: *const f32| s.load_ptr(p);
         // The centre column of the rows above and at the output row.
         let (mut above, mut mid) = (l(ext.add(1)), l(ext.add(e + 1)));
         for j in 0..w {
@@ -585,9 +539,9 @@ unsafe fn template_block<S: Simd, const FULL: bool>(
                 (tv, dx, dy) = (s.select(inside, tv, zero), s.select(inside, dx, zero), s.select(inside, dy, zero));
             }
             let k = j * ws;
-            st::<S, FULL>(s, t.add(k), n, tv);
-            st::<S, FULL>(s, gx.add(k), n, dx);
-            st::<S, FULL>(s, gy.add(k), n, dy);
+            s.store_ptr(t.add(k), tv);
+            s.store_ptr(gx.add(k), dx);
+            s.store_ptr(gy.add(k), dy);
             xx = s.mul_add(dx, dx, xx);
             xy = s.mul_add(dx, dy, xy);
             yy = s.mul_add(dy, dy, yy);

@@ -60,14 +60,6 @@ impl AddAssign for V {
     }
 }
 
-impl Avx2 {
-    /// The `maskload` mask of the first `n` lanes (`n <= 8`): lanes `l < n` all ones.
-    #[inline(always)]
-    fn first(n: usize) -> __m256i {
-        unsafe { _mm256_cmpgt_epi32(_mm256_set1_epi32(n as i32), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7)) }
-    }
-}
-
 impl Simd for Avx2 {
     const LANES: usize = 8;
     const ACCUMULATORS: usize = 8;
@@ -101,19 +93,9 @@ impl Simd for Avx2 {
         V(unsafe { _mm256_loadu_ps(p) })
     }
     #[inline(always)]
-    unsafe fn load_ptr_partial(self, p: *const f32, n: usize) -> V {
-        // SAFETY: the masked-off lanes are not read (no fault), the others are readable.
-        unsafe { V(_mm256_maskload_ps(p, Self::first(n))) }
-    }
-    #[inline(always)]
     unsafe fn store_ptr(self, p: *mut f32, v: V) {
         // SAFETY: 8 writable values (the caller's contract), unaligned store.
         unsafe { _mm256_storeu_ps(p, v.0) }
-    }
-    #[inline(always)]
-    unsafe fn store_ptr_partial(self, p: *mut f32, n: usize, v: V) {
-        // SAFETY: the masked-off lanes are not written, the others are writable.
-        unsafe { _mm256_maskstore_ps(p, Self::first(n), v.0) }
     }
     #[inline(always)]
     fn mul_add(self, a: V, b: V, c: V) -> V {

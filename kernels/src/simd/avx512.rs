@@ -1,5 +1,4 @@
-//! The AVX-512 path: 16 lanes in `__m512`, `__mmask16` lane masks, 16-lane gathers, masked
-//! loads and stores for the tails.
+//! The AVX-512 path: 16 lanes in `__m512`, `__mmask16` lane masks, 16-lane gathers.
 //!
 //! [`V`], [`Mask`] and [`Vi`] can only be made through an [`Avx512`] token, and the token
 //! only through [`Avx512::new_unchecked`], which the dispatch trampolines call after checking
@@ -72,14 +71,6 @@ impl AddAssign for V {
     }
 }
 
-impl Avx512 {
-    /// The mask of the first `n` lanes (`n <= 16`).
-    #[inline(always)]
-    fn first(n: usize) -> __mmask16 {
-        ((1u32 << n) - 1) as __mmask16
-    }
-}
-
 impl Simd for Avx512 {
     const LANES: usize = 16;
     const ACCUMULATORS: usize = 16;
@@ -115,19 +106,9 @@ impl Simd for Avx512 {
         V(unsafe { _mm512_loadu_ps(p) })
     }
     #[inline(always)]
-    unsafe fn load_ptr_partial(self, p: *const f32, n: usize) -> V {
-        // SAFETY: the masked-off lanes are not read (no fault), the others are readable.
-        V(unsafe { _mm512_maskz_loadu_ps(Self::first(n), p) })
-    }
-    #[inline(always)]
     unsafe fn store_ptr(self, p: *mut f32, v: V) {
         // SAFETY: 16 writable values (the caller's contract), unaligned store.
         unsafe { _mm512_storeu_ps(p, v.0) }
-    }
-    #[inline(always)]
-    unsafe fn store_ptr_partial(self, p: *mut f32, n: usize, v: V) {
-        // SAFETY: the masked-off lanes are not written, the others are writable.
-        unsafe { _mm512_mask_storeu_ps(p, Self::first(n), v.0) }
     }
     #[inline(always)]
     fn mul_add(self, a: V, b: V, c: V) -> V {

@@ -37,21 +37,9 @@ impl Simd for Baseline {
         f32x8::from(unsafe { p.cast::<[f32; 8]>().read_unaligned() })
     }
     #[inline(always)]
-    unsafe fn load_ptr_partial(self, p: *const f32, n: usize) -> f32x8 {
-        let mut a = [0.0f32; 8];
-        // SAFETY: `n < 8` readable values (the caller's contract) into a local array.
-        unsafe { core::ptr::copy_nonoverlapping(p, a.as_mut_ptr(), n) };
-        f32x8::from(a)
-    }
-    #[inline(always)]
     unsafe fn store_ptr(self, p: *mut f32, v: f32x8) {
         // SAFETY: 8 writable values (the caller's contract).
         unsafe { p.cast::<[f32; 8]>().write_unaligned(*v.as_array()) }
-    }
-    #[inline(always)]
-    unsafe fn store_ptr_partial(self, p: *mut f32, n: usize, v: f32x8) {
-        // SAFETY: `n < 8` writable values (the caller's contract).
-        unsafe { core::ptr::copy_nonoverlapping(v.as_array().as_ptr(), p, n) }
     }
     #[inline(always)]
     fn mul_add(self, a: f32x8, b: f32x8, c: f32x8) -> f32x8 {

@@ -46,26 +46,16 @@ pub(crate) trait Simd: Copy {
     /// Stores into the first `LANES` values of `s` (panics if `s` is shorter).
     fn store(self, s: &mut [f32], v: Self::F);
     /// `LANES` values from `p`: [`Simd::load`] without the bounds check, for kernels that check
-    /// a whole region once (the window kernels).
+    /// a whole region once.
     ///
     /// # Safety
     /// `p..p + LANES` must be readable.
     unsafe fn load_ptr(self, p: *const f32) -> Self::F;
-    /// The `n < LANES` values from `p`, zero in the other lanes (nothing past `p + n` is read).
-    ///
-    /// # Safety
-    /// `p..p + n` must be readable.
-    unsafe fn load_ptr_partial(self, p: *const f32, n: usize) -> Self::F;
     /// Stores `LANES` values at `p`.
     ///
     /// # Safety
     /// `p..p + LANES` must be writable.
     unsafe fn store_ptr(self, p: *mut f32, v: Self::F);
-    /// Stores the first `n < LANES` lanes at `p` (nothing past `p + n` is written).
-    ///
-    /// # Safety
-    /// `p..p + n` must be writable.
-    unsafe fn store_ptr_partial(self, p: *mut f32, n: usize, v: Self::F);
     /// `a * b + c`, fused where the path has FMA.
     fn mul_add(self, a: Self::F, b: Self::F, c: Self::F) -> Self::F;
     /// `1 / a` to about an ulp: the approximate reciprocal and Newton steps on AVX2 (two) and
