@@ -1,7 +1,7 @@
 //! The sampling grid `x_0` on the normalised unit square (thesis §3.1, §8.3): `res_x × res_y`
 //! points, `linspace(−0.5, 0.5, res)` in each direction with the endpoints included, row-major
 //! (`k = kx + ky·res_x`).
-use regtrack_kernels::pad_to_lanes;
+use regtrack_kernels::{moments::GridAxes, pad_to_lanes};
 
 use crate::error::{Error, Result};
 
@@ -14,6 +14,9 @@ pub struct SamplingGrid {
     res_y: usize,
     xs: Vec<f32>,
     ys: Vec<f32>,
+    /// `x` of each column and `y` of each row.
+    axis_x: Vec<f32>,
+    axis_y: Vec<f32>,
 }
 
 impl SamplingGrid {
@@ -39,7 +42,9 @@ impl SamplingGrid {
             xs[k] = lin(k % res_x, res_x);
             ys[k] = lin(k / res_x, res_y);
         }
-        Ok(Self { res_x, res_y, xs, ys })
+        let axis_x = xs[..res_x].to_vec();
+        let axis_y = (0..res_y).map(|j| ys[j * res_x]).collect();
+        Ok(Self { res_x, res_y, xs, ys, axis_x, axis_y })
     }
 
     /// Points per row.
@@ -70,6 +75,11 @@ impl SamplingGrid {
     pub fn ys(&self) -> &[f32] {
         &self.ys
     }
+    /// The grid's two axes (`x` of each column, `y` of each row), for the kernels that use its
+    /// row structure.
+    pub fn axes(&self) -> GridAxes<'_> {
+        GridAxes { us: &self.axis_x, vs: &self.axis_y }
+    }
 }
 
 #[cfg(test)]
@@ -84,6 +94,10 @@ mod tests {
         assert_eq!(&g.xs()[..6], &[-0.5, 0.0, 0.5, -0.5, 0.0, 0.5]);
         assert_eq!(&g.ys()[..6], &[-0.5, -0.5, -0.5, 0.5, 0.5, 0.5]);
         assert!(g.xs()[6].is_nan() && g.ys()[15].is_nan());
+        // The axes give every point: k = i + j · res_x is (us[i], vs[j]).
+        let axes = g.axes();
+        assert_eq!((axes.us, axes.vs), (&[-0.5, 0.0, 0.5][..], &[-0.5, 0.5][..]));
+        assert!((0..6).all(|k| g.xs()[k] == axes.us[k % 3] && g.ys()[k] == axes.vs[k / 3]));
         assert!(SamplingGrid::new(1, 50).is_err());
         assert!(SamplingGrid::new(50, 1001).is_err());
     }

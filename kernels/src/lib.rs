@@ -27,6 +27,7 @@ pub mod convolve;
 pub mod grid;
 pub mod isa;
 pub mod lincomb;
+pub mod moments;
 pub mod pixelwise;
 pub mod projective;
 pub mod reduce;

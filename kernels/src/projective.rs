@@ -353,6 +353,86 @@ fn sd_planes_body<S: Simd>(
     }
 }
 
+/// The first factor of every plane, `gt = Lᵀĝ` (module docs), at each pixel into `out`'s
+/// three planes, scalar reference: `mask > 0 ? gt_a : 0` with `ĝ = (gx, gy, −(gx x + gy y)) / Z`,
+/// `(X, Y, Z) = T h(n)` as in [`sd_planes_scalar`] (ESM's template factor for
+/// [`crate::moments`], with `T = B` and `L = I`).
+///
+/// # Panics
+/// If the slices differ in length.
+#[allow(clippy::too_many_arguments)]
+pub fn plane_factor_scalar(
+    out: [&mut [f32]; 3],
+    gx: &[f32],
+    gy: &[f32],
+    nx: &[f32],
+    ny: &[f32],
+    t: &[f32; 9],
+    l: &[f32; 9],
+    mask: &[f32],
+) {
+    let n = gx.len();
+    check(n, &[out[0].len(), out[1].len(), out[2].len(), gy.len(), nx.len(), ny.len(), mask.len()], "plane_factor");
+    let [o0, o1, o2] = out;
+    for k in 0..n {
+        let gt = if mask[k] > 0.0 {
+            let (u, v) = (nx[k], ny[k]);
+            let z = t[6] * u + t[7] * v + t[8];
+            let x = (t[0] * u + t[1] * v + t[2]) / z;
+            let y = (t[3] * u + t[4] * v + t[5]) / z;
+            let gh = [gx[k] / z, gy[k] / z, -(gx[k] * x + gy[k] * y) / z];
+            core::array::from_fn(|a| l[a] * gh[0] + l[3 + a] * gh[1] + l[6 + a] * gh[2])
+        } else {
+            [0.0; 3]
+        };
+        (o0[k], o1[k], o2[k]) = (gt[0], gt[1], gt[2]);
+    }
+}
+
+dispatch! {
+    /// The planes' first factor (SIMD); same contract as [`plane_factor_scalar`].
+    pub fn plane_factor / plane_factor_on(
+        out: [&mut [f32]; 3],
+        gx: &[f32],
+        gy: &[f32],
+        nx: &[f32],
+        ny: &[f32],
+        t: &[f32; 9],
+        l: &[f32; 9],
+        mask: &[f32],
+    ) = plane_factor_body, plane_factor_scalar;
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn plane_factor_body<S: Simd>(
+    s: S,
+    out: [&mut [f32]; 3],
+    gx: &[f32],
+    gy: &[f32],
+    nx: &[f32],
+    ny: &[f32],
+    t: &[f32; 9],
+    l: &[f32; 9],
+    mask: &[f32],
+) {
+    let n = gx.len();
+    check(n, &[out[0].len(), out[1].len(), out[2].len(), gy.len(), nx.len(), ny.len(), mask.len()], "plane_factor");
+    let body = n - n % S::LANES;
+    let identity = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0].map(|v| s.splat(v));
+    let (tv, lv) = (t.map(|v| s.splat(v)), l.map(|v| s.splat(v)));
+    let inputs = PlaneInputs { gx, gy, nx, ny, mask, t: tv, l: lv, b: identity };
+    let [o0, o1, o2] = out;
+    for k in (0..body).step_by(S::LANES) {
+        let (gt, _) = plane_factors(s, &inputs, k);
+        s.store(&mut o0[k..], gt[0]);
+        s.store(&mut o1[k..], gt[1]);
+        s.store(&mut o2[k..], gt[2]);
+    }
+    let tail = [&mut o0[body..], &mut o1[body..], &mut o2[body..]];
+    plane_factor_scalar(tail, &gx[body..], &gy[body..], &nx[body..], &ny[body..], t, l, &mask[body..]);
+}
+
 /// The planes of `D` generators whose entry `j` is plane `j`'s only one, coefficient `coef[j]`:
 /// plane `j` is `coef[j] · gt[j / 3] · yv[j % 3]` (or its mean with `means[j]`), over the pixels
 /// `0..body` (a multiple of the lanes).
@@ -501,15 +581,6 @@ mod tests {
     use super::*;
     use crate::testutil::*;
 
-    fn matrix(rng: &mut Rng, perspective: f32) -> [f32; 9] {
-        let mut m = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
-        for (i, v) in m.iter_mut().enumerate() {
-            let s = if (6..8).contains(&i) { perspective } else { 0.3 };
-            *v += uniform(rng, -s, s);
-        }
-        m
-    }
-
     /// Masks with zeros, and NaN grid points where the mask is 0 (the engine's padding).
     fn inputs(rng: &mut Rng, n: usize) -> [Vec<f32>; 5] {
         let mask: Vec<f32> = (0..n).map(|k| (k % 5 != 3) as u8 as f32).collect();
@@ -524,7 +595,7 @@ mod tests {
         let mut rng = rng(90);
         for &n in TEST_LENGTHS {
             let [gx, gy, nx, ny, mask] = inputs(&mut rng, n);
-            let (t, d) = (matrix(&mut rng, 0.2), matrix(&mut rng, 0.2));
+            let (t, d) = (near_identity(&mut rng, 0.2), near_identity(&mut rng, 0.2));
             let mut b = vec![9.0; n];
             sd_projective_scalar(&mut b, &gx, &gy, &nx, &ny, &t, &d, &mask);
             for k in 0..n {
@@ -552,7 +623,7 @@ mod tests {
         let mut rng = rng(91);
         for (isa, &n) in paths_and_lengths() {
             let [gx, gy, nx, ny, mask] = inputs(&mut rng, n);
-            let (b, g) = (matrix(&mut rng, 0.2), matrix(&mut rng, 0.1));
+            let (b, g) = (near_identity(&mut rng, 0.2), near_identity(&mut rng, 0.1));
             let (mut ax, mut ay, mut bx, mut by) = (vec![9.0; n], vec![9.0; n], vec![9.0; n], vec![9.0; n]);
             inverse_warp_gradient_on(isa, &mut ax, &mut ay, &gx, &gy, &nx, &ny, &b, &g, &mask);
             inverse_warp_gradient_scalar(&mut bx, &mut by, &gx, &gy, &nx, &ny, &b, &g, &mask);
@@ -583,12 +654,45 @@ mod tests {
         }
     }
 
+    /// Every path against the reference, and the reference against `sd_planes_scalar`: a
+    /// generator with one entry `e = 3a + c` gives the plane `gt_a yv_c`.
+    #[test]
+    fn plane_factor_matches_scalar_reference_and_the_planes() {
+        let mut rng = rng(93);
+        for (isa, &n) in paths_and_lengths() {
+            let [gx, gy, nx, ny, mask] = inputs(&mut rng, n);
+            let (t, l) = (near_identity(&mut rng, 0.2), near_identity(&mut rng, 0.2));
+            let (mut a, mut b) =
+                ([vec![9.0; n], vec![9.0; n], vec![9.0; n]], [vec![0.0; n], vec![0.0; n], vec![0.0; n]]);
+            let [a0, a1, a2] = &mut a;
+            plane_factor_on(isa, [a0, a1, a2], &gx, &gy, &nx, &ny, &t, &l, &mask);
+            let [b0, b1, b2] = &mut b;
+            plane_factor_scalar([b0, b1, b2], &gx, &gy, &nx, &ny, &t, &l, &mask);
+            for q in 0..3 {
+                assert_close_slices(&a[q], &b[q], 1e-4, &format!("plane_factor ({isa}) [{q}]"));
+            }
+            // gt_a · yv_c with yv = I h(n) = (u, v, 1), for e = 3a + 2 (yv_c = 1).
+            let identity = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+            let gens: Vec<[f32; 9]> = (0..3).map(|a| core::array::from_fn(|e| (e == 3 * a + 2) as u8 as f32)).collect();
+            let mut planes = vec![0.0; 3 * n];
+            sd_planes_scalar(&mut planes, n, &gx, &gy, &nx, &ny, &t, &l, &identity, &gens, &mask, None);
+            for q in 0..3 {
+                assert_close_slices(
+                    &b[q],
+                    &planes[q * n..(q + 1) * n],
+                    1e-6,
+                    &format!("plane_factor vs sd_planes [{q}]"),
+                );
+            }
+        }
+    }
+
     #[test]
     fn sd_planes_match_scalar_reference_and_one_sd_projective_per_plane() {
         let mut rng = rng(92);
         for (isa, &n) in paths_and_lengths() {
             let [gx, gy, nx, ny, mask] = inputs(&mut rng, n);
-            let (l, bm) = (matrix(&mut rng, 0.2), matrix(&mut rng, 0.2));
+            let (l, bm) = (near_identity(&mut rng, 0.2), near_identity(&mut rng, 0.2));
             // T = L B (FCLK at the identity), generators: the homography's 8 plus a dense one.
             let mul = |a: &[f32; 9], c: &[f32; 9]| -> [f32; 9] {
                 core::array::from_fn(|e| (0..3).map(|q| a[3 * (e / 3) + q] * c[3 * q + e % 3]).sum())
@@ -598,7 +702,7 @@ mod tests {
             let mut gens: Vec<[f32; 9]> =
                 (0..8).map(|j| core::array::from_fn(|e| if e == j { 0.5 + j as f32 } else { 0.0 })).collect();
             if n % 2 == 1 {
-                gens[7] = matrix(&mut rng, 0.5);
+                gens[7] = near_identity(&mut rng, 0.5);
             }
             let planes = gens.len();
             // Planes `st = n + 5` apart; the gaps must stay untouched.

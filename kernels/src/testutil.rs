@@ -19,6 +19,17 @@ pub fn uniform_vec(rng: &mut Rng, n: usize, lo: f32, hi: f32) -> Vec<f32> {
     (0..n).map(|_| uniform(rng, lo, hi)).collect()
 }
 
+/// A random 3×3 matrix near the identity (row-major): entries perturbed by up to ±0.3, the
+/// projective row's first two by up to ±`perspective`.
+pub fn near_identity(rng: &mut Rng, perspective: f32) -> [f32; 9] {
+    let mut m = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+    for (i, v) in m.iter_mut().enumerate() {
+        let s = if (6..8).contains(&i) { perspective } else { 0.3 };
+        *v += uniform(rng, -s, s);
+    }
+    m
+}
+
 /// Asserts `|a - b| <= tol * max(1, |b|)` element-wise.
 pub fn assert_close_slices(a: &[f32], b: &[f32], tol: f32, what: &str) {
     assert_eq!(a.len(), b.len(), "{what}: lengths differ");

@@ -26,6 +26,7 @@ use glam::DMat3;
 use regtrack_kernels::{
     grid::{grid_adjoint, grid_gradient, ngf_weights, stencil},
     lincomb::{axpby, axpy, lincomb, mul_in_place},
+    moments::{gn_moments, GnMoments, Residual},
     projective::{inverse_warp_gradient, sd_planes},
     reduce::{jtj, jtj_unweighted, jtr},
     sample::sample_with_gradient,
@@ -110,7 +111,8 @@ pub(crate) fn evaluate(
     let mut lanes_aux = aux.chunks_exact_mut(lane);
     let mut next = || lanes_aux.next().expect("AUX_LANES lanes");
     let (ax, ay, gt, wt, tx, ty, inv_c0) = (next(), next(), next(), next(), next(), next(), next());
-    debug_assert_eq!(AUX_LANES, 7);
+    let gt0 = [next(), next(), next()].map(|g| &*g);
+    debug_assert_eq!(AUX_LANES, 10);
     let count = if sm == SmKind::Ialk {
         sample_current(xs, ys, it, valid, layout, grid, imgs, m, min_valid)?
     } else {
@@ -142,6 +144,7 @@ pub(crate) fn evaluate(
         && hessian == HessianKind::MeanOfJacobians
         && am.kind != AmKind::Ngf
         && layout.photometric == 0;
+    let direct = direct_sums(sm, hessian, am.kind, layout);
     for c in 0..nc {
         let seg = c * np..(c + 1) * np;
         if let (SmKind::Ialk, Some(g)) = (sm, fw.ialk) {
@@ -156,6 +159,9 @@ pub(crate) fn evaluate(
                 &mat3_to_rows_f32(&g),
                 &valid[seg.clone()],
             );
+        }
+        if direct {
+            continue;
         }
         sd_planes(
             &mut sdt[c * np..],
@@ -180,6 +186,19 @@ pub(crate) fn evaluate(
         let lanes = IlmLanes { it, valid, i0, r, sd, sdt, basis, gain: wt, g: gt };
         let template_h = full.then_some(hess_template);
         return ssd_ilm(sm, hessian, lanes, layout, photometric, template_h, want_f, jac, hess);
+    }
+    if direct {
+        // SSD's ∂f/∂I_t = I_0 − I_t, in the moments' pass unless f is wanted too.
+        let (f, e) = if want_f {
+            (pixel_gradient(am, Role::Current, gt, r, it, i0, valid, inv_c0, true, None)?, Residual::Given(&*gt))
+        } else {
+            (0.0, Residual::Difference(i0, it))
+        };
+        // ESM: the mean with the template's planes, whose factor the aux lanes 7-9 keep
+        // (`iclk::init_template`).
+        let template = mean_planes.then_some(gt0);
+        ssd_direct(layout, grid, (ax, ay), valid, e, template, fw, &t, &l, &mut jac[..dof], &mut hess[..dof * dof]);
+        return finite(&jac[..dof], &hess[..dof * dof], f);
     }
     let stats = PairStats::of(am, it, i0, valid);
     let f = pixel_gradient(am, Role::Current, gt, r, it, i0, valid, inv_c0, want_f, stats.as_ref())?;
@@ -254,11 +273,69 @@ pub(crate) fn evaluate(
         }
         h.iter_mut().zip(&h0).for_each(|(a, b)| *a += b);
     }
-    if jac[..dof].iter().all(|v| v.is_finite()) && h.iter().all(|v| v.is_finite()) && f.is_finite() {
+    finite(&jac[..dof], h, f)
+}
+
+/// `f`, or the failure of a non-finite Jacobian, Hessian or `f`.
+fn finite(jac: &[f64], hess: &[f64], f: f64) -> Result<f64, Failure> {
+    if jac.iter().all(|v| v.is_finite()) && hess.iter().all(|v| v.is_finite()) && f.is_finite() {
         Ok(f)
     } else {
         Err(Failure::NonFinite)
     }
+}
+
+/// Whether [`evaluate`] takes `Jᵀe` and `JᵀJ` straight from the pixels (`ssd_direct`,
+/// `kernels::moments`) instead of through the planes: SSD without an illumination model, with
+/// the current self Hessian (FALK, IALK, FCLK) or ESM's mean of the Jacobians.
+pub(crate) fn direct_sums(sm: SmKind, hessian: HessianKind, am: AmKind, layout: &Layout) -> bool {
+    am == AmKind::Ssd
+        && layout.photometric == 0
+        && match sm {
+            SmKind::Esm => hessian == HessianKind::MeanOfJacobians,
+            _ => hessian == HessianKind::CurrentSelf,
+        }
+}
+
+/// SSD's `Ĵᵀ = Jᵀ ∂f/∂I_t` and `−Ĥ = JᵀJ` from the moments of the pixel factors over every
+/// channel (`kernels::moments`), for the current pixel Jacobian or, with `template` (the
+/// template's plane factor, from `iclk::init_template`), ESM's mean of the current and the
+/// template's: the planes `sd_planes` would write, contracted without writing them. `e` is
+/// `∂f/∂I_t` (read where `valid`); `t`, `l` are `fw`'s matrices as `sd_planes` takes them.
+#[allow(clippy::too_many_arguments)]
+fn ssd_direct(
+    layout: &Layout,
+    grid: &SamplingGrid,
+    (gx, gy): (&[f32], &[f32]),
+    valid: &[f32],
+    e: Residual<'_>,
+    template: Option<[&[f32]; 3]>,
+    fw: &ForwardWarp,
+    t: &[f32; 9],
+    l: &[f32; 9],
+    jac: &mut [f64],
+    hess: &mut [f64],
+) {
+    let (np, dof) = (layout.n_pad, layout.dof);
+    let axes = grid.axes();
+    let mut sums = GnMoments::default();
+    for c in 0..layout.channels {
+        let seg = c * np..(c + 1) * np;
+        let tpl = template.map(|g| g.map(|g| &g[seg.clone()]));
+        let acc = if c == 0 { Accum::Replace } else { Accum::Add };
+        let e = match e {
+            Residual::Given(g) => Residual::Given(&g[seg.clone()]),
+            Residual::Difference(a, b) => Residual::Difference(&a[seg.clone()], &b[seg.clone()]),
+        };
+        let (gx, gy, valid) = (&gx[seg.clone()], &gy[seg.clone()], &valid[seg]);
+        gn_moments(&mut sums, &axes, gx, gy, valid, e, t, l, tpl, acc);
+    }
+    // The contraction in f64 with the same (unscaled) matrices as the pixels' factors.
+    let rows = |m: &DMat3| -> [f64; 9] { m.transpose().to_cols_array() };
+    let gens: [[f64; 9]; MAX_DOF] = fw.gens.map(|d| rows(&d));
+    let b = rows(&fw.b);
+    sums.gradient(&b, &gens[..dof], jac);
+    sums.hessian(&b, &gens[..dof], hess);
 }
 
 /// ESM's Jacobian from the forward one in `jac` (FCLK's, `Ĵ_fc`): `Ĵ_fc − Ĵ_ic` (Eq. 4.10), with
@@ -887,6 +964,99 @@ mod tests {
             );
         }
         assert!(damping[1] > 4.0 * damping[0], "trace(damping)/trace(mean): {damping:?}");
+    }
+
+    /// SSD's Jacobian and current self Hessian straight from the pixels (`ssd_direct`: FALK,
+    /// IALK, FCLK) are the planes' ones: the summed and initial self Hessians still build the
+    /// planes, so `h_sum − h_init` is the planes' `JᵀJ` and their Jacobian is the planes' `Jᵀe`.
+    /// ESM's mean of the Jacobians against the Gram matrix of `(J_0 + J_t)/2` from the planes
+    /// of the summed run. Every SSM, at a state 1-2 px from alignment with the patch inside the
+    /// image and with a third of it outside.
+    #[test]
+    fn direct_gauss_newton_sums_equal_the_planes() {
+        let frame = smooth_frame();
+        let grid = SamplingGrid::new(21, 18).unwrap();
+        let grads = gradient_views(&frame);
+        let am = Am::new(AmKind::Ssd);
+        let (n, imgs) = (grid.len(), [frame.image().view()]);
+        for kind in SsmKind::ALL {
+            for (quad, shift) in
+                [(Quad::from_rect(45.0, 40.0, 60.0, 50.0), 0.0), (Quad::from_rect(2.0, 40.0, 60.0, 50.0), -0.7)]
+            {
+                let Template { layout, mut block, chol, stats, b0, norm, ssm } =
+                    template(&frame, &grid, &quad, kind, &am, None);
+                let (np, dof) = (layout.n_pad, layout.dof);
+                let (b, n_inv) = (norm * b0, norm.inverse());
+                let target = mat3_from_rows([1.01, 0.02, 0.03 + shift, -0.015, 0.99, -0.02, 0.002, -0.001, 1.0]);
+                let p_hat = fit(&ssm, &target);
+                let w = ssm.matrix(&p_hat).unwrap();
+                let m = n_inv * w * b;
+                for sm in [SmKind::Falk, SmKind::Ialk, SmKind::Fclk, SmKind::Esm] {
+                    let fw = ForwardWarp::new(sm, &ssm, &p_hat, &w, &b, &n_inv).unwrap();
+                    let run = |hessian, block: &mut [f32]| {
+                        let (mut jac, mut hess) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS * MAX_PARAMS]);
+                        let lanes = layout.split(block);
+                        evaluate(
+                            sm,
+                            hessian,
+                            lanes,
+                            &layout,
+                            &grid,
+                            &imgs,
+                            &grads,
+                            &m,
+                            &fw,
+                            &chol,
+                            &stats,
+                            &am,
+                            &[],
+                            10,
+                            false,
+                            &mut jac,
+                            &mut hess,
+                        )
+                        .unwrap();
+                        (jac, hess)
+                    };
+                    let (jac_sum, h_sum) = run(HessianKind::SumOfSelf, &mut block);
+                    let l = layout.split(&mut block);
+                    let valid: Vec<f64> = l.valid[..n].iter().map(|&v| v as f64).collect();
+                    let (j0, jt): (Vec<f64>, Vec<f64>) = (
+                        l.sd[..dof * np].iter().map(|&v| v as f64).collect(),
+                        l.sdt[..dof * np].iter().map(|&v| v as f64).collect(),
+                    );
+                    let outside = valid.iter().filter(|&&v| v == 0.0).count();
+                    assert_eq!(outside > n / 4, shift != 0.0, "{kind} {sm}: {outside} of {n} points outside");
+                    let what = format!("{kind} {sm} shift {shift}");
+                    let (want_jac, want_h): (Vec<f64>, Vec<f64>) = if sm == SmKind::Esm {
+                        let mean = |j: usize, k: usize| valid[k] * 0.5 * (j0[j * np + k] + jt[j * np + k]);
+                        let gram =
+                            (0..dof * dof).map(|e| (0..n).map(|k| mean(e / dof, k) * mean(e % dof, k)).sum()).collect();
+                        // The mean's Jacobian is half the difference of Jacobians (Eq. 4.10).
+                        (jac_sum[..dof].iter().map(|v| 0.5 * v).collect(), gram)
+                    } else {
+                        let (_, h_init) = run(HessianKind::InitialSelf, &mut block);
+                        (jac_sum[..dof].to_vec(), (0..dof * dof).map(|e| h_sum[e] - h_init[e]).collect())
+                    };
+                    let hessian =
+                        if sm == SmKind::Esm { HessianKind::MeanOfJacobians } else { HessianKind::CurrentSelf };
+                    let (jac, h) = run(hessian, &mut block);
+                    let scale = want_h.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+                    for e in 0..dof * dof {
+                        assert!((h[e] - want_h[e]).abs() <= 1e-4 * scale, "{what} h[{e}]: {} vs {}", h[e], want_h[e]);
+                    }
+                    let top = want_jac.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+                    for j in 0..dof {
+                        assert!(
+                            (jac[j] - want_jac[j]).abs() <= 1e-4 * top,
+                            "{what} jac[{j}]: {} vs {}",
+                            jac[j],
+                            want_jac[j]
+                        );
+                    }
+                }
+            }
+        }
     }
 
     /// Least-squares SSM parameters closest to the matrix `g` (by the corners).

@@ -21,6 +21,7 @@ use regtrack_kernels::{
     grid::{grid_adjoint, grid_gradient, ngf_weights, stencil},
     lincomb::{axpy, lincomb, mul_in_place},
     pixelwise::spss_grad,
+    projective::plane_factor,
     reduce::{dot, dot_weighted, jtj, jtr},
     sample::{sample_bilinear, sample_gradient, sample_residual},
     sd::steepest_descent,
@@ -34,7 +35,9 @@ use super::layout::{Lanes, Layout};
 use crate::am::{Am, AmKind, IlmKind};
 use crate::config::HessianKind;
 use crate::error::{Error, Result};
-use crate::geometry::{cholesky_in_place, cholesky_solve, mat3_to_rows_f32, Cholesky, MAX_PARAMS};
+use crate::geometry::{
+    cholesky_in_place, cholesky_solve, mat3_to_rows_f32, mat3_to_rows_f32_unscaled, Cholesky, MAX_PARAMS,
+};
 use crate::grid::SamplingGrid;
 use crate::image::Frame;
 use crate::ssm::Ssm;
@@ -116,9 +119,21 @@ pub(crate) fn init_template(
     let inv_s = (1.0 / geom.frame_scale) as f32;
     gx.iter_mut().chain(gy.iter_mut()).for_each(|g| *g *= inv_s);
     if layout.forward {
-        // IALK keeps the template gradient ∇_u I_0.
+        // IALK keeps the template gradient ∇_u I_0, and ESM's direct sums the template's plane
+        // factor (`kernels::moments`): that of the warp T = B (grid → template frame), L = I.
         aux[4 * lane..5 * lane].copy_from_slice(gx);
         aux[5 * lane..6 * lane].copy_from_slice(gy);
+        let (g0, rest) = aux[4 * lane..].split_at_mut(2 * lane);
+        let (g0x, g0y) = g0.split_at(lane);
+        let (f0, rest) = rest[lane..].split_at_mut(lane);
+        let (f1, f2) = rest.split_at_mut(lane);
+        let b = mat3_to_rows_f32_unscaled(&geom.grid_to_frame);
+        const IDENTITY: [f32; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        for c in 0..nc {
+            let seg = c * np..(c + 1) * np;
+            let out = [&mut f0[seg.clone()], &mut f1[seg.clone()], &mut f2[seg.clone()]];
+            plane_factor(out, &g0x[seg.clone()], &g0y[seg.clone()], grid.xs(), grid.ys(), &b, &IDENTITY, &valid[seg]);
+        }
     }
     // Template-frame coordinates u of the grid points, in the (still unused) it / r lanes.
     warp_projective(&mut it[..np], &mut r[..np], grid.xs(), grid.ys(), &mat3_to_rows_f32(&geom.grid_to_frame));

@@ -16,8 +16,9 @@
 //!   then, for the search methods that differentiate the current patch (FALK, IALK, FCLK, ESM):
 //!   sdt_j    steepest-descent image of the current patch     ∂I_t(w)/∂p_j (S planes; with an
 //!            ILM S + A planes of ∂g(I_t, p_a)/∂p)
-//!   aux      7 lanes: the gradient the current pixel Jacobian is built from (x, y), ∂f/∂I_t,
-//!            the current self-Hessian weights, the template gradient (x, y; IALK), 1/(I_0 + C)
+//!   aux      10 lanes: the gradient the current pixel Jacobian is built from (x, y), ∂f/∂I_t,
+//!            the current self-Hessian weights, the template gradient (x, y; IALK), 1/(I_0 + C),
+//!            the template's plane factor gt_0 (3; ESM's direct sums, `kernels::moments`)
 //! ```
 //! With `C` colour channels every lane but `xs, ys` holds the channels one after the other
 //! (`C · n_pad` values: the thesis's concatenated multi-channel patch, §A.3.3).
@@ -72,7 +73,7 @@ pub(crate) struct Lanes<'a> {
 }
 
 /// Lanes of `aux` (see the module docs).
-pub(crate) const AUX_LANES: usize = 7;
+pub(crate) const AUX_LANES: usize = 10;
 
 const FIXED_LANES: usize = 8;
 
