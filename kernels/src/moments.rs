@@ -31,6 +31,7 @@
 //! computed once per template ([`crate::projective::plane_factor`]).
 //!
 //! Matrices are row-major `[m00, m01, m02, m10, …, m22]`. Pixels with `mask = 0` add nothing.
+use crate::projective::plane_factor_at;
 use crate::simd::{dispatch, Simd};
 use crate::Accum;
 
@@ -195,16 +196,6 @@ fn check(grid: &GridAxes<'_>, lens: &[usize]) -> usize {
     n
 }
 
-/// The per-pixel factor `gt = Lᵀĝ`, `ĝ = (g_x, g_y, −(g_x x + g_y y)) / Z` with
-/// `(X, Y, Z) = T h`, `x = X/Z`, `y = Y/Z` (the scalar reference's, as in `sd_planes_scalar`).
-fn factor_scalar(t: &[f32; 9], l: &[f32; 9], h: [f32; 3], gx: f32, gy: f32) -> [f32; 3] {
-    let row = |i: usize| t[3 * i] * h[0] + t[3 * i + 1] * h[1] + t[3 * i + 2];
-    let z = row(2);
-    let (x, y) = (row(0) / z, row(1) / z);
-    let gh = [gx / z, gy / z, -(gx * x + gy * y) / z];
-    core::array::from_fn(|a| l[a] * gh[0] + l[3 + a] * gh[1] + l[6 + a] * gh[2])
-}
-
 /// The moments of the module docs over the grid `grid`, scalar reference: `gx`, `gy` the
 /// current image gradient at the warped points, `mask` their validity, `e = ∂f/∂I_t` (0 where
 /// `mask = 0`), `t`, `l`, `b` the warp and the planes' factors as in
@@ -238,7 +229,7 @@ pub fn gn_moments_scalar(
     for k in (0..n).filter(|&k| mask[k] > 0.0) {
         let cols = grid.us.len();
         let h = [grid.us[k % cols], grid.vs[k / cols], 1.0];
-        let mut gt = factor_scalar(t, l, h, gx[k], gy[k]);
+        let mut gt = plane_factor_at(t, l, (h[0], h[1]), gx[k], gy[k]);
         if let Some(g0) = template {
             gt = core::array::from_fn(|a| 0.5 * (gt[a] + g0[a][k]));
         }
@@ -576,7 +567,7 @@ fn gn_moments_body<S: Simd>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::projective::{plane_factor_scalar, sd_planes_scalar};
+    use crate::projective::{plane_factor_scalar, sd_planes_scalar, IDENTITY};
     use crate::testutil::*;
 
     fn linspace(n: usize) -> Vec<f32> {
@@ -616,7 +607,6 @@ mod tests {
         gens[7] = near_identity(&mut rng, 0.5);
         let dof = gens.len();
         let gens64: Vec<[f64; 9]> = gens.iter().map(to_f64).collect();
-        const IDENTITY: [f32; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
         for with_template in [false, true] {
             let mut planes = vec![0.0; dof * n];
             let template_planes = with_template.then(|| {

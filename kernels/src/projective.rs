@@ -70,6 +70,20 @@ pub fn sd_projective_scalar(
     }
 }
 
+/// The identity matrix, row-major.
+pub const IDENTITY: [f32; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+
+/// The first factor of every plane at one pixel, scalar: `gt = Lᵀĝ` with
+/// `ĝ = (gx, gy, −(gx x + gy y)) / Z`, `(X, Y, Z) = T (u, v, 1)`, `x = X/Z`, `y = Y/Z` (module
+/// docs; the scalar references' one formula).
+pub(crate) fn plane_factor_at(t: &[f32; 9], l: &[f32; 9], (u, v): (f32, f32), gx: f32, gy: f32) -> [f32; 3] {
+    let z = t[6] * u + t[7] * v + t[8];
+    let x = (t[0] * u + t[1] * v + t[2]) / z;
+    let y = (t[3] * u + t[4] * v + t[5]) / z;
+    let gh = [gx / z, gy / z, -(gx * x + gy * y) / z];
+    core::array::from_fn(|a| l[a] * gh[0] + l[3 + a] * gh[1] + l[6 + a] * gh[2])
+}
+
 /// The most planes [`sd_planes`] writes (the SSMs' largest DOF).
 pub const MAX_PLANES: usize = 8;
 
@@ -121,11 +135,7 @@ pub fn sd_planes_scalar(
             continue;
         }
         let (u, v) = (nx[k], ny[k]);
-        let z = t[6] * u + t[7] * v + t[8];
-        let x = (t[0] * u + t[1] * v + t[2]) / z;
-        let y = (t[3] * u + t[4] * v + t[5]) / z;
-        let gh = [gx[k] / z, gy[k] / z, -(gx[k] * x + gy[k] * y) / z];
-        let gt: [f32; 3] = core::array::from_fn(|a| l[a] * gh[0] + l[3 + a] * gh[1] + l[6 + a] * gh[2]);
+        let gt = plane_factor_at(t, l, (u, v), gx[k], gy[k]);
         let yv: [f32; 3] = core::array::from_fn(|a| b[3 * a] * u + b[3 * a + 1] * v + b[3 * a + 2]);
         for (j, g) in gens.iter().enumerate() {
             out[j * stride + k] = mean(j, (0..9).map(|e| g[e] * gt[e / 3] * yv[e % 3]).sum());
@@ -375,16 +385,7 @@ pub fn plane_factor_scalar(
     check(n, &[out[0].len(), out[1].len(), out[2].len(), gy.len(), nx.len(), ny.len(), mask.len()], "plane_factor");
     let [o0, o1, o2] = out;
     for k in 0..n {
-        let gt = if mask[k] > 0.0 {
-            let (u, v) = (nx[k], ny[k]);
-            let z = t[6] * u + t[7] * v + t[8];
-            let x = (t[0] * u + t[1] * v + t[2]) / z;
-            let y = (t[3] * u + t[4] * v + t[5]) / z;
-            let gh = [gx[k] / z, gy[k] / z, -(gx[k] * x + gy[k] * y) / z];
-            core::array::from_fn(|a| l[a] * gh[0] + l[3 + a] * gh[1] + l[6 + a] * gh[2])
-        } else {
-            [0.0; 3]
-        };
+        let gt = if mask[k] > 0.0 { plane_factor_at(t, l, (nx[k], ny[k]), gx[k], gy[k]) } else { [0.0; 3] };
         (o0[k], o1[k], o2[k]) = (gt[0], gt[1], gt[2]);
     }
 }
@@ -419,9 +420,8 @@ fn plane_factor_body<S: Simd>(
     let n = gx.len();
     check(n, &[out[0].len(), out[1].len(), out[2].len(), gy.len(), nx.len(), ny.len(), mask.len()], "plane_factor");
     let body = n - n % S::LANES;
-    let identity = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0].map(|v| s.splat(v));
     let (tv, lv) = (t.map(|v| s.splat(v)), l.map(|v| s.splat(v)));
-    let inputs = PlaneInputs { gx, gy, nx, ny, mask, t: tv, l: lv, b: identity };
+    let inputs = PlaneInputs { gx, gy, nx, ny, mask, t: tv, l: lv, b: IDENTITY.map(|v| s.splat(v)) };
     let [o0, o1, o2] = out;
     for k in (0..body).step_by(S::LANES) {
         let (gt, _) = plane_factors(s, &inputs, k);
@@ -672,10 +672,9 @@ mod tests {
                 assert_close_slices(&a[q], &b[q], 1e-4, &format!("plane_factor ({isa}) [{q}]"));
             }
             // gt_a · yv_c with yv = I h(n) = (u, v, 1), for e = 3a + 2 (yv_c = 1).
-            let identity = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
             let gens: Vec<[f32; 9]> = (0..3).map(|a| core::array::from_fn(|e| (e == 3 * a + 2) as u8 as f32)).collect();
             let mut planes = vec![0.0; 3 * n];
-            sd_planes_scalar(&mut planes, n, &gx, &gy, &nx, &ny, &t, &l, &identity, &gens, &mask, None);
+            sd_planes_scalar(&mut planes, n, &gx, &gy, &nx, &ny, &t, &l, &IDENTITY, &gens, &mask, None);
             for q in 0..3 {
                 assert_close_slices(
                     &b[q],

@@ -146,6 +146,8 @@ impl TrackerBatch {
             || (cfg.am == crate::am::AmKind::Ngf && cfg.hessian_kind() != crate::config::HessianKind::InitialSelf);
         layout.pixel_hessians = cfg.sm == SmKind::Iclk && cfg.second_order;
         layout.image_hessians = cfg.sm == SmKind::Ialk && cfg.second_order;
+        layout.template_factor =
+            cfg.sm == SmKind::Esm && forward::direct_sums(cfg.sm, cfg.hessian_kind(), cfg.am, &layout);
         let mut b = Self {
             dw_scratch: vec![0.0; 2 * layout.dof * layout.n_pad],
             cfg,

@@ -111,8 +111,8 @@ pub(crate) fn evaluate(
     let mut lanes_aux = aux.chunks_exact_mut(lane);
     let mut next = || lanes_aux.next().expect("AUX_LANES lanes");
     let (ax, ay, gt, wt, tx, ty, inv_c0) = (next(), next(), next(), next(), next(), next(), next());
-    let gt0 = [next(), next(), next()].map(|g| &*g);
-    debug_assert_eq!(AUX_LANES, 10);
+    debug_assert_eq!(AUX_LANES, 7);
+    let gt0 = layout.template_factor.then(|| [next(), next(), next()].map(|g| &*g));
     let count = if sm == SmKind::Ialk {
         sample_current(xs, ys, it, valid, layout, grid, imgs, m, min_valid)?
     } else {
@@ -144,7 +144,8 @@ pub(crate) fn evaluate(
         && hessian == HessianKind::MeanOfJacobians
         && am.kind != AmKind::Ngf
         && layout.photometric == 0;
-    let direct = direct_sums(sm, hessian, am.kind, layout);
+    // (ESM's needs the template factor in the block: `Layout::template_factor`.)
+    let direct = direct_sums(sm, hessian, am.kind, layout) && (sm != SmKind::Esm || gt0.is_some());
     for c in 0..nc {
         let seg = c * np..(c + 1) * np;
         if let (SmKind::Ialk, Some(g)) = (sm, fw.ialk) {
@@ -194,9 +195,9 @@ pub(crate) fn evaluate(
         } else {
             (0.0, Residual::Difference(i0, it))
         };
-        // ESM: the mean with the template's planes, whose factor the aux lanes 7-9 keep
+        // ESM: the mean with the template's planes, whose factor the last aux lanes keep
         // (`iclk::init_template`).
-        let template = mean_planes.then_some(gt0);
+        let template = if mean_planes { gt0 } else { None };
         ssd_direct(layout, grid, (ax, ay), valid, e, template, fw, &t, &l, &mut jac[..dof], &mut hess[..dof * dof]);
         return finite(&jac[..dof], &hess[..dof * dof], f);
     }
@@ -287,7 +288,8 @@ fn finite(jac: &[f64], hess: &[f64], f: f64) -> Result<f64, Failure> {
 
 /// Whether [`evaluate`] takes `Jᵀe` and `JᵀJ` straight from the pixels (`ssd_direct`,
 /// `kernels::moments`) instead of through the planes: SSD without an illumination model, with
-/// the current self Hessian (FALK, IALK, FCLK) or ESM's mean of the Jacobians.
+/// the current self Hessian (FALK, IALK, FCLK) or ESM's mean of the Jacobians (ESM when the
+/// block carries the template factor too, which the batch gives it exactly then).
 pub(crate) fn direct_sums(sm: SmKind, hessian: HessianKind, am: AmKind, layout: &Layout) -> bool {
     am == AmKind::Ssd
         && layout.photometric == 0

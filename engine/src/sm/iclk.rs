@@ -21,7 +21,7 @@ use regtrack_kernels::{
     grid::{grid_adjoint, grid_gradient, ngf_weights, stencil},
     lincomb::{axpy, lincomb, mul_in_place},
     pixelwise::spss_grad,
-    projective::plane_factor,
+    projective::{plane_factor, IDENTITY},
     reduce::{dot, dot_weighted, jtj, jtr},
     sample::{sample_bilinear, sample_gradient, sample_residual},
     sd::steepest_descent,
@@ -31,7 +31,7 @@ use regtrack_kernels::{
 };
 
 use super::failure::Failure;
-use super::layout::{Lanes, Layout};
+use super::layout::{Lanes, Layout, AUX_LANES};
 use crate::am::{Am, AmKind, IlmKind};
 use crate::config::HessianKind;
 use crate::error::{Error, Result};
@@ -119,16 +119,18 @@ pub(crate) fn init_template(
     let inv_s = (1.0 / geom.frame_scale) as f32;
     gx.iter_mut().chain(gy.iter_mut()).for_each(|g| *g *= inv_s);
     if layout.forward {
-        // IALK keeps the template gradient ∇_u I_0, and ESM's direct sums the template's plane
-        // factor (`kernels::moments`): that of the warp T = B (grid → template frame), L = I.
+        // IALK keeps the template gradient ∇_u I_0.
         aux[4 * lane..5 * lane].copy_from_slice(gx);
         aux[5 * lane..6 * lane].copy_from_slice(gy);
-        let (g0, rest) = aux[4 * lane..].split_at_mut(2 * lane);
-        let (g0x, g0y) = g0.split_at(lane);
-        let (f0, rest) = rest[lane..].split_at_mut(lane);
+    }
+    if layout.template_factor {
+        // ESM's direct sums: the template's plane factor (`kernels::moments`), that of the warp
+        // T = B (grid → template frame), L = I on ∇_u I_0, after the 7 aux lanes.
+        let (head, factor) = aux.split_at_mut(AUX_LANES * lane);
+        let (g0x, g0y) = (&head[4 * lane..5 * lane], &head[5 * lane..6 * lane]);
+        let (f0, rest) = factor.split_at_mut(lane);
         let (f1, f2) = rest.split_at_mut(lane);
         let b = mat3_to_rows_f32_unscaled(&geom.grid_to_frame);
-        const IDENTITY: [f32; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
         for c in 0..nc {
             let seg = c * np..(c + 1) * np;
             let out = [&mut f0[seg.clone()], &mut f1[seg.clone()], &mut f2[seg.clone()]];
@@ -940,6 +942,8 @@ pub(crate) mod test_support {
     ) -> Template {
         let mut layout = Layout::new(grid.len(), pad_to_lanes(grid.len()), kind.dof());
         layout.forward = true;
+        // ESM's direct sums read the template factor (the batch gives it to ESM only).
+        layout.template_factor = true;
         if let Some(i) = ilm {
             layout.photometric = i.state_size();
             layout.basis = i.regions();

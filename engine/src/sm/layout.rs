@@ -16,9 +16,10 @@
 //!   then, for the search methods that differentiate the current patch (FALK, IALK, FCLK, ESM):
 //!   sdt_j    steepest-descent image of the current patch     ∂I_t(w)/∂p_j (S planes; with an
 //!            ILM S + A planes of ∂g(I_t, p_a)/∂p)
-//!   aux      10 lanes: the gradient the current pixel Jacobian is built from (x, y), ∂f/∂I_t,
-//!            the current self-Hessian weights, the template gradient (x, y; IALK), 1/(I_0 + C),
-//!            the template's plane factor gt_0 (3; ESM's direct sums, `kernels::moments`)
+//!   aux      7 lanes: the gradient the current pixel Jacobian is built from (x, y), ∂f/∂I_t,
+//!            the current self-Hessian weights, the template gradient (x, y; IALK), 1/(I_0 + C);
+//!            then, with `template_factor`, 3 more: the template's plane factor gt_0 (ESM's
+//!            direct sums, `kernels::moments`)
 //! ```
 //! With `C` colour channels every lane but `xs, ys` holds the channels one after the other
 //! (`C · n_pad` values: the thesis's concatenated multi-channel patch, §A.3.3).
@@ -54,6 +55,9 @@ pub(crate) struct Layout {
     /// Whether it holds the template's image second derivatives at the template points (IALK
     /// with the second-order term: 3 planes of one lane, `f64`, template-frame units).
     pub image_hessians: bool,
+    /// Whether `aux` carries the template's plane factor (3 more lanes: ESM with the direct
+    /// Gauss-Newton sums, `sm::forward::direct_sums`).
+    pub template_factor: bool,
 }
 
 /// Mutable views of the lanes of one tracker block.
@@ -72,8 +76,11 @@ pub(crate) struct Lanes<'a> {
     pub aux: &'a mut [f32],
 }
 
-/// Lanes of `aux` (see the module docs).
-pub(crate) const AUX_LANES: usize = 10;
+/// Lanes of `aux` (see the module docs), without the template factor's.
+pub(crate) const AUX_LANES: usize = 7;
+
+/// Lanes of the template's plane factor in `aux` ([`Layout::template_factor`]).
+pub(crate) const TEMPLATE_FACTOR_LANES: usize = 3;
 
 const FIXED_LANES: usize = 8;
 
@@ -90,6 +97,7 @@ impl Layout {
             forward: false,
             pixel_hessians: false,
             image_hessians: false,
+            template_factor: false,
         }
     }
 
@@ -115,7 +123,7 @@ impl Layout {
 
     fn forward_lanes(&self) -> usize {
         if self.forward {
-            self.params() + AUX_LANES
+            self.params() + AUX_LANES + if self.template_factor { TEMPLATE_FACTOR_LANES } else { 0 }
         } else {
             0
         }
