@@ -18,6 +18,7 @@
 
 pub mod am;
 pub mod batch;
+pub mod composite;
 pub mod config;
 pub mod draw;
 pub mod error;

@@ -41,10 +41,71 @@ impl Default for RbfIllumination {
     }
 }
 
+/// A textured occluder sliding over the object (the occlusion set of issue 14, where single
+/// trackers fail and robust grids should not): a band across the object, `width` of its width
+/// and from beyond its top to beyond its bottom, in the object's own (ground-truth) frame. In
+/// frame `i` of `n` (`i ≥ 1`) the band's centre sits at `−½ + (i − 1)/(n − 2)` object widths
+/// from the object's centre, so it slides from the left edge to the right one and covers
+/// between `width/2` and `width` of the object (40 % at most by default). Its texture moves
+/// with it: seeded value noise of 8-bit gray levels on a lattice of `block` px, bilinearly
+/// interpolated, as textured as the fixtures, so sub-trackers under it track it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Occluder {
+    /// The band's width as a fraction of the object's (default 0.4).
+    pub width: f64,
+    /// Lattice spacing of the texture, pixels (default 6).
+    pub block: f64,
+}
+
+impl Default for Occluder {
+    fn default() -> Self {
+        Self { width: 0.4, block: 6.0 }
+    }
+}
+
+impl Occluder {
+    /// Gray level of the texture at `(x, y)` px of its own frame.
+    fn texture(&self, x: f64, y: f64) -> f32 {
+        let lattice = |i: i64, j: i64| {
+            // SplitMix64 of the lattice point: fixed, so the set needs no random state.
+            let mut z = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (j as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 56) as f64
+        };
+        let (u, v) = (x / self.block, y / self.block);
+        let (i, j) = (u.floor(), v.floor());
+        let (a, b) = (u - i, v - j);
+        let (i, j) = (i as i64, j as i64);
+        let top = lattice(i, j) * (1.0 - a) + lattice(i + 1, j) * a;
+        let bottom = lattice(i, j + 1) * (1.0 - a) + lattice(i + 1, j + 1) * a;
+        (top * (1.0 - b) + bottom * b) as f32
+    }
+
+    /// Paints the occluder into `data` (`w × h`) for an object at `object`, at slide position
+    /// `s ∈ [0, 1]`.
+    fn paint(&self, data: &mut [f32], w: usize, h: usize, object: &Quad, s: f64) -> Result<()> {
+        let to_unit = crate::geometry::homography_from_quads(object, &Quad::UNIT_SQUARE)?;
+        let c = -0.5 + s;
+        let side = object.0[0].distance(object.0[1]).max(1.0);
+        let tall = object.0[0].distance(object.0[3]).max(1.0);
+        for y in 0..h {
+            for x in 0..w {
+                let u = project(&to_unit, DVec2::new(x as f64, y as f64));
+                if (u.x - c).abs() <= self.width / 2.0 && u.y.abs() <= 0.6 {
+                    data[y * w + x] = self.texture((u.x - c) * side, u.y * tall);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Degradations of the harder synthetic sets (thesis §8.1.1): set 2 adds pixel noise, set 3
 /// noise and an RBF illumination change; all frames are JPEG-compressed (quality 25 in the
 /// thesis). Applied after the geometric warp, in this order: illumination (frames 2+, object
-/// only), noise (every pixel of every frame), 8-bit quantisation, JPEG.
+/// only), the occluder (frames 2+), noise (every pixel of every frame), 8-bit quantisation,
+/// JPEG.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct Degradation {
     /// Standard deviation of the additive Gaussian pixel noise, 8-bit units (thesis: 10).
@@ -53,12 +114,19 @@ pub struct Degradation {
     pub illumination: Option<RbfIllumination>,
     /// JPEG quality (1..=100) every frame is compressed with, if any.
     pub jpeg_quality: Option<u8>,
+    /// A textured occluder sliding over the object, if any.
+    pub occluder: Option<Occluder>,
 }
 
 impl Degradation {
     /// The thesis's third set: noise σ 10, RBF illumination (gain σ 0.2, bias σ 20), JPEG 25.
     pub fn thesis_illumination() -> Self {
-        Self { noise_sigma: 10.0, illumination: Some(RbfIllumination::default()), jpeg_quality: Some(25) }
+        Self {
+            noise_sigma: 10.0,
+            illumination: Some(RbfIllumination::default()),
+            jpeg_quality: Some(25),
+            occluder: None,
+        }
     }
 
     fn check(&self) -> Result<()> {
@@ -75,14 +143,20 @@ impl Degradation {
                 return Err(Error::Config(format!("invalid RBF illumination {i:?}")));
             }
         }
+        if let Some(o) = self.occluder {
+            if !(o.width > 0.0 && o.width <= 1.0 && o.block.is_finite() && o.block > 0.0) {
+                return Err(Error::Config(format!("invalid occluder {o:?}: width in (0, 1], block > 0")));
+            }
+        }
         Ok(())
     }
 
-    /// Applies the degradations to one frame whose object lies at `object` (`illuminate`: apply
-    /// the illumination change, off for the template frame).
-    fn apply(&self, frame: &Plane, object: &Quad, illuminate: bool, rng: &mut crate::rng::Rng) -> Result<Plane> {
+    /// Applies the degradations to frame `i` of `n`, whose object lies at `object` (the
+    /// template frame, `i = 0`, gets neither the illumination change nor the occluder).
+    fn apply(&self, frame: &Plane, object: &Quad, (i, n): (usize, usize), rng: &mut crate::rng::Rng) -> Result<Plane> {
         let mut data = frame.data().to_vec();
         let (w, h) = (frame.width(), frame.height());
+        let illuminate = i > 0;
         if let (Some(il), true) = (self.illumination, illuminate) {
             let alphas: Vec<f64> = (0..il.regions * il.regions).map(|_| il.gain_sigma * gaussian(rng)).collect();
             let beta = il.bias_sigma * gaussian(rng);
@@ -110,6 +184,9 @@ impl Degradation {
                     *v = ((1.0 + num / den) * *v as f64 + beta) as f32;
                 }
             }
+        }
+        if let (Some(o), true) = (self.occluder, i > 0) {
+            o.paint(&mut data, w, h, object, (i - 1) as f64 / n.saturating_sub(2).max(1) as f64)?;
         }
         if self.noise_sigma > 0.0 {
             data.iter_mut().for_each(|v| *v += (self.noise_sigma * gaussian(rng)) as f32);
@@ -143,7 +220,7 @@ pub fn degrade(seq: &SyntheticSequence, degradation: &Degradation, seed: u64) ->
         .iter()
         .zip(&seq.ground_truth)
         .enumerate()
-        .map(|(i, (f, gt))| degradation.apply(f, gt, i > 0, &mut rng))
+        .map(|(i, (f, gt))| degradation.apply(f, gt, (i, seq.frames.len()), &mut rng))
         .collect::<Result<Vec<_>>>()?;
     Ok(SyntheticSequence { frames, ground_truth: seq.ground_truth.clone(), warps: seq.warps.clone() })
 }
@@ -408,7 +485,7 @@ impl FrameStream {
             (warp_image(&self.src, &g), moved, g)
         };
         let frame = match &mut self.degradation {
-            Some((d, rng)) => d.apply(&frame, &gt, self.made > 0, rng)?,
+            Some((d, rng)) => d.apply(&frame, &gt, (self.made, self.n_frames), rng)?,
             None => frame,
         };
         self.made += 1;
@@ -464,6 +541,40 @@ mod tests {
     use super::*;
 
     use crate::geometry::homography_from_quads;
+
+    /// The occluder slides from the object's left edge to its right one, covering between a
+    /// half and all of its width fraction of the object, never the template frame, and the
+    /// stream paints what `degrade` paints.
+    #[test]
+    fn the_occluder_slides_over_the_object() {
+        let src = Plane::from_fn(200, 160, |x, y| 60.0 + ((x * 5 + y * 3) % 40) as f32 * 3.0);
+        let object = Quad::from_rect(50.0, 40.0, 100.0, 80.0);
+        let n = 7;
+        let seq = generate(&src, &object, 0.0, n, 1).unwrap();
+        let d = Degradation { occluder: Some(Occluder::default()), ..Default::default() };
+        let occluded = degrade(&seq, &d, 3).unwrap();
+        assert_eq!(occluded.frames[0], seq.frames[0], "the template frame is not occluded");
+        let covered = |f: usize, x: usize, y: usize| (occluded.frames[f].at(x, y) - seq.frames[f].at(x, y)).abs() > 0.5;
+        let mut centres = vec![];
+        for f in 1..n {
+            let cols: Vec<usize> =
+                (50..=150).filter(|&x| (40..=120).filter(|&y| covered(f, x, y)).count() > 60).collect();
+            let share = cols.len() as f64 / 101.0;
+            assert!((0.17..=0.43).contains(&share), "frame {f}: {share:.2} of the object's width covered");
+            centres.push(cols.iter().sum::<usize>() as f64 / cols.len() as f64);
+            // Nothing far from the object changes.
+            assert!(!covered(f, 5, 5) && !covered(f, 195, 155));
+        }
+        assert!(centres.windows(2).all(|w| w[1] > w[0]), "the band slides left to right: {centres:?}");
+        assert!(centres[0] < 70.0 && centres[n - 2] > 130.0, "{centres:?}");
+        let streamed: Vec<Plane> = FrameStream::new(&src, &object, SsmKind::Homography, 0.0, n, 1, Some(&d))
+            .unwrap()
+            .map(|f| f.unwrap().frame)
+            .collect();
+        assert_eq!(streamed, occluded.frames, "stream and degrade agree");
+        let bad = Degradation { occluder: Some(Occluder { width: 1.5, ..Default::default() }), ..Default::default() };
+        assert!(degrade(&seq, &bad, 3).is_err());
+    }
 
     #[test]
     fn degradations_are_deterministic_and_do_what_they_say() {

@@ -683,7 +683,8 @@ impl FrameCtx<'_> {
 /// still convex).
 pub const MAX_EDGE_RATIO: f64 = 2.0;
 
-fn edges_within(q: &Quad, start: &Quad, ratio: f64) -> bool {
+/// Whether every edge of `q` is within a factor `ratio` of the same edge of `start`.
+pub(crate) fn edges_within(q: &Quad, start: &Quad, ratio: f64) -> bool {
     (0..4).all(|i| {
         let a = q.0[i].distance(q.0[(i + 1) % 4]);
         let b = start.0[i].distance(start.0[(i + 1) % 4]);

@@ -42,8 +42,9 @@ struct RunArgs {
     /// Repeat for more.
     #[arg(long = "dataset", short = 'd')]
     datasets: Vec<String>,
-    /// Also evaluate on these synthetic sets (clean, noise, illumination, translation,
-    /// isometry, similitude, affine), made first (into --data) if they are not there yet.
+    /// Also evaluate on these synthetic sets (clean, noise, illumination, occlusion,
+    /// translation, isometry, similitude, affine), made first (into --data) if they are not
+    /// there yet.
     #[arg(long = "synthetic")]
     synthetic: Vec<SyntheticSet>,
     #[command(flatten)]

@@ -5,7 +5,9 @@ use clap::Args;
 use regtrack::image::load_gray;
 use regtrack::io::{check_output_dir, is_image_file, same_path, Input};
 use regtrack::progress::Progress;
-use regtrack::synth::{default_box, write_frame, write_ground_truth, Degradation, FrameStream, RbfIllumination};
+use regtrack::synth::{
+    default_box, write_frame, write_ground_truth, Degradation, FrameStream, Occluder, RbfIllumination,
+};
 use regtrack::{Error, Quad, Result, SsmKind};
 
 #[derive(Args, Debug)]
@@ -44,6 +46,10 @@ pub struct SynthArgs {
     /// the thesis's set 3).
     #[arg(long)]
     pub illumination: bool,
+    /// A textured occluder sliding over the object from its left edge to its right one,
+    /// covering 20-40 % of it (frames 2 on).
+    #[arg(long)]
+    pub occluder: bool,
     /// Compress every frame as JPEG with this quality (the thesis: 25).
     #[arg(long)]
     pub jpeg_quality: Option<u8>,
@@ -88,6 +94,7 @@ pub fn run(a: SynthArgs) -> Result<()> {
         noise_sigma: a.noise,
         illumination: a.illumination.then(RbfIllumination::default),
         jpeg_quality: a.jpeg_quality,
+        occluder: a.occluder.then(Occluder::default),
     };
     let degrade = (degradation != Degradation::default()).then_some(&degradation);
     let stream = FrameStream::new(&src, &object, motion, a.sigma, n, a.seed, degrade)?;

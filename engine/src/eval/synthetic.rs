@@ -5,7 +5,8 @@
 //! protocol at `t_p = 2` px against σ).
 //!
 //! The sets: `clean` (the geometric warp), `noise` (+ Gaussian pixel noise σ 10),
-//! `illumination` (+ noise and the RBF illumination change on the object), all JPEG-compressed
+//! `illumination` (+ noise and the RBF illumination change on the object), `occlusion` (+ a
+//! textured occluder sliding over 20-40 % of the object), all JPEG-compressed
 //! at quality 25 as in the thesis's scripts; and the low-DOF sets `translation`, `isometry`,
 //! `similitude`, `affine` (that kind of warp, with noise and illumination, Fig. 9.26). Each
 //! source image gives one sequence per σ; every frame after the first is an independent warp
@@ -22,7 +23,7 @@ use crate::error::{Error, Result};
 use crate::image::{load_gray, Plane};
 use crate::io::{write_atomic, write_corners, CornerRow};
 use crate::ssm::SsmKind;
-use crate::synth::{default_box, Degradation, FrameStream};
+use crate::synth::{default_box, Degradation, FrameStream, Occluder};
 
 /// The JPEG quality of every synthetic frame (thesis §8.1.1).
 pub const JPEG_QUALITY: u8 = 25;
@@ -36,6 +37,9 @@ pub enum SyntheticSet {
     Noise,
     /// Homography warps, pixel noise and the RBF illumination change.
     Illumination,
+    /// Homography warps and a textured occluder sliding over the object, covering 20-40 % of
+    /// it ([`Occluder`](crate::synth::Occluder)).
+    Occlusion,
     /// Warps of a lower-DOF kind (translation, isometry, similitude, affine) with noise and
     /// illumination change.
     LowDof(SsmKind),
@@ -55,6 +59,7 @@ impl SyntheticSet {
         let full = Degradation { jpeg_quality: None, ..Degradation::thesis_illumination() };
         match self {
             SyntheticSet::Clean => Degradation::default(),
+            SyntheticSet::Occlusion => Degradation { occluder: Some(Occluder::default()), ..Default::default() },
             SyntheticSet::Noise => Degradation { illumination: None, ..full },
             SyntheticSet::Illumination | SyntheticSet::LowDof(_) => full,
         }
@@ -67,6 +72,7 @@ impl fmt::Display for SyntheticSet {
             SyntheticSet::Clean => f.write_str("clean"),
             SyntheticSet::Noise => f.write_str("noise"),
             SyntheticSet::Illumination => f.write_str("illumination"),
+            SyntheticSet::Occlusion => f.write_str("occlusion"),
             SyntheticSet::LowDof(k) => write!(f, "{k}"),
         }
     }
@@ -79,13 +85,14 @@ impl FromStr for SyntheticSet {
             "clean" => SyntheticSet::Clean,
             "noise" => SyntheticSet::Noise,
             "illumination" | "rbf" => SyntheticSet::Illumination,
+            "occlusion" => SyntheticSet::Occlusion,
             "translation" => SyntheticSet::LowDof(SsmKind::Translation),
             "isometry" => SyntheticSet::LowDof(SsmKind::Isometry),
             "similitude" => SyntheticSet::LowDof(SsmKind::Similitude),
             "affine" => SyntheticSet::LowDof(SsmKind::Affine),
             _ => {
                 return Err(format!(
-                    "unknown synthetic set '{s}' (expected clean, noise, illumination, translation, isometry, similitude or affine)"
+                    "unknown synthetic set '{s}' (expected clean, noise, illumination, occlusion, translation, isometry, similitude or affine)"
                 ))
             }
         })

@@ -30,9 +30,10 @@ pub fn homography_from_quads(src: &Quad, dst: &Quad) -> Result<DMat3> {
 }
 
 /// A similarity `T` moving the centroid of `pts` to 0 and their mean distance to `√2`.
-pub(crate) fn point_normalizer(pts: &[DVec2]) -> Result<DMat3> {
-    let c = pts.iter().sum::<DVec2>() / pts.len() as f64;
-    let d = pts.iter().map(|p| p.distance(c)).sum::<f64>() / pts.len() as f64;
+pub(crate) fn point_normalizer<I: Iterator<Item = DVec2> + Clone>(pts: I) -> Result<DMat3> {
+    let (sum, n) = pts.clone().fold((DVec2::ZERO, 0usize), |(s, n), p| (s + p, n + 1));
+    let c = sum / n as f64;
+    let d = pts.map(|p| p.distance(c)).sum::<f64>() / n as f64;
     if !(d > 1e-12 && d.is_finite()) {
         return Err(Error::DegeneratePoints("the points coincide".into()));
     }
@@ -41,8 +42,8 @@ pub(crate) fn point_normalizer(pts: &[DVec2]) -> Result<DMat3> {
 }
 
 /// Linear least squares `min ‖A x − b‖` through the normal equations (`K ≤ 8` unknowns, rows
-/// pre-normalised by the caller).
-pub(crate) fn lstsq<const K: usize>(rows: &[([f64; K], f64)]) -> Result<[f64; K]> {
+/// `(a_i, b_i)` pre-normalised by the caller); allocates nothing.
+pub(crate) fn lstsq<const K: usize>(rows: impl IntoIterator<Item = ([f64; K], f64)>) -> Result<[f64; K]> {
     let (mut ata, mut atb) = ([0.0; 64], [0.0; K]);
     for (r, b) in rows {
         for i in 0..K {
@@ -59,19 +60,16 @@ pub(crate) fn lstsq<const K: usize>(rows: &[([f64; K], f64)]) -> Result<[f64; K]
     Ok(x)
 }
 
-/// Normalised DLT (Hartley): both point sets normalised, `h₂₂ = 1`, least squares.
+/// Normalised DLT (Hartley): both point sets normalised, `h₂₂ = 1`, least squares; allocates
+/// nothing.
 pub fn homography_from_points(src: &[DVec2], dst: &[DVec2]) -> Result<DMat3> {
-    let (ts, td) = (point_normalizer(src)?, point_normalizer(dst)?);
-    let rows: Vec<([f64; 8], f64)> = src
-        .iter()
-        .zip(dst)
-        .flat_map(|(p, q)| {
-            let (p, q) = (project(&ts, *p), project(&td, *q));
-            let (x, y, u, v) = (p.x, p.y, q.x, q.y);
-            [([x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y], u), ([0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y], v)]
-        })
-        .collect();
-    let h = lstsq(&rows)?;
+    let (ts, td) = (point_normalizer(src.iter().copied())?, point_normalizer(dst.iter().copied())?);
+    let rows = src.iter().zip(dst).flat_map(|(p, q)| {
+        let (p, q) = (project(&ts, *p), project(&td, *q));
+        let (x, y, u, v) = (p.x, p.y, q.x, q.y);
+        [([x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y], u), ([0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y], v)]
+    });
+    let h = lstsq(rows)?;
     let hn = mat3_from_rows([h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0]);
     Ok(td.inverse() * hn * ts)
 }

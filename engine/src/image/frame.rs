@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 /// What trackers consume: smoothed channels (thesis §8.3) of equal size, plus lazily computed
 /// central-difference gradients (needed only where a method samples `∇I`, e.g. ICLK at
 /// template time). Multi-channel patches concatenate the channels (thesis §A.3.3).
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct Frame {
     channels: Vec<Plane>,
     border: BorderPolicy,

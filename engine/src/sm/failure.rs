@@ -18,4 +18,7 @@ pub enum Failure {
     /// its texture inside the image, or the std Hessian with the second-order term far from
     /// the optimum, where Newton's Hessian is indefinite.
     Singular,
+    /// A composite's robust fit found no warp: too few of its sub-trackers tracked, or too few
+    /// of those agree on one motion (`composite::grid`).
+    NoConsensus,
 }

@@ -3,8 +3,10 @@
 //!
 //! * [`fit`]: least squares for every SSM (normalised DLT for the 8-DOF models);
 //! * [`fit_robust`]: RANSAC (reprojection threshold, maximum and adaptive iteration count) or
-//!   LMedS (least median of squares), over random minimal subsets of
-//!   [`SsmKind::min_points`] points, followed by a least-squares refit on the inliers.
+//!   LMS (least median of squares, OpenCV's LMEDS), over random minimal subsets of
+//!   [`SsmKind::min_points`] points, followed by a least-squares refit on the inliers and, for
+//!   the projective models, a Levenberg-Marquardt refinement of the reprojection error
+//!   (spec `search-methods.md` §5.2).
 use glam::{DMat3, DVec2};
 
 use super::SsmKind;
@@ -17,7 +19,7 @@ fn degenerate(msg: impl Into<String>) -> Error {
 }
 
 /// The least-squares warp `G` of kind `kind` with `h⁻¹(G src_i) ≈ dst_i`. Needs at least
-/// [`SsmKind::min_points`] finite correspondences in general position.
+/// [`SsmKind::min_points`] finite correspondences in general position. Allocates nothing.
 pub fn fit(kind: SsmKind, src: &[DVec2], dst: &[DVec2]) -> Result<DMat3> {
     if src.len() != dst.len() {
         return Err(degenerate(format!("{} source and {} target points", src.len(), dst.len())));
@@ -33,11 +35,8 @@ pub fn fit(kind: SsmKind, src: &[DVec2], dst: &[DVec2]) -> Result<DMat3> {
         _ => {
             // One similarity for both sets keeps every low-DOF family closed: T G T⁻¹ is of the
             // same kind as G.
-            let all: Vec<DVec2> = src.iter().chain(dst).copied().collect();
-            let t = normalizer(&all)?;
-            let s: Vec<DVec2> = src.iter().map(|p| project(&t, *p)).collect();
-            let d: Vec<DVec2> = dst.iter().map(|p| project(&t, *p)).collect();
-            t.inverse() * fit_low_dof(kind, &s, &d)? * t
+            let t = normalizer(src.iter().chain(dst).copied())?;
+            t.inverse() * fit_low_dof(kind, &t, src, dst)? * t
         }
     };
     if !g.is_finite()
@@ -48,46 +47,41 @@ pub fn fit(kind: SsmKind, src: &[DVec2], dst: &[DVec2]) -> Result<DMat3> {
     Ok(g * (1.0 / g.z_axis.z))
 }
 
-fn fit_low_dof(kind: SsmKind, s: &[DVec2], d: &[DVec2]) -> Result<DMat3> {
-    let n = s.len() as f64;
+/// The low-DOF fit in the frame of the normaliser `t` (applied to both point sets here).
+fn fit_low_dof(kind: SsmKind, t: &DMat3, src: &[DVec2], dst: &[DVec2]) -> Result<DMat3> {
+    let n = src.len() as f64;
+    let pairs = || src.iter().zip(dst).map(|(a, b)| (project(t, *a), project(t, *b)));
     let m = match kind {
         SsmKind::Translation => {
-            let t = d.iter().zip(s).map(|(a, b)| *a - *b).sum::<DVec2>() / n;
+            let t = pairs().map(|(a, b)| b - a).sum::<DVec2>() / n;
             [1.0, 0.0, t.x, 0.0, 1.0, t.y]
         }
         SsmKind::Ist => {
-            let rows: Vec<([f64; 3], f64)> =
-                s.iter().zip(d).flat_map(|(a, b)| [([a.x, 1.0, 0.0], b.x), ([a.y, 0.0, 1.0], b.y)]).collect();
-            let [k, tx, ty] = lstsq(&rows)?;
+            let rows = pairs().flat_map(|(a, b)| [([a.x, 1.0, 0.0], b.x), ([a.y, 0.0, 1.0], b.y)]);
+            let [k, tx, ty] = lstsq(rows)?;
             [k, 0.0, tx, 0.0, k, ty]
         }
         SsmKind::Ast => {
-            let rx: Vec<([f64; 2], f64)> = s.iter().zip(d).map(|(a, b)| ([a.x, 1.0], b.x)).collect();
-            let ry: Vec<([f64; 2], f64)> = s.iter().zip(d).map(|(a, b)| ([a.y, 1.0], b.y)).collect();
-            let ([kx, tx], [ky, ty]) = (lstsq(&rx)?, lstsq(&ry)?);
+            let [kx, tx] = lstsq(pairs().map(|(a, b)| ([a.x, 1.0], b.x)))?;
+            let [ky, ty] = lstsq(pairs().map(|(a, b)| ([a.y, 1.0], b.y)))?;
             [kx, 0.0, tx, 0.0, ky, ty]
         }
         SsmKind::Similitude | SsmKind::Isometry => {
-            let rows: Vec<([f64; 4], f64)> = s
-                .iter()
-                .zip(d)
-                .flat_map(|(p, q)| [([p.x, -p.y, 1.0, 0.0], q.x), ([p.y, p.x, 0.0, 1.0], q.y)])
-                .collect();
-            let [a, b, tx, ty] = lstsq(&rows)?;
+            let rows = pairs().flat_map(|(p, q)| [([p.x, -p.y, 1.0, 0.0], q.x), ([p.y, p.x, 0.0, 1.0], q.y)]);
+            let [a, b, tx, ty] = lstsq(rows)?;
             if kind == SsmKind::Similitude {
                 [a, -b, tx, b, a, ty]
             } else {
                 // Isometry: the similitude's rotation, scale dropped; translation refitted.
                 let (sn, cs) = b.atan2(a).sin_cos();
-                let rot = |p: &DVec2| DVec2::new(cs * p.x - sn * p.y, sn * p.x + cs * p.y);
-                let t = d.iter().zip(s).map(|(q, p)| *q - rot(p)).sum::<DVec2>() / n;
+                let rot = |p: DVec2| DVec2::new(cs * p.x - sn * p.y, sn * p.x + cs * p.y);
+                let t = pairs().map(|(p, q)| q - rot(p)).sum::<DVec2>() / n;
                 [cs, -sn, t.x, sn, cs, t.y]
             }
         }
         SsmKind::Affine => {
-            let rx: Vec<([f64; 3], f64)> = s.iter().zip(d).map(|(a, b)| ([a.x, a.y, 1.0], b.x)).collect();
-            let ry: Vec<([f64; 3], f64)> = s.iter().zip(d).map(|(a, b)| ([a.x, a.y, 1.0], b.y)).collect();
-            let (x, y) = (lstsq(&rx)?, lstsq(&ry)?);
+            let x = lstsq(pairs().map(|(a, b)| ([a.x, a.y, 1.0], b.x)))?;
+            let y = lstsq(pairs().map(|(a, b)| ([a.x, a.y, 1.0], b.y)))?;
             [x[0], x[1], x[2], y[0], y[1], y[2]]
         }
         SsmKind::Homography | SsmKind::Sl3 | SsmKind::Cbh => unreachable!(),
@@ -100,10 +94,46 @@ fn fit_low_dof(kind: SsmKind, s: &[DVec2], d: &[DVec2]) -> Result<DMat3> {
 pub enum RobustMethod {
     /// Maximise the number of points within the reprojection threshold.
     Ransac,
-    /// Minimise the median squared reprojection error (needs ≥ 50 % inliers, no threshold).
-    Lmeds,
+    /// Least median of squares (the thesis's LMS, OpenCV's LMEDS): minimise the median squared
+    /// reprojection error; needs ≥ 50 % inliers and no threshold. The inliers are then the
+    /// points within `σ = 2.5 · 1.4826 · (1 + 5/(n − m)) · √median` (at least 0.001 px).
+    Lms,
     /// Plain least squares on all points.
     LeastSquares,
+}
+
+impl RobustMethod {
+    /// Every estimator.
+    pub const ALL: [RobustMethod; 3] = [RobustMethod::Ransac, RobustMethod::Lms, RobustMethod::LeastSquares];
+
+    /// The name in tracker specs (`est=`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            RobustMethod::Ransac => "ransac",
+            RobustMethod::Lms => "lms",
+            RobustMethod::LeastSquares => "ls",
+        }
+    }
+}
+
+impl std::fmt::Display for RobustMethod {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for RobustMethod {
+    type Err = String;
+
+    /// `ransac`, `lms` (or `lmeds`: the same estimator) and `ls` (or `least-squares`).
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "ransac" => Ok(RobustMethod::Ransac),
+            "lms" | "lmeds" => Ok(RobustMethod::Lms),
+            "ls" | "least-squares" | "lstsq" => Ok(RobustMethod::LeastSquares),
+            o => Err(format!("unknown estimator '{o}' (expected ransac, lms, lmeds or ls)")),
+        }
+    }
 }
 
 /// Parameters of [`fit_robust`] (defaults: thesis §8.3 and MTF's `est_*`).
@@ -119,6 +149,11 @@ pub struct RobustParams {
     pub confidence: f64,
     /// Tries to draw a non-degenerate minimal subset (default 300).
     pub max_subset_attempts: usize,
+    /// Refine a projective warp on the inliers by Levenberg-Marquardt on the reprojection
+    /// error, 10 iterations (MTF's `est_refine`, default on). The lower-DOF least-squares fits
+    /// already minimise it (they are linear in their parameters), so it only acts on the
+    /// homography family.
+    pub refine: bool,
 }
 
 impl Default for RobustParams {
@@ -129,6 +164,7 @@ impl Default for RobustParams {
             max_iters: 1000,
             confidence: 0.995,
             max_subset_attempts: 300,
+            refine: true,
         }
     }
 }
@@ -142,6 +178,16 @@ pub struct RobustFit {
     pub inliers: Vec<bool>,
     /// Minimal subsets tried.
     pub iterations: usize,
+}
+
+/// Reusable buffers of [`fit_robust_into`], so that a tracker's per-frame fit allocates nothing
+/// once they have grown to its point count.
+#[derive(Clone, Debug, Default)]
+pub struct RobustScratch {
+    r2: Vec<f64>,
+    sel: Vec<f64>,
+    src: Vec<DVec2>,
+    dst: Vec<DVec2>,
 }
 
 /// `log(1 − conf) / log(1 − w^m)`, the subsets needed to draw an all-inlier one with
@@ -191,11 +237,35 @@ pub fn fit_robust(
     params: &RobustParams,
     rng: &mut Rng,
 ) -> Result<RobustFit> {
+    let mut inliers = vec![false; src.len()];
+    let (warp, iterations) = fit_robust_into(kind, src, dst, params, rng, &mut RobustScratch::default(), &mut inliers)?;
+    Ok(RobustFit { warp, inliers, iterations })
+}
+
+/// [`fit_robust`] with caller-owned buffers: the inlier mask goes to `inliers` (one per
+/// correspondence); returns the warp and the number of minimal subsets tried. Nothing is
+/// allocated once `scratch` has grown to the point count.
+pub fn fit_robust_into(
+    kind: SsmKind,
+    src: &[DVec2],
+    dst: &[DVec2],
+    params: &RobustParams,
+    rng: &mut Rng,
+    scratch: &mut RobustScratch,
+    inliers: &mut [bool],
+) -> Result<(DMat3, usize)> {
     let n = src.len();
     let m = kind.min_points();
+    if inliers.len() != n {
+        return Err(degenerate(format!("{n} correspondences and {} inlier flags", inliers.len())));
+    }
     if params.method == RobustMethod::LeastSquares {
-        let warp = fit(kind, src, dst)?;
-        return Ok(RobustFit { warp, inliers: vec![true; n], iterations: 0 });
+        let mut warp = fit(kind, src, dst)?;
+        inliers.fill(true);
+        if params.refine {
+            warp = refine(kind, &warp, src, dst);
+        }
+        return Ok((warp, 0));
     }
     if dst.len() != n || n < m || src.iter().chain(dst).any(|p| !p.is_finite()) {
         return Err(degenerate(format!(
@@ -204,13 +274,15 @@ pub fn fit_robust(
         )));
     }
     let residual2 = |g: &DMat3, i: usize| project(g, src[i]).distance_squared(dst[i]);
-    let mut best: Option<(DMat3, f64)> = None; // (model, score: inliers for RANSAC, −median for LMedS)
+    let RobustScratch { r2, sel, src: s_in, dst: d_in } = scratch;
+    r2.resize(n, 0.0);
+    let mut best: Option<(DMat3, f64)> = None; // (model, score: inliers for RANSAC, −median for LMS)
     let mut limit = match params.method {
-        RobustMethod::Lmeds => needed_iterations(params.confidence, 0.55, m, params.max_iters).max(3),
+        RobustMethod::Lms => needed_iterations(params.confidence, 0.55, m, params.max_iters).max(3),
         _ => params.max_iters,
     };
-    let mut idx = vec![0usize; m];
-    let mut r2 = vec![0.0f64; n];
+    let mut idx = [0usize; 4];
+    let idx = &mut idx[..m];
     let mut iterations = 0;
     while iterations < limit {
         iterations += 1;
@@ -225,7 +297,7 @@ pub fn fit_robust(
                     }
                 }
             }
-            if subset_ok(src, &idx) && subset_ok(dst, &idx) {
+            if subset_ok(src, idx) && subset_ok(dst, idx) {
                 drawn = true;
                 break;
             }
@@ -233,13 +305,19 @@ pub fn fit_robust(
         if !drawn {
             break;
         }
-        let s: Vec<DVec2> = idx.iter().map(|&i| src[i]).collect();
-        let d: Vec<DVec2> = idx.iter().map(|&i| dst[i]).collect();
-        let Ok(g) = fit(kind, &s, &d) else { continue };
+        let (mut s, mut d) = ([DVec2::ZERO; 4], [DVec2::ZERO; 4]);
+        for (k, &i) in idx.iter().enumerate() {
+            (s[k], d[k]) = (src[i], dst[i]);
+        }
+        let Ok(g) = fit(kind, &s[..m], &d[..m]) else { continue };
         (0..n).for_each(|i| r2[i] = residual2(&g, i));
         let score = match params.method {
             RobustMethod::Ransac => r2.iter().filter(|&&r| r <= params.threshold * params.threshold).count() as f64,
-            _ => -median(&mut r2.clone()),
+            _ => {
+                sel.clear();
+                sel.extend_from_slice(r2);
+                -median(sel)
+            }
         };
         if best.is_none_or(|(_, b)| score > b) {
             best = Some((g, score));
@@ -256,16 +334,104 @@ pub fn fit_robust(
             sigma * sigma
         }
     };
-    let mut inliers: Vec<bool> = (0..n).map(|i| residual2(&g, i) <= thresh2).collect();
-    let (s, d): (Vec<DVec2>, Vec<DVec2>) = (0..n).filter(|&i| inliers[i]).map(|i| (src[i], dst[i])).unzip();
-    let warp = fit(kind, &s, &d).unwrap_or(g);
-    if params.method == RobustMethod::Ransac {
-        inliers = (0..n).map(|i| residual2(&warp, i) <= thresh2).collect();
+    let mark = |g: &DMat3, inliers: &mut [bool], s_in: &mut Vec<DVec2>, d_in: &mut Vec<DVec2>| {
+        s_in.clear();
+        d_in.clear();
+        for i in 0..n {
+            inliers[i] = residual2(g, i) <= thresh2;
+            if inliers[i] {
+                s_in.push(src[i]);
+                d_in.push(dst[i]);
+            }
+        }
+    };
+    mark(&g, inliers, s_in, d_in);
+    let mut warp = fit(kind, s_in, d_in).unwrap_or(g);
+    if params.refine {
+        warp = refine(kind, &warp, s_in, d_in);
     }
-    Ok(RobustFit { warp, inliers, iterations })
+    if params.method == RobustMethod::Ransac {
+        // The refitted model's inliers (it fits all of them, not one minimal subset).
+        mark(&warp, inliers, s_in, d_in);
+    }
+    Ok((warp, iterations))
 }
 
 fn median(v: &mut [f64]) -> f64 {
     let k = v.len() / 2;
     *v.select_nth_unstable_by(k, f64::total_cmp).1
+}
+
+/// Levenberg-Marquardt on `Σ ‖h⁻¹(G src_i) − dst_i‖²` over the 8 entries of a projective `G`
+/// (`G₂₂ = 1`), 10 iterations, in Hartley-normalised coordinates; `g` itself for the other kinds
+/// (see [`RobustParams::refine`]) and whenever no step lowers the error.
+fn refine(kind: SsmKind, g: &DMat3, src: &[DVec2], dst: &[DVec2]) -> DMat3 {
+    if !matches!(kind, SsmKind::Homography | SsmKind::Sl3 | SsmKind::Cbh) || src.len() <= 4 {
+        return *g;
+    }
+    let (Ok(ts), Ok(td)) = (normalizer(src.iter().copied()), normalizer(dst.iter().copied())) else {
+        return *g;
+    };
+    let hn = td * *g * ts.inverse();
+    let hn = hn * (1.0 / hn.z_axis.z);
+    let r = hn.transpose().to_cols_array(); // row-major
+    let mut h = [r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7]];
+    let pairs = || src.iter().zip(dst).map(|(a, b)| (project(&ts, *a), project(&td, *b)));
+    let cost = |h: &[f64; 8]| -> f64 {
+        pairs()
+            .map(|(p, q)| {
+                let w = h[6] * p.x + h[7] * p.y + 1.0;
+                let u = (h[0] * p.x + h[1] * p.y + h[2]) / w;
+                let v = (h[3] * p.x + h[4] * p.y + h[5]) / w;
+                (u - q.x).powi(2) + (v - q.y).powi(2)
+            })
+            .sum()
+    };
+    let mut f = cost(&h);
+    let mut lambda = 1e-3;
+    for _ in 0..10 {
+        let (mut jtj, mut jtr) = ([0.0f64; 64], [0.0f64; 8]);
+        for (p, q) in pairs() {
+            let w = h[6] * p.x + h[7] * p.y + 1.0;
+            let u = (h[0] * p.x + h[1] * p.y + h[2]) / w;
+            let v = (h[3] * p.x + h[4] * p.y + h[5]) / w;
+            let ju = [p.x / w, p.y / w, 1.0 / w, 0.0, 0.0, 0.0, -u * p.x / w, -u * p.y / w];
+            let jv = [0.0, 0.0, 0.0, p.x / w, p.y / w, 1.0 / w, -v * p.x / w, -v * p.y / w];
+            let (eu, ev) = (u - q.x, v - q.y);
+            for i in 0..8 {
+                jtr[i] += ju[i] * eu + jv[i] * ev;
+                for j in 0..8 {
+                    jtj[i * 8 + j] += ju[i] * ju[j] + jv[i] * jv[j];
+                }
+            }
+        }
+        let mut improved = false;
+        for _ in 0..8 {
+            let mut a = jtj;
+            (0..8).for_each(|i| a[i * 8 + i] *= 1.0 + lambda);
+            let mut step = jtr;
+            if !crate::geometry::solve_in_place(&mut a, &mut step, 8) {
+                lambda *= 10.0;
+                continue;
+            }
+            let trial: [f64; 8] = std::array::from_fn(|i| h[i] - step[i]);
+            let ft = cost(&trial);
+            if ft.is_finite() && ft < f {
+                (h, f) = (trial, ft);
+                lambda = (lambda / 10.0).max(1e-12);
+                improved = true;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    let out = td.inverse() * mat3_from_rows([h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0]) * ts;
+    if out.is_finite() && out.z_axis.z != 0.0 {
+        out * (1.0 / out.z_axis.z)
+    } else {
+        *g
+    }
 }

@@ -5,7 +5,7 @@ use glam::{DMat3, DVec2};
 use super::estimate::{fit, fit_robust, RobustMethod, RobustParams};
 use super::sampler::{characteristic_points, weighted_mean, Dynamics, Mixture, Sampler};
 use super::*;
-use crate::geometry::{homography_from_quads, project, Quad};
+use crate::geometry::{homography_from_quads, mat3_from_rows, project, Quad};
 use crate::rng::{gaussian, seeded, uniform, Rng};
 
 /// A template-frame reference quad like the batch makes (centroid 0, mean radius √2/2).
@@ -166,18 +166,33 @@ fn least_squares_fits_recover_each_model_from_noise_free_points() {
     }
 }
 
-/// 200 correspondences of a pixel-space homography, 0.2 px noise on the inliers, gross
-/// outliers displaced by 20-200 px.
-fn contaminated(rng: &mut Rng, outlier_fraction: f64) -> (DMat3, Vec<DVec2>, Vec<DVec2>, Vec<bool>) {
+/// A pixel-space warp of `kind` that moves the box `(100, 80, 300, 220)` by 10-20 px.
+fn pixel_warp(kind: SsmKind) -> DMat3 {
     let box0 = Quad::from_rect(100.0, 80.0, 300.0, 220.0);
-    let moved = Quad::from_flat([112.0, 71.0, 395.0, 95.0, 410.0, 310.0, 93.0, 290.0]);
-    let g = homography_from_quads(&box0, &moved).unwrap();
+    match kind {
+        SsmKind::Translation => mat3_from_rows([1.0, 0.0, 12.5, 0.0, 1.0, -7.25, 0.0, 0.0, 1.0]),
+        SsmKind::Similitude => {
+            let (s, a) = (1.06, 0.09f64);
+            let (c, n) = (s * a.cos(), s * a.sin());
+            mat3_from_rows([c, -n, 14.0, n, c, -30.0, 0.0, 0.0, 1.0])
+        }
+        SsmKind::Affine => mat3_from_rows([1.04, 0.07, -9.0, -0.05, 0.96, 16.0, 0.0, 0.0, 1.0]),
+        _ => {
+            let moved = Quad::from_flat([112.0, 71.0, 395.0, 95.0, 410.0, 310.0, 93.0, 290.0]);
+            homography_from_quads(&box0, &moved).unwrap()
+        }
+    }
+}
+
+/// 200 correspondences of `g`, 0.2 px noise on the inliers, gross outliers displaced by
+/// 20-200 px.
+fn contaminated(rng: &mut Rng, g: &DMat3, outlier_fraction: f64) -> (Vec<DVec2>, Vec<DVec2>, Vec<bool>) {
     let n = 200;
     let n_out = (outlier_fraction * n as f64).round() as usize;
     let (mut src, mut dst, mut truth) = (vec![], vec![], vec![]);
     for i in 0..n {
         let s = DVec2::new(100.0 + 300.0 * uniform(rng), 80.0 + 220.0 * uniform(rng));
-        let mut d = project(&g, s) + DVec2::new(0.2 * gaussian(rng), 0.2 * gaussian(rng));
+        let mut d = project(g, s) + DVec2::new(0.2 * gaussian(rng), 0.2 * gaussian(rng));
         let outlier = i < n_out;
         if outlier {
             let a = std::f64::consts::TAU * uniform(rng);
@@ -187,23 +202,79 @@ fn contaminated(rng: &mut Rng, outlier_fraction: f64) -> (DMat3, Vec<DVec2>, Vec
         dst.push(d);
         truth.push(!outlier);
     }
-    (g, src, dst, truth)
+    (src, dst, truth)
+}
+
+/// The bar: LMS recovers each warp with 45 % outliers and RANSAC with 70 %, the inlier
+/// mask exactly the inliers; least squares does not (so the data can fail an estimator).
+#[test]
+fn ransac_and_lms_recover_each_model_with_gross_outliers() {
+    let box0 = Quad::from_rect(100.0, 80.0, 300.0, 220.0);
+    for kind in [SsmKind::Translation, SsmKind::Similitude, SsmKind::Affine, SsmKind::Homography] {
+        let g = pixel_warp(kind);
+        let corner_error =
+            |w: &DMat3| box0.0.iter().map(|c| project(w, *c).distance(project(&g, *c))).fold(0.0, f64::max);
+        for (method, fraction) in [(RobustMethod::Ransac, 0.7), (RobustMethod::Lms, 0.45)] {
+            for refine in [false, true] {
+                for seed in 0..4 {
+                    let mut rng = seeded(100 + seed);
+                    let (src, dst, truth) = contaminated(&mut rng, &g, fraction);
+                    let params = RobustParams { method, refine, ..Default::default() };
+                    let r = fit_robust(kind, &src, &dst, &params, &mut rng).unwrap();
+                    let err = corner_error(&r.warp);
+                    assert!(err < 0.5, "{kind} {method} refine {refine} seed {seed}: corner error {err} px");
+                    assert_eq!(r.inliers, truth, "{kind} {method} seed {seed}: inlier mask");
+                    if seed == 0 && !refine {
+                        let ls = RobustParams { method: RobustMethod::LeastSquares, ..params };
+                        let e = corner_error(&fit_robust(kind, &src, &dst, &ls, &mut rng).unwrap().warp);
+                        assert!(e > 1.0, "{kind}: least squares should fail here, corner error {e} px");
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The Levenberg-Marquardt refinement lowers the reprojection error of a homography fitted to
+/// noisy points by the algebraic DLT, to a local minimum (no entry's nudge lowers it further).
+#[test]
+fn refinement_lowers_the_reprojection_error() {
+    let g = pixel_warp(SsmKind::Homography);
+    let mut rng = seeded(9);
+    let (src, mut dst, _) = contaminated(&mut rng, &g, 0.0);
+    // Heteroscedastic noise, larger far from the centre, where algebraic and geometric fits differ.
+    for (s, d) in src.iter().zip(dst.iter_mut()) {
+        let k = 1.0 + (s.x - 250.0).abs() / 30.0;
+        *d += DVec2::new(k * gaussian(&mut rng), k * gaussian(&mut rng));
+    }
+    let sse = |w: &DMat3| src.iter().zip(&dst).map(|(s, d)| project(w, *s).distance_squared(*d)).sum::<f64>();
+    let plain = RobustParams { method: RobustMethod::LeastSquares, refine: false, ..Default::default() };
+    let refined = RobustParams { refine: true, ..plain };
+    let (a, b) = (
+        fit_robust(SsmKind::Homography, &src, &dst, &plain, &mut rng).unwrap().warp,
+        fit_robust(SsmKind::Homography, &src, &dst, &refined, &mut rng).unwrap().warp,
+    );
+    assert!(sse(&b) < sse(&a), "refined {} against {}", sse(&b), sse(&a));
+    let steps = [1e-6, 1e-6, 1e-4, 1e-6, 1e-6, 1e-4, 1e-9, 1e-9];
+    let mut rows = b.transpose().to_cols_array();
+    for (i, h) in steps.iter().enumerate() {
+        for sign in [-1.0, 1.0] {
+            let keep = rows[i];
+            rows[i] += sign * h;
+            let nudged = sse(&mat3_from_rows(rows));
+            rows[i] = keep;
+            assert!(nudged >= sse(&b) * (1.0 - 1e-12), "entry {i}: {nudged} < {}", sse(&b));
+        }
+    }
 }
 
 #[test]
-fn ransac_and_lmeds_recover_a_homography_with_gross_outliers() {
-    for (method, fraction) in [(RobustMethod::Ransac, 0.5), (RobustMethod::Lmeds, 0.4)] {
-        for seed in 0..5 {
-            let mut rng = seeded(100 + seed);
-            let (g, src, dst, truth) = contaminated(&mut rng, fraction);
-            let params = RobustParams { method, ..Default::default() };
-            let r = fit_robust(SsmKind::Homography, &src, &dst, &params, &mut rng).unwrap();
-            let box0 = Quad::from_rect(100.0, 80.0, 300.0, 220.0);
-            let err = box0.0.iter().map(|c| project(&r.warp, *c).distance(project(&g, *c))).fold(0.0, f64::max);
-            assert!(err < 0.5, "{method:?} seed {seed}: corner error {err} px");
-            assert_eq!(r.inliers, truth, "{method:?} seed {seed}: inlier mask");
-        }
+fn estimator_names_parse() {
+    for m in RobustMethod::ALL {
+        assert_eq!(m.name().parse::<RobustMethod>().unwrap(), m);
     }
+    assert_eq!("LMedS".parse::<RobustMethod>().unwrap(), RobustMethod::Lms);
+    assert!("median".parse::<RobustMethod>().is_err());
 }
 
 #[test]

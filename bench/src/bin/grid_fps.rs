@@ -1,0 +1,103 @@
+//! Update-only frames per second of grid trackers on one core (issue 14): 640×480 frames made by
+//! mirroring a fixture image (`camera.png` by default) to that size, a random walk of a 200×200
+//! object (`synth::FrameStream::random_walk`, corners moved by N(0, σ²) px per frame), tracked
+//! from the first frame by a [`GridBatch`] of one object (default: 10×10 `klt` sub-trackers of
+//! 25×25 px, 4 levels, RANSAC, homography). Only `GridBatch::update` is timed, the pyramid it
+//! builds included; the frames are made before. Prints one JSON line per configuration: the
+//! SIMD path, mean and median update time, frames/s (1 / mean), the time of the pyramid build
+//! alone on the same frames, and how well it tracked (frames over 5 px, error on the last frame).
+//!
+//! `cargo run --release -p regtrack-bench --bin grid_fps [-- --frames N --sigma S --image NAME
+//! --repeat K --objects N EST...]` with `EST` among `ransac lms ls` (default: `ransac lms`);
+//! `--objects N` tracks N copies of the object in one batch and reports sub-tracker updates per
+//! second.
+use std::time::Instant;
+
+use regtrack::composite::{FrameSet, GridBatch, GridConfig};
+use regtrack::points::{KltConfig, PointPyramid};
+use regtrack::ssm::estimate::RobustParams;
+use regtrack::synth::FrameStream;
+use regtrack::{Par, Plane, Quad, SsmKind};
+use regtrack_e2e::fixture;
+
+/// `src` mirrored at its right and bottom edges to `w × h`.
+fn mirrored(src: &Plane, w: usize, h: usize) -> Plane {
+    let fold = |i: usize, n: usize| {
+        let p = i % (2 * n);
+        if p < n {
+            p
+        } else {
+            2 * n - 1 - p
+        }
+    };
+    Plane::from_fn(w, h, |x, y| src.at(fold(x, src.width()), fold(y, src.height())))
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let (mut frames, mut sigma, mut image, mut ests) = (300usize, 2.0f64, "camera.png".to_string(), vec![]);
+    let (mut repeat, mut objects) = (1usize, 1usize);
+    while let Some(a) = args.next() {
+        let mut value = |what: &str| args.next().unwrap_or_else(|| panic!("{what} needs a value"));
+        match a.as_str() {
+            "--frames" => frames = value("--frames").parse().expect("--frames N"),
+            "--sigma" => sigma = value("--sigma").parse().expect("--sigma S"),
+            "--image" => image = value("--image"),
+            "--repeat" => repeat = value("--repeat").parse().expect("--repeat N"),
+            "--objects" => objects = value("--objects").parse().expect("--objects N"),
+            s => ests.push(s.to_string()),
+        }
+    }
+    if ests.is_empty() {
+        ests = vec!["ransac".into(), "lms".into()];
+    }
+    let canvas = mirrored(&fixture(&image), 640, 480);
+    let object = Quad::from_rect(220.0, 140.0, 200.0, 200.0);
+    let made: Vec<_> = FrameStream::new(&canvas, &object, SsmKind::Homography, sigma, frames, 13, None)
+        .and_then(FrameStream::random_walk)
+        .expect("walk")
+        .map(|f| f.expect("frame"))
+        .collect();
+    let truth: Vec<Quad> = made.iter().map(|f| f.ground_truth).collect();
+    // The pyramid alone, as the grid builds it (one per frame).
+    let klt = KltConfig { window: 25, ..Default::default() };
+    let mut pyr = PointPyramid::default();
+    let start = Instant::now();
+    made.iter().for_each(|f| pyr.rebuild(&f.frame, &klt));
+    let pyramid_us = 1e6 * start.elapsed().as_secs_f64() / frames as f64;
+    for est in &ests {
+        let estimator = RobustParams { method: est.parse().expect("estimator"), ..Default::default() };
+        let cfg = GridConfig { estimator, par: Par::Seq, ..Default::default() };
+        let mut times = Vec::with_capacity(frames * repeat);
+        let mut lost = 0usize;
+        let mut last = f64::NAN;
+        for _ in 0..repeat {
+            let mut grids = GridBatch::new(cfg.clone()).expect("grid");
+            let first = FrameSet::new(made[0].frame.clone());
+            let ids: Vec<_> = (0..objects).map(|_| grids.add(&first, &object).expect("add")).collect();
+            for (f, gt) in made.iter().zip(&truth).skip(1) {
+                let fs = FrameSet::new(f.frame.clone());
+                let start = Instant::now();
+                grids.update(&fs).expect("update");
+                times.push(start.elapsed().as_secs_f64());
+                let r = grids.result(ids[0]).expect("result");
+                if !r.status.is_ok() || r.corners.alignment_error(gt) > 5.0 {
+                    lost += 1;
+                }
+                last = r.corners.alignment_error(gt);
+            }
+        }
+        let mean = times.iter().sum::<f64>() / times.len() as f64;
+        times.sort_by(f64::total_cmp);
+        println!(
+            "{}",
+            serde_json::json!({
+                "estimator": est, "simd": regtrack::simd::active_name(), "image": image, "frames": frames,
+                "sigma": sigma, "objects": objects, "sub_trackers": objects * cfg.len(),
+                "mean_us": 1e6 * mean, "median_us": 1e6 * times[times.len() / 2], "frames_per_s": 1.0 / mean,
+                "sub_tracker_updates_per_s": (objects * cfg.len()) as f64 / mean,
+                "pyramid_only_us": pyramid_us, "frames_lost_or_over_5px": lost, "last_error_px": last,
+            })
+        );
+    }
+}

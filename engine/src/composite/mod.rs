@@ -1,0 +1,16 @@
+//! Composite trackers (thesis §4.2.2, §4.3, §7.1; spec `search-methods.md` §5, §6): trackers
+//! made of other trackers. A composite is orchestration over batches: a grid of 100
+//! sub-trackers is one point batch, N grid trackers are one batch of N × 100 points, and the
+//! per-pixel work stays in the batches' kernels.
+//!
+//! * [`GridBatch`]: grid trackers, robust fits (RANSAC, LMS, least squares) of sub-tracker
+//!   motions.
+//! * [`FrameSet`]: one frame as composites consume it (gray image, tracking frame on demand).
+mod frame_set;
+mod grid;
+
+pub use frame_set::FrameSet;
+pub use grid::{GridBatch, GridConfig, GridId, SubTracker};
+
+#[cfg(test)]
+mod tests;
