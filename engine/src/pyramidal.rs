@@ -140,6 +140,13 @@ impl PyramidalBatch {
         Ok(())
     }
 
+    /// Moves a tracker's estimate to `corners` (the templates are kept): the next update starts
+    /// its coarsest level there (see [`TrackerBatch::set_corners`]).
+    pub fn set_corners(&mut self, id: PyramidalId, corners: &Quad) -> Result<()> {
+        let first = self.ids(id)?[0];
+        self.levels[0].set_corners(first, corners)
+    }
+
     /// Tracks every tracker into the frame whose pyramid is `pyr`, coarse to fine.
     pub fn update(&mut self, pyr: &FramePyramid) -> Result<()> {
         self.check(pyr)?;

@@ -3,17 +3,19 @@
 //! object (`synth::FrameStream::random_walk`, corners moved by N(0, σ²) px per frame), tracked
 //! from the first frame by a [`GridBatch`] of one object (default: 10×10 `klt` sub-trackers of
 //! 25×25 px, 4 levels, RANSAC, homography). Only `GridBatch::update` is timed, the pyramid it
-//! builds included; the frames are made before. Prints one JSON line per configuration: the
+//! builds included; the frames are made before (and, for `lmes`, the ESM layer's smoothed frame
+//! and its gradients, as `frames_per_s` makes them). Prints one JSON line per configuration: the
 //! SIMD path, mean and median update time, frames/s (1 / mean), the time of the pyramid build
 //! alone on the same frames, and how well it tracked (frames over 5 px, error on the last frame).
 //!
 //! `cargo run --release -p regtrack-bench --bin grid_fps [-- --frames N --sigma S --image NAME
-//! --repeat K --objects N EST...]` with `EST` among `ransac lms ls` (default: `ransac lms`);
-//! `--objects N` tracks N copies of the object in one batch and reports sub-tracker updates per
-//! second.
+//! --repeat K --objects N EST...]` with `EST` among `ransac lms ls` (a grid with that estimator)
+//! and `lmes` (the `lmes` cascade: the LMS grid, then ESM + NCC at 50 × 50) (default: `ransac
+//! lms lmes`); `--objects N` tracks N copies of the object in one batch and reports sub-tracker
+//! updates per second.
 use std::time::Instant;
 
-use regtrack::composite::{FrameSet, GridBatch, GridConfig};
+use regtrack::composite::{CascadeBatch, CascadeConfig, FrameSet, GridBatch, GridConfig, LayerConfig};
 use regtrack::points::{KltConfig, PointPyramid};
 use regtrack::ssm::estimate::RobustParams;
 use regtrack::synth::FrameStream;
@@ -49,7 +51,7 @@ fn main() {
         }
     }
     if ests.is_empty() {
-        ests = vec!["ransac".into(), "lms".into()];
+        ests = vec!["ransac".into(), "lms".into(), "lmes".into()];
     }
     let canvas = mirrored(&fixture(&image), 640, 480);
     let object = Quad::from_rect(220.0, 140.0, 200.0, 200.0);
@@ -66,21 +68,54 @@ fn main() {
     made.iter().for_each(|f| pyr.rebuild(&f.frame, &klt));
     let pyramid_us = 1e6 * start.elapsed().as_secs_f64() / frames as f64;
     for est in &ests {
-        let estimator = RobustParams { method: est.parse().expect("estimator"), ..Default::default() };
+        let lmes = est == "lmes";
+        let estimator = if lmes {
+            RobustParams::default()
+        } else {
+            RobustParams { method: est.parse().expect("estimator"), ..Default::default() }
+        };
         let cfg = GridConfig { estimator, par: Par::Seq, ..Default::default() };
+        let mut cascade = CascadeConfig::lmes();
+        for layer in cascade.layers.iter_mut() {
+            match layer {
+                LayerConfig::Grid(g) => g.par = Par::Seq,
+                LayerConfig::Template(t) => t.par = Par::Seq,
+                _ => {}
+            }
+        }
         let mut times = Vec::with_capacity(frames * repeat);
         let mut lost = 0usize;
         let mut last = f64::NAN;
         for _ in 0..repeat {
-            let mut grids = GridBatch::new(cfg.clone()).expect("grid");
             let first = FrameSet::new(made[0].frame.clone());
-            let ids: Vec<_> = (0..objects).map(|_| grids.add(&first, &object).expect("add")).collect();
+            // One of the two, a grid batch or the cascade.
+            let (mut grids, mut casc) = (GridBatch::new(cfg.clone()).expect("grid"), None);
+            let mut ids = vec![];
+            let mut cids = vec![];
+            if lmes {
+                let mut c = CascadeBatch::new(cascade.clone()).expect("lmes");
+                cids = (0..objects).map(|_| c.add(&first, &object).expect("add")).collect();
+                casc = Some(c);
+            } else {
+                ids = (0..objects).map(|_| grids.add(&first, &object).expect("add")).collect();
+            }
             for (f, gt) in made.iter().zip(&truth).skip(1) {
                 let fs = FrameSet::new(f.frame.clone());
+                if lmes {
+                    // The template layer's frame (smoothed, with its gradients) is made before
+                    // the clock, as `frames_per_s` makes it: update-only.
+                    fs.frame().gradients();
+                }
                 let start = Instant::now();
-                grids.update(&fs).expect("update");
+                match &mut casc {
+                    Some(c) => c.update(&fs).expect("update"),
+                    None => grids.update(&fs).expect("update"),
+                }
                 times.push(start.elapsed().as_secs_f64());
-                let r = grids.result(ids[0]).expect("result");
+                let r = match &casc {
+                    Some(c) => *c.result(cids[0]).expect("result"),
+                    None => *grids.result(ids[0]).expect("result"),
+                };
                 if !r.status.is_ok() || r.corners.alignment_error(gt) > 5.0 {
                     lost += 1;
                 }

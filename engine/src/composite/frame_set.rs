@@ -6,6 +6,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::OnceLock;
 
 use crate::image::{Frame, Plane, Smoothing};
+use crate::pyramidal::FramePyramid;
+
+/// Pyramids of up to this many levels are kept per frame set (`PyramidalBatch`'s limit).
+const MAX_LEVELS: usize = 8;
 
 /// Source of [`FrameSet::id`]: every frame set made in the process gets another number.
 static NEXT_ID: AtomicU64 = AtomicU64::new(1);
@@ -19,6 +23,8 @@ pub struct FrameSet {
     gray: Plane,
     smoothing: Smoothing,
     frame: OnceLock<Frame>,
+    /// `pyramids[l − 1]`: the `l`-level pyramid of coarse-to-fine template trackers.
+    pyramids: [OnceLock<FramePyramid>; MAX_LEVELS],
 }
 
 impl FrameSet {
@@ -30,7 +36,13 @@ impl FrameSet {
 
     /// As [`new`](Self::new) with another smoothing for the template trackers' frame.
     pub fn with_smoothing(gray: Plane, smoothing: Smoothing) -> Self {
-        Self { id: NEXT_ID.fetch_add(1, Ordering::Relaxed), gray, smoothing, frame: OnceLock::new() }
+        Self {
+            id: NEXT_ID.fetch_add(1, Ordering::Relaxed),
+            gray,
+            smoothing,
+            frame: OnceLock::new(),
+            pyramids: Default::default(),
+        }
     }
 
     /// A number no other frame set of this process has: composites use it to tell whether
@@ -47,6 +59,13 @@ impl FrameSet {
     /// The smoothed tracking frame (made on the first call).
     pub fn frame(&self) -> &Frame {
         self.frame.get_or_init(|| Frame::new(&self.gray, Some(&self.smoothing)))
+    }
+
+    /// The `levels`-level pyramid of coarse-to-fine template trackers (made on the first call;
+    /// `levels` is clamped to 1..=8, `PyramidalBatch`'s range).
+    pub fn pyramid(&self, levels: usize) -> &FramePyramid {
+        let l = levels.clamp(1, MAX_LEVELS);
+        self.pyramids[l - 1].get_or_init(|| FramePyramid::new(&self.gray, l, &self.smoothing))
     }
 
     /// Width and height.

@@ -5,10 +5,15 @@
 //!
 //! * [`GridBatch`]: grid trackers, robust fits (RANSAC, LMS, least squares) of sub-tracker
 //!   motions.
+//! * [`CascadeBatch`]: cascades of layers (template, pyramidal, grid or cascade trackers), each
+//!   layer one batch over the objects, with feedback and the RKLT rejection rule; the `lmes`
+//!   and `rklt` presets.
 //! * [`FrameSet`]: one frame as composites consume it (gray image, tracking frame on demand).
+mod cascade;
 mod frame_set;
 mod grid;
 
+pub use cascade::{CascadeBatch, CascadeConfig, CascadeId, LayerConfig};
 pub use frame_set::FrameSet;
 pub use grid::{GridBatch, GridConfig, GridId, SubTracker};
 

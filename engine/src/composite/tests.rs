@@ -176,46 +176,99 @@ fn the_inlier_mask_marks_the_occluded_sub_patches() {
     assert!(!r.status.is_ok() || r.corners.alignment_error(&truth) > 1.0, "least squares should be pulled away");
 }
 
-/// N objects in one batch (one point batch, fits in parallel) give what N single grids give,
-/// frame after frame.
-#[test]
-fn a_batch_gives_what_single_grids_give() {
+/// The composite batches as the batch-against-singles check drives them.
+trait Objects {
+    type Id: Copy;
+    fn put(&mut self, f: &FrameSet, q: &Quad) -> Self::Id;
+    fn step(&mut self, f: &FrameSet);
+    fn out(&self, id: Self::Id) -> crate::batch::TrackResult;
+    /// The grid's inlier mask (empty for a cascade).
+    fn mask(&self, id: Self::Id) -> Vec<bool>;
+}
+
+impl Objects for GridBatch {
+    type Id = GridId;
+    fn put(&mut self, f: &FrameSet, q: &Quad) -> GridId {
+        self.add(f, q).unwrap()
+    }
+    fn step(&mut self, f: &FrameSet) {
+        self.update(f).unwrap()
+    }
+    fn out(&self, id: GridId) -> crate::batch::TrackResult {
+        *self.result(id).unwrap()
+    }
+    fn mask(&self, id: GridId) -> Vec<bool> {
+        self.inliers(id).unwrap().to_vec()
+    }
+}
+
+impl Objects for CascadeBatch {
+    type Id = CascadeId;
+    fn put(&mut self, f: &FrameSet, q: &Quad) -> CascadeId {
+        self.add(f, q).unwrap()
+    }
+    fn step(&mut self, f: &FrameSet) {
+        self.update(f).unwrap()
+    }
+    fn out(&self, id: CascadeId) -> crate::batch::TrackResult {
+        *self.result(id).unwrap()
+    }
+    fn mask(&self, _: CascadeId) -> Vec<bool> {
+        Vec::new()
+    }
+}
+
+/// `n` frames of `camera.png` under a slowly growing affine motion.
+fn drifting_frames(n: usize) -> Vec<FrameSet> {
     let src = fixture("camera.png");
-    let frames: Vec<FrameSet> = (0..4)
+    (0..n)
         .map(|i| {
             let t = i as f64;
             let g = mat3_from_rows([1.0 + 0.004 * t, 0.003 * t, 3.0 * t, -0.002 * t, 1.0, -2.0 * t, 0.0, 0.0, 1.0]);
             FrameSet::new(warp_image(&src, &g))
         })
+        .collect()
+}
+
+/// One batch of `objects` against one single-object batch each, frame after frame: the same
+/// statuses, corners (1e-5 px) and masks.
+fn batch_equals_singles<B: Objects>(make: impl Fn() -> B, frames: &[FrameSet], objects: &[Quad], what: &str) {
+    let mut all = make();
+    let ids: Vec<B::Id> = objects.iter().map(|q| all.put(&frames[0], q)).collect();
+    let mut singles: Vec<(B, B::Id)> = objects
+        .iter()
+        .map(|q| {
+            let mut b = make();
+            let id = b.put(&frames[0], q);
+            (b, id)
+        })
         .collect();
+    for f in &frames[1..] {
+        all.step(f);
+        for (k, (b, id)) in singles.iter_mut().enumerate() {
+            b.step(f);
+            let (one, many) = (b.out(*id), all.out(ids[k]));
+            assert!(one.status.is_ok(), "{what} object {k}: {:?}", one.status);
+            assert_eq!(one.status, many.status);
+            assert!(one.corners.alignment_error(&many.corners) < 1e-5, "{what} object {k}");
+            assert_eq!(b.mask(*id), all.mask(ids[k]));
+        }
+    }
+}
+
+/// N objects in one batch (one point batch, fits in parallel) give what N single grids give,
+/// frame after frame.
+#[test]
+fn a_batch_gives_what_single_grids_give() {
     let objects = [Quad::from_rect(60.0, 50.0, 150.0, 130.0), Quad::from_rect(250.0, 220.0, 180.0, 160.0), object()];
+    let frames = drifting_frames(4);
     for par in [Par::Seq, Par::Rayon] {
         let cfg = GridConfig {
             par,
             estimator: RobustParams { method: RobustMethod::Lms, ..Default::default() },
             ..Default::default()
         };
-        let mut all = GridBatch::new(cfg.clone()).unwrap();
-        let ids: Vec<GridId> = objects.iter().map(|q| all.add(&frames[0], q).unwrap()).collect();
-        let mut singles: Vec<(GridBatch, GridId)> = objects
-            .iter()
-            .map(|q| {
-                let mut b = GridBatch::new(cfg.clone()).unwrap();
-                let id = b.add(&frames[0], q).unwrap();
-                (b, id)
-            })
-            .collect();
-        for f in &frames[1..] {
-            all.update(f).unwrap();
-            for (k, (b, id)) in singles.iter_mut().enumerate() {
-                b.update(f).unwrap();
-                let (one, many) = (b.result(*id).unwrap(), all.result(ids[k]).unwrap());
-                assert!(one.status.is_ok(), "{par:?} object {k}: {:?}", one.status);
-                assert_eq!(one.status, many.status);
-                assert!(one.corners.alignment_error(&many.corners) < 1e-5, "{par:?} object {k}");
-                assert_eq!(b.inliers(*id).unwrap(), all.inliers(ids[k]).unwrap());
-            }
-        }
+        batch_equals_singles(|| GridBatch::new(cfg.clone()).unwrap(), &frames, &objects, &format!("{par:?}"));
     }
 }
 
@@ -247,4 +300,163 @@ fn bad_input_is_an_error_and_a_lost_object_a_failure() {
     assert!(grids.inliers(id).unwrap().iter().all(|&b| !b));
     grids.remove(id).unwrap();
     assert!(grids.result(id).is_err(), "a removed id");
+}
+
+/// The output rule of a cascade layer, on scripted results.
+#[test]
+fn a_later_layer_is_rejected_only_when_it_fails_or_strays() {
+    use super::cascade::combine;
+    let at = |dx: f64, status: TrackStatus, iterations: u32| crate::batch::TrackResult {
+        corners: Quad::from_rect(10.0 + dx, 20.0, 30.0, 40.0),
+        status,
+        iterations,
+    };
+    let ok = TrackStatus::Converged;
+    // No rejection: the later layer's output, whatever it is.
+    let mut out = at(0.0, ok, 3);
+    assert!(!combine(&mut out, &at(40.0, TrackStatus::Failed(Failure::Diverged), 5), None));
+    assert_eq!(
+        (out.corners, out.status, out.iterations),
+        (at(40.0, ok, 0).corners, TrackStatus::Failed(Failure::Diverged), 8)
+    );
+    // 15 px over the 8 coordinates: 4 corners moved by 7 px is 14 px (kept), by 8 px 16 px (rejected).
+    let mut out = at(0.0, ok, 3);
+    assert!(!combine(&mut out, &at(7.0, ok, 2), Some(15.0)));
+    assert_eq!((out.corners, out.iterations), (at(7.0, ok, 0).corners, 5));
+    let mut out = at(0.0, ok, 3);
+    assert!(combine(&mut out, &at(8.0, ok, 2), Some(15.0)));
+    assert_eq!((out.corners, out.status, out.iterations), (at(0.0, ok, 0).corners, ok, 5));
+    let mut out = at(0.0, ok, 3);
+    assert!(combine(&mut out, &at(0.5, TrackStatus::Failed(Failure::Singular), 2), Some(15.0)), "a failed layer");
+    assert_eq!(out.status, ok);
+}
+
+fn lmes_on(a: &Plane, b: &Plane, truth: &Quad, cfg: CascadeConfig) -> (f64, f64) {
+    let mut lmes = CascadeBatch::new(cfg).unwrap();
+    let id = lmes.add(&FrameSet::new(a.clone()), &object()).unwrap();
+    lmes.update(&FrameSet::new(b.clone())).unwrap();
+    let r = *lmes.result(id).unwrap();
+    let grid = lmes.layer_result(id, 0).unwrap();
+    let esm = lmes.layer_result(id, 1).unwrap();
+    println!(
+        "  ESM layer: {:?} after {} iterations, {:.3} px from the truth, {:.2e} px from the grid, rejected {}",
+        esm.status,
+        esm.iterations,
+        esm.corners.alignment_error(truth),
+        esm.corners.alignment_error(&grid.corners),
+        lmes.rejected(id).unwrap()
+    );
+    let err = if r.status.is_ok() { r.corners.alignment_error(truth) } else { f64::INFINITY };
+    (err, grid.corners.alignment_error(truth))
+}
+
+/// LMES (an LMS grid, then ESM + NCC from its region) keeps an occluded object that ESM + NCC
+/// alone loses, and refines the grid's estimate on a clean one.
+#[test]
+fn lmes_keeps_an_occluded_object_that_esm_alone_loses() {
+    let (src, other) = (fixture("gravel.png"), fixture("brick.png"));
+    let g = mat3_from_rows([1.0, 0.0, 14.0, 0.0, 1.0, -10.0, 0.0, 0.0, 1.0]) * warp_of(SsmKind::Homography);
+    let clean = warp_image(&src, &g);
+    let occluded = occlude(&clean, &other, (120, 150, 120, 230));
+    let truth = moved(&object(), &g);
+    let esm = TrackerConfig { sm: SmKind::Esm, am: crate::AmKind::Ncc, par: Par::Seq, ..Default::default() };
+    let alone = |b: &Plane| {
+        let mut t = crate::Tracker::new(esm.clone()).unwrap();
+        t.initialize(&crate::Frame::new(&src, Some(&Default::default())), &object()).unwrap();
+        let r = t.update(&crate::Frame::new(b, Some(&Default::default()))).unwrap();
+        if r.status.is_ok() {
+            r.corners.alignment_error(&truth)
+        } else {
+            f64::INFINITY
+        }
+    };
+    let mut cfg = CascadeConfig::lmes();
+    if let LayerConfig::Grid(g) = &mut cfg.layers[0] {
+        g.par = Par::Seq;
+    }
+    let (lmes_clean, grid_clean) = lmes_on(&src, &clean, &truth, cfg.clone());
+    let (lmes_occ, grid_occ) = lmes_on(&src, &occluded, &truth, cfg.clone());
+    let (esm_clean, esm_occ) = (alone(&clean), alone(&occluded));
+    println!(
+        "clean: LMES {lmes_clean:.3} px (its grid {grid_clean:.3}), ESM + NCC {esm_clean:.3}; occluded: LMES {lmes_occ:.3} (grid {grid_occ:.3}), ESM + NCC {esm_occ:.3}"
+    );
+    assert!(lmes_clean < 0.05, "LMES on the clean frame: {lmes_clean} px");
+    assert!(lmes_occ < 1.0, "LMES on the occluded frame: {lmes_occ} px");
+    assert!(esm_occ > 2.0, "ESM + NCC alone should lose the occluded object: {esm_occ} px");
+}
+
+/// A cascade of a pyramidal ICLK (4 levels) and a single-level ESM follows a 46 px motion that the
+/// single-level ESM alone cannot, and nests inside another cascade.
+#[test]
+fn cascades_nest_and_reach_what_their_last_layer_alone_cannot() {
+    let src = fixture("camera.png");
+    let q = Quad::from_rect(140.0, 60.0, 200.0, 200.0);
+    let g = mat3_from_rows([1.0, 0.0, 36.0, 0.0, 1.0, -28.0, 0.0, 0.0, 1.0]);
+    let (a, b) = (FrameSet::new(src.clone()), FrameSet::new(warp_image(&src, &g)));
+    let truth = moved(&q, &g);
+    let cfg = |sm| TrackerConfig { sm, par: Par::Seq, ..Default::default() };
+    let pair =
+        CascadeConfig::new(vec![LayerConfig::Pyramidal(cfg(SmKind::Iclk), 3), LayerConfig::Template(cfg(SmKind::Esm))]);
+    let nested = CascadeConfig::new(vec![
+        LayerConfig::Cascade(Box::new(pair.clone())),
+        LayerConfig::Template(cfg(SmKind::Fclk)),
+    ]);
+    for (name, c) in [("pyramid + esm", pair.clone()), ("(pyramid + esm) + fclk", nested)] {
+        let mut casc = CascadeBatch::new(c.clone()).unwrap();
+        let id = casc.add(&a, &q).unwrap();
+        casc.update(&b).unwrap();
+        let r = *casc.result(id).unwrap();
+        let err = r.corners.alignment_error(&truth);
+        let l0 = casc.layer_result(id, 0).unwrap();
+        println!("{name}: first layer {:?} {:.3} px", l0.status, l0.corners.alignment_error(&truth));
+        assert!(r.status.is_ok() && err < 0.1, "{name}: {:?}, error {err} px", r.status);
+        assert_eq!(casc.layer_result(id, c.layers.len() - 1).unwrap().corners, r.corners);
+    }
+    let mut esm = crate::Tracker::new(cfg(SmKind::Esm)).unwrap();
+    esm.initialize(a.frame(), &q).unwrap();
+    let r = esm.update(b.frame()).unwrap();
+    assert!(!r.status.is_ok() || r.corners.alignment_error(&truth) > 2.0, "ESM alone should not follow 46 px");
+    assert!(CascadeBatch::new(CascadeConfig::new(vec![LayerConfig::Template(cfg(SmKind::Esm))])).is_err());
+    assert!(CascadeBatch::new(CascadeConfig { reject: Some(0.0), ..pair }).is_err());
+}
+
+/// With feedback the first layer starts each frame from the cascade's output; without, from its
+/// own estimate: a one-iteration ICLK first layer under a converging ESM, on a frame shown
+/// twice, ends the second frame at ESM's optimum only with feedback.
+#[test]
+fn feedback_starts_the_first_layer_from_the_output() {
+    let src = fixture("gravel.png");
+    let q = Quad::from_rect(180.0, 160.0, 120.0, 110.0);
+    let g = mat3_from_rows([1.0, 0.0, 3.0, 0.0, 1.0, -2.0, 0.0, 0.0, 1.0]);
+    let (a, b) = (FrameSet::new(src.clone()), FrameSet::new(warp_image(&src, &g)));
+    let truth = moved(&q, &g);
+    let one_step = TrackerConfig { max_iters: 1, par: Par::Seq, ..Default::default() };
+    let esm = TrackerConfig { sm: SmKind::Esm, par: Par::Seq, ..Default::default() };
+    let mut first_errors = vec![];
+    for feedback in [true, false] {
+        let cfg = CascadeConfig {
+            feedback,
+            ..CascadeConfig::new(vec![LayerConfig::Template(one_step.clone()), LayerConfig::Template(esm.clone())])
+        };
+        let mut casc = CascadeBatch::new(cfg).unwrap();
+        let id = casc.add(&a, &q).unwrap();
+        casc.update(&b).unwrap();
+        assert!(casc.result(id).unwrap().corners.alignment_error(&truth) < 0.01, "ESM converges on frame 1");
+        casc.update(&b).unwrap();
+        first_errors.push(casc.layer_result(id, 0).unwrap().corners.alignment_error(&truth));
+    }
+    println!(
+        "first layer on the second frame: with feedback {:.4} px, without {:.4} px",
+        first_errors[0], first_errors[1]
+    );
+    assert!(first_errors[0] < 0.01, "with feedback: {} px", first_errors[0]);
+    assert!(first_errors[1] > 0.05, "without feedback: {} px", first_errors[1]);
+}
+
+/// N cascades in one batch (each layer one batch over the N) give what N single cascades give.
+#[test]
+fn a_cascade_batch_gives_what_single_cascades_give() {
+    let objects = [Quad::from_rect(60.0, 50.0, 150.0, 130.0), Quad::from_rect(250.0, 220.0, 180.0, 160.0)];
+    let cfg = CascadeConfig::lmes();
+    batch_equals_singles(|| CascadeBatch::new(cfg.clone()).unwrap(), &drifting_frames(3), &objects, "lmes");
 }

@@ -1,0 +1,353 @@
+//! Cascade trackers (thesis §4.3, Fig. 7.3; spec `search-methods.md` §6.1, §6.3): layers run in
+//! order on every frame, each starting from the output of the layers before it; with feedback
+//! (on by default) the cascade's output starts the first layer on the next frame.
+//!
+//! ```text
+//! layer 0:        update                                 out = its result
+//! layer j ≥ 1:    set_corners(out), update               out = its result, unless rejected:
+//!                 [reject] failed, or ‖result − out‖₂ over the 8 corner coordinates > reject
+//!                          → keep out (RKLT's rule, MTF's rkl_failure_thresh = 15)
+//! feedback:       layer 0 set_corners(out)
+//! ```
+//!
+//! A [`CascadeBatch`] holds N objects; every layer is one batch over the N (one
+//! [`TrackerBatch`] of N template trackers, one [`GridBatch`] of N grids, ...), so each layer's
+//! work is one batched call per frame. Layers nest: a layer may be a cascade itself, or a
+//! pyramidal tracker, or a grid.
+use super::{FrameSet, GridBatch, GridConfig, GridId};
+use crate::batch::{TrackResult, TrackStatus, TrackerBatch, TrackerId};
+use crate::config::{AmKind, SmKind, TrackerConfig};
+use crate::error::{Error, Result};
+use crate::geometry::Quad;
+use crate::pyramidal::{PyramidalBatch, PyramidalId};
+use crate::ssm::estimate::{RobustMethod, RobustParams};
+use crate::ssm::SsmKind;
+
+/// What one layer of a cascade is.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LayerConfig {
+    /// A template tracker (any SM × AM × SSM).
+    Template(TrackerConfig),
+    /// A coarse-to-fine template tracker of this many levels.
+    Pyramidal(TrackerConfig, usize),
+    /// A grid tracker.
+    Grid(GridConfig),
+    /// A cascade.
+    Cascade(Box<CascadeConfig>),
+}
+
+/// Configuration of a cascade.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CascadeConfig {
+    /// The layers, first to last (at least two).
+    pub layers: Vec<LayerConfig>,
+    /// Start the first layer on each frame from the cascade's last output (default on).
+    pub feedback: bool,
+    /// Reject a later layer's output that failed or lies farther than this from the output
+    /// so far (L2 norm over the 8 corner coordinates, pixels): the output so far stands
+    /// (default off; 15 in the `lmes` and `rklt` presets).
+    pub reject: Option<f64>,
+}
+
+impl CascadeConfig {
+    /// A cascade of `layers` with feedback and no rejection.
+    pub fn new(layers: Vec<LayerConfig>) -> Self {
+        Self { layers, feedback: true, reject: None }
+    }
+
+    /// LMES, the thesis's best tracker (§4.3, §9.1.3): an LMS grid of `klt` sub-trackers (SSD-CV:
+    /// 10 × 10, 25 × 25 px, 4 levels) refined by ESM + NCC on the homography, the refinement
+    /// rejected when it strays more than 15 px from the grid (spec §6.3).
+    pub fn lmes() -> Self {
+        let grid = GridConfig {
+            estimator: RobustParams { method: RobustMethod::Lms, ..Default::default() },
+            ..Default::default()
+        };
+        let esm = TrackerConfig { sm: SmKind::Esm, am: AmKind::Ncc, ssm: SsmKind::Homography, ..Default::default() };
+        Self { layers: vec![LayerConfig::Grid(grid), LayerConfig::Template(esm)], feedback: true, reject: Some(15.0) }
+    }
+
+    /// RKLT (the RKLT paper behind thesis §4.3: coarse RANSAC features, accurate template
+    /// registration): a RANSAC grid of `klt` sub-trackers refined by ICLK + SSD on the
+    /// homography, rejected beyond 15 px from the grid.
+    pub fn rklt() -> Self {
+        let iclk = TrackerConfig { sm: SmKind::Iclk, am: AmKind::Ssd, ssm: SsmKind::Homography, ..Default::default() };
+        Self {
+            layers: vec![LayerConfig::Grid(GridConfig::default()), LayerConfig::Template(iclk)],
+            feedback: true,
+            reject: Some(15.0),
+        }
+    }
+
+    /// Checks the layer count and the threshold (each layer's own configuration is checked when
+    /// its batch is made).
+    pub fn validate(&self) -> Result<()> {
+        if self.layers.len() < 2 {
+            return Err(Error::Config(format!("a cascade needs at least two layers, got {}", self.layers.len())));
+        }
+        if let Some(t) = self.reject {
+            if !(t.is_finite() && t > 0.0) {
+                return Err(Error::Config(format!("reject = {t}: must be a positive number of pixels")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A layer's batch.
+#[derive(Debug)]
+enum Layer {
+    Template(TrackerBatch),
+    Pyramidal(PyramidalBatch),
+    Grid(GridBatch),
+    Cascade(Box<CascadeBatch>),
+}
+
+/// An object's handle in one layer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum LayerId {
+    Template(TrackerId),
+    Pyramidal(PyramidalId),
+    Grid(GridId),
+    Cascade(CascadeId),
+}
+
+impl Layer {
+    fn new(cfg: &LayerConfig) -> Result<Self> {
+        Ok(match cfg {
+            LayerConfig::Template(c) => Layer::Template(TrackerBatch::new(c.clone())?),
+            LayerConfig::Pyramidal(c, l) => Layer::Pyramidal(PyramidalBatch::new(c.clone(), *l)?),
+            LayerConfig::Grid(c) => Layer::Grid(GridBatch::new(c.clone())?),
+            LayerConfig::Cascade(c) => Layer::Cascade(Box::new(CascadeBatch::new((**c).clone())?)),
+        })
+    }
+
+    fn add(&mut self, frame: &FrameSet, corners: &Quad) -> Result<LayerId> {
+        Ok(match self {
+            Layer::Template(b) => LayerId::Template(b.add(frame.frame(), corners)?),
+            Layer::Pyramidal(b) => LayerId::Pyramidal(b.add(frame.pyramid(b.levels()), corners)?),
+            Layer::Grid(b) => LayerId::Grid(b.add(frame, corners)?),
+            Layer::Cascade(b) => LayerId::Cascade(b.add(frame, corners)?),
+        })
+    }
+
+    fn remove(&mut self, id: LayerId) -> Result<()> {
+        match (self, id) {
+            (Layer::Template(b), LayerId::Template(i)) => b.remove(i),
+            (Layer::Pyramidal(b), LayerId::Pyramidal(i)) => b.remove(i),
+            (Layer::Grid(b), LayerId::Grid(i)) => b.remove(i),
+            (Layer::Cascade(b), LayerId::Cascade(i)) => b.remove(i),
+            _ => unreachable!("an id of this layer's kind"),
+        }
+    }
+
+    fn reset(&mut self, id: LayerId) -> Result<()> {
+        match (self, id) {
+            (Layer::Template(b), LayerId::Template(i)) => b.reset(i),
+            (Layer::Pyramidal(b), LayerId::Pyramidal(i)) => b.reset(i),
+            (Layer::Grid(b), LayerId::Grid(i)) => b.reset(i),
+            (Layer::Cascade(b), LayerId::Cascade(i)) => b.reset(i),
+            _ => unreachable!("an id of this layer's kind"),
+        }
+    }
+
+    fn set_corners(&mut self, id: LayerId, corners: &Quad) -> Result<()> {
+        match (self, id) {
+            (Layer::Template(b), LayerId::Template(i)) => b.set_corners(i, corners),
+            (Layer::Pyramidal(b), LayerId::Pyramidal(i)) => b.set_corners(i, corners),
+            (Layer::Grid(b), LayerId::Grid(i)) => b.set_corners(i, corners),
+            (Layer::Cascade(b), LayerId::Cascade(i)) => b.set_corners(i, corners),
+            _ => unreachable!("an id of this layer's kind"),
+        }
+    }
+
+    fn update(&mut self, frame: &FrameSet) -> Result<()> {
+        match self {
+            Layer::Template(b) => b.update(frame.frame()),
+            Layer::Pyramidal(b) => b.update(frame.pyramid(b.levels())),
+            Layer::Grid(b) => b.update(frame),
+            Layer::Cascade(b) => b.update(frame),
+        }
+    }
+
+    fn result(&self, id: LayerId) -> Result<TrackResult> {
+        match (self, id) {
+            (Layer::Template(b), LayerId::Template(i)) => b.result(i).copied(),
+            (Layer::Pyramidal(b), LayerId::Pyramidal(i)) => b.result(i),
+            (Layer::Grid(b), LayerId::Grid(i)) => b.result(i).copied(),
+            (Layer::Cascade(b), LayerId::Cascade(i)) => b.result(i).copied(),
+            _ => unreachable!("an id of this layer's kind"),
+        }
+    }
+}
+
+/// Handle of an object in a [`CascadeBatch`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct CascadeId(usize);
+
+/// One object: its id in every layer and its last output.
+#[derive(Clone, Debug)]
+struct CascadeObject {
+    ids: Vec<LayerId>,
+    result: TrackResult,
+    /// Each layer's result in the last update (before feedback).
+    layers: Vec<TrackResult>,
+    /// Layers whose output the last update rejected.
+    rejected: u32,
+}
+
+/// The cascade's output after layer `j`, from the output so far `out` and the layer's result
+/// `r`: `r` unless `reject` is set and `r` failed or lies more than `reject` from `out`; the
+/// iterations add up. Returns whether `r` was rejected.
+pub(crate) fn combine(out: &mut TrackResult, r: &TrackResult, reject: Option<f64>) -> bool {
+    let iterations = out.iterations + r.iterations;
+    let rejected = reject.is_some_and(|t| !r.status.is_ok() || corner_l2(&r.corners, &out.corners) > t);
+    if !rejected {
+        *out = *r;
+    }
+    out.iterations = iterations;
+    rejected
+}
+
+/// `‖a − b‖₂` over the 8 corner coordinates.
+fn corner_l2(a: &Quad, b: &Quad) -> f64 {
+    a.0.iter().zip(&b.0).map(|(p, q)| p.distance_squared(*q)).sum::<f64>().sqrt()
+}
+
+/// Many cascade trackers of one configuration.
+#[derive(Debug)]
+pub struct CascadeBatch {
+    cfg: CascadeConfig,
+    layers: Vec<Layer>,
+    objects: Vec<Option<CascadeObject>>,
+}
+
+impl CascadeBatch {
+    /// An empty batch with configuration `cfg` (checked here, every layer's too).
+    pub fn new(cfg: CascadeConfig) -> Result<Self> {
+        cfg.validate()?;
+        let layers = cfg.layers.iter().map(Layer::new).collect::<Result<Vec<_>>>()?;
+        Ok(Self { cfg, layers, objects: Vec::new() })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &CascadeConfig {
+        &self.cfg
+    }
+
+    fn object(&self, id: CascadeId) -> Result<&CascadeObject> {
+        self.objects
+            .get(id.0)
+            .and_then(Option::as_ref)
+            .ok_or_else(|| Error::Config(format!("no object #{} in this cascade batch", id.0)))
+    }
+
+    /// Adds an object on the region `corners` of `frame`, in every layer. Errors as the
+    /// layers' `add`; then no layer keeps it.
+    pub fn add(&mut self, frame: &FrameSet, corners: &Quad) -> Result<CascadeId> {
+        let mut ids = Vec::with_capacity(self.layers.len());
+        for layer in self.layers.iter_mut() {
+            match layer.add(frame, corners) {
+                Ok(id) => ids.push(id),
+                Err(e) => {
+                    for (l, id) in self.layers.iter_mut().zip(&ids) {
+                        l.remove(*id)?;
+                    }
+                    return Err(e);
+                }
+            }
+        }
+        let result = TrackResult { corners: *corners, status: TrackStatus::Initialized, iterations: 0 };
+        let object = CascadeObject { layers: vec![result; ids.len()], ids, result, rejected: 0 };
+        match self.objects.iter().position(Option::is_none) {
+            Some(i) => {
+                self.objects[i] = Some(object);
+                Ok(CascadeId(i))
+            }
+            None => {
+                self.objects.push(Some(object));
+                Ok(CascadeId(self.objects.len() - 1))
+            }
+        }
+    }
+
+    /// Removes an object from every layer.
+    pub fn remove(&mut self, id: CascadeId) -> Result<()> {
+        let object = self.object(id)?.clone();
+        for (l, i) in self.layers.iter_mut().zip(&object.ids) {
+            l.remove(*i)?;
+        }
+        self.objects[id.0] = None;
+        Ok(())
+    }
+
+    /// Puts an object back on its initial region in every layer.
+    pub fn reset(&mut self, id: CascadeId) -> Result<()> {
+        let ids = self.object(id)?.ids.clone();
+        for (l, i) in self.layers.iter_mut().zip(&ids) {
+            l.reset(*i)?;
+        }
+        let first = self.layers[0].result(ids[0])?.corners;
+        let o = self.objects[id.0].as_mut().expect("checked");
+        o.result = TrackResult { corners: first, status: TrackStatus::Initialized, iterations: 0 };
+        Ok(())
+    }
+
+    /// Moves an object's estimate to `corners` (the first layer starts there on the next frame).
+    pub fn set_corners(&mut self, id: CascadeId, corners: &Quad) -> Result<()> {
+        let first = self.object(id)?.ids[0];
+        self.layers[0].set_corners(first, corners)?;
+        self.objects[id.0].as_mut().expect("checked").result.corners = *corners;
+        Ok(())
+    }
+
+    /// Tracks every object into `frame`, layer by layer, each layer as one batch.
+    pub fn update(&mut self, frame: &FrameSet) -> Result<()> {
+        let reject = self.cfg.reject;
+        for j in 0..self.layers.len() {
+            if j > 0 {
+                for o in self.objects.iter().flatten() {
+                    // A failed output so far leaves the layer where it was.
+                    if o.result.status.is_ok() {
+                        let _ = self.layers[j].set_corners(o.ids[j], &o.result.corners);
+                    }
+                }
+            }
+            self.layers[j].update(frame)?;
+            for o in self.objects.iter_mut().flatten() {
+                let r = self.layers[j].result(o.ids[j])?;
+                o.layers[j] = r;
+                if j == 0 {
+                    (o.result, o.rejected) = (r, 0);
+                } else if combine(&mut o.result, &r, reject) {
+                    o.rejected += 1;
+                }
+            }
+        }
+        if self.cfg.feedback {
+            for o in self.objects.iter().flatten() {
+                if o.result.status.is_ok() {
+                    let _ = self.layers[0].set_corners(o.ids[0], &o.result.corners);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The result of an object's last update; `iterations` sums the layers'.
+    pub fn result(&self, id: CascadeId) -> Result<&TrackResult> {
+        Ok(&self.object(id)?.result)
+    }
+
+    /// Layer `j`'s result for an object in the last update, as the layer returned it (before
+    /// the cascade's rejection rule and feedback).
+    pub fn layer_result(&self, id: CascadeId, j: usize) -> Result<TrackResult> {
+        let o = self.object(id)?;
+        o.layers.get(j).copied().ok_or_else(|| Error::Config(format!("the cascade has no layer {j}")))
+    }
+
+    /// How many layers' outputs the last update rejected for this object.
+    pub fn rejected(&self, id: CascadeId) -> Result<u32> {
+        Ok(self.object(id)?.rejected)
+    }
+}
