@@ -12,7 +12,8 @@
 //! --repeat K --objects N EST...]` with `EST` among `ransac lms ls` (a grid with that estimator)
 //! and `lmes` (the `lmes` cascade: the LMS grid, then ESM + NCC at 50 × 50) (default: `ransac
 //! lms lmes`); `--objects N` tracks N copies of the object in one batch and reports sub-tracker
-//! updates per second.
+//! updates per second; `--threads T` runs the batch on a rayon pool of T threads (`Par::Rayon`)
+//! instead of on the calling thread (`Par::Seq`, the default).
 use std::time::Instant;
 
 use regtrack::composite::{CascadeBatch, CascadeConfig, FrameSet, GridBatch, GridConfig, LayerConfig};
@@ -38,7 +39,7 @@ fn mirrored(src: &Plane, w: usize, h: usize) -> Plane {
 fn main() {
     let mut args = std::env::args().skip(1);
     let (mut frames, mut sigma, mut image, mut ests) = (300usize, 2.0f64, "camera.png".to_string(), vec![]);
-    let (mut repeat, mut objects) = (1usize, 1usize);
+    let (mut repeat, mut objects, mut threads) = (1usize, 1usize, 0usize);
     while let Some(a) = args.next() {
         let mut value = |what: &str| args.next().unwrap_or_else(|| panic!("{what} needs a value"));
         match a.as_str() {
@@ -47,6 +48,7 @@ fn main() {
             "--image" => image = value("--image"),
             "--repeat" => repeat = value("--repeat").parse().expect("--repeat N"),
             "--objects" => objects = value("--objects").parse().expect("--objects N"),
+            "--threads" => threads = value("--threads").parse().expect("--threads T"),
             s => ests.push(s.to_string()),
         }
     }
@@ -67,6 +69,10 @@ fn main() {
     let start = Instant::now();
     made.iter().for_each(|f| pyr.rebuild(&f.frame, &klt));
     let pyramid_us = 1e6 * start.elapsed().as_secs_f64() / frames as f64;
+    let par = if threads == 0 { Par::Seq } else { Par::Rayon };
+    if threads > 0 {
+        rayon::ThreadPoolBuilder::new().num_threads(threads).build_global().expect("rayon pool");
+    }
     for est in &ests {
         let lmes = est == "lmes";
         let estimator = if lmes {
@@ -74,12 +80,12 @@ fn main() {
         } else {
             RobustParams { method: est.parse().expect("estimator"), ..Default::default() }
         };
-        let cfg = GridConfig { estimator, par: Par::Seq, ..Default::default() };
+        let cfg = GridConfig { estimator, par, ..Default::default() };
         let mut cascade = CascadeConfig::lmes();
         for layer in cascade.layers.iter_mut() {
             match layer {
-                LayerConfig::Grid(g) => g.par = Par::Seq,
-                LayerConfig::Template(t) => t.par = Par::Seq,
+                LayerConfig::Grid(g) => g.par = par,
+                LayerConfig::Template(t) => t.par = par,
                 _ => {}
             }
         }
@@ -128,7 +134,7 @@ fn main() {
             "{}",
             serde_json::json!({
                 "estimator": est, "simd": regtrack::simd::active_name(), "image": image, "frames": frames,
-                "sigma": sigma, "objects": objects, "sub_trackers": objects * cfg.len(),
+                "sigma": sigma, "objects": objects, "threads": threads.max(1), "sub_trackers": objects * cfg.len(),
                 "mean_us": 1e6 * mean, "median_us": 1e6 * times[times.len() / 2], "frames_per_s": 1.0 / mean,
                 "sub_tracker_updates_per_s": (objects * cfg.len()) as f64 / mean,
                 "pyramid_only_us": pyramid_us, "frames_lost_or_over_5px": lost, "last_error_px": last,
