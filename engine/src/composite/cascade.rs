@@ -12,29 +12,19 @@
 //!
 //! A [`CascadeBatch`] holds N objects; every layer is one batch over the N (one
 //! [`TrackerBatch`] of N template trackers, one [`GridBatch`] of N grids, ...), so each layer's
-//! work is one batched call per frame. Layers nest: a layer may be a cascade itself, or a
-//! pyramidal tracker, or a grid.
-use super::{FrameSet, GridBatch, GridConfig, GridId};
-use crate::batch::{TrackResult, TrackStatus, TrackerBatch, TrackerId};
+//! work is one batched call per frame. Layers nest: a layer may be a cascade itself, a parallel
+//! tracker, a pyramidal tracker or a grid ([`LayerConfig`]).
+//!
+//! [`TrackerBatch`]: crate::batch::TrackerBatch
+//! [`GridBatch`]: super::GridBatch
+use super::layer::{add_to_all, insert, remove_from_all, reset_all, Layer, LayerConfig, LayerId};
+use super::{FrameSet, GridConfig};
+use crate::batch::{TrackResult, TrackStatus};
 use crate::config::{AmKind, SmKind, TrackerConfig};
 use crate::error::{Error, Result};
 use crate::geometry::Quad;
-use crate::pyramidal::{PyramidalBatch, PyramidalId};
 use crate::ssm::estimate::{RobustMethod, RobustParams};
 use crate::ssm::SsmKind;
-
-/// What one layer of a cascade is.
-#[derive(Clone, Debug, PartialEq)]
-pub enum LayerConfig {
-    /// A template tracker (any SM × AM × SSM).
-    Template(TrackerConfig),
-    /// A coarse-to-fine template tracker of this many levels.
-    Pyramidal(TrackerConfig, usize),
-    /// A grid tracker.
-    Grid(GridConfig),
-    /// A cascade.
-    Cascade(Box<CascadeConfig>),
-}
 
 /// Configuration of a cascade.
 #[derive(Clone, Debug, PartialEq)]
@@ -91,93 +81,6 @@ impl CascadeConfig {
             }
         }
         Ok(())
-    }
-}
-
-/// A layer's batch.
-#[derive(Debug)]
-enum Layer {
-    Template(TrackerBatch),
-    Pyramidal(PyramidalBatch),
-    Grid(GridBatch),
-    Cascade(Box<CascadeBatch>),
-}
-
-/// An object's handle in one layer.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum LayerId {
-    Template(TrackerId),
-    Pyramidal(PyramidalId),
-    Grid(GridId),
-    Cascade(CascadeId),
-}
-
-impl Layer {
-    fn new(cfg: &LayerConfig) -> Result<Self> {
-        Ok(match cfg {
-            LayerConfig::Template(c) => Layer::Template(TrackerBatch::new(c.clone())?),
-            LayerConfig::Pyramidal(c, l) => Layer::Pyramidal(PyramidalBatch::new(c.clone(), *l)?),
-            LayerConfig::Grid(c) => Layer::Grid(GridBatch::new(c.clone())?),
-            LayerConfig::Cascade(c) => Layer::Cascade(Box::new(CascadeBatch::new((**c).clone())?)),
-        })
-    }
-
-    fn add(&mut self, frame: &FrameSet, corners: &Quad) -> Result<LayerId> {
-        Ok(match self {
-            Layer::Template(b) => LayerId::Template(b.add(frame.frame(), corners)?),
-            Layer::Pyramidal(b) => LayerId::Pyramidal(b.add(frame.pyramid(b.levels()), corners)?),
-            Layer::Grid(b) => LayerId::Grid(b.add(frame, corners)?),
-            Layer::Cascade(b) => LayerId::Cascade(b.add(frame, corners)?),
-        })
-    }
-
-    fn remove(&mut self, id: LayerId) -> Result<()> {
-        match (self, id) {
-            (Layer::Template(b), LayerId::Template(i)) => b.remove(i),
-            (Layer::Pyramidal(b), LayerId::Pyramidal(i)) => b.remove(i),
-            (Layer::Grid(b), LayerId::Grid(i)) => b.remove(i),
-            (Layer::Cascade(b), LayerId::Cascade(i)) => b.remove(i),
-            _ => unreachable!("an id of this layer's kind"),
-        }
-    }
-
-    fn reset(&mut self, id: LayerId) -> Result<()> {
-        match (self, id) {
-            (Layer::Template(b), LayerId::Template(i)) => b.reset(i),
-            (Layer::Pyramidal(b), LayerId::Pyramidal(i)) => b.reset(i),
-            (Layer::Grid(b), LayerId::Grid(i)) => b.reset(i),
-            (Layer::Cascade(b), LayerId::Cascade(i)) => b.reset(i),
-            _ => unreachable!("an id of this layer's kind"),
-        }
-    }
-
-    fn set_corners(&mut self, id: LayerId, corners: &Quad) -> Result<()> {
-        match (self, id) {
-            (Layer::Template(b), LayerId::Template(i)) => b.set_corners(i, corners),
-            (Layer::Pyramidal(b), LayerId::Pyramidal(i)) => b.set_corners(i, corners),
-            (Layer::Grid(b), LayerId::Grid(i)) => b.set_corners(i, corners),
-            (Layer::Cascade(b), LayerId::Cascade(i)) => b.set_corners(i, corners),
-            _ => unreachable!("an id of this layer's kind"),
-        }
-    }
-
-    fn update(&mut self, frame: &FrameSet) -> Result<()> {
-        match self {
-            Layer::Template(b) => b.update(frame.frame()),
-            Layer::Pyramidal(b) => b.update(frame.pyramid(b.levels())),
-            Layer::Grid(b) => b.update(frame),
-            Layer::Cascade(b) => b.update(frame),
-        }
-    }
-
-    fn result(&self, id: LayerId) -> Result<TrackResult> {
-        match (self, id) {
-            (Layer::Template(b), LayerId::Template(i)) => b.result(i).copied(),
-            (Layer::Pyramidal(b), LayerId::Pyramidal(i)) => b.result(i),
-            (Layer::Grid(b), LayerId::Grid(i)) => b.result(i).copied(),
-            (Layer::Cascade(b), LayerId::Cascade(i)) => b.result(i).copied(),
-            _ => unreachable!("an id of this layer's kind"),
-        }
     }
 }
 
@@ -245,38 +148,16 @@ impl CascadeBatch {
     /// Adds an object on the region `corners` of `frame`, in every layer. Errors as the
     /// layers' `add`; then no layer keeps it.
     pub fn add(&mut self, frame: &FrameSet, corners: &Quad) -> Result<CascadeId> {
-        let mut ids = Vec::with_capacity(self.layers.len());
-        for layer in self.layers.iter_mut() {
-            match layer.add(frame, corners) {
-                Ok(id) => ids.push(id),
-                Err(e) => {
-                    for (l, id) in self.layers.iter_mut().zip(&ids) {
-                        l.remove(*id)?;
-                    }
-                    return Err(e);
-                }
-            }
-        }
+        let ids = add_to_all(&mut self.layers, frame, corners)?;
         let result = TrackResult { corners: *corners, status: TrackStatus::Initialized, iterations: 0 };
         let object = CascadeObject { layers: vec![result; ids.len()], ids, result, rejected: 0 };
-        match self.objects.iter().position(Option::is_none) {
-            Some(i) => {
-                self.objects[i] = Some(object);
-                Ok(CascadeId(i))
-            }
-            None => {
-                self.objects.push(Some(object));
-                Ok(CascadeId(self.objects.len() - 1))
-            }
-        }
+        Ok(CascadeId(insert(&mut self.objects, object)))
     }
 
     /// Removes an object from every layer.
     pub fn remove(&mut self, id: CascadeId) -> Result<()> {
-        let object = self.object(id)?.clone();
-        for (l, i) in self.layers.iter_mut().zip(&object.ids) {
-            l.remove(*i)?;
-        }
+        let ids = self.object(id)?.ids.clone();
+        remove_from_all(&mut self.layers, &ids)?;
         self.objects[id.0] = None;
         Ok(())
     }
@@ -284,9 +165,7 @@ impl CascadeBatch {
     /// Puts an object back on its initial region in every layer.
     pub fn reset(&mut self, id: CascadeId) -> Result<()> {
         let ids = self.object(id)?.ids.clone();
-        for (l, i) in self.layers.iter_mut().zip(&ids) {
-            l.reset(*i)?;
-        }
+        reset_all(&mut self.layers, &ids)?;
         let first = self.layers[0].result(ids[0])?.corners;
         let o = self.objects[id.0].as_mut().expect("checked");
         o.result = TrackResult { corners: first, status: TrackStatus::Initialized, iterations: 0 };

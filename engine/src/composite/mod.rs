@@ -5,17 +5,24 @@
 //!
 //! * [`GridBatch`]: grid trackers, robust fits (RANSAC, LMS, least squares) of sub-tracker
 //!   motions.
-//! * [`CascadeBatch`]: cascades of layers (template, pyramidal, grid or cascade trackers), each
+//! * [`CascadeBatch`]: cascades of layers (template, pyramidal, grid, cascade or parallel trackers), each
 //!   layer one batch over the objects, with feedback and the RKLT rejection rule; the `lmes`
 //!   and `rklt` presets.
+//! * [`ParallelBatch`]: several trackers on one object, their corners combined (mean or
+//!   median), their spread a failure cue.
+//! * [`LayerConfig`]: what a cascade's stage or a parallel tracker's member is; composites nest.
 //! * [`FrameSet`]: one frame as composites consume it (gray image, tracking frame on demand).
 mod cascade;
 mod frame_set;
 mod grid;
+mod layer;
+mod parallel;
 
-pub use cascade::{CascadeBatch, CascadeConfig, CascadeId, LayerConfig};
+pub use cascade::{CascadeBatch, CascadeConfig, CascadeId};
 pub use frame_set::FrameSet;
 pub use grid::{GridBatch, GridConfig, GridId, SubTracker};
+pub use layer::LayerConfig;
+pub use parallel::{Combine, ParallelBatch, ParallelConfig, ParallelId};
 
 #[cfg(test)]
 mod tests;

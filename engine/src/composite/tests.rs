@@ -460,3 +460,71 @@ fn a_cascade_batch_gives_what_single_cascades_give() {
     let cfg = CascadeConfig::lmes();
     batch_equals_singles(|| CascadeBatch::new(cfg.clone()).unwrap(), &drifting_frames(3), &objects, "lmes");
 }
+
+/// The parallel tracker's combination on scripted member results.
+#[test]
+fn parallel_members_combine_by_mean_or_median_and_failures_drop_out() {
+    use super::parallel::combine_members;
+    let at = |dx: f64, status: TrackStatus| crate::batch::TrackResult {
+        corners: Quad::from_rect(10.0 + dx, 20.0, 30.0, 40.0),
+        status,
+        iterations: 1,
+    };
+    let (ok, max) = (TrackStatus::Converged, TrackStatus::MaxIterations);
+    let failed = TrackStatus::Failed(Failure::Diverged);
+    let members = [at(0.0, ok), at(1.0, max), at(5.0, max), at(100.0, failed)];
+    let (mean, spread, status) = combine_members(&members, Combine::Mean, None).unwrap();
+    assert!(mean.alignment_error(&at(2.0, ok).corners) < 1e-12, "the failed member is left out");
+    assert!((spread - 3.0).abs() < 1e-12 && status == ok, "{spread} {status:?}");
+    let (median, spread, _) = combine_members(&members, Combine::Median, None).unwrap();
+    assert!(median.alignment_error(&at(1.0, ok).corners) < 1e-12 && (spread - 4.0).abs() < 1e-12);
+    let (even, _, status) = combine_members(&members[1..3], Combine::Median, None).unwrap();
+    assert!(even.alignment_error(&at(3.0, ok).corners) < 1e-12 && status == max);
+    let (_, _, status) = combine_members(&members, Combine::Mean, Some(2.5)).unwrap();
+    assert_eq!(status, TrackStatus::Failed(Failure::NoConsensus), "spread over the limit");
+    assert!(combine_members(&[at(0.0, failed), at(1.0, failed)], Combine::Mean, None).is_none());
+}
+
+/// ICLK, FCLK and ESM in parallel on a known warp agree to a few hundredths of a pixel; a
+/// member that cannot converge (one iteration) widens the spread, which `max_spread` turns into
+/// a failure; a parallel tracker nests as a cascade's layer.
+#[test]
+fn parallel_trackers_agree_on_a_known_warp_and_report_their_spread() {
+    let src = fixture("gravel.png");
+    let g = warp_of(SsmKind::Homography);
+    let (a, b) = (FrameSet::new(src.clone()), FrameSet::new(warp_image(&src, &g)));
+    let truth = moved(&object(), &g);
+    let cfg = |sm, max_iters| TrackerConfig { sm, max_iters, par: Par::Seq, ..Default::default() };
+    let members = |weak: bool| {
+        vec![
+            LayerConfig::Template(cfg(SmKind::Iclk, 30)),
+            LayerConfig::Template(cfg(SmKind::Fclk, 30)),
+            LayerConfig::Template(cfg(SmKind::Esm, if weak { 1 } else { 30 })),
+        ]
+    };
+    let run = |pc: ParallelConfig| {
+        let mut p = ParallelBatch::new(pc).unwrap();
+        let id = p.add(&a, &object()).unwrap();
+        p.update(&b).unwrap();
+        (*p.result(id).unwrap(), p.spread(id).unwrap())
+    };
+    let (good, tight) = run(ParallelConfig::new(members(false)));
+    let err = good.corners.alignment_error(&truth);
+    println!("parallel ICLK/FCLK/ESM: error {err:.4} px, spread {tight:.4} px");
+    assert!(good.status.is_ok() && err < 0.05 && tight < 0.05, "{:?} {err} {tight}", good.status);
+    let (_, wide) = run(ParallelConfig::new(members(true)));
+    println!("with a one-iteration ESM: spread {wide:.4} px");
+    assert!(wide > 0.2, "a one-iteration member should spread the estimates: {wide} px");
+    let (flagged, _) = run(ParallelConfig { max_spread: Some(0.5 * wide), ..ParallelConfig::new(members(true)) });
+    assert_eq!(flagged.status, TrackStatus::Failed(Failure::NoConsensus));
+    let nested = CascadeConfig::new(vec![
+        LayerConfig::Grid(seq()),
+        LayerConfig::Parallel(Box::new(ParallelConfig::new(members(false)))),
+    ]);
+    let mut casc = CascadeBatch::new(nested).unwrap();
+    let id = casc.add(&a, &object()).unwrap();
+    casc.update(&b).unwrap();
+    let r = casc.result(id).unwrap();
+    assert!(r.status.is_ok() && r.corners.alignment_error(&truth) < 0.05, "grid + parallel: {r:?}");
+    assert!(ParallelBatch::new(ParallelConfig::new(members(false)[..1].to_vec())).is_err());
+}

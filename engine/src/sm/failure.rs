@@ -18,7 +18,8 @@ pub enum Failure {
     /// its texture inside the image, or the std Hessian with the second-order term far from
     /// the optimum, where Newton's Hessian is indefinite.
     Singular,
-    /// A composite's robust fit found no warp: too few of its sub-trackers tracked, or too few
-    /// of those agree on one motion (`composite::grid`).
+    /// A composite found no consensus: too few of a grid's sub-trackers tracked or agree on one
+    /// motion (`composite::GridBatch`), or a parallel tracker's members all failed or spread
+    /// wider than its limit (`composite::ParallelBatch`).
     NoConsensus,
 }

@@ -1,0 +1,161 @@
+//! The layers composites are made of: template, pyramidal, grid, cascade and parallel trackers,
+//! each a batch over the composite's objects, behind one enum so that a composite dispatches
+//! once per layer and frame, never per object (thesis §7.1: any composite nests in any other).
+use super::{CascadeBatch, CascadeConfig, CascadeId, FrameSet, GridBatch, GridConfig, GridId};
+use super::{ParallelBatch, ParallelConfig, ParallelId};
+use crate::batch::{TrackResult, TrackerBatch, TrackerId};
+use crate::config::TrackerConfig;
+use crate::error::Result;
+use crate::geometry::Quad;
+use crate::pyramidal::{PyramidalBatch, PyramidalId};
+
+/// What one layer of a composite (a cascade's stage, a parallel tracker's member) is.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LayerConfig {
+    /// A template tracker (any SM × AM × SSM).
+    Template(TrackerConfig),
+    /// A coarse-to-fine template tracker of this many levels.
+    Pyramidal(TrackerConfig, usize),
+    /// A grid tracker.
+    Grid(GridConfig),
+    /// A cascade.
+    Cascade(Box<CascadeConfig>),
+    /// A parallel tracker.
+    Parallel(Box<ParallelConfig>),
+}
+
+/// A layer's batch.
+#[derive(Debug)]
+pub(super) enum Layer {
+    Template(TrackerBatch),
+    Pyramidal(PyramidalBatch),
+    Grid(GridBatch),
+    Cascade(Box<CascadeBatch>),
+    Parallel(Box<ParallelBatch>),
+}
+
+/// An object's handle in one layer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum LayerId {
+    Template(TrackerId),
+    Pyramidal(PyramidalId),
+    Grid(GridId),
+    Cascade(CascadeId),
+    Parallel(ParallelId),
+}
+
+impl Layer {
+    pub(super) fn new(cfg: &LayerConfig) -> Result<Self> {
+        Ok(match cfg {
+            LayerConfig::Template(c) => Layer::Template(TrackerBatch::new(c.clone())?),
+            LayerConfig::Pyramidal(c, l) => Layer::Pyramidal(PyramidalBatch::new(c.clone(), *l)?),
+            LayerConfig::Grid(c) => Layer::Grid(GridBatch::new(c.clone())?),
+            LayerConfig::Cascade(c) => Layer::Cascade(Box::new(CascadeBatch::new((**c).clone())?)),
+            LayerConfig::Parallel(c) => Layer::Parallel(Box::new(ParallelBatch::new((**c).clone())?)),
+        })
+    }
+
+    pub(super) fn add(&mut self, frame: &FrameSet, corners: &Quad) -> Result<LayerId> {
+        Ok(match self {
+            Layer::Template(b) => LayerId::Template(b.add(frame.frame(), corners)?),
+            Layer::Pyramidal(b) => LayerId::Pyramidal(b.add(frame.pyramid(b.levels()), corners)?),
+            Layer::Grid(b) => LayerId::Grid(b.add(frame, corners)?),
+            Layer::Cascade(b) => LayerId::Cascade(b.add(frame, corners)?),
+            Layer::Parallel(b) => LayerId::Parallel(b.add(frame, corners)?),
+        })
+    }
+
+    pub(super) fn remove(&mut self, id: LayerId) -> Result<()> {
+        match (self, id) {
+            (Layer::Template(b), LayerId::Template(i)) => b.remove(i),
+            (Layer::Pyramidal(b), LayerId::Pyramidal(i)) => b.remove(i),
+            (Layer::Grid(b), LayerId::Grid(i)) => b.remove(i),
+            (Layer::Cascade(b), LayerId::Cascade(i)) => b.remove(i),
+            (Layer::Parallel(b), LayerId::Parallel(i)) => b.remove(i),
+            _ => unreachable!("an id of this layer's kind"),
+        }
+    }
+
+    pub(super) fn reset(&mut self, id: LayerId) -> Result<()> {
+        match (self, id) {
+            (Layer::Template(b), LayerId::Template(i)) => b.reset(i),
+            (Layer::Pyramidal(b), LayerId::Pyramidal(i)) => b.reset(i),
+            (Layer::Grid(b), LayerId::Grid(i)) => b.reset(i),
+            (Layer::Cascade(b), LayerId::Cascade(i)) => b.reset(i),
+            (Layer::Parallel(b), LayerId::Parallel(i)) => b.reset(i),
+            _ => unreachable!("an id of this layer's kind"),
+        }
+    }
+
+    pub(super) fn set_corners(&mut self, id: LayerId, corners: &Quad) -> Result<()> {
+        match (self, id) {
+            (Layer::Template(b), LayerId::Template(i)) => b.set_corners(i, corners),
+            (Layer::Pyramidal(b), LayerId::Pyramidal(i)) => b.set_corners(i, corners),
+            (Layer::Grid(b), LayerId::Grid(i)) => b.set_corners(i, corners),
+            (Layer::Cascade(b), LayerId::Cascade(i)) => b.set_corners(i, corners),
+            (Layer::Parallel(b), LayerId::Parallel(i)) => b.set_corners(i, corners),
+            _ => unreachable!("an id of this layer's kind"),
+        }
+    }
+
+    pub(super) fn update(&mut self, frame: &FrameSet) -> Result<()> {
+        match self {
+            Layer::Template(b) => b.update(frame.frame()),
+            Layer::Pyramidal(b) => b.update(frame.pyramid(b.levels())),
+            Layer::Grid(b) => b.update(frame),
+            Layer::Cascade(b) => b.update(frame),
+            Layer::Parallel(b) => b.update(frame),
+        }
+    }
+
+    pub(super) fn result(&self, id: LayerId) -> Result<TrackResult> {
+        match (self, id) {
+            (Layer::Template(b), LayerId::Template(i)) => b.result(i).copied(),
+            (Layer::Pyramidal(b), LayerId::Pyramidal(i)) => b.result(i),
+            (Layer::Grid(b), LayerId::Grid(i)) => b.result(i).copied(),
+            (Layer::Cascade(b), LayerId::Cascade(i)) => b.result(i).copied(),
+            (Layer::Parallel(b), LayerId::Parallel(i)) => b.result(i).copied(),
+            _ => unreachable!("an id of this layer's kind"),
+        }
+    }
+}
+
+/// Adds an object on `corners` of `frame` to every layer; on an error the layers that took it
+/// give it back, and the error is returned.
+pub(super) fn add_to_all(layers: &mut [Layer], frame: &FrameSet, corners: &Quad) -> Result<Vec<LayerId>> {
+    let mut ids = Vec::with_capacity(layers.len());
+    for layer in layers.iter_mut() {
+        match layer.add(frame, corners) {
+            Ok(id) => ids.push(id),
+            Err(e) => {
+                remove_from_all(layers, &ids)?;
+                return Err(e);
+            }
+        }
+    }
+    Ok(ids)
+}
+
+/// Removes an object (its id in each layer) from the layers.
+pub(super) fn remove_from_all(layers: &mut [Layer], ids: &[LayerId]) -> Result<()> {
+    layers.iter_mut().zip(ids).try_for_each(|(l, i)| l.remove(*i))
+}
+
+/// Puts an object back on its initial region in every layer.
+pub(super) fn reset_all(layers: &mut [Layer], ids: &[LayerId]) -> Result<()> {
+    layers.iter_mut().zip(ids).try_for_each(|(l, i)| l.reset(*i))
+}
+
+/// Stores `o` in the first free entry of `objects` (or a new one) and returns its index.
+pub(super) fn insert<T>(objects: &mut Vec<Option<T>>, o: T) -> usize {
+    match objects.iter().position(Option::is_none) {
+        Some(i) => {
+            objects[i] = Some(o);
+            i
+        }
+        None => {
+            objects.push(Some(o));
+            objects.len() - 1
+        }
+    }
+}
