@@ -590,15 +590,11 @@ impl FrameCtx<'_> {
             return fail(st, Failure::NonFinite);
         };
         let corners = st.corners_for(&warp);
-        if !warp.is_finite() || !corners.is_finite() {
+        if !warp.is_finite() {
             return fail(st, Failure::NonFinite);
         }
-        if corners.degeneracy().is_some() {
-            return fail(st, Failure::Degenerate);
-        }
-        let start = st.corners_for(&st.frame_start_warp);
-        if corners.alignment_error(&start) > self.diagonal || !edges_within(&corners, &start, MAX_EDGE_RATIO) {
-            return fail(st, Failure::Diverged);
+        if let Some(f) = corner_guard(&corners, &st.corners_for(&st.frame_start_warp), self.diagonal) {
+            return fail(st, f);
         }
         let change = corners.l2_change(&st.result.corners);
         let (s, a) = (self.layout.dof, self.layout.photometric);
@@ -683,8 +679,24 @@ impl FrameCtx<'_> {
 /// still convex).
 pub const MAX_EDGE_RATIO: f64 = 2.0;
 
+/// The guards on a new estimate `corners` of a region that started the frame at `start`, in an
+/// image of diagonal `diagonal`: non-finite corners, a degenerate quad, or divergence (moved
+/// farther than the diagonal, or an edge changed by more than [`MAX_EDGE_RATIO`]). Shared by
+/// the batch's steps and the composites' fits.
+pub(crate) fn corner_guard(corners: &Quad, start: &Quad, diagonal: f64) -> Option<Failure> {
+    if !corners.is_finite() {
+        Some(Failure::NonFinite)
+    } else if corners.degeneracy().is_some() {
+        Some(Failure::Degenerate)
+    } else if corners.alignment_error(start) > diagonal || !edges_within(corners, start, MAX_EDGE_RATIO) {
+        Some(Failure::Diverged)
+    } else {
+        None
+    }
+}
+
 /// Whether every edge of `q` is within a factor `ratio` of the same edge of `start`.
-pub(crate) fn edges_within(q: &Quad, start: &Quad, ratio: f64) -> bool {
+fn edges_within(q: &Quad, start: &Quad, ratio: f64) -> bool {
     (0..4).all(|i| {
         let a = q.0[i].distance(q.0[(i + 1) % 4]);
         let b = start.0[i].distance(start.0[(i + 1) % 4]);

@@ -104,17 +104,12 @@ struct CascadeObject {
 /// iterations add up. Returns whether `r` was rejected.
 pub(crate) fn combine(out: &mut TrackResult, r: &TrackResult, reject: Option<f64>) -> bool {
     let iterations = out.iterations + r.iterations;
-    let rejected = reject.is_some_and(|t| !r.status.is_ok() || corner_l2(&r.corners, &out.corners) > t);
+    let rejected = reject.is_some_and(|t| !r.status.is_ok() || r.corners.l2_change(&out.corners) > t);
     if !rejected {
         *out = *r;
     }
     out.iterations = iterations;
     rejected
-}
-
-/// `‖a − b‖₂` over the 8 corner coordinates.
-fn corner_l2(a: &Quad, b: &Quad) -> f64 {
-    a.0.iter().zip(&b.0).map(|(p, q)| p.distance_squared(*q)).sum::<f64>().sqrt()
 }
 
 /// Many cascade trackers of one configuration.

@@ -23,7 +23,7 @@ use glam::DVec2;
 use rayon::prelude::*;
 
 use super::FrameSet;
-use crate::batch::{edges_within, Failure, TrackResult, TrackStatus, TrackerBatch, TrackerId, MAX_EDGE_RATIO};
+use crate::batch::{corner_guard, Failure, TrackResult, TrackStatus, TrackerBatch, TrackerId};
 use crate::config::{Par, TrackerConfig};
 use crate::error::{Error, Result};
 use crate::geometry::{homography_from_quads, project, Quad};
@@ -277,6 +277,8 @@ struct PatchSubs {
     last: Option<Frame>,
     /// Tracks back for the forward-backward filter.
     back: Option<TrackerBatch>,
+    /// The (sub-tracker, back tracker) pairs of one update's forward-backward check.
+    back_ids: Vec<(usize, TrackerId)>,
 }
 
 /// Many grid trackers of one configuration.
@@ -335,6 +337,7 @@ impl GridBatch {
                 batch: TrackerBatch::new(p)?,
                 ids: Vec::new(),
                 last: None,
+                back_ids: Vec::new(),
             })),
             (None, None) => unreachable!("validated"),
         };
@@ -381,11 +384,14 @@ impl GridBatch {
             .ok_or_else(|| Error::Config(format!("unknown {id} (removed, or of another batch)")))
     }
 
-    /// The grid points (sub-tracker starts) of `corners`.
-    fn grid_points(&self, corners: &Quad, out: &mut [DVec2]) -> Result<()> {
-        let b = homography_from_quads(&Quad::UNIT_SQUARE, corners)?;
-        out.iter_mut().zip(&self.unit).for_each(|(o, u)| *o = project(&b, *u));
-        Ok(())
+    /// Makes `frame` the one the sub-trackers start from: its pyramid (`klt`) or a copy of its
+    /// tracking frame (patch sub-trackers).
+    fn start_on(&mut self, frame: &FrameSet) {
+        self.frame = Some((frame.id(), frame.size()));
+        match &mut self.engine {
+            Engine::Klt(k) => k.prev.rebuild(frame.gray(), &k.cfg),
+            Engine::Patch(p) => p.last = Some(frame.frame().clone()),
+        }
     }
 
     /// Checks that `frame` continues the frames the batch is on (same size), and returns the
@@ -422,13 +428,9 @@ impl GridBatch {
         }
         let g = self.cfg.len();
         let mut pts = vec![DVec2::ZERO; g];
-        self.grid_points(corners, &mut pts)?;
+        grid_points(&self.unit, corners, &mut pts)?;
         if !same_frame {
-            self.frame = Some((frame.id(), (w, h)));
-            match &mut self.engine {
-                Engine::Klt(k) => k.prev.rebuild(frame.gray(), &k.cfg),
-                Engine::Patch(p) => p.last = Some(frame.frame().clone()),
-            }
+            self.start_on(frame);
         }
         let slot = match self.free.pop() {
             Some(s) => s as usize,
@@ -482,9 +484,8 @@ impl GridBatch {
                 batch.remove(old)?;
             }
             if self.slots[slot].live {
-                let q = Quad::from_rect(p.x - half, p.y - half, 2.0 * half, 2.0 * half);
                 // A sub-patch outside the image or without texture sits this frame out.
-                *id = match batch.add(frame, &q) {
+                *id = match batch.add(frame, &sub_patch(*p, half)) {
                     Ok(i) => Some(i),
                     Err(Error::QuadOutsideImage { .. } | Error::Textureless(_) | Error::DegenerateQuad { .. }) => None,
                     Err(e) => return Err(e),
@@ -513,10 +514,7 @@ impl GridBatch {
         corners.validate()?;
         let g = self.cfg.len();
         let slot = id.slot as usize;
-        let mut pts = std::mem::take(&mut self.starts);
-        let r = self.grid_points(corners, &mut pts[slot * g..(slot + 1) * g]);
-        self.starts = pts;
-        r?;
+        grid_points(&self.unit, corners, &mut self.starts[slot * g..(slot + 1) * g])?;
         self.slots[slot].result.corners = *corners;
         self.place_patches(slot)
     }
@@ -562,11 +560,7 @@ impl GridBatch {
         let diagonal = self.check_frame(frame)?;
         if self.is_empty() {
             // Nothing to track; the frame becomes the one new trackers start on.
-            self.frame = Some((frame.id(), frame.size()));
-            match &mut self.engine {
-                Engine::Klt(k) => k.prev.rebuild(frame.gray(), &k.cfg),
-                Engine::Patch(p) => p.last = Some(frame.frame().clone()),
-            }
+            self.start_on(frame);
             return Ok(());
         }
         self.track_subs(frame)?;
@@ -607,7 +601,7 @@ impl GridBatch {
                 std::mem::swap(prev, next);
             }
             Engine::Patch(subs) => {
-                let PatchSubs { batch, ids, last, back } = &mut **subs;
+                let PatchSubs { batch, ids, last, back, back_ids } = &mut **subs;
                 let now = frame.frame();
                 batch.update(now)?;
                 let half = (self.cfg.patch - 1) as f64 / 2.0;
@@ -621,14 +615,14 @@ impl GridBatch {
                 }
                 if let (Some(t), Some(back), Some(prev)) = (self.cfg.fb, back.as_mut(), last.as_ref()) {
                     // Track each one back from where it went, on the new frame, into the last.
-                    let mut back_ids = Vec::with_capacity(self.subs.len());
+                    back_ids.clear();
                     for (k, o) in self.subs.iter().enumerate() {
-                        let p = o.position;
-                        let q = Quad::from_rect(p.x - half, p.y - half, 2.0 * half, 2.0 * half);
-                        back_ids.push(if o.status.is_ok() { back.add(now, &q).ok().map(|i| (k, i)) } else { None });
+                        if o.status.is_ok() {
+                            back_ids.extend(back.add(now, &sub_patch(o.position, half)).ok().map(|i| (k, i)));
+                        }
                     }
                     back.update(prev)?;
-                    for (k, i) in back_ids.into_iter().flatten() {
+                    for &(k, i) in back_ids.iter() {
                         let r = *back.result(i)?;
                         let o = &mut self.subs[k];
                         o.fb_error = if r.status.is_ok() {
@@ -689,10 +683,6 @@ fn fit_slot(
     inliers.fill(false);
     let iterations = subs.iter().map(|r| r.iterations).sum();
     let start = result.corners;
-    let mut fail = |f: Failure, inliers: &mut [bool]| {
-        inliers.fill(false);
-        *result = TrackResult { corners: start, status: TrackStatus::Failed(f), iterations };
-    };
     let need = cfg.min_inliers();
     let fitted = if used.len() < need {
         None
@@ -702,32 +692,39 @@ fn fit_slot(
             cfg.estimator.method == RobustMethod::LeastSquares || mask.iter().filter(|&&b| b).count() >= need
         })
     };
-    match fitted {
-        None => fail(Failure::NoConsensus, inliers),
+    let outcome = match fitted {
+        None => Err(Failure::NoConsensus),
         Some((warp, _)) => {
             let corners = Quad(start.0.map(|c| project(&warp, c)));
-            let f = if !warp.is_finite() || !corners.is_finite() {
-                Some(Failure::NonFinite)
-            } else if corners.degeneracy().is_some() {
-                Some(Failure::Degenerate)
-            } else if corners.alignment_error(&start) > diagonal || !edges_within(&corners, &start, MAX_EDGE_RATIO) {
-                Some(Failure::Diverged)
-            } else {
-                None
-            };
-            match f {
-                Some(f) => fail(f, inliers),
-                None => {
-                    for (j, &k) in used.iter().enumerate() {
-                        inliers[k] = fit_mask[j];
-                    }
-                    *result = TrackResult { corners, status: TrackStatus::Converged, iterations };
-                }
+            match (warp.is_finite(), corner_guard(&corners, &start, diagonal)) {
+                (false, _) => Err(Failure::NonFinite),
+                (true, Some(f)) => Err(f),
+                (true, None) => Ok(corners),
             }
         }
-    }
-    // The sub-trackers start again at the grid points of the (new or kept) estimate.
-    if let Ok(b) = homography_from_quads(&Quad::UNIT_SQUARE, &result.corners) {
-        starts.iter_mut().zip(unit).for_each(|(o, u)| *o = project(&b, *u));
-    }
+    };
+    *result = match outcome {
+        Ok(corners) => {
+            for (j, &k) in used.iter().enumerate() {
+                inliers[k] = fit_mask[j];
+            }
+            TrackResult { corners, status: TrackStatus::Converged, iterations }
+        }
+        Err(f) => TrackResult { corners: start, status: TrackStatus::Failed(f), iterations },
+    };
+    // The sub-trackers start again at the grid points of the (new or kept) estimate, which
+    // the guards above keep a valid quad.
+    let _ = grid_points(unit, &result.corners, starts);
+}
+
+/// The grid points of `corners` (the points `unit` on the unit square mapped onto it) into `out`.
+fn grid_points(unit: &[DVec2], corners: &Quad, out: &mut [DVec2]) -> Result<()> {
+    let b = homography_from_quads(&Quad::UNIT_SQUARE, corners)?;
+    out.iter_mut().zip(unit).for_each(|(o, u)| *o = project(&b, *u));
+    Ok(())
+}
+
+/// The axis-aligned sub-patch of half-side `half` centred at `p`.
+fn sub_patch(p: DVec2, half: f64) -> Quad {
+    Quad::from_rect(p.x - half, p.y - half, 2.0 * half, 2.0 * half)
 }

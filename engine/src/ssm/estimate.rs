@@ -185,7 +185,6 @@ pub struct RobustFit {
 #[derive(Clone, Debug, Default)]
 pub struct RobustScratch {
     r2: Vec<f64>,
-    sel: Vec<f64>,
     src: Vec<DVec2>,
     dst: Vec<DVec2>,
 }
@@ -274,7 +273,7 @@ pub fn fit_robust_into(
         )));
     }
     let residual2 = |g: &DMat3, i: usize| project(g, src[i]).distance_squared(dst[i]);
-    let RobustScratch { r2, sel, src: s_in, dst: d_in } = scratch;
+    let RobustScratch { r2, src: s_in, dst: d_in } = scratch;
     r2.resize(n, 0.0);
     let mut best: Option<(DMat3, f64)> = None; // (model, score: inliers for RANSAC, −median for LMS)
     let mut limit = match params.method {
@@ -313,11 +312,8 @@ pub fn fit_robust_into(
         (0..n).for_each(|i| r2[i] = residual2(&g, i));
         let score = match params.method {
             RobustMethod::Ransac => r2.iter().filter(|&&r| r <= params.threshold * params.threshold).count() as f64,
-            _ => {
-                sel.clear();
-                sel.extend_from_slice(r2);
-                -median(sel)
-            }
+            // (The residuals are recomputed for each subset, so the selection may reorder them.)
+            _ => -median(r2),
         };
         if best.is_none_or(|(_, b)| score > b) {
             best = Some((g, score));
