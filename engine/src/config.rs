@@ -170,6 +170,11 @@ pub struct TrackerConfig {
     /// A tracker fails (`LeftImage`) when fewer than this fraction of its sampling points fall
     /// inside the image (default 0.25).
     pub min_valid_fraction: f64,
+    /// Selective pixel integration (thesis §4.3, §10.2; spec §3.9): each tracker carries a
+    /// per-pixel mask ([`crate::TrackerBatch::set_pixel_mask`]; a cascade sets it from a grid
+    /// layer's inliers) and the masked pixels drop out of f and all its derivatives. Off by
+    /// default; with it off no mask is stored or applied.
+    pub spi: bool,
     /// Threading (default: rayon).
     pub par: Par,
 }
@@ -192,6 +197,7 @@ impl Default for TrackerConfig {
             max_iters: 30,
             epsilon: 1e-4,
             min_valid_fraction: 0.25,
+            spi: false,
             par: Par::Rayon,
         }
     }
@@ -279,6 +285,11 @@ impl TrackerConfig {
                 "the illumination model {ilm} combines with ssd only (thesis §5.3, §9.2.3), not with {}",
                 self.am
             )));
+        }
+        if self.spi && self.am == AmKind::Ngf {
+            return Err(Error::Config(
+                "spi: ngf differentiates along the sampling grid, so it cannot drop single pixels".into(),
+            ));
         }
         if self.max_iters == 0 {
             return Err(Error::Config("max_iters must be at least 1".into()));

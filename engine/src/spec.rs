@@ -3,7 +3,8 @@
 //!
 //! The short form is `SM/AM[/SSM][,OPTION...]`, for example `esm/ncc/homography`,
 //! `iclk/ssd/affine,lm,res=40` or `fclk/ssd,ilm=gb,hessian=sum`. The SSM defaults to
-//! `homography`. Options: the flags `lm`, `rgb` and `second-order`, and `hessian=`, `ilm=`,
+//! `homography`. Options: the flags `lm`, `rgb`, `second-order` and `spi` (selective pixel
+//! integration: a cascade masks the pixels of a grid's outliers), and `hessian=`, `ilm=`,
 //! `res=`, `res-x=`, `res-y=`, `max-iters=`, `epsilon=`, `min-valid=`, `pyramid=`, `c1=`,
 //! `c2=`, `riu-c=`, `ngf-eta=`. [`TrackerSpec`]'s `Display` writes the canonical form: the
 //! three names and only the options that differ from the defaults, in a fixed order, so two
@@ -69,6 +70,7 @@ impl TrackerSpec {
             "lm" => c.lm = flag(value)?,
             "rgb" => c.rgb = flag(value)?,
             "second-order" => c.second_order = flag(value)?,
+            "spi" => c.spi = flag(value)?,
             "hessian" => c.hessian = Some(need(&key, value)?.parse()?),
             "ilm" => {
                 let v = need(&key, value)?;
@@ -106,7 +108,7 @@ impl TrackerSpec {
             }
             _ => {
                 return Err(format!(
-                    "unknown option '{key}' (expected lm, rgb, second-order, hessian, ilm, res, res-x, res-y, max-iters, epsilon, min-valid, pyramid, c1, c2, riu-c, ngf-eta)"
+                    "unknown option '{key}' (expected lm, rgb, second-order, spi, hessian, ilm, res, res-x, res-y, max-iters, epsilon, min-valid, pyramid, c1, c2, riu-c, ngf-eta)"
                 ))
             }
         }
@@ -265,7 +267,7 @@ impl TrackerSpec {
             p.c2,
             p.riu_c,
             p.ngf_eta
-        )
+        ) + if c.spi { ",spi" } else { "" }
     }
 }
 
@@ -286,6 +288,9 @@ impl fmt::Display for TrackerSpec {
         }
         if c.second_order {
             f.write_str(",second-order")?;
+        }
+        if c.spi {
+            f.write_str(",spi")?;
         }
         if let Some(i) = c.ilm {
             write!(f, ",ilm={i}")?;

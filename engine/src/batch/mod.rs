@@ -148,6 +148,7 @@ impl TrackerBatch {
         layout.image_hessians = cfg.sm == SmKind::Ialk && cfg.second_order;
         layout.template_factor =
             cfg.sm == SmKind::Esm && forward::direct_sums(cfg.sm, cfg.hessian_kind(), cfg.am, &layout);
+        layout.spi = cfg.spi;
         let mut b = Self {
             dw_scratch: vec![0.0; 2 * layout.dof * layout.n_pad],
             cfg,
@@ -358,6 +359,34 @@ impl TrackerBatch {
         st.warp = w;
         st.result.corners = st.corners_for(&w);
         Ok(())
+    }
+
+    /// Sets a tracker's selective-pixel-integration mask (thesis §4.3; spec §3.9): `keep(u, v)`
+    /// for every sampling point, at its position `(u, v)` in the template's unit square
+    /// (`[−0.5, 0.5]²`, `u` along the top edge), says whether the pixel takes part in f and
+    /// its derivatives from the next update on. The mask stays until it is set again or
+    /// cleared ([`Self::clear_pixel_mask`]); a new template ([`Self::add`]) starts with every
+    /// pixel. Allocates nothing.
+    ///
+    /// Errors: a stale id, or a batch configured without `spi`.
+    pub fn set_pixel_mask(&mut self, id: TrackerId, mut keep: impl FnMut(f32, f32) -> bool) -> Result<()> {
+        self.slot(id)?;
+        if !self.layout.spi {
+            return Err(Error::Config("set_pixel_mask needs a batch configured with spi".into()));
+        }
+        let bl = self.layout.block_len();
+        let block = &mut self.blocks[id.slot as usize * bl..(id.slot as usize + 1) * bl];
+        let mask = self.layout.split(block).mask;
+        let (xs, ys) = (self.grid.xs(), self.grid.ys());
+        for k in 0..self.layout.n {
+            mask[k] = if keep(xs[k], ys[k]) { 1.0 } else { 0.0 };
+        }
+        Ok(())
+    }
+
+    /// Puts every pixel of a tracker back into f (see [`Self::set_pixel_mask`]).
+    pub fn clear_pixel_mask(&mut self, id: TrackerId) -> Result<()> {
+        self.set_pixel_mask(id, |_, _| true)
     }
 
     /// The result of a tracker's last update (or its initial region before any update).

@@ -4,7 +4,9 @@
 //!
 //! ```text
 //! layer 0:        update                                 out = its result
-//! layer j ≥ 1:    set_corners(out), update               out = its result, unless rejected:
+//! layer j ≥ 1:    set_corners(out)
+//!                 [spi] a template layer after a grid: pixel mask = the grid's inlier cells
+//!                 update                                 out = its result, unless rejected:
 //!                 [reject] failed, or ‖result − out‖₂ over the 8 corner coordinates > reject
 //!                          → keep out (RKLT's rule, MTF's rkl_failure_thresh = 15)
 //! feedback:       layer 0 set_corners(out)
@@ -17,7 +19,7 @@
 //!
 //! [`TrackerBatch`]: crate::batch::TrackerBatch
 //! [`GridBatch`]: super::GridBatch
-use super::layer::{add_to_all, insert, remove_from_all, reset_all, Layer, LayerConfig, LayerId};
+use super::layer::{add_to_all, insert, pass_inlier_mask, remove_from_all, reset_all, Layer, LayerConfig, LayerId};
 use super::{FrameSet, GridConfig};
 use crate::batch::{TrackResult, TrackStatus};
 use crate::config::{AmKind, SmKind, TrackerConfig};
@@ -78,6 +80,15 @@ impl CascadeConfig {
         if let Some(t) = self.reject {
             if !(t.is_finite() && t > 0.0) {
                 return Err(Error::Config(format!("reject = {t}: must be a positive number of pixels")));
+            }
+        }
+        for (j, l) in self.layers.iter().enumerate() {
+            let spi = matches!(l, LayerConfig::Template(c) if c.spi);
+            if spi && !(j > 0 && matches!(self.layers[j - 1], LayerConfig::Grid(_))) {
+                return Err(Error::Config(format!(
+                    "spi: layer {} takes its pixel mask from a grid layer right before it, and there is none",
+                    j + 1
+                )));
             }
         }
         Ok(())
@@ -180,11 +191,14 @@ impl CascadeBatch {
         let reject = self.cfg.reject;
         for j in 0..self.layers.len() {
             if j > 0 {
+                let (before, after) = self.layers.split_at_mut(j);
+                let (prev, layer) = (&before[j - 1], &mut after[0]);
                 for o in self.objects.iter().flatten() {
                     // A failed output so far leaves the layer where it was.
                     if o.result.status.is_ok() {
-                        let _ = self.layers[j].set_corners(o.ids[j], &o.result.corners);
+                        let _ = layer.set_corners(o.ids[j], &o.result.corners);
                     }
+                    pass_inlier_mask(prev, o.ids[j - 1], layer, o.ids[j])?;
                 }
             }
             self.layers[j].update(frame)?;

@@ -539,6 +539,16 @@ impl GridBatch {
         Ok(&self.slot(id)?.inliers)
     }
 
+    /// Whether the object's point `(u, v)` of the unit square (`[−0.5, 0.5]²`) lies in the cell
+    /// of an inlier sub-tracker: the grid's inlier mask as a pixel mask for a template tracker
+    /// on the same object (selective pixel integration, spec §6.3; when the template's
+    /// sampling resolution equals the grid's, one pixel per cell, the thesis's 1:1 mapping).
+    pub fn inlier_at(&self, id: GridId, u: f32, v: f32) -> Result<bool> {
+        let inliers = &self.slot(id)?.inliers;
+        let cell = |t: f32, n: usize| (((t + 0.5) * n as f32).floor().max(0.0) as usize).min(n - 1);
+        Ok(inliers[cell(v, self.cfg.rows) * self.cfg.cols + cell(u, self.cfg.cols)])
+    }
+
     /// The sub-trackers' results of the last update (row-major), and the number that tracked.
     pub fn sub_results(&self, id: GridId) -> Result<(&[PointResult], usize)> {
         let s = self.slot(id)?;

@@ -385,6 +385,55 @@ fn lmes_keeps_an_occluded_object_that_esm_alone_loses() {
     assert!(esm_occ > 2.0, "ESM + NCC alone should lose the occluded object: {esm_occ} px");
 }
 
+/// LMES with selective pixel integration: the ESM + NCC layer runs with the grid's inlier
+/// cells as its pixel mask, exactly as a template tracker given that mask by hand does; the
+/// mask changes its result on the occluded frame (whether for better is measured, not
+/// assumed: see RESULTS); a template layer with `spi` needs a grid right before it.
+#[test]
+fn spi_gives_the_template_layer_the_grids_inlier_cells() {
+    let (src, other) = (fixture("gravel.png"), fixture("brick.png"));
+    let g = mat3_from_rows([1.0, 0.0, 14.0, 0.0, 1.0, -10.0, 0.0, 0.0, 1.0]) * warp_of(SsmKind::Homography);
+    let clean = warp_image(&src, &g);
+    let occluded = occlude(&clean, &other, (120, 150, 120, 230));
+    let truth = moved(&object(), &g);
+    let mut cfg = CascadeConfig::lmes();
+    if let LayerConfig::Grid(g) = &mut cfg.layers[0] {
+        g.par = Par::Seq;
+    }
+    let plain = lmes_on(&src, &occluded, &truth, cfg.clone()).0;
+    if let LayerConfig::Template(t) = &mut cfg.layers[1] {
+        t.par = Par::Seq;
+        t.spi = true;
+    }
+    let (spi, grid) = lmes_on(&src, &occluded, &truth, cfg.clone());
+    let spi_clean = lmes_on(&src, &clean, &truth, cfg.clone()).0;
+    println!("occluded: LMES {plain:.3} px, with SPI {spi:.3} px (grid {grid:.3}); clean with SPI {spi_clean:.3} px");
+    assert!(spi_clean < 0.05, "LMES with SPI on the clean frame: {spi_clean} px");
+    assert!((spi - plain).abs() > 1e-3, "the mask changed nothing: {spi} and {plain} px");
+    // The same by hand: the grid, then ESM + NCC from its region with its inlier cells as mask.
+    let (a, b) = (FrameSet::new(src.clone()), FrameSet::new(occluded.clone()));
+    let mut lmes = CascadeBatch::new(cfg.clone()).unwrap();
+    let id = lmes.add(&a, &object()).unwrap();
+    lmes.update(&b).unwrap();
+    let (LayerConfig::Grid(gc), LayerConfig::Template(tc)) = (&cfg.layers[0], &cfg.layers[1]) else {
+        unreachable!("lmes is a grid and a template tracker")
+    };
+    let mut grids = GridBatch::new(gc.clone()).unwrap();
+    let gi = grids.add(&a, &object()).unwrap();
+    grids.update(&b).unwrap();
+    let mut esm = crate::TrackerBatch::new(tc.clone()).unwrap();
+    let ti = esm.add(a.frame(), &object()).unwrap();
+    esm.set_corners(ti, &grids.result(gi).unwrap().corners).unwrap();
+    esm.set_pixel_mask(ti, |u, v| grids.inlier_at(gi, u, v).unwrap()).unwrap();
+    esm.update(b.frame()).unwrap();
+    let (by_hand, layer) = (esm.result(ti).unwrap(), lmes.layer_result(id, 1).unwrap());
+    assert!(by_hand.corners.l2_change(&layer.corners) < 1e-9, "{by_hand:?} against {layer:?}");
+    assert_eq!((by_hand.status, by_hand.iterations), (layer.status, layer.iterations));
+    cfg.layers.swap(0, 1);
+    let e = CascadeBatch::new(cfg).unwrap_err().to_string();
+    assert!(e.contains("spi") && e.contains("grid"), "{e}");
+}
+
 /// A cascade of a pyramidal ICLK (4 levels) and a single-level ESM follows a 46 px motion that the
 /// single-level ESM alone cannot, and nests inside another cascade.
 #[test]

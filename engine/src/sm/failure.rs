@@ -3,7 +3,8 @@
 /// Why a tracker gave up on a frame. Its corners are then those at the start of the frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Failure {
-    /// Too few sampling points inside the image (see `min_valid_fraction`).
+    /// Too few sampling points inside the image (see `min_valid_fraction`); with selective
+    /// pixel integration, too few inside and not masked out.
     LeftImage,
     /// A step or the corners became NaN or infinite.
     NonFinite,

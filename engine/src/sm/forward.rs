@@ -35,7 +35,9 @@ use regtrack_kernels::{
 
 use super::failure::Failure;
 use super::gradient::{pixel_gradient, PairStats, Role};
-use super::iclk::{neg_self_hessian, ngf_current_planes, sample_current, warp_and_sample, TemplateStats};
+use super::iclk::{
+    apply_pixel_mask, neg_self_hessian, ngf_current_planes, sample_current, warp_and_sample, TemplateStats,
+};
 use super::layout::{Lanes, Layout, AUX_LANES};
 use crate::am::{Am, AmKind};
 use crate::config::{HessianKind, SmKind};
@@ -106,7 +108,7 @@ pub(crate) fn evaluate(
     jac: &mut [f64],
     hess: &mut [f64],
 ) -> Result<f64, Failure> {
-    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, sdt, aux, basis } = lanes;
+    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, sdt, aux, basis, mask } = lanes;
     let (np, dof, nc, lane) = (layout.n_pad, layout.dof, layout.channels, layout.lane());
     let mut lanes_aux = aux.chunks_exact_mut(lane);
     let mut next = || lanes_aux.next().expect("AUX_LANES lanes");
@@ -114,10 +116,10 @@ pub(crate) fn evaluate(
     debug_assert_eq!(AUX_LANES, 7);
     let gt0 = layout.template_factor.then(|| [next(), next(), next()].map(|g| &*g));
     let count = if sm == SmKind::Ialk {
-        sample_current(xs, ys, it, valid, layout, grid, imgs, m, min_valid)?
+        sample_current(xs, ys, it, valid, mask, layout, grid, imgs, m, min_valid)?
     } else {
         // The current patch and its image gradient in one pass over the points.
-        warp_and_sample(xs, ys, layout, grid, &imgs[0], m, min_valid, |c, seg, xs, ys, o| {
+        let count = warp_and_sample(xs, ys, layout, grid, &imgs[0], m, min_valid, |c, seg, xs, ys, o| {
             let (gx, gy) = &grads[c];
             sample_with_gradient(
                 &mut it[seg.clone()],
@@ -130,7 +132,8 @@ pub(crate) fn evaluate(
                 xs,
                 ys,
             )
-        })?
+        })?;
+        apply_pixel_mask(mask, valid, &mut [&mut *it, &mut *ax, &mut *ay], count, layout, min_valid)?
     };
     let full = count == layout.pixels();
     // T and ∂T/∂p_j = L ∂G/∂p_j B share one scale: the derivative (P − x R)/Z is not scale

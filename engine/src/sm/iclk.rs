@@ -87,7 +87,9 @@ pub(crate) fn init_template(
     dw: &mut [f32],
     hess: &mut [f64],
 ) -> Result<TemplateStats> {
-    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis, aux, .. } = lanes;
+    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis, aux, mask, .. } = lanes;
+    // A new template integrates every pixel until a mask is set.
+    mask.fill(1.0);
     let (n, np, dof, nc) = (layout.n, layout.n_pad, layout.dof, layout.channels);
     let lane = layout.lane();
     let img = frame.image().view();
@@ -333,13 +335,13 @@ pub(crate) fn evaluate(
     jac: &mut [f64],
     hess: &mut [f64],
 ) -> std::result::Result<Evaluation, Failure> {
-    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis, sdt, .. } = lanes;
+    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis, sdt, mask, .. } = lanes;
     let params = layout.params();
     let np = layout.n_pad;
     // SSD without photometric parameters forms its residual while sampling.
     let fused_ssd = am.kind == AmKind::Ssd && layout.photometric == 0;
     let count = if fused_ssd {
-        warp_and_sample(xs, ys, layout, grid, &imgs[0], m, min_valid, |c, seg, xs, ys, o| {
+        let count = warp_and_sample(xs, ys, layout, grid, &imgs[0], m, min_valid, |c, seg, xs, ys, o| {
             sample_residual(
                 &mut it[seg.clone()],
                 &mut valid[seg.clone()],
@@ -349,9 +351,10 @@ pub(crate) fn evaluate(
                 ys,
                 &i0[seg],
             )
-        })?
+        })?;
+        apply_pixel_mask(mask, valid, &mut [&mut *it, &mut *r], count, layout, min_valid)?
     } else {
-        sample_current(xs, ys, it, valid, layout, grid, imgs, m, min_valid)?
+        sample_current(xs, ys, it, valid, mask, layout, grid, imgs, m, min_valid)?
     };
     let full = count == layout.pixels();
     // Template statistics over the pixels still inside the image.
@@ -582,23 +585,58 @@ pub(crate) fn ngf_current_planes(
 
 /// Warps the grid by `m` (grid → image) into `xs`, `ys` and samples every channel of the
 /// current frame there into `it`, with the in-image mask in `valid` (the first steps of every
-/// search method's iteration). Returns the number of valid samples over all channels, or
-/// `LeftImage` when fewer than `min_valid` points per channel are inside the image.
+/// search method's iteration), then drops the pixels of the selective-pixel-integration
+/// `mask` ([`apply_pixel_mask`]; empty for none). Returns the number of valid samples over all
+/// channels, or `LeftImage` when fewer than `min_valid` points per channel are left.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sample_current(
     xs: &mut [f32],
     ys: &mut [f32],
     it: &mut [f32],
     valid: &mut [f32],
+    mask: &[f32],
     layout: &Layout,
     grid: &SamplingGrid,
     imgs: &[ImageView<'_>],
     m: &DMat3,
     min_valid: usize,
 ) -> std::result::Result<usize, Failure> {
-    warp_and_sample(xs, ys, layout, grid, &imgs[0], m, min_valid, |c, seg, xs, ys, o| {
+    let count = warp_and_sample(xs, ys, layout, grid, &imgs[0], m, min_valid, |c, seg, xs, ys, o| {
         sample_bilinear(&mut it[seg.clone()], &mut valid[seg], &o.view(&imgs[c]), xs, ys)
-    })
+    })?;
+    apply_pixel_mask(mask, valid, &mut [it], count, layout, min_valid)
+}
+
+/// Selective pixel integration (thesis §4.3; spec §3.9): takes the pixels that `mask` (one
+/// lane of `n_pad`, 0 = masked out; empty for no mask) drops out of `valid` and zeroes their
+/// values in `lanes` (each `C · n_pad`, the channels one after the other), as if they had
+/// left the image, so that f, its gradient and every Hessian are sums over the remaining
+/// pixels only. `count` is the number of valid samples before; returns it after, or
+/// `LeftImage` when fewer than `min_valid` per channel are left.
+pub(crate) fn apply_pixel_mask(
+    mask: &[f32],
+    valid: &mut [f32],
+    lanes: &mut [&mut [f32]],
+    count: usize,
+    layout: &Layout,
+    min_valid: usize,
+) -> std::result::Result<usize, Failure> {
+    if mask.is_empty() {
+        return Ok(count);
+    }
+    let np = layout.n_pad;
+    for c in 0..layout.channels {
+        let seg = c * np..(c + 1) * np;
+        mul_in_place(&mut valid[seg.clone()], mask, 1.0);
+        for lane in lanes.iter_mut() {
+            mul_in_place(&mut lane[seg.clone()], mask, 1.0);
+        }
+    }
+    let count = valid.iter().filter(|&&v| v > 0.0).count();
+    if count < min_valid * layout.channels {
+        return Err(Failure::LeftImage);
+    }
+    Ok(count)
 }
 
 /// The pixel that a patch's warped points are taken relative to: a pixel above and left of

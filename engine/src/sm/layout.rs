@@ -58,6 +58,8 @@ pub(crate) struct Layout {
     /// Whether `aux` carries the template's plane factor (3 more lanes: ESM with the direct
     /// Gauss-Newton sums, `sm::forward::direct_sums`).
     pub template_factor: bool,
+    /// Whether the block ends with the selective-pixel-integration mask lane.
+    pub spi: bool,
 }
 
 /// Mutable views of the lanes of one tracker block.
@@ -74,6 +76,8 @@ pub(crate) struct Lanes<'a> {
     pub basis: &'a mut [f32],
     pub sdt: &'a mut [f32],
     pub aux: &'a mut [f32],
+    /// The pixel mask (empty without [`Layout::spi`]).
+    pub mask: &'a mut [f32],
 }
 
 /// Lanes of `aux` (see the module docs), without the template factor's.
@@ -98,6 +102,7 @@ impl Layout {
             pixel_hessians: false,
             image_hessians: false,
             template_factor: false,
+            spi: false,
         }
     }
 
@@ -118,7 +123,18 @@ impl Layout {
 
     /// `f32` values per tracker block.
     pub fn block_len(&self) -> usize {
-        2 * self.n_pad + (FIXED_LANES - 2 + self.params() + self.basis + self.forward_lanes()) * self.lane()
+        2 * self.n_pad
+            + (FIXED_LANES - 2 + self.params() + self.basis + self.forward_lanes()) * self.lane()
+            + self.mask_len()
+    }
+
+    /// Length of the pixel mask lane (0 without [`Self::spi`]).
+    pub fn mask_len(&self) -> usize {
+        if self.spi {
+            self.n_pad
+        } else {
+            0
+        }
     }
 
     fn forward_lanes(&self) -> usize {
@@ -163,7 +179,8 @@ impl Layout {
         let (r, rest) = rest.split_at_mut(np);
         let (sd, rest) = rest.split_at_mut(self.params() * np);
         let (basis, rest) = rest.split_at_mut(self.basis * np);
-        let (sdt, aux) = rest.split_at_mut(if self.forward { self.params() * np } else { 0 });
-        Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis, sdt, aux }
+        let (sdt, rest) = rest.split_at_mut(if self.forward { self.params() * np } else { 0 });
+        let (aux, mask) = rest.split_at_mut(rest.len() - self.mask_len());
+        Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis, sdt, aux, mask }
     }
 }
