@@ -1,5 +1,5 @@
 //! The evaluation toolkit as a library: a small synthetic benchmark (thesis §8.1.1) made in a
-//! temporary folder, two trackers run on it with the reset-to-init protocol, the success rates
+//! temporary folder, three trackers (two template trackers and LMES, a composite) run on it with the reset-to-init protocol, the success rates
 //! read from the results.
 //!
 //! `cargo run --release -p regtrack --example evaluation`
@@ -7,7 +7,7 @@ use regtrack::eval::dataset::{load_dataset, Layout};
 use regtrack::eval::results::load_pairs;
 use regtrack::eval::runner::{run, Plan, RunOptions};
 use regtrack::eval::synthetic::{generate_benchmark, BenchmarkSpec, SyntheticSet};
-use regtrack::TrackerSpec;
+use regtrack::Spec;
 
 fn main() -> regtrack::Result<()> {
     let root = std::env::temp_dir().join(format!("regtrack-example-eval-{}", std::process::id()));
@@ -19,7 +19,7 @@ fn main() -> regtrack::Result<()> {
         seed: 1,
     };
     let data = generate_benchmark(&spec, &root.join("data"), &|| {})?;
-    let trackers = ["iclk/ssd", "esm/ncc/affine"].iter().map(|t| t.parse::<TrackerSpec>()).collect::<Result<_, _>>();
+    let trackers = ["iclk/ssd", "esm/ncc/affine", "lmes"].iter().map(|t| t.parse::<Spec>()).collect::<Result<_, _>>();
     let plan =
         Plan { trackers: trackers.map_err(regtrack::Error::Config)?, sequences: load_dataset(Layout::Mtf, &data)? };
     let opts = RunOptions { out: root.join("results"), shard: None, tp: 2.0, progress: false, force: false };

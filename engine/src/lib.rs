@@ -49,6 +49,6 @@ pub use config::{AmKind, HessianKind, IlmKind, Par, SmKind, TrackerConfig};
 pub use error::{Error, Result};
 pub use geometry::Quad;
 pub use image::{Frame, Plane};
-pub use spec::TrackerSpec;
+pub use spec::{Spec, TrackerSpec};
 pub use ssm::SsmKind;
 pub use tracker::Tracker;

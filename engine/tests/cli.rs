@@ -489,3 +489,36 @@ fn simd_path_is_reported_and_forced_by_regtrack_simd() {
         assert!(String::from_utf8_lossy(&o.stderr).contains("does not support"));
     }
 }
+
+/// Composite specs in `track --config`: presets, grids, cascades and parallel trackers track
+/// the sequence (the summary names the canonical spec); a TOML file holds one as `spec`; bad
+/// composite specs are usage errors that say why.
+#[test]
+fn composite_trackers_on_the_command_line() {
+    let dir = temp("composites");
+    let seq = synth_seq(&dir, "6");
+    for (spec, canonical) in [
+        ("lmes", "lmes"),
+        ("rklt,spi", "rklt,spi"),
+        ("grid,est=lmeds,grid=8x8", "grid/homography,est=lms,grid=8x8"),
+        ("iclk/ssd,pyramid=3 + esm/ncc", "iclk/ssd/homography,pyramid=3 + esm/ncc/homography"),
+        ("(iclk/ssd | fclk/ssd),combine=median", "(iclk/ssd/homography | fclk/ssd/homography),combine=median"),
+    ] {
+        let j = track_json(&dir, &seq, &["--config", spec]);
+        assert_eq!(j["spec"], canonical, "{spec}");
+        assert_eq!(j["lost_frames"], 0, "{spec}: {j}");
+        assert!(j["success_rate_2px"].as_f64().unwrap() >= 0.99, "{spec}: {j}");
+    }
+    std::fs::write(dir.join("t.toml"), "[[tracker]]\nspec = \"lmes,reject=10\"\n").unwrap();
+    let j = track_json(&dir, &seq, &["--config", dir.join("t.toml").to_str().unwrap()]);
+    assert_eq!(j["spec"], "lmes,reject=10");
+    for (spec, needle) in [
+        ("lmes,bogus", "unknown option 'bogus'"),
+        ("grid + ", "empty layer"),
+        ("(grid + iclk/ssd", "without its ')'"),
+        ("lmes + iclk/ssd,rgb", "gray frames"),
+        ("grid,patch=24", "odd"),
+    ] {
+        assert_clean_error(&track_output(&dir, &seq, &["--config", spec]), &[needle]);
+    }
+}

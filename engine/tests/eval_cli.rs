@@ -273,3 +273,64 @@ fn bad_input_gives_clean_errors() {
     assert!(err.contains("bad.toml:1:") && err.contains("at least 2"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Composites in `eval`: on the occlusion set with the reset-to-init protocol, every frame's
+/// error is that of a composite started on the first frame and its ground truth and updated
+/// on that frame alone (the grid tracks from the first frame, not from the previous one), and
+/// the canonical spec names the results.
+#[test]
+fn composites_run_in_eval_from_the_initial_frame_every_frame() {
+    use regtrack::composite::{CompositeBatch, FrameSet};
+    use regtrack::eval::dataset::{load_dataset, Layout};
+    let dir = temp("composites");
+    let (data, out) = (dir.join("data"), dir.join("out"));
+    let coins = fixtures().join("images/coins.png");
+    ok(&[
+        "eval",
+        "-q",
+        "--no-report",
+        "--synthetic",
+        "occlusion",
+        "--images",
+        s(&coins),
+        "--sigmas",
+        "4",
+        "--frames",
+        "6",
+        "--data",
+        s(&data),
+        "--out",
+        s(&out),
+        "--threads",
+        "1",
+        "--tracker",
+        "lmes",
+        "--tracker",
+        "grid,est=lmeds",
+    ]);
+    let pairs = regtrack::eval::results::load_pairs(&out).unwrap();
+    let mut names: Vec<&str> = pairs.iter().map(|p| p.tracker.as_str()).collect();
+    names.sort_unstable();
+    assert_eq!(names, ["grid/homography,est=lms", "lmes"]);
+    let seqs = load_dataset(Layout::Mtf, &data.join("synthetic-occlusion")).unwrap();
+    let load = |p: &Path| FrameSet::new(regtrack::image::load_gray(p).unwrap());
+    for p in &pairs {
+        let seq = seqs.iter().find(|q| q.name == p.sequence).unwrap();
+        let first = load(&seq.frames[0]);
+        let gt0 = seq.ground_truth[0].unwrap();
+        let expected: Vec<f64> = (1..seq.frames.len())
+            .map(|f| {
+                let mut b = CompositeBatch::new(p.tracker.parse().unwrap()).unwrap();
+                let id = b.add(&first, &gt0).unwrap();
+                b.update(&load(&seq.frames[f])).unwrap();
+                let r = b.result(id).unwrap();
+                assert!(r.status.is_ok(), "{} frame {f}: {:?}", p.tracker, r.status);
+                r.corners.alignment_error(&seq.ground_truth[f].unwrap())
+            })
+            .collect();
+        let got = &p.errors[p.errors.len() - expected.len()..];
+        for (f, (a, b)) in got.iter().zip(&expected).enumerate() {
+            assert!((a - b).abs() < 1e-9, "{} frame {}: eval {a} px, library {b} px", p.tracker, f + 1);
+        }
+    }
+}

@@ -9,7 +9,7 @@ use regtrack::eval::runner::{merge, run, shard_range, Plan, RunOptions, Shard};
 use regtrack::eval::synthetic::{generate_benchmark_subset, BenchmarkManifest, BenchmarkSpec, SyntheticSet};
 use regtrack::io::{check_output_dir, is_image_file, Input};
 use regtrack::progress::Progress;
-use regtrack::{Error, Result, TrackerSpec};
+use regtrack::{Error, Result, Spec};
 
 /// `regtrack eval [RUN OPTIONS] | eval synth | eval merge | eval report`.
 #[derive(Args, Debug)]
@@ -279,7 +279,7 @@ pub fn run_cmd(a: EvalArgs) -> Result<()> {
             }
             let mut trackers = Vec::new();
             for t in &r.trackers {
-                trackers.extend(TrackerSpec::parse_arg(t)?.iter().map(|s| s.to_string()));
+                trackers.extend(Spec::parse_arg(t)?.iter().map(|s| s.to_string()));
             }
             report(&r.dir, r.tp, &ReportOptions { trackers, out: r.out })
         }
@@ -336,7 +336,7 @@ fn evaluate(a: RunArgs) -> Result<()> {
     }
     let mut trackers = Vec::new();
     for t in &a.trackers {
-        trackers.extend(TrackerSpec::parse_arg(t)?);
+        trackers.extend(Spec::parse_arg(t)?);
     }
     if trackers.is_empty() {
         return Err(Error::Config("give at least one --tracker (e.g. iclk/ssd/homography)".into()));

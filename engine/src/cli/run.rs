@@ -1,6 +1,7 @@
 //! The tracking loop shared by `track` and `demo`, and its summary.
 use std::time::Instant;
 
+use regtrack::composite::{CompositeBatch, CompositeId, FrameSet};
 use regtrack::io::CornerRow;
 use regtrack::metrics::{alignment_error, mean_finite, scored_error, success_rate, FAILED_ERROR};
 use regtrack::progress::Progress;
@@ -40,6 +41,27 @@ impl FrameTracker for Pyramidal {
         self.batch.reset(self.id)
     }
     fn update(&mut self, input: &FramePyramid) -> Result<TrackResult> {
+        self.batch.update(input)?;
+        self.batch.result(self.id)
+    }
+}
+
+/// One composite tracker (a grid, cascade or parallel tracker). Its reset starts it again on
+/// the frame and region it started on: a grid tracks from the frame it is on.
+pub struct Composite {
+    pub batch: CompositeBatch,
+    pub id: CompositeId,
+    pub start: (std::rc::Rc<FrameSet>, Quad),
+}
+
+impl FrameTracker for Composite {
+    type Input = std::rc::Rc<FrameSet>;
+    fn reset(&mut self) -> Result<()> {
+        self.batch.remove(self.id)?;
+        self.id = self.batch.add(&self.start.0, &self.start.1)?;
+        Ok(())
+    }
+    fn update(&mut self, input: &std::rc::Rc<FrameSet>) -> Result<TrackResult> {
         self.batch.update(input)?;
         self.batch.result(self.id)
     }

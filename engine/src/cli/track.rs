@@ -1,14 +1,16 @@
 //! `regtrack track SEQ_DIR --out CORNERS.txt [--gt GT.txt | --init x1,y1,...]`.
 use std::path::PathBuf;
+use std::rc::Rc;
 
 use clap::Args;
+use regtrack::composite::{CompositeBatch, FrameSet, LayerConfig};
 use regtrack::image::Smoothing;
 use regtrack::io::{check_output_file, read_corners, write_corners, Input, Sequence};
 use regtrack::progress::Progress;
 use regtrack::pyramidal::{FramePyramid, PyramidalBatch};
-use regtrack::{Error, Frame, Quad, Result, Tracker, TrackerConfig, TrackerSpec};
+use regtrack::{Error, Frame, Quad, Result, Spec, Tracker, TrackerConfig, TrackerSpec};
 
-use super::run::{track_frames, BadFrames, Protocol, Pyramidal};
+use super::run::{track_frames, BadFrames, Composite, Protocol, Pyramidal};
 use super::{names_parser, sequence_inputs};
 
 /// The options of `track` as `TrackerSpec` keys; `--config` conflicts with all of them.
@@ -124,7 +126,8 @@ pub struct TrackArgs {
     /// No progress output on stderr.
     #[arg(long, short = 'q')]
     pub quiet: bool,
-    /// The tracker as a spec (SM/AM[/SSM][,options], e.g. esm/ncc/homography,lm,res=40) or a
+    /// The tracker as a spec (SM/AM[/SSM][,options], e.g. esm/ncc/homography,lm,res=40; or a
+    /// composite: lmes, rklt, grid,est=lms + esm/ncc, iclk/ssd | fclk/ssd; see the README) or a
     /// TOML file with one tracker, as `regtrack eval` takes them; replaces the tracker options.
     #[arg(long, conflicts_with_all = TRACKER_OPTIONS)]
     pub config: Option<String>,
@@ -132,9 +135,9 @@ pub struct TrackArgs {
 
 impl TrackArgs {
     /// The tracker: `--config`, or the options through the same rules as a spec string.
-    fn spec(&self) -> Result<TrackerSpec> {
+    fn spec(&self) -> Result<Spec> {
         if let Some(c) = &self.config {
-            let mut specs = TrackerSpec::parse_arg(c)?;
+            let mut specs = Spec::parse_arg(c)?;
             if specs.len() != 1 {
                 return Err(Error::Config(format!("--config {c}: holds {} trackers; track takes one", specs.len())));
             }
@@ -166,7 +169,7 @@ impl TrackArgs {
         ];
         let options: Vec<(&str, Option<&str>)> =
             values.iter().filter_map(|(k, v)| v.as_deref().map(|v| (*k, Some(v)))).collect();
-        TrackerSpec::from_options(&options).map_err(|(_, e)| Error::Config(e))
+        Ok(TrackerSpec::from_options(&options).map_err(|(_, e)| Error::Config(e))?.into())
     }
 }
 
@@ -206,7 +209,6 @@ pub fn run(a: TrackArgs) -> Result<()> {
         (None, Some(g)) => g[0],
         (None, None) => return Err(Error::Config("give --gt GT.txt or --init x1,y1,...,x4,y4".into())),
     };
-    let (cfg, pyramid) = (spec.config, spec.pyramid);
     let smoothing = Smoothing::default();
     let init_error = |e: Error| match e {
         Error::DegenerateQuad { .. } | Error::QuadOutsideImage { .. } | Error::Textureless(_) => {
@@ -218,6 +220,31 @@ pub fn run(a: TrackArgs) -> Result<()> {
     let bad = if a.skip_bad_frames { BadFrames::Skip } else { BadFrames::Error };
     let names = |i: usize| seq.name(i);
     let progress = Progress::new("track", "frames", seq.len().saturating_sub(1) as u64, a.quiet || a.json);
+    let (cfg, pyramid) = match spec {
+        Spec::Tracker(t) => (t.config, t.pyramid),
+        Spec::Composite(c) => {
+            let load = |i: usize| -> Result<Rc<FrameSet>> { Ok(Rc::new(FrameSet::new(seq.load(i)?))) };
+            let first = load(0)?;
+            let mut batch = CompositeBatch::new(c)?;
+            let id = batch.add(&first, &init).map_err(init_error)?;
+            let mut tracker = Composite { batch, id, start: (first, init) };
+            let mut load = load;
+            let (rows, summary) = track_frames(
+                &mut tracker,
+                seq.len(),
+                &names,
+                &mut load,
+                &init,
+                gt.as_deref(),
+                protocol,
+                bad,
+                &progress,
+            )?;
+            progress.finish();
+            write_corners(&a.out, &rows)?;
+            return report_composite(&a, tracker.batch.config(), summary);
+        }
+    };
     if let Some(levels) = pyramid {
         let load = |i: usize| -> Result<FramePyramid> { Ok(FramePyramid::new(&seq.load(i)?, levels, &smoothing)) };
         let mut batch = PyramidalBatch::new(cfg.clone(), levels)?;
@@ -248,6 +275,21 @@ pub fn run(a: TrackArgs) -> Result<()> {
     progress.finish();
     write_corners(&a.out, &rows)?;
     report(&a, tracker.config(), pyramid, summary)
+}
+
+/// Prints a composite's summary (text or JSON) with its canonical spec.
+fn report_composite(a: &TrackArgs, c: &LayerConfig, summary: super::run::Summary) -> Result<()> {
+    if a.json {
+        let mut j = summary.json();
+        j["output"] = serde_json::json!(a.out.display().to_string());
+        j["spec"] = serde_json::json!(c.to_string());
+        j["simd"] = serde_json::json!(regtrack::simd::active_name());
+        println!("{j}");
+    } else {
+        println!("tracked {} with {c} -> {}", a.seq_dir.display(), a.out.display());
+        summary.print();
+    }
+    Ok(())
 }
 
 /// Prints the summary (text or JSON) with the configuration the tracker actually runs.

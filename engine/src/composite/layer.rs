@@ -4,8 +4,8 @@
 use super::{CascadeBatch, CascadeConfig, CascadeId, FrameSet, GridBatch, GridConfig, GridId};
 use super::{ParallelBatch, ParallelConfig, ParallelId};
 use crate::batch::{TrackResult, TrackerBatch, TrackerId};
-use crate::config::TrackerConfig;
-use crate::error::Result;
+use crate::config::{Par, TrackerConfig};
+use crate::error::{Error, Result};
 use crate::geometry::Quad;
 use crate::pyramidal::{PyramidalBatch, PyramidalId};
 
@@ -22,6 +22,35 @@ pub enum LayerConfig {
     Cascade(Box<CascadeConfig>),
     /// A parallel tracker.
     Parallel(Box<ParallelConfig>),
+}
+
+impl LayerConfig {
+    /// Sets the threading of every batch in this layer and the layers it is made of.
+    pub fn set_par(&mut self, par: Par) {
+        match self {
+            LayerConfig::Template(c) | LayerConfig::Pyramidal(c, _) => c.par = par,
+            LayerConfig::Grid(g) => g.par = par,
+            LayerConfig::Cascade(c) => c.layers.iter_mut().for_each(|l| l.set_par(par)),
+            LayerConfig::Parallel(p) => p.members.iter_mut().for_each(|l| l.set_par(par)),
+        }
+    }
+
+    /// Calls `f` with every template tracker's configuration in this layer and the layers it
+    /// is made of, in order, with its pyramid levels (`None`: single level); a grid's patch
+    /// sub-trackers count, `klt` ones do not.
+    pub fn visit_templates(&self, f: &mut dyn FnMut(&TrackerConfig, Option<usize>)) {
+        match self {
+            LayerConfig::Template(c) => f(c, None),
+            LayerConfig::Pyramidal(c, l) => f(c, Some(*l)),
+            LayerConfig::Grid(g) => {
+                if let super::SubTracker::Patch(c) = &g.sub {
+                    f(c, None)
+                }
+            }
+            LayerConfig::Cascade(c) => c.layers.iter().for_each(|l| l.visit_templates(f)),
+            LayerConfig::Parallel(p) => p.members.iter().for_each(|l| l.visit_templates(f)),
+        }
+    }
 }
 
 /// A layer's batch.
@@ -46,6 +75,11 @@ pub(super) enum LayerId {
 
 impl Layer {
     pub(super) fn new(cfg: &LayerConfig) -> Result<Self> {
+        if let LayerConfig::Template(c) | LayerConfig::Pyramidal(c, _) = cfg {
+            if c.rgb {
+                return Err(Error::Config("composites track gray frames; drop rgb from their template layers".into()));
+            }
+        }
         Ok(match cfg {
             LayerConfig::Template(c) => Layer::Template(TrackerBatch::new(c.clone())?),
             LayerConfig::Pyramidal(c, l) => Layer::Pyramidal(PyramidalBatch::new(c.clone(), *l)?),

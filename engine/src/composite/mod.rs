@@ -11,13 +11,17 @@
 //! * [`ParallelBatch`]: several trackers on one object, their corners combined (mean or
 //!   median), their spread a failure cue.
 //! * [`LayerConfig`]: what a cascade's stage or a parallel tracker's member is; composites nest.
+//! * [`CompositeBatch`]: any of them (or a template tracker) behind one type, as a tracker spec
+//!   names it at run time.
 //! * [`FrameSet`]: one frame as composites consume it (gray image, tracking frame on demand).
+mod any;
 mod cascade;
 mod frame_set;
 mod grid;
 mod layer;
 mod parallel;
 
+pub use any::{CompositeBatch, CompositeId};
 pub use cascade::{CascadeBatch, CascadeConfig, CascadeId};
 pub use frame_set::FrameSet;
 pub use grid::{GridBatch, GridConfig, GridId, SubTracker};

@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 use super::dataset::{EvalSequence, ProtocolKind};
 use super::protocol::{Run, Scores, Trial};
 use super::results::{load_pairs, pair_path, read_pair, write_pair, write_tables, PairResult, Timing};
+use crate::composite::{CompositeBatch, CompositeId, FrameSet};
 use crate::config::Par;
 use crate::error::{Error, Result};
 use crate::geometry::Quad;
@@ -26,7 +27,7 @@ use crate::image::{Frame, Smoothing};
 use crate::io::write_atomic;
 use crate::metrics::subsequence_starts;
 use crate::pyramidal::{FramePyramid, PyramidalBatch, PyramidalId};
-use crate::spec::TrackerSpec;
+use crate::spec::Spec;
 use crate::tracker::Tracker;
 
 /// Which part of the pair list a run takes: the `index`-th (1-based) of `count` blocks.
@@ -62,7 +63,7 @@ impl std::fmt::Display for Shard {
 #[derive(Clone, Debug)]
 pub struct Plan {
     /// The trackers.
-    pub trackers: Vec<TrackerSpec>,
+    pub trackers: Vec<Spec>,
     /// The sequences.
     pub sequences: Vec<EvalSequence>,
 }
@@ -78,7 +79,7 @@ pub struct RunManifest {
     pub shard: Option<String>,
     /// `t_p` of the tables.
     pub tp: f64,
-    /// Every tracker's full settings, defaults resolved ([`TrackerSpec::settings`]), in the
+    /// Every tracker's full settings, defaults resolved ([`Spec::settings`]), in the
     /// order of `trackers`: a folder started by a version with other defaults (or by one that
     /// did not record them: empty) is not resumed.
     #[serde(default)]
@@ -281,7 +282,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary> {
     let started = Instant::now();
     groups.par_iter().with_max_len(1).try_for_each(|(s, ts)| -> Result<()> {
         let seq = &plan.sequences[*s];
-        let specs: Vec<&TrackerSpec> = ts.iter().map(|&t| &plan.trackers[t]).collect();
+        let specs: Vec<&Spec> = ts.iter().map(|&t| &plan.trackers[t]).collect();
         let results = evaluate_sequence(seq, &specs, &|| bar.inc(specs.len() as u64))?;
         for r in &results {
             write_pair(out, r)?;
@@ -426,12 +427,34 @@ pub struct FrameInputs {
     gray: Option<Frame>,
     rgb: Option<Frame>,
     pyramids: Vec<(usize, FramePyramid)>,
+    /// The frame as composites take it (they derive what they need from it once).
+    composite: Option<Rc<FrameSet>>,
 }
 
-/// The tracker behind a [`Trial`]: single-resolution or coarse to fine.
+/// The tracker behind a [`Trial`]: single-resolution, coarse to fine, or a composite.
 enum Engine {
     Single(Box<Tracker>),
     Pyramid(PyramidalBatch, Option<PyramidalId>),
+    Composite(Box<CompositeRun>),
+}
+
+/// A composite and the frame and region it started on: its reset-to-init starts it there
+/// again (a grid tracks from the frame it is on, so putting its region back is not enough).
+struct CompositeRun {
+    batch: CompositeBatch,
+    id: Option<CompositeId>,
+    start: Option<(Rc<FrameSet>, Quad)>,
+}
+
+impl CompositeRun {
+    fn start(&mut self, frame: Rc<FrameSet>, corners: &Quad) -> Result<()> {
+        if let Some(old) = self.id.take() {
+            self.batch.remove(old)?;
+        }
+        self.id = Some(self.batch.add(&frame, corners)?);
+        self.start = Some((frame, *corners));
+        Ok(())
+    }
 }
 
 /// A regtrack tracker as the protocols drive it, timing its updates.
@@ -445,7 +468,17 @@ struct EngineTrial {
 }
 
 impl EngineTrial {
-    fn new(spec: &TrackerSpec) -> Result<Self> {
+    fn new(spec: &Spec) -> Result<Self> {
+        let spec = match spec {
+            Spec::Tracker(t) => t,
+            Spec::Composite(c) => {
+                let mut cfg = c.clone();
+                cfg.set_par(Par::Seq);
+                let run = CompositeRun { batch: CompositeBatch::new(cfg)?, id: None, start: None };
+                let engine = Engine::Composite(Box::new(run));
+                return Ok(Self { engine, rgb: false, levels: None, n: 0, sum: 0.0, sum_sq: 0.0 });
+            }
+        };
         let mut cfg = spec.config.clone();
         // Parallelism is across sequences; each tracker runs on its worker's thread.
         cfg.par = Par::Seq;
@@ -489,6 +522,9 @@ impl Trial<FrameInputs> for EngineTrial {
                 let pyr = &input.pyramids.iter().find(|(k, _)| *k == l).expect("pyramids made when needed").1;
                 b.add(pyr, corners).map(|new| *id = Some(new))
             }
+            Engine::Composite(c) => {
+                c.start(input.composite.clone().expect("composite frames made when needed"), corners)
+            }
         };
         match r {
             Ok(()) => Ok(true),
@@ -501,11 +537,16 @@ impl Trial<FrameInputs> for EngineTrial {
         match &mut self.engine {
             Engine::Single(t) => t.reset(),
             Engine::Pyramid(b, id) => b.reset(id.ok_or(Error::NotInitialized)?),
+            Engine::Composite(c) => {
+                let (frame, corners) = c.start.clone().ok_or(Error::NotInitialized)?;
+                c.start(frame, &corners)
+            }
         }
     }
 
     fn step(&mut self, input: &FrameInputs) -> Result<Option<Quad>> {
-        let frame = (self.levels.is_none()).then(|| self.frame(input));
+        let composite = matches!(self.engine, Engine::Composite(_));
+        let frame = (self.levels.is_none() && !composite).then(|| self.frame(input));
         let pyr = self.levels.is_some().then(|| self.pyramid(input));
         let t0 = Instant::now();
         let r = match &mut self.engine {
@@ -513,6 +554,10 @@ impl Trial<FrameInputs> for EngineTrial {
             Engine::Pyramid(b, id) => {
                 b.update(pyr.expect("pyramidal"))?;
                 b.result(id.ok_or(Error::NotInitialized)?)?
+            }
+            Engine::Composite(c) => {
+                c.batch.update(input.composite.as_ref().expect("composite frames made when needed"))?;
+                c.batch.result(c.id.ok_or(Error::NotInitialized)?)?
             }
         };
         let ms = 1e3 * t0.elapsed().as_secs_f64();
@@ -522,7 +567,7 @@ impl Trial<FrameInputs> for EngineTrial {
 }
 
 /// Runs `trackers` on `seq` in one pass over its frames; `tick` is called after each frame.
-pub fn evaluate_sequence(seq: &EvalSequence, trackers: &[&TrackerSpec], tick: &dyn Fn()) -> Result<Vec<PairResult>> {
+pub fn evaluate_sequence(seq: &EvalSequence, trackers: &[&Spec], tick: &dyn Fn()) -> Result<Vec<PairResult>> {
     let n = seq.frames.len();
     if seq.ground_truth.len() != n {
         return Err(Error::Sequence {
@@ -545,9 +590,11 @@ pub fn evaluate_sequence(seq: &EvalSequence, trackers: &[&TrackerSpec], tick: &d
             kinds.into_iter().map(|r| Ok((r, EngineTrial::new(spec)?, Scores::default()))).collect::<Result<_>>()?,
         );
     }
-    let need_gray = trackers.iter().any(|t| !t.config.rgb && t.pyramid.is_none());
-    let need_rgb = trackers.iter().any(|t| t.config.rgb);
-    let mut levels: Vec<usize> = trackers.iter().filter_map(|t| t.pyramid).collect();
+    let singles: Vec<_> = trackers.iter().filter_map(|t| t.tracker()).collect();
+    let need_gray = singles.iter().any(|t| !t.config.rgb && t.pyramid.is_none());
+    let need_rgb = singles.iter().any(|t| t.config.rgb);
+    let need_composite = singles.len() < trackers.len();
+    let mut levels: Vec<usize> = singles.iter().filter_map(|t| t.pyramid).collect();
     levels.sort_unstable();
     levels.dedup();
     let smoothing = Smoothing::default();
@@ -574,6 +621,7 @@ pub fn evaluate_sequence(seq: &EvalSequence, trackers: &[&TrackerSpec], tick: &d
                     None
                 },
                 pyramids: levels.iter().map(|&l| (l, FramePyramid::new(&gray, l, &smoothing))).collect(),
+                composite: need_composite.then(|| Rc::new(FrameSet::with_smoothing(gray.clone(), smoothing))),
             };
             let c = Rc::new(inputs);
             cached = Some(c.clone());
@@ -582,9 +630,10 @@ pub fn evaluate_sequence(seq: &EvalSequence, trackers: &[&TrackerSpec], tick: &d
         if f == 0 {
             let i = load()?;
             let any = i.gray.as_ref().or(i.rgb.as_ref()).map(|fr| fr.image());
-            let (w, h) = match any {
-                Some(p) => (p.width(), p.height()),
-                None => {
+            let (w, h) = match (any, &i.composite) {
+                (Some(p), _) => (p.width(), p.height()),
+                (None, Some(c)) => c.size(),
+                (None, None) => {
                     let p = i.pyramids[0].1.level(0).image();
                     (p.width(), p.height())
                 }
@@ -642,7 +691,7 @@ mod tests {
     use super::*;
 
     fn manifest(specs: &[&str]) -> RunManifest {
-        let t: Vec<TrackerSpec> = specs.iter().map(|s| s.parse().unwrap()).collect();
+        let t: Vec<Spec> = specs.iter().map(|s| s.parse().unwrap()).collect();
         RunManifest {
             trackers: t.iter().map(|t| t.to_string()).collect(),
             sequences: vec![("d".into(), "s".into())],

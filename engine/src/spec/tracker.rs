@@ -1,31 +1,9 @@
-//! Tracker specifications: a [`TrackerConfig`] (plus an optional pyramid) written as a short
-//! string or as a TOML table, shared by `regtrack track --config` and `regtrack eval`.
-//!
-//! The short form is `SM/AM[/SSM][,OPTION...]`, for example `esm/ncc/homography`,
-//! `iclk/ssd/affine,lm,res=40` or `fclk/ssd,ilm=gb,hessian=sum`. The SSM defaults to
-//! `homography`. Options: the flags `lm`, `rgb`, `second-order` and `spi` (selective pixel
-//! integration: a cascade masks the pixels of a grid's outliers), and `hessian=`, `ilm=`,
-//! `res=`, `res-x=`, `res-y=`, `max-iters=`, `epsilon=`, `min-valid=`, `pyramid=`, `c1=`,
-//! `c2=`, `riu-c=`, `ngf-eta=`. [`TrackerSpec`]'s `Display` writes the canonical form: the
-//! three names and only the options that differ from the defaults, in a fixed order, so two
-//! specs of the same tracker print the same string (the evaluation runner keys its results on
-//! it).
-//!
-//! The TOML form has the same keys (`_` or `-`), one table per tracker:
-//!
-//! ```toml
-//! [[tracker]]
-//! sm = "esm"
-//! am = "ncc"
-//! ssm = "homography"
-//! lm = true
-//! res = 40
-//! ```
-//! A file may also hold a single tracker as top-level keys.
+//! Template-tracker specifications: a [`TrackerConfig`] (plus an optional pyramid) as the short
+//! string `SM/AM[/SSM][,OPTION...]` or a TOML table (the module doc of [`crate::spec`]).
 use std::fmt;
-use std::path::Path;
 use std::str::FromStr;
 
+use super::Spec;
 use crate::config::{AmParams, TrackerConfig};
 use crate::error::{Error, Result};
 
@@ -191,18 +169,6 @@ impl TrackerSpec {
         }
         Ok(())
     }
-
-    /// Reads `arg` as a TOML file when it names an existing file (or ends in `.toml`), else as
-    /// one short string. Errors name the file and line.
-    pub fn parse_arg(arg: &str) -> Result<Vec<TrackerSpec>> {
-        let path = Path::new(arg);
-        if path.is_file() || arg.ends_with(".toml") {
-            let text = crate::io::read_text(path)?;
-            return parse_toml(&text).map_err(|(line, msg)| Error::Parse { path: path.into(), line, msg });
-        }
-        let s: TrackerSpec = arg.parse().map_err(|e| Error::Config(format!("tracker '{arg}': {e}")))?;
-        Ok(vec![s])
-    }
 }
 
 impl FromStr for TrackerSpec {
@@ -326,9 +292,10 @@ impl fmt::Display for TrackerSpec {
     }
 }
 
-/// Parses a TOML tracker file: `[[tracker]]` tables, or one tracker as top-level keys.
-/// An error is `(1-based line, message)`.
-pub fn parse_toml(text: &str) -> std::result::Result<Vec<TrackerSpec>, (usize, String)> {
+/// Parses a TOML tracker file: `[[tracker]]` tables, or one tracker as top-level keys; a table
+/// is either a template tracker's keys or one `spec = "..."` string of the full grammar (a
+/// composite). An error is `(1-based line, message)`.
+pub fn parse_toml(text: &str) -> std::result::Result<Vec<Spec>, (usize, String)> {
     // A UTF-8 byte-order mark (Windows editors write one) is not part of the TOML.
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let line_of = |offset: usize| text[..offset.min(text.len())].matches('\n').count() + 1;
@@ -362,6 +329,18 @@ pub fn parse_toml(text: &str) -> std::result::Result<Vec<TrackerSpec>, (usize, S
                 .find(|(_, l)| l.trim_start().strip_prefix(k).is_some_and(|r| r.trim_start().starts_with('=')))
                 .map_or(line, |(i, _)| i + 1)
         };
+        if let Some(v) = t.get("spec") {
+            let line = key_line("spec");
+            if t.len() > 1 {
+                return Err((
+                    line,
+                    "a table with 'spec' holds no other key (the options go in the spec string)".into(),
+                ));
+            }
+            let text = v.as_str().ok_or((line, "'spec' must be a string".to_string()))?;
+            specs.push(text.parse().map_err(|e| (line, format!("spec '{text}': {e}")))?);
+            continue;
+        }
         let mut values: Vec<(&str, String)> = Vec::with_capacity(t.len());
         for (k, v) in t {
             let value = match v {
@@ -376,7 +355,7 @@ pub fn parse_toml(text: &str) -> std::result::Result<Vec<TrackerSpec>, (usize, S
         let options: Vec<(&str, Option<&str>)> = values.iter().map(|(k, v)| (*k, Some(v.as_str()))).collect();
         let spec = TrackerSpec::from_options(&options)
             .map_err(|(i, e)| (options.get(i).map_or(line, |(k, _)| key_line(k)), e))?;
-        specs.push(spec);
+        specs.push(Spec::Tracker(spec));
     }
     Ok(specs)
 }
