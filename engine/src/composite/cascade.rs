@@ -9,8 +9,17 @@
 //!                 update                                 out = its result, unless rejected:
 //!                 [reject] failed, or ‖result − out‖₂ over the 8 corner coordinates > reject
 //!                          → keep out (RKLT's rule, MTF's rkl_failure_thresh = 15)
+//!                 [reinit] failed, non-finite, or E_AL(result, out) > threshold → flag
+//! [reinit] flagged: every layer starts again on the oldest of the last n frames with the
+//!          output it had there, the frames since are replayed, and the object continues from
+//!          the replay's output (spec §6.2; MTF's casc_reinit_err_thresh = 1, frame gap 1)
 //! feedback:       layer 0 set_corners(out)
 //! ```
+//!
+//! The replay runs in a cascade of this one object (the other objects of the batch do not move),
+//! whose layers then take the object's place in the batch's layers: template trackers with the
+//! template of the oldest frame, grids on the current frame, all at the replay's output. A
+//! re-initialisation allocates (it is a recovery, not the steady state).
 //!
 //! A [`CascadeBatch`] holds N objects; every layer is one batch over the N (one
 //! [`TrackerBatch`] of N template trackers, one [`GridBatch`] of N grids, ...), so each layer's
@@ -19,7 +28,9 @@
 //!
 //! [`TrackerBatch`]: crate::batch::TrackerBatch
 //! [`GridBatch`]: super::GridBatch
-use super::layer::{add_to_all, insert, pass_inlier_mask, remove_from_all, reset_all, Layer, LayerConfig, LayerId};
+use super::layer::{
+    add_to_all, insert, pass_inlier_mask, remove_from_all, reset_all, Layer, LayerConfig, LayerId, Start,
+};
 use super::{FrameSet, GridConfig};
 use crate::batch::{TrackResult, TrackStatus};
 use crate::config::{AmKind, SmKind, TrackerConfig};
@@ -39,12 +50,39 @@ pub struct CascadeConfig {
     /// so far (L2 norm over the 8 corner coordinates, pixels): the output so far stands
     /// (default off; 15 in the `lmes` and `rklt` presets).
     pub reject: Option<f64>,
+    /// Failure detection with re-initialisation (spec §6.2; default off, as in the thesis).
+    pub reinit: Option<Reinit>,
+}
+
+/// Failure detection with re-initialisation (thesis §4.3, App. A.2.2.6; spec §6.2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reinit {
+    /// A later layer that fails, or ends farther than this from the output so far (alignment
+    /// error: the mean distance of the four corners, px), flags a failure (default 1, MTF's
+    /// `casc_reinit_err_thresh`).
+    pub threshold: f64,
+    /// Frames kept: the layers start again this many frames back (default 1, MTF's
+    /// `casc_reinit_frame_gap`).
+    pub frames: usize,
+}
+
+impl Default for Reinit {
+    fn default() -> Self {
+        Self { threshold: 1.0, frames: 1 }
+    }
+}
+
+/// Whether layer result `r` flags a failure against the output so far `out` (spec §6.2): it
+/// failed, its corners are not finite, or its alignment error to `out` exceeds `threshold`.
+pub(crate) fn flags_failure(out: &TrackResult, r: &TrackResult, threshold: f64) -> bool {
+    let within = r.corners.alignment_error(&out.corners) <= threshold;
+    !(r.status.is_ok() && r.corners.is_finite() && within)
 }
 
 impl CascadeConfig {
     /// A cascade of `layers` with feedback and no rejection.
     pub fn new(layers: Vec<LayerConfig>) -> Self {
-        Self { layers, feedback: true, reject: None }
+        Self { layers, feedback: true, reject: None, reinit: None }
     }
 
     /// LMES, the thesis's best tracker (§4.3, §9.1.3): an LMS grid of `klt` sub-trackers (SSD-CV:
@@ -56,7 +94,12 @@ impl CascadeConfig {
             ..Default::default()
         };
         let esm = TrackerConfig { sm: SmKind::Esm, am: AmKind::Ncc, ssm: SsmKind::Homography, ..Default::default() };
-        Self { layers: vec![LayerConfig::Grid(grid), LayerConfig::Template(esm)], feedback: true, reject: Some(15.0) }
+        Self {
+            layers: vec![LayerConfig::Grid(grid), LayerConfig::Template(esm)],
+            feedback: true,
+            reject: Some(15.0),
+            reinit: None,
+        }
     }
 
     /// RKLT (the RKLT paper behind thesis §4.3: coarse RANSAC features, accurate template
@@ -68,6 +111,7 @@ impl CascadeConfig {
             layers: vec![LayerConfig::Grid(GridConfig::default()), LayerConfig::Template(iclk)],
             feedback: true,
             reject: Some(15.0),
+            reinit: None,
         }
     }
 
@@ -80,6 +124,14 @@ impl CascadeConfig {
         if let Some(t) = self.reject {
             if !(t.is_finite() && t > 0.0) {
                 return Err(Error::Config(format!("reject = {t}: must be a positive number of pixels")));
+            }
+        }
+        if let Some(r) = self.reinit {
+            if !(r.threshold.is_finite() && r.threshold > 0.0 && (1..=100).contains(&r.frames)) {
+                return Err(Error::Config(format!(
+                    "reinit: threshold {} must be a positive number of pixels and frames {} in 1..=100",
+                    r.threshold, r.frames
+                )));
             }
         }
         for (j, l) in self.layers.iter().enumerate() {
@@ -108,6 +160,13 @@ struct CascadeObject {
     layers: Vec<TrackResult>,
     /// Layers whose output the last update rejected.
     rejected: u32,
+    /// With re-initialisation: the last `frames` frames the object was on (the one of its last
+    /// update the newest) and its outputs there, oldest first: the ring buffer of spec §6.2.
+    history: std::collections::VecDeque<(FrameSet, Quad)>,
+    /// Re-initialisations so far.
+    reinits: u32,
+    /// Whether the last update flagged a failure.
+    flagged: bool,
 }
 
 /// The cascade's output after layer `j`, from the output so far `out` and the layer's result
@@ -154,9 +213,26 @@ impl CascadeBatch {
     /// Adds an object on the region `corners` of `frame`, in every layer. Errors as the
     /// layers' `add`; then no layer keeps it.
     pub fn add(&mut self, frame: &FrameSet, corners: &Quad) -> Result<CascadeId> {
-        let ids = add_to_all(&mut self.layers, frame, corners)?;
-        let result = TrackResult { corners: *corners, status: TrackStatus::Initialized, iterations: 0 };
-        let object = CascadeObject { layers: vec![result; ids.len()], ids, result, rejected: 0 };
+        self.add_start(&Start::on(frame, corners))
+    }
+
+    /// Adds an object as `start` says (see [`Start`]).
+    pub(super) fn add_start(&mut self, start: &Start<'_>) -> Result<CascadeId> {
+        let ids = add_to_all(&mut self.layers, start)?;
+        let result = TrackResult { corners: start.corners, status: TrackStatus::Initialized, iterations: 0 };
+        let mut history = std::collections::VecDeque::new();
+        if self.cfg.reinit.is_some() {
+            history.push_back((start.now.clone(), start.corners));
+        }
+        let object = CascadeObject {
+            layers: vec![result; ids.len()],
+            ids,
+            result,
+            rejected: 0,
+            history,
+            reinits: 0,
+            flagged: false,
+        };
         Ok(CascadeId(insert(&mut self.objects, object)))
     }
 
@@ -175,6 +251,13 @@ impl CascadeBatch {
         let first = self.layers[0].result(ids[0])?.corners;
         let o = self.objects[id.0].as_mut().expect("checked");
         o.result = TrackResult { corners: first, status: TrackStatus::Initialized, iterations: 0 };
+        // The replay can go back no further than the frame the object is on now.
+        while o.history.len() > 1 {
+            o.history.pop_front();
+        }
+        if let Some(last) = o.history.back_mut() {
+            last.1 = first;
+        }
         Ok(())
     }
 
@@ -182,7 +265,11 @@ impl CascadeBatch {
     pub fn set_corners(&mut self, id: CascadeId, corners: &Quad) -> Result<()> {
         let first = self.object(id)?.ids[0];
         self.layers[0].set_corners(first, corners)?;
-        self.objects[id.0].as_mut().expect("checked").result.corners = *corners;
+        let o = self.objects[id.0].as_mut().expect("checked");
+        o.result.corners = *corners;
+        if let Some(last) = o.history.back_mut() {
+            last.1 = *corners;
+        }
         Ok(())
     }
 
@@ -206,9 +293,27 @@ impl CascadeBatch {
                 let r = self.layers[j].result(o.ids[j])?;
                 o.layers[j] = r;
                 if j == 0 {
-                    (o.result, o.rejected) = (r, 0);
-                } else if combine(&mut o.result, &r, reject) {
+                    (o.result, o.rejected, o.flagged) = (r, 0, false);
+                    continue;
+                }
+                if let Some(re) = self.cfg.reinit {
+                    o.flagged |= flags_failure(&o.result, &r, re.threshold);
+                }
+                if combine(&mut o.result, &r, reject) {
                     o.rejected += 1;
+                }
+            }
+        }
+        if let Some(re) = self.cfg.reinit {
+            for k in 0..self.objects.len() {
+                if self.objects[k].as_ref().is_some_and(|o| o.flagged) {
+                    self.reinitialize(k, frame)?;
+                }
+                if let Some(o) = self.objects[k].as_mut() {
+                    o.history.push_back((frame.clone(), o.result.corners));
+                    while o.history.len() > re.frames {
+                        o.history.pop_front();
+                    }
                 }
             }
         }
@@ -220,6 +325,53 @@ impl CascadeBatch {
             }
         }
         Ok(())
+    }
+
+    /// Re-initialises object `k`, flagged on `frame` (see the module doc): a cascade of this
+    /// object alone starts on its oldest kept frame and output and replays the frames since;
+    /// its outputs replace the kept ones and the object's result, and the object's layers
+    /// start again as the replay's (templates of the oldest frame, at the replay's output).
+    /// When the replay cannot start (its template is textureless there) the flagged result
+    /// stands.
+    fn reinitialize(&mut self, k: usize, frame: &FrameSet) -> Result<()> {
+        let cfg = CascadeConfig { reinit: None, ..self.cfg.clone() };
+        let o = self.objects[k].as_mut().expect("a live object");
+        let Some((oldest, oldest_corners)) = o.history.front().cloned() else { return Ok(()) };
+        let mut replay = CascadeBatch::new(cfg)?;
+        let Ok(id) = replay.add(&oldest, &oldest_corners) else { return Ok(()) };
+        for entry in o.history.iter_mut().skip(1) {
+            replay.update(&entry.0)?;
+            entry.1 = replay.result(id)?.corners;
+        }
+        replay.update(frame)?;
+        let r = *replay.result(id)?;
+        let layers: Vec<TrackResult> =
+            (0..o.layers.len()).map(|j| replay.layer_result(id, j)).collect::<Result<_>>()?;
+        let start = Start { template: &oldest, template_corners: oldest_corners, now: frame, corners: r.corners };
+        // The object's place in the shared layers: the replay's state, the others untouched.
+        let old_ids = o.ids.clone();
+        let ids = match add_to_all(&mut self.layers, &start) {
+            Ok(ids) => ids,
+            // (Adding fails only where the replay's own add succeeded: not expected; the
+            // flagged result then stands.)
+            Err(_) => return Ok(()),
+        };
+        remove_from_all(&mut self.layers, &old_ids)?;
+        let o = self.objects[k].as_mut().expect("a live object");
+        (o.ids, o.result, o.layers, o.rejected) = (ids, r, layers, replay.rejected(id)?);
+        o.reinits += 1;
+        Ok(())
+    }
+
+    /// How many times an object has been re-initialised ([`CascadeConfig::reinit`]).
+    pub fn reinits(&self, id: CascadeId) -> Result<u32> {
+        Ok(self.object(id)?.reinits)
+    }
+
+    /// Whether the last update flagged a failure for the object (before its
+    /// re-initialisation).
+    pub fn flagged(&self, id: CascadeId) -> Result<bool> {
+        Ok(self.object(id)?.flagged)
     }
 
     /// The result of an object's last update; `iterations` sums the layers'.

@@ -3,7 +3,7 @@
 //! §7.1: composites share their input image; spec `search-methods.md` §5.4 [R]: one pyramid
 //! per frame for all sub-trackers).
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 use crate::image::{Frame, Plane, Smoothing};
 use crate::pyramidal::FramePyramid;
@@ -17,8 +17,16 @@ static NEXT_ID: AtomicU64 = AtomicU64::new(1);
 /// A gray frame with its tracking [`Frame`] (smoothed as single trackers expect it) made on
 /// first use. A grid tracker's point pyramid is built by the grid itself, from [`gray`](Self::gray):
 /// it keeps the previous frame's pyramid, and it builds only the part its sub-trackers read.
-#[derive(Debug)]
+///
+/// Cloning is cheap and shares everything (the image and what has been made from it, and the
+/// id): a cascade's re-initialisation keeps its last frames so.
+#[derive(Clone, Debug)]
 pub struct FrameSet {
+    inner: Arc<Inner>,
+}
+
+#[derive(Debug)]
+struct Inner {
     id: u64,
     gray: Plane,
     smoothing: Smoothing,
@@ -36,40 +44,43 @@ impl FrameSet {
 
     /// As [`new`](Self::new) with another smoothing for the template trackers' frame.
     pub fn with_smoothing(gray: Plane, smoothing: Smoothing) -> Self {
-        Self {
+        let inner = Inner {
             id: NEXT_ID.fetch_add(1, Ordering::Relaxed),
             gray,
             smoothing,
             frame: OnceLock::new(),
             pyramids: Default::default(),
-        }
+        };
+        Self { inner: Arc::new(inner) }
     }
 
     /// A number no other frame set of this process has: composites use it to tell whether
     /// they have seen this frame already.
     pub fn id(&self) -> u64 {
-        self.id
+        self.inner.id
     }
 
     /// The gray image as given.
     pub fn gray(&self) -> &Plane {
-        &self.gray
+        &self.inner.gray
     }
 
     /// The smoothed tracking frame (made on the first call).
     pub fn frame(&self) -> &Frame {
-        self.frame.get_or_init(|| Frame::new(&self.gray, Some(&self.smoothing)))
+        let i = &*self.inner;
+        i.frame.get_or_init(|| Frame::new(&i.gray, Some(&i.smoothing)))
     }
 
     /// The `levels`-level pyramid of coarse-to-fine template trackers (made on the first call;
     /// `levels` is clamped to 1..=8, `PyramidalBatch`'s range).
     pub fn pyramid(&self, levels: usize) -> &FramePyramid {
         let l = levels.clamp(1, MAX_LEVELS);
-        self.pyramids[l - 1].get_or_init(|| FramePyramid::new(&self.gray, l, &self.smoothing))
+        let i = &*self.inner;
+        i.pyramids[l - 1].get_or_init(|| FramePyramid::new(&i.gray, l, &i.smoothing))
     }
 
     /// Width and height.
     pub fn size(&self) -> (usize, usize) {
-        (self.gray.width(), self.gray.height())
+        (self.inner.gray.width(), self.inner.gray.height())
     }
 }

@@ -90,12 +90,36 @@ impl Layer {
     }
 
     pub(super) fn add(&mut self, frame: &FrameSet, corners: &Quad) -> Result<LayerId> {
+        self.add_start(&Start::on(frame, corners))
+    }
+
+    /// Adds an object as `start` says: template trackers take their template from
+    /// `start.template` and then move to `start.corners`; a grid (no template) starts on
+    /// `start.now`. On an error nothing keeps the object.
+    pub(super) fn add_start(&mut self, start: &Start<'_>) -> Result<LayerId> {
+        let moved = start.template_corners != start.corners;
         Ok(match self {
-            Layer::Template(b) => LayerId::Template(b.add(frame.frame(), corners)?),
-            Layer::Pyramidal(b) => LayerId::Pyramidal(b.add(frame.pyramid(b.levels()), corners)?),
-            Layer::Grid(b) => LayerId::Grid(b.add(frame, corners)?),
-            Layer::Cascade(b) => LayerId::Cascade(b.add(frame, corners)?),
-            Layer::Parallel(b) => LayerId::Parallel(b.add(frame, corners)?),
+            Layer::Template(b) => {
+                let id = b.add(start.template.frame(), &start.template_corners)?;
+                if moved {
+                    b.set_corners(id, &start.corners).inspect_err(|_| {
+                        let _ = b.remove(id);
+                    })?;
+                }
+                LayerId::Template(id)
+            }
+            Layer::Pyramidal(b) => {
+                let id = b.add(start.template.pyramid(b.levels()), &start.template_corners)?;
+                if moved {
+                    b.set_corners(id, &start.corners).inspect_err(|_| {
+                        let _ = b.remove(id);
+                    })?;
+                }
+                LayerId::Pyramidal(id)
+            }
+            Layer::Grid(b) => LayerId::Grid(b.add(start.now, &start.corners)?),
+            Layer::Cascade(b) => LayerId::Cascade(b.add_start(start)?),
+            Layer::Parallel(b) => LayerId::Parallel(b.add_start(start)?),
         })
     }
 
@@ -178,12 +202,29 @@ pub(super) fn pass_inlier_mask(prev: &Layer, prev_id: LayerId, next: &mut Layer,
     }
 }
 
-/// Adds an object on `corners` of `frame` to every layer; on an error the layers that took it
-/// give it back, and the error is returned.
-pub(super) fn add_to_all(layers: &mut [Layer], frame: &FrameSet, corners: &Quad) -> Result<Vec<LayerId>> {
+/// How an object enters a layer: its template from `template_corners` of `template`, its
+/// estimate at `corners` on `now`, the frame the batches are on (the same frame and corners
+/// for a new object; a cascade's re-initialisation takes the template from an older frame).
+pub(crate) struct Start<'a> {
+    pub template: &'a FrameSet,
+    pub template_corners: Quad,
+    pub now: &'a FrameSet,
+    pub corners: Quad,
+}
+
+impl<'a> Start<'a> {
+    /// A new object on `corners` of `frame`.
+    pub(crate) fn on(frame: &'a FrameSet, corners: &Quad) -> Self {
+        Self { template: frame, template_corners: *corners, now: frame, corners: *corners }
+    }
+}
+
+/// Adds an object to every layer as `start` says; on an error the layers that took it give it
+/// back, and the error is returned.
+pub(super) fn add_to_all(layers: &mut [Layer], start: &Start<'_>) -> Result<Vec<LayerId>> {
     let mut ids = Vec::with_capacity(layers.len());
     for layer in layers.iter_mut() {
-        match layer.add(frame, corners) {
+        match layer.add_start(start) {
             Ok(id) => ids.push(id),
             Err(e) => {
                 remove_from_all(layers, &ids)?;

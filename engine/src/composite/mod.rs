@@ -22,7 +22,7 @@ mod layer;
 mod parallel;
 
 pub use any::{CompositeBatch, CompositeId};
-pub use cascade::{CascadeBatch, CascadeConfig, CascadeId};
+pub use cascade::{CascadeBatch, CascadeConfig, CascadeId, Reinit};
 pub use frame_set::FrameSet;
 pub use grid::{GridBatch, GridConfig, GridId, SubTracker};
 pub use layer::LayerConfig;

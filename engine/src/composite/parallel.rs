@@ -3,7 +3,7 @@
 //! corners of the members that did not fail (their mean, or the per-coordinate median), and the
 //! members' spread, the largest alignment error between a member's corners and the output, is
 //! reported as a failure cue (a failure above `max_spread`).
-use super::layer::{add_to_all, insert, remove_from_all, reset_all, Layer, LayerConfig, LayerId};
+use super::layer::{add_to_all, insert, remove_from_all, reset_all, Layer, LayerConfig, LayerId, Start};
 use super::FrameSet;
 use crate::batch::{Failure, TrackResult, TrackStatus};
 use crate::error::{Error, Result};
@@ -151,8 +151,13 @@ impl ParallelBatch {
     /// Adds an object on the region `corners` of `frame`, in every member. Errors as the
     /// members' `add`; then no member keeps it.
     pub fn add(&mut self, frame: &FrameSet, corners: &Quad) -> Result<ParallelId> {
-        let ids = add_to_all(&mut self.members, frame, corners)?;
-        let result = TrackResult { corners: *corners, status: TrackStatus::Initialized, iterations: 0 };
+        self.add_start(&Start::on(frame, corners))
+    }
+
+    /// Adds an object as `start` says (see [`Start`]).
+    pub(super) fn add_start(&mut self, start: &Start<'_>) -> Result<ParallelId> {
+        let ids = add_to_all(&mut self.members, start)?;
+        let result = TrackResult { corners: start.corners, status: TrackStatus::Initialized, iterations: 0 };
         let o = ParallelObject { members: vec![result; ids.len()], ids, result, spread: 0.0 };
         Ok(ParallelId(insert(&mut self.objects, o)))
     }

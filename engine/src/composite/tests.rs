@@ -577,3 +577,64 @@ fn parallel_trackers_agree_on_a_known_warp_and_report_their_spread() {
     assert!(r.status.is_ok() && r.corners.alignment_error(&truth) < 0.05, "grid + parallel: {r:?}");
     assert!(ParallelBatch::new(ParallelConfig::new(members(false)[..1].to_vec())).is_err());
 }
+
+/// The failure test of spec §6.2 on scripted layer results: a failed layer, non-finite
+/// corners, or an alignment error to the output so far above the threshold.
+#[test]
+fn a_failure_is_flagged_when_a_layer_fails_or_disagrees() {
+    use super::cascade::flags_failure;
+    let at = |dx: f64, status: TrackStatus| crate::batch::TrackResult {
+        corners: Quad::from_rect(10.0 + dx, 20.0, 30.0, 40.0),
+        status,
+        iterations: 1,
+    };
+    let ok = TrackStatus::Converged;
+    let out = at(0.0, ok);
+    assert!(!flags_failure(&out, &at(0.5, ok), 1.0), "0.5 px is within 1 px");
+    assert!(flags_failure(&out, &at(1.5, ok), 1.0), "1.5 px is beyond 1 px");
+    assert!(flags_failure(&out, &at(0.0, TrackStatus::Failed(Failure::Singular)), 1.0), "a failed layer");
+    let mut nan = at(0.0, ok);
+    nan.corners.0[2].x = f64::NAN;
+    assert!(flags_failure(&out, &nan, 1.0), "non-finite corners");
+}
+
+/// Re-initialisation (spec §6.2) with a one-frame ring: a one-iteration ICLK under ESM
+/// disagrees with it by more than the threshold on a drifting sequence, so frames are flagged;
+/// each flagged frame's result is exactly that of a cascade started on the previous frame at
+/// the previous output and updated on this frame (the ring buffer and the replay), and the
+/// count goes up. A batch of two objects with a three-frame ring gives what two single ones
+/// give (a replay moves no other object).
+#[test]
+fn a_flagged_frame_is_replayed_from_the_ring_buffer() {
+    let frames = drifting_frames(6);
+    let q = Quad::from_rect(150.0, 130.0, 170.0, 150.0);
+    let one_step = TrackerConfig { max_iters: 1, par: Par::Seq, ..Default::default() };
+    let esm = TrackerConfig { sm: SmKind::Esm, am: crate::AmKind::Ncc, par: Par::Seq, ..Default::default() };
+    let layers = vec![LayerConfig::Template(one_step), LayerConfig::Template(esm)];
+    let plain = CascadeConfig { feedback: false, ..CascadeConfig::new(layers) };
+    let reinit = super::Reinit { threshold: 0.05, frames: 1 };
+    let cfg = CascadeConfig { reinit: Some(reinit), ..plain.clone() };
+    let mut casc = CascadeBatch::new(cfg.clone()).unwrap();
+    let id = casc.add(&frames[0], &q).unwrap();
+    let (mut prev, mut flagged) = (q, 0);
+    for t in 1..frames.len() {
+        casc.update(&frames[t]).unwrap();
+        let r = *casc.result(id).unwrap();
+        assert!(r.status.is_ok(), "frame {t}: {:?}", r.status);
+        if casc.flagged(id).unwrap() {
+            flagged += 1;
+            let mut fresh = CascadeBatch::new(plain.clone()).unwrap();
+            let fid = fresh.add(&frames[t - 1], &prev).unwrap();
+            fresh.update(&frames[t]).unwrap();
+            let want = fresh.result(fid).unwrap();
+            assert!(r.corners.l2_change(&want.corners) < 1e-9, "frame {t}: {r:?} against the replay {want:?}");
+        }
+        assert_eq!(casc.reinits(id).unwrap(), flagged);
+        prev = r.corners;
+    }
+    println!("{flagged} of {} frames flagged and replayed", frames.len() - 1);
+    assert!(flagged >= 2, "the disagreement should flag frames: {flagged}");
+    let cfg3 = CascadeConfig { reinit: Some(super::Reinit { frames: 3, ..reinit }), ..plain };
+    let objects = [Quad::from_rect(60.0, 50.0, 150.0, 130.0), Quad::from_rect(250.0, 220.0, 180.0, 160.0)];
+    batch_equals_singles(|| CascadeBatch::new(cfg3.clone()).unwrap(), &frames, &objects, "reinit, 3 frames");
+}

@@ -18,7 +18,9 @@
 //!   `sub=klt` or `sub=SM/AM[;option...]` (a translation patch tracker, options separated by
 //!   `;`), `levels=N`, `klt-iters=N`, `klt-eps=PX`, `min-eigen=X` (the `klt` sub-tracker's),
 //!   `fb` or `fb=PX` (forward-backward filter, 1 px), `min-inliers=F` (0.1), `seed=N`;
-//! * cascade: `reject=PX` or `reject=off` (off; 15 in the presets), `feedback=0|1` (1);
+//! * cascade: `reject=PX` or `reject=off` (off; 15 in the presets), `feedback=0|1` (1),
+//!   `reinit` or `reinit=PX` (failure detection with re-initialisation, a failure beyond 1 px
+//!   alignment error between layers; off), `reinit-frames=N` (frames kept, 1);
 //! * parallel: `combine=mean|median`, `max-spread=PX` (off), `feedback=0|1` (0);
 //! * a preset (`lmes`: LMS grid + ESM/NCC; `rklt`: RANSAC grid + ICLK/SSD) takes the cascade's
 //!   options, the grid's (they go to its first layer) and `spi` (its template layer masks the
@@ -31,7 +33,7 @@ use std::fmt;
 use std::str::FromStr;
 
 use super::TrackerSpec;
-use crate::composite::{CascadeConfig, Combine, GridConfig, LayerConfig, ParallelConfig, SubTracker};
+use crate::composite::{CascadeConfig, Combine, GridConfig, LayerConfig, ParallelConfig, Reinit, SubTracker};
 use crate::config::TrackerConfig;
 
 /// What an option setter made of a key.
@@ -185,6 +187,16 @@ fn set_cascade(c: &mut CascadeConfig, key: &str, v: &Option<String>) -> Res<Take
     match key {
         "reject" => c.reject = pixels_or_off(key, v)?,
         "feedback" => c.feedback = flag(key, v)?,
+        "reinit" => {
+            c.reinit = match v {
+                None => Some(c.reinit.unwrap_or_default()),
+                v => pixels_or_off(key, v)?.map(|threshold| Reinit { threshold, ..c.reinit.unwrap_or_default() }),
+            }
+        }
+        "reinit-frames" => {
+            let frames = num(key, need(key, v)?)?;
+            c.reinit = Some(Reinit { frames, ..c.reinit.unwrap_or_default() });
+        }
         _ => return Ok(Taken::No),
     }
     Ok(Taken::Yes)
@@ -223,7 +235,7 @@ fn preset(name: &str, opts: &[(String, Option<String>)]) -> Res<LayerConfig> {
         let LayerConfig::Grid(g) = &mut c.layers[0] else { unreachable!("the presets start with a grid") };
         if let Taken::No = set_grid(g, k, v)? {
             return Err(format!(
-                "{name}: unknown option '{k}' (a cascade's reject, feedback; spi; or a grid's est, thresh, grid, patch, sub, levels, fb, ...)"
+                "{name}: unknown option '{k}' (a cascade's reject, feedback, reinit, reinit-frames; spi; or a grid's est, thresh, grid, patch, sub, levels, fb, ...)"
             ));
         }
     }
@@ -264,7 +276,7 @@ fn item(s: &str) -> Res<LayerConfig> {
             };
             if let Taken::No = taken {
                 return Err(format!(
-                    "unknown option '{k}' (a cascade takes reject, feedback; a parallel tracker combine, max-spread, feedback)"
+                    "unknown option '{k}' (a cascade takes reject, feedback, reinit, reinit-frames; a parallel tracker combine, max-spread, feedback)"
                 ));
             }
         }
@@ -429,6 +441,21 @@ fn cascade_options(c: &CascadeConfig, base: &CascadeConfig) -> Vec<String> {
     if c.feedback != base.feedback {
         o.push(format!("feedback={}", u8::from(c.feedback)));
     }
+    if c.reinit != base.reinit {
+        let d = Reinit::default();
+        match c.reinit {
+            None => o.push("reinit=off".into()),
+            Some(r) if r == d => o.push("reinit".into()),
+            Some(r) => {
+                if r.threshold != d.threshold {
+                    o.push(format!("reinit={}", r.threshold));
+                }
+                if r.frames != d.frames {
+                    o.push(format!("reinit-frames={}", r.frames));
+                }
+            }
+        }
+    }
     o
 }
 
@@ -528,6 +555,9 @@ mod tests {
             ("lmes", "lmes"),
             ("LMES , spi", "lmes,spi"),
             ("rklt,reject=20,feedback=0", "rklt,reject=20,feedback=0"),
+            ("lmes,reinit", "lmes,reinit"),
+            ("lmes,reinit-frames=3,reinit=2", "lmes,reinit=2,reinit-frames=3"),
+            ("(grid + esm/ssd),reinit=0.5", "(grid/homography + esm/ssd/homography),reinit=0.5"),
             ("lmes,est=ransac", "lmes,est=ransac"),
             ("lmes,grid=8x8,fb", "lmes,grid=8x8,fb"),
             ("grid", "grid/homography"),
@@ -579,6 +609,8 @@ mod tests {
             ("grid,est=lms,est=ransac", "given twice"),
             ("grid/foo", "unknown SSM"),
             ("lmes,reject", "needs a value"),
+            ("lmes,reinit-frames=0", "in 1..=100"),
+            ("lmes,reinit=-1", "positive number"),
         ] {
             let e = s.parse::<LayerConfig>().unwrap_err();
             assert!(e.contains(needle), "{s}: {e}");
