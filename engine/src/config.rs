@@ -175,6 +175,13 @@ pub struct TrackerConfig {
     /// layer's inliers) and the masked pixels drop out of f and all its derivatives. Off by
     /// default; with it off no mask is stored or applied.
     pub spi: bool,
+    /// Selective pixel integration from the residual (`sm::spi`): at every iteration the pixels
+    /// whose residual at the current estimate exceeds this many robust standard deviations
+    /// (1.4826 × the median absolute residual; the residual of the standardised patches for
+    /// every model but SSD) are masked for that iteration, on top of any mask set by the
+    /// caller (ESM's self-SPI in MTF, with a robust threshold). Off by default; it costs a
+    /// second sampling of the patch per iteration.
+    pub spi_residual: Option<f64>,
     /// Threading (default: rayon).
     pub par: Par,
 }
@@ -198,6 +205,7 @@ impl Default for TrackerConfig {
             epsilon: 1e-4,
             min_valid_fraction: 0.25,
             spi: false,
+            spi_residual: None,
             par: Par::Rayon,
         }
     }
@@ -286,7 +294,12 @@ impl TrackerConfig {
                 self.am
             )));
         }
-        if self.spi && self.am == AmKind::Ngf {
+        if let Some(c) = self.spi_residual {
+            if !(c.is_finite() && c > 0.0) {
+                return Err(Error::Config(format!("spi-residual = {c}: must be a positive number of deviations")));
+            }
+        }
+        if (self.spi || self.spi_residual.is_some()) && self.am == AmKind::Ngf {
             return Err(Error::Config(
                 "spi: ngf differentiates along the sampling grid, so it cannot drop single pixels".into(),
             ));

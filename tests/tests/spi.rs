@@ -144,3 +144,64 @@ fn a_mask_needs_an_spi_batch_and_ngf_refuses_spi() {
     let e = TrackerBatch::new(TrackerConfig { am: AmKind::Ngf, lm: true, ..base() }).unwrap_err();
     assert!(e.to_string().contains("ngf"), "{e}");
 }
+
+/// The residual mask (`spi_residual`): on a frame where another image covers the left third of
+/// the object, the pixels under it are dropped at the frame's start (at least 75 % of them,
+/// at most 10 % of the rest) and the trackers end at least 2.5 times closer to the truth than
+/// without the mask, for ICLK + SSD, FCLK + SSD and ESM + NCC.
+#[test]
+fn the_residual_mask_drops_an_occluder() {
+    use regtrack::geometry::{mat3_from_rows, project};
+    use regtrack::synth::warp_image;
+    let (src, other) = (fixture("gravel.png"), fixture("brick.png"));
+    let object = Quad::from_rect(150.0, 170.0, 200.0, 160.0);
+    let g = mat3_from_rows([1.01, 0.01, 2.0, -0.008, 0.995, -1.5, 0.0, 0.0, 1.0]);
+    let warped = warp_image(&src, &g);
+    let truth = Quad(object.0.map(|c| project(&g, c)));
+    // The occluder: x below 220 (of the object's 152-352 in the new frame).
+    let edge = 220.0;
+    let occluded = Plane::from_fn(src.width(), src.height(), |x, y| {
+        if (x as f64) < edge && (150..350).contains(&y) {
+            other.at(x, y)
+        } else {
+            warped.at(x, y)
+        }
+    });
+    let (f0, f1) = (regtrack_e2e::frame(&src), regtrack_e2e::frame(&occluded));
+    for (sm, am) in [(SmKind::Iclk, AmKind::Ssd), (SmKind::Fclk, AmKind::Ssd), (SmKind::Esm, AmKind::Ncc)] {
+        let (mut errors, mut shares) = (vec![], (0.0, 0.0));
+        for residual in [None, Some(3.0)] {
+            let cfg = TrackerConfig { sm, am, spi_residual: residual, par: Par::Seq, ..Default::default() };
+            let mut b = TrackerBatch::new(cfg.clone()).unwrap();
+            let id = b.add(&f0, &object).unwrap();
+            b.update(&f1).unwrap();
+            let r = *b.result(id).unwrap();
+            errors.push(if r.status.is_ok() { r.corners.alignment_error(&truth) } else { f64::INFINITY });
+            if residual.is_some() {
+                // Where each sampling point lies in the new frame (at the truth).
+                let mask = b.pixel_mask(id).unwrap();
+                let to_image = regtrack::geometry::homography_from_quads(&Quad::UNIT_SQUARE, &truth).unwrap();
+                let (mut under, mut under_masked, mut clear, mut clear_masked) = (0, 0, 0, 0);
+                for (k, &m) in mask.iter().enumerate() {
+                    let (u, v) = ((k % 50) as f64 / 49.0 - 0.5, (k / 50) as f64 / 49.0 - 0.5);
+                    let p = project(&to_image, regtrack::DVec2::new(u, v));
+                    if p.x < edge - 3.0 {
+                        under += 1;
+                        under_masked += usize::from(m == 0.0);
+                    } else if p.x > edge + 3.0 {
+                        clear += 1;
+                        clear_masked += usize::from(m == 0.0);
+                    }
+                }
+                println!(
+                    "{sm}/{am}: {under_masked} of {under} points under the occluder masked, {clear_masked} of {clear} clear ones"
+                );
+                shares = (under_masked as f64 / under as f64, clear_masked as f64 / clear as f64);
+            }
+        }
+        println!("{sm}/{am}: {:.3} px without the residual mask, {:.3} px with it", errors[0], errors[1]);
+        assert!(shares.0 >= 0.75, "{sm}/{am}: {:.2} of the points under the occluder masked", shares.0);
+        assert!(shares.1 <= 0.1, "{sm}/{am}: {:.2} of the clear points masked", shares.1);
+        assert!(errors[1] * 2.5 < errors[0], "{sm}/{am}: {errors:?}");
+    }
+}

@@ -27,6 +27,7 @@ use crate::grid::SamplingGrid;
 use crate::image::Frame;
 pub use crate::sm::failure::Failure;
 use crate::sm::layout::Layout;
+use crate::sm::spi;
 use crate::sm::{forward, iclk, newton};
 use slot::SlotState;
 
@@ -148,7 +149,8 @@ impl TrackerBatch {
         layout.image_hessians = cfg.sm == SmKind::Ialk && cfg.second_order;
         layout.template_factor =
             cfg.sm == SmKind::Esm && forward::direct_sums(cfg.sm, cfg.hessian_kind(), cfg.am, &layout);
-        layout.spi = cfg.spi;
+        layout.spi = cfg.spi || cfg.spi_residual.is_some();
+        layout.spi_residual = cfg.spi_residual.is_some();
         let mut b = Self {
             dw_scratch: vec![0.0; 2 * layout.dof * layout.n_pad],
             cfg,
@@ -368,7 +370,7 @@ impl TrackerBatch {
     /// cleared ([`Self::clear_pixel_mask`]); a new template ([`Self::add`]) starts with every
     /// pixel. Allocates nothing.
     ///
-    /// Errors: a stale id, or a batch configured without `spi`.
+    /// Errors: a stale id, or a batch configured without `spi` (or `spi_residual`).
     pub fn set_pixel_mask(&mut self, id: TrackerId, mut keep: impl FnMut(f32, f32) -> bool) -> Result<()> {
         self.slot(id)?;
         if !self.layout.spi {
@@ -376,12 +378,28 @@ impl TrackerBatch {
         }
         let bl = self.layout.block_len();
         let block = &mut self.blocks[id.slot as usize * bl..(id.slot as usize + 1) * bl];
-        let mask = self.layout.split(block).mask;
+        let lanes = self.layout.split(block);
+        // With the residual mask the caller's mask has its own lane.
+        let mask = if lanes.user_mask.is_empty() { lanes.mask } else { lanes.user_mask };
         let (xs, ys) = (self.grid.xs(), self.grid.ys());
         for k in 0..self.layout.n {
             mask[k] = if keep(xs[k], ys[k]) { 1.0 } else { 0.0 };
         }
         Ok(())
+    }
+
+    /// The pixel mask a tracker's last update integrated over (1 = used, 0 = masked), per
+    /// sampling point in grid order: the caller's mask, with `spi_residual` the pixels the
+    /// residual dropped too. Errors: a stale id, or a batch without `spi` or `spi_residual`.
+    pub fn pixel_mask(&self, id: TrackerId) -> Result<&[f32]> {
+        self.slot(id)?;
+        if !self.layout.spi {
+            return Err(Error::Config("pixel_mask needs a batch configured with spi or spi_residual".into()));
+        }
+        // The iterations' mask is the block's last lane.
+        let (bl, np) = (self.layout.block_len(), self.layout.n_pad);
+        let start = (id.slot as usize + 1) * bl - np;
+        Ok(&self.blocks[start..start + self.layout.n])
     }
 
     /// Puts every pixel of a tracker back into f (see [`Self::set_pixel_mask`]).
@@ -484,6 +502,7 @@ struct FrameCtx<'a> {
 impl FrameCtx<'_> {
     fn run_chunk(&self, states: &mut [SlotState], blocks: &mut [f32], mats: &mut [f64]) {
         let (bl, ml) = (self.layout.block_len(), self.layout.mats_len());
+
         for _ in 0..self.cfg.max_iters {
             let mut any = false;
             for ((st, block), mats) in states.iter_mut().zip(blocks.chunks_mut(bl)).zip(mats.chunks_mut(ml)) {
@@ -506,6 +525,15 @@ impl FrameCtx<'_> {
     /// Levenberg-Marquardt acceptance, damped step), followed by the guards.
     fn step(&self, st: &mut SlotState, block: &mut [f32], mats: &mut [f64]) {
         let m = st.grid_to_image(&st.warp);
+        if let Some(c) = self.cfg.spi_residual {
+            // This iteration's residual mask, at the current estimate.
+            let l = self.layout.split(block);
+            if let Err(f) =
+                spi::residual_mask(l, &self.layout, self.grid, &self.imgs, &m, self.am.kind, c, self.min_valid)
+            {
+                return fail(st, f);
+            }
+        }
         let p = self.layout.params();
         let (hess_template, rest) = mats.split_at_mut(p * p);
         let (factor_template, rest) = rest.split_at_mut(p * p);

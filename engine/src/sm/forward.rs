@@ -35,10 +35,9 @@ use regtrack_kernels::{
 
 use super::failure::Failure;
 use super::gradient::{pixel_gradient, PairStats, Role};
-use super::iclk::{
-    apply_pixel_mask, neg_self_hessian, ngf_current_planes, sample_current, warp_and_sample, TemplateStats,
-};
+use super::iclk::{neg_self_hessian, ngf_current_planes, sample_current, warp_and_sample, TemplateStats};
 use super::layout::{Lanes, Layout, AUX_LANES};
+use super::spi::apply_pixel_mask;
 use crate::am::{Am, AmKind};
 use crate::config::{HessianKind, SmKind};
 use crate::geometry::{mat3_to_rows_f32, mat3_to_rows_f32_unscaled, MAX_PARAMS};
@@ -108,7 +107,7 @@ pub(crate) fn evaluate(
     jac: &mut [f64],
     hess: &mut [f64],
 ) -> Result<f64, Failure> {
-    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, sdt, aux, basis, mask } = lanes;
+    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, sdt, aux, basis, mask, .. } = lanes;
     let (np, dof, nc, lane) = (layout.n_pad, layout.dof, layout.channels, layout.lane());
     let mut lanes_aux = aux.chunks_exact_mut(lane);
     let mut next = || lanes_aux.next().expect("AUX_LANES lanes");

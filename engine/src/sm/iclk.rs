@@ -32,6 +32,7 @@ use regtrack_kernels::{
 
 use super::failure::Failure;
 use super::layout::{Lanes, Layout, AUX_LANES};
+use super::spi::apply_pixel_mask;
 use crate::am::{Am, AmKind, IlmKind};
 use crate::config::HessianKind;
 use crate::error::{Error, Result};
@@ -87,9 +88,10 @@ pub(crate) fn init_template(
     dw: &mut [f32],
     hess: &mut [f64],
 ) -> Result<TemplateStats> {
-    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis, aux, mask, .. } = lanes;
+    let Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis, aux, mask, user_mask, .. } = lanes;
     // A new template integrates every pixel until a mask is set.
     mask.fill(1.0);
+    user_mask.fill(1.0);
     let (n, np, dof, nc) = (layout.n, layout.n_pad, layout.dof, layout.channels);
     let lane = layout.lane();
     let img = frame.image().view();
@@ -605,38 +607,6 @@ pub(crate) fn sample_current(
         sample_bilinear(&mut it[seg.clone()], &mut valid[seg], &o.view(&imgs[c]), xs, ys)
     })?;
     apply_pixel_mask(mask, valid, &mut [it], count, layout, min_valid)
-}
-
-/// Selective pixel integration (thesis §4.3; spec §3.9): takes the pixels that `mask` (one
-/// lane of `n_pad`, 0 = masked out; empty for no mask) drops out of `valid` and zeroes their
-/// values in `lanes` (each `C · n_pad`, the channels one after the other), as if they had
-/// left the image, so that f, its gradient and every Hessian are sums over the remaining
-/// pixels only. `count` is the number of valid samples before; returns it after, or
-/// `LeftImage` when fewer than `min_valid` per channel are left.
-pub(crate) fn apply_pixel_mask(
-    mask: &[f32],
-    valid: &mut [f32],
-    lanes: &mut [&mut [f32]],
-    count: usize,
-    layout: &Layout,
-    min_valid: usize,
-) -> std::result::Result<usize, Failure> {
-    if mask.is_empty() {
-        return Ok(count);
-    }
-    let np = layout.n_pad;
-    for c in 0..layout.channels {
-        let seg = c * np..(c + 1) * np;
-        mul_in_place(&mut valid[seg.clone()], mask, 1.0);
-        for lane in lanes.iter_mut() {
-            mul_in_place(&mut lane[seg.clone()], mask, 1.0);
-        }
-    }
-    let count = valid.iter().filter(|&&v| v > 0.0).count();
-    if count < min_valid * layout.channels {
-        return Err(Failure::LeftImage);
-    }
-    Ok(count)
 }
 
 /// The pixel that a patch's warped points are taken relative to: a pixel above and left of

@@ -60,6 +60,9 @@ pub(crate) struct Layout {
     pub template_factor: bool,
     /// Whether the block ends with the selective-pixel-integration mask lane.
     pub spi: bool,
+    /// Whether the mask is made from the residual each frame (then the caller's mask has a
+    /// lane of its own before it).
+    pub spi_residual: bool,
 }
 
 /// Mutable views of the lanes of one tracker block.
@@ -76,8 +79,10 @@ pub(crate) struct Lanes<'a> {
     pub basis: &'a mut [f32],
     pub sdt: &'a mut [f32],
     pub aux: &'a mut [f32],
-    /// The pixel mask (empty without [`Layout::spi`]).
+    /// The pixel mask the iterations apply (empty without [`Layout::spi`]).
     pub mask: &'a mut [f32],
+    /// The caller's mask when the iterations' is made from the residual (else empty).
+    pub user_mask: &'a mut [f32],
 }
 
 /// Lanes of `aux` (see the module docs), without the template factor's.
@@ -103,6 +108,7 @@ impl Layout {
             image_hessians: false,
             template_factor: false,
             spi: false,
+            spi_residual: false,
         }
     }
 
@@ -128,13 +134,10 @@ impl Layout {
             + self.mask_len()
     }
 
-    /// Length of the pixel mask lane (0 without [`Self::spi`]).
+    /// Length of the pixel mask lanes (0 without [`Self::spi`]; two lanes with
+    /// [`Self::spi_residual`]).
     pub fn mask_len(&self) -> usize {
-        if self.spi {
-            self.n_pad
-        } else {
-            0
-        }
+        self.n_pad * (usize::from(self.spi) + usize::from(self.spi && self.spi_residual))
     }
 
     fn forward_lanes(&self) -> usize {
@@ -180,7 +183,8 @@ impl Layout {
         let (sd, rest) = rest.split_at_mut(self.params() * np);
         let (basis, rest) = rest.split_at_mut(self.basis * np);
         let (sdt, rest) = rest.split_at_mut(if self.forward { self.params() * np } else { 0 });
-        let (aux, mask) = rest.split_at_mut(rest.len() - self.mask_len());
-        Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis, sdt, aux, mask }
+        let (aux, masks) = rest.split_at_mut(rest.len() - self.mask_len());
+        let (user_mask, mask) = masks.split_at_mut(if self.spi_residual { self.mask_len() / 2 } else { 0 });
+        Lanes { xs, ys, it, valid, i0, gx, gy, r, sd, basis, sdt, aux, mask, user_mask }
     }
 }

@@ -8,3 +8,4 @@ pub(crate) mod gradient;
 pub(crate) mod iclk;
 pub(crate) mod layout;
 pub(crate) mod newton;
+pub(crate) mod spi;

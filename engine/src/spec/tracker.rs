@@ -49,6 +49,13 @@ impl TrackerSpec {
             "rgb" => c.rgb = flag(value)?,
             "second-order" => c.second_order = flag(value)?,
             "spi" => c.spi = flag(value)?,
+            "spi-residual" => {
+                c.spi_residual = match value.map(str::trim) {
+                    None => Some(3.0),
+                    Some(v) if v.eq_ignore_ascii_case("off") => None,
+                    Some(v) => Some(num(&key, v)?),
+                }
+            }
             "hessian" => c.hessian = Some(need(&key, value)?.parse()?),
             "ilm" => {
                 let v = need(&key, value)?;
@@ -86,7 +93,7 @@ impl TrackerSpec {
             }
             _ => {
                 return Err(format!(
-                    "unknown option '{key}' (expected lm, rgb, second-order, spi, hessian, ilm, res, res-x, res-y, max-iters, epsilon, min-valid, pyramid, c1, c2, riu-c, ngf-eta)"
+                    "unknown option '{key}' (expected lm, rgb, second-order, spi, spi-residual, hessian, ilm, res, res-x, res-y, max-iters, epsilon, min-valid, pyramid, c1, c2, riu-c, ngf-eta)"
                 ))
             }
         }
@@ -234,6 +241,7 @@ impl TrackerSpec {
             p.riu_c,
             p.ngf_eta
         ) + if c.spi { ",spi" } else { "" }
+            + &c.spi_residual.map(|k| format!(",spi-residual={k}")).unwrap_or_default()
     }
 }
 
@@ -257,6 +265,9 @@ impl fmt::Display for TrackerSpec {
         }
         if c.spi {
             f.write_str(",spi")?;
+        }
+        if let Some(k) = c.spi_residual {
+            write!(f, ",spi-residual={k}")?;
         }
         if let Some(i) = c.ilm {
             write!(f, ",ilm={i}")?;
@@ -376,6 +387,9 @@ mod tests {
         assert_eq!(s.to_string().parse::<TrackerSpec>().unwrap(), s);
         let s: TrackerSpec = "fclk/ssd,ilm=gb,hessian=sum".parse().unwrap();
         assert_eq!(s.to_string(), "fclk/ssd/homography,hessian=sum,ilm=gb");
+        let s: TrackerSpec = "esm/ncc,spi-residual,spi".parse().unwrap();
+        assert_eq!(s.to_string(), "esm/ncc/homography,spi,spi-residual=3");
+        assert_eq!(s.to_string().parse::<TrackerSpec>().unwrap(), s);
         let s: TrackerSpec = "iclk/ngf,lm,ngf-eta=10".parse().unwrap();
         assert_eq!(s.to_string(), "iclk/ngf/homography,lm,ngf-eta=10");
         assert_eq!(s.config.appearance_model().params.ngf_eta, 10.0);
@@ -400,6 +414,8 @@ mod tests {
             ("esm/ssd,res=-3", "negative"),
             ("esm/ssd,max-iters=2.5", "not a whole number"),
             ("esm/ssd,am=ncc", "SM/AM/SSM head"),
+            ("esm/ssd,spi-residual=0", "positive number of deviations"),
+            ("iclk/ngf,lm,spi-residual", "ngf differentiates along"),
         ] {
             let e = s.parse::<TrackerSpec>().unwrap_err();
             assert!(e.contains(needle), "{s}: {e}");
