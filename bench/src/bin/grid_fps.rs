@@ -13,7 +13,8 @@
 //! and `lmes` (the `lmes` cascade: the LMS grid, then ESM + NCC at 50 × 50) (default: `ransac
 //! lms lmes`); `--objects N` tracks N copies of the object in one batch and reports sub-tracker
 //! updates per second; `--threads T` runs the batch on a rayon pool of T threads (`Par::Rayon`)
-//! instead of on the calling thread (`Par::Seq`, the default).
+//! instead of on the calling thread (`Par::Seq`, the default); `--radius PX|off` sets the
+//! grid's search radius (the part of the pyramid built; default the grid's).
 use std::time::Instant;
 
 use regtrack::composite::{CascadeBatch, CascadeConfig, FrameSet, GridBatch, GridConfig, LayerConfig};
@@ -40,6 +41,7 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let (mut frames, mut sigma, mut image, mut ests) = (300usize, 2.0f64, "camera.png".to_string(), vec![]);
     let (mut repeat, mut objects, mut threads) = (1usize, 1usize, 0usize);
+    let mut radius = GridConfig::default().radius;
     while let Some(a) = args.next() {
         let mut value = |what: &str| args.next().unwrap_or_else(|| panic!("{what} needs a value"));
         match a.as_str() {
@@ -49,6 +51,10 @@ fn main() {
             "--repeat" => repeat = value("--repeat").parse().expect("--repeat N"),
             "--objects" => objects = value("--objects").parse().expect("--objects N"),
             "--threads" => threads = value("--threads").parse().expect("--threads T"),
+            "--radius" => {
+                let v = value("--radius");
+                radius = (v != "off").then(|| v.parse().expect("--radius PX|off"));
+            }
             s => ests.push(s.to_string()),
         }
     }
@@ -80,11 +86,11 @@ fn main() {
         } else {
             RobustParams { method: est.parse().expect("estimator"), ..Default::default() }
         };
-        let cfg = GridConfig { estimator, par, ..Default::default() };
+        let cfg = GridConfig { estimator, par, radius, ..Default::default() };
         let mut cascade = CascadeConfig::lmes();
         for layer in cascade.layers.iter_mut() {
             match layer {
-                LayerConfig::Grid(g) => g.par = par,
+                LayerConfig::Grid(g) => (g.par, g.radius) = (par, radius),
                 LayerConfig::Template(t) => t.par = par,
                 _ => {}
             }
@@ -134,7 +140,7 @@ fn main() {
             "{}",
             serde_json::json!({
                 "estimator": est, "simd": regtrack::simd::active_name(), "image": image, "frames": frames,
-                "sigma": sigma, "objects": objects, "threads": threads.max(1), "sub_trackers": objects * cfg.len(),
+                "sigma": sigma, "radius": radius, "objects": objects, "threads": threads.max(1), "sub_trackers": objects * cfg.len(),
                 "mean_us": 1e6 * mean, "median_us": 1e6 * times[times.len() / 2], "frames_per_s": 1.0 / mean,
                 "sub_tracker_updates_per_s": (objects * cfg.len()) as f64 / mean,
                 "pyramid_only_us": pyramid_us, "frames_lost_or_over_5px": lost, "last_error_px": last,

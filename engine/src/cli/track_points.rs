@@ -96,6 +96,7 @@ fn status_name(s: PointStatus) -> &'static str {
         PointStatus::NonFinite => "non_finite",
         PointStatus::Diverged => "diverged",
         PointStatus::ForwardBackward => "forward_backward",
+        PointStatus::OutOfRange => "out_of_range",
     }
 }
 

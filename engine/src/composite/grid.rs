@@ -88,6 +88,10 @@ pub struct GridConfig {
     /// Seed of every object's estimator generator (each object starts from it, so a batch
     /// gives what single trackers give).
     pub seed: u64,
+    /// `klt` sub-trackers: build each frame's pyramid only where their windows can read when
+    /// they move at most this many pixels (a sub-tracker that moves farther is lost,
+    /// `PointStatus::OutOfRange`); `None` builds whole pyramids. Default 64 px.
+    pub radius: Option<f64>,
     /// Threading of the sub-trackers and of the fits (default rayon).
     pub par: Par,
 }
@@ -104,6 +108,7 @@ impl Default for GridConfig {
             estimator: RobustParams::default(),
             min_inlier_fraction: 0.1,
             seed: 0,
+            radius: Some(64.0),
             par: Par::Rayon,
         }
     }
@@ -150,6 +155,11 @@ impl GridConfig {
         if let Some(t) = self.fb {
             if !(t.is_finite() && t > 0.0) {
                 return bad(format!("fb = {t}: must be a positive number of pixels"));
+            }
+        }
+        if let Some(r) = self.radius {
+            if !(r.is_finite() && r > 0.0) {
+                return bad(format!("radius = {r}: must be a positive number of pixels"));
             }
         }
         let e = &self.estimator;
@@ -264,6 +274,10 @@ struct KltSubs {
     /// The pyramid of the frame the batch was last on, and the one being built.
     prev: PointPyramid,
     next: PointPyramid,
+    /// The frame `prev` is of (its region is built again when the starts leave it).
+    last: Option<FrameSet>,
+    /// Build only what the sub-trackers can read within this many pixels of their starts.
+    radius: Option<f64>,
 }
 
 /// Patch sub-trackers of all objects.
@@ -331,6 +345,8 @@ impl GridBatch {
                 cfg: k,
                 prev: PointPyramid::default(),
                 next: PointPyramid::default(),
+                last: None,
+                radius: cfg.radius,
             })),
             (None, Some(p)) => Engine::Patch(Box::new(PatchSubs {
                 back: cfg.fb.map(|_| TrackerBatch::new(p.clone())).transpose()?,
@@ -389,7 +405,14 @@ impl GridBatch {
     fn start_on(&mut self, frame: &FrameSet) {
         self.frame = Some((frame.id(), frame.size()));
         match &mut self.engine {
-            Engine::Klt(k) => k.prev.rebuild(frame.gray(), &k.cfg),
+            Engine::Klt(k) => {
+                match k.radius {
+                    // Built around the starts when they are known (`track_subs`).
+                    Some(r) => k.prev.rebuild_around(frame.gray(), &k.cfg, &[], r),
+                    None => k.prev.rebuild(frame.gray(), &k.cfg),
+                }
+                k.last = Some(frame.clone());
+            }
             Engine::Patch(p) => p.last = Some(frame.frame().clone()),
         }
     }
@@ -605,10 +628,22 @@ impl GridBatch {
     fn track_subs(&mut self, frame: &FrameSet) -> Result<()> {
         match &mut self.engine {
             Engine::Klt(subs) => {
-                let KltSubs { tracker, cfg, prev, next } = &mut **subs;
-                next.rebuild(frame.gray(), cfg);
+                let KltSubs { tracker, cfg, prev, next, last, radius } = &mut **subs;
+                match *radius {
+                    Some(r) => {
+                        // The previous frame's region follows the starts (a new object, a
+                        // cascade's feedback, a reset), then the new frame's is built around them.
+                        if !prev.covers(cfg, &self.starts) {
+                            let last = last.as_ref().expect("a frame before the first update");
+                            prev.rebuild_around(last.gray(), cfg, &self.starts, r);
+                        }
+                        next.rebuild_around(frame.gray(), cfg, &self.starts, r);
+                    }
+                    None => next.rebuild(frame.gray(), cfg),
+                }
                 tracker.track_into(prev, next, &self.starts, None, &mut self.subs)?;
                 std::mem::swap(prev, next);
+                *last = Some(frame.clone());
             }
             Engine::Patch(subs) => {
                 let PatchSubs { batch, ids, last, back, back_ids } = &mut **subs;

@@ -638,3 +638,39 @@ fn a_flagged_frame_is_replayed_from_the_ring_buffer() {
     let objects = [Quad::from_rect(60.0, 50.0, 150.0, 130.0), Quad::from_rect(250.0, 220.0, 180.0, 160.0)];
     batch_equals_singles(|| CascadeBatch::new(cfg3.clone()).unwrap(), &frames, &objects, "reinit, 3 frames");
 }
+
+/// A grid on pyramids built only around its sub-trackers (`radius`) gives exactly what it gives
+/// on whole pyramids, through an object added midway and a `set_corners` jump (the previous
+/// frame's region follows the starts).
+#[test]
+fn a_grid_on_partial_pyramids_gives_what_whole_pyramids_give() {
+    let frames = drifting_frames(5);
+    let objects = [Quad::from_rect(60.0, 50.0, 150.0, 130.0), Quad::from_rect(250.0, 220.0, 180.0, 160.0)];
+    let run = |radius: Option<f64>| {
+        let mut g = GridBatch::new(GridConfig { radius, ..seq() }).unwrap();
+        let a = g.add(&frames[0], &objects[0]).unwrap();
+        let mut out = vec![];
+        let mut b = None;
+        for (t, f) in frames.iter().enumerate().skip(1) {
+            g.update(f).unwrap();
+            out.push(*g.result(a).unwrap());
+            if let Some(b) = b {
+                out.push(*g.result(b).unwrap());
+            }
+            if t == 1 {
+                b = Some(g.add(f, &objects[1]).unwrap());
+            }
+            if t == 2 {
+                // A jump of 30 px, out of the region built around the old starts.
+                let q = g.result(a).unwrap().corners;
+                g.set_corners(a, &Quad(q.0.map(|c| c + DVec2::new(30.0, 25.0)))).unwrap();
+            }
+        }
+        out
+    };
+    let (whole, partial) = (run(None), run(Some(64.0)));
+    assert_eq!(whole.len(), partial.len());
+    for (k, (w, p)) in whole.iter().zip(&partial).enumerate() {
+        assert_eq!((w.status, w.corners, w.iterations), (p.status, p.corners, p.iterations), "result {k}");
+    }
+}

@@ -16,8 +16,10 @@
 //! back from the new frame and flags it when the round trip misses the start by more than a
 //! threshold.
 mod detect;
+mod pyramid;
 
 pub use detect::{shi_tomasi, shi_tomasi_avoiding};
+pub use pyramid::PointPyramid;
 
 use glam::DVec2;
 use rayon::prelude::*;
@@ -26,7 +28,6 @@ use regtrack_kernels::window::{sample_window, window_correlations, window_jtr, w
 
 use crate::config::Par;
 use crate::error::{Error, Result};
-use crate::image::Plane;
 
 /// Configuration of the point tracker; the defaults are the `klt` preset.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -91,129 +92,9 @@ impl KltConfig {
     }
 }
 
-/// A frame's Gaussian pyramid for point tracking: level 0 is the frame, each further level is
-/// the previous one filtered with a 5-tap Gaussian of σ = 1 in both directions and subsampled
-/// by 2 (like OpenCV's `pyrDown`, see `pyr_down`). Every level is stored with a replicated border wide enough
-/// for any window of the configuration, so the trackers' window reads never need bounds checks
-/// (OpenCV's `buildOpticalFlowPyramid` does the same). Build it once per frame; every point of
-/// every tracker shares it.
-#[derive(Clone, Debug, Default)]
-pub struct PointPyramid {
-    /// Padded levels, row-major, `(w + 2 border) × (h + 2 border)` each.
-    levels: Vec<Vec<f32>>,
-    sizes: Vec<(usize, usize)>,
-    border: usize,
-    scratch: Vec<f32>,
-}
-
-impl PointPyramid {
-    /// The pyramid of `frame` for `cfg` (its levels and window); fewer levels when the image gets
-    /// smaller than 2×2.
-    pub fn new(frame: &Plane, cfg: &KltConfig) -> Self {
-        let mut p = Self::default();
-        p.rebuild(frame, cfg);
-        p
-    }
-
-    /// Rebuilds the pyramid for a new frame, reusing its buffers (a video front end keeps two
-    /// pyramids and alternates them).
-    pub fn rebuild(&mut self, frame: &Plane, cfg: &KltConfig) {
-        let border = window_stride(cfg.window) + LANES + 2;
-        self.border = border;
-        self.sizes.clear();
-        self.sizes.push((frame.width(), frame.height()));
-        let want = cfg.levels.max(1);
-        while self.sizes.len() < want {
-            let (w, h) = *self.sizes.last().expect("level 0");
-            let (nw, nh) = (w.div_ceil(2), h.div_ceil(2));
-            if nw < 2 || nh < 2 {
-                break;
-            }
-            self.sizes.push((nw, nh));
-        }
-        self.levels.resize_with(self.sizes.len(), Vec::new);
-        pad_into(&mut self.levels[0], frame.data(), frame.width(), frame.height(), border);
-        for l in 1..self.sizes.len() {
-            let (pw, _) = self.sizes[l - 1];
-            let (nw, nh) = self.sizes[l];
-            let (done, rest) = self.levels.split_at_mut(l);
-            pyr_down(&done[l - 1], pw + 2 * border, border, nw, nh, &mut rest[0], &mut self.scratch);
-        }
-    }
-
-    /// Number of levels.
-    pub fn len(&self) -> usize {
-        self.levels.len()
-    }
-
-    /// Whether the pyramid has no level (only a default-constructed one).
-    pub fn is_empty(&self) -> bool {
-        self.levels.is_empty()
-    }
-
-    /// Width and height of level `l` (without the border).
-    pub fn size(&self, l: usize) -> (usize, usize) {
-        self.sizes[l]
-    }
-
-    /// Level `l` with its border, as an image view.
-    fn view(&self, l: usize) -> regtrack_kernels::ImageView<'_> {
-        let (w, h) = self.sizes[l];
-        let b = 2 * self.border;
-        regtrack_kernels::ImageView::new(&self.levels[l], w + b, h + b, w + b)
-    }
-}
-
 /// Row stride of the trackers' window buffers: the side rounded up to the SIMD width.
-fn window_stride(w: usize) -> usize {
+pub(crate) fn window_stride(w: usize) -> usize {
     w.div_ceil(LANES) * LANES
-}
-
-/// `w × h` values with a replicated border of `b` pixels, into `out` (resized).
-fn pad_into(out: &mut Vec<f32>, data: &[f32], w: usize, h: usize, b: usize) {
-    let (pw, ph) = (w + 2 * b, h + 2 * b);
-    out.clear();
-    out.reserve(pw * ph);
-    for y in 0..ph {
-        let row = &data[y.saturating_sub(b).min(h - 1) * w..][..w];
-        out.extend(std::iter::repeat_n(row[0], b));
-        out.extend_from_slice(row);
-        out.extend(std::iter::repeat_n(row[w - 1], b));
-    }
-}
-
-/// Smoothing and subsampling of a padded level (row stride `stride`, border `b ≥ 2`): the
-/// `nw × nh` values `Σ k_i k_j L(2x + i, 2y + j)`, `i, j ∈ −2..=2`, `k` the normalised 5-tap
-/// Gaussian of σ = 1, written with a replicated border of `b` into `out` (resized; only
-/// grown, never cleared: every value is written). `row` is the scratch of one output row's
-/// vertical pass, which stays in L1.
-/// (OpenCV's `pyrDown` kernel `[1 4 6 4 1]/16` smooths slightly less; on the gravel fixture
-/// it let 5 % of the corners near a black image border run away at the coarsest level,
-/// measured in `points::tests`, and σ = 1 did not.)
-fn pyr_down(src: &[f32], stride: usize, b: usize, nw: usize, nh: usize, out: &mut Vec<f32>, row: &mut Vec<f32>) {
-    const K: [f32; 5] = [0.054_488_685, 0.244_201_34, 0.402_619_95, 0.244_201_34, 0.054_488_685];
-    let (pw, ph) = (nw + 2 * b, nh + 2 * b);
-    out.resize(pw * ph, 0.0);
-    // Per output row: the vertical pass over the padded source row span (contiguous: SIMD),
-    // then the horizontal pass at its even columns.
-    let ncols = 2 * nw + 3;
-    row.resize(ncols, 0.0);
-    for y in 0..nh {
-        let rows: [&[f32]; 5] = std::array::from_fn(|j| &src[(2 * y + j + b - 2) * stride + b - 2..][..ncols]);
-        regtrack_kernels::convolve::correlate_rows(&mut row[..ncols], &rows, &K);
-        let dst = &mut out[(y + b) * pw..(y + b + 1) * pw];
-        for (x, o) in dst[b..b + nw].iter_mut().enumerate() {
-            let t = &row[2 * x..2 * x + 5];
-            *o = K[0] * (t[0] + t[4]) + K[1] * (t[1] + t[3]) + K[2] * t[2];
-        }
-        let (first, last) = (dst[b], dst[b + nw - 1]);
-        dst[..b].fill(first);
-        dst[b + nw..].fill(last);
-    }
-    for y in 0..b {
-        out.copy_within(b * pw..(b + 1) * pw, y * pw);
-        out.copy_within((b + nh - 1) * pw..(b + nh) * pw, (b + nh + y) * pw);
-    }
 }
 
 /// How a point's tracking ended.
@@ -233,6 +114,9 @@ pub enum PointStatus {
     Diverged,
     /// Tracked, but the forward-backward round trip missed by more than the threshold.
     ForwardBackward,
+    /// The window left the part of the pyramid that was built for the search radius
+    /// ([`PointPyramid::rebuild_around`]): the point moved farther than that.
+    OutOfRange,
 }
 
 impl PointStatus {
@@ -450,6 +334,16 @@ fn track_one(
         // Template and its central differences from a window one pixel larger on each side.
         // The extended window is whole SIMD blocks wide (ws + 8 ≥ ws + 2 columns).
         let e = s.ws + LANES;
+        let (ti, wi) = ((tl.x.floor() as isize - 1, tl.y.floor() as isize - 1), w as isize);
+        if !prev.built[l].holds(ti.0, ti.1, wi + 3, wi + 3) {
+            if l == 0 {
+                return fail(PointStatus::OutOfRange);
+            }
+            // Outside the region built at this level: the finer levels go on from the estimate.
+            d *= 2.0;
+            all_converged = false;
+            continue;
+        }
         sample_window(&mut s.ext, &pi, (tl.x - 1.0) as f32, (tl.y - 1.0) as f32, e, w + 2);
         let [a, b, c, tgx, tgy] = window_template(&s.ext, e, w, s.ws, &mut s.t, &mut s.gx, &mut s.gy);
         let min_eig = 0.5 * (a + c - ((a - c) * (a - c) + 4.0 * b * b).sqrt()) / npx;
@@ -484,6 +378,12 @@ fn track_one(
             }
             let (fx, fy) = (q.x.floor(), q.y.floor());
             let key = (fx as isize, fy as isize);
+            if !next.built[l].holds(key.0, key.1, wi + 1, wi + 1) {
+                if l == 0 {
+                    return fail(PointStatus::OutOfRange);
+                }
+                break;
+            }
             let corr = match cached {
                 Some((k, c)) if k == key => c,
                 _ => {
@@ -527,6 +427,9 @@ fn track_one(
     }
     // The final residual, once, at level 0.
     let q = p - DVec2::splat(half) + DVec2::splat(bo) + d;
+    if !next.built[0].holds(q.x.floor() as isize, q.y.floor() as isize, w as isize + 1, w as isize + 1) {
+        return fail(PointStatus::OutOfRange);
+    }
     let residual = match window_jtr(&next.view(0), q.x as f32, q.y as f32, w, w, s.ws, &s.t, &s.gx, &s.gy) {
         Some([_, _, abs]) => abs / npx,
         None => return fail(PointStatus::NonFinite),

@@ -1,6 +1,7 @@
 use super::*;
 use crate::geometry::{mat3_from_rows, project};
 use crate::image::load_gray;
+use crate::image::Plane;
 use crate::synth::warp_image;
 
 fn fixture(name: &str) -> Plane {
@@ -198,4 +199,66 @@ fn redetection_keeps_away_from_the_live_tracks() {
     }
     // With no live track it is plain detection.
     assert_eq!(shi_tomasi_avoiding(&a, 300, 0.01, 7.0, 3, &[]).unwrap(), all);
+}
+
+/// A pyramid built around points holds, inside each level's region, exactly the values of the
+/// whole pyramid; points tracked on it end exactly where they end on whole pyramids while they
+/// move less than the radius, and are out of range (not lost somewhere) when they move farther.
+#[test]
+fn a_pyramid_built_around_the_points_tracks_as_the_whole_one_within_its_radius() {
+    // A 7-9 px motion; a cluster of points in the image's middle.
+    let (a, b, g) = warped_pair([1.01, 0.01, 7.0, -0.008, 0.995, -6.0, 1e-5, -1e-5, 1.0]);
+    let cfg = KltConfig { window: 25, par: Par::Seq, ..Default::default() };
+    let pts: Vec<DVec2> =
+        (0..60).map(|i| DVec2::new(180.0 + 7.3 * (i % 10) as f64, 200.0 + 9.1 * (i / 10) as f64)).collect();
+    let (fa, fb) = (PointPyramid::new(&a, &cfg), PointPyramid::new(&b, &cfg));
+    let mut ra = PointPyramid::default();
+    let mut rb = PointPyramid::default();
+    // Stale values first (another frame), as a reused pyramid has them outside its regions.
+    ra.rebuild(&b, &cfg);
+    ra.rebuild_around(&a, &cfg, &pts, 24.0);
+    rb.rebuild_around(&b, &cfg, &pts, 24.0);
+    for l in 0..fa.len() {
+        let r = ra.built[l];
+        let (w, h) = (fa.size(l).0 + 2 * fa.border, fa.size(l).1 + 2 * fa.border);
+        assert!(r.x1 - r.x0 < w as isize || r.y1 - r.y0 < h as isize || l == fa.len() - 1, "level {l} is whole");
+        for y in r.y0 as usize..r.y1 as usize {
+            for x in r.x0 as usize..r.x1 as usize {
+                assert_eq!(
+                    ra.levels[l][y * w + x].to_bits(),
+                    fa.levels[l][y * w + x].to_bits(),
+                    "level {l} ({x}, {y})"
+                );
+            }
+        }
+    }
+    let blank =
+        PointResult { position: DVec2::ZERO, status: PointStatus::Flat, iterations: 0, residual: 0.0, fb_error: 0.0 };
+    let (mut whole, mut region) = (vec![blank; pts.len()], vec![blank; pts.len()]);
+    track_points(&cfg, &fa, &fb, &pts, &mut whole).unwrap();
+    track_points(&cfg, &ra, &rb, &pts, &mut region).unwrap();
+    for (i, (w, r)) in whole.iter().zip(&region).enumerate() {
+        assert!(w.status.is_ok() && w.position.distance(flow(&g, pts[i])) < 0.1, "point {i}: {w:?}");
+        assert_eq!((w.status, w.iterations), (r.status, r.iterations), "point {i}");
+        assert_eq!(w.position, r.position, "point {i}");
+    }
+    // Points whose windows are outside the built part (the pyramids built around the cluster,
+    // the points 200 px away) are out of range: nothing outside is read.
+    let far: Vec<DVec2> = pts.iter().map(|p| *p + DVec2::new(230.0, 180.0)).collect();
+    track_points(&cfg, &ra, &rb, &far, &mut region).unwrap();
+    assert!(region.iter().all(|r| r.status == PointStatus::OutOfRange), "{:?}", region[0]);
+    // And on one level (where the region is the windows' own reach, ±(radius + 15) px), a
+    // radius of 1 px below the 7-9 px motion: every point that moves that far is out of range.
+    let one = KltConfig { levels: 1, ..cfg };
+    let mut out = 0;
+    for p in &pts {
+        ra.rebuild_around(&a, &one, &[*p], 1.0);
+        rb.rebuild_around(&b, &one, &[*p], 1.0);
+        track_points(&one, &ra, &rb, &[*p], &mut region[..1]).unwrap();
+        let moved = region[0].position.distance(*p);
+        out += usize::from(region[0].status == PointStatus::OutOfRange);
+        // (The region has 3 px of slack and rounds outwards.)
+        assert!(region[0].status == PointStatus::OutOfRange || moved <= 6.0, "{:?}", region[0]);
+    }
+    assert!(out > 0, "no point left the 1 px region");
 }

@@ -17,7 +17,8 @@
 //!   `refine=0|1` (1), `grid=CxR` or `grid=N` (10x10), `patch=PX` (25),
 //!   `sub=klt` or `sub=SM/AM[;option...]` (a translation patch tracker, options separated by
 //!   `;`), `levels=N`, `klt-iters=N`, `klt-eps=PX`, `min-eigen=X` (the `klt` sub-tracker's),
-//!   `fb` or `fb=PX` (forward-backward filter, 1 px), `min-inliers=F` (0.1), `seed=N`;
+//!   `fb` or `fb=PX` (forward-backward filter, 1 px), `min-inliers=F` (0.1), `seed=N`,
+//!   `radius=PX` or `radius=off` (the `klt` pyramid built only within this motion, 64);
 //! * cascade: `reject=PX` or `reject=off` (off; 15 in the presets), `feedback=0|1` (1),
 //!   `reinit` or `reinit=PX` (failure detection with re-initialisation, a failure beyond 1 px
 //!   alignment error between layers; off), `reinit-frames=N` (frames kept, 1);
@@ -177,6 +178,7 @@ fn set_grid(g: &mut GridConfig, key: &str, v: &Option<String>) -> Res<Taken> {
             }
         }
         "min-inliers" => g.min_inlier_fraction = num(key, need(key, v)?)?,
+        "radius" => g.radius = pixels_or_off(key, v)?,
         "seed" => g.seed = num(key, need(key, v)?)?,
         _ => return Ok(Taken::No),
     }
@@ -300,7 +302,7 @@ fn item(s: &str) -> Res<LayerConfig> {
             for (k, v) in &opts {
                 if let Taken::No = set_grid(&mut g, k, v)? {
                     return Err(format!(
-                        "grid: unknown option '{k}' (expected est, thresh, est-iters, refine, grid, patch, sub, levels, klt-iters, klt-eps, min-eigen, fb, min-inliers, seed)"
+                        "grid: unknown option '{k}' (expected est, thresh, est-iters, refine, grid, patch, sub, levels, klt-iters, klt-eps, min-eigen, fb, min-inliers, seed, radius)"
                     ));
                 }
             }
@@ -425,6 +427,9 @@ fn grid_options(g: &GridConfig, base: &GridConfig) -> Vec<String> {
     }
     if g.seed != base.seed {
         o.push(format!("seed={}", g.seed));
+    }
+    if g.radius != base.radius {
+        o.push(g.radius.map_or("radius=off".into(), |r| format!("radius={r}")));
     }
     o
 }
@@ -563,6 +568,8 @@ mod tests {
             ("grid", "grid/homography"),
             ("grid/affine,est=lmeds,grid=8,patch=21,fb=0.5", "grid/affine,est=lms,grid=8x8,patch=21,fb=0.5"),
             ("grid,sub=esm/ssd;lm;max-iters=10", "grid/homography,sub=esm/ssd;lm;max-iters=10"),
+            ("grid,radius=off", "grid/homography,radius=off"),
+            ("lmes,radius=30", "lmes,radius=30"),
             ("grid,est=lms + esm/ncc", "lmes,reject=off"),
             ("grid,est=lms + esm/ncc/affine", "grid/homography,est=lms + esm/ncc/affine"),
             ("(grid,est=lms + esm/ncc),reject=15", "lmes"),
