@@ -350,15 +350,23 @@ fn lmes_on(a: &Plane, b: &Plane, truth: &Quad, cfg: CascadeConfig) -> (f64, f64)
     (err, grid.corners.alignment_error(truth))
 }
 
-/// LMES (an LMS grid, then ESM + NCC from its region) keeps an occluded object that ESM + NCC
-/// alone loses, and refines the grid's estimate on a clean one.
-#[test]
-fn lmes_keeps_an_occluded_object_that_esm_alone_loses() {
+/// The occluder pair of the cascade tests: `gravel.png`, the same moved by 12-17 px (a
+/// homography), and that with `brick.png` over the left third of the object; the object's
+/// true corners in the moved frame.
+fn occluded_pair() -> (Plane, Plane, Plane, Quad) {
     let (src, other) = (fixture("gravel.png"), fixture("brick.png"));
     let g = mat3_from_rows([1.0, 0.0, 14.0, 0.0, 1.0, -10.0, 0.0, 0.0, 1.0]) * warp_of(SsmKind::Homography);
     let clean = warp_image(&src, &g);
     let occluded = occlude(&clean, &other, (120, 150, 120, 230));
     let truth = moved(&object(), &g);
+    (src, clean, occluded, truth)
+}
+
+/// LMES (an LMS grid, then ESM + NCC from its region) keeps an occluded object that ESM + NCC
+/// alone loses, and refines the grid's estimate on a clean one.
+#[test]
+fn lmes_keeps_an_occluded_object_that_esm_alone_loses() {
+    let (src, clean, occluded, truth) = occluded_pair();
     let esm = TrackerConfig { sm: SmKind::Esm, am: crate::AmKind::Ncc, par: Par::Seq, ..Default::default() };
     let alone = |b: &Plane| {
         let mut t = crate::Tracker::new(esm.clone()).unwrap();
@@ -391,11 +399,7 @@ fn lmes_keeps_an_occluded_object_that_esm_alone_loses() {
 /// assumed: see RESULTS); a template layer with `spi` needs a grid right before it.
 #[test]
 fn spi_gives_the_template_layer_the_grids_inlier_cells() {
-    let (src, other) = (fixture("gravel.png"), fixture("brick.png"));
-    let g = mat3_from_rows([1.0, 0.0, 14.0, 0.0, 1.0, -10.0, 0.0, 0.0, 1.0]) * warp_of(SsmKind::Homography);
-    let clean = warp_image(&src, &g);
-    let occluded = occlude(&clean, &other, (120, 150, 120, 230));
-    let truth = moved(&object(), &g);
+    let (src, clean, occluded, truth) = occluded_pair();
     let mut cfg = CascadeConfig::lmes();
     if let LayerConfig::Grid(g) = &mut cfg.layers[0] {
         g.par = Par::Seq;
