@@ -88,6 +88,25 @@ fn correlate_rows_body<S: Simd>(s: S, out: &mut [f32], rows: &[&[f32]], k: &[f32
     check_rows(out, rows, k);
     let n = out.len();
     let body = n - n % S::LANES;
+    if let ([r0, r1, r2, r3, r4], &[k0, k1, k2, k3, k4]) = (rows, k) {
+        // Five taps (the pyramids' and the 5×5 smoothing's): whole vectors of equal-length
+        // rows, so the loop has no bounds checks; the same sums in the same order.
+        let (k0, k1, k2, k3, k4) = (s.splat(k0), s.splat(k1), s.splat(k2), s.splat(k3), s.splat(k4));
+        let l = S::LANES;
+        let rows5 = r0[..body].chunks_exact(l).zip(r1[..body].chunks_exact(l)).zip(r2[..body].chunks_exact(l));
+        let rows5 = rows5.zip(r3[..body].chunks_exact(l)).zip(r4[..body].chunks_exact(l));
+        for (o, ((((a, b), c), d), e)) in out[..body].chunks_exact_mut(l).zip(rows5) {
+            let mut acc = s.splat(0.0);
+            acc += k0 * s.load(a);
+            acc += k1 * s.load(b);
+            acc += k2 * s.load(c);
+            acc += k3 * s.load(d);
+            acc += k4 * s.load(e);
+            s.store(o, acc);
+        }
+        correlate_rows_from(out, rows, k, body);
+        return;
+    }
     for x in (0..body).step_by(S::LANES) {
         let mut acc = s.splat(0.0);
         for (row, &kv) in rows.iter().zip(k) {

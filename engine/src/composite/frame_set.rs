@@ -28,7 +28,8 @@ pub struct FrameSet {
 #[derive(Debug)]
 struct Inner {
     id: u64,
-    gray: Plane,
+    /// Shared on its own: a grid keeps the previous frame's image, not what was made from it.
+    gray: Arc<Plane>,
     smoothing: Smoothing,
     frame: OnceLock<Frame>,
     /// `pyramids[l − 1]`: the `l`-level pyramid of coarse-to-fine template trackers.
@@ -46,7 +47,7 @@ impl FrameSet {
     pub fn with_smoothing(gray: Plane, smoothing: Smoothing) -> Self {
         let inner = Inner {
             id: NEXT_ID.fetch_add(1, Ordering::Relaxed),
-            gray,
+            gray: Arc::new(gray),
             smoothing,
             frame: OnceLock::new(),
             pyramids: Default::default(),
@@ -63,6 +64,11 @@ impl FrameSet {
     /// The gray image as given.
     pub fn gray(&self) -> &Plane {
         &self.inner.gray
+    }
+
+    /// The gray image, shared (what a grid keeps of the frame it was last on).
+    pub(crate) fn gray_shared(&self) -> Arc<Plane> {
+        self.inner.gray.clone()
     }
 
     /// The smoothed tracking frame (made on the first call).

@@ -274,8 +274,9 @@ struct KltSubs {
     /// The pyramid of the frame the batch was last on, and the one being built.
     prev: PointPyramid,
     next: PointPyramid,
-    /// The frame `prev` is of (its region is built again when the starts leave it).
-    last: Option<FrameSet>,
+    /// The image `prev` is of (its region is built again when the starts leave it); only the
+    /// image is kept, not the frame's smoothed planes.
+    last: Option<std::sync::Arc<crate::image::Plane>>,
     /// Build only what the sub-trackers can read within this many pixels of their starts.
     radius: Option<f64>,
 }
@@ -411,7 +412,7 @@ impl GridBatch {
                     Some(r) => k.prev.rebuild_around(frame.gray(), &k.cfg, &[], r),
                     None => k.prev.rebuild(frame.gray(), &k.cfg),
                 }
-                k.last = Some(frame.clone());
+                k.last = Some(frame.gray_shared());
             }
             Engine::Patch(p) => p.last = Some(frame.frame().clone()),
         }
@@ -635,7 +636,7 @@ impl GridBatch {
                         // cascade's feedback, a reset), then the new frame's is built around them.
                         if !prev.covers(cfg, &self.starts) {
                             let last = last.as_ref().expect("a frame before the first update");
-                            prev.rebuild_around(last.gray(), cfg, &self.starts, r);
+                            prev.rebuild_around(last, cfg, &self.starts, r);
                         }
                         next.rebuild_around(frame.gray(), cfg, &self.starts, r);
                     }
@@ -643,7 +644,7 @@ impl GridBatch {
                 }
                 tracker.track_into(prev, next, &self.starts, None, &mut self.subs)?;
                 std::mem::swap(prev, next);
-                *last = Some(frame.clone());
+                *last = Some(frame.gray_shared());
             }
             Engine::Patch(subs) => {
                 let PatchSubs { batch, ids, last, back, back_ids } = &mut **subs;

@@ -282,8 +282,12 @@ fn pyr_down_rows(
             K[0] * (t[0] + t[4]) + K[1] * (t[1] + t[3]) + K[2] * t[2]
         };
         let (ia, ib) = (x0.clamp(b, b + nw), x1.clamp(b, b + nw));
-        for (xp, o) in dst[ia..ib].iter_mut().enumerate() {
-            *o = value(ia + xp - b);
+        if ib > ia {
+            // The interior pixels: taps at the even columns, without per-pixel index checks.
+            let taps = row[2 * (ia - b - xa)..].windows(5).step_by(2);
+            for (o, t) in dst[ia..ib].iter_mut().zip(taps) {
+                *o = K[0] * (t[0] + t[4]) + K[1] * (t[1] + t[3]) + K[2] * t[2];
+            }
         }
         if x0 < ia {
             let v = value(xa);
