@@ -1,7 +1,7 @@
 //! The tracking loop shared by `track` and `demo`, and its summary.
 use std::time::Instant;
 
-use regtrack::composite::{CompositeBatch, CompositeId, FrameSet};
+use regtrack::composite::{CompositeTracker, FrameSet};
 use regtrack::io::CornerRow;
 use regtrack::metrics::{alignment_error, mean_finite, scored_error, success_rate, FAILED_ERROR};
 use regtrack::progress::Progress;
@@ -46,24 +46,13 @@ impl FrameTracker for Pyramidal {
     }
 }
 
-/// One composite tracker (a grid, cascade or parallel tracker). Its reset starts it again on
-/// the frame and region it started on: a grid tracks from the frame it is on.
-pub struct Composite {
-    pub batch: CompositeBatch,
-    pub id: CompositeId,
-    pub start: (std::rc::Rc<FrameSet>, Quad),
-}
-
-impl FrameTracker for Composite {
-    type Input = std::rc::Rc<FrameSet>;
+impl FrameTracker for CompositeTracker {
+    type Input = FrameSet;
     fn reset(&mut self) -> Result<()> {
-        self.batch.remove(self.id)?;
-        self.id = self.batch.add(&self.start.0, &self.start.1)?;
-        Ok(())
+        CompositeTracker::reset(self)
     }
-    fn update(&mut self, input: &std::rc::Rc<FrameSet>) -> Result<TrackResult> {
-        self.batch.update(input)?;
-        self.batch.result(self.id)
+    fn update(&mut self, input: &FrameSet) -> Result<TrackResult> {
+        CompositeTracker::update(self, input)
     }
 }
 

@@ -1,16 +1,15 @@
 //! `regtrack track SEQ_DIR --out CORNERS.txt [--gt GT.txt | --init x1,y1,...]`.
 use std::path::PathBuf;
-use std::rc::Rc;
 
 use clap::Args;
-use regtrack::composite::{CompositeBatch, FrameSet, LayerConfig};
+use regtrack::composite::{CompositeTracker, FrameSet, LayerConfig};
 use regtrack::image::Smoothing;
 use regtrack::io::{check_output_file, read_corners, write_corners, Input, Sequence};
 use regtrack::progress::Progress;
 use regtrack::pyramidal::{FramePyramid, PyramidalBatch};
 use regtrack::{Error, Frame, Quad, Result, Spec, Tracker, TrackerConfig, TrackerSpec};
 
-use super::run::{track_frames, BadFrames, Composite, Protocol, Pyramidal};
+use super::run::{track_frames, BadFrames, Protocol, Pyramidal};
 use super::{names_parser, sequence_inputs};
 
 /// The options of `track` as `TrackerSpec` keys; `--config` conflicts with all of them.
@@ -223,12 +222,9 @@ pub fn run(a: TrackArgs) -> Result<()> {
     let (cfg, pyramid) = match spec {
         Spec::Tracker(t) => (t.config, t.pyramid),
         Spec::Composite(c) => {
-            let load = |i: usize| -> Result<Rc<FrameSet>> { Ok(Rc::new(FrameSet::new(seq.load(i)?))) };
-            let first = load(0)?;
-            let mut batch = CompositeBatch::new(c)?;
-            let id = batch.add(&first, &init).map_err(init_error)?;
-            let mut tracker = Composite { batch, id, start: (first, init) };
-            let mut load = load;
+            let mut load = |i: usize| -> Result<FrameSet> { Ok(FrameSet::new(seq.load(i)?)) };
+            let mut tracker = CompositeTracker::new(c)?;
+            tracker.start(&load(0)?, &init).map_err(init_error)?;
             let (rows, summary) = track_frames(
                 &mut tracker,
                 seq.len(),
@@ -242,7 +238,7 @@ pub fn run(a: TrackArgs) -> Result<()> {
             )?;
             progress.finish();
             write_corners(&a.out, &rows)?;
-            return report_composite(&a, tracker.batch.config(), summary);
+            return report_composite(&a, tracker.config(), summary);
         }
     };
     if let Some(levels) = pyramid {

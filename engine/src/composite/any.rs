@@ -71,3 +71,49 @@ impl CompositeBatch {
         self.layer.result(id.0)
     }
 }
+
+/// One object tracked by a composite that can start again where it started: its reset adds
+/// it again on the frame and region it started on (a grid tracks from the frame it is on, so
+/// putting its region back alone would track from the last frame). What `regtrack track` and
+/// the evaluation's reset-to-init protocol drive.
+#[derive(Debug)]
+pub struct CompositeTracker {
+    batch: CompositeBatch,
+    id: Option<CompositeId>,
+    start: Option<(FrameSet, Quad)>,
+}
+
+impl CompositeTracker {
+    /// A composite of `cfg` (checked here) with no object yet.
+    pub fn new(cfg: LayerConfig) -> Result<Self> {
+        Ok(Self { batch: CompositeBatch::new(cfg)?, id: None, start: None })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &LayerConfig {
+        self.batch.config()
+    }
+
+    /// Starts on the region `corners` of `frame` (replacing any earlier object).
+    pub fn start(&mut self, frame: &FrameSet, corners: &Quad) -> Result<()> {
+        if let Some(old) = self.id.take() {
+            self.batch.remove(old)?;
+        }
+        self.id = Some(self.batch.add(frame, corners)?);
+        self.start = Some((frame.clone(), *corners));
+        Ok(())
+    }
+
+    /// Starts again on the frame and region of the last [`Self::start`].
+    pub fn reset(&mut self) -> Result<()> {
+        let (frame, corners) = self.start.clone().ok_or(crate::error::Error::NotInitialized)?;
+        self.start(&frame, &corners)
+    }
+
+    /// Tracks into `frame`.
+    pub fn update(&mut self, frame: &FrameSet) -> Result<TrackResult> {
+        let id = self.id.ok_or(crate::error::Error::NotInitialized)?;
+        self.batch.update(frame)?;
+        self.batch.result(id)
+    }
+}

@@ -568,9 +568,16 @@ impl GridBatch {
     /// on the same object (selective pixel integration, spec §6.3; when the template's
     /// sampling resolution equals the grid's, one pixel per cell, the thesis's 1:1 mapping).
     pub fn inlier_at(&self, id: GridId, u: f32, v: f32) -> Result<bool> {
+        Ok(self.inlier_mask(id)?(u, v))
+    }
+
+    /// [`Self::inlier_at`] for every point of one object, its handle checked once: the mask a
+    /// cascade hands to its template layer ([`TrackerBatch::set_pixel_mask`]).
+    pub fn inlier_mask(&self, id: GridId) -> Result<impl Fn(f32, f32) -> bool + '_> {
         let inliers = &self.slot(id)?.inliers;
+        let (cols, rows) = (self.cfg.cols, self.cfg.rows);
         let cell = |t: f32, n: usize| (((t + 0.5) * n as f32).floor().max(0.0) as usize).min(n - 1);
-        Ok(inliers[cell(v, self.cfg.rows) * self.cfg.cols + cell(u, self.cfg.cols)])
+        Ok(move |u: f32, v: f32| inliers[cell(v, rows) * cols + cell(u, cols)])
     }
 
     /// The sub-trackers' results of the last update (row-major), and the number that tracked.

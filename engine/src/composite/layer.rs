@@ -180,20 +180,13 @@ impl Layer {
 
 /// Selective pixel integration across layers (spec §6.3 step 3): when `next` is a template
 /// layer configured with `spi` and `prev` a grid, the object's pixel mask in `next` becomes
-/// the grid's inlier mask ([`GridBatch::inlier_at`]); after a failed grid update the mask is
+/// the grid's inlier mask ([`GridBatch::inlier_mask`]); after a failed grid update the mask is
 /// cleared, so the template tracker uses every pixel. Any other pair of layers: nothing.
 pub(super) fn pass_inlier_mask(prev: &Layer, prev_id: LayerId, next: &mut Layer, next_id: LayerId) -> Result<()> {
     match (prev, prev_id, next, next_id) {
         (Layer::Grid(g), LayerId::Grid(gi), Layer::Template(t), LayerId::Template(ti)) if t.config().spi => {
             if g.result(gi)?.status.is_ok() {
-                let mut err = None;
-                t.set_pixel_mask(ti, |u, v| {
-                    g.inlier_at(gi, u, v).unwrap_or_else(|e| {
-                        err.get_or_insert(e);
-                        true
-                    })
-                })?;
-                err.map_or(Ok(()), Err)
+                t.set_pixel_mask(ti, g.inlier_mask(gi)?)
             } else {
                 t.clear_pixel_mask(ti)
             }

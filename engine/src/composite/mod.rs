@@ -21,7 +21,7 @@ mod grid;
 mod layer;
 mod parallel;
 
-pub use any::{CompositeBatch, CompositeId};
+pub use any::{CompositeBatch, CompositeId, CompositeTracker};
 pub use cascade::{CascadeBatch, CascadeConfig, CascadeId, Reinit};
 pub use frame_set::FrameSet;
 pub use grid::{GridBatch, GridConfig, GridId, SubTracker};

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use super::dataset::{EvalSequence, ProtocolKind};
 use super::protocol::{Run, Scores, Trial};
 use super::results::{load_pairs, pair_path, read_pair, write_pair, write_tables, PairResult, Timing};
-use crate::composite::{CompositeBatch, CompositeId, FrameSet};
+use crate::composite::{CompositeTracker, FrameSet};
 use crate::config::Par;
 use crate::error::{Error, Result};
 use crate::geometry::Quad;
@@ -428,33 +428,14 @@ pub struct FrameInputs {
     rgb: Option<Frame>,
     pyramids: Vec<(usize, FramePyramid)>,
     /// The frame as composites take it (they derive what they need from it once).
-    composite: Option<Rc<FrameSet>>,
+    composite: Option<FrameSet>,
 }
 
 /// The tracker behind a [`Trial`]: single-resolution, coarse to fine, or a composite.
 enum Engine {
     Single(Box<Tracker>),
     Pyramid(PyramidalBatch, Option<PyramidalId>),
-    Composite(Box<CompositeRun>),
-}
-
-/// A composite and the frame and region it started on: its reset-to-init starts it there
-/// again (a grid tracks from the frame it is on, so putting its region back is not enough).
-struct CompositeRun {
-    batch: CompositeBatch,
-    id: Option<CompositeId>,
-    start: Option<(Rc<FrameSet>, Quad)>,
-}
-
-impl CompositeRun {
-    fn start(&mut self, frame: Rc<FrameSet>, corners: &Quad) -> Result<()> {
-        if let Some(old) = self.id.take() {
-            self.batch.remove(old)?;
-        }
-        self.id = Some(self.batch.add(&frame, corners)?);
-        self.start = Some((frame, *corners));
-        Ok(())
-    }
+    Composite(Box<CompositeTracker>),
 }
 
 /// A regtrack tracker as the protocols drive it, timing its updates.
@@ -474,8 +455,7 @@ impl EngineTrial {
             Spec::Composite(c) => {
                 let mut cfg = c.clone();
                 cfg.set_par(Par::Seq);
-                let run = CompositeRun { batch: CompositeBatch::new(cfg)?, id: None, start: None };
-                let engine = Engine::Composite(Box::new(run));
+                let engine = Engine::Composite(Box::new(CompositeTracker::new(cfg)?));
                 return Ok(Self { engine, rgb: false, levels: None, n: 0, sum: 0.0, sum_sq: 0.0 });
             }
         };
@@ -523,7 +503,7 @@ impl Trial<FrameInputs> for EngineTrial {
                 b.add(pyr, corners).map(|new| *id = Some(new))
             }
             Engine::Composite(c) => {
-                c.start(input.composite.clone().expect("composite frames made when needed"), corners)
+                c.start(input.composite.as_ref().expect("composite frames made when needed"), corners)
             }
         };
         match r {
@@ -537,10 +517,7 @@ impl Trial<FrameInputs> for EngineTrial {
         match &mut self.engine {
             Engine::Single(t) => t.reset(),
             Engine::Pyramid(b, id) => b.reset(id.ok_or(Error::NotInitialized)?),
-            Engine::Composite(c) => {
-                let (frame, corners) = c.start.clone().ok_or(Error::NotInitialized)?;
-                c.start(frame, &corners)
-            }
+            Engine::Composite(c) => c.reset(),
         }
     }
 
@@ -555,10 +532,7 @@ impl Trial<FrameInputs> for EngineTrial {
                 b.update(pyr.expect("pyramidal"))?;
                 b.result(id.ok_or(Error::NotInitialized)?)?
             }
-            Engine::Composite(c) => {
-                c.batch.update(input.composite.as_ref().expect("composite frames made when needed"))?;
-                c.batch.result(c.id.ok_or(Error::NotInitialized)?)?
-            }
+            Engine::Composite(c) => c.update(input.composite.as_ref().expect("composite frames made when needed"))?,
         };
         let ms = 1e3 * t0.elapsed().as_secs_f64();
         (self.n, self.sum, self.sum_sq) = (self.n + 1, self.sum + ms, self.sum_sq + ms * ms);
@@ -621,7 +595,7 @@ pub fn evaluate_sequence(seq: &EvalSequence, trackers: &[&Spec], tick: &dyn Fn()
                     None
                 },
                 pyramids: levels.iter().map(|&l| (l, FramePyramid::new(&gray, l, &smoothing))).collect(),
-                composite: need_composite.then(|| Rc::new(FrameSet::with_smoothing(gray.clone(), smoothing))),
+                composite: need_composite.then(|| FrameSet::with_smoothing(gray.clone(), smoothing)),
             };
             let c = Rc::new(inputs);
             cached = Some(c.clone());
