@@ -302,15 +302,16 @@ fn bad_input_is_an_error_and_a_lost_object_a_failure() {
     assert!(grids.result(id).is_err(), "a removed id");
 }
 
+/// A scripted layer result: a 30 × 40 box moved `dx` px along x.
+fn scripted(dx: f64, status: TrackStatus, iterations: u32) -> crate::batch::TrackResult {
+    crate::batch::TrackResult { corners: Quad::from_rect(10.0 + dx, 20.0, 30.0, 40.0), status, iterations }
+}
+
 /// The output rule of a cascade layer, on scripted results.
 #[test]
 fn a_later_layer_is_rejected_only_when_it_fails_or_strays() {
     use super::cascade::combine;
-    let at = |dx: f64, status: TrackStatus, iterations: u32| crate::batch::TrackResult {
-        corners: Quad::from_rect(10.0 + dx, 20.0, 30.0, 40.0),
-        status,
-        iterations,
-    };
+    let at = scripted;
     let ok = TrackStatus::Converged;
     // No rejection: the later layer's output, whatever it is.
     let mut out = at(0.0, ok, 3);
@@ -518,11 +519,7 @@ fn a_cascade_batch_gives_what_single_cascades_give() {
 #[test]
 fn parallel_members_combine_by_mean_or_median_and_failures_drop_out() {
     use super::parallel::combine_members;
-    let at = |dx: f64, status: TrackStatus| crate::batch::TrackResult {
-        corners: Quad::from_rect(10.0 + dx, 20.0, 30.0, 40.0),
-        status,
-        iterations: 1,
-    };
+    let at = |dx: f64, status: TrackStatus| scripted(dx, status, 1);
     let (ok, max) = (TrackStatus::Converged, TrackStatus::MaxIterations);
     let failed = TrackStatus::Failed(Failure::Diverged);
     let members = [at(0.0, ok), at(1.0, max), at(5.0, max), at(100.0, failed)];
@@ -587,11 +584,7 @@ fn parallel_trackers_agree_on_a_known_warp_and_report_their_spread() {
 #[test]
 fn a_failure_is_flagged_when_a_layer_fails_or_disagrees() {
     use super::cascade::flags_failure;
-    let at = |dx: f64, status: TrackStatus| crate::batch::TrackResult {
-        corners: Quad::from_rect(10.0 + dx, 20.0, 30.0, 40.0),
-        status,
-        iterations: 1,
-    };
+    let at = |dx: f64, status: TrackStatus| scripted(dx, status, 1);
     let ok = TrackStatus::Converged;
     let out = at(0.0, ok);
     assert!(!flags_failure(&out, &at(0.5, ok), 1.0), "0.5 px is within 1 px");
