@@ -14,10 +14,11 @@
 //! lms lmes`); `--objects N` tracks N copies of the object in one batch and reports sub-tracker
 //! updates per second; `--threads T` runs the batch on a rayon pool of T threads (`Par::Rayon`)
 //! instead of on the calling thread (`Par::Seq`, the default); `--radius PX|off` sets the
-//! grid's search radius (the part of the pyramid built; default the grid's).
+//! grid's search radius (the part of the pyramid built; default the grid's); `--share N` the
+//! `klt` sub-trackers' shared coarse levels (`KltConfig::shared_levels`; default the grid's).
 use std::time::Instant;
 
-use regtrack::composite::{CascadeBatch, CascadeConfig, FrameSet, GridBatch, GridConfig, LayerConfig};
+use regtrack::composite::{CascadeBatch, CascadeConfig, FrameSet, GridBatch, GridConfig, LayerConfig, SubTracker};
 use regtrack::points::{KltConfig, PointPyramid};
 use regtrack::ssm::estimate::RobustParams;
 use regtrack::synth::FrameStream;
@@ -42,6 +43,7 @@ fn main() {
     let (mut frames, mut sigma, mut image, mut ests) = (300usize, 2.0f64, "camera.png".to_string(), vec![]);
     let (mut repeat, mut objects, mut threads) = (1usize, 1usize, 0usize);
     let mut radius = GridConfig::default().radius;
+    let mut share = None;
     while let Some(a) = args.next() {
         let mut value = |what: &str| args.next().unwrap_or_else(|| panic!("{what} needs a value"));
         match a.as_str() {
@@ -51,6 +53,7 @@ fn main() {
             "--repeat" => repeat = value("--repeat").parse().expect("--repeat N"),
             "--objects" => objects = value("--objects").parse().expect("--objects N"),
             "--threads" => threads = value("--threads").parse().expect("--threads T"),
+            "--share" => share = Some(value("--share").parse().expect("--share N")),
             "--radius" => {
                 let v = value("--radius");
                 radius = (v != "off").then(|| v.parse().expect("--radius PX|off"));
@@ -86,11 +89,20 @@ fn main() {
         } else {
             RobustParams { method: est.parse().expect("estimator"), ..Default::default() }
         };
-        let cfg = GridConfig { estimator, par, radius, ..Default::default() };
+        let mut cfg = GridConfig { estimator, par, radius, ..Default::default() };
+        let with_share = |sub: &mut SubTracker| {
+            if let (SubTracker::Klt { shared, .. }, Some(n)) = (sub, share) {
+                *shared = n;
+            }
+        };
+        with_share(&mut cfg.sub);
         let mut cascade = CascadeConfig::lmes();
         for layer in cascade.layers.iter_mut() {
             match layer {
-                LayerConfig::Grid(g) => (g.par, g.radius) = (par, radius),
+                LayerConfig::Grid(g) => {
+                    (g.par, g.radius) = (par, radius);
+                    with_share(&mut g.sub);
+                }
                 LayerConfig::Template(t) => t.par = par,
                 _ => {}
             }
@@ -140,7 +152,7 @@ fn main() {
             "{}",
             serde_json::json!({
                 "estimator": est, "simd": regtrack::simd::active_name(), "image": image, "frames": frames,
-                "sigma": sigma, "radius": radius, "objects": objects, "threads": threads.max(1), "sub_trackers": objects * cfg.len(),
+                "sigma": sigma, "radius": radius, "share": share, "objects": objects, "threads": threads.max(1), "sub_trackers": objects * cfg.len(),
                 "mean_us": 1e6 * mean, "median_us": 1e6 * times[times.len() / 2], "frames_per_s": 1.0 / mean,
                 "sub_tracker_updates_per_s": (objects * cfg.len()) as f64 / mean,
                 "pyramid_only_us": pyramid_us, "frames_lost_or_over_5px": lost, "last_error_px": last,

@@ -46,6 +46,11 @@ pub struct TrackPointsArgs {
     /// Flag points whose forward-backward round trip misses by more than this (pixels).
     #[arg(long, allow_negative_numbers = true)]
     pub fb_threshold: Option<f64>,
+    /// Coarsest pyramid levels tracked once per cell of nearby points (half a window of that
+    /// level on a side) instead of once per point: faster for dense points, close to tracking
+    /// each (less than --levels).
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
+    pub shared_levels: i64,
     /// Output: one line per live point and frame, "frame point x y status", written atomically
     /// (checked before any frame is read). Status words: initial (first frame), detected (a
     /// point added by --redetect), converged, max_iterations (tracked); and the point is lost
@@ -118,6 +123,8 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
             .map_err(|_| Error::Config(format!("--max-iters {}: too large", a.max_iters)))?,
         epsilon: a.epsilon,
         fb_threshold: a.fb_threshold,
+        shared_levels: usize::try_from(a.shared_levels)
+            .map_err(|_| Error::Config(format!("--shared-levels {}: must be 0 or more", a.shared_levels)))?,
         ..Default::default()
     };
     let mut tracker = PointTracker::new(cfg)?;
@@ -199,7 +206,7 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
             "frames": seq.len(), "points": n, "alive_at_end": alive_now, "lost": lost_total, "detected": detected_total,
             "tracked_point_updates": tracked_sum, "mean_update_ms": if updates > 0 { 1e3 * busy / updates as f64 } else { 0.0 },
             "points_per_s": rate, "simd": regtrack::simd::active_name(), "output": a.out,
-            "config": {"window": cfg.window, "levels": cfg.levels, "max_iters": cfg.max_iters, "epsilon": cfg.epsilon, "fb_threshold": cfg.fb_threshold, "redetect": redetect},
+            "config": {"window": cfg.window, "levels": cfg.levels, "max_iters": cfg.max_iters, "epsilon": cfg.epsilon, "fb_threshold": cfg.fb_threshold, "shared_levels": cfg.shared_levels, "redetect": redetect},
         });
         println!("{j}");
     } else {

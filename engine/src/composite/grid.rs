@@ -48,6 +48,9 @@ pub enum SubTracker {
         epsilon: f64,
         /// Minimum eigenvalue of a window's structure tensor, per pixel (default 1e-2).
         min_eigen: f64,
+        /// Coarsest levels tracked once per cell of nearby sub-trackers of one object
+        /// ([`KltConfig::shared_levels`]; default 0).
+        shared: usize,
     },
     /// A patch tracker of any SM × AM with the translation SSM, sampled at the sub-patch's
     /// size (MTF's 25 × 25); its templates are taken again at the new grid points every frame.
@@ -58,7 +61,13 @@ impl SubTracker {
     /// The `klt` sub-tracker with the point tracker's defaults.
     pub fn klt() -> Self {
         let k = KltConfig::default();
-        SubTracker::Klt { levels: k.levels, max_iters: k.max_iters, epsilon: k.epsilon, min_eigen: k.min_eigen }
+        SubTracker::Klt {
+            levels: k.levels,
+            max_iters: k.max_iters,
+            epsilon: k.epsilon,
+            min_eigen: k.min_eigen,
+            shared: k.shared_levels,
+        }
     }
 }
 
@@ -192,13 +201,14 @@ impl GridConfig {
     /// The point tracker's configuration for `klt` sub-trackers.
     fn klt(&self) -> Option<KltConfig> {
         match self.sub {
-            SubTracker::Klt { levels, max_iters, epsilon, min_eigen } => Some(KltConfig {
+            SubTracker::Klt { levels, max_iters, epsilon, min_eigen, shared } => Some(KltConfig {
                 window: self.patch,
                 levels,
                 max_iters,
                 epsilon,
                 min_eigen,
                 fb_threshold: self.fb,
+                shared_levels: shared,
                 par: self.par,
             }),
             SubTracker::Patch(_) => None,
@@ -649,7 +659,9 @@ impl GridBatch {
                     }
                     None => next.rebuild(frame.gray(), cfg),
                 }
-                tracker.track_into(prev, next, &self.starts, None, &mut self.subs)?;
+                // One object's sub-trackers are a run of the slot's length.
+                let group = self.cfg.len();
+                tracker.track_groups_into(prev, next, &self.starts, None, group, &mut self.subs)?;
                 std::mem::swap(prev, next);
                 *last = Some(frame.gray_shared());
             }

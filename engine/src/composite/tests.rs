@@ -257,18 +257,29 @@ fn batch_equals_singles<B: Objects>(make: impl Fn() -> B, frames: &[FrameSet], o
 }
 
 /// N objects in one batch (one point batch, fits in parallel) give what N single grids give,
-/// frame after frame.
+/// frame after frame; with shared coarse levels too, for objects that overlap (the first two)
+/// and so have sub-trackers in the same cells.
 #[test]
 fn a_batch_gives_what_single_grids_give() {
-    let objects = [Quad::from_rect(60.0, 50.0, 150.0, 130.0), Quad::from_rect(250.0, 220.0, 180.0, 160.0), object()];
+    let objects = [
+        Quad::from_rect(60.0, 50.0, 150.0, 130.0),
+        Quad::from_rect(66.0, 57.0, 150.0, 130.0),
+        Quad::from_rect(250.0, 220.0, 180.0, 160.0),
+        object(),
+    ];
     let frames = drifting_frames(4);
-    for par in [Par::Seq, Par::Rayon] {
+    for (par, n) in [(Par::Seq, 0), (Par::Rayon, 0), (Par::Seq, 2), (Par::Rayon, 3)] {
+        let mut sub = SubTracker::klt();
+        let SubTracker::Klt { shared, .. } = &mut sub else { unreachable!("klt") };
+        *shared = n;
         let cfg = GridConfig {
             par,
             estimator: RobustParams { method: RobustMethod::Lms, ..Default::default() },
+            sub,
             ..Default::default()
         };
-        batch_equals_singles(|| GridBatch::new(cfg.clone()).unwrap(), &frames, &objects, &format!("{par:?}"));
+        let what = format!("{par:?}, shared {n}");
+        batch_equals_singles(|| GridBatch::new(cfg.clone()).unwrap(), &frames, &objects, &what);
     }
 }
 

@@ -46,6 +46,14 @@ pub struct KltConfig {
     /// Forward-backward check: flag a point whose round trip misses by more than this many
     /// pixels (default: off).
     pub fb_threshold: Option<f64>,
+    /// Coarsest levels tracked once per cell of nearby points instead of once per point
+    /// (default 0; at most `levels − 1`, the finest level is always tracked per point). At such
+    /// a level `l` the points are binned into squares of half a window of that level
+    /// (`window / 2 · 2^l` px), one window at each square's mean position is tracked from the
+    /// mean offset of its points, and each point goes on from that result: at the coarse
+    /// levels the windows of a dense set of points nearly coincide (a grid tracker's 25 px
+    /// apart are 3 px apart at level 3), so the result is close to tracking each.
+    pub shared_levels: usize,
     /// Threading (default: rayon).
     pub par: Par,
 }
@@ -59,6 +67,7 @@ impl Default for KltConfig {
             epsilon: 0.01,
             min_eigen: 1e-2,
             fb_threshold: None,
+            shared_levels: 0,
             par: Par::Rayon,
         }
     }
@@ -81,6 +90,12 @@ impl KltConfig {
             return Err(Error::Config(format!(
                 "epsilon = {}, min_eigen = {}: must be positive (min_eigen may be 0) and finite",
                 self.epsilon, self.min_eigen
+            )));
+        }
+        if self.shared_levels >= self.levels {
+            return Err(Error::Config(format!(
+                "shared_levels = {}: must be less than levels = {} (the finest level is tracked per point)",
+                self.shared_levels, self.levels
             )));
         }
         if let Some(t) = self.fb_threshold {
@@ -181,9 +196,32 @@ pub fn track_points(
     tracker.track_into(prev, next, points, None, out)
 }
 
+/// Where a point's search starts at the first level it tracks alone: the offset in that level's
+/// pixels, and what the shared coarser levels did for it.
+#[derive(Clone, Copy, Debug)]
+struct Start {
+    d: DVec2,
+    iterations: u32,
+    converged: bool,
+    fail: Option<PointStatus>,
+}
+
+/// One cell of a shared coarse level: the mean position and offset of its points, which are
+/// `keys[first..first + count]`, and the offset after tracking that level.
+#[derive(Clone, Copy, Debug)]
+struct Cell {
+    p: DVec2,
+    d: DVec2,
+    first: u32,
+    count: u32,
+    iterations: u32,
+    converged: bool,
+    fail: Option<PointStatus>,
+}
+
 /// Tracks points from frame to frame with reusable scratch buffers: add and drop points every
 /// frame by passing a different slice; nothing is allocated per point in steady state.
-#[derive(Debug)]
+#[derive(Debug, Default)]
 pub struct PointTracker {
     cfg: KltConfig,
     scratch: Vec<ScratchCell>,
@@ -191,10 +229,20 @@ pub struct PointTracker {
     order: Vec<u64>,
     /// The results in that order.
     sorted: Vec<PointResult>,
+    /// Per point, where its own levels start.
+    starts: Vec<Start>,
+    /// A shared level's `(group, cell row, cell column)` keys with the point index.
+    keys: Vec<(u64, u32)>,
+    /// A shared level's cells.
+    cells: Vec<Cell>,
+    /// The forward-backward check's points (the forward results) and results.
+    back_points: Vec<DVec2>,
+    back: Vec<PointResult>,
 }
 
 /// `Scratch` behind a type that `Debug` can print without its contents.
-struct ScratchCell(Scratch);
+#[derive(Default)]
+struct ScratchCell(Option<Scratch>);
 
 impl std::fmt::Debug for ScratchCell {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -202,12 +250,21 @@ impl std::fmt::Debug for ScratchCell {
     }
 }
 
+impl ScratchCell {
+    fn get(&mut self, w: usize) -> &mut Scratch {
+        self.0.get_or_insert_with(|| Scratch::new(w))
+    }
+}
+
+/// Cells (of a shared level) per unit of parallel work.
+const CELL_CHUNK: usize = 8;
+
 impl PointTracker {
     /// A tracker with configuration `cfg` (checked here).
     pub fn new(cfg: KltConfig) -> Result<Self> {
         crate::simd::init()?;
         cfg.validate()?;
-        Ok(Self { cfg, scratch: Vec::new(), order: Vec::new(), sorted: Vec::new() })
+        Ok(Self { cfg, ..Default::default() })
     }
 
     /// The configuration.
@@ -216,7 +273,9 @@ impl PointTracker {
     }
 
     /// Tracks `points` from `prev` into `next` (`out[i]` for `points[i]`). With `guesses`, the
-    /// search starts from `guesses[i]` instead of `points[i]` (e.g. a motion prior).
+    /// search starts from `guesses[i]` instead of `points[i]` (e.g. a motion prior). With
+    /// [`KltConfig::shared_levels`], every point may share those levels with any other (see
+    /// [`Self::track_groups_into`] to keep objects apart).
     ///
     /// The points are processed in image order (16-row bands, then columns), whatever order
     /// they come in: the windows of nearby points share cache lines, and the two threads of a
@@ -229,6 +288,21 @@ impl PointTracker {
         next: &PointPyramid,
         points: &[DVec2],
         guesses: Option<&[DVec2]>,
+        out: &mut [PointResult],
+    ) -> Result<()> {
+        self.track_groups_into(prev, next, points, guesses, 0, out)
+    }
+
+    /// As [`Self::track_into`], for points that come in runs of `group` (the sub-trackers of
+    /// one object each; 0: one run): with [`KltConfig::shared_levels`], only points of one run
+    /// share a coarse level's cell, so objects that overlap in the image do not move each other.
+    pub fn track_groups_into(
+        &mut self,
+        prev: &PointPyramid,
+        next: &PointPyramid,
+        points: &[DVec2],
+        guesses: Option<&[DVec2]>,
+        group: usize,
         out: &mut [PointResult],
     ) -> Result<()> {
         let n = points.len();
@@ -247,9 +321,57 @@ impl PointTracker {
                 "the two pyramids differ in levels, sizes or border, or were built for a smaller window".into(),
             ));
         }
-        let chunks = n.div_ceil(POINT_CHUNK);
-        while self.scratch.len() < chunks {
-            self.scratch.push(ScratchCell(Scratch::new(self.cfg.window)));
+        self.pass(prev, next, points, guesses, group, out);
+        if let Some(t) = self.cfg.fb_threshold {
+            // Back from each new position, with no prior; failed points are skipped (NaN).
+            let mut back_points = std::mem::take(&mut self.back_points);
+            let mut back = std::mem::take(&mut self.back);
+            back_points.clear();
+            back_points.extend(out.iter().map(|o| if o.status.is_ok() { o.position } else { DVec2::NAN }));
+            back.resize(n, BLANK);
+            self.pass(next, prev, &back_points, None, group, &mut back);
+            for ((o, b), p) in out.iter_mut().zip(&back).zip(points) {
+                if o.status.is_ok() {
+                    o.fb_error = if b.status.is_ok() { b.position.distance(*p) } else { f64::INFINITY };
+                    if o.fb_error > t {
+                        o.status = PointStatus::ForwardBackward;
+                    }
+                }
+            }
+            (self.back_points, self.back) = (back_points, back);
+        }
+        Ok(())
+    }
+
+    /// One tracking pass: the shared coarse levels cell by cell, then every point alone.
+    fn pass(
+        &mut self,
+        prev: &PointPyramid,
+        next: &PointPyramid,
+        points: &[DVec2],
+        guesses: Option<&[DVec2]>,
+        group: usize,
+        out: &mut [PointResult],
+    ) {
+        let n = points.len();
+        let cfg = self.cfg;
+        let nl = prev.levels.len();
+        let shared = cfg.shared_levels.min(nl.saturating_sub(1));
+        let top = nl.saturating_sub(1 + shared);
+        let coarsest = (1u64 << nl.saturating_sub(1)) as f64;
+        self.starts.clear();
+        self.starts.extend((0..n).map(|i| Start {
+            d: (guesses.map_or(points[i], |g| g[i]) - points[i]) / coarsest,
+            iterations: 0,
+            converged: true,
+            fail: None,
+        }));
+        for l in (top + 1..nl).rev() {
+            self.shared_level(prev, next, points, group, l);
+        }
+        let chunks = n.div_ceil(POINT_CHUNK).max(self.cells.len().div_ceil(CELL_CHUNK));
+        if self.scratch.len() < chunks {
+            self.scratch.resize_with(chunks, ScratchCell::default);
         }
         // Work units of nearby points: sorted by 16-row band, then column, so that the windows
         // of one unit overlap in the caches and the two threads read different image regions.
@@ -260,33 +382,16 @@ impl PointTracker {
             (band << 48) | (col << 32) | i as u64
         }));
         self.order.sort_unstable();
-        let blank = PointResult {
-            position: DVec2::ZERO,
-            status: PointStatus::Flat,
-            iterations: 0,
-            residual: 0.0,
-            fb_error: 0.0,
-        };
-        self.sorted.resize(n, blank);
-        let (cfg, order) = (self.cfg, &self.order);
+        self.sorted.resize(n, BLANK);
+        let (order, starts) = (&self.order, &self.starts);
         let run = |(c, (out, sc)): (usize, (&mut [PointResult], &mut ScratchCell))| {
             let base = c * POINT_CHUNK;
             for (k, o) in out.iter_mut().enumerate() {
                 let i = (order[base + k] & 0xFFFF_FFFF) as usize;
-                let p = points[i];
-                let g = guesses.map_or(p, |g| g[i]);
-                *o = track_one(&cfg, prev, next, p, g, &mut sc.0);
-                if let (Some(t), true) = (cfg.fb_threshold, o.status.is_ok()) {
-                    // Back from the new position, with no prior.
-                    let back = track_one(&cfg, next, prev, o.position, o.position, &mut sc.0);
-                    o.fb_error = if back.status.is_ok() { back.position.distance(p) } else { f64::INFINITY };
-                    if o.fb_error > t {
-                        o.status = PointStatus::ForwardBackward;
-                    }
-                }
+                *o = track_from(&cfg, prev, next, points[i], starts[i], top, sc.get(cfg.window));
             }
         };
-        let (scratch, sorted) = (&mut self.scratch[..chunks], &mut self.sorted[..n]);
+        let (scratch, sorted) = (&mut self.scratch[..n.div_ceil(POINT_CHUNK)], &mut self.sorted[..n]);
         match cfg.par {
             Par::Seq => sorted.chunks_mut(POINT_CHUNK).zip(scratch.iter_mut()).enumerate().for_each(run),
             // One job per unit from the start, as in the tracker batch (a late worker then takes
@@ -298,125 +403,115 @@ impl PointTracker {
         for (key, r) in self.order.iter().zip(sorted.iter()) {
             out[(key & 0xFFFF_FFFF) as usize] = *r;
         }
-        Ok(())
+    }
+
+    /// Level `l`, shared: the points that can be tracked are put in square cells of half a
+    /// window of that level (per run of `group` points), one window at each cell's mean
+    /// position is tracked from the cell's mean offset, and every point of the cell takes the
+    /// result for the next finer level.
+    fn shared_level(&mut self, prev: &PointPyramid, next: &PointPyramid, points: &[DVec2], group: usize, l: usize) {
+        let cfg = self.cfg;
+        let (w0, h0) = (prev.sizes[0].0 as f64, prev.sizes[0].1 as f64);
+        let side = ((cfg.window / 2).max(1) as f64) * (1u64 << l) as f64;
+        self.keys.clear();
+        for (i, (p, s)) in points.iter().zip(&self.starts).enumerate() {
+            let trackable = p.is_finite() && s.d.is_finite() && s.fail.is_none();
+            if !(trackable && p.x >= 0.0 && p.y >= 0.0 && p.x <= w0 - 1.0 && p.y <= h0 - 1.0) {
+                continue;
+            }
+            let g = i.checked_div(group).unwrap_or(0) as u64;
+            let (cy, cx) = (((p.y / side) as u64).min(0xFFFF), ((p.x / side) as u64).min(0xFFFF));
+            self.keys.push(((g << 32) | (cy << 16) | cx, i as u32));
+        }
+        self.keys.sort_unstable();
+        self.cells.clear();
+        let mut first = 0;
+        while first < self.keys.len() {
+            let key = self.keys[first].0;
+            let count = self.keys[first..].iter().take_while(|k| k.0 == key).count();
+            let (mut p, mut d) = (DVec2::ZERO, DVec2::ZERO);
+            for &(_, i) in &self.keys[first..first + count] {
+                (p, d) = (p + points[i as usize], d + self.starts[i as usize].d);
+            }
+            let m = count as f64;
+            self.cells.push(Cell {
+                p: p / m,
+                d: d / m,
+                first: first as u32,
+                count: count as u32,
+                iterations: 0,
+                converged: true,
+                fail: None,
+            });
+            first += count;
+        }
+        let chunks = self.cells.len().div_ceil(CELL_CHUNK);
+        if self.scratch.len() < chunks {
+            self.scratch.resize_with(chunks, ScratchCell::default);
+        }
+        let run = |(cells, sc): (&mut [Cell], &mut ScratchCell)| {
+            let s = sc.get(cfg.window);
+            for c in cells.iter_mut() {
+                match track_level(&cfg, prev, next, l, c.p, &mut c.d, &mut c.iterations, s) {
+                    Ok(converged) => c.converged = converged,
+                    Err(status) => c.fail = Some(status),
+                }
+            }
+        };
+        let (cells, scratch) = (&mut self.cells[..], &mut self.scratch[..chunks]);
+        match cfg.par {
+            Par::Seq => cells.chunks_mut(CELL_CHUNK).zip(scratch.iter_mut()).for_each(run),
+            Par::Rayon => cells.par_chunks_mut(CELL_CHUNK).zip(scratch.par_iter_mut()).with_max_len(1).for_each(run),
+        }
+        // Points in no cell (they fail at their own first level) keep their own offset.
+        for s in self.starts.iter_mut() {
+            s.d *= 2.0;
+        }
+        for c in &self.cells {
+            for &(_, i) in &self.keys[c.first as usize..(c.first + c.count) as usize] {
+                let s = &mut self.starts[i as usize];
+                s.d = 2.0 * c.d;
+                s.iterations += c.iterations;
+                s.converged &= c.converged;
+                s.fail = c.fail;
+            }
+        }
     }
 }
 
-/// One point, coarse to fine.
-fn track_one(
+/// A result slot before it is written.
+const BLANK: PointResult =
+    PointResult { position: DVec2::ZERO, status: PointStatus::Flat, iterations: 0, residual: 0.0, fb_error: 0.0 };
+
+/// One point from `start` at level `top`, down to level 0.
+fn track_from(
     cfg: &KltConfig,
     prev: &PointPyramid,
     next: &PointPyramid,
     p: DVec2,
-    guess: DVec2,
+    start: Start,
+    top: usize,
     s: &mut Scratch,
 ) -> PointResult {
     let fail = |status| PointResult { position: p, status, iterations: 0, residual: f64::NAN, fb_error: f64::NAN };
     let (w, half) = (cfg.window, (cfg.window / 2) as f64);
     let (w0, h0) = (prev.sizes[0].0 as f64, prev.sizes[0].1 as f64);
     let bo = prev.border as f64;
-    if !(p.is_finite() && guess.is_finite()) {
+    if !(p.is_finite() && start.d.is_finite()) {
         return fail(PointStatus::NonFinite);
     }
     if !(p.x >= 0.0 && p.y >= 0.0 && p.x <= w0 - 1.0 && p.y <= h0 - 1.0) {
         return fail(PointStatus::LeftImage);
     }
-    let nl = prev.levels.len();
-    let mut d = (guess - p) / (1u64 << (nl - 1)) as f64;
-    let (mut iterations, mut all_converged) = (0u32, true);
-    let npx = (w * w) as f64;
-    for l in (0..nl).rev() {
-        let scale = (1u64 << l) as f64;
-        let (pi, ni) = (prev.view(l), next.view(l));
-        let pl = p / scale;
-        // Window top-left in the padded level.
-        let tl = pl - DVec2::splat(half) + DVec2::splat(bo);
-        // Template and its central differences from a window one pixel larger on each side.
-        // The extended window is whole SIMD blocks wide (ws + 8 ≥ ws + 2 columns).
-        let e = s.ws + LANES;
-        let (ti, wi) = ((tl.x.floor() as isize - 1, tl.y.floor() as isize - 1), w as isize);
-        if !prev.built[l].holds(ti.0, ti.1, wi + 3, wi + 3) {
-            if l == 0 {
-                return fail(PointStatus::OutOfRange);
-            }
-            // Outside the region built at this level: the finer levels go on from the estimate.
-            d *= 2.0;
-            all_converged = false;
-            continue;
+    if let Some(status) = start.fail {
+        return fail(status);
+    }
+    let (mut d, mut iterations, mut all_converged) = (start.d, start.iterations, start.converged);
+    for l in (0..=top).rev() {
+        match track_level(cfg, prev, next, l, p, &mut d, &mut iterations, s) {
+            Ok(converged) => all_converged &= converged,
+            Err(status) => return fail(status),
         }
-        sample_window(&mut s.ext, &pi, (tl.x - 1.0) as f32, (tl.y - 1.0) as f32, e, w + 2);
-        let [a, b, c, tgx, tgy] = window_template(&s.ext, e, w, s.ws, &mut s.t, &mut s.gx, &mut s.gy);
-        let min_eig = 0.5 * (a + c - ((a - c) * (a - c) + 4.0 * b * b).sqrt()) / npx;
-        if min_eig.is_nan() || min_eig < cfg.min_eigen || min_eig <= 0.0 {
-            if l == 0 {
-                return fail(PointStatus::Flat);
-            }
-            // A coarse level too blurred to track: keep the estimate for the finer ones.
-            d *= 2.0;
-            all_converged = false;
-            continue;
-        }
-        let det = a * c - b * b;
-        let (lw, lh) = (next.sizes[l].0 as f64, next.sizes[l].1 as f64);
-        let mut converged = false;
-        let d_start = d;
-        // Σ I(x + d) ∇T is linear in the four integer-shifted windows' correlations with ∇T
-        // (`window_correlations`); they are reused while the integer part of the offset stays.
-        let mut cached: Option<((isize, isize), [f64; 8])> = None;
-        for _ in 0..cfg.max_iters {
-            let q = tl + d;
-            let centre = pl + d;
-            // The window may overlap the border (it is sampled with a replicated border); a
-            // point whose window has left a coarse level keeps its estimate for the finer ones,
-            // and only level 0 decides that the point left the image.
-            let m = if l == 0 { 0.0 } else { half };
-            if !(centre.x >= -m && centre.y >= -m && centre.x <= lw - 1.0 + m && centre.y <= lh - 1.0 + m) {
-                if l == 0 {
-                    return fail(PointStatus::LeftImage);
-                }
-                break;
-            }
-            let (fx, fy) = (q.x.floor(), q.y.floor());
-            let key = (fx as isize, fy as isize);
-            if !next.built[l].holds(key.0, key.1, wi + 1, wi + 1) {
-                if l == 0 {
-                    return fail(PointStatus::OutOfRange);
-                }
-                break;
-            }
-            let corr = match cached {
-                Some((k, c)) if k == key => c,
-                _ => {
-                    let c = window_correlations(&ni, key.0, key.1, w, w, s.ws, &s.gx, &s.gy);
-                    cached = Some((key, c));
-                    c
-                }
-            };
-            let (ax, ay) = (q.x - fx, q.y - fy);
-            let wts = [(1.0 - ax) * (1.0 - ay), ax * (1.0 - ay), (1.0 - ax) * ay, ax * ay];
-            let bx = (0..4).map(|n| wts[n] * corr[n]).sum::<f64>() - tgx;
-            let by = (0..4).map(|n| wts[n] * corr[4 + n]).sum::<f64>() - tgy;
-            iterations += 1;
-            let step = DVec2::new((c * bx - b * by) / det, (a * by - b * bx) / det);
-            if !step.is_finite() {
-                return fail(PointStatus::NonFinite);
-            }
-            d -= step;
-            // Runaway within a level (typically a window sliding into the replicated border of
-            // a small coarse level): a coarse level's update is dropped, the finest fails.
-            if d.distance(d_start) > half {
-                if l == 0 {
-                    return fail(PointStatus::Diverged);
-                }
-                d = d_start;
-                break;
-            }
-            if step.length() < cfg.epsilon {
-                converged = true;
-                break;
-            }
-        }
-        all_converged &= converged;
         if l > 0 {
             d *= 2.0;
         }
@@ -425,7 +520,8 @@ fn track_one(
     if !position.is_finite() {
         return fail(PointStatus::NonFinite);
     }
-    // The final residual, once, at level 0.
+    // The final residual, once, at level 0 (`s` holds the level-0 template).
+    let npx = (w * w) as f64;
     let q = p - DVec2::splat(half) + DVec2::splat(bo) + d;
     if !next.built[0].holds(q.x.floor() as isize, q.y.floor() as isize, w as isize + 1, w as isize + 1) {
         return fail(PointStatus::OutOfRange);
@@ -439,6 +535,99 @@ fn track_one(
     }
     let status = if all_converged { PointStatus::Converged } else { PointStatus::MaxIterations };
     PointResult { position, status, iterations, residual, fb_error: f64::NAN }
+}
+
+/// Level `l` of the point at `p` (full-resolution pixels): the offset `d` (in this level's
+/// pixels) refined in place, `iterations` counted. `Ok(converged)`; a coarse level that cannot
+/// be tracked (flat, outside its region, runaway) keeps `d` and is not converged; `Err` is the
+/// point's failure (at level 0, or a non-finite step at any level).
+#[allow(clippy::too_many_arguments)]
+fn track_level(
+    cfg: &KltConfig,
+    prev: &PointPyramid,
+    next: &PointPyramid,
+    l: usize,
+    p: DVec2,
+    d: &mut DVec2,
+    iterations: &mut u32,
+    s: &mut Scratch,
+) -> std::result::Result<bool, PointStatus> {
+    let (w, half) = (cfg.window, (cfg.window / 2) as f64);
+    let bo = prev.border as f64;
+    let npx = (w * w) as f64;
+    let scale = (1u64 << l) as f64;
+    let (pi, ni) = (prev.view(l), next.view(l));
+    let pl = p / scale;
+    // Window top-left in the padded level.
+    let tl = pl - DVec2::splat(half) + DVec2::splat(bo);
+    // Template and its central differences from a window one pixel larger on each side.
+    // The extended window is whole SIMD blocks wide (ws + 8 ≥ ws + 2 columns).
+    let e = s.ws + LANES;
+    let (ti, wi) = ((tl.x.floor() as isize - 1, tl.y.floor() as isize - 1), w as isize);
+    if !prev.built[l].holds(ti.0, ti.1, wi + 3, wi + 3) {
+        // Outside the region built at this level: the finer levels go on from the estimate.
+        return if l == 0 { Err(PointStatus::OutOfRange) } else { Ok(false) };
+    }
+    sample_window(&mut s.ext, &pi, (tl.x - 1.0) as f32, (tl.y - 1.0) as f32, e, w + 2);
+    let [a, b, c, tgx, tgy] = window_template(&s.ext, e, w, s.ws, &mut s.t, &mut s.gx, &mut s.gy);
+    let min_eig = 0.5 * (a + c - ((a - c) * (a - c) + 4.0 * b * b).sqrt()) / npx;
+    if min_eig.is_nan() || min_eig < cfg.min_eigen || min_eig <= 0.0 {
+        // A coarse level too blurred to track: keep the estimate for the finer ones.
+        return if l == 0 { Err(PointStatus::Flat) } else { Ok(false) };
+    }
+    let det = a * c - b * b;
+    let (lw, lh) = (next.sizes[l].0 as f64, next.sizes[l].1 as f64);
+    let d_start = *d;
+    // Σ I(x + d) ∇T is linear in the four integer-shifted windows' correlations with ∇T
+    // (`window_correlations`); they are reused while the integer part of the offset stays.
+    let mut cached: Option<((isize, isize), [f64; 8])> = None;
+    for _ in 0..cfg.max_iters {
+        let q = tl + *d;
+        let centre = pl + *d;
+        // The window may overlap the border (it is sampled with a replicated border); a
+        // point whose window has left a coarse level keeps its estimate for the finer ones,
+        // and only level 0 decides that the point left the image.
+        let m = if l == 0 { 0.0 } else { half };
+        if !(centre.x >= -m && centre.y >= -m && centre.x <= lw - 1.0 + m && centre.y <= lh - 1.0 + m) {
+            return if l == 0 { Err(PointStatus::LeftImage) } else { Ok(false) };
+        }
+        let (fx, fy) = (q.x.floor(), q.y.floor());
+        let key = (fx as isize, fy as isize);
+        if !next.built[l].holds(key.0, key.1, wi + 1, wi + 1) {
+            return if l == 0 { Err(PointStatus::OutOfRange) } else { Ok(false) };
+        }
+        let corr = match cached {
+            Some((k, c)) if k == key => c,
+            _ => {
+                let c = window_correlations(&ni, key.0, key.1, w, w, s.ws, &s.gx, &s.gy);
+                cached = Some((key, c));
+                c
+            }
+        };
+        let (ax, ay) = (q.x - fx, q.y - fy);
+        let wts = [(1.0 - ax) * (1.0 - ay), ax * (1.0 - ay), (1.0 - ax) * ay, ax * ay];
+        let bx = (0..4).map(|n| wts[n] * corr[n]).sum::<f64>() - tgx;
+        let by = (0..4).map(|n| wts[n] * corr[4 + n]).sum::<f64>() - tgy;
+        *iterations += 1;
+        let step = DVec2::new((c * bx - b * by) / det, (a * by - b * bx) / det);
+        if !step.is_finite() {
+            return Err(PointStatus::NonFinite);
+        }
+        *d -= step;
+        // Runaway within a level (typically a window sliding into the replicated border of
+        // a small coarse level): a coarse level's update is dropped, the finest fails.
+        if d.distance(d_start) > half {
+            if l == 0 {
+                return Err(PointStatus::Diverged);
+            }
+            *d = d_start;
+            return Ok(false);
+        }
+        if step.length() < cfg.epsilon {
+            return Ok(true);
+        }
+    }
+    Ok(false)
 }
 
 #[cfg(test)]

@@ -141,6 +141,7 @@ fn bad_input_is_an_error_or_a_status() {
         KltConfig { window: 20, ..Default::default() },
         KltConfig { epsilon: f64::NAN, ..Default::default() },
         KltConfig { fb_threshold: Some(-1.0), ..Default::default() },
+        KltConfig { levels: 3, shared_levels: 3, ..Default::default() },
     ] {
         assert!(bad.validate().is_err(), "{bad:?}");
     }
@@ -261,4 +262,60 @@ fn a_pyramid_built_around_the_points_tracks_as_the_whole_one_within_its_radius()
         assert!(region[0].status == PointStatus::OutOfRange || moved <= 6.0, "{:?}", region[0]);
     }
     assert!(out > 0, "no point left the 1 px region");
+}
+
+/// Shared coarse levels (`KltConfig::shared_levels`): a grid tracker's dense points through a
+/// known 7-9 px warp end within 0.01 px of where each ends when it tracks every level
+/// (measured: at most 0.002 px); points of different runs (`track_groups_into`, one object
+/// each) never share a cell: two overlapping objects tracked in one call end exactly where
+/// each ends tracked alone, forward-backward errors included, while the same points as one run
+/// do not.
+#[test]
+fn shared_coarse_levels_track_dense_points_as_well_and_keep_objects_apart() {
+    let (a, b, g) = warped_pair([1.01, 0.01, 7.0, -0.008, 0.995, -6.0, 1e-5, -1e-5, 1.0]);
+    let cfg = KltConfig { window: 25, par: Par::Seq, ..Default::default() };
+    let (pa, pb) = (PointPyramid::new(&a, &cfg), PointPyramid::new(&b, &cfg));
+    let grid: Vec<DVec2> =
+        (0..100).map(|i| DVec2::new(150.0 + 20.0 * (i % 10) as f64, 140.0 + 20.0 * (i / 10) as f64)).collect();
+    let mut alone = vec![BLANK; grid.len()];
+    track_points(&cfg, &pa, &pb, &grid, &mut alone).unwrap();
+    let err = |r: &PointResult, p: DVec2| r.position.distance(flow(&g, p));
+    let median = |r: &[PointResult]| {
+        let mut e: Vec<f64> = r.iter().zip(&grid).map(|(r, p)| err(r, *p)).collect();
+        e.sort_by(f64::total_cmp);
+        e[e.len() / 2]
+    };
+    assert!(alone.iter().all(|r| r.status.is_ok()) && median(&alone) < 0.05, "median {}", median(&alone));
+    for shared in 1..cfg.levels {
+        let sc = KltConfig { shared_levels: shared, ..cfg };
+        let mut out = vec![BLANK; grid.len()];
+        track_points(&sc, &pa, &pb, &grid, &mut out).unwrap();
+        let moved = out.iter().zip(&alone).map(|(o, a)| o.position.distance(a.position));
+        let most = moved.fold(0.0, f64::max);
+        assert!(out.iter().all(|r| r.status.is_ok()), "shared {shared}: {out:?}");
+        assert!(most < 0.01 && most > 0.0, "shared {shared}: up to {most} px from tracking every level");
+    }
+    // Two objects: the grid and the grid moved by (5.5, 3.5) px, in runs of 100.
+    let same = |a: &[PointResult], b: &[PointResult]| {
+        let bits = |r: &PointResult| {
+            (r.position.x.to_bits(), r.position.y.to_bits(), r.status, r.iterations, r.fb_error.to_bits())
+        };
+        a.iter().map(bits).eq(b.iter().map(bits))
+    };
+    let other: Vec<DVec2> = grid.iter().map(|p| *p + DVec2::new(5.5, 3.5)).collect();
+    let both: Vec<DVec2> = grid.iter().chain(&other).copied().collect();
+    for fb in [None, Some(0.5)] {
+        let sc = KltConfig { shared_levels: 2, fb_threshold: fb, ..cfg };
+        let mut tracker = PointTracker::new(sc).unwrap();
+        let (mut first, mut second) = (vec![BLANK; 100], vec![BLANK; 100]);
+        tracker.track_into(&pa, &pb, &grid, None, &mut first).unwrap();
+        tracker.track_into(&pa, &pb, &other, None, &mut second).unwrap();
+        let singles: Vec<PointResult> = first.iter().chain(&second).copied().collect();
+        let (mut grouped, mut mixed) = (vec![BLANK; 200], vec![BLANK; 200]);
+        tracker.track_groups_into(&pa, &pb, &both, None, 100, &mut grouped).unwrap();
+        assert!(same(&grouped, &singles), "fb {fb:?}: the runs moved each other");
+        tracker.track_into(&pa, &pb, &both, None, &mut mixed).unwrap();
+        assert!(!same(&mixed, &singles), "fb {fb:?}: as one run the two objects share no cell");
+        assert!(grouped.iter().filter(|r| r.status.is_ok()).count() > 190, "fb {fb:?}: {:?}", &grouped[..3]);
+    }
 }

@@ -16,7 +16,7 @@
 //! * grid: `est=ransac|lms|lmeds|ls`, `thresh=PX` (RANSAC, 5), `est-iters=N` (1000),
 //!   `refine=0|1` (1), `grid=CxR` or `grid=N` (10x10), `patch=PX` (25),
 //!   `sub=klt` or `sub=SM/AM[;option...]` (a translation patch tracker, options separated by
-//!   `;`), `levels=N`, `klt-iters=N`, `klt-eps=PX`, `min-eigen=X` (the `klt` sub-tracker's),
+//!   `;`), `levels=N`, `klt-iters=N`, `klt-eps=PX`, `min-eigen=X`, `share=N` (the `klt` sub-tracker's),
 //!   `fb` or `fb=PX` (forward-backward filter, 1 px), `min-inliers=F` (0.1), `seed=N`,
 //!   `radius=PX` or `radius=off` (the `klt` pyramid built only within this motion, 64);
 //! * cascade: `reject=PX` or `reject=off` (off; 15 in the presets), `feedback=0|1` (1),
@@ -159,15 +159,16 @@ fn set_grid(g: &mut GridConfig, key: &str, v: &Option<String>) -> Res<Taken> {
         }
         "patch" => g.patch = num(key, need(key, v)?)?,
         "sub" => g.sub = sub_tracker(need(key, v)?)?,
-        "levels" | "klt-iters" | "klt-eps" | "min-eigen" => {
+        "levels" | "klt-iters" | "klt-eps" | "min-eigen" | "share" => {
             let value = need(key, v)?;
-            let SubTracker::Klt { levels, max_iters, epsilon, min_eigen } = &mut g.sub else {
+            let SubTracker::Klt { levels, max_iters, epsilon, min_eigen, shared } = &mut g.sub else {
                 return Err(format!("option '{key}' is the klt sub-tracker's; sub= names a patch tracker"));
             };
             match key {
                 "levels" => *levels = num(key, value)?,
                 "klt-iters" => *max_iters = num(key, value)?,
                 "klt-eps" => *epsilon = num(key, value)?,
+                "share" => *shared = num(key, value)?,
                 _ => *min_eigen = num(key, value)?,
             }
         }
@@ -302,7 +303,7 @@ fn item(s: &str) -> Res<LayerConfig> {
             for (k, v) in &opts {
                 if let Taken::No = set_grid(&mut g, k, v)? {
                     return Err(format!(
-                        "grid: unknown option '{k}' (expected est, thresh, est-iters, refine, grid, patch, sub, levels, klt-iters, klt-eps, min-eigen, fb, min-inliers, seed, radius)"
+                        "grid: unknown option '{k}' (expected est, thresh, est-iters, refine, grid, patch, sub, levels, klt-iters, klt-eps, min-eigen, share, fb, min-inliers, seed, radius)"
                     ));
                 }
             }
@@ -381,7 +382,7 @@ fn grid_options(g: &GridConfig, base: &GridConfig) -> Vec<String> {
         o.push(format!("patch={}", g.patch));
     }
     match &g.sub {
-        SubTracker::Klt { levels, max_iters, epsilon, min_eigen } => {
+        SubTracker::Klt { levels, max_iters, epsilon, min_eigen, shared } => {
             let reference = match &base.sub {
                 k @ SubTracker::Klt { .. } => k.clone(),
                 SubTracker::Patch(_) => {
@@ -389,7 +390,8 @@ fn grid_options(g: &GridConfig, base: &GridConfig) -> Vec<String> {
                     SubTracker::klt()
                 }
             };
-            let SubTracker::Klt { levels: bl, max_iters: bi, epsilon: be, min_eigen: bm } = reference else {
+            let SubTracker::Klt { levels: bl, max_iters: bi, epsilon: be, min_eigen: bm, shared: bs } = reference
+            else {
                 unreachable!("a klt reference")
             };
             for (name, differs, v) in [
@@ -397,6 +399,7 @@ fn grid_options(g: &GridConfig, base: &GridConfig) -> Vec<String> {
                 ("klt-iters", *max_iters != bi, max_iters.to_string()),
                 ("klt-eps", *epsilon != be, epsilon.to_string()),
                 ("min-eigen", *min_eigen != bm, min_eigen.to_string()),
+                ("share", *shared != bs, shared.to_string()),
             ] {
                 if differs {
                     o.push(format!("{name}={v}"));
@@ -570,6 +573,8 @@ mod tests {
             ("grid,sub=esm/ssd;lm;max-iters=10", "grid/homography,sub=esm/ssd;lm;max-iters=10"),
             ("grid,radius=off", "grid/homography,radius=off"),
             ("lmes,radius=30", "lmes,radius=30"),
+            ("lmes,share=2", "lmes,share=2"),
+            ("grid,levels=3,share=0", "grid/homography,levels=3"),
             ("grid,est=lms + esm/ncc", "lmes,reject=off"),
             ("grid,est=lms + esm/ncc/affine", "grid/homography,est=lms + esm/ncc/affine"),
             ("(grid,est=lms + esm/ncc),reject=15", "lmes"),
