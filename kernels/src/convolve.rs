@@ -117,10 +117,67 @@ fn correlate_rows_body<S: Simd>(s: S, out: &mut [f32], rows: &[&[f32]], k: &[f32
     correlate_rows_from(out, rows, k, body);
 }
 
+/// A pyramid level's horizontal pass and subsampling, scalar reference: the symmetric 5-tap
+/// correlation at every other position, `out[x] = k[0]·(row[2x] + row[2x + 4]) + k[1]·(row[2x +
+/// 1] + row[2x + 3]) + k[2]·row[2x + 2]`, summed in that order with separate multiplies and
+/// adds.
+///
+/// # Panics
+/// If `row` is shorter than `2·out.len() + 3`.
+pub fn pyr_down_row_scalar(out: &mut [f32], row: &[f32], k: [f32; 3]) {
+    assert!(out.is_empty() || row.len() >= 2 * out.len() + 3, "pyr_down_row: the row is shorter than 2 out + 3");
+    for (o, t) in out.iter_mut().zip(row.windows(5).step_by(2)) {
+        *o = k[0] * (t[0] + t[4]) + k[1] * (t[1] + t[3]) + k[2] * t[2];
+    }
+}
+
+dispatch! {
+    /// [`pyr_down_row_scalar`] in SIMD, bit for bit: the correlation at every position of two
+    /// vectors, then their even lanes.
+    pub fn pyr_down_row / pyr_down_row_on(out: &mut [f32], row: &[f32], k: [f32; 3])
+        = pyr_down_row_body, pyr_down_row_scalar; avx512 runs avx2;
+}
+
+#[inline(always)]
+fn pyr_down_row_body<S: Simd>(s: S, out: &mut [f32], row: &[f32], k: [f32; 3]) {
+    let (n, l) = (out.len(), S::LANES);
+    assert!(n == 0 || row.len() >= 2 * n + 3, "pyr_down_row: the row is shorter than 2 out + 3");
+    // Blocks of `l` outputs read row[2x ..= 2x + 2l + 3]: whole blocks while that is inside.
+    let body = (n - n % l).min((row.len().saturating_sub(4) / 2) / l * l);
+    let (k0, k1, k2) = (s.splat(k[0]), s.splat(k[1]), s.splat(k[2]));
+    for (x, o) in (0..body).step_by(l).zip(out[..body].chunks_exact_mut(l)) {
+        // (Written out, not a closure: a closure is not compiled with the path's features.)
+        let (r, q) = (&row[2 * x..2 * x + l + 4], &row[2 * x + l..2 * x + 2 * l + 4]);
+        let lo = k0 * (s.load(r) + s.load(&r[4..])) + k1 * (s.load(&r[1..]) + s.load(&r[3..])) + k2 * s.load(&r[2..]);
+        let hi = k0 * (s.load(q) + s.load(&q[4..])) + k1 * (s.load(&q[1..]) + s.load(&q[3..])) + k2 * s.load(&q[2..]);
+        s.store(o, s.even_lanes(lo, hi));
+    }
+    pyr_down_row_scalar(&mut out[body..], &row[2 * body..], k);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::testutil::*;
+
+    #[test]
+    fn pyr_down_row_is_bit_identical_to_the_scalar_reference_on_every_path() {
+        let mut rng = rng(43);
+        let k = [0.054_488_685, 0.244_201_34, 0.402_619_95];
+        for isa in simd_paths() {
+            for n in [0, 1, 3, 7, 8, 9, 15, 16, 17, 31, 33, 170, 257] {
+                // The shortest row the reference accepts, and a longer one.
+                for extra in [0, 1, 2, 9] {
+                    let row = uniform_vec(&mut rng, 2 * n + 3 + extra, -300.0, 300.0);
+                    let (mut want, mut got) = (vec![0.0; n], vec![f32::NAN; n]);
+                    pyr_down_row_scalar(&mut want, &row, k);
+                    pyr_down_row_on(isa, &mut got, &row, k);
+                    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&want), bits(&got), "{isa} n {n} row {}", row.len());
+                }
+            }
+        }
+    }
 
     #[test]
     fn every_path_is_bit_identical_to_the_scalar_reference() {

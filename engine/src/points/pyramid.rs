@@ -283,11 +283,8 @@ fn pyr_down_rows(
         };
         let (ia, ib) = (x0.clamp(b, b + nw), x1.clamp(b, b + nw));
         if ib > ia {
-            // The interior pixels: taps at the even columns, without per-pixel index checks.
-            let taps = row[2 * (ia - b - xa)..].windows(5).step_by(2);
-            for (o, t) in dst[ia..ib].iter_mut().zip(taps) {
-                *o = K[0] * (t[0] + t[4]) + K[1] * (t[1] + t[3]) + K[2] * t[2];
-            }
+            // The interior pixels: taps at the even columns (SIMD, bit for bit the same sums).
+            regtrack_kernels::convolve::pyr_down_row(&mut dst[ia..ib], &row[2 * (ia - b - xa)..], [K[0], K[1], K[2]]);
         }
         if x0 < ia {
             let v = value(xa);

@@ -150,7 +150,7 @@ pub struct RobustParams {
     /// Tries to draw a non-degenerate minimal subset (default 300).
     pub max_subset_attempts: usize,
     /// Refine a projective warp on the inliers by Levenberg-Marquardt on the reprojection
-    /// error, 10 iterations (MTF's `est_refine`, default on). The lower-DOF least-squares fits
+    /// error, at most 10 iterations, ending when a step gains less than 1e-10 of the cost (MTF's `est_refine`, default on). The lower-DOF least-squares fits
     /// already minimise it (they are linear in their parameters), so it only acts on the
     /// homography family.
     pub refine: bool,
@@ -187,6 +187,8 @@ pub struct RobustScratch {
     r2: Vec<f64>,
     src: Vec<DVec2>,
     dst: Vec<DVec2>,
+    /// The refinement's normalised correspondences.
+    pairs: Vec<(DVec2, DVec2)>,
 }
 
 /// `log(1 − conf) / log(1 − w^m)`, the subsets needed to draw an all-inlier one with
@@ -262,7 +264,7 @@ pub fn fit_robust_into(
         let mut warp = fit(kind, src, dst)?;
         inliers.fill(true);
         if params.refine {
-            warp = refine(kind, &warp, src, dst);
+            warp = refine(kind, &warp, src, dst, &mut scratch.pairs);
         }
         return Ok((warp, 0));
     }
@@ -273,7 +275,7 @@ pub fn fit_robust_into(
         )));
     }
     let residual2 = |g: &DMat3, i: usize| project(g, src[i]).distance_squared(dst[i]);
-    let RobustScratch { r2, src: s_in, dst: d_in } = scratch;
+    let RobustScratch { r2, src: s_in, dst: d_in, pairs } = scratch;
     r2.resize(n, 0.0);
     let mut best: Option<(DMat3, f64)> = None; // (model, score: inliers for RANSAC, −median for LMS)
     let mut limit = match params.method {
@@ -344,7 +346,7 @@ pub fn fit_robust_into(
     mark(&g, inliers, s_in, d_in);
     let mut warp = fit(kind, s_in, d_in).unwrap_or(g);
     if params.refine {
-        warp = refine(kind, &warp, s_in, d_in);
+        warp = refine(kind, &warp, s_in, d_in, pairs);
     }
     if params.method == RobustMethod::Ransac {
         // The refitted model's inliers (it fits all of them, not one minimal subset).
@@ -361,7 +363,7 @@ fn median(v: &mut [f64]) -> f64 {
 /// Levenberg-Marquardt on `Σ ‖h⁻¹(G src_i) − dst_i‖²` over the 8 entries of a projective `G`
 /// (`G₂₂ = 1`), 10 iterations, in Hartley-normalised coordinates; `g` itself for the other kinds
 /// (see [`RobustParams::refine`]) and whenever no step lowers the error.
-fn refine(kind: SsmKind, g: &DMat3, src: &[DVec2], dst: &[DVec2]) -> DMat3 {
+fn refine(kind: SsmKind, g: &DMat3, src: &[DVec2], dst: &[DVec2], pairs: &mut Vec<(DVec2, DVec2)>) -> DMat3 {
     if !matches!(kind, SsmKind::Homography | SsmKind::Sl3 | SsmKind::Cbh) || src.len() <= 4 {
         return *g;
     }
@@ -372,9 +374,12 @@ fn refine(kind: SsmKind, g: &DMat3, src: &[DVec2], dst: &[DVec2]) -> DMat3 {
     let hn = hn * (1.0 / hn.z_axis.z);
     let r = hn.transpose().to_cols_array(); // row-major
     let mut h = [r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7]];
-    let pairs = || src.iter().zip(dst).map(|(a, b)| (project(&ts, *a), project(&td, *b)));
+    pairs.clear();
+    pairs.extend(src.iter().zip(dst).map(|(a, b)| (project(&ts, *a), project(&td, *b))));
+    let pairs = &pairs[..];
     let cost = |h: &[f64; 8]| -> f64 {
-        pairs()
+        pairs
+            .iter()
             .map(|(p, q)| {
                 let w = h[6] * p.x + h[7] * p.y + 1.0;
                 let u = (h[0] * p.x + h[1] * p.y + h[2]) / w;
@@ -387,7 +392,7 @@ fn refine(kind: SsmKind, g: &DMat3, src: &[DVec2], dst: &[DVec2]) -> DMat3 {
     let mut lambda = 1e-3;
     for _ in 0..10 {
         let (mut jtj, mut jtr) = ([0.0f64; 64], [0.0f64; 8]);
-        for (p, q) in pairs() {
+        for (p, q) in pairs {
             let w = h[6] * p.x + h[7] * p.y + 1.0;
             let u = (h[0] * p.x + h[1] * p.y + h[2]) / w;
             let v = (h[3] * p.x + h[4] * p.y + h[5]) / w;
@@ -396,12 +401,18 @@ fn refine(kind: SsmKind, g: &DMat3, src: &[DVec2], dst: &[DVec2]) -> DMat3 {
             let (eu, ev) = (u - q.x, v - q.y);
             for i in 0..8 {
                 jtr[i] += ju[i] * eu + jv[i] * ev;
-                for j in 0..8 {
+                // The upper triangle; the lower is its mirror.
+                for j in i..8 {
                     jtj[i * 8 + j] += ju[i] * ju[j] + jv[i] * jv[j];
                 }
             }
         }
-        let mut improved = false;
+        for i in 0..8 {
+            for j in 0..i {
+                jtj[i * 8 + j] = jtj[j * 8 + i];
+            }
+        }
+        let (mut improved, mut converged) = (false, false);
         for _ in 0..8 {
             let mut a = jtj;
             (0..8).for_each(|i| a[i * 8 + i] *= 1.0 + lambda);
@@ -413,6 +424,9 @@ fn refine(kind: SsmKind, g: &DMat3, src: &[DVec2], dst: &[DVec2]) -> DMat3 {
             let trial: [f64; 8] = std::array::from_fn(|i| h[i] - step[i]);
             let ft = cost(&trial);
             if ft.is_finite() && ft < f {
+                // Converged when a step gains less than 1e-10 of the cost: Gauss-Newton's
+                // next one would gain about its square (the later steps measured 1e-15).
+                converged = f - ft <= 1e-10 * f;
                 (h, f) = (trial, ft);
                 lambda = (lambda / 10.0).max(1e-12);
                 improved = true;
@@ -420,7 +434,7 @@ fn refine(kind: SsmKind, g: &DMat3, src: &[DVec2], dst: &[DVec2]) -> DMat3 {
             }
             lambda *= 10.0;
         }
-        if !improved {
+        if !improved || converged {
             break;
         }
     }

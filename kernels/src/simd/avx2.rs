@@ -139,6 +139,15 @@ impl Simd for Avx2 {
     fn count(self, m: Mask) -> u32 {
         (unsafe { _mm256_movemask_ps(m.0) } as u32).count_ones()
     }
+    /// `vshufps` picks lanes 0 and 2 of each 128-bit half of `a` and `b` (`a0 a2 b0 b2 | a4 a6
+    /// b4 b6`), and `vpermpd` puts the 64-bit pairs in order.
+    #[inline(always)]
+    fn even_lanes(self, a: V, b: V) -> V {
+        unsafe {
+            let s = _mm256_shuffle_ps::<0b10_00_10_00>(a.0, b.0);
+            V(_mm256_castpd_ps(_mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_castps_pd(s))))
+        }
+    }
     #[inline(always)]
     fn reduce_add(self, v: V) -> f32 {
         unsafe {

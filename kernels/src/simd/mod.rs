@@ -107,6 +107,16 @@ pub(crate) trait Simd: Copy {
     unsafe fn gather_pair(self, base: *const f32, idx: Self::I) -> (Self::F, Self::F) {
         unsafe { (self.gather(base, idx), self.gather(base.add(1), idx)) }
     }
+    /// The even lanes of `a`, then those of `b` (lanes 0, 2, 4, … of the pair `a ‖ b`): one
+    /// vector of every other value of two consecutive ones.
+    #[inline(always)]
+    fn even_lanes(self, a: Self::F, b: Self::F) -> Self::F {
+        let (mut pair, mut even) = ([0.0f32; 32], [0.0f32; 16]);
+        self.store(&mut pair[..Self::LANES], a);
+        self.store(&mut pair[Self::LANES..2 * Self::LANES], b);
+        even.iter_mut().zip(pair.iter().step_by(2)).for_each(|(e, p)| *e = *p);
+        self.load(&even)
+    }
 }
 
 /// Emits, for a kernel whose generic body is `$body` and scalar reference `$scalar`, the public
