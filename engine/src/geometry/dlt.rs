@@ -74,6 +74,46 @@ pub fn homography_from_points(src: &[DVec2], dst: &[DVec2]) -> Result<DMat3> {
     Ok(td.inverse() * hn * ts)
 }
 
+/// The projective map of the unit square's corners `(0,0), (1,0), (1,1), (0,1)` onto `q`
+/// (Heckbert 1989, §2.2.3: the square-to-quad map in closed form), or `None` when three of the
+/// points are (nearly) collinear. The points should be normalised (order 1).
+fn square_to(q: [DVec2; 4]) -> Option<DMat3> {
+    let [p0, p1, p2, p3] = q;
+    let s = p0 - p1 + p2 - p3;
+    let (d1, d2) = (p1 - p2, p3 - p2);
+    let den = d1.perp_dot(d2);
+    if den.abs() < 1e-10 {
+        return None;
+    }
+    let g = s.perp_dot(d2) / den;
+    let h = d1.perp_dot(s) / den;
+    let m = mat3_from_rows([
+        p1.x - p0.x + g * p1.x,
+        p3.x - p0.x + h * p3.x,
+        p0.x,
+        p1.y - p0.y + g * p1.y,
+        p3.y - p0.y + h * p3.y,
+        p0.y,
+        g,
+        h,
+        1.0,
+    ]);
+    (m.determinant().abs() > 1e-10).then_some(m)
+}
+
+/// The homography through exactly four correspondences (a robust estimator's minimal subset),
+/// in closed form: both point sets normalised (Hartley), then `G = Q_dst · Q_src⁻¹` with `Q`
+/// the square-to-quad maps ([`square_to`]). About a tenth of the work of the least-squares
+/// DLT, the same map up to rounding; an error when three points of either set are collinear.
+pub fn homography_from_4(src: &[DVec2; 4], dst: &[DVec2; 4]) -> Result<DMat3> {
+    let (ts, td) = (point_normalizer(src.iter().copied())?, point_normalizer(dst.iter().copied())?);
+    let (qs, qd) = (src.map(|p| project(&ts, p)), dst.map(|p| project(&td, p)));
+    let (Some(a), Some(b)) = (square_to(qs), square_to(qd)) else {
+        return Err(Error::DegeneratePoints("three of the four points are collinear".into()));
+    };
+    Ok(td.inverse() * b * a.inverse() * ts)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -89,6 +129,40 @@ mod tests {
         // The inverse maps back.
         let gi = homography_from_quads(&dst, &Quad::UNIT_SQUARE).unwrap();
         assert!((gi * g * (1.0 / (gi * g).z_axis.z)).abs_diff_eq(DMat3::IDENTITY, 1e-9));
+    }
+
+    /// The closed form is the least-squares DLT's map through four points, up to rounding, for
+    /// random point sets in pixel coordinates; collinear triples are refused.
+    #[test]
+    fn four_point_closed_form_matches_the_dlt() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..500 {
+            let src: [DVec2; 4] = std::array::from_fn(|_| DVec2::new(640.0 * next(), 480.0 * next()));
+            let dst: [DVec2; 4] =
+                std::array::from_fn(|i| src[i] + DVec2::new(40.0 * next() - 20.0, 40.0 * next() - 20.0));
+            let (Ok(a), Ok(b)) = (homography_from_4(&src, &dst), homography_from_points(&src, &dst)) else {
+                continue;
+            };
+            for (s, d) in src.iter().zip(&dst) {
+                assert!(project(&a, *s).distance(*d) < 1e-6, "{s} -> {} for {d}", project(&a, *s));
+                let p = DVec2::new(640.0 * next(), 480.0 * next());
+                let (u, v) = (project(&a, p), project(&b, p));
+                assert!(u.distance(v) < 1e-6 * (1.0 + v.length()), "{p}: {u} against the DLT's {v}");
+            }
+        }
+        let line = [DVec2::new(0.0, 0.0), DVec2::new(10.0, 10.0), DVec2::new(20.0, 20.0), DVec2::new(5.0, 40.0)];
+        let fine = [DVec2::new(0.0, 0.0), DVec2::new(10.0, 0.0), DVec2::new(10.0, 10.0), DVec2::new(0.0, 10.0)];
+        for order in [[0, 1, 2, 3], [1, 2, 3, 0], [2, 3, 0, 1], [3, 0, 1, 2], [0, 2, 1, 3]] {
+            let l = order.map(|i| line[i]);
+            assert!(homography_from_4(&l, &fine).is_err(), "{order:?}");
+            assert!(homography_from_4(&fine, &l).is_err(), "{order:?}");
+        }
     }
 
     #[test]

@@ -11,7 +11,9 @@ use glam::{DMat3, DVec2};
 
 use super::SsmKind;
 use crate::error::{Error, Result};
-use crate::geometry::{homography_from_points, lstsq, mat3_from_rows, point_normalizer as normalizer, project};
+use crate::geometry::{
+    homography_from_4, homography_from_points, lstsq, mat3_from_rows, point_normalizer as normalizer, project,
+};
 use crate::rng::{below, Rng};
 
 fn degenerate(msg: impl Into<String>) -> Error {
@@ -31,7 +33,13 @@ pub fn fit(kind: SsmKind, src: &[DVec2], dst: &[DVec2]) -> Result<DMat3> {
         return Err(degenerate("a point is not finite"));
     }
     let g = match kind {
-        SsmKind::Homography | SsmKind::Sl3 | SsmKind::Cbh => homography_from_points(src, dst)?,
+        SsmKind::Homography | SsmKind::Sl3 | SsmKind::Cbh => {
+            match (<&[DVec2; 4]>::try_from(src), <&[DVec2; 4]>::try_from(dst)) {
+                // A minimal subset: the closed form.
+                (Ok(s4), Ok(d4)) => homography_from_4(s4, d4)?,
+                _ => homography_from_points(src, dst)?,
+            }
+        }
         _ => {
             // One similarity for both sets keeps every low-DOF family closed: T G T⁻¹ is of the
             // same kind as G.
