@@ -93,3 +93,45 @@ fn batch_updates_do_not_allocate() {
     check(TrackerConfig { am: AmKind::Ngf, lm: true, ..Default::default() }, &gray);
     check(TrackerConfig { am: AmKind::Ncc, rgb: true, ..Default::default() }, &rgb);
 }
+
+/// Point tracking in steady state allocates nothing: the two pyramids rebuilt around the
+/// points every frame, the points tracked there and back (forward-backward check) with and
+/// without shared coarse levels, in one run and in runs of one object each.
+#[test]
+fn point_tracking_does_not_allocate() {
+    use regtrack::glam::DVec2;
+    use regtrack::points::{KltConfig, PointPyramid, PointResult, PointStatus, PointTracker};
+    let src = fixture("coins.png");
+    let frames: Vec<_> = (0..4)
+        .map(|i| {
+            let d = i as f64 * 0.7;
+            warp_image(&src, &mat3_from_rows([1.0, 0.0, d, 0.0, 1.0, -d, 0.0, 0.0, 1.0]))
+        })
+        .collect();
+    let points: Vec<DVec2> =
+        (0..200).map(|i| DVec2::new(60.0 + 9.0 * (i % 20) as f64, 50.0 + 11.0 * (i / 20) as f64)).collect();
+    let blank =
+        PointResult { position: DVec2::ZERO, status: PointStatus::Flat, iterations: 0, residual: 0.0, fb_error: 0.0 };
+    let mut out = vec![blank; points.len()];
+    for (shared, fb, group) in [(0, None, 0), (2, None, 0), (2, Some(1.0), 100), (3, Some(1.0), 0)] {
+        let cfg =
+            KltConfig { window: 25, shared_levels: shared, fb_threshold: fb, par: Par::Seq, ..Default::default() };
+        let mut tracker = PointTracker::new(cfg).unwrap();
+        let (mut prev, mut next) = (PointPyramid::default(), PointPyramid::default());
+        let mut step = |k: usize, prev: &mut PointPyramid, next: &mut PointPyramid| {
+            prev.rebuild_around(&frames[k % 4], &cfg, &points, 32.0);
+            next.rebuild_around(&frames[(k + 1) % 4], &cfg, &points, 32.0);
+            tracker.track_groups_into(prev, next, &points, None, group, &mut out).unwrap();
+        };
+        for k in 0..4 {
+            step(k, &mut prev, &mut next);
+        }
+        let before = allocs();
+        for k in 0..40 {
+            step(k, &mut prev, &mut next);
+        }
+        let n = allocs() - before;
+        assert_eq!(n, 0, "{n} allocations in 40 steady-state point-tracking steps with {cfg:?}, runs of {group}");
+        assert!(out.iter().filter(|r| r.status.is_ok()).count() > 150, "shared {shared}: {:?}", out[0]);
+    }
+}
