@@ -23,6 +23,7 @@
 //! different summation order in reductions); tests compare them by relative tolerance.
 #![deny(missing_docs)]
 
+pub mod bspline;
 pub mod convolve;
 pub mod grid;
 pub mod isa;
