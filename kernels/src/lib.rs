@@ -26,6 +26,7 @@
 pub mod bspline;
 pub mod convolve;
 pub mod grid;
+pub mod histogram;
 pub mod isa;
 pub mod lincomb;
 pub mod moments;
