@@ -144,15 +144,20 @@ fn pyr_down_row_body<S: Simd>(s: S, out: &mut [f32], row: &[f32], k: [f32; 3]) {
     assert!(n == 0 || row.len() >= 2 * n + 3, "pyr_down_row: the row is shorter than 2 out + 3");
     // Blocks of `l` outputs read row[2x ..= 2x + 2l + 3]: whole blocks while that is inside.
     let body = (n - n % l).min((row.len().saturating_sub(4) / 2) / l * l);
-    let (k0, k1, k2) = (s.splat(k[0]), s.splat(k[1]), s.splat(k[2]));
+    let kv = [s.splat(k[0]), s.splat(k[1]), s.splat(k[2])];
     for (x, o) in (0..body).step_by(l).zip(out[..body].chunks_exact_mut(l)) {
-        // (Written out, not a closure: a closure is not compiled with the path's features.)
-        let (r, q) = (&row[2 * x..2 * x + l + 4], &row[2 * x + l..2 * x + 2 * l + 4]);
-        let lo = k0 * (s.load(r) + s.load(&r[4..])) + k1 * (s.load(&r[1..]) + s.load(&r[3..])) + k2 * s.load(&r[2..]);
-        let hi = k0 * (s.load(q) + s.load(&q[4..])) + k1 * (s.load(&q[1..]) + s.load(&q[3..])) + k2 * s.load(&q[2..]);
+        let (lo, hi) = (taps5(s, &row[2 * x..], kv), taps5(s, &row[2 * x + l..], kv));
         s.store(o, s.even_lanes(lo, hi));
     }
     pyr_down_row_scalar(&mut out[body..], &row[2 * body..], k);
+}
+
+/// The symmetric 5-tap sums of [`pyr_down_row_scalar`] at the `LANES` positions from `r[0]`
+/// (an inline function, not a closure: a closure is not compiled with the path's features).
+#[inline(always)]
+fn taps5<S: Simd>(s: S, r: &[f32], [k0, k1, k2]: [S::F; 3]) -> S::F {
+    let r = &r[..S::LANES + 4];
+    k0 * (s.load(r) + s.load(&r[4..])) + k1 * (s.load(&r[1..]) + s.load(&r[3..])) + k2 * s.load(&r[2..])
 }
 
 #[cfg(test)]

@@ -65,15 +65,20 @@ fn check(cfg: TrackerConfig, frames: &[regtrack::Frame]) {
     assert_eq!(n, 0, "{n} allocations in 100 steady-state batch updates with {cfg:?}");
 }
 
-#[test]
-fn batch_updates_do_not_allocate() {
+/// Four frames of `coins.png` shifted by 0.7 px more along each axis each.
+fn shifted_frames() -> Vec<regtrack::Plane> {
     let src = fixture("coins.png");
-    let warped: Vec<_> = (0..4)
+    (0..4)
         .map(|i| {
             let d = i as f64 * 0.7;
             warp_image(&src, &mat3_from_rows([1.0, 0.0, d, 0.0, 1.0, -d, 0.0, 0.0, 1.0]))
         })
-        .collect();
+        .collect()
+}
+
+#[test]
+fn batch_updates_do_not_allocate() {
+    let warped = shifted_frames();
     let gray: Vec<_> = warped.iter().map(frame).collect();
     let rgb: Vec<_> = warped
         .iter()
@@ -101,13 +106,7 @@ fn batch_updates_do_not_allocate() {
 fn point_tracking_does_not_allocate() {
     use regtrack::glam::DVec2;
     use regtrack::points::{KltConfig, PointPyramid, PointResult, PointStatus, PointTracker};
-    let src = fixture("coins.png");
-    let frames: Vec<_> = (0..4)
-        .map(|i| {
-            let d = i as f64 * 0.7;
-            warp_image(&src, &mat3_from_rows([1.0, 0.0, d, 0.0, 1.0, -d, 0.0, 0.0, 1.0]))
-        })
-        .collect();
+    let frames = shifted_frames();
     let points: Vec<DVec2> =
         (0..200).map(|i| DVec2::new(60.0 + 9.0 * (i % 20) as f64, 50.0 + 11.0 * (i / 20) as f64)).collect();
     let blank =

@@ -369,7 +369,7 @@ impl PointTracker {
         for l in (top + 1..nl).rev() {
             self.shared_level(prev, next, points, group, l);
         }
-        let chunks = n.div_ceil(POINT_CHUNK).max(self.cells.len().div_ceil(CELL_CHUNK));
+        let chunks = n.div_ceil(POINT_CHUNK);
         if self.scratch.len() < chunks {
             self.scratch.resize_with(chunks, ScratchCell::default);
         }
@@ -391,7 +391,7 @@ impl PointTracker {
                 *o = track_from(&cfg, prev, next, points[i], starts[i], top, sc.get(cfg.window));
             }
         };
-        let (scratch, sorted) = (&mut self.scratch[..n.div_ceil(POINT_CHUNK)], &mut self.sorted[..n]);
+        let (scratch, sorted) = (&mut self.scratch[..chunks], &mut self.sorted[..n]);
         match cfg.par {
             Par::Seq => sorted.chunks_mut(POINT_CHUNK).zip(scratch.iter_mut()).enumerate().for_each(run),
             // One job per unit from the start, as in the tracker batch (a late worker then takes
@@ -411,12 +411,11 @@ impl PointTracker {
     /// result for the next finer level.
     fn shared_level(&mut self, prev: &PointPyramid, next: &PointPyramid, points: &[DVec2], group: usize, l: usize) {
         let cfg = self.cfg;
-        let (w0, h0) = (prev.sizes[0].0 as f64, prev.sizes[0].1 as f64);
         let side = ((cfg.window / 2).max(1) as f64) * (1u64 << l) as f64;
         self.keys.clear();
         for (i, (p, s)) in points.iter().zip(&self.starts).enumerate() {
             let trackable = p.is_finite() && s.d.is_finite() && s.fail.is_none();
-            if !(trackable && p.x >= 0.0 && p.y >= 0.0 && p.x <= w0 - 1.0 && p.y <= h0 - 1.0) {
+            if !(trackable && in_image(*p, prev)) {
                 continue;
             }
             let g = i.checked_div(group).unwrap_or(0) as u64;
@@ -479,6 +478,12 @@ impl PointTracker {
     }
 }
 
+/// Whether `p` lies on the pyramid's full-resolution image (`0 ..= size − 1` on both axes).
+fn in_image(p: DVec2, pyr: &PointPyramid) -> bool {
+    let (w, h) = (pyr.sizes[0].0 as f64, pyr.sizes[0].1 as f64);
+    p.x >= 0.0 && p.y >= 0.0 && p.x <= w - 1.0 && p.y <= h - 1.0
+}
+
 /// A result slot before it is written.
 const BLANK: PointResult =
     PointResult { position: DVec2::ZERO, status: PointStatus::Flat, iterations: 0, residual: 0.0, fb_error: 0.0 };
@@ -495,12 +500,11 @@ fn track_from(
 ) -> PointResult {
     let fail = |status| PointResult { position: p, status, iterations: 0, residual: f64::NAN, fb_error: f64::NAN };
     let (w, half) = (cfg.window, (cfg.window / 2) as f64);
-    let (w0, h0) = (prev.sizes[0].0 as f64, prev.sizes[0].1 as f64);
     let bo = prev.border as f64;
     if !(p.is_finite() && start.d.is_finite()) {
         return fail(PointStatus::NonFinite);
     }
-    if !(p.x >= 0.0 && p.y >= 0.0 && p.x <= w0 - 1.0 && p.y <= h0 - 1.0) {
+    if !in_image(p, prev) {
         return fail(PointStatus::LeftImage);
     }
     if let Some(status) = start.fail {
@@ -530,7 +534,7 @@ fn track_from(
         Some([_, _, abs]) => abs / npx,
         None => return fail(PointStatus::NonFinite),
     };
-    if !(position.x >= 0.0 && position.y >= 0.0 && position.x <= w0 - 1.0 && position.y <= h0 - 1.0) {
+    if !in_image(position, prev) {
         return fail(PointStatus::LeftImage);
     }
     let status = if all_converged { PointStatus::Converged } else { PointStatus::MaxIterations };

@@ -277,14 +277,17 @@ fn pyr_down_rows(
         let rows: [&[f32]; 5] = std::array::from_fn(|j| &src[(2 * y + j + b - 2) * stride + c0..][..ncols]);
         regtrack_kernels::convolve::correlate_rows(&mut row[..ncols], &rows, &K);
         let dst = &mut out[yp * pw..(yp + 1) * pw];
+        let taps = [K[0], K[1], K[2]];
+        // The value of interior column x (for the replicated border), as the kernel sums it.
         let value = |x: usize| {
-            let t = &row[2 * (x - xa)..2 * (x - xa) + 5];
-            K[0] * (t[0] + t[4]) + K[1] * (t[1] + t[3]) + K[2] * t[2]
+            let mut v = [0.0];
+            regtrack_kernels::convolve::pyr_down_row_scalar(&mut v, &row[2 * (x - xa)..], taps);
+            v[0]
         };
         let (ia, ib) = (x0.clamp(b, b + nw), x1.clamp(b, b + nw));
         if ib > ia {
             // The interior pixels: taps at the even columns (SIMD, bit for bit the same sums).
-            regtrack_kernels::convolve::pyr_down_row(&mut dst[ia..ib], &row[2 * (ia - b - xa)..], [K[0], K[1], K[2]]);
+            regtrack_kernels::convolve::pyr_down_row(&mut dst[ia..ib], &row[2 * (ia - b - xa)..], taps);
         }
         if x0 < ia {
             let v = value(xa);

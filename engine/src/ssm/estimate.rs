@@ -158,9 +158,9 @@ pub struct RobustParams {
     /// Tries to draw a non-degenerate minimal subset (default 300).
     pub max_subset_attempts: usize,
     /// Refine a projective warp on the inliers by Levenberg-Marquardt on the reprojection
-    /// error, at most 10 iterations, ending when a step gains less than 1e-10 of the cost (MTF's `est_refine`, default on). The lower-DOF least-squares fits
-    /// already minimise it (they are linear in their parameters), so it only acts on the
-    /// homography family.
+    /// error, at most 10 iterations, ending when a step gains less than 1e-10 of the cost
+    /// (MTF's `est_refine`, default on). The lower-DOF least-squares fits already minimise it
+    /// (they are linear in their parameters), so it only acts on the homography family.
     pub refine: bool,
 }
 
@@ -369,8 +369,9 @@ fn median(v: &mut [f64]) -> f64 {
 }
 
 /// Levenberg-Marquardt on `Σ ‖h⁻¹(G src_i) − dst_i‖²` over the 8 entries of a projective `G`
-/// (`G₂₂ = 1`), 10 iterations, in Hartley-normalised coordinates; `g` itself for the other kinds
-/// (see [`RobustParams::refine`]) and whenever no step lowers the error.
+/// (`G₂₂ = 1`), in Hartley-normalised coordinates, with the stopping rule of
+/// [`RobustParams::refine`]; `g` itself for the other kinds and whenever no step lowers the
+/// error. `pairs` holds the normalised correspondences.
 fn refine(kind: SsmKind, g: &DMat3, src: &[DVec2], dst: &[DVec2], pairs: &mut Vec<(DVec2, DVec2)>) -> DMat3 {
     if !matches!(kind, SsmKind::Homography | SsmKind::Sl3 | SsmKind::Cbh) || src.len() <= 4 {
         return *g;
