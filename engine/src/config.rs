@@ -254,6 +254,13 @@ impl TrackerConfig {
                     return Err(Error::Config(unused_constant(name, self.am)));
                 }
             }
+            if p.bins != t.bins && !self.am.constants().contains(&"bins") {
+                return Err(Error::Config(unused_constant("bins", self.am)));
+            }
+            let max = regtrack_kernels::histogram::MAX_BINS;
+            if self.am.constants().contains(&"bins") && !(2..=max).contains(&p.bins) {
+                return Err(Error::Config(format!("bins = {}: {} takes 2 to {max} histogram bins", p.bins, self.am)));
+            }
         }
         if self.hessian_kind() == HessianKind::MeanOfJacobians && self.sm != SmKind::Esm {
             return Err(Error::Config(format!(
@@ -297,6 +304,15 @@ impl TrackerConfig {
         if let Some(c) = self.spi_residual {
             if !(c.is_finite() && c > 0.0) {
                 return Err(Error::Config(format!("spi-residual = {c}: must be a positive number of deviations")));
+            }
+        }
+        if self.am == AmKind::Lscv {
+            let r = self.appearance_model().params.lscv_regions;
+            if r.size(self.res_x, self.res_y).is_none() {
+                return Err(Error::Config(format!(
+                    "lscv's {}x{} windows {} points apart do not fit a {}x{} sampling grid",
+                    r.ku, r.kv, r.spacing, self.res_x, self.res_y
+                )));
             }
         }
         if (self.spi || self.spi_residual.is_some()) && self.am == AmKind::Ngf {

@@ -115,3 +115,38 @@ fn ngf_thesis_eta_is_recorded() {
     print(&rows);
     assert!(rows.iter().all(|r| r.2.is_finite()));
 }
+
+/// The conditional-variance family (SCV, RSCV, LSCV; 64 bins) with every search method, with
+/// Gauss-Newton and Levenberg-Marquardt steps: every configuration on all 7 images (what
+/// docs/RESULTS.md reports; issue 15 asks it of ICLK, FCLK and ESM). LSCV with MTF's
+/// once-per-frame maps is printed only (5 of 7 images).
+#[test]
+fn the_conditional_variance_family_tracks_synthetic_homographies() {
+    let family = [AmKind::Scv, AmKind::Rscv, AmKind::Lscv];
+    let mut configs = Vec::new();
+    for sm in SmKind::ALL {
+        for lm in [false, true] {
+            configs.extend(family.iter().map(|&am| config(sm, am, lm, 0.0)));
+        }
+    }
+    // MTF's schedule for LSCV, its maps fitted on a frame's first iteration only: printed.
+    for sm in [SmKind::Iclk, SmKind::Fclk, SmKind::Esm] {
+        let (label, mut cfg) = config(sm, AmKind::Lscv, true, 0.0);
+        cfg.am_params = Some(AmParams { lscv_once_per_frame: true, ..AmParams::thesis(AmKind::Lscv) });
+        configs.push((format!("{label} once/frame"), cfg));
+    }
+    let rows = fractions(&configs);
+    print(&rows);
+    let mut failures = Vec::new();
+    for (label, cfg) in &configs {
+        let once = cfg.am_params.is_some_and(|p| p.lscv_once_per_frame);
+        if once {
+            continue;
+        }
+        let passed = rows.iter().filter(|r| &r.0 == label && r.2 >= 0.9).count();
+        if passed < FIXTURES.len() {
+            failures.push(format!("{label}: {passed} of {} images reach 90%", FIXTURES.len()));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}

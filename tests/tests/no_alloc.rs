@@ -84,9 +84,14 @@ fn batch_updates_do_not_allocate() {
         .iter()
         .map(|p| regtrack::Frame::new_rgb(&[p.clone(), p.clone(), p.clone()], Some(&Default::default())).unwrap())
         .collect();
-    for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu] {
+    for am in
+        [AmKind::Ssd, AmKind::Ncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu, AmKind::Scv, AmKind::Rscv, AmKind::Lscv]
+    {
         check(TrackerConfig { am, ..Default::default() }, &gray);
     }
+    // (LSCV's blending weights are made once per thread and grid, in the warm-up pass.)
+    check(TrackerConfig { sm: regtrack::SmKind::Esm, am: AmKind::Lscv, rgb: true, ..Default::default() }, &rgb);
+    check(TrackerConfig { sm: regtrack::SmKind::Fclk, am: AmKind::Rscv, lm: true, ..Default::default() }, &gray);
     check(TrackerConfig { ilm: Some(IlmKind::Rbf), ..Default::default() }, &gray);
     check(TrackerConfig { ssm: SsmKind::Sl3, ..Default::default() }, &gray);
     check(TrackerConfig { lm: true, ..Default::default() }, &gray);

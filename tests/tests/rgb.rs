@@ -16,7 +16,17 @@ fn identical_channels_give_the_gray_result() {
     let src = fixture("gravel.png");
     let object = default_box(src.width(), src.height());
     let seq = generate(&src, &object, 3.0, 4, 21).unwrap();
-    for am in [AmKind::Ssd, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu] {
+    for am in [
+        AmKind::Ssd,
+        AmKind::Zncc,
+        AmKind::Ncc,
+        AmKind::Ssim,
+        AmKind::Spss,
+        AmKind::Riu,
+        AmKind::Scv,
+        AmKind::Rscv,
+        AmKind::Lscv,
+    ] {
         let mut gray = Tracker::new(TrackerConfig { am, par: Par::Seq, ..Default::default() }).unwrap();
         let mut rgb = Tracker::new(TrackerConfig { am, rgb: true, par: Par::Seq, ..Default::default() }).unwrap();
         gray.initialize(&frame(&seq.frames[0]), &object).unwrap();
@@ -27,7 +37,7 @@ fn identical_channels_give_the_gray_result() {
             rgb.reset().unwrap();
             let a = gray.update(&frame(f)).unwrap();
             let b = rgb.update(&rgb_frame(&[f.clone(), f.clone(), f.clone()])).unwrap();
-            assert_eq!(a.status, regtrack::TrackStatus::Converged, "{am} gray");
+            assert_eq!(a.status, regtrack::TrackStatus::Converged, "{am} gray ({} iterations)", a.iterations);
             assert_eq!(b.status, regtrack::TrackStatus::Converged, "{am} rgb");
             let e = a.corners.alignment_error(&b.corners);
             assert!(e < 1e-3, "{am}: gray and 3 identical channels differ by {e} px");
@@ -41,7 +51,7 @@ fn colour_images_track_synthetic_homographies() {
         let rgb_src = load_rgb(fixture_path(name)).unwrap();
         let gray = fixture(name);
         let object = default_box(gray.width(), gray.height());
-        for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Ssim] {
+        for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Ssim, AmKind::Scv, AmKind::Rscv, AmKind::Lscv] {
             let mut t = Tracker::new(TrackerConfig { am, rgb: true, par: Par::Seq, ..Default::default() }).unwrap();
             let (mut ok, mut total) = (0, 0);
             for sigma in 1..=4u64 {

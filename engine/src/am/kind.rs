@@ -2,6 +2,8 @@
 use std::fmt;
 use std::str::FromStr;
 
+use regtrack_kernels::histogram::Regions;
+
 /// Appearance models.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum AmKind {
@@ -22,12 +24,32 @@ pub enum AmKind {
     Riu,
     /// Normalised gradient fields (§5.2.7), `f = Σ_k r_k²` over the patch grid.
     Ngf,
+    /// Sum of conditional variance (§5.1.2): SSD in bin units against the template mapped
+    /// through the joint histogram's conditional means, `Î_0 = E[I_t | I_0]`.
+    Scv,
+    /// Reversed SCV (§5.1.3): the current patch mapped into the template's intensities,
+    /// `Î_t = E[I_0 | I_t]`.
+    Rscv,
+    /// Localised SCV (§5.1.4): affine fits of SCV's map over overlapping windows of the patch,
+    /// blended per pixel.
+    Lscv,
 }
 
 impl AmKind {
     /// Every model.
-    pub const ALL: [AmKind; 8] =
-        [AmKind::Ssd, AmKind::Sad, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu, AmKind::Ngf];
+    pub const ALL: [AmKind; 11] = [
+        AmKind::Ssd,
+        AmKind::Sad,
+        AmKind::Zncc,
+        AmKind::Ncc,
+        AmKind::Ssim,
+        AmKind::Spss,
+        AmKind::Riu,
+        AmKind::Ngf,
+        AmKind::Scv,
+        AmKind::Rscv,
+        AmKind::Lscv,
+    ];
 
     /// The name used on the command line and in configs.
     pub const fn name(self) -> &'static str {
@@ -40,19 +62,29 @@ impl AmKind {
             AmKind::Spss => "spss",
             AmKind::Riu => "riu",
             AmKind::Ngf => "ngf",
+            AmKind::Scv => "scv",
+            AmKind::Rscv => "rscv",
+            AmKind::Lscv => "lscv",
         }
+    }
+
+    /// Whether the model is of the conditional-variance family (SCV, RSCV, LSCV): SSD in bin
+    /// units against a patch remapped through the joint histogram (`am::scv`).
+    pub const fn is_conditional(self) -> bool {
+        matches!(self, AmKind::Scv | AmKind::Rscv | AmKind::Lscv)
     }
 }
 
 impl AmKind {
     /// The constants of [`AmParams`] this model reads, by their option names (`c1`, `c2`,
-    /// `riu-c`, `ngf-eta`); setting any other one is a mistake the configuration refuses.
+    /// `riu-c`, `ngf-eta`, `bins`); setting any other one is a mistake the configuration refuses.
     pub const fn constants(self) -> &'static [&'static str] {
         match self {
             AmKind::Ssim => &["c1", "c2"],
             AmKind::Spss => &["c1"],
             AmKind::Riu => &["riu-c"],
             AmKind::Ngf => &["ngf-eta"],
+            AmKind::Scv | AmKind::Rscv | AmKind::Lscv => &["bins"],
             AmKind::Ssd | AmKind::Sad | AmKind::Zncc | AmKind::Ncc => &[],
         }
     }
@@ -81,16 +113,25 @@ pub struct AmParams {
     /// The sampling grid `(res_x, res_y)` of the patches (NGF differentiates along it);
     /// `(0, 0)` when unknown.
     pub grid: (usize, usize),
+    /// Histogram bins `L` of the SCV family (64, spec §3.3 and §12; 2 to 256).
+    pub bins: usize,
+    /// LSCV's windows (3 × 3, 10 grid points apart: spec §4.4).
+    pub lscv_regions: Regions,
+    /// Whether LSCV fits its maps on the first iteration of a frame only (MTF's
+    /// `scv_once_per_frame`, spec §4.4) instead of every iteration (the default: a map fitted
+    /// to the misaligned first patch biases the frame's optimum; docs/RESULTS.md).
+    pub lscv_once_per_frame: bool,
 }
 
 impl AmParams {
-    /// The thesis constants: Table 8.4 (`α`: SSD 5, NCC 50, ZNCC 50, SSIM 100, SPSS 1, RIU 1000, NGF 300; `β` 0, NGF 1)
-    /// and §8.3 (`C1`, `C2`). SAD is not in the table; it gets `α = 1`.
+    /// The thesis constants: Table 8.4 (`α`: SSD 5, NCC 50, ZNCC 50, SSIM 100, SPSS 1, RIU 1000,
+    /// NGF 300, SCV, RSCV and LSCV 50; `β` 0, NGF 1), §8.3 (`C1`, `C2`) and spec §12 (64 bins,
+    /// LSCV's 3 × 3 windows 10 apart). SAD is not in the table; it gets `α = 1`.
     pub fn thesis(kind: AmKind) -> Self {
         let likelihood_alpha = match kind {
             AmKind::Ssd => 5.0,
             AmKind::Sad | AmKind::Spss => 1.0,
-            AmKind::Zncc | AmKind::Ncc => 50.0,
+            AmKind::Zncc | AmKind::Ncc | AmKind::Scv | AmKind::Rscv | AmKind::Lscv => 50.0,
             AmKind::Ssim => 100.0,
             AmKind::Riu => 1000.0,
             AmKind::Ngf => 300.0,
@@ -103,6 +144,9 @@ impl AmParams {
             riu_c: 1.0,
             ngf_eta: 100.0,
             grid: (0, 0),
+            bins: 64,
+            lscv_regions: Regions { ku: 3, kv: 3, spacing: 10 },
+            lscv_once_per_frame: false,
         }
     }
 }

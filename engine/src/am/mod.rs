@@ -15,6 +15,7 @@ mod kind;
 mod ncc;
 mod ngf;
 mod riu;
+mod scv;
 mod spss;
 mod ssd;
 mod ssim;
@@ -82,25 +83,43 @@ impl Am {
         Ok(ngf::Fields::new(i0, it, x, y, self.params.ngf_eta))
     }
 
+    /// The SCV family's pair with its mapped side (`am::scv`).
+    fn mapped(&self, i0: &[f64], it: &[f64]) -> Result<scv::Mapped> {
+        let bins = self.params.bins;
+        if !(2..=regtrack_kernels::histogram::MAX_BINS).contains(&bins) {
+            return Err(Error::Config(format!(
+                "{}: {bins} bins (2 to {})",
+                self.kind,
+                regtrack_kernels::histogram::MAX_BINS
+            )));
+        }
+        match self.kind {
+            AmKind::Scv => Ok(scv::Mapped::global(i0, it, bins, false)),
+            AmKind::Rscv => Ok(scv::Mapped::global(i0, it, bins, true)),
+            _ => scv::Mapped::local(i0, it, bins, self.params.grid, self.params.lscv_regions),
+        }
+    }
+
     fn no_derivatives(&self) -> Error {
         Error::Config(format!("{} has no derivatives; use it with the stochastic search methods", self.kind))
     }
 
     /// `f* = f(I, I)`, the maximum, for a patch of `p` pixels.
     /// For NGF, which depends on the patch, this is `f(I_0, I_0)` only when called through
-    /// [`similarity`](Self::similarity); here it returns `NaN`.
+    /// [`similarity`](Self::similarity); here it returns `NaN`. The SCV family's `f(I, I)`
+    /// depends on the patch too (its quantisation floor, `am::scv`): `NaN`.
     pub fn f_star(&self, p: usize) -> f64 {
         match self.kind {
-            AmKind::Ngf => f64::NAN,
+            AmKind::Ngf | AmKind::Scv | AmKind::Rscv | AmKind::Lscv => f64::NAN,
             AmKind::Ssd | AmKind::Sad | AmKind::Zncc | AmKind::Riu => 0.0,
             AmKind::Ncc | AmKind::Ssim => 1.0,
             AmKind::Spss => p as f64,
         }
     }
 
-    /// Whether `f(a, b) = f(b, a)` (false for RIU).
+    /// Whether `f(a, b) = f(b, a)` (false for RIU and the SCV family).
     pub fn is_symmetric(&self) -> bool {
-        self.kind != AmKind::Riu
+        self.kind != AmKind::Riu && !self.kind.is_conditional()
     }
 
     /// Whether the model has the derivatives gradient-descent search methods need.
@@ -120,6 +139,7 @@ impl Am {
             AmKind::Spss => spss::f(i0, it, self.params.c1),
             AmKind::Riu => self.ratio(i0, it)?.f,
             AmKind::Ngf => self.fields(i0, it)?.f(),
+            AmKind::Scv | AmKind::Rscv | AmKind::Lscv => self.mapped(i0, it)?.f(),
         })
     }
 
@@ -138,12 +158,19 @@ impl Am {
             AmKind::Spss => spss::df_dit(i0, it, self.params.c1, out),
             AmKind::Riu => self.ratio(i0, it)?.df_dit(out),
             AmKind::Ngf => self.fields(i0, it)?.df_dit(out),
+            AmKind::Scv | AmKind::Rscv | AmKind::Lscv => self.mapped(i0, it)?.df_dit(out),
         }
         Ok(())
     }
 
     /// `∂f/∂I_0` into `out` (length `P`).
     pub fn df_di0(&self, i0: &[f64], it: &[f64], out: &mut [f64]) -> Result<()> {
+        if self.kind.is_conditional() {
+            check_pair(i0, it)?;
+            assert_eq!(out.len(), i0.len(), "df_di0: output length");
+            self.mapped(i0, it)?.df_di0(out);
+            return Ok(());
+        }
         if self.kind == AmKind::Riu {
             check_pair(i0, it)?;
             assert_eq!(out.len(), i0.len(), "df_di0: output length");
@@ -183,12 +210,17 @@ impl Am {
             AmKind::Spss => spss::hessian_t(i0, it, self.params.c1, j, dof, out),
             AmKind::Riu => self.ratio(i0, it)?.hessian_t(j, dof, out),
             AmKind::Ngf => self.fields(i0, it)?.hessian_t(j, dof, out),
+            AmKind::Scv | AmKind::Rscv | AmKind::Lscv => self.mapped(i0, it)?.hessian(j, dof, out),
         }
         Ok(())
     }
 
     /// `Jᵀ (∂²f/∂I_0²) J` (first-order "initial" Hessian, Eq. 4.12 form at the actual pair).
     pub fn init_hessian(&self, i0: &[f64], it: &[f64], j: &[f64], dof: usize, out: &mut [f64]) -> Result<()> {
+        if self.kind.is_conditional() {
+            // The Gauss-Newton Hessian, the same for either argument.
+            return self.curr_hessian(i0, it, j, dof, out);
+        }
         if self.kind == AmKind::Riu {
             let p = check_pair(i0, it)?;
             check_jacobian(p, j, dof)?;
@@ -266,7 +298,8 @@ impl Am {
     pub fn likelihood(&self, f: f64, p: usize) -> f64 {
         let (a, n) = (self.params.likelihood_alpha, p.max(1) as f64);
         let l = match self.kind {
-            AmKind::Ssd => (-a * (-f / n).max(0.0).sqrt()).exp(),
+            // (The SCV family: f in bin units, spec §11.)
+            AmKind::Ssd | AmKind::Scv | AmKind::Rscv | AmKind::Lscv => (-a * (-f / n).max(0.0).sqrt()).exp(),
             AmKind::Sad => (-a * (-f / n).max(0.0)).exp(),
             // f = P(NCC − 1): exp(−2α(1 − NCC)) = exp(2α f / P).
             AmKind::Zncc => (2.0 * a * f / n).exp(),
@@ -312,9 +345,15 @@ impl Am {
         assert_eq!(out.len(), i.len(), "dist_feature: output length");
         check_pair(i, i)?;
         match self.kind {
-            AmKind::Ssd | AmKind::Sad | AmKind::Ssim | AmKind::Spss | AmKind::Riu | AmKind::Ngf => {
-                out.copy_from_slice(i)
-            }
+            AmKind::Ssd
+            | AmKind::Sad
+            | AmKind::Ssim
+            | AmKind::Spss
+            | AmKind::Riu
+            | AmKind::Ngf
+            | AmKind::Scv
+            | AmKind::Rscv
+            | AmKind::Lscv => out.copy_from_slice(i),
             AmKind::Ncc | AmKind::Zncc => {
                 let (mean, norm) = ncc::centre(i)?;
                 let s = if self.kind == AmKind::Ncc { 1.0 / norm } else { (i.len() as f64).sqrt() / norm };
@@ -325,7 +364,7 @@ impl Am {
     }
 
     /// The cheap distance between two features, a dissimilarity (`≈ −f` up to constants). For the
-    /// asymmetric RIU, `a` is the template's feature.
+    /// asymmetric RIU and the SCV family, `a` is the template's feature.
     pub fn distance(&self, a: &[f64], b: &[f64]) -> f64 {
         let it = a.iter().zip(b);
         match self.kind {
@@ -338,9 +377,13 @@ impl Am {
             // Not symmetric: `a` is the template's feature, `b` the candidate's.
             AmKind::Riu => self.ratio(a, b).map_or(f64::INFINITY, |r| -r.f),
             AmKind::Ngf => self.fields(a, b).map_or(f64::INFINITY, |f| -f.f()),
+            // The histogram is rebuilt from the pair (spec §4.2: O(P + L)).
+            AmKind::Scv | AmKind::Rscv | AmKind::Lscv => self.mapped(a, b).map_or(f64::INFINITY, |m| -m.f()),
         }
     }
 }
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_scv;

@@ -3,23 +3,28 @@
 use super::*;
 use crate::rng::{gaussian, seeded, uniform, Rng};
 
-const P: usize = 25;
+pub(super) const P: usize = 25;
 
-fn patch(rng: &mut Rng) -> Vec<f64> {
+pub(super) fn patch(rng: &mut Rng) -> Vec<f64> {
     (0..P).map(|_| 40.0 + 170.0 * uniform(rng)).collect()
 }
 
-fn near(base: &[f64], rng: &mut Rng, s: f64) -> Vec<f64> {
+pub(super) fn near(base: &[f64], rng: &mut Rng, s: f64) -> Vec<f64> {
     base.iter().map(|v| v + s * gaussian(rng)).collect()
 }
 
-/// Every model on a 5×5 patch grid (NGF differentiates along it).
-fn model(kind: AmKind) -> Am {
-    Am::with_grid(kind, 5, 5)
+/// Every model on a 5×5 patch grid (NGF differentiates along it; LSCV's windows, 2 × 2 of
+/// 3 × 3 here, lie on it).
+pub(super) fn model(kind: AmKind) -> Am {
+    let mut am = Am::with_grid(kind, 5, 5);
+    am.params.lscv_regions = regtrack_kernels::histogram::Regions { ku: 2, kv: 2, spacing: 2 };
+    am
 }
 
+/// The models whose derivatives are exact (the SCV family's are exact for one argument only,
+/// and have tests of their own: `am::tests_scv`).
 fn differentiable() -> Vec<Am> {
-    AmKind::ALL.into_iter().map(model).filter(|a| a.is_differentiable()).collect()
+    AmKind::ALL.into_iter().filter(|k| !k.is_conditional()).map(model).filter(|a| a.is_differentiable()).collect()
 }
 
 fn close(a: f64, b: f64, scale: f64, tol: f64) -> bool {
@@ -184,7 +189,8 @@ fn the_maximum_is_at_alignment_and_self_hessians_are_negative_semidefinite() {
     for kind in AmKind::ALL {
         // NGF is not maximised at I_t = I_0 in intensity space (more contrast raises f), so
         // neither property holds for it (module doc of am/ngf.rs); its gradient is checked above.
-        if kind == AmKind::Ngf {
+        // The SCV family's f(I, I) is a quantisation floor that depends on I (`am::scv`).
+        if kind == AmKind::Ngf || kind.is_conditional() {
             continue;
         }
         let am = model(kind);
@@ -251,7 +257,15 @@ fn distance_features_match_the_similarity() {
         let f = am.similarity(&a, &b).unwrap();
         let expect = match kind {
             AmKind::Ssd | AmKind::Zncc => -2.0 * f,
-            AmKind::Sad | AmKind::Ncc | AmKind::Ssim | AmKind::Spss | AmKind::Riu | AmKind::Ngf => -f,
+            AmKind::Sad
+            | AmKind::Ncc
+            | AmKind::Ssim
+            | AmKind::Spss
+            | AmKind::Riu
+            | AmKind::Ngf
+            | AmKind::Scv
+            | AmKind::Rscv
+            | AmKind::Lscv => -f,
         };
         assert!((d - expect).abs() < 1e-9 * expect.abs().max(1.0), "{kind}: distance {d} vs {expect}");
     }

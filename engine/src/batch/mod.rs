@@ -25,6 +25,7 @@ use crate::error::{Error, Result};
 use crate::geometry::{cholesky_in_place, homography_from_quads, isotropic_normalization, Quad, MAX_PARAMS};
 use crate::grid::SamplingGrid;
 use crate::image::Frame;
+use crate::sm::conditional::f_scale;
 pub use crate::sm::failure::Failure;
 use crate::sm::layout::Layout;
 use crate::sm::spi;
@@ -540,6 +541,7 @@ impl FrameCtx<'_> {
         let (hess_acc, rest) = rest.split_at_mut(p * p);
         let (jac_acc, template_d2) = rest.split_at_mut(p);
         let (mut jac, mut hess) = ([0.0f64; MAX_PARAMS], [0.0f64; MAX_PARAMS * MAX_PARAMS]);
+        let first = st.result.iterations == 0;
         let eval = match self.cfg.sm {
             SmKind::Iclk => iclk::evaluate(
                 self.layout.split(block),
@@ -553,6 +555,7 @@ impl FrameCtx<'_> {
                 &st.photometric[..self.layout.photometric],
                 self.min_valid,
                 self.cfg.lm,
+                first,
                 self.cfg.hessian_kind(),
                 &mut jac,
                 &mut hess,
@@ -575,6 +578,7 @@ impl FrameCtx<'_> {
                         &st.photometric[..self.layout.photometric],
                         self.min_valid,
                         self.cfg.lm,
+                        first,
                         &mut jac,
                         &mut hess,
                     )
@@ -583,6 +587,8 @@ impl FrameCtx<'_> {
                 }
             }
         };
+        // (The SCV family's similarity in its bin units.)
+        let eval = eval.map(|e| iclk::Evaluation { f: e.f * f_scale(&self.am), ..e });
         let eval = match eval {
             Ok(e) if self.cfg.hessian_kind() == crate::config::HessianKind::Std => self
                 .std_hessian(st, &m, block, template_d2, &mut jac, &mut hess)

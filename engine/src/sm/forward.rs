@@ -33,6 +33,7 @@ use regtrack_kernels::{
     Accum, ImageView,
 };
 
+use super::conditional;
 use super::failure::Failure;
 use super::gradient::{pixel_gradient, PairStats, Role};
 use super::iclk::{neg_self_hessian, ngf_current_planes, sample_current, warp_and_sample, TemplateStats};
@@ -86,7 +87,8 @@ impl ForwardWarp {
 
 /// Evaluates one tracker block for `sm` (FALK, IALK, FCLK or ESM) with the sampling matrix
 /// `m` (grid → image): writes `Ĵᵀ` into `jac`, `−Ĥ` into `hess` and returns `f / W` (0 unless
-/// `want_f`). `grads` are the frame's gradient planes per channel.
+/// `want_f`). `grads` are the frame's gradient planes per channel; `first` is true on the
+/// frame's first iteration (LSCV fits its maps then: `sm::conditional`).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn evaluate(
     sm: SmKind,
@@ -104,6 +106,7 @@ pub(crate) fn evaluate(
     photometric: &[f64],
     min_valid: usize,
     want_f: bool,
+    first: bool,
     jac: &mut [f64],
     hess: &mut [f64],
 ) -> Result<f64, Failure> {
@@ -135,6 +138,10 @@ pub(crate) fn evaluate(
         apply_pixel_mask(mask, valid, &mut [&mut *it, &mut *ax, &mut *ay], count, layout, min_valid)?
     };
     let full = count == layout.pixels();
+    // The SCV family runs SSD on the corrected current patch (`sm::conditional`).
+    conditional::correct_current(am, layout, grid, it, i0, valid, gy, first);
+    let run = conditional::as_run(am);
+    let am = &run;
     // T and ∂T/∂p_j = L ∂G/∂p_j B share one scale: the derivative (P − x R)/Z is not scale
     // invariant.
     let (t, l, b) =
@@ -289,11 +296,12 @@ fn finite(jac: &[f64], hess: &[f64], f: f64) -> Result<f64, Failure> {
 }
 
 /// Whether [`evaluate`] takes `Jᵀe` and `JᵀJ` straight from the pixels (`ssd_direct`,
-/// `kernels::moments`) instead of through the planes: SSD without an illumination model, with
+/// `kernels::moments`) instead of through the planes: SSD (and the SCV family, which runs as
+/// SSD: `sm::conditional`) without an illumination model, with
 /// the current self Hessian (FALK, IALK, FCLK) or ESM's mean of the Jacobians (ESM when the
 /// block carries the template factor too, which the batch gives it exactly then).
 pub(crate) fn direct_sums(sm: SmKind, hessian: HessianKind, am: AmKind, layout: &Layout) -> bool {
-    am == AmKind::Ssd
+    (am == AmKind::Ssd || am.is_conditional())
         && layout.photometric == 0
         && match sm {
             SmKind::Esm => hessian == HessianKind::MeanOfJacobians,
@@ -638,6 +646,7 @@ mod tests {
                         &[],
                         10,
                         true,
+                        true,
                         &mut jac,
                         &mut hess,
                     )
@@ -757,6 +766,7 @@ mod tests {
                     &pa,
                     10,
                     true,
+                    true,
                     &mut jac,
                     &mut hess,
                 )
@@ -859,6 +869,7 @@ mod tests {
                     &pa,
                     10,
                     false,
+                    true,
                     &mut jac,
                     &mut hess,
                 )
@@ -929,6 +940,7 @@ mod tests {
                     &[],
                     10,
                     false,
+                    true,
                     &mut jac,
                     &mut hess,
                 )
@@ -1016,6 +1028,7 @@ mod tests {
                             &[],
                             10,
                             false,
+                            true,
                             &mut jac,
                             &mut hess,
                         )

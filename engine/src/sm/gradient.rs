@@ -128,6 +128,8 @@ pub(crate) fn pixel_gradient(
             mul_in_place(out, inv_c0, 1.0);
             Ok(f)
         }
-        AmKind::Ngf | AmKind::Sad => unreachable!("rejected when the batch is built"),
+        AmKind::Ngf | AmKind::Sad | AmKind::Scv | AmKind::Rscv | AmKind::Lscv => {
+            unreachable!("rejected when the batch is built, or run as SSD (sm::conditional)")
+        }
     }
 }

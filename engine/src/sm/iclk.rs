@@ -30,6 +30,7 @@ use regtrack_kernels::{
     Accum, ImageView,
 };
 
+use super::conditional;
 use super::failure::Failure;
 use super::layout::{Lanes, Layout, AUX_LANES};
 use super::spi::apply_pixel_mask;
@@ -318,7 +319,8 @@ pub(crate) struct Evaluation {
 /// template's `hess_template`, or the self Hessian re-summed over the pixels still inside the
 /// image), and returns the similarity per valid pixel, `f / W` (what Levenberg-Marquardt
 /// compares between iterations; it is not computed when `want_f` is false, and 0 returned),
-/// and whether the Hessian is the template's.
+/// and whether the Hessian is the template's. `first` is true on the frame's first iteration
+/// (LSCV fits its maps then: `sm::conditional`).
 /// Errors give the reason the tracker cannot continue.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn evaluate(
@@ -333,6 +335,7 @@ pub(crate) fn evaluate(
     photometric: &[f64],
     min_valid: usize,
     want_f: bool,
+    first: bool,
     hessian: HessianKind,
     jac: &mut [f64],
     hess: &mut [f64],
@@ -358,6 +361,14 @@ pub(crate) fn evaluate(
     } else {
         sample_current(xs, ys, it, valid, mask, layout, grid, imgs, m, min_valid)?
     };
+    // The SCV family runs SSD's step on the corrected current patch (`sm::conditional`), its
+    // residual formed here as the fused path forms SSD's.
+    let run = conditional::as_run(am);
+    if am.kind.is_conditional() {
+        conditional::correct_current(am, layout, grid, it, i0, valid, gy, first);
+        lincomb(r, 1.0, it, -1.0, i0, 0.0, valid);
+    }
+    let am = &run;
     let full = count == layout.pixels();
     // Template statistics over the pixels still inside the image.
     let t = if full || matches!(am.kind, AmKind::Ssd | AmKind::Spss | AmKind::Riu) {
@@ -487,7 +498,9 @@ pub(crate) fn evaluate(
             grid_adjoint(xs, r, it, rx, ry);
             (xs, f / w)
         }
-        AmKind::Sad => unreachable!("rejected when the batch is built"),
+        AmKind::Sad | AmKind::Scv | AmKind::Rscv | AmKind::Lscv => {
+            unreachable!("rejected when the batch is built, or run as SSD")
+        }
     };
     let jac = &mut jac[..params];
     jtr(jac, sd, g, Accum::Replace);
@@ -737,6 +750,7 @@ pub(crate) fn iteration(
         am,
         photometric,
         min_valid,
+        true,
         true,
         HessianKind::InitialSelf,
         &mut jac,
@@ -989,8 +1003,25 @@ mod am_tests {
             // Partly pushed out of the image by the current warp (masked path).
             (Quad::from_rect(85.0, 70.0, 70.0, 65.0), [1.0, 0.0, 12.0, 0.0, 1.0, 9.0]),
         ] {
-            for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Zncc, AmKind::Ssim, AmKind::Spss, AmKind::Riu] {
-                let am_model = Am::new(am);
+            let inside = moved[2] < 5.0;
+            for am in [
+                AmKind::Ssd,
+                AmKind::Ncc,
+                AmKind::Zncc,
+                AmKind::Ssim,
+                AmKind::Spss,
+                AmKind::Riu,
+                AmKind::Scv,
+                AmKind::Rscv,
+                AmKind::Lscv,
+            ] {
+                // LSCV's windows lie on the grid, so its reference needs all of it: 2 × 2
+                // windows of 14 × 11 on this 20 × 17 grid.
+                if am == AmKind::Lscv && !inside {
+                    continue;
+                }
+                let mut am_model = Am::with_grid(am, grid.res_x(), grid.res_y());
+                am_model.params.lscv_regions = regtrack_kernels::histogram::Regions { ku: 2, kv: 2, spacing: 6 };
                 let kind = crate::ssm::SsmKind::Affine;
                 let Template { layout, mut block, chol, stats: ts, b0, .. } =
                     template(&frame, &grid, &quad, kind, &am_model, None);
@@ -1025,7 +1056,7 @@ mod am_tests {
                     .flat_map(|j| keep.iter().map(move |&k| (j, k)))
                     .map(|(j, k)| l.sd[j * np + k] as f64)
                     .collect();
-                let a = Am::new(am);
+                let a = am_model;
                 let mut g = vec![0.0; p];
                 a.df_di0(&i0, &it, &mut g).unwrap();
                 let mut jac = vec![0.0; dof];
@@ -1193,6 +1224,7 @@ mod ngf_tests {
                 &[],
                 10,
                 false,
+                true,
                 hessian,
                 &mut jac,
                 &mut hess,
@@ -1289,6 +1321,7 @@ mod ilm_hessian_tests {
                 &pa,
                 10,
                 false,
+                true,
                 hessian,
                 &mut jac,
                 &mut hess,

@@ -2,6 +2,7 @@
 //! `regtrack-kernels`: one function prepares a tracker's template, one evaluates a single
 //! iteration on one tracker's block (gradient and Hessian); the batch damps, solves and
 //! applies the step for every still-running tracker.
+pub(crate) mod conditional;
 pub(crate) mod failure;
 pub(crate) mod forward;
 pub(crate) mod gradient;

@@ -275,9 +275,10 @@ fn std_step_with(inp: &StdInputs<'_>, s: &mut Scratch, jac: &mut [f64], hess: &m
     if m <= dof {
         return Err(Failure::LeftImage);
     }
-    if am.kind == AmKind::Ngf {
-        // NGF differentiates along the sampling grid, so the reference model needs all of it:
-        // with the std Hessian, a point outside the image ends the frame.
+    if matches!(am.kind, AmKind::Ngf | AmKind::Lscv) {
+        // NGF differentiates along the sampling grid and LSCV's windows lie on it, so the
+        // reference model needs all of it: with the std Hessian, a point outside the image ends
+        // the frame.
         if m != inp.layout.n {
             return Err(Failure::LeftImage);
         }
@@ -513,6 +514,7 @@ mod tests {
                         &[],
                         10,
                         false,
+                        true,
                         &mut j2,
                         &mut h2,
                     )
@@ -656,6 +658,7 @@ mod ialk_tests {
                 &[],
                 10,
                 false,
+                true,
                 &mut j2,
                 &mut h2,
             )

@@ -91,9 +91,17 @@ impl TrackerSpec {
                 }
                 c.am_params = Some(p);
             }
+            "bins" => {
+                if !c.am.constants().contains(&"bins") {
+                    return Err(crate::config::unused_constant(&key, c.am));
+                }
+                let mut p = params(c);
+                p.bins = num(&key, need(&key, value)?)?;
+                c.am_params = Some(p);
+            }
             _ => {
                 return Err(format!(
-                    "unknown option '{key}' (expected lm, rgb, second-order, spi, spi-residual, hessian, ilm, res, res-x, res-y, max-iters, epsilon, min-valid, pyramid, c1, c2, riu-c, ngf-eta)"
+                    "unknown option '{key}' (expected lm, rgb, second-order, spi, spi-residual, hessian, ilm, res, res-x, res-y, max-iters, epsilon, min-valid, pyramid, c1, c2, riu-c, ngf-eta, bins)"
                 ))
             }
         }
@@ -221,7 +229,7 @@ impl TrackerSpec {
         let opt = |v: Option<String>| v.unwrap_or_else(|| "none".into());
         format!(
             "{}/{}/{},lm={},rgb={},hessian={},second-order={},ilm={},res-x={},res-y={},max-iters={},epsilon={},\
-             min-valid={},pyramid={},c1={},c2={},riu-c={},ngf-eta={}",
+             min-valid={},pyramid={},c1={},c2={},riu-c={},ngf-eta={},bins={}",
             c.sm,
             c.am,
             c.ssm,
@@ -239,7 +247,8 @@ impl TrackerSpec {
             p.c1,
             p.c2,
             p.riu_c,
-            p.ngf_eta
+            p.ngf_eta,
+            p.bins
         ) + if c.spi { ",spi" } else { "" }
             + &c.spi_residual.map(|k| format!(",spi-residual={k}")).unwrap_or_default()
     }
@@ -297,6 +306,9 @@ impl fmt::Display for TrackerSpec {
                 if v != tv {
                     write!(f, ",{name}={v}")?;
                 }
+            }
+            if p.bins != t.bins {
+                write!(f, ",bins={}", p.bins)?;
             }
         }
         Ok(())
@@ -393,6 +405,13 @@ mod tests {
         let s: TrackerSpec = "iclk/ngf,lm,ngf-eta=10".parse().unwrap();
         assert_eq!(s.to_string(), "iclk/ngf/homography,lm,ngf-eta=10");
         assert_eq!(s.config.appearance_model().params.ngf_eta, 10.0);
+        let s: TrackerSpec = "esm/scv,lm,bins=32".parse().unwrap();
+        assert_eq!(s.to_string(), "esm/scv/homography,lm,bins=32");
+        assert_eq!(s.config.appearance_model().params.bins, 32);
+        assert_eq!(s.to_string().parse::<TrackerSpec>().unwrap(), s);
+        assert!(s.settings().contains(",bins=32"));
+        let s: TrackerSpec = "iclk/lscv,bins=64".parse().unwrap();
+        assert_eq!(s.to_string(), "iclk/lscv/homography");
     }
 
     #[test]
@@ -416,6 +435,10 @@ mod tests {
             ("esm/ssd,am=ncc", "SM/AM/SSM head"),
             ("esm/ssd,spi-residual=0", "positive number of deviations"),
             ("iclk/ngf,lm,spi-residual", "ngf differentiates along"),
+            ("iclk/ssd,bins=32", "bins is a constant of scv and rscv and lscv; ssd does not use it"),
+            ("iclk/scv,bins=1", "2 to 256 histogram bins"),
+            ("iclk/rscv,bins=300", "2 to 256 histogram bins"),
+            ("iclk/lscv,res=20", "do not fit a 20x20 sampling grid"),
         ] {
             let e = s.parse::<TrackerSpec>().unwrap_err();
             assert!(e.contains(needle), "{s}: {e}");
