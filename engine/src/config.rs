@@ -246,20 +246,19 @@ impl TrackerConfig {
                     short(p.c1), short(p.c2), short(p.riu_c), short(p.ngf_eta)
                 )));
             }
-            let t = AmParams::thesis(self.am);
-            for (name, v, tv) in
-                [("c1", p.c1, t.c1), ("c2", p.c2, t.c2), ("riu-c", p.riu_c, t.riu_c), ("ngf-eta", p.ngf_eta, t.ngf_eta)]
-            {
-                if v != tv && !self.am.constants().contains(&name) {
-                    return Err(Error::Config(unused_constant(name, self.am)));
-                }
-            }
-            if p.bins != t.bins && !self.am.constants().contains(&"bins") {
-                return Err(Error::Config(unused_constant("bins", self.am)));
+            if let Some((name, _)) = p.changed(self.am).into_iter().find(|(n, _)| !self.am.constants().contains(n)) {
+                return Err(Error::Config(unused_constant(name, self.am)));
             }
             let max = regtrack_kernels::histogram::MAX_BINS;
-            if self.am.constants().contains(&"bins") && !(2..=max).contains(&p.bins) {
-                return Err(Error::Config(format!("bins = {}: {} takes 2 to {max} histogram bins", p.bins, self.am)));
+            let least = if self.am == AmKind::Mi { 4 } else { 2 };
+            if self.am.constants().contains(&"bins") && !(least..=max).contains(&p.bins) {
+                return Err(Error::Config(format!(
+                    "bins = {}: {} takes {least} to {max} histogram bins",
+                    p.bins, self.am
+                )));
+            }
+            if !(p.preseed.is_finite() && p.preseed >= 0.0) {
+                return Err(Error::Config(format!("preseed = {}: must be a count >= 0", p.preseed)));
             }
         }
         if self.hessian_kind() == HessianKind::MeanOfJacobians && self.sm != SmKind::Esm {

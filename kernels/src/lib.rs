@@ -30,6 +30,7 @@ pub mod histogram;
 pub mod isa;
 pub mod lincomb;
 pub mod moments;
+pub mod mutual;
 pub mod pixelwise;
 pub mod projective;
 pub mod reduce;

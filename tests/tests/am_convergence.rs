@@ -150,3 +150,35 @@ fn the_conditional_variance_family_tracks_synthetic_homographies() {
     }
     assert!(failures.is_empty(), "{failures:?}");
 }
+
+/// MI (10 bins, pre-seed 10: Table 8.5 and §8.3) with every search method, GN and LM: the
+/// project's bar, at least 5 of the 7 images. With 10 bins the B-spline window is a tenth of
+/// the intensity range, and on the low-contrast rocket.jpg and clock_motion.png the optimum of
+/// ICLK, FCLK, FALK and IALK (which differentiate one patch only, and with it its own smoothed
+/// entropy) sits 0.5-1 px off the true warp; ESM's difference of Jacobians cancels most of it.
+/// With 24 bins (ICLK, FCLK and ESM; the same bar) the window is narrower and the bias smaller
+/// (docs/RESULTS.md).
+#[test]
+fn mi_tracks_synthetic_homographies() {
+    let mut configs = Vec::new();
+    for sm in SmKind::ALL {
+        for lm in [false, true] {
+            configs.push(config(sm, AmKind::Mi, lm, 0.0));
+        }
+    }
+    let fine = AmParams { bins: 24, ..AmParams::thesis(AmKind::Mi) };
+    for sm in [SmKind::Iclk, SmKind::Fclk, SmKind::Esm] {
+        let (label, cfg) = config(sm, AmKind::Mi, true, 0.0);
+        configs.push((format!("{label} 24 bins"), TrackerConfig { am_params: Some(fine), ..cfg }));
+    }
+    let rows = fractions(&configs);
+    print(&rows);
+    let mut failures = Vec::new();
+    for (label, _) in &configs {
+        let passed = rows.iter().filter(|r| &r.0 == label && r.2 >= 0.9).count();
+        if passed < 5 {
+            failures.push(format!("{label}: {passed} of {} images reach 90%", FIXTURES.len()));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}

@@ -51,7 +51,7 @@ fn colour_images_track_synthetic_homographies() {
         let rgb_src = load_rgb(fixture_path(name)).unwrap();
         let gray = fixture(name);
         let object = default_box(gray.width(), gray.height());
-        for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Ssim, AmKind::Scv, AmKind::Rscv, AmKind::Lscv] {
+        for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Ssim, AmKind::Scv, AmKind::Rscv, AmKind::Lscv, AmKind::Mi] {
             let mut t = Tracker::new(TrackerConfig { am, rgb: true, par: Par::Seq, ..Default::default() }).unwrap();
             let (mut ok, mut total) = (0, 0);
             for sigma in 1..=4u64 {

@@ -33,11 +33,14 @@ pub enum AmKind {
     /// Localised SCV (§5.1.4): affine fits of SCV's map over overlapping windows of the patch,
     /// blended per pixel.
     Lscv,
+    /// Mutual information (§5.2.2) of the cubic B-spline Parzen joint histogram (partition of
+    /// unity, pre-seeded), `f ≤ min(H_t, H_0)`.
+    Mi,
 }
 
 impl AmKind {
     /// Every model.
-    pub const ALL: [AmKind; 11] = [
+    pub const ALL: [AmKind; 12] = [
         AmKind::Ssd,
         AmKind::Sad,
         AmKind::Zncc,
@@ -49,6 +52,7 @@ impl AmKind {
         AmKind::Scv,
         AmKind::Rscv,
         AmKind::Lscv,
+        AmKind::Mi,
     ];
 
     /// The name used on the command line and in configs.
@@ -65,6 +69,7 @@ impl AmKind {
             AmKind::Scv => "scv",
             AmKind::Rscv => "rscv",
             AmKind::Lscv => "lscv",
+            AmKind::Mi => "mi",
         }
     }
 
@@ -77,7 +82,7 @@ impl AmKind {
 
 impl AmKind {
     /// The constants of [`AmParams`] this model reads, by their option names (`c1`, `c2`,
-    /// `riu-c`, `ngf-eta`, `bins`); setting any other one is a mistake the configuration refuses.
+    /// `riu-c`, `ngf-eta`, `bins`, `preseed`); setting any other one is a mistake the configuration refuses.
     pub const fn constants(self) -> &'static [&'static str] {
         match self {
             AmKind::Ssim => &["c1", "c2"],
@@ -85,6 +90,7 @@ impl AmKind {
             AmKind::Riu => &["riu-c"],
             AmKind::Ngf => &["ngf-eta"],
             AmKind::Scv | AmKind::Rscv | AmKind::Lscv => &["bins"],
+            AmKind::Mi => &["bins", "preseed"],
             AmKind::Ssd | AmKind::Sad | AmKind::Zncc | AmKind::Ncc => &[],
         }
     }
@@ -113,8 +119,11 @@ pub struct AmParams {
     /// The sampling grid `(res_x, res_y)` of the patches (NGF differentiates along it);
     /// `(0, 0)` when unknown.
     pub grid: (usize, usize),
-    /// Histogram bins `L` of the SCV family (64, spec §3.3 and §12; 2 to 256).
+    /// Histogram bins `L`: the SCV family's (64, spec §3.3 and §12; 2 to 256) and MI's (10, the
+    /// gradient-descent methods' of Table 8.5; 4 to 256).
     pub bins: usize,
+    /// The counts every cell of MI's joint histogram starts with (10, thesis §8.3).
+    pub preseed: f64,
     /// LSCV's windows (3 × 3, 10 grid points apart: spec §4.4).
     pub lscv_regions: Regions,
     /// Whether LSCV fits its maps on the first iteration of a frame only (MTF's
@@ -125,12 +134,13 @@ pub struct AmParams {
 
 impl AmParams {
     /// The thesis constants: Table 8.4 (`α`: SSD 5, NCC 50, ZNCC 50, SSIM 100, SPSS 1, RIU 1000,
-    /// NGF 300, SCV, RSCV and LSCV 50; `β` 0, NGF 1), §8.3 (`C1`, `C2`) and spec §12 (64 bins,
-    /// LSCV's 3 × 3 windows 10 apart). SAD is not in the table; it gets `α = 1`.
+    /// NGF 300, SCV, RSCV and LSCV 50, MI 1; `β` 0, NGF 1), §8.3 (`C1`, `C2`, MI's pre-seed 10)
+    /// and spec §12 (64 bins, LSCV's 3 × 3 windows 10 apart; MI 10 bins, Table 8.5's for the
+    /// gradient-descent methods). SAD is not in the table; it gets `α = 1`.
     pub fn thesis(kind: AmKind) -> Self {
         let likelihood_alpha = match kind {
             AmKind::Ssd => 5.0,
-            AmKind::Sad | AmKind::Spss => 1.0,
+            AmKind::Sad | AmKind::Spss | AmKind::Mi => 1.0,
             AmKind::Zncc | AmKind::Ncc | AmKind::Scv | AmKind::Rscv | AmKind::Lscv => 50.0,
             AmKind::Ssim => 100.0,
             AmKind::Riu => 1000.0,
@@ -144,10 +154,33 @@ impl AmParams {
             riu_c: 1.0,
             ngf_eta: 100.0,
             grid: (0, 0),
-            bins: 64,
+            bins: if kind == AmKind::Mi { 10 } else { 64 },
+            preseed: 10.0,
             lscv_regions: Regions { ku: 3, kv: 3, spacing: 10 },
             lscv_once_per_frame: false,
         }
+    }
+}
+
+impl AmParams {
+    /// The constants a configuration can set (by their option names, `AmKind::constants`)
+    /// whose value differs from `kind`'s thesis one, with that value written out: what a spec
+    /// string must carry, and what the configuration checks `kind` reads.
+    pub fn changed(&self, kind: AmKind) -> Vec<(&'static str, String)> {
+        let t = AmParams::thesis(kind);
+        let floats = [
+            ("c1", self.c1, t.c1),
+            ("c2", self.c2, t.c2),
+            ("riu-c", self.riu_c, t.riu_c),
+            ("ngf-eta", self.ngf_eta, t.ngf_eta),
+            ("preseed", self.preseed, t.preseed),
+        ];
+        let mut out: Vec<(&'static str, String)> =
+            floats.iter().filter(|(_, v, tv)| v != tv).map(|(n, v, _)| (*n, v.to_string())).collect();
+        if self.bins != t.bins {
+            out.push(("bins", self.bins.to_string()));
+        }
+        out
     }
 }
 

@@ -12,6 +12,7 @@
 //! row-major and negative semidefinite near a maximum.
 pub mod ilm;
 mod kind;
+mod mi;
 mod ncc;
 mod ngf;
 mod riu;
@@ -100,6 +101,11 @@ impl Am {
         }
     }
 
+    /// MI's joint histogram of the pair (`am::mi`).
+    fn joint(&self, i0: &[f64], it: &[f64]) -> Result<mi::Joint> {
+        mi::Joint::new(i0, it, self.params.bins, self.params.preseed)
+    }
+
     fn no_derivatives(&self) -> Error {
         Error::Config(format!("{} has no derivatives; use it with the stochastic search methods", self.kind))
     }
@@ -110,7 +116,7 @@ impl Am {
     /// depends on the patch too (its quantisation floor, `am::scv`): `NaN`.
     pub fn f_star(&self, p: usize) -> f64 {
         match self.kind {
-            AmKind::Ngf | AmKind::Scv | AmKind::Rscv | AmKind::Lscv => f64::NAN,
+            AmKind::Ngf | AmKind::Scv | AmKind::Rscv | AmKind::Lscv | AmKind::Mi => f64::NAN,
             AmKind::Ssd | AmKind::Sad | AmKind::Zncc | AmKind::Riu => 0.0,
             AmKind::Ncc | AmKind::Ssim => 1.0,
             AmKind::Spss => p as f64,
@@ -140,6 +146,7 @@ impl Am {
             AmKind::Riu => self.ratio(i0, it)?.f,
             AmKind::Ngf => self.fields(i0, it)?.f(),
             AmKind::Scv | AmKind::Rscv | AmKind::Lscv => self.mapped(i0, it)?.f(),
+            AmKind::Mi => self.joint(i0, it)?.f(),
         })
     }
 
@@ -159,6 +166,7 @@ impl Am {
             AmKind::Riu => self.ratio(i0, it)?.df_dit(out),
             AmKind::Ngf => self.fields(i0, it)?.df_dit(out),
             AmKind::Scv | AmKind::Rscv | AmKind::Lscv => self.mapped(i0, it)?.df_dit(out),
+            AmKind::Mi => self.joint(i0, it)?.gradient(out),
         }
         Ok(())
     }
@@ -211,6 +219,7 @@ impl Am {
             AmKind::Riu => self.ratio(i0, it)?.hessian_t(j, dof, out),
             AmKind::Ngf => self.fields(i0, it)?.hessian_t(j, dof, out),
             AmKind::Scv | AmKind::Rscv | AmKind::Lscv => self.mapped(i0, it)?.hessian(j, dof, out),
+            AmKind::Mi => self.joint(i0, it)?.hessian(j, dof, out),
         }
         Ok(())
     }
@@ -303,7 +312,8 @@ impl Am {
             AmKind::Sad => (-a * (-f / n).max(0.0)).exp(),
             // f = P(NCC − 1): exp(−2α(1 − NCC)) = exp(2α f / P).
             AmKind::Zncc => (2.0 * a * f / n).exp(),
-            AmKind::Ncc | AmKind::Ssim => {
+            // (MI: MTF's numerator 1, not f*, spec §11.)
+            AmKind::Ncc | AmKind::Ssim | AmKind::Mi => {
                 if f <= 0.0 {
                     0.0
                 } else {
@@ -353,7 +363,8 @@ impl Am {
             | AmKind::Ngf
             | AmKind::Scv
             | AmKind::Rscv
-            | AmKind::Lscv => out.copy_from_slice(i),
+            | AmKind::Lscv
+            | AmKind::Mi => out.copy_from_slice(i),
             AmKind::Ncc | AmKind::Zncc => {
                 let (mean, norm) = ncc::centre(i)?;
                 let s = if self.kind == AmKind::Ncc { 1.0 / norm } else { (i.len() as f64).sqrt() / norm };
@@ -379,11 +390,15 @@ impl Am {
             AmKind::Ngf => self.fields(a, b).map_or(f64::INFINITY, |f| -f.f()),
             // The histogram is rebuilt from the pair (spec §4.2: O(P + L)).
             AmKind::Scv | AmKind::Rscv | AmKind::Lscv => self.mapped(a, b).map_or(f64::INFINITY, |m| -m.f()),
+            // The joint histogram is rebuilt from the pair (spec §6: O(16 P + L²)).
+            AmKind::Mi => self.joint(a, b).map_or(f64::INFINITY, |j| -j.f()),
         }
     }
 }
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_mi;
 #[cfg(test)]
 mod tests_scv;

@@ -190,7 +190,9 @@ fn the_maximum_is_at_alignment_and_self_hessians_are_negative_semidefinite() {
         // NGF is not maximised at I_t = I_0 in intensity space (more contrast raises f), so
         // neither property holds for it (module doc of am/ngf.rs); its gradient is checked above.
         // The SCV family's f(I, I) is a quantisation floor that depends on I (`am::scv`).
-        if kind == AmKind::Ngf || kind.is_conditional() {
+        // MI's maximum is not at f(I, I) exactly either (Parzen smoothing and the pre-seed), and
+        // on 25 pixels against its 1,000 pre-seeded counts it is tiny: `am::tests_mi`.
+        if kind == AmKind::Ngf || kind.is_conditional() || kind == AmKind::Mi {
             continue;
         }
         let am = model(kind);
@@ -265,7 +267,8 @@ fn distance_features_match_the_similarity() {
             | AmKind::Ngf
             | AmKind::Scv
             | AmKind::Rscv
-            | AmKind::Lscv => -f,
+            | AmKind::Lscv
+            | AmKind::Mi => -f,
         };
         assert!((d - expect).abs() < 1e-9 * expect.abs().max(1.0), "{kind}: distance {d} vs {expect}");
     }

@@ -13,7 +13,7 @@ use super::run::{track_frames, BadFrames, Protocol, Pyramidal};
 use super::{names_parser, sequence_inputs};
 
 /// The options of `track` as `TrackerSpec` keys; `--config` conflicts with all of them.
-const TRACKER_OPTIONS: [&str; 19] = [
+const TRACKER_OPTIONS: [&str; 20] = [
     "sm",
     "am",
     "ssm",
@@ -22,6 +22,7 @@ const TRACKER_OPTIONS: [&str; 19] = [
     "riu_c",
     "ngf_eta",
     "bins",
+    "preseed",
     "rgb",
     "ilm",
     "hessian",
@@ -64,9 +65,12 @@ pub struct TrackArgs {
     /// RESULTS.md; only with ngf).
     #[arg(long, allow_negative_numbers = true)]
     pub ngf_eta: Option<f64>,
-    /// Histogram bins of scv, rscv and lscv (default 64; 2 to 256).
+    /// Histogram bins of scv, rscv, lscv (default 64; 2 to 256) and mi (default 10; 4 to 256).
     #[arg(long, allow_negative_numbers = true)]
     pub bins: Option<i64>,
+    /// The count every cell of mi's joint histogram starts with (default 10).
+    #[arg(long, allow_negative_numbers = true)]
+    pub preseed: Option<f64>,
     /// Track on the three colour channels (concatenated), not the gray image.
     #[arg(long)]
     pub rgb: bool,
@@ -150,7 +154,7 @@ impl TrackArgs {
         let num = |v: Option<i64>| v.map(|x| x.to_string());
         let float = |v: Option<f64>| v.map(|x| x.to_string());
         let flag = |b: bool| b.then(|| "true".to_string());
-        let values: [(&str, Option<String>); 19] = [
+        let values: [(&str, Option<String>); 20] = [
             ("sm", Some(self.sm.clone().unwrap_or_else(|| "iclk".into()))),
             ("am", Some(self.am.clone().unwrap_or_else(|| "ssd".into()))),
             ("ssm", text(self.ssm.clone())),
@@ -159,6 +163,7 @@ impl TrackArgs {
             ("riu-c", float(self.riu_c)),
             ("ngf-eta", float(self.ngf_eta)),
             ("bins", num(self.bins)),
+            ("preseed", float(self.preseed)),
             ("rgb", flag(self.rgb)),
             ("ilm", text(self.ilm.clone())),
             ("hessian", text(self.hessian.clone())),
@@ -300,7 +305,7 @@ fn report(a: &TrackArgs, c: &TrackerConfig, pyramid: Option<usize>, summary: sup
         j["output"] = serde_json::json!(a.out.display().to_string());
         j["pyramid_levels"] = serde_json::json!(pyramid.unwrap_or(1));
         let p = c.appearance_model().params;
-        j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "am_params": {"c1": p.c1, "c2": p.c2, "riu_c": p.riu_c}, "ilm": c.ilm.map(|i| i.name()), "rgb": c.rgb, "ssm": c.ssm.name(), "hessian": c.hessian_kind().name(), "second_order": c.second_order, "lm": c.lm, "ngf_eta": p.ngf_eta, "bins": p.bins, "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
+        j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "am_params": {"c1": p.c1, "c2": p.c2, "riu_c": p.riu_c}, "ilm": c.ilm.map(|i| i.name()), "rgb": c.rgb, "ssm": c.ssm.name(), "hessian": c.hessian_kind().name(), "second_order": c.second_order, "lm": c.lm, "ngf_eta": p.ngf_eta, "bins": p.bins, "preseed": p.preseed, "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
         j["spec"] = serde_json::json!(TrackerSpec { config: c.clone(), pyramid }.to_string());
         j["simd"] = serde_json::json!(regtrack::simd::active_name());
         println!("{j}");

@@ -33,6 +33,7 @@ use regtrack_kernels::{
 use super::conditional;
 use super::failure::Failure;
 use super::layout::{Lanes, Layout, AUX_LANES};
+use super::mutual;
 use super::spi::apply_pixel_mask;
 use crate::am::{Am, AmKind, IlmKind};
 use crate::config::HessianKind;
@@ -247,6 +248,11 @@ pub(crate) fn neg_self_hessian(
     t: &TemplateStats,
 ) {
     let np = valid.len();
+    if am.kind == AmKind::Mi {
+        // The exact self Hessian of MI at the patch (`sm::mutual`).
+        mutual::neg_self_hessian(am, h, sd, i0, valid, dof);
+        return;
+    }
     if am.kind == AmKind::Spss {
         // −H_self = sdᵀ diag(2/(2 I_0² + C1)) sd over the valid pixels.
         lincomb(scratch, 1.0, weights, 0.0, weights, 0.0, valid);
@@ -497,6 +503,11 @@ pub(crate) fn evaluate(
             let f = ngf_weights(r, it, gx, gy, xs, ys, eta2, valid);
             grid_adjoint(xs, r, it, rx, ry);
             (xs, f / w)
+        }
+        AmKind::Mi => {
+            // ∂f/∂I_0 of MI(I_0, I_t), into `r`.
+            let f = mutual::gradient(am, r, i0, it, valid)?;
+            (r, f)
         }
         AmKind::Sad | AmKind::Scv | AmKind::Rscv | AmKind::Lscv => {
             unreachable!("rejected when the batch is built, or run as SSD")
@@ -1014,6 +1025,7 @@ mod am_tests {
                 AmKind::Scv,
                 AmKind::Rscv,
                 AmKind::Lscv,
+                AmKind::Mi,
             ] {
                 // LSCV's windows lie on the grid, so its reference needs all of it: 2 × 2
                 // windows of 14 × 11 on this 20 × 17 grid.

@@ -8,5 +8,6 @@ pub(crate) mod forward;
 pub(crate) mod gradient;
 pub(crate) mod iclk;
 pub(crate) mod layout;
+pub(crate) mod mutual;
 pub(crate) mod newton;
 pub(crate) mod spi;

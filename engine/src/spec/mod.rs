@@ -6,7 +6,7 @@
 //! defaults to `homography`. Options: the flags `lm`, `rgb`, `second-order` and `spi`
 //! (selective pixel integration: after a grid layer, the pixels of its outlier cells are
 //! masked), and `hessian=`, `ilm=`, `res=`, `res-x=`, `res-y=`, `max-iters=`, `epsilon=`,
-//! `min-valid=`, `pyramid=`, `c1=`, `c2=`, `riu-c=`, `ngf-eta=`, `bins=`.
+//! `min-valid=`, `pyramid=`, `c1=`, `c2=`, `riu-c=`, `ngf-eta=`, `bins=`, `preseed=`.
 //!
 //! Composites (grids, cascades `A + B`, parallel trackers `A | B`, the presets `lmes` and
 //! `rklt`) extend the grammar ([`composite`] has it in full), for example `lmes,spi`,

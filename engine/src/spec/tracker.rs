@@ -77,7 +77,7 @@ impl TrackerSpec {
                 }
                 self.pyramid = (l > 1).then_some(l);
             }
-            "c1" | "c2" | "riu-c" | "ngf-eta" => {
+            "c1" | "c2" | "riu-c" | "ngf-eta" | "preseed" => {
                 if !c.am.constants().contains(&key.as_str()) {
                     return Err(crate::config::unused_constant(&key, c.am));
                 }
@@ -87,6 +87,7 @@ impl TrackerSpec {
                     "c1" => p.c1 = v,
                     "c2" => p.c2 = v,
                     "riu-c" => p.riu_c = v,
+                    "preseed" => p.preseed = v,
                     _ => p.ngf_eta = v,
                 }
                 c.am_params = Some(p);
@@ -101,7 +102,7 @@ impl TrackerSpec {
             }
             _ => {
                 return Err(format!(
-                    "unknown option '{key}' (expected lm, rgb, second-order, spi, spi-residual, hessian, ilm, res, res-x, res-y, max-iters, epsilon, min-valid, pyramid, c1, c2, riu-c, ngf-eta, bins)"
+                    "unknown option '{key}' (expected lm, rgb, second-order, spi, spi-residual, hessian, ilm, res, res-x, res-y, max-iters, epsilon, min-valid, pyramid, c1, c2, riu-c, ngf-eta, bins, preseed)"
                 ))
             }
         }
@@ -229,7 +230,7 @@ impl TrackerSpec {
         let opt = |v: Option<String>| v.unwrap_or_else(|| "none".into());
         format!(
             "{}/{}/{},lm={},rgb={},hessian={},second-order={},ilm={},res-x={},res-y={},max-iters={},epsilon={},\
-             min-valid={},pyramid={},c1={},c2={},riu-c={},ngf-eta={},bins={}",
+             min-valid={},pyramid={},c1={},c2={},riu-c={},ngf-eta={},bins={},preseed={}",
             c.sm,
             c.am,
             c.ssm,
@@ -248,7 +249,8 @@ impl TrackerSpec {
             p.c2,
             p.riu_c,
             p.ngf_eta,
-            p.bins
+            p.bins,
+            p.preseed
         ) + if c.spi { ",spi" } else { "" }
             + &c.spi_residual.map(|k| format!(",spi-residual={k}")).unwrap_or_default()
     }
@@ -299,16 +301,8 @@ impl fmt::Display for TrackerSpec {
             write!(f, ",pyramid={l}")?;
         }
         if let Some(p) = c.am_params {
-            let t = AmParams::thesis(c.am);
-            for (name, v, tv) in
-                [("c1", p.c1, t.c1), ("c2", p.c2, t.c2), ("riu-c", p.riu_c, t.riu_c), ("ngf-eta", p.ngf_eta, t.ngf_eta)]
-            {
-                if v != tv {
-                    write!(f, ",{name}={v}")?;
-                }
-            }
-            if p.bins != t.bins {
-                write!(f, ",bins={}", p.bins)?;
+            for (name, v) in p.changed(c.am) {
+                write!(f, ",{name}={v}")?;
             }
         }
         Ok(())
@@ -412,6 +406,10 @@ mod tests {
         assert!(s.settings().contains(",bins=32"));
         let s: TrackerSpec = "iclk/lscv,bins=64".parse().unwrap();
         assert_eq!(s.to_string(), "iclk/lscv/homography");
+        let s: TrackerSpec = "fclk/mi,bins=24,preseed=2.5".parse().unwrap();
+        assert_eq!(s.to_string(), "fclk/mi/homography,preseed=2.5,bins=24");
+        assert_eq!(s.to_string().parse::<TrackerSpec>().unwrap(), s);
+        assert_eq!("iclk/mi,bins=10".parse::<TrackerSpec>().unwrap().to_string(), "iclk/mi/homography");
     }
 
     #[test]
@@ -435,10 +433,13 @@ mod tests {
             ("esm/ssd,am=ncc", "SM/AM/SSM head"),
             ("esm/ssd,spi-residual=0", "positive number of deviations"),
             ("iclk/ngf,lm,spi-residual", "ngf differentiates along"),
-            ("iclk/ssd,bins=32", "bins is a constant of scv and rscv and lscv; ssd does not use it"),
+            ("iclk/ssd,bins=32", "bins is a constant of scv and rscv and lscv and mi; ssd does not use it"),
             ("iclk/scv,bins=1", "2 to 256 histogram bins"),
             ("iclk/rscv,bins=300", "2 to 256 histogram bins"),
             ("iclk/lscv,res=20", "do not fit a 20x20 sampling grid"),
+            ("iclk/mi,bins=3", "4 to 256 histogram bins"),
+            ("iclk/mi,preseed=-1", "must be a count >= 0"),
+            ("iclk/scv,preseed=1", "preseed is a constant of mi; scv does not use it"),
         ] {
             let e = s.parse::<TrackerSpec>().unwrap_err();
             assert!(e.contains(needle), "{s}: {e}");
