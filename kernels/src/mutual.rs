@@ -33,9 +33,11 @@ pub struct MiScratch {
     px: Vec<f64>,
     pu: Vec<f64>,
     table: Vec<f32>,
-    /// `G` (`L² × S`) and `G_x` (`L × S`) of the Hessian.
-    g: Vec<f64>,
-    gx: Vec<f64>,
+    /// `G` (`L²` rows of 8, `S` used) and `G_x` (`L` rows) of the Hessian, and the pixels'
+    /// weights `c_k`.
+    g: Vec<[f64; 8]>,
+    gx: Vec<[f64; 8]>,
+    c: Vec<f32>,
 }
 
 /// The support of raw value `x` among `bins` bins: the first bin, and the four weights, their
@@ -51,7 +53,8 @@ fn support(x: f32, bins: usize) -> (u8, [f32; 4], [f32; 4], [f32; 4]) {
     let v = if v.is_nan() { 1.0 } else { v.clamp(1.0, top) };
     // At v = L − 2 the support would reach bin L with weight 0: take the one below instead,
     // with t = 1 (the same weights on bins L − 4 ..= L − 1).
-    let f = v.floor().min(top - 1.0);
+    // (v ≥ 1, so truncation is the floor, without a libm call on the baseline x86-64.)
+    let f = ((v as i32) as f32).min(top - 1.0);
     let t = v - f;
     let (t2, t3, u) = (t * t, t * t * t, 1.0 - t);
     let w =
@@ -83,24 +86,29 @@ impl MiScratch {
         self.p.clear();
         self.p.resize(l * l, seed);
         let mut count = 0usize;
-        for k in 0..n {
-            if valid[k] <= 0.0 {
-                self.wx[k] = [0.0; 4];
-                self.dx[k] = [0.0; 4];
-                self.d2x[k] = [0.0; 4];
-                self.wu[k] = [0.0; 4];
-                self.fx[k] = 0;
-                self.fu[k] = 0;
+        let p = &mut self.p;
+        let pixels = self
+            .fx
+            .iter_mut()
+            .zip(&mut self.fu)
+            .zip(&mut self.wx)
+            .zip(&mut self.dx)
+            .zip(&mut self.d2x)
+            .zip(&mut self.wu);
+        for ((((((fx, fu), wx), dx), d2x), wu), ((&xk, &uk), &vk)) in pixels.zip(x.iter().zip(u).zip(valid)) {
+            if vk <= 0.0 {
+                (*fx, *fu, *wx, *dx, *d2x, *wu) = (0, 0, [0.0; 4], [0.0; 4], [0.0; 4], [0.0; 4]);
                 continue;
             }
             count += 1;
-            let (fx, wx, dx, d2x) = support(x[k], l);
-            let (fu, wu, _, _) = support(u[k], l);
-            (self.fx[k], self.wx[k], self.dx[k], self.d2x[k], self.fu[k], self.wu[k]) = (fx, wx, dx, d2x, fu, wu);
-            for (a, wa) in wx.iter().enumerate() {
-                let row = (fx as usize + a) * l + fu as usize;
-                for (b, wb) in wu.iter().enumerate() {
-                    self.p[row + b] += (wa * wb) as f64;
+            let (f, w, d, d2) = support(xk, l);
+            let (g, v, _, _) = support(uk, l);
+            (*fx, *fu, *wx, *dx, *d2x, *wu) = (f, g, w, d, d2, v);
+            for (a, wa) in w.iter().enumerate() {
+                let row = (f as usize + a) * l + g as usize;
+                let cells: &mut [f64; 4] = (&mut p[row..row + 4]).try_into().expect("four cells");
+                for (c, wb) in cells.iter_mut().zip(&v) {
+                    *c += (wa * wb) as f64;
                 }
             }
         }
@@ -122,59 +130,68 @@ impl MiScratch {
 
     /// `∂f/∂x` of the last [`histogram`](Self::histogram) into `out` (0 on masked pixels).
     pub fn gradient(&self, out: &mut [f32]) {
-        let (l, z) = (self.l, self.z as f32);
-        for (k, o) in out.iter_mut().enumerate().take(self.fx.len()) {
-            let (fx, fu) = (self.fx[k] as usize, self.fu[k] as usize);
+        let (l, inv_z) = (self.l, 1.0 / self.z as f32);
+        let pixels = self.fx.iter().zip(&self.fu).zip(&self.dx).zip(&self.wu);
+        for (o, (((&fx, &fu), dx), wu)) in out.iter_mut().zip(pixels) {
             let mut g = 0.0f32;
-            for a in 0..4 {
-                let row = &self.table[(fx + a) * l + fu..(fx + a) * l + fu + 4];
-                let s: f32 = (0..4).map(|b| self.wu[k][b] * row[b]).sum();
-                g += self.dx[k][a] * s;
+            for (a, da) in dx.iter().enumerate() {
+                let row = (fx as usize + a) * l + fu as usize;
+                let t: &[f32; 4] = self.table[row..row + 4].try_into().expect("four cells");
+                g += da * (wu[0] * t[0] + wu[1] * t[1] + wu[2] * t[2] + wu[3] * t[3]);
             }
-            *o = g / z;
+            *o = g * inv_z;
         }
     }
 
     /// The exact p-space Hessian of `f` along `x(p)` with the pixel Jacobian `planes` (`dof`
-    /// planes of `lane` values), of the last [`histogram`](Self::histogram), into `h`
-    /// (`dof × dof`, row-major).
+    /// planes of `lane` values, `dof ≤ 8`), of the last [`histogram`](Self::histogram), into `h`
+    /// (`dof × dof`, row-major). `G` accumulates in fixed rows of 8 (no bounds checks, unrolled);
+    /// the diagonal term `Σ_k c_k J_k J_kᵀ` is one weighted `reduce::jtj`.
     pub fn hessian(&mut self, planes: &[f32], lane: usize, dof: usize, h: &mut [f64]) {
         let (l, z) = (self.l, self.z);
-        assert!(planes.len() >= dof * lane && h.len() >= dof * dof && lane >= self.fx.len());
+        let n = self.fx.len();
+        assert!(dof <= 8 && planes.len() >= dof * lane && h.len() >= dof * dof && lane >= n);
         self.g.clear();
-        self.g.resize(l * l * dof, 0.0);
-        h[..dof * dof].fill(0.0);
-        let mut jk = [0f64; 16];
-        for k in 0..self.fx.len() {
+        self.g.resize(l * l, [0.0; 8]);
+        self.c.clear();
+        self.c.resize(lane, 0.0);
+        let inv_z = 1.0 / z;
+        for k in 0..n {
             if self.wu[k] == [0.0; 4] {
                 continue;
             }
             let (fx, fu) = (self.fx[k] as usize, self.fu[k] as usize);
-            for s in 0..dof {
-                jk[s] = planes[s * lane + k] as f64;
+            let mut jk = [0f64; 8];
+            for (s, j) in jk.iter_mut().enumerate().take(dof) {
+                *j = planes[s * lane + k] as f64;
             }
+            let (wu, dx, d2x) = (self.wu[k], self.dx[k], self.d2x[k]);
             let mut c_k = 0.0f64;
             for a in 0..4 {
+                let row = (fx + a) * l + fu;
+                let cells = &mut self.g[row..row + 4];
+                let t = &self.table[row..row + 4];
+                let da = dx[a] as f64 * inv_z;
                 for b in 0..4 {
-                    let c = (fx + a) * l + fu + b;
-                    let d = (self.dx[k][a] * self.wu[k][b]) as f64 / z;
-                    let gc = &mut self.g[c * dof..(c + 1) * dof];
-                    gc.iter_mut().zip(&jk[..dof]).for_each(|(g, j)| *g += d * j);
-                    c_k += (self.d2x[k][a] * self.wu[k][b]) as f64 / z * self.table[c] as f64;
+                    let d = da * wu[b] as f64;
+                    let cell = &mut cells[b];
+                    for s in 0..8 {
+                        cell[s] += d * jk[s];
+                    }
+                    c_k += (d2x[a] * wu[b]) as f64 * inv_z * t[b] as f64;
                 }
             }
-            for r in 0..dof {
-                for s in r..dof {
-                    h[r * dof + s] += c_k * jk[r] * jk[s];
-                }
-            }
+            self.c[k] = c_k as f32;
         }
+        crate::reduce::jtj(&mut h[..dof * dof], dof, &planes[..dof * lane], &self.c, crate::Accum::Replace);
         self.gx.clear();
-        self.gx.resize(l * dof, 0.0);
+        self.gx.resize(l, [0.0; 8]);
         for c in 0..l * l {
-            let gc = &self.g[c * dof..(c + 1) * dof];
-            let i = c / l;
-            self.gx[i * dof..(i + 1) * dof].iter_mut().zip(gc).for_each(|(g, v)| *g += v);
+            let gc = self.g[c];
+            let gi = &mut self.gx[c / l];
+            for s in 0..8 {
+                gi[s] += gc[s];
+            }
             let inv = 1.0 / self.p[c];
             for r in 0..dof {
                 for s in r..dof {
@@ -183,7 +200,7 @@ impl MiScratch {
             }
         }
         for i in 0..l {
-            let gi = &self.gx[i * dof..(i + 1) * dof];
+            let gi = self.gx[i];
             let inv = 1.0 / self.px[i];
             for r in 0..dof {
                 for s in r..dof {

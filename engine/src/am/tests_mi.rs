@@ -112,3 +112,49 @@ fn likelihood_constants_and_errors() {
     am.df_dit(&a, &wild, &mut g).unwrap();
     assert!(g.iter().all(|v| v.is_finite()));
 }
+
+/// The batch's f32 kernel (`kernels::mutual`) against this f64 reference: f, `∂f/∂I_t` and the
+/// exact Hessian along 8 random planes, with masked pixels, to 1e-4 relative.
+#[test]
+fn the_lane_kernel_matches_the_reference() {
+    use regtrack_kernels::mutual::MiScratch;
+    let mut rng = seeded(34);
+    let am = Am::new(AmKind::Mi);
+    let (dof, lane) = (8, N + 16);
+    for bins in [10, 24] {
+        let am = Am { params: AmParams { bins, ..am.params }, ..am };
+        let i0 = texture(&mut rng);
+        let it = near(&i0, &mut rng, 12.0);
+        let valid: Vec<f32> = (0..lane).map(|k| if k < N && k % 13 != 4 { 1.0 } else { 0.0 }).collect();
+        let pad = |v: &[f64]| -> Vec<f32> { (0..lane).map(|k| if k < N { v[k] as f32 } else { f32::NAN }).collect() };
+        let planes: Vec<f32> = (0..dof * lane).map(|_| 3.0 * gaussian(&mut rng) as f32).collect();
+        let mut s = MiScratch::default();
+        let f = s.histogram(&pad(&it), &pad(&i0), &valid, bins, am.params.preseed).unwrap();
+        let mut g = vec![0.0f32; lane];
+        s.gradient(&mut g);
+        let mut h = vec![0.0; dof * dof];
+        s.hessian(&planes, lane, dof, &mut h);
+        // The reference on the kept pixels, from the same f32 values.
+        let keep: Vec<usize> = (0..N).filter(|&k| valid[k] > 0.0).collect();
+        let take = |v: &[f64]| -> Vec<f64> { keep.iter().map(|&k| v[k] as f32 as f64).collect() };
+        let (r0, rt) = (take(&i0), take(&it));
+        let j: Vec<f64> = (0..dof)
+            .flat_map(|s| keep.iter().map(move |&k| (s, k)))
+            .map(|(s, k)| planes[s * lane + k] as f64)
+            .collect();
+        assert!((f - am.similarity(&r0, &rt).unwrap()).abs() < 1e-5 * f.abs(), "{bins} bins: f");
+        let mut rg = vec![0.0; keep.len()];
+        am.df_dit(&r0, &rt, &mut rg).unwrap();
+        let gs = rg.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (x, &k) in keep.iter().enumerate() {
+            assert!((g[k] as f64 - rg[x]).abs() < 1e-4 * gs, "{bins} bins pixel {k}: {} vs {}", g[k], rg[x]);
+        }
+        assert!(g.iter().enumerate().all(|(k, v)| valid[k] > 0.0 || *v == 0.0), "masked pixels get 0");
+        let mut rh = vec![0.0; dof * dof];
+        am.curr_hessian(&r0, &rt, &j, dof, &mut rh).unwrap();
+        let hs = rh.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for x in 0..dof * dof {
+            assert!((h[x] - rh[x]).abs() < 1e-4 * hs, "{bins} bins H[{x}]: {} vs {}", h[x], rh[x]);
+        }
+    }
+}
