@@ -83,7 +83,7 @@ fn means(sums: &[f32; MAX_BINS], counts: &[u32; MAX_BINS], j: usize) -> f64 {
 /// Replaces the entries of the empty bins of `h` by the linear interpolation between the
 /// nearest non-empty ones (the nearest one's value beyond the first or the last); all empty
 /// leaves `h` alone.
-pub fn fill_empty(h: &mut [f32], counts: &[u32]) {
+fn fill_empty(h: &mut [f32], counts: &[u32]) {
     let mut last: Option<usize> = None;
     for j in 0..h.len() {
         if counts[j] == 0 {
@@ -113,7 +113,7 @@ fn check_bins(bins: usize, scale: f32) {
 
 /// SCV's mapped template and RSCV's mapped current patch on lanes (spec §4.2, §4.3): with
 /// values in bin units `s · v` (`s = scale`, `(L − 1)/255` for 8-bit pixels),
-/// `out_k = h(bin(s c_k)) / s`, `h(j) = E[bin(s a) | bin(s c) = j]` over the pixels whose
+/// `out_k = h(bin(s c_k)) / s`, `h(j) = E[s a | bin(s c) = j]` over the pixels whose
 /// `valid` is positive (an empty bin maps to itself), for every `k` (masked pixels too: the
 /// caller's residual masks them). With `interpolate`, the lookup is linear between the bins
 /// around `s c_k` instead (MTF's `weighted_mapping`: continuous in `c`, which RSCV needs to

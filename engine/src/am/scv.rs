@@ -56,14 +56,15 @@ fn bin(v: f64, bins: usize) -> usize {
 
 /// `h(j) = E[a | bin(c) = j]` over the pixels `keep` selects (an empty bin maps to itself), for
 /// values already in bin units: the joint histogram's conditional mean with `a` kept as a value
-/// (`kernels::histogram` has why).
-fn conditional_means(a: &[f64], c: &[f64], keep: impl Fn(usize) -> bool, bins: usize) -> Vec<f64> {
-    let (mut sums, mut counts) = (vec![0.0; bins], vec![0.0; bins]);
+/// (`kernels::histogram` has why); with the pixel count of each bin.
+fn conditional_means(a: &[f64], c: &[f64], keep: impl Fn(usize) -> bool, bins: usize) -> (Vec<f64>, Vec<usize>) {
+    let (mut sums, mut counts) = (vec![0.0; bins], vec![0; bins]);
     for k in (0..a.len()).filter(|&k| keep(k)) {
         sums[bin(c[k], bins)] += a[k];
-        counts[bin(c[k], bins)] += 1.0;
+        counts[bin(c[k], bins)] += 1;
     }
-    (0..bins).map(|j| if counts[j] > 0.0 { sums[j] / counts[j] } else { j as f64 }).collect()
+    let h = (0..bins).map(|j| if counts[j] > 0 { sums[j] / counts[j] as f64 } else { j as f64 }).collect();
+    (h, counts)
 }
 
 /// A pair in bin units with its mapped side.
@@ -85,10 +86,10 @@ impl Mapped {
         let (v0, vt): (Vec<f64>, Vec<f64>) = (i0.iter().map(|v| m * v).collect(), it.iter().map(|v| m * v).collect());
         let (from, to) = if reversed { (&vt, &v0) } else { (&v0, &vt) };
         // The map sends `from`'s bins to the mean of `to`'s.
-        let mut h = conditional_means(to, from, |_| true, bins);
+        let (mut h, counts) = conditional_means(to, from, |_| true, bins);
         let mapped = if reversed {
             // The empty bins filled from their nearest non-empty neighbours.
-            let filled: Vec<usize> = (0..bins).filter(|&j| from.iter().any(|&v| bin(v, bins) == j)).collect();
+            let filled: Vec<usize> = (0..bins).filter(|&j| counts[j] > 0).collect();
             if let (Some(&lo), Some(&hi)) = (filled.first(), filled.last()) {
                 let g = h.clone();
                 for (j, hj) in h.iter_mut().enumerate() {
@@ -141,7 +142,7 @@ impl Mapped {
                     let (x, y) = ((k % n) % rx, (k % n) / rx);
                     (x0..x0 + wx).contains(&x) && (y0..y0 + wy).contains(&y)
                 };
-                let h = conditional_means(&vt, &v0, inside, bins);
+                let (h, _) = conditional_means(&vt, &v0, inside, bins);
                 let hbar = h.iter().sum::<f64>() / bins as f64;
                 let a = (0..bins).map(|j| (j as f64 - jbar) * (h[j] - hbar)).sum::<f64>() / sxx;
                 let centre = (x0 as f64 + (wx - 1) as f64 / 2.0, y0 as f64 + (wy - 1) as f64 / 2.0);
