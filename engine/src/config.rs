@@ -7,6 +7,17 @@ pub use crate::am::{Am, AmKind, AmParams, IlmKind};
 use crate::error::{Error, Result};
 use crate::ssm::SsmKind;
 
+/// The constants of appearance model `am` for search method `sm`: the thesis's
+/// ([`AmParams::thesis`]) with Table 8.5's histogram bins for the method (CCRE: 12 for ICLK,
+/// 16 for the other gradient-descent methods; MI: 10 for all of them).
+pub fn default_am_params(am: AmKind, sm: SmKind) -> AmParams {
+    let mut p = AmParams::thesis(am);
+    if am == AmKind::Ccre && sm == SmKind::Iclk {
+        p.bins = 12;
+    }
+    p
+}
+
 /// Search methods (thesis Ch. 4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum SmKind {
@@ -228,7 +239,7 @@ impl TrackerConfig {
 
     /// The appearance model with its constants.
     pub fn appearance_model(&self) -> Am {
-        Am { kind: self.am, params: self.am_params.unwrap_or_else(|| AmParams::thesis(self.am)) }
+        Am { kind: self.am, params: self.am_params.unwrap_or_else(|| default_am_params(self.am, self.sm)) }
     }
 
     /// Checks ranges (the grid resolution is checked when the grid is built).
@@ -246,11 +257,15 @@ impl TrackerConfig {
                     short(p.c1), short(p.c2), short(p.riu_c), short(p.ngf_eta)
                 )));
             }
-            if let Some((name, _)) = p.changed(self.am).into_iter().find(|(n, _)| !self.am.constants().contains(n)) {
+            if let Some((name, _)) = p
+                .changed(&default_am_params(self.am, self.sm))
+                .into_iter()
+                .find(|(n, _)| !self.am.constants().contains(n))
+            {
                 return Err(Error::Config(unused_constant(name, self.am)));
             }
             let max = regtrack_kernels::histogram::MAX_BINS;
-            let least = if self.am == AmKind::Mi { 4 } else { 2 };
+            let least = if self.am.is_parzen() { 4 } else { 2 };
             if self.am.constants().contains(&"bins") && !(least..=max).contains(&p.bins) {
                 return Err(Error::Config(format!(
                     "bins = {}: {} takes {least} to {max} histogram bins",

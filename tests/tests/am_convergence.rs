@@ -182,3 +182,38 @@ fn mi_tracks_synthetic_homographies() {
     }
     assert!(failures.is_empty(), "{failures:?}");
 }
+
+/// CCRE (Table 8.5's bins: 12 for ICLK, 16 for the others; pre-seed 10) with every search
+/// method, GN and LM, asserting the image counts measured (docs/RESULTS.md). On rocket.jpg the
+/// model's maximum is not at the true warp (f grows as the patch moves down onto more varied
+/// content: f ≤ the current patch's own cumulative residual entropy), on clock_motion.png it
+/// sits at a 1-2 % smaller scale, and on brick.png the pre-seed biases ICLK by 0.55 px and IALK
+/// by 0.5 px (with a pre-seed of 1: 0.1 px, but the undamped forward methods then diverge
+/// there); every other image reaches 90 % with every method but IALK on chelsea.png.
+#[test]
+fn ccre_tracks_synthetic_homographies() {
+    // (method, LM, images at >= 90 %)
+    let expected = [
+        (SmKind::Falk, false, 5),
+        (SmKind::Falk, true, 5),
+        (SmKind::Ialk, false, 3),
+        (SmKind::Ialk, true, 3),
+        (SmKind::Fclk, false, 5),
+        (SmKind::Fclk, true, 5),
+        (SmKind::Iclk, false, 4),
+        (SmKind::Iclk, true, 4),
+        (SmKind::Esm, false, 5),
+        (SmKind::Esm, true, 4),
+    ];
+    let configs: Vec<_> = expected.iter().map(|&(sm, lm, _)| config(sm, AmKind::Ccre, lm, 0.0)).collect();
+    let rows = fractions(&configs);
+    print(&rows);
+    let mut failures = Vec::new();
+    for ((label, _), (_, _, want)) in configs.iter().zip(&expected) {
+        let passed = rows.iter().filter(|r| &r.0 == label && r.2 >= 0.9).count();
+        if passed < *want {
+            failures.push(format!("{label}: {passed} of {} images reach 90% (measured {want})", FIXTURES.len()));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}

@@ -1,7 +1,8 @@
 //! On the thesis's hardest synthetic set (RBF illumination change on the object, gain σ 0.2 and
 //! bias σ 20, pixel noise σ 10, JPEG quality 25; `evaluation.md` §1.4), the illumination-robust
 //! appearance models (NCC, ZNCC, SSIM, SCV, RSCV, LSCV), and SSD with the illumination models GB
-//! and RBF, each reach a higher success rate at 2 px than plain SSD with ICLK.
+//! and RBF, each reach a higher success rate at 2 px than plain SSD with ICLK; MI and CCRE are
+//! reported.
 use rayon::prelude::*;
 use regtrack::metrics::success_rate;
 use regtrack::synth::{default_box, degrade, generate, Degradation};
@@ -12,7 +13,7 @@ const FRAMES_PER_SIGMA: usize = 20;
 
 #[test]
 fn robust_models_beat_ssd_under_illumination_change() {
-    let ams: [(AmKind, Option<IlmKind>); 10] = [
+    let ams: [(AmKind, Option<IlmKind>); 12] = [
         (AmKind::Ssd, None),
         (AmKind::Zncc, None),
         (AmKind::Ncc, None),
@@ -23,6 +24,8 @@ fn robust_models_beat_ssd_under_illumination_change() {
         (AmKind::Scv, None),
         (AmKind::Rscv, None),
         (AmKind::Lscv, None),
+        (AmKind::Mi, None),
+        (AmKind::Ccre, None),
     ];
     let label = |(am, ilm): (AmKind, Option<IlmKind>)| ilm.map_or(am.to_string(), |i| format!("{am}+{i}"));
     // errors[am] over all images, sigma 1-4.
@@ -62,7 +65,7 @@ fn robust_models_beat_ssd_under_illumination_change() {
         }
     }
     // The issues' claims: NCC, ZNCC, SSIM, SSD+GB/RBF (issue 5) and SCV, RSCV, LSCV (issue 15)
-    // each beat plain SSD. PGB is reported only.
+    // each beat plain SSD. PGB, MI and CCRE are reported only.
     for a in (1..6).chain(7..10) {
         assert!(sr[a] > sr[0], "{} ({:.3}) does not beat SSD ({:.3})", label(ams[a]), sr[a], sr[0]);
     }

@@ -51,7 +51,14 @@ fn colour_images_track_synthetic_homographies() {
         let rgb_src = load_rgb(fixture_path(name)).unwrap();
         let gray = fixture(name);
         let object = default_box(gray.width(), gray.height());
-        for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Ssim, AmKind::Scv, AmKind::Rscv, AmKind::Lscv, AmKind::Mi] {
+        for am in
+            [AmKind::Ssd, AmKind::Ncc, AmKind::Ssim, AmKind::Scv, AmKind::Rscv, AmKind::Lscv, AmKind::Mi, AmKind::Ccre]
+        {
+            // (CCRE's maximum is off the true warp on rocket.jpg, in gray as in colour:
+            // `am_convergence::ccre_tracks_synthetic_homographies`.)
+            if (am, name) == (AmKind::Ccre, "rocket.jpg") {
+                continue;
+            }
             let mut t = Tracker::new(TrackerConfig { am, rgb: true, par: Par::Seq, ..Default::default() }).unwrap();
             let (mut ok, mut total) = (0, 0);
             for sigma in 1..=4u64 {

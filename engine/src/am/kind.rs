@@ -36,11 +36,15 @@ pub enum AmKind {
     /// Mutual information (§5.2.2) of the cubic B-spline Parzen joint histogram (partition of
     /// unity, pre-seeded), `f ≤ min(H_t, H_0)`.
     Mi,
+    /// Cross cumulative residual entropy (§5.2.3): the current patch's cumulative B-spline
+    /// histogram against the template's Parzen window (pre-seeded, partition of unity); not
+    /// symmetric.
+    Ccre,
 }
 
 impl AmKind {
     /// Every model.
-    pub const ALL: [AmKind; 12] = [
+    pub const ALL: [AmKind; 13] = [
         AmKind::Ssd,
         AmKind::Sad,
         AmKind::Zncc,
@@ -53,6 +57,7 @@ impl AmKind {
         AmKind::Rscv,
         AmKind::Lscv,
         AmKind::Mi,
+        AmKind::Ccre,
     ];
 
     /// The name used on the command line and in configs.
@@ -70,6 +75,7 @@ impl AmKind {
             AmKind::Rscv => "rscv",
             AmKind::Lscv => "lscv",
             AmKind::Mi => "mi",
+            AmKind::Ccre => "ccre",
         }
     }
 
@@ -77,6 +83,12 @@ impl AmKind {
     /// units against a patch remapped through the joint histogram (`am::scv`).
     pub const fn is_conditional(self) -> bool {
         matches!(self, AmKind::Scv | AmKind::Rscv | AmKind::Lscv)
+    }
+
+    /// Whether the model is one of the information-theoretic ones on B-spline Parzen joint
+    /// histograms (MI, CCRE: `kernels::mutual`).
+    pub const fn is_parzen(self) -> bool {
+        matches!(self, AmKind::Mi | AmKind::Ccre)
     }
 }
 
@@ -90,7 +102,7 @@ impl AmKind {
             AmKind::Riu => &["riu-c"],
             AmKind::Ngf => &["ngf-eta"],
             AmKind::Scv | AmKind::Rscv | AmKind::Lscv => &["bins"],
-            AmKind::Mi => &["bins", "preseed"],
+            AmKind::Mi | AmKind::Ccre => &["bins", "preseed"],
             AmKind::Ssd | AmKind::Sad | AmKind::Zncc | AmKind::Ncc => &[],
         }
     }
@@ -119,10 +131,11 @@ pub struct AmParams {
     /// The sampling grid `(res_x, res_y)` of the patches (NGF differentiates along it);
     /// `(0, 0)` when unknown.
     pub grid: (usize, usize),
-    /// Histogram bins `L`: the SCV family's (64, spec §3.3 and §12; 2 to 256) and MI's (10, the
-    /// gradient-descent methods' of Table 8.5; 4 to 256).
+    /// Histogram bins `L`: the SCV family's (64, spec §3.3 and §12; 2 to 256), MI's (10, the
+    /// gradient-descent methods' of Table 8.5; 4 to 256) and CCRE's (16, Table 8.5's for every
+    /// gradient-descent method but ICLK, which takes 12: `config::default_am_params`).
     pub bins: usize,
-    /// The counts every cell of MI's joint histogram starts with (10, thesis §8.3).
+    /// The counts every cell of MI's and CCRE's joint histograms starts with (10, thesis §8.3).
     pub preseed: f64,
     /// LSCV's windows (3 × 3, 10 grid points apart: spec §4.4).
     pub lscv_regions: Regions,
@@ -134,27 +147,32 @@ pub struct AmParams {
 
 impl AmParams {
     /// The thesis constants: Table 8.4 (`α`: SSD 5, NCC 50, ZNCC 50, SSIM 100, SPSS 1, RIU 1000,
-    /// NGF 300, SCV, RSCV and LSCV 50, MI 1; `β` 0, NGF 1), §8.3 (`C1`, `C2`, MI's pre-seed 10)
-    /// and spec §12 (64 bins, LSCV's 3 × 3 windows 10 apart; MI 10 bins, Table 8.5's for the
-    /// gradient-descent methods). SAD is not in the table; it gets `α = 1`.
+    /// NGF 300, SCV, RSCV and LSCV 50, MI 1, CCRE 100; `β` 0, NGF and CCRE 1), §8.3 (`C1`, `C2`,
+    /// the pre-seed 10) and spec §12 (64 bins, LSCV's 3 × 3 windows 10 apart; MI 10 bins and
+    /// CCRE 16, Table 8.5's for the forward gradient-descent methods). SAD is not in the table;
+    /// it gets `α = 1`.
     pub fn thesis(kind: AmKind) -> Self {
         let likelihood_alpha = match kind {
             AmKind::Ssd => 5.0,
             AmKind::Sad | AmKind::Spss | AmKind::Mi => 1.0,
             AmKind::Zncc | AmKind::Ncc | AmKind::Scv | AmKind::Rscv | AmKind::Lscv => 50.0,
-            AmKind::Ssim => 100.0,
+            AmKind::Ssim | AmKind::Ccre => 100.0,
             AmKind::Riu => 1000.0,
             AmKind::Ngf => 300.0,
         };
         Self {
             likelihood_alpha,
-            likelihood_beta: if kind == AmKind::Ngf { 1.0 } else { 0.0 },
+            likelihood_beta: if matches!(kind, AmKind::Ngf | AmKind::Ccre) { 1.0 } else { 0.0 },
             c1: (0.01f64 * 255.0).powi(2),
             c2: (0.03f64 * 255.0).powi(2),
             riu_c: 1.0,
             ngf_eta: 100.0,
             grid: (0, 0),
-            bins: if kind == AmKind::Mi { 10 } else { 64 },
+            bins: match kind {
+                AmKind::Mi => 10,
+                AmKind::Ccre => 16,
+                _ => 64,
+            },
             preseed: 10.0,
             lscv_regions: Regions { ku: 3, kv: 3, spacing: 10 },
             lscv_once_per_frame: false,
@@ -164,10 +182,11 @@ impl AmParams {
 
 impl AmParams {
     /// The constants a configuration can set (by their option names, `AmKind::constants`)
-    /// whose value differs from `kind`'s thesis one, with that value written out: what a spec
-    /// string must carry, and what the configuration checks `kind` reads.
-    pub fn changed(&self, kind: AmKind) -> Vec<(&'static str, String)> {
-        let t = AmParams::thesis(kind);
+    /// whose value differs from `defaults` (the model's for the search method), with that value
+    /// written out: what a spec string must carry, and what the configuration checks the model
+    /// reads.
+    pub fn changed(&self, defaults: &AmParams) -> Vec<(&'static str, String)> {
+        let t = defaults;
         let floats = [
             ("c1", self.c1, t.c1),
             ("c2", self.c2, t.c2),

@@ -27,16 +27,16 @@ use crate::error::{Error, Result};
 
 /// One pixel's four bins: the first, the weights `ψ(b − v)` and their first and second
 /// derivatives in `v`.
-struct Support {
-    first: usize,
-    w: [f64; 4],
-    dw: [f64; 4],
-    d2w: [f64; 4],
+pub(super) struct Support {
+    pub first: usize,
+    pub w: [f64; 4],
+    pub dw: [f64; 4],
+    pub d2w: [f64; 4],
 }
 
 impl Support {
     /// The support of raw value `x` with `bins` bins (POU normalisation, spec §3.2).
-    fn of(x: f64, bins: usize) -> Self {
+    pub fn of(x: f64, bins: usize) -> Self {
         let m = scale(bins);
         let v = m * x + 1.0;
         let top = (bins - 2) as f64;

@@ -10,6 +10,7 @@
 //! Conventions (spec §0): `f` is maximised; `∂f/∂I` are row vectors; a pixel Jacobian `J` is
 //! given as `S` planes of `P` values (`j[s*P + k] = ∂I_k/∂p_s`); p-space Hessians are `S×S`
 //! row-major and negative semidefinite near a maximum.
+mod ccre;
 pub mod ilm;
 mod kind;
 mod mi;
@@ -106,6 +107,11 @@ impl Am {
         mi::Joint::new(i0, it, self.params.bins, self.params.preseed)
     }
 
+    /// CCRE's cumulative joint histogram of the pair (`am::ccre`).
+    fn cumulative(&self, i0: &[f64], it: &[f64]) -> Result<ccre::Cumulative> {
+        ccre::Cumulative::new(i0, it, self.params.bins, self.params.preseed)
+    }
+
     fn no_derivatives(&self) -> Error {
         Error::Config(format!("{} has no derivatives; use it with the stochastic search methods", self.kind))
     }
@@ -113,19 +119,20 @@ impl Am {
     /// `f* = f(I, I)`, the maximum, for a patch of `p` pixels.
     /// For NGF, which depends on the patch, this is `f(I_0, I_0)` only when called through
     /// [`similarity`](Self::similarity); here it returns `NaN`. The SCV family's `f(I, I)`
-    /// depends on the patch too (its quantisation floor, `am::scv`): `NaN`.
+    /// depends on the patch too (its quantisation floor, `am::scv`), and so do MI's and
+    /// CCRE's: `NaN`.
     pub fn f_star(&self, p: usize) -> f64 {
         match self.kind {
-            AmKind::Ngf | AmKind::Scv | AmKind::Rscv | AmKind::Lscv | AmKind::Mi => f64::NAN,
+            AmKind::Ngf | AmKind::Scv | AmKind::Rscv | AmKind::Lscv | AmKind::Mi | AmKind::Ccre => f64::NAN,
             AmKind::Ssd | AmKind::Sad | AmKind::Zncc | AmKind::Riu => 0.0,
             AmKind::Ncc | AmKind::Ssim => 1.0,
             AmKind::Spss => p as f64,
         }
     }
 
-    /// Whether `f(a, b) = f(b, a)` (false for RIU and the SCV family).
+    /// Whether `f(a, b) = f(b, a)` (false for RIU, CCRE and the SCV family).
     pub fn is_symmetric(&self) -> bool {
-        self.kind != AmKind::Riu && !self.kind.is_conditional()
+        !matches!(self.kind, AmKind::Riu | AmKind::Ccre) && !self.kind.is_conditional()
     }
 
     /// Whether the model has the derivatives gradient-descent search methods need.
@@ -147,6 +154,7 @@ impl Am {
             AmKind::Ngf => self.fields(i0, it)?.f(),
             AmKind::Scv | AmKind::Rscv | AmKind::Lscv => self.mapped(i0, it)?.f(),
             AmKind::Mi => self.joint(i0, it)?.f(),
+            AmKind::Ccre => self.cumulative(i0, it)?.f(),
         })
     }
 
@@ -167,6 +175,7 @@ impl Am {
             AmKind::Ngf => self.fields(i0, it)?.df_dit(out),
             AmKind::Scv | AmKind::Rscv | AmKind::Lscv => self.mapped(i0, it)?.df_dit(out),
             AmKind::Mi => self.joint(i0, it)?.gradient(out),
+            AmKind::Ccre => self.cumulative(i0, it)?.gradient_t(out),
         }
         Ok(())
     }
@@ -183,6 +192,12 @@ impl Am {
             check_pair(i0, it)?;
             assert_eq!(out.len(), i0.len(), "df_di0: output length");
             self.ratio(i0, it)?.df_di0(out);
+            return Ok(());
+        }
+        if self.kind == AmKind::Ccre {
+            check_pair(i0, it)?;
+            assert_eq!(out.len(), i0.len(), "df_di0: output length");
+            self.cumulative(i0, it)?.gradient_0(out);
             return Ok(());
         }
         // The symmetric models: ∂f(I0, It)/∂I0 = ∂f(It, I0)/∂It.
@@ -220,6 +235,7 @@ impl Am {
             AmKind::Ngf => self.fields(i0, it)?.hessian_t(j, dof, out),
             AmKind::Scv | AmKind::Rscv | AmKind::Lscv => self.mapped(i0, it)?.hessian(j, dof, out),
             AmKind::Mi => self.joint(i0, it)?.hessian(j, dof, out),
+            AmKind::Ccre => self.cumulative(i0, it)?.hessian_t(j, dof, out),
         }
         Ok(())
     }
@@ -235,6 +251,13 @@ impl Am {
             check_jacobian(p, j, dof)?;
             assert_eq!(out.len(), dof * dof, "init_hessian: output size");
             self.ratio(i0, it)?.hessian_0(j, dof, out);
+            return Ok(());
+        }
+        if self.kind == AmKind::Ccre {
+            let p = check_pair(i0, it)?;
+            check_jacobian(p, j, dof)?;
+            assert_eq!(out.len(), dof * dof, "init_hessian: output size");
+            self.cumulative(i0, it)?.hessian_0(j, dof, out);
             return Ok(());
         }
         self.curr_hessian(it, i0, j, dof, out)
@@ -324,8 +347,9 @@ impl Am {
             AmKind::Spss => (a * (f - n)).exp(),
             // RIU: f <= 0.
             AmKind::Riu => (a * f).exp(),
-            // NGF: exp(−α (1 − f/(f* + β))²) needs f*; see `ngf_likelihood`.
-            AmKind::Ngf => f64::NAN,
+            // NGF: exp(−α (1 − f/(f* + β))²) and CCRE, Eq. 4.22, need f*; see
+            // `likelihood_at`.
+            AmKind::Ngf | AmKind::Ccre => f64::NAN,
         };
         if l.is_finite() {
             l.clamp(0.0, 1.0)
@@ -334,10 +358,17 @@ impl Am {
         }
     }
 
-    /// NGF's likelihood `exp(−α (1 − f/(f* + β))²)` (spec §11), `f* = f(I_0, I_0)`.
-    pub fn ngf_likelihood(&self, f: f64, f_star: f64) -> f64 {
+    /// The likelihood of the models whose maximum `f* = f(I_0, I_0)` depends on the template
+    /// (spec §11): NGF's `exp(−α (1 − f/(f* + β))²)` and CCRE's Eq. 4.22,
+    /// `exp(−α ((f* + β)/f − 1)²)` (0 for `f ≤ 0`); the others' [`likelihood`](Self::likelihood).
+    pub fn likelihood_at(&self, f: f64, f_star: f64, p: usize) -> f64 {
         let (a, b) = (self.params.likelihood_alpha, self.params.likelihood_beta);
-        let l = (-a * (1.0 - f / (f_star + b)).powi(2)).exp();
+        let l = match self.kind {
+            AmKind::Ngf => (-a * (1.0 - f / (f_star + b)).powi(2)).exp(),
+            AmKind::Ccre if f <= 0.0 => 0.0,
+            AmKind::Ccre => (-a * ((f_star + b) / f - 1.0).powi(2)).exp(),
+            _ => return self.likelihood(f, p),
+        };
         if l.is_finite() {
             l.clamp(0.0, 1.0)
         } else {
@@ -364,7 +395,8 @@ impl Am {
             | AmKind::Scv
             | AmKind::Rscv
             | AmKind::Lscv
-            | AmKind::Mi => out.copy_from_slice(i),
+            | AmKind::Mi
+            | AmKind::Ccre => out.copy_from_slice(i),
             AmKind::Ncc | AmKind::Zncc => {
                 let (mean, norm) = ncc::centre(i)?;
                 let s = if self.kind == AmKind::Ncc { 1.0 / norm } else { (i.len() as f64).sqrt() / norm };
@@ -392,12 +424,16 @@ impl Am {
             AmKind::Scv | AmKind::Rscv | AmKind::Lscv => self.mapped(a, b).map_or(f64::INFINITY, |m| -m.f()),
             // The joint histogram is rebuilt from the pair (spec §6: O(16 P + L²)).
             AmKind::Mi => self.joint(a, b).map_or(f64::INFINITY, |j| -j.f()),
+            // Not symmetric: `a` is the template's feature (spec §7).
+            AmKind::Ccre => self.cumulative(a, b).map_or(f64::INFINITY, |j| -j.f()),
         }
     }
 }
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_ccre;
 #[cfg(test)]
 mod tests_mi;
 #[cfg(test)]

@@ -191,8 +191,9 @@ fn the_maximum_is_at_alignment_and_self_hessians_are_negative_semidefinite() {
         // neither property holds for it (module doc of am/ngf.rs); its gradient is checked above.
         // The SCV family's f(I, I) is a quantisation floor that depends on I (`am::scv`).
         // MI's maximum is not at f(I, I) exactly either (Parzen smoothing and the pre-seed), and
-        // on 25 pixels against its 1,000 pre-seeded counts it is tiny: `am::tests_mi`.
-        if kind == AmKind::Ngf || kind.is_conditional() || kind == AmKind::Mi {
+        // on 25 pixels against its 1,000 pre-seeded counts it is tiny: `am::tests_mi`; the
+        // same holds for CCRE (`am::tests_ccre`).
+        if kind == AmKind::Ngf || kind.is_conditional() || kind.is_parzen() {
             continue;
         }
         let am = model(kind);
@@ -268,7 +269,8 @@ fn distance_features_match_the_similarity() {
             | AmKind::Scv
             | AmKind::Rscv
             | AmKind::Lscv
-            | AmKind::Mi => -f,
+            | AmKind::Mi
+            | AmKind::Ccre => -f,
         };
         assert!((d - expect).abs() < 1e-9 * expect.abs().max(1.0), "{kind}: distance {d} vs {expect}");
     }
@@ -315,12 +317,12 @@ fn ngf_is_contrast_invariant_as_eta_vanishes_and_its_likelihood_peaks_at_f_star(
     let am = model(AmKind::Ngf);
     let fs = am.similarity(&i0, &i0).unwrap();
     assert!(
-        (am.ngf_likelihood(fs - am.params.likelihood_beta * 0.0, fs)
+        (am.likelihood_at(fs - am.params.likelihood_beta * 0.0, fs, P)
             - (-am.params.likelihood_alpha * (1.0 - fs / (fs + 1.0)).powi(2)).exp())
         .abs()
             < 1e-12
     );
-    assert!(am.ngf_likelihood(0.5 * fs, fs) < am.ngf_likelihood(fs, fs));
+    assert!(am.likelihood_at(0.5 * fs, fs, P) < am.likelihood_at(fs, fs, P));
     // Without the grid shape NGF refuses to run.
     assert!(Am::new(AmKind::Ngf).similarity(&i0, &it).is_err());
 }

@@ -117,7 +117,7 @@ fn likelihood_constants_and_errors() {
 /// exact Hessian along 8 random planes, with masked pixels, to 1e-4 relative.
 #[test]
 fn the_lane_kernel_matches_the_reference() {
-    use regtrack_kernels::mutual::MiScratch;
+    use regtrack_kernels::mutual::{JointScratch, Model};
     let mut rng = seeded(34);
     let am = Am::new(AmKind::Mi);
     let (dof, lane) = (8, N + 16);
@@ -128,8 +128,8 @@ fn the_lane_kernel_matches_the_reference() {
         let valid: Vec<f32> = (0..lane).map(|k| if k < N && k % 13 != 4 { 1.0 } else { 0.0 }).collect();
         let pad = |v: &[f64]| -> Vec<f32> { (0..lane).map(|k| if k < N { v[k] as f32 } else { f32::NAN }).collect() };
         let planes: Vec<f32> = (0..dof * lane).map(|_| 3.0 * gaussian(&mut rng) as f32).collect();
-        let mut s = MiScratch::default();
-        let f = s.histogram(&pad(&it), &pad(&i0), &valid, bins, am.params.preseed).unwrap();
+        let mut s = JointScratch::default();
+        let f = s.histogram(Model::Mi, &pad(&it), &pad(&i0), &valid, bins, am.params.preseed).unwrap();
         let mut g = vec![0.0f32; lane];
         s.gradient(&mut g);
         let mut h = vec![0.0; dof * dof];

@@ -260,11 +260,11 @@ pub(crate) fn evaluate(
         // pixel dropped out (`sd_planes` masks them): no weights to load and multiply.
         jtj_unweighted(h, dof, &sdt[..dof * lane], Accum::Replace);
     } else {
-        neg_self_hessian(h, am, sdt, it, valid, wt, r, dof, &stats_t);
+        neg_self_hessian(h, am, Role::Current, sdt, it, valid, wt, r, dof, &stats_t);
     }
     if mean_planes {
         // The self Hessian of the mean Jacobian m.
-        neg_self_hessian(h, am, sdt, it, valid, wt, r, dof, &stats_t);
+        neg_self_hessian(h, am, Role::Current, sdt, it, valid, wt, r, dof, &stats_t);
     } else if sm == SmKind::Esm {
         // Ĵ_esm = Ĵ_fc − Ĵ_ic (Eq. 4.10).
         pixel_gradient(am, Role::Template, gt, r, i0, it, valid, inv_c0, false, stats.as_ref())?;
@@ -279,7 +279,7 @@ pub(crate) fn evaluate(
             // Over those pixels for the models that use the statistics (computed above), the
             // template's own for the others.
             let t0 = stats.map_or(*tstats, |st| st.template.into());
-            neg_self_hessian(&mut h0[..dof * dof], am, sd, i0, valid, gy, r, dof, &t0);
+            neg_self_hessian(&mut h0[..dof * dof], am, Role::Template, sd, i0, valid, gy, r, dof, &t0);
         }
         h.iter_mut().zip(&h0).for_each(|(a, b)| *a += b);
     }
@@ -596,7 +596,7 @@ mod tests {
         let quad = Quad::from_rect(45.0, 40.0, 60.0, 50.0);
         let grads = gradient_views(&frame);
         for kind in [SsmKind::Translation, SsmKind::Affine, SsmKind::Homography] {
-            for amk in [AmKind::Ssd, AmKind::Ncc, AmKind::Ngf, AmKind::Mi] {
+            for amk in [AmKind::Ssd, AmKind::Ncc, AmKind::Ngf, AmKind::Mi, AmKind::Ccre] {
                 let am = if amk == AmKind::Ngf { Am::with_grid(amk, grid.res_x(), grid.res_y()) } else { Am::new(amk) };
                 let Template { layout, mut block, chol, stats, b0, norm, ssm } =
                     template(&frame, &grid, &quad, kind, &am, None);
@@ -697,9 +697,16 @@ mod tests {
                         // NGF differentiates grid differences of the steepest-descent images, which
                         // amplify the error of the central-difference image gradients (about 1 %,
                         // `iclk::tests`): 5 % for it.
+                        // CCRE is not symmetric: ESM's two Jacobians do not add up as they do for
+                        // the other models but partly cancel, so the difference carries their
+                        // errors against a smaller norm (measured 1.5-2.3 %: 3 %); IALK's
+                        // approximation of the current gradient meets CCRE's gradient at
+                        // alignment, which does not vanish (`am::ccre`; measured 9.3-10.9 %: 12 %).
                         let tol = match (at_alignment, amk) {
+                            (true, AmKind::Ccre) => 0.12,
                             (true, _) => 0.1,
                             (false, AmKind::Ngf) => 0.05,
+                            (false, AmKind::Ccre) if sm == SmKind::Esm => 0.03,
                             (false, _) => 0.02,
                         };
                         assert!(

@@ -128,8 +128,10 @@ pub(crate) fn pixel_gradient(
             mul_in_place(out, inv_c0, 1.0);
             Ok(f)
         }
-        // MI is symmetric: x is the patch differentiated.
-        AmKind::Mi => super::mutual::gradient(am, out, x, y, valid),
+        AmKind::Mi | AmKind::Ccre => {
+            let (it, i0) = if role == Role::Current { (x, y) } else { (y, x) };
+            super::mutual::gradient(am, role, out, it, i0, valid)
+        }
         AmKind::Ngf | AmKind::Sad | AmKind::Scv | AmKind::Rscv | AmKind::Lscv => {
             unreachable!("rejected when the batch is built, or run as SSD (sm::conditional)")
         }

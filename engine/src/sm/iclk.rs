@@ -32,6 +32,7 @@ use regtrack_kernels::{
 
 use super::conditional;
 use super::failure::Failure;
+use super::gradient::Role;
 use super::layout::{Lanes, Layout, AUX_LANES};
 use super::mutual;
 use super::spi::apply_pixel_mask;
@@ -225,7 +226,7 @@ pub(crate) fn init_template(
         }
     }
     let h = &mut hess[..params * params];
-    neg_self_hessian(h, am, sd, i0, valid, gy, r, params, &tstats);
+    neg_self_hessian(h, am, Role::Template, sd, i0, valid, gy, r, params, &tstats);
     if Cholesky::new(h, params, RCOND).is_none() {
         return Err(Error::Textureless(format!("the {}+{} Hessian of the template is singular", am.kind, ssm.kind())));
     }
@@ -234,11 +235,13 @@ pub(crate) fn init_template(
 
 /// Writes `−H_self` (`dof × dof`, row-major) into `h`, over the pixels weighted by `valid`,
 /// with template statistics `t` over those same pixels; `weights` are the per-pixel
-/// self-Hessian weights of the pixel-wise models and `scratch` a free lane.
+/// self-Hessian weights of the pixel-wise models and `scratch` a free lane. `role` is the side
+/// of `f(I_0, I_t)` the method differentiates (only CCRE, asymmetric, tells them apart).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn neg_self_hessian(
     h: &mut [f64],
     am: &Am,
+    role: Role,
     sd: &[f32],
     i0: &[f32],
     valid: &[f32],
@@ -248,9 +251,9 @@ pub(crate) fn neg_self_hessian(
     t: &TemplateStats,
 ) {
     let np = valid.len();
-    if am.kind == AmKind::Mi {
-        // The exact self Hessian of MI at the patch (`sm::mutual`).
-        mutual::neg_self_hessian(am, h, sd, i0, valid, dof);
+    if am.kind.is_parzen() {
+        // The exact self Hessian of MI or CCRE at the patch (`sm::mutual`).
+        mutual::neg_self_hessian(am, role, h, sd, i0, valid, dof);
         return;
     }
     if am.kind == AmKind::Spss {
@@ -402,7 +405,8 @@ pub(crate) fn evaluate(
         }
         // (SPSS, RIU, NCC and ZNCC use the scratch lane `r`, which only SSD reads below: its
         // residual, kept because SSD does not touch the scratch.)
-        neg_self_hessian(h_cur, am, sd, it, valid, gx, r, params, &stats_t);
+        // (ICLK differentiates the template: CCRE's Hessian along that side, at I_t.)
+        neg_self_hessian(h_cur, am, Role::Template, sd, it, valid, gx, r, params, &stats_t);
         if layout.photometric > 0 {
             current_photometric_block(h_cur, layout, sd, basis, it, valid, gx);
         }
@@ -504,9 +508,9 @@ pub(crate) fn evaluate(
             grid_adjoint(xs, r, it, rx, ry);
             (xs, f / w)
         }
-        AmKind::Mi => {
-            // ∂f/∂I_0 of MI(I_0, I_t), into `r`.
-            let f = mutual::gradient(am, r, i0, it, valid)?;
+        AmKind::Mi | AmKind::Ccre => {
+            // ∂f/∂I_0 of f(I_0, I_t), into `r`.
+            let f = mutual::gradient(am, Role::Template, r, it, i0, valid)?;
             (r, f)
         }
         AmKind::Sad | AmKind::Scv | AmKind::Rscv | AmKind::Lscv => {
@@ -524,7 +528,7 @@ pub(crate) fn evaluate(
     } else {
         // `g` may live in `it` or `r`; the other one is free scratch (Jᵀ g is taken above).
         let scratch = if std::ptr::eq(g.as_ptr(), r.as_ptr()) { &mut *it } else { &mut *r };
-        neg_self_hessian(hess, am, sd, i0, valid, gy, scratch, params, &t);
+        neg_self_hessian(hess, am, Role::Template, sd, i0, valid, gy, scratch, params, &t);
     }
     match hessian {
         // (The batch replaces the Hessian with the std one, `sm::newton`; the mean of
@@ -1026,6 +1030,7 @@ mod am_tests {
                 AmKind::Rscv,
                 AmKind::Lscv,
                 AmKind::Mi,
+                AmKind::Ccre,
             ] {
                 // LSCV's windows lie on the grid, so its reference needs all of it: 2 × 2
                 // windows of 14 × 11 on this 20 × 17 grid.
@@ -1074,7 +1079,12 @@ mod am_tests {
                 let mut jac = vec![0.0; dof];
                 Am::jacobian(&g, &sd, dof, &mut jac);
                 let mut h = vec![0.0; dof * dof];
-                a.self_hessian(&i0, &sd, dof, &mut h).unwrap();
+                if am == AmKind::Ccre {
+                    // (CCRE's self Hessian along the template, the side ICLK differentiates.)
+                    a.init_hessian(&i0, &i0, &sd, dof, &mut h).unwrap();
+                } else {
+                    a.self_hessian(&i0, &sd, dof, &mut h).unwrap();
+                }
                 let mut neg: Vec<f64> = h.iter().map(|v| -v).collect();
                 assert!(solve_in_place(&mut neg, &mut jac, dof));
                 let scale = jac.iter().fold(0.0f64, |m, v| m.max(v.abs()));

@@ -1,41 +1,92 @@
-//! MI in the batch (thesis §5.2.2, spec §6): the search methods' pixel gradient and self
-//! Hessians from `kernels::mutual`, with one scratch per thread (allocated for the largest
-//! patch and bin count seen, then reused without allocation).
+//! MI and CCRE in the batch (thesis §5.2.2-5.2.3, spec §6-7): the search methods' pixel
+//! gradients and self Hessians from `kernels::mutual`, with one scratch per thread (allocated
+//! for the largest patch and bin count seen, then reused without allocation).
+//!
+//! MI is symmetric: the patch differentiated goes first. CCRE is not: its histogram is always
+//! the current patch's cumulative one against the template's, and the template's gradient is
+//! the kernel's `template_gradient`. Its self Hessians are exact along the side differentiated:
+//! the template's for ICLK (and ESM's template term), the current patch's for the forward
+//! methods (MTF takes the current side's for both).
 use std::cell::RefCell;
 
-use regtrack_kernels::mutual::MiScratch;
+use regtrack_kernels::mutual::{JointScratch, Model};
 
 use super::failure::Failure;
-use crate::am::Am;
+use super::gradient::Role;
+use crate::am::{Am, AmKind};
 
 thread_local! {
-    static SCRATCH: RefCell<MiScratch> = RefCell::new(MiScratch::default());
+    static SCRATCH: RefCell<JointScratch> = RefCell::new(JointScratch::default());
 }
 
-/// `∂f/∂x` of `f = MI(x, u)` into `out` over the pixels `valid` keeps; returns `f`. MI is
-/// symmetric, so `x` is the patch differentiated: `I_0` for ICLK, `I_t` for the forward
-/// methods.
-pub(crate) fn gradient(am: &Am, out: &mut [f32], x: &[f32], u: &[f32], valid: &[f32]) -> Result<f64, Failure> {
+fn model(am: &Am) -> Model {
+    if am.kind == AmKind::Ccre {
+        Model::Ccre
+    } else {
+        Model::Mi
+    }
+}
+
+/// `∂f/∂I` of `f(I_0, I_t)` with respect to the patch of `role` into `out`, over the pixels
+/// `valid` keeps; returns `f`.
+pub(crate) fn gradient(
+    am: &Am,
+    role: Role,
+    out: &mut [f32],
+    it: &[f32],
+    i0: &[f32],
+    valid: &[f32],
+) -> Result<f64, Failure> {
+    let (bins, seed, m) = (am.params.bins, am.params.preseed, model(am));
     SCRATCH.with(|s| {
         let mut s = s.borrow_mut();
-        let f = s.histogram(x, u, valid, am.params.bins, am.params.preseed).ok_or(Failure::Flat)?;
-        s.gradient(out);
-        Ok(f)
+        match (m, role) {
+            (Model::Mi, Role::Template) => {
+                let f = s.histogram(m, i0, it, valid, bins, seed).ok_or(Failure::Flat)?;
+                s.gradient(out);
+                Ok(f)
+            }
+            (_, Role::Current) => {
+                let f = s.histogram(m, it, i0, valid, bins, seed).ok_or(Failure::Flat)?;
+                s.gradient(out);
+                Ok(f)
+            }
+            (Model::Ccre, Role::Template) => {
+                let f = s.histogram(m, it, i0, valid, bins, seed).ok_or(Failure::Flat)?;
+                s.template_gradient(out);
+                Ok(f)
+            }
+        }
     })
 }
 
-/// `−H_self`: minus the Hessian of `MI(x(p), x)` at `x` along the pixel Jacobian `planes`
-/// (`dof` planes of `valid.len()` values), over the pixels `valid` keeps, into `h`.
-pub(crate) fn neg_self_hessian(am: &Am, h: &mut [f64], planes: &[f32], x: &[f32], valid: &[f32], dof: usize) {
+/// `−H_self`: minus the self Hessian of the patch `x` with the pixel Jacobian `planes` (`dof`
+/// planes of `valid.len()` values), over the pixels `valid` keeps, into `h`: MI's (symmetric),
+/// or CCRE's along the side of `role` at `I_t = I_0 = x` (the template's for ICLK and ESM's
+/// template term, the current one's for the forward methods).
+pub(crate) fn neg_self_hessian(
+    am: &Am,
+    role: Role,
+    h: &mut [f64],
+    planes: &[f32],
+    x: &[f32],
+    valid: &[f32],
+    dof: usize,
+) {
     SCRATCH.with(|s| {
         let mut s = s.borrow_mut();
-        if s.histogram(x, x, valid, am.params.bins, am.params.preseed).is_none() {
+        let m = model(am);
+        if s.histogram(m, x, x, valid, am.params.bins, am.params.preseed).is_none() {
             // (Bins and pre-seed are validated with the configuration; NaN here fails the
             // Cholesky factorisation or the step's finiteness check.)
             h[..dof * dof].fill(f64::NAN);
             return;
         }
-        s.hessian(planes, valid.len(), dof, h);
+        if m == Model::Ccre && role == Role::Template {
+            s.template_hessian(planes, valid.len(), dof, h);
+        } else {
+            s.hessian(planes, valid.len(), dof, h);
+        }
         h[..dof * dof].iter_mut().for_each(|v| *v = -*v);
     })
 }

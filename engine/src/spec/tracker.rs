@@ -4,7 +4,7 @@ use std::fmt;
 use std::str::FromStr;
 
 use super::Spec;
-use crate::config::{AmParams, TrackerConfig};
+use crate::config::{default_am_params, AmParams, TrackerConfig};
 use crate::error::{Error, Result};
 
 /// A tracker as the command line and the evaluation runner name it.
@@ -40,7 +40,8 @@ impl TrackerSpec {
                 Err(_) => format!("option '{key}': '{v}' is not a valid number"),
             })
         }
-        let params = |c: &mut TrackerConfig| -> AmParams { c.am_params.unwrap_or_else(|| AmParams::thesis(c.am)) };
+        let params =
+            |c: &mut TrackerConfig| -> AmParams { c.am_params.unwrap_or_else(|| default_am_params(c.am, c.sm)) };
         match key.as_str() {
             "sm" => c.sm = need(&key, value)?.parse()?,
             "am" => c.am = need(&key, value)?.parse()?,
@@ -166,7 +167,7 @@ impl TrackerSpec {
         if c.hessian == Some(c.sm.default_hessian()) {
             c.hessian = None;
         }
-        if c.am_params == Some(AmParams::thesis(c.am)) {
+        if c.am_params == Some(default_am_params(c.am, c.sm)) {
             c.am_params = None;
         }
     }
@@ -226,7 +227,7 @@ impl TrackerSpec {
     /// and resumes only with the same settings. Not meant to be parsed back.
     pub fn settings(&self) -> String {
         let c = &self.config;
-        let p = c.am_params.unwrap_or(AmParams::thesis(c.am));
+        let p = c.am_params.unwrap_or(default_am_params(c.am, c.sm));
         let opt = |v: Option<String>| v.unwrap_or_else(|| "none".into());
         format!(
             "{}/{}/{},lm={},rgb={},hessian={},second-order={},ilm={},res-x={},res-y={},max-iters={},epsilon={},\
@@ -301,7 +302,7 @@ impl fmt::Display for TrackerSpec {
             write!(f, ",pyramid={l}")?;
         }
         if let Some(p) = c.am_params {
-            for (name, v) in p.changed(c.am) {
+            for (name, v) in p.changed(&default_am_params(c.am, c.sm)) {
                 write!(f, ",{name}={v}")?;
             }
         }
@@ -410,6 +411,17 @@ mod tests {
         assert_eq!(s.to_string(), "fclk/mi/homography,preseed=2.5,bins=24");
         assert_eq!(s.to_string().parse::<TrackerSpec>().unwrap(), s);
         assert_eq!("iclk/mi,bins=10".parse::<TrackerSpec>().unwrap().to_string(), "iclk/mi/homography");
+        // CCRE's bins are Table 8.5's for the method: 12 for ICLK, 16 for the others.
+        let bins = |t: &str| t.parse::<TrackerSpec>().unwrap().config.appearance_model().params.bins;
+        assert_eq!(
+            (bins("iclk/ccre"), bins("fclk/ccre"), bins("esm/ccre"), bins("iclk/ccre,preseed=1")),
+            (12, 16, 16, 12)
+        );
+        assert_eq!("iclk/ccre,bins=12".parse::<TrackerSpec>().unwrap().to_string(), "iclk/ccre/homography");
+        assert_eq!("fclk/ccre,bins=12".parse::<TrackerSpec>().unwrap().to_string(), "fclk/ccre/homography,bins=12");
+        let s: TrackerSpec = "iclk/ccre,preseed=1".parse().unwrap();
+        assert_eq!(s.to_string(), "iclk/ccre/homography,preseed=1");
+        assert_eq!(s.to_string().parse::<TrackerSpec>().unwrap(), s);
     }
 
     #[test]
@@ -433,13 +445,13 @@ mod tests {
             ("esm/ssd,am=ncc", "SM/AM/SSM head"),
             ("esm/ssd,spi-residual=0", "positive number of deviations"),
             ("iclk/ngf,lm,spi-residual", "ngf differentiates along"),
-            ("iclk/ssd,bins=32", "bins is a constant of scv and rscv and lscv and mi; ssd does not use it"),
+            ("iclk/ssd,bins=32", "bins is a constant of scv and rscv and lscv and mi and ccre; ssd does not use it"),
             ("iclk/scv,bins=1", "2 to 256 histogram bins"),
             ("iclk/rscv,bins=300", "2 to 256 histogram bins"),
             ("iclk/lscv,res=20", "do not fit a 20x20 sampling grid"),
             ("iclk/mi,bins=3", "4 to 256 histogram bins"),
             ("iclk/mi,preseed=-1", "must be a count >= 0"),
-            ("iclk/scv,preseed=1", "preseed is a constant of mi; scv does not use it"),
+            ("iclk/scv,preseed=1", "preseed is a constant of mi and ccre; scv does not use it"),
         ] {
             let e = s.parse::<TrackerSpec>().unwrap_err();
             assert!(e.contains(needle), "{s}: {e}");

@@ -1,0 +1,155 @@
+//! Tests of CCRE (`am::ccre`) beyond the generic central-difference ones of `am::tests` (which
+//! cover both gradients and both exact Hessians): its maximum, its asymmetry, its suffix-sum
+//! batch kernel against this reference, likelihood and constants.
+use super::tests::near;
+use super::*;
+use crate::rng::{gaussian, seeded, uniform, Rng};
+
+const N: usize = 2500;
+const SIDE: usize = 50;
+
+/// A smooth random texture on the grid (sums of a few random waves), in [20, 235].
+fn texture(rng: &mut Rng) -> Vec<f64> {
+    let waves: Vec<(f64, f64, f64)> =
+        (0..6).map(|_| (0.6 * gaussian(rng), 0.6 * gaussian(rng), 6.3 * uniform(rng))).collect();
+    let raw: Vec<f64> = (0..N)
+        .map(|k| {
+            let (x, y) = ((k % SIDE) as f64, (k / SIDE) as f64);
+            waves.iter().map(|(a, b, c)| (a * x + b * y + c).sin()).sum()
+        })
+        .collect();
+    let (lo, hi) = raw.iter().fold((f64::MAX, f64::MIN), |(l, h), v| (l.min(*v), h.max(*v)));
+    raw.iter().map(|v| 20.0 + 215.0 * (v - lo) / (hi - lo)).collect()
+}
+
+#[test]
+fn the_maximum_is_at_alignment_and_survives_a_non_monotone_map() {
+    let mut rng = seeded(41);
+    let am = Am::new(AmKind::Ccre);
+    for _ in 0..5 {
+        let i0 = texture(&mut rng);
+        let f0 = am.similarity(&i0, &i0).unwrap();
+        for _ in 0..10 {
+            let noisy = near(&i0, &mut rng, 8.0);
+            assert!(am.similarity(&i0, &noisy).unwrap() < f0, "noise raises CCRE");
+        }
+        let shifted: Vec<f64> = (0..N).map(|k| i0[(k + 1) % N]).collect();
+        assert!(am.similarity(&i0, &shifted).unwrap() < 0.95 * f0, "a shifted patch scores as well");
+        // A non-monotone map: CCRE's value depends on the current patch's own distribution
+        // (f(I_0, g(I_0)) is at most g(I_0)'s cumulative residual entropy), so what tracking
+        // needs is that the folded patch scores above the folded patch of a misaligned one.
+        let fold = |v: &[f64]| -> Vec<f64> { v.iter().map(|x| (2.0 * x - 255.0).abs()).collect() };
+        let (f_fold, f_moved) = (am.similarity(&i0, &fold(&i0)).unwrap(), am.similarity(&i0, &fold(&shifted)).unwrap());
+        let f_cap = am.similarity(&fold(&i0), &fold(&i0)).unwrap();
+        println!("ccre: self {f0:.4}, folded {f_fold:.4} (its own {f_cap:.4}), folded and moved {f_moved:.4}");
+        assert!(f_fold > f_moved + 0.2 * (f_cap - f_moved), "folded {f_fold}, moved {f_moved}, cap {f_cap}");
+    }
+}
+
+#[test]
+fn likelihood_constants_asymmetry_and_errors() {
+    let mut rng = seeded(42);
+    let am = Am::new(AmKind::Ccre);
+    assert!(!am.is_symmetric() && am.is_differentiable() && am.f_star(N).is_nan());
+    assert_eq!(
+        (am.params.bins, am.params.preseed, am.params.likelihood_alpha, am.params.likelihood_beta),
+        (16, 10.0, 100.0, 1.0)
+    );
+    let (a, b) = (texture(&mut rng), texture(&mut rng));
+    let (fab, fba) = (am.similarity(&a, &b).unwrap(), am.similarity(&b, &a).unwrap());
+    assert!((fab - fba).abs() > 1e-6 * fab.abs(), "CCRE is not symmetric: {fab} {fba}");
+    // Eq. 4.22: exp(−α ((f* + β)/f − 1)²), 0 for f <= 0, larger nearer f*.
+    let fs = am.similarity(&a, &a).unwrap();
+    let want = (-100.0 * ((fs + 1.0) / fs - 1.0).powi(2)).exp();
+    assert!((am.likelihood_at(fs, fs, N) - want).abs() <= 1e-12 * want.max(1e-300));
+    assert!(am.likelihood_at(0.5 * fs, fs, N) < am.likelihood_at(fs, fs, N) || am.likelihood_at(fs, fs, N) == 0.0);
+    assert_eq!(am.likelihood_at(-0.1, fs, N), 0.0);
+    // The distance is −f with the template's feature first.
+    let (mut fa, mut fb) = (vec![0.0; N], vec![0.0; N]);
+    am.dist_feature(&a, &mut fa).unwrap();
+    am.dist_feature(&b, &mut fb).unwrap();
+    assert_eq!(am.distance(&fa, &fb), -fab);
+    for (bins, seed) in [(3, 10.0), (300, 10.0), (16, -1.0), (16, f64::NAN)] {
+        let bad = Am { params: AmParams { bins, preseed: seed, ..am.params }, ..am };
+        assert!(bad.similarity(&a, &b).is_err(), "{bins} bins, pre-seed {seed}");
+    }
+    let unseeded = Am { params: AmParams { preseed: 0.0, ..am.params }, ..am };
+    assert!(unseeded.similarity(&a, &b).is_err());
+    let wild: Vec<f64> = a.iter().map(|v| 3.0 * v - 200.0).collect();
+    let mut g = vec![0.0; N];
+    assert!(am.similarity(&a, &wild).unwrap().is_finite());
+    am.df_dit(&a, &wild, &mut g).unwrap();
+    assert!(g.iter().all(|v| v.is_finite()));
+    am.df_di0(&wild, &a, &mut g).unwrap();
+    assert!(g.iter().all(|v| v.is_finite()));
+}
+
+/// The batch's f32 kernel (`kernels::mutual`, suffix sums) against this dense f64 reference:
+/// f, both gradients and both Hessians along 8 random planes, with masked pixels, to
+/// 1e-4 relative.
+#[test]
+fn the_lane_kernel_matches_the_reference() {
+    use regtrack_kernels::mutual::{JointScratch, Model};
+    let mut rng = seeded(43);
+    let (dof, lane) = (8, N + 16);
+    for bins in [12, 16, 24] {
+        let am = Am { params: AmParams { bins, ..AmParams::thesis(AmKind::Ccre) }, kind: AmKind::Ccre };
+        let i0 = texture(&mut rng);
+        let it = near(&i0, &mut rng, 12.0);
+        let valid: Vec<f32> = (0..lane).map(|k| if k < N && k % 13 != 4 { 1.0 } else { 0.0 }).collect();
+        let pad = |v: &[f64]| -> Vec<f32> { (0..lane).map(|k| if k < N { v[k] as f32 } else { f32::NAN }).collect() };
+        let planes: Vec<f32> = (0..dof * lane).map(|_| 3.0 * gaussian(&mut rng) as f32).collect();
+        let mut s = JointScratch::default();
+        let f = s.histogram(Model::Ccre, &pad(&it), &pad(&i0), &valid, bins, am.params.preseed).unwrap();
+        let (mut gt, mut g0) = (vec![0.0f32; lane], vec![0.0f32; lane]);
+        s.gradient(&mut gt);
+        s.template_gradient(&mut g0);
+        let (mut h, mut h0) = (vec![0.0; dof * dof], vec![0.0; dof * dof]);
+        s.hessian(&planes, lane, dof, &mut h);
+        s.template_hessian(&planes, lane, dof, &mut h0);
+        let keep: Vec<usize> = (0..N).filter(|&k| valid[k] > 0.0).collect();
+        let take = |v: &[f64]| -> Vec<f64> { keep.iter().map(|&k| v[k] as f32 as f64).collect() };
+        let (r0, rt) = (take(&i0), take(&it));
+        let j: Vec<f64> = (0..dof)
+            .flat_map(|s| keep.iter().map(move |&k| (s, k)))
+            .map(|(s, k)| planes[s * lane + k] as f64)
+            .collect();
+        let rf = am.similarity(&r0, &rt).unwrap();
+        assert!((f - rf).abs() < 1e-5 * rf.abs(), "{bins} bins: f {f} vs {rf}");
+        for (g, reference) in [(&gt, true), (&g0, false)] {
+            let mut rg = vec![0.0; keep.len()];
+            if reference {
+                am.df_dit(&r0, &rt, &mut rg).unwrap();
+            } else {
+                am.df_di0(&r0, &rt, &mut rg).unwrap();
+            }
+            let gs = rg.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (x, &k) in keep.iter().enumerate() {
+                assert!(
+                    (g[k] as f64 - rg[x]).abs() < 1e-4 * gs,
+                    "{bins} bins pixel {k} (current {reference}): {} vs {}",
+                    g[k],
+                    rg[x]
+                );
+            }
+            assert!(g.iter().enumerate().all(|(k, v)| valid[k] > 0.0 || *v == 0.0), "masked pixels get 0");
+        }
+        for (h, current) in [(&h, true), (&h0, false)] {
+            let mut rh = vec![0.0; dof * dof];
+            if current {
+                am.curr_hessian(&r0, &rt, &j, dof, &mut rh).unwrap();
+            } else {
+                am.init_hessian(&r0, &rt, &j, dof, &mut rh).unwrap();
+            }
+            let hs = rh.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for x in 0..dof * dof {
+                assert!(
+                    (h[x] - rh[x]).abs() < 1e-4 * hs,
+                    "{bins} bins H[{x}] (current {current}): {} vs {}",
+                    h[x],
+                    rh[x]
+                );
+            }
+        }
+    }
+}
