@@ -3,15 +3,20 @@
 use std::fmt;
 use std::str::FromStr;
 
-pub use crate::am::{Am, AmKind, AmParams, IlmKind};
+pub use crate::am::{Am, AmKind, AmParams, IlmKind, NgfEta};
 use crate::error::{Error, Result};
 use crate::ssm::SsmKind;
 
 /// The constants of appearance model `am` for search method `sm`: the thesis's
 /// ([`AmParams::thesis`]) with Table 8.5's histogram bins for the method (CCRE: 12 for ICLK,
-/// 16 for the other gradient-descent methods; MI: 10 for all of them).
+/// 16 for the other gradient-descent methods; MI: 10 for all of them), and one departure:
+/// NGF's `η` is the template's mean grid-gradient norm ([`NgfEta::DEFAULT`]), not the
+/// thesis's 100, with which NGF converges to a biased point (docs/RESULTS.md).
 pub fn default_am_params(am: AmKind, sm: SmKind) -> AmParams {
     let mut p = AmParams::thesis(am);
+    if am == AmKind::Ngf {
+        p.ngf_eta = NgfEta::DEFAULT;
+    }
     if am == AmKind::Ccre && sm == SmKind::Iclk {
         p.bins = 12;
     }
@@ -245,16 +250,16 @@ impl TrackerConfig {
     /// Checks ranges (the grid resolution is checked when the grid is built).
     pub fn validate(&self) -> Result<()> {
         if let Some(p) = self.am_params {
-            let ok =
-                [p.likelihood_alpha, p.likelihood_beta, p.c1, p.c2, p.riu_c, p.ngf_eta].iter().all(|v| v.is_finite())
-                    && p.c1 > 0.0
-                    && p.c2 > 0.0
-                    && p.riu_c >= 0.0
-                    && p.ngf_eta > 0.0;
+            let eta = p.ngf_eta.value();
+            let ok = [p.likelihood_alpha, p.likelihood_beta, p.c1, p.c2, p.riu_c, eta].iter().all(|v| v.is_finite())
+                && p.c1 > 0.0
+                && p.c2 > 0.0
+                && p.riu_c >= 0.0
+                && eta > 0.0;
             if !ok {
                 return Err(Error::Config(format!(
                     "invalid appearance-model constants: c1 = {}, c2 = {}, riu-c = {}, ngf-eta = {} (c1, c2, ngf-eta > 0, riu-c >= 0, all finite)",
-                    short(p.c1), short(p.c2), short(p.riu_c), short(p.ngf_eta)
+                    short(p.c1), short(p.c2), short(p.riu_c), p.ngf_eta
                 )));
             }
             if let Some((name, _)) = p

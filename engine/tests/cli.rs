@@ -307,6 +307,10 @@ fn appearance_models_on_the_command_line() {
     }
     let j = track_json(&dir, &seq, &["--am", "ngf", "--lm", "--ngf-eta", "10"]);
     assert_eq!(j["config"]["ngf_eta"], 10.0);
+    let j = track_json(&dir, &seq, &["--am", "ngf", "--lm", "--ngf-eta", "0.5x"]);
+    assert_eq!(j["config"]["ngf_eta"], "0.5x");
+    let j = track_json(&dir, &seq, &["--am", "ngf", "--lm"]);
+    assert_eq!(j["config"]["ngf_eta"], "1x");
     assert_clean_error(&track_output(&dir, &seq, &["--am", "ngf", "--lm", "--ngf-eta", "0"]), &["eta > 0"]);
     // NGF without LM damping diverges: a clear error that names the fix.
     assert_clean_error(&track_output(&dir, &seq, &["--am", "ngf"]), &["ngf diverges", "--lm"]);

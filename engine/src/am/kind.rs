@@ -126,8 +126,9 @@ pub struct AmParams {
     pub c2: f64,
     /// RIU offset `C` added to both images before the ratio (§8.3: 1).
     pub riu_c: f64,
-    /// NGF's `η` (§8.3: 100).
-    pub ngf_eta: f64,
+    /// NGF's `η`: the thesis's fixed 100 (§8.3) or, the engine's default
+    /// (`config::default_am_params`), the template's mean grid-gradient norm.
+    pub ngf_eta: NgfEta,
     /// The sampling grid `(res_x, res_y)` of the patches (NGF differentiates along it);
     /// `(0, 0)` when unknown.
     pub grid: (usize, usize),
@@ -166,7 +167,7 @@ impl AmParams {
             c1: (0.01f64 * 255.0).powi(2),
             c2: (0.03f64 * 255.0).powi(2),
             riu_c: 1.0,
-            ngf_eta: 100.0,
+            ngf_eta: NgfEta::Fixed(100.0),
             grid: (0, 0),
             bins: match kind {
                 AmKind::Mi => 10,
@@ -191,11 +192,13 @@ impl AmParams {
             ("c1", self.c1, t.c1),
             ("c2", self.c2, t.c2),
             ("riu-c", self.riu_c, t.riu_c),
-            ("ngf-eta", self.ngf_eta, t.ngf_eta),
             ("preseed", self.preseed, t.preseed),
         ];
         let mut out: Vec<(&'static str, String)> =
             floats.iter().filter(|(_, v, tv)| v != tv).map(|(n, v, _)| (*n, v.to_string())).collect();
+        if self.ngf_eta != t.ngf_eta {
+            out.push(("ngf-eta", self.ngf_eta.to_string()));
+        }
         if self.bins != t.bins {
             out.push(("bins", self.bins.to_string()));
         }
@@ -216,5 +219,67 @@ impl FromStr for AmKind {
             let names: Vec<&str> = AmKind::ALL.iter().map(|k| k.name()).collect();
             format!("unknown appearance model '{s}' (expected one of: {})", names.join(", "))
         })
+    }
+}
+
+/// NGF's `η` (thesis §5.2.7, Eq. 5.97: `n(g) = √(|g|² + η²)`), below which a gradient counts as
+/// noise. The thesis's 100 (§8.3) is large against the grid gradients of 8-bit images (tens of
+/// units a grid step), so that `f` tends to an unnormalised gradient correlation whose optimum is
+/// biased (docs/RESULTS.md); the engine's default scales `η` with the template instead.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum NgfEta {
+    /// A fixed `η` in intensity units per grid step (written as the number, `ngf-eta=100`).
+    Fixed(f64),
+    /// `η = κ · mean_k |∇I_0(k)|`, the template's mean grid-gradient norm times `κ`, fixed when
+    /// the template is taken (written `ngf-eta=1x`; the default, `κ = 1`).
+    Template(f64),
+}
+
+impl NgfEta {
+    /// The engine's default, the template's mean grid-gradient norm.
+    pub const DEFAULT: NgfEta = NgfEta::Template(1.0);
+
+    /// The value, `Fixed`'s or `Template`'s multiple of the template's `mean_gradient` norm.
+    pub fn resolve(self, mean_gradient: f64) -> f64 {
+        match self {
+            NgfEta::Fixed(v) => v,
+            NgfEta::Template(k) => k * mean_gradient,
+        }
+    }
+
+    /// The number given (`η` or `κ`): finite and positive when valid.
+    pub fn value(self) -> f64 {
+        match self {
+            NgfEta::Fixed(v) | NgfEta::Template(v) => v,
+        }
+    }
+}
+
+impl fmt::Display for NgfEta {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            NgfEta::Fixed(v) => write!(f, "{v}"),
+            NgfEta::Template(k) => write!(f, "{k}x"),
+        }
+    }
+}
+
+impl FromStr for NgfEta {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let s = s.trim();
+        let (num, relative) = match s.strip_suffix(['x', 'X']) {
+            Some(n) => (n, true),
+            None => (s, false),
+        };
+        let v: f64 = num.trim().parse().map_err(|_| {
+            format!(
+                "ngf-eta '{s}': a number (a fixed η, e.g. 100) or a multiple of the template's mean gradient (e.g. 1x)"
+            )
+        })?;
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!("ngf-eta '{s}': needs ngf-eta > 0, finite"));
+        }
+        Ok(if relative { NgfEta::Template(v) } else { NgfEta::Fixed(v) })
     }
 }

@@ -23,7 +23,7 @@ mod ssd;
 mod ssim;
 
 pub use ilm::IlmKind;
-pub use kind::{AmKind, AmParams};
+pub use kind::{AmKind, AmParams, NgfEta};
 
 use crate::error::{Error, Result};
 
@@ -73,6 +73,18 @@ impl Am {
         Self { kind, params: AmParams::thesis(kind) }
     }
 
+    /// The model with the template's constants resolved for template `i0`: NGF's
+    /// template-relative `η` becomes the fixed value the tracker uses (`NgfEta::resolve`), the
+    /// model the batch runs once the template is taken.
+    pub fn for_template(&self, i0: &[f64]) -> Result<Am> {
+        let mut a = *self;
+        if let (AmKind::Ngf, NgfEta::Template(_)) = (self.kind, self.params.ngf_eta) {
+            let (x, y) = grid_of(self, i0.len())?;
+            a.params.ngf_eta = NgfEta::Fixed(self.params.ngf_eta.resolve(ngf::mean_gradient_norm(i0, x, y)));
+        }
+        Ok(a)
+    }
+
     /// `kind` on patches sampled on a `res_x × res_y` grid (needed by NGF).
     pub fn with_grid(kind: AmKind, res_x: usize, res_y: usize) -> Self {
         let mut a = Self::new(kind);
@@ -82,7 +94,10 @@ impl Am {
 
     fn fields(&self, i0: &[f64], it: &[f64]) -> Result<ngf::Fields> {
         let (x, y) = grid_of(self, it.len())?;
-        Ok(ngf::Fields::new(i0, it, x, y, self.params.ngf_eta))
+        // (A template-relative η is the template's constant: derivatives with respect to I_0
+        // hold it fixed only when it is resolved first, `Am::for_template`.)
+        let eta = self.params.ngf_eta.resolve(ngf::mean_gradient_norm(i0, x, y));
+        Ok(ngf::Fields::new(i0, it, x, y, eta))
     }
 
     /// The SCV family's pair with its mapped side (`am::scv`).

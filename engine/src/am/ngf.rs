@@ -19,6 +19,13 @@ pub(super) fn stencil(res_x: usize, res_y: usize) -> Vec<[(usize, usize); 2]> {
     (0..res_x * res_y).map(|k| regtrack_kernels::grid::stencil(k, res_x, res_y)).collect()
 }
 
+/// The mean grid-gradient norm `mean_k |∇I(k)|` of a patch on a `res_x × res_y` grid: what a
+/// template-relative `η` scales (`NgfEta::Template`).
+pub(super) fn mean_gradient_norm(i: &[f64], res_x: usize, res_y: usize) -> f64 {
+    let g = grad(i, &stencil(res_x, res_y));
+    g.iter().map(|v| v[0].hypot(v[1])).sum::<f64>() / g.len().max(1) as f64
+}
+
 fn grad(i: &[f64], st: &[[(usize, usize); 2]]) -> Vec<[f64; 2]> {
     st.iter().map(|s| [0.5 * (i[s[0].0] - i[s[0].1]), 0.5 * (i[s[1].0] - i[s[1].1])]).collect()
 }

@@ -305,7 +305,7 @@ fn riu_is_gain_invariant_and_asymmetric() {
 fn ngf_is_contrast_invariant_as_eta_vanishes_and_its_likelihood_peaks_at_f_star() {
     let mut rng = seeded(8);
     let mut am = model(AmKind::Ngf);
-    am.params.ngf_eta = 1e-6;
+    am.params.ngf_eta = NgfEta::Fixed(1e-6);
     let i0 = patch(&mut rng);
     let it = near(&i0, &mut rng, 20.0);
     let f = am.similarity(&i0, &it).unwrap();
@@ -325,4 +325,35 @@ fn ngf_is_contrast_invariant_as_eta_vanishes_and_its_likelihood_peaks_at_f_star(
     assert!(am.likelihood_at(0.5 * fs, fs, P) < am.likelihood_at(fs, fs, P));
     // Without the grid shape NGF refuses to run.
     assert!(Am::new(AmKind::Ngf).similarity(&i0, &it).is_err());
+}
+
+/// NGF's η: a number is fixed, `Kx` a multiple of the template's mean grid-gradient norm, which
+/// `Am::for_template` resolves (and `similarity` resolves from its template argument).
+#[test]
+fn ngf_eta_forms_parse_print_and_resolve() {
+    assert_eq!("100".parse::<NgfEta>().unwrap(), NgfEta::Fixed(100.0));
+    assert_eq!("0.5x".parse::<NgfEta>().unwrap(), NgfEta::Template(0.5));
+    assert_eq!(NgfEta::DEFAULT.to_string(), "1x");
+    assert_eq!(NgfEta::Fixed(10.0).to_string().parse::<NgfEta>().unwrap(), NgfEta::Fixed(10.0));
+    for bad in ["", "x", "-1", "0x", "nan", "1y"] {
+        assert!(bad.parse::<NgfEta>().is_err(), "{bad}");
+    }
+    let mut rng = seeded(7);
+    let i0 = patch(&mut rng);
+    let it = near(&i0, &mut rng, 10.0);
+    let mut am = model(AmKind::Ngf);
+    am.params.ngf_eta = NgfEta::Template(2.0);
+    let fixed = am.for_template(&i0).unwrap();
+    let NgfEta::Fixed(eta) = fixed.params.ngf_eta else { panic!("not resolved") };
+    // The mean of |∇I_0| over the 5 × 5 grid, by hand.
+    let g = |k: usize| {
+        let [(a, b), (c, d)] = regtrack_kernels::grid::stencil(k, 5, 5);
+        (0.5 * (i0[a] - i0[b])).hypot(0.5 * (i0[c] - i0[d]))
+    };
+    let mean = (0..P).map(g).sum::<f64>() / P as f64;
+    assert!((eta - 2.0 * mean).abs() < 1e-12, "{eta} vs {}", 2.0 * mean);
+    assert_eq!(fixed.similarity(&i0, &it).unwrap(), am.similarity(&i0, &it).unwrap());
+    // A fixed η is left alone, and the other models are unchanged.
+    assert_eq!(fixed.for_template(&it).unwrap().params, fixed.params);
+    assert_eq!(model(AmKind::Ssd).for_template(&i0).unwrap().params, model(AmKind::Ssd).params);
 }

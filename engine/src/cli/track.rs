@@ -61,10 +61,10 @@ pub struct TrackArgs {
     /// RIU offset C (default 1; only with riu).
     #[arg(long, allow_negative_numbers = true)]
     pub riu_c: Option<f64>,
-    /// NGF constant η (default 100, the thesis's; 10 tracks better on 8-bit images, see
-    /// RESULTS.md; only with ngf).
+    /// NGF constant η (only with ngf): a number is a fixed η (the thesis's is 100), `Kx` is K
+    /// times the template's mean grid-gradient norm (default 1x; see RESULTS.md).
     #[arg(long, allow_negative_numbers = true)]
-    pub ngf_eta: Option<f64>,
+    pub ngf_eta: Option<String>,
     /// Histogram bins of scv, rscv, lscv (default 64; 2 to 256), mi (default 10; 4 to 256) and
     /// ccre (default 12 with iclk, 16 with the other methods; 4 to 256).
     #[arg(long, allow_negative_numbers = true)]
@@ -162,7 +162,7 @@ impl TrackArgs {
             ("c1", float(self.c1)),
             ("c2", float(self.c2)),
             ("riu-c", float(self.riu_c)),
-            ("ngf-eta", float(self.ngf_eta)),
+            ("ngf-eta", text(self.ngf_eta.clone())),
             ("bins", num(self.bins)),
             ("preseed", float(self.preseed)),
             ("rgb", flag(self.rgb)),
@@ -306,7 +306,12 @@ fn report(a: &TrackArgs, c: &TrackerConfig, pyramid: Option<usize>, summary: sup
         j["output"] = serde_json::json!(a.out.display().to_string());
         j["pyramid_levels"] = serde_json::json!(pyramid.unwrap_or(1));
         let p = c.appearance_model().params;
-        j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "am_params": {"c1": p.c1, "c2": p.c2, "riu_c": p.riu_c}, "ilm": c.ilm.map(|i| i.name()), "rgb": c.rgb, "ssm": c.ssm.name(), "hessian": c.hessian_kind().name(), "second_order": c.second_order, "lm": c.lm, "ngf_eta": p.ngf_eta, "bins": p.bins, "preseed": p.preseed, "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
+        // NGF's η: a number when fixed, "Kx" when a multiple of the template's mean gradient.
+        let ngf_eta = match p.ngf_eta {
+            regtrack::config::NgfEta::Fixed(v) => serde_json::json!(v),
+            relative => serde_json::json!(relative.to_string()),
+        };
+        j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "am_params": {"c1": p.c1, "c2": p.c2, "riu_c": p.riu_c}, "ilm": c.ilm.map(|i| i.name()), "rgb": c.rgb, "ssm": c.ssm.name(), "hessian": c.hessian_kind().name(), "second_order": c.second_order, "lm": c.lm, "ngf_eta": ngf_eta, "bins": p.bins, "preseed": p.preseed, "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
         j["spec"] = serde_json::json!(TrackerSpec { config: c.clone(), pyramid }.to_string());
         j["simd"] = serde_json::json!(regtrack::simd::active_name());
         println!("{j}");

@@ -190,7 +190,7 @@ pub(crate) fn evaluate(
     }
     if am.kind == AmKind::Ngf {
         let lanes = NgfLanes { xs, ys, it, valid, g0x: gx, g0y: gy, r, sd, sdt, wt, gt };
-        return ngf(sm, hessian, lanes, layout, grid, am, full, hess_template, jac, hess);
+        return ngf(sm, hessian, lanes, layout, grid, tstats.ngf_eta, full, hess_template, jac, hess);
     }
     if layout.photometric > 0 {
         let lanes = IlmLanes { it, valid, i0, r, sd, sdt, basis, gain: wt, g: gt };
@@ -492,7 +492,7 @@ fn ngf(
     l: NgfLanes<'_>,
     layout: &Layout,
     grid: &SamplingGrid,
-    am: &Am,
+    eta: f64,
     full: bool,
     hess_template: &[f64],
     jac: &mut [f64],
@@ -509,7 +509,7 @@ fn ngf(
         }
         valid[..n].copy_from_slice(&r[..n]);
     }
-    let eta2 = am.params.ngf_eta * am.params.ngf_eta;
+    let eta2 = eta * eta;
     // g_t into xs, ys (free once the pixel Jacobian is built).
     grid_gradient(xs, ys, it, rx, ry);
     let f = ngf_weights(r, wt, xs, ys, g0x, g0y, eta2 as f32, valid);

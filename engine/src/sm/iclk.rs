@@ -61,17 +61,19 @@ pub(crate) struct TemplateGeometry {
     pub frame_scale: f64,
 }
 
-/// Template statistics over all template pixels: mean and centred norm `‖I_0 − μ_0‖`.
+/// Template statistics over all template pixels: mean and centred norm `‖I_0 − μ_0‖`, and
+/// NGF's `η` resolved for the template (`NgfEta::resolve`; 0 for the other models).
 #[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct TemplateStats {
     pub mean: f64,
     pub norm: f64,
+    pub ngf_eta: f64,
 }
 
 impl From<PatchStats> for TemplateStats {
     /// The mean and the centred norm `sqrt(variance · weight)` of a patch's statistics.
     fn from(s: PatchStats) -> Self {
-        Self { mean: s.mean, norm: (s.variance * s.weight).sqrt() }
+        Self { mean: s.mean, norm: (s.variance * s.weight).sqrt(), ngf_eta: 0.0 }
     }
 }
 
@@ -186,17 +188,25 @@ pub(crate) fn init_template(
     if stats.variance < MIN_TEMPLATE_VARIANCE {
         return Err(Error::Textureless(format!("the template has intensity variance {:.3e}", stats.variance)));
     }
-    let tstats = TemplateStats::from(stats);
+    let mut tstats = TemplateStats::from(stats);
     if am.kind == AmKind::Ngf {
-        // The template's grid gradients g_0 replace the image gradients in gx, gy.
+        // The template's grid gradients g_0 replace the image gradients in gx, gy; a
+        // template-relative η is their mean norm over the grid points inside the image, times κ.
         grid_gradient(gx, gy, i0, grid.res_x(), grid.res_y());
+        let (norms, count) = (0..layout.n)
+            .filter(|&k| valid[k] > 0.0)
+            .fold((0.0f64, 0usize), |(s, c), k| (s + (gx[k] as f64).hypot(gy[k] as f64), c + 1));
+        tstats.ngf_eta = am.params.ngf_eta.resolve(norms / count.max(1) as f64);
+        if !(tstats.ngf_eta.is_finite() && tstats.ngf_eta > 0.0) {
+            return Err(Error::Textureless(format!("ngf: η = {} from the template's gradients", tstats.ngf_eta)));
+        }
         let h = &mut hess[..dof * dof];
         // The thesis's Gauss-Newton-like self Hessian −H ≈ 2 (RJ)ᵀ(RJ) (Eq. 5.100), R at
         // alignment: R = diag(A_x) G_x + diag(A_y) G_y with A = g_0 η² / n_0⁴. It omits the
         // curvature of the non-vanishing ∂f/∂I term, so the steps need LM damping (the batch
         // refuses NGF without it).
         let (rx, ry) = (grid.res_x(), grid.res_y());
-        let eta2 = am.params.ngf_eta * am.params.ngf_eta;
+        let eta2 = tstats.ngf_eta * tstats.ngf_eta;
         let m = &mut dw[..dof * np];
         ngf_current_planes(m, sd, gx, gy, &mut it[..np], &mut r[..np], valid, eta2, dof, np, rx, ry);
         jtj(h, dof, m, valid, Accum::Replace);
@@ -493,7 +503,7 @@ pub(crate) fn evaluate(
                 }
                 valid[..layout.n].copy_from_slice(&r[..layout.n]);
             }
-            let eta2 = (am.params.ngf_eta * am.params.ngf_eta) as f32;
+            let eta2 = (tstats.ngf_eta * tstats.ngf_eta) as f32;
             // g_t on the grid (into the no longer needed xs, ys), the weights 2 r A, then
             // ∂f/∂I_0 = G_xᵀ w_x + G_yᵀ w_y into xs.
             grid_gradient(xs, ys, it, rx, ry);
@@ -1179,15 +1189,24 @@ mod ngf_tests {
     use crate::geometry::{mat3_from_rows, Quad};
 
     /// The NGF kernel gradient equals the reference `∂f/∂I_0 · sd` (solved with the same
-    /// Hessian factor, so the check isolates the gradient path).
+    /// Hessian factor, so the check isolates the gradient path), with the thesis's fixed η and
+    /// with template-relative ones, which the template resolves as the reference does
+    /// (`Am::for_template`).
     #[test]
     fn ngf_step_matches_the_reference_gradient() {
+        for eta in [crate::am::NgfEta::Fixed(100.0), crate::am::NgfEta::DEFAULT, crate::am::NgfEta::Template(0.3)] {
+            ngf_step_matches_the_reference_gradient_with(eta);
+        }
+    }
+
+    fn ngf_step_matches_the_reference_gradient_with(eta: crate::am::NgfEta) {
         let frame = smooth_frame();
         let (rx, ry) = (14, 11);
         let grid = SamplingGrid::new(rx, ry).unwrap();
         let quad = Quad::from_rect(40.0, 35.0, 70.0, 60.0);
         let kind = crate::ssm::SsmKind::Affine;
-        let am = Am::with_grid(AmKind::Ngf, rx, ry);
+        let mut am = Am::with_grid(AmKind::Ngf, rx, ry);
+        am.params.ngf_eta = eta;
         let Template { layout, mut block, chol, stats: ts, b0, .. } = template(&frame, &grid, &quad, kind, &am, None);
         let m = mat3_from_rows([1.02, 0.01, 1.3, -0.01, 0.99, -0.8, 0.0, 0.0, 1.0]) * b0;
         let dp =
@@ -1203,6 +1222,10 @@ mod ngf_tests {
         regtrack_kernels::sample::sample_bilinear_scalar(&mut it, &mut mask, &frame.image().view(), &xs, &ys);
         let i0: Vec<f64> = l.i0[..n].iter().map(|&v| v as f64).collect();
         let itd: Vec<f64> = it[..n].iter().map(|&v| v as f64).collect();
+        let am = am.for_template(&i0).unwrap();
+        let resolved = am.params.ngf_eta.value();
+        assert!(matches!(am.params.ngf_eta, crate::am::NgfEta::Fixed(_)));
+        assert!((ts.ngf_eta - resolved).abs() < 1e-5 * resolved, "{eta}: η {} vs reference {resolved}", ts.ngf_eta);
         let mut g = vec![0.0; n];
         am.df_di0(&i0, &itd, &mut g).unwrap();
         let sd: Vec<f64> =
@@ -1271,7 +1294,7 @@ mod ngf_tests {
                 let [(a, b), (c, d)] = st[k];
                 [0.5 * (v(a) - v(b)), 0.5 * (v(c) - v(d))]
             };
-            let eta2 = am.params.ngf_eta * am.params.ngf_eta;
+            let eta2 = am.params.ngf_eta.value().powi(2);
             let rt: Vec<Vec<f64>> = (0..dof)
                 .map(|j| {
                     (0..n)

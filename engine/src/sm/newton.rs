@@ -445,7 +445,7 @@ mod tests {
         for amk in [AmKind::Ssd, AmKind::Ncc, AmKind::Ssim, AmKind::Ngf] {
             let am = if amk == AmKind::Ngf {
                 let mut am = Am::with_grid(amk, grid.res_x(), grid.res_y());
-                am.params.ngf_eta = 10.0;
+                am.params.ngf_eta = crate::am::NgfEta::Fixed(10.0);
                 am
             } else {
                 Am::new(amk)

@@ -78,7 +78,15 @@ impl TrackerSpec {
                 }
                 self.pyramid = (l > 1).then_some(l);
             }
-            "c1" | "c2" | "riu-c" | "ngf-eta" | "preseed" => {
+            "ngf-eta" => {
+                if !c.am.constants().contains(&key.as_str()) {
+                    return Err(crate::config::unused_constant(&key, c.am));
+                }
+                let mut p = params(c);
+                p.ngf_eta = need(&key, value)?.parse()?;
+                c.am_params = Some(p);
+            }
+            "c1" | "c2" | "riu-c" | "preseed" => {
                 if !c.am.constants().contains(&key.as_str()) {
                     return Err(crate::config::unused_constant(&key, c.am));
                 }
@@ -88,8 +96,7 @@ impl TrackerSpec {
                     "c1" => p.c1 = v,
                     "c2" => p.c2 = v,
                     "riu-c" => p.riu_c = v,
-                    "preseed" => p.preseed = v,
-                    _ => p.ngf_eta = v,
+                    _ => p.preseed = v,
                 }
                 c.am_params = Some(p);
             }
@@ -399,7 +406,7 @@ mod tests {
         assert_eq!(s.to_string().parse::<TrackerSpec>().unwrap(), s);
         let s: TrackerSpec = "iclk/ngf,lm,ngf-eta=10".parse().unwrap();
         assert_eq!(s.to_string(), "iclk/ngf/homography,lm,ngf-eta=10");
-        assert_eq!(s.config.appearance_model().params.ngf_eta, 10.0);
+        assert_eq!(s.config.appearance_model().params.ngf_eta, crate::am::NgfEta::Fixed(10.0));
         let s: TrackerSpec = "esm/scv,lm,bins=32".parse().unwrap();
         assert_eq!(s.to_string(), "esm/scv/homography,lm,bins=32");
         assert_eq!(s.config.appearance_model().params.bins, 32);
@@ -419,6 +426,14 @@ mod tests {
         );
         assert_eq!("iclk/ccre,bins=12".parse::<TrackerSpec>().unwrap().to_string(), "iclk/ccre/homography");
         assert_eq!("fclk/ccre,bins=12".parse::<TrackerSpec>().unwrap().to_string(), "fclk/ccre/homography,bins=12");
+        // NGF's η: the default is the template-relative 1x; the thesis's 100 is written out.
+        assert_eq!("iclk/ngf,lm,ngf-eta=1x".parse::<TrackerSpec>().unwrap().to_string(), "iclk/ngf/homography,lm");
+        let s: TrackerSpec = "iclk/ngf,lm,ngf-eta=100".parse().unwrap();
+        assert_eq!(s.to_string(), "iclk/ngf/homography,lm,ngf-eta=100");
+        assert_eq!(s.to_string().parse::<TrackerSpec>().unwrap(), s);
+        let s: TrackerSpec = "esm/ngf,lm,ngf-eta=0.5x".parse().unwrap();
+        assert_eq!(s.config.appearance_model().params.ngf_eta, crate::am::NgfEta::Template(0.5));
+        assert_eq!(s.to_string().parse::<TrackerSpec>().unwrap(), s);
         let s: TrackerSpec = "iclk/ccre,preseed=1".parse().unwrap();
         assert_eq!(s.to_string(), "iclk/ccre/homography,preseed=1");
         assert_eq!(s.to_string().parse::<TrackerSpec>().unwrap(), s);
@@ -452,6 +467,9 @@ mod tests {
             ("iclk/mi,bins=3", "4 to 256 histogram bins"),
             ("iclk/mi,preseed=-1", "must be a count >= 0"),
             ("iclk/scv,preseed=1", "preseed is a constant of mi and ccre; scv does not use it"),
+            ("iclk/ngf,lm,ngf-eta=-1", "needs ngf-eta > 0"),
+            ("iclk/ngf,lm,ngf-eta=1y", "a multiple of the template's mean gradient"),
+            ("iclk/ssd,ngf-eta=1x", "ngf-eta is a constant of ngf; ssd does not use it"),
         ] {
             let e = s.parse::<TrackerSpec>().unwrap_err();
             assert!(e.contains(needle), "{s}: {e}");
