@@ -28,6 +28,10 @@ pub enum Model {
     Mi,
     /// Cross cumulative residual entropy: `x` through the cumulative `ψ*`, `u` through `ψ`.
     Ccre,
+    /// The negated Kullback-Leibler divergence of the margins, `f = −Σ_i P_x log(P_x/P_u)`:
+    /// both through `ψ`, the joint histogram kept for its margins (`T = −log(P_x/P_u)` on every
+    /// cell of a row; the Hessian has no cell term).
+    Kld,
 }
 
 /// Per-pixel supports and the histogram of one evaluation; allocated once (for the largest
@@ -177,7 +181,7 @@ impl JointScratch {
             let (sx, su) = (support(xk, l), support(uk, l));
             let (f, g, v) = (sx.first, su.first, su.w);
             let (w, d, d2) = match model {
-                Model::Mi => (sx.w, sx.dw, sx.d2w),
+                Model::Mi | Model::Kld => (sx.w, sx.dw, sx.d2w),
                 // φ = ψ*: ∂ψ*(b − v)/∂v = ψ(b − v), ∂²ψ*(b − v)/∂v² = −ψ'(b − v) (spec §3.1),
                 // in raw units; the bins below the support count whole.
                 Model::Ccre => {
@@ -227,6 +231,10 @@ impl JointScratch {
         match model {
             Model::Mi => self.table.extend((0..l * l).map(|c| (1.0 + (p[c] / px[c / l]).ln()) as f32)),
             Model::Ccre => self.table.extend((0..l * l).map(|c| (p[c] / (px[c / l] * pu[c % l])).ln() as f32)),
+            Model::Kld => self.table.extend((0..l * l).map(|c| -(px[c / l] / pu[c / l]).ln() as f32)),
+        }
+        if model == Model::Kld {
+            return Some(-(0..l).map(|i| px[i] * (px[i] / pu[i]).ln()).sum::<f64>());
         }
         Some((0..l * l).map(|c| p[c] * (p[c] / (px[c / l] * pu[c % l])).ln()).sum())
     }
@@ -253,7 +261,20 @@ impl JointScratch {
     /// S(i, j) = Σ_{i' < i} T(i', j) − Q(j)/P_u(j),   Q(j) = Σ_i P(i, j)
     /// ```
     /// (`f_k`, `g_k` the first bins of `x`'s and `u`'s supports: `ψ* = 1` below `f_k`.)
+    ///
+    /// KLD's: `∂f/∂u_k = Σ_b ∂ψ_b(u_k)/Z · P_x(j)/P_u(j)`.
     pub fn template_gradient(&mut self, out: &mut [f32]) {
+        if self.model == Model::Kld {
+            let inv_z = 1.0 / self.z;
+            for (o, (&fu, du)) in out.iter_mut().zip(self.fu.iter().zip(&self.du)) {
+                let j = fu as usize;
+                // (P_x/P_u − 1: the weights' derivatives sum to 0, and near alignment the
+                // ratio is 1 to many digits, which the f32 weights would otherwise cancel.)
+                *o = ((0..4).map(|b| du[b] as f64 * (self.px[j + b] / self.pu[j + b] - 1.0)).sum::<f64>() * inv_z)
+                    as f32;
+            }
+            return;
+        }
         self.fill_prefix();
         let l = self.l;
         let inv_z = 1.0 / self.z as f32;
@@ -299,7 +320,13 @@ impl JointScratch {
     /// ```
     /// The bins below a pixel's support (`ψ* = 1`) reach `G` through per-bin sums and a
     /// suffix sum, as in the histogram.
+    ///
+    /// KLD's: `H = −Σ_j P_x(j)/P_u(j)² G_0(j) G_0(j)ᵀ + Σ_k (Σ_b ∂²ψ_b(u_k)/Z P_x(j)/P_u(j)) J_k J_kᵀ`.
     pub fn template_hessian(&mut self, planes: &[f32], lane: usize, dof: usize, h: &mut [f64]) {
+        if self.model == Model::Kld {
+            self.kld_template_hessian(planes, lane, dof, h);
+            return;
+        }
         self.fill_prefix();
         let (l, z) = (self.l, self.z);
         let n = self.fx.len();
@@ -383,6 +410,50 @@ impl JointScratch {
         }
     }
 
+    /// KLD's template Hessian ([`template_hessian`](Self::template_hessian)).
+    fn kld_template_hessian(&mut self, planes: &[f32], lane: usize, dof: usize, h: &mut [f64]) {
+        let (l, n, inv_z) = (self.l, self.fx.len(), 1.0 / self.z);
+        assert!(dof <= 8 && planes.len() >= dof * lane && h.len() >= dof * dof && lane >= n);
+        self.g0.clear();
+        self.g0.resize(l, [0.0; 8]);
+        // (The diagonal term is summed in f64 here, not through `reduce::jtj`: it nearly cancels
+        // the G_0 term along the warps that keep the histogram, KLD's flat directions.)
+        h[..dof * dof].fill(0.0);
+        for k in 0..n {
+            if self.wu[k] == [0.0; 4] {
+                continue;
+            }
+            let fu = self.fu[k] as usize;
+            let (du, d2u) = (self.du[k], self.d2u[k]);
+            let mut jk = [0f64; 8];
+            for (s, j) in jk.iter_mut().enumerate().take(dof) {
+                *j = planes[s * lane + k] as f64;
+            }
+            let mut d_k = 0.0f64;
+            for b in 0..4 {
+                let j = fu + b;
+                let d = du[b] as f64 * inv_z;
+                for (g, v) in self.g0[j].iter_mut().zip(&jk) {
+                    *g += d * v;
+                }
+                d_k += d2u[b] as f64 * inv_z * (self.px[j] / self.pu[j] - 1.0);
+            }
+            for r in 0..dof {
+                for s in 0..dof {
+                    h[r * dof + s] += d_k * jk[r] * jk[s];
+                }
+            }
+        }
+        for j in 0..l {
+            let (g, w) = (self.g0[j], -self.px[j] / (self.pu[j] * self.pu[j]));
+            for r in 0..dof {
+                for s in 0..dof {
+                    h[r * dof + s] += w * g[r] * g[s];
+                }
+            }
+        }
+    }
+
     /// The exact p-space Hessian of `f` along `x(p)` with the pixel Jacobian `planes` (`dof`
     /// planes of `lane` values, `dof ≤ 8`), of the last [`histogram`](Self::histogram), into `h`
     /// (`dof × dof`, row-major). `G` accumulates in fixed rows of 8 (no bounds checks, unrolled);
@@ -431,6 +502,9 @@ impl JointScratch {
             let gi = &mut self.gx[c / l];
             for s in 0..8 {
                 gi[s] += gc[s];
+            }
+            if self.model == Model::Kld {
+                continue;
             }
             let inv = 1.0 / self.p[c];
             for r in 0..dof {

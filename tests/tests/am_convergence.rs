@@ -240,3 +240,51 @@ fn ccre_tracks_synthetic_homographies() {
     }
     assert!(failures.is_empty(), "{failures:?}");
 }
+
+/// KLD (16 bins, pre-seed 10), which the thesis excluded as weak with high-DOF SSMs: with the
+/// homography its fractions are printed (docs/RESULTS.md: 0 % on every image); with the
+/// translation SSM, which the sequences' homographies exceed, its mean error is asserted to be
+/// within 1.5× (+ 0.1 px) of SSD's on all 7 images (measured: 0.98-1.50×, gravel.png the
+/// highest).
+#[test]
+fn kld_follows_translations_but_not_homographies() {
+    let configs: Vec<_> =
+        [SmKind::Iclk, SmKind::Fclk, SmKind::Esm].iter().map(|&sm| config(sm, AmKind::Kld, true, NGF_ETA)).collect();
+    print(&fractions(&configs));
+    let errors: Vec<(f64, f64)> = FIXTURES
+        .par_iter()
+        .enumerate()
+        .map(|(i, name)| {
+            let src = fixture(name);
+            let object = default_box(src.width(), src.height());
+            let f0 = frame(&src);
+            let mean = |am: AmKind| {
+                let cfg = TrackerConfig {
+                    am,
+                    lm: true,
+                    ssm: regtrack::SsmKind::Translation,
+                    par: Par::Seq,
+                    ..Default::default()
+                };
+                let mut t = Tracker::new(cfg).unwrap();
+                t.initialize(&f0, &object).unwrap();
+                let (mut sum, mut count) = (0.0, 0);
+                for sigma in 1..=2u64 {
+                    let seq = generate(&src, &object, sigma as f64, FRAMES_PER_SIGMA + 1, 9000 + 10 * i as u64 + sigma)
+                        .unwrap();
+                    for (f, gt) in seq.frames.iter().zip(&seq.ground_truth).skip(1) {
+                        sum += reset_error(&mut t, &frame(f), gt).min(100.0);
+                        count += 1;
+                    }
+                }
+                sum / count as f64
+            };
+            (mean(AmKind::Kld), mean(AmKind::Ssd))
+        })
+        .collect();
+    for (name, (kld, ssd)) in FIXTURES.iter().zip(&errors) {
+        println!("translation SSM, sigma 1-2: {name:18} kld {kld:.3} px, ssd {ssd:.3} px");
+    }
+    let close = errors.iter().filter(|(k, s)| *k <= 1.5 * s + 0.1).count();
+    assert!(close == FIXTURES.len(), "KLD is within 1.5x of SSD on {close} of {} images", FIXTURES.len());
+}

@@ -95,7 +95,7 @@ fn batch_updates_do_not_allocate() {
     // (MI's and CCRE's scratch is made once per thread, for the largest patch, in the warm-up
     // pass.)
     for sm in [regtrack::SmKind::Iclk, regtrack::SmKind::Fclk, regtrack::SmKind::Esm] {
-        for am in [AmKind::Mi, AmKind::Ccre] {
+        for am in [AmKind::Mi, AmKind::Ccre, AmKind::Kld] {
             check(TrackerConfig { sm, am, lm: true, ..Default::default() }, &gray);
         }
     }

@@ -40,11 +40,15 @@ pub enum AmKind {
     /// histogram against the template's Parzen window (pre-seeded, partition of unity); not
     /// symmetric.
     Ccre,
+    /// The negated Kullback-Leibler divergence of the two patches' B-spline Parzen histograms
+    /// (MTF; thesis Ch. 5 intro: excluded from the study, weak with high-DOF SSMs), `f ≤ 0`;
+    /// not symmetric.
+    Kld,
 }
 
 impl AmKind {
     /// Every model.
-    pub const ALL: [AmKind; 13] = [
+    pub const ALL: [AmKind; 14] = [
         AmKind::Ssd,
         AmKind::Sad,
         AmKind::Zncc,
@@ -58,6 +62,7 @@ impl AmKind {
         AmKind::Lscv,
         AmKind::Mi,
         AmKind::Ccre,
+        AmKind::Kld,
     ];
 
     /// The name used on the command line and in configs.
@@ -76,6 +81,7 @@ impl AmKind {
             AmKind::Lscv => "lscv",
             AmKind::Mi => "mi",
             AmKind::Ccre => "ccre",
+            AmKind::Kld => "kld",
         }
     }
 
@@ -85,10 +91,10 @@ impl AmKind {
         matches!(self, AmKind::Scv | AmKind::Rscv | AmKind::Lscv)
     }
 
-    /// Whether the model is one of the information-theoretic ones on B-spline Parzen joint
-    /// histograms (MI, CCRE: `kernels::mutual`).
+    /// Whether the model is one of the information-theoretic ones on B-spline Parzen
+    /// histograms (MI, CCRE, KLD: `kernels::mutual`).
     pub const fn is_parzen(self) -> bool {
-        matches!(self, AmKind::Mi | AmKind::Ccre)
+        matches!(self, AmKind::Mi | AmKind::Ccre | AmKind::Kld)
     }
 }
 
@@ -102,7 +108,7 @@ impl AmKind {
             AmKind::Riu => &["riu-c"],
             AmKind::Ngf => &["ngf-eta"],
             AmKind::Scv | AmKind::Rscv | AmKind::Lscv => &["bins"],
-            AmKind::Mi | AmKind::Ccre => &["bins", "preseed"],
+            AmKind::Mi | AmKind::Ccre | AmKind::Kld => &["bins", "preseed"],
             AmKind::Ssd | AmKind::Sad | AmKind::Zncc | AmKind::Ncc => &[],
         }
     }
@@ -150,12 +156,12 @@ impl AmParams {
     /// The thesis constants: Table 8.4 (`α`: SSD 5, NCC 50, ZNCC 50, SSIM 100, SPSS 1, RIU 1000,
     /// NGF 300, SCV, RSCV and LSCV 50, MI 1, CCRE 100; `β` 0, NGF and CCRE 1), §8.3 (`C1`, `C2`,
     /// the pre-seed 10) and spec §12 (64 bins, LSCV's 3 × 3 windows 10 apart; MI 10 bins and
-    /// CCRE 16, Table 8.5's for the forward gradient-descent methods). SAD is not in the table;
-    /// it gets `α = 1`.
+    /// CCRE 16, Table 8.5's for the forward gradient-descent methods; KLD, not in the study,
+    /// MTF's 8). SAD and KLD are not in Table 8.4; they get `α = 1`.
     pub fn thesis(kind: AmKind) -> Self {
         let likelihood_alpha = match kind {
             AmKind::Ssd => 5.0,
-            AmKind::Sad | AmKind::Spss | AmKind::Mi => 1.0,
+            AmKind::Sad | AmKind::Spss | AmKind::Mi | AmKind::Kld => 1.0,
             AmKind::Zncc | AmKind::Ncc | AmKind::Scv | AmKind::Rscv | AmKind::Lscv => 50.0,
             AmKind::Ssim | AmKind::Ccre => 100.0,
             AmKind::Riu => 1000.0,
@@ -171,6 +177,7 @@ impl AmParams {
             grid: (0, 0),
             bins: match kind {
                 AmKind::Mi => 10,
+                AmKind::Kld => 16,
                 AmKind::Ccre => 16,
                 _ => 64,
             },

@@ -13,6 +13,7 @@
 mod ccre;
 pub mod ilm;
 mod kind;
+mod kld;
 mod mi;
 mod ncc;
 mod ngf;
@@ -122,6 +123,11 @@ impl Am {
         mi::Joint::new(i0, it, self.params.bins, self.params.preseed)
     }
 
+    /// KLD's two marginals (`am::kld`).
+    fn marginals(&self, i0: &[f64], it: &[f64]) -> Result<kld::Marginals> {
+        kld::Marginals::new(i0, it, self.params.bins, self.params.preseed)
+    }
+
     /// CCRE's cumulative joint histogram of the pair (`am::ccre`).
     fn cumulative(&self, i0: &[f64], it: &[f64]) -> Result<ccre::Cumulative> {
         ccre::Cumulative::new(i0, it, self.params.bins, self.params.preseed)
@@ -139,15 +145,15 @@ impl Am {
     pub fn f_star(&self, p: usize) -> f64 {
         match self.kind {
             AmKind::Ngf | AmKind::Scv | AmKind::Rscv | AmKind::Lscv | AmKind::Mi | AmKind::Ccre => f64::NAN,
-            AmKind::Ssd | AmKind::Sad | AmKind::Zncc | AmKind::Riu => 0.0,
+            AmKind::Ssd | AmKind::Sad | AmKind::Zncc | AmKind::Riu | AmKind::Kld => 0.0,
             AmKind::Ncc | AmKind::Ssim => 1.0,
             AmKind::Spss => p as f64,
         }
     }
 
-    /// Whether `f(a, b) = f(b, a)` (false for RIU, CCRE and the SCV family).
+    /// Whether `f(a, b) = f(b, a)` (false for RIU, CCRE, KLD and the SCV family).
     pub fn is_symmetric(&self) -> bool {
-        !matches!(self.kind, AmKind::Riu | AmKind::Ccre) && !self.kind.is_conditional()
+        !matches!(self.kind, AmKind::Riu | AmKind::Ccre | AmKind::Kld) && !self.kind.is_conditional()
     }
 
     /// Whether the model has the derivatives gradient-descent search methods need.
@@ -170,6 +176,7 @@ impl Am {
             AmKind::Scv | AmKind::Rscv | AmKind::Lscv => self.mapped(i0, it)?.f(),
             AmKind::Mi => self.joint(i0, it)?.f(),
             AmKind::Ccre => self.cumulative(i0, it)?.f(),
+            AmKind::Kld => self.marginals(i0, it)?.f(),
         })
     }
 
@@ -191,6 +198,7 @@ impl Am {
             AmKind::Scv | AmKind::Rscv | AmKind::Lscv => self.mapped(i0, it)?.df_dit(out),
             AmKind::Mi => self.joint(i0, it)?.gradient(out),
             AmKind::Ccre => self.cumulative(i0, it)?.gradient_t(out),
+            AmKind::Kld => self.marginals(i0, it)?.gradient_t(out),
         }
         Ok(())
     }
@@ -213,6 +221,12 @@ impl Am {
             check_pair(i0, it)?;
             assert_eq!(out.len(), i0.len(), "df_di0: output length");
             self.cumulative(i0, it)?.gradient_0(out);
+            return Ok(());
+        }
+        if self.kind == AmKind::Kld {
+            check_pair(i0, it)?;
+            assert_eq!(out.len(), i0.len(), "df_di0: output length");
+            self.marginals(i0, it)?.gradient_0(out);
             return Ok(());
         }
         // The symmetric models: ∂f(I0, It)/∂I0 = ∂f(It, I0)/∂It.
@@ -251,6 +265,7 @@ impl Am {
             AmKind::Scv | AmKind::Rscv | AmKind::Lscv => self.mapped(i0, it)?.hessian(j, dof, out),
             AmKind::Mi => self.joint(i0, it)?.hessian(j, dof, out),
             AmKind::Ccre => self.cumulative(i0, it)?.hessian_t(j, dof, out),
+            AmKind::Kld => self.marginals(i0, it)?.hessian(false, j, dof, out),
         }
         Ok(())
     }
@@ -273,6 +288,13 @@ impl Am {
             check_jacobian(p, j, dof)?;
             assert_eq!(out.len(), dof * dof, "init_hessian: output size");
             self.cumulative(i0, it)?.hessian_0(j, dof, out);
+            return Ok(());
+        }
+        if self.kind == AmKind::Kld {
+            let p = check_pair(i0, it)?;
+            check_jacobian(p, j, dof)?;
+            assert_eq!(out.len(), dof * dof, "init_hessian: output size");
+            self.marginals(i0, it)?.hessian(true, j, dof, out);
             return Ok(());
         }
         self.curr_hessian(it, i0, j, dof, out)
@@ -360,8 +382,8 @@ impl Am {
             }
             // SPSS: f* = P.
             AmKind::Spss => (a * (f - n)).exp(),
-            // RIU: f <= 0.
-            AmKind::Riu => (a * f).exp(),
+            // RIU: f <= 0. KLD: f <= 0, LKLD's form in MTF (spec §15).
+            AmKind::Riu | AmKind::Kld => (a * f).exp(),
             // NGF: exp(−α (1 − f/(f* + β))²) and CCRE, Eq. 4.22, need f*; see
             // `likelihood_at`.
             AmKind::Ngf | AmKind::Ccre => f64::NAN,
@@ -411,7 +433,8 @@ impl Am {
             | AmKind::Rscv
             | AmKind::Lscv
             | AmKind::Mi
-            | AmKind::Ccre => out.copy_from_slice(i),
+            | AmKind::Ccre
+            | AmKind::Kld => out.copy_from_slice(i),
             AmKind::Ncc | AmKind::Zncc => {
                 let (mean, norm) = ncc::centre(i)?;
                 let s = if self.kind == AmKind::Ncc { 1.0 / norm } else { (i.len() as f64).sqrt() / norm };
@@ -441,6 +464,7 @@ impl Am {
             AmKind::Mi => self.joint(a, b).map_or(f64::INFINITY, |j| -j.f()),
             // Not symmetric: `a` is the template's feature (spec §7).
             AmKind::Ccre => self.cumulative(a, b).map_or(f64::INFINITY, |j| -j.f()),
+            AmKind::Kld => self.marginals(a, b).map_or(f64::INFINITY, |m| -m.f()),
         }
     }
 }
@@ -449,6 +473,8 @@ impl Am {
 mod tests;
 #[cfg(test)]
 mod tests_ccre;
+#[cfg(test)]
+mod tests_kld;
 #[cfg(test)]
 mod tests_mi;
 #[cfg(test)]

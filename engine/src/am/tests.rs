@@ -18,6 +18,12 @@ pub(super) fn near(base: &[f64], rng: &mut Rng, s: f64) -> Vec<f64> {
 pub(super) fn model(kind: AmKind) -> Am {
     let mut am = Am::with_grid(kind, 5, 5);
     am.params.lscv_regions = regtrack_kernels::histogram::Regions { ku: 2, kv: 2, spacing: 2 };
+    if kind == AmKind::Kld {
+        // KLD's 8 marginal bins pre-seeded with 80 counts each swamp 25 pixels, and its
+        // curvature (1e-7) is then at the central differences' noise; a pre-seed of 0.5 lets
+        // the pixels count.
+        am.params.preseed = 0.5;
+    }
     am
 }
 
@@ -193,7 +199,8 @@ fn the_maximum_is_at_alignment_and_self_hessians_are_negative_semidefinite() {
         // MI's maximum is not at f(I, I) exactly either (Parzen smoothing and the pre-seed), and
         // on 25 pixels against its 1,000 pre-seeded counts it is tiny: `am::tests_mi`; the
         // same holds for CCRE (`am::tests_ccre`).
-        if kind == AmKind::Ngf || kind.is_conditional() || kind.is_parzen() {
+        // (KLD's f(I, I) = 0 is its maximum, and it passes.)
+        if kind == AmKind::Ngf || kind.is_conditional() || (kind.is_parzen() && kind != AmKind::Kld) {
             continue;
         }
         let am = model(kind);
@@ -270,7 +277,8 @@ fn distance_features_match_the_similarity() {
             | AmKind::Rscv
             | AmKind::Lscv
             | AmKind::Mi
-            | AmKind::Ccre => -f,
+            | AmKind::Ccre
+            | AmKind::Kld => -f,
         };
         assert!((d - expect).abs() < 1e-9 * expect.abs().max(1.0), "{kind}: distance {d} vs {expect}");
     }

@@ -5,11 +5,11 @@ use super::tests::near;
 use super::*;
 use crate::rng::{gaussian, seeded, uniform, Rng};
 
-const N: usize = 2500;
+pub(super) const N: usize = 2500;
 const SIDE: usize = 50;
 
 /// A smooth random texture on the grid (sums of a few random waves), in [20, 235].
-fn texture(rng: &mut Rng) -> Vec<f64> {
+pub(super) fn texture(rng: &mut Rng) -> Vec<f64> {
     let waves: Vec<(f64, f64, f64)> =
         (0..6).map(|_| (0.6 * gaussian(rng), 0.6 * gaussian(rng), 6.3 * uniform(rng))).collect();
     let raw: Vec<f64> = (0..N)

@@ -65,11 +65,11 @@ pub struct TrackArgs {
     /// times the template's mean grid-gradient norm (default 1x; see RESULTS.md).
     #[arg(long, allow_negative_numbers = true)]
     pub ngf_eta: Option<String>,
-    /// Histogram bins of scv, rscv, lscv (default 64; 2 to 256), mi (default 10; 4 to 256) and
-    /// ccre (default 12 with iclk, 16 with the other methods; 4 to 256).
+    /// Histogram bins of scv, rscv, lscv (default 64; 2 to 256), mi (default 10; 4 to 256),
+    /// ccre (default 12 with iclk, 16 with the other methods; 4 to 256) and kld (default 16).
     #[arg(long, allow_negative_numbers = true)]
     pub bins: Option<i64>,
-    /// The count every cell of mi's and ccre's joint histograms starts with (default 10).
+    /// The count every cell of mi's, ccre's and kld's joint histograms starts with (default 10).
     #[arg(long, allow_negative_numbers = true)]
     pub preseed: Option<f64>,
     /// Track on the three colour channels (concatenated), not the gray image.

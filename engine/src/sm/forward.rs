@@ -596,7 +596,7 @@ mod tests {
         let quad = Quad::from_rect(45.0, 40.0, 60.0, 50.0);
         let grads = gradient_views(&frame);
         for kind in [SsmKind::Translation, SsmKind::Affine, SsmKind::Homography] {
-            for amk in [AmKind::Ssd, AmKind::Ncc, AmKind::Ngf, AmKind::Mi, AmKind::Ccre] {
+            for amk in [AmKind::Ssd, AmKind::Ncc, AmKind::Ngf, AmKind::Mi, AmKind::Ccre, AmKind::Kld] {
                 let am = if amk == AmKind::Ngf { Am::with_grid(amk, grid.res_x(), grid.res_y()) } else { Am::new(amk) };
                 let Template { layout, mut block, chol, stats, b0, norm, ssm } =
                     template(&frame, &grid, &quad, kind, &am, None);
@@ -702,11 +702,14 @@ mod tests {
                         // errors against a smaller norm (measured 1.5-2.3 %: 3 %); IALK's
                         // approximation of the current gradient meets CCRE's gradient at
                         // alignment, which does not vanish (`am::ccre`; measured 9.3-10.9 %: 12 %).
+                        // KLD's gradient is a small sum of large cancelling terms (Σ_b ∂ψ_b = 0),
+                        // so the image gradients' error weighs more: 3 % (measured up to 2.3 %).
                         let tol = match (at_alignment, amk) {
                             (true, AmKind::Ccre) => 0.12,
                             (true, _) => 0.1,
                             (false, AmKind::Ngf) => 0.05,
                             (false, AmKind::Ccre) if sm == SmKind::Esm => 0.03,
+                            (false, AmKind::Kld) => 0.03,
                             (false, _) => 0.02,
                         };
                         assert!(

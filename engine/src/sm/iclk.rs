@@ -518,7 +518,7 @@ pub(crate) fn evaluate(
             grid_adjoint(xs, r, it, rx, ry);
             (xs, f / w)
         }
-        AmKind::Mi | AmKind::Ccre => {
+        AmKind::Mi | AmKind::Ccre | AmKind::Kld => {
             // ∂f/∂I_0 of f(I_0, I_t), into `r`.
             let f = mutual::gradient(am, Role::Template, r, it, i0, valid)?;
             (r, f)
@@ -1041,6 +1041,7 @@ mod am_tests {
                 AmKind::Lscv,
                 AmKind::Mi,
                 AmKind::Ccre,
+                AmKind::Kld,
             ] {
                 // LSCV's windows lie on the grid, so its reference needs all of it: 2 × 2
                 // windows of 14 × 11 on this 20 × 17 grid.
@@ -1089,13 +1090,26 @@ mod am_tests {
                 let mut jac = vec![0.0; dof];
                 Am::jacobian(&g, &sd, dof, &mut jac);
                 let mut h = vec![0.0; dof * dof];
-                if am == AmKind::Ccre {
-                    // (CCRE's self Hessian along the template, the side ICLK differentiates.)
+                if matches!(am, AmKind::Ccre | AmKind::Kld) {
+                    // (The asymmetric models' self Hessian along the template, the side ICLK
+                    // differentiates.)
                     a.init_hessian(&i0, &i0, &sd, dof, &mut h).unwrap();
                 } else {
                     a.self_hessian(&i0, &sd, dof, &mut h).unwrap();
                 }
                 let mut neg: Vec<f64> = h.iter().map(|v| -v).collect();
+                if am == AmKind::Kld {
+                    // KLD's Hessian is nearly singular along the warps that keep the histogram
+                    // (its weakness): the f32 rounding of the gradient (1e-7) moves the step by
+                    // up to 25 %, so the kernels' step is checked through the reference system,
+                    // −H dp = g, to 1e-4 of |g|.
+                    let gs = jac.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                    for r in 0..dof {
+                        let lhs: f64 = (0..dof).map(|c| neg[r * dof + c] * dp[c]).sum();
+                        assert!((lhs - jac[r]).abs() < 1e-4 * gs, "kld ({p} of {n} px) row {r}: {lhs} vs {}", jac[r]);
+                    }
+                    continue;
+                }
                 assert!(solve_in_place(&mut neg, &mut jac, dof));
                 let scale = jac.iter().fold(0.0f64, |m, v| m.max(v.abs()));
                 for j in 0..dof {

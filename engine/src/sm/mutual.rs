@@ -1,10 +1,10 @@
-//! MI and CCRE in the batch (thesis §5.2.2-5.2.3, spec §6-7): the search methods' pixel
+//! MI, CCRE and KLD in the batch (thesis §5.2.2-5.2.3, spec §6-7, §15): the search methods' pixel
 //! gradients and self Hessians from `kernels::mutual`, with one scratch per thread (allocated
 //! for the largest patch and bin count seen, then reused without allocation).
 //!
-//! MI is symmetric: the patch differentiated goes first. CCRE is not: its histogram is always
-//! the current patch's cumulative one against the template's, and the template's gradient is
-//! the kernel's `template_gradient`. Its self Hessians are exact along the side differentiated:
+//! MI is symmetric: the patch differentiated goes first. CCRE and KLD are not: their histogram
+//! is always the current patch's (CCRE's cumulative) against the template's, and the
+//! template's gradient is the kernel's `template_gradient`. Its self Hessians are exact along the side differentiated:
 //! the template's for ICLK (and ESM's template term), the current patch's for the forward
 //! methods (MTF takes the current side's for both).
 use std::cell::RefCell;
@@ -20,10 +20,10 @@ thread_local! {
 }
 
 fn model(am: &Am) -> Model {
-    if am.kind == AmKind::Ccre {
-        Model::Ccre
-    } else {
-        Model::Mi
+    match am.kind {
+        AmKind::Ccre => Model::Ccre,
+        AmKind::Kld => Model::Kld,
+        _ => Model::Mi,
     }
 }
 
@@ -51,7 +51,7 @@ pub(crate) fn gradient(
                 s.gradient(out);
                 Ok(f)
             }
-            (Model::Ccre, Role::Template) => {
+            (Model::Ccre | Model::Kld, Role::Template) => {
                 let f = s.histogram(m, it, i0, valid, bins, seed).ok_or(Failure::Flat)?;
                 s.template_gradient(out);
                 Ok(f)
@@ -82,7 +82,7 @@ pub(crate) fn neg_self_hessian(
             h[..dof * dof].fill(f64::NAN);
             return;
         }
-        if m == Model::Ccre && role == Role::Template {
+        if m != Model::Mi && role == Role::Template {
             s.template_hessian(planes, valid.len(), dof, h);
         } else {
             s.hessian(planes, valid.len(), dof, h);
