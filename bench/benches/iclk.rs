@@ -11,7 +11,7 @@
 //! * `iclk_frame_ssm/<ssm>`: one update at 50×50 for every SSM, on a σ = 4 frame of that SSM's
 //!   own kind of motion;
 //! * `am_iteration/<am>`: one ICLK iteration (a tracker with `max_iters = 1`) at 50×50 per
-//!   appearance model, throughput in pixels;
+//!   appearance model, throughput in pixels (`fclk_<am>`: one FCLK iteration);
 //! * `iclk_iterations/<k>`: one update with exactly k = 1 or 5 iterations (the marginal cost of
 //!   an iteration is `(t_5 − t_1) / 4`);
 //! * `sm_iteration/<sm>[+lm]`: one iteration of each gradient-descent search method (SSD,
@@ -149,6 +149,15 @@ fn am_iterations(c: &mut Criterion) {
     }
     cases.push(("ssd+lm".into(), TrackerConfig { lm: true, ..Default::default() }));
     cases.push(("ngf+lm".into(), TrackerConfig { am: AmKind::Ngf, lm: true, ..Default::default() }));
+    // The histogram models (issue 15): ICLK, and FCLK, which builds the self pair's histogram
+    // and Hessian every iteration.
+    for am in [AmKind::Scv, AmKind::Rscv, AmKind::Lscv, AmKind::Mi, AmKind::Ccre, AmKind::Kld] {
+        cases.push((am.name().to_string(), TrackerConfig { am, ..Default::default() }));
+    }
+    for am in [AmKind::Ssd, AmKind::Scv, AmKind::Mi, AmKind::Ccre, AmKind::Kld] {
+        let sm = regtrack::SmKind::Fclk;
+        cases.push((format!("fclk_{}", am.name()), TrackerConfig { sm, am, ..Default::default() }));
+    }
     cases.push(("ssd_rgb".into(), TrackerConfig { rgb: true, ..Default::default() }));
     cases.push(("ncc_rgb".into(), TrackerConfig { am: AmKind::Ncc, rgb: true, ..Default::default() }));
     for (name, cfg) in cases {

@@ -89,8 +89,9 @@ struct Spline {
 
 /// The support of raw value `x` among `bins` bins: the cubic B-spline's four pieces in closed
 /// form, with `t = v − ⌊v⌋` (the same values as `bspline::support`, which the tests check).
+/// `DERIVATIVES` false leaves the derivatives 0 (the histogram's `u` side of MI needs none).
 #[inline(always)]
-fn support(x: f32, bins: usize) -> Spline {
+fn support<const DERIVATIVES: bool>(x: f32, bins: usize) -> Spline {
     let m = (bins - 3) as f32 / 255.0;
     let v = m * x + 1.0;
     let top = (bins - 2) as f32;
@@ -105,8 +106,14 @@ fn support(x: f32, bins: usize) -> Spline {
     let w =
         [u * u * u / 6.0, (3.0 * t3 - 6.0 * t2 + 4.0) / 6.0, (-3.0 * t3 + 3.0 * t2 + 3.0 * t + 1.0) / 6.0, t3 / 6.0];
     let (d, dd) = (slope, slope * m);
-    let dw = [-d * u * u / 2.0, d * (3.0 * t2 - 4.0 * t) / 2.0, d * (-3.0 * t2 + 2.0 * t + 1.0) / 2.0, d * t2 / 2.0];
-    let d2w = [dd * u, dd * (3.0 * t - 2.0), dd * (1.0 - 3.0 * t), dd * t];
+    let (dw, d2w) = if DERIVATIVES {
+        (
+            [-d * u * u / 2.0, d * (3.0 * t2 - 4.0 * t) / 2.0, d * (-3.0 * t2 + 2.0 * t + 1.0) / 2.0, d * t2 / 2.0],
+            [dd * u, dd * (3.0 * t - 2.0), dd * (1.0 - 3.0 * t), dd * t],
+        )
+    } else {
+        ([0.0; 4], [0.0; 4])
+    };
     Spline { first: (f as usize - 1) as u8, t, slope, w, dw, d2w }
 }
 
@@ -178,7 +185,8 @@ impl JointScratch {
                 continue;
             }
             count += 1;
-            let (sx, su) = (support(xk, l), support(uk, l));
+            let sx = support::<true>(xk, l);
+            let su = if model == Model::Mi { support::<false>(uk, l) } else { support::<true>(uk, l) };
             let (f, g, v) = (sx.first, su.first, su.w);
             let (w, d, d2) = match model {
                 Model::Mi | Model::Kld => (sx.w, sx.dw, sx.d2w),
@@ -194,7 +202,11 @@ impl JointScratch {
                 }
             };
             (*fx, *fu, *wx, *dx, *d2x) = (f, g, w, d, d2);
-            (*wu, *du, *d2u) = (v, su.dw, su.d2w);
+            *wu = v;
+            if model != Model::Mi {
+                // (MI's template derivatives are the transposed pair's: no need to keep them.)
+                (*du, *d2u) = (su.dw, su.d2w);
+            }
             for (a, wa) in w.iter().enumerate() {
                 let row = (f as usize + a) * l + g as usize;
                 let cells: &mut [f64; 4] = (&mut p[row..row + 4]).try_into().expect("four cells");
@@ -202,9 +214,13 @@ impl JointScratch {
                     *c += (wa * wb) as f64;
                 }
             }
-            let cells: &mut [f64; 4] = (&mut pu[g as usize..g as usize + 4]).try_into().expect("four bins");
-            for (c, wb) in cells.iter_mut().zip(&v) {
-                *c += *wb as f64;
+            if model == Model::Ccre {
+                // (CCRE's column sums are not the template's histogram; MI's and KLD's are,
+                // under partition of unity, and are summed once below.)
+                let cells: &mut [f64; 4] = (&mut pu[g as usize..g as usize + 4]).try_into().expect("four bins");
+                for (c, wb) in cells.iter_mut().zip(&v) {
+                    *c += *wb as f64;
+                }
             }
         }
         if model == Model::Ccre {
@@ -220,12 +236,19 @@ impl JointScratch {
         self.z = count as f64 + seed * (l * l) as f64;
         let z = self.z;
         self.p.iter_mut().for_each(|v| *v /= z);
-        self.pu.iter_mut().for_each(|v| *v /= z);
+        if model == Model::Ccre {
+            self.pu.iter_mut().for_each(|v| *v /= z);
+        }
         if !self.p.iter().all(|v| *v > 0.0) {
             return None;
         }
         self.px.clear();
         self.px.extend((0..l).map(|i| self.p[i * l..(i + 1) * l].iter().sum::<f64>()));
+        if model != Model::Ccre {
+            let p = &self.p;
+            self.pu.clear();
+            self.pu.extend((0..l).map(|j| (0..l).map(|i| p[i * l + j]).sum::<f64>()));
+        }
         self.table.clear();
         let (p, px, pu) = (&self.p, &self.px, &self.pu);
         match model {
@@ -543,7 +566,7 @@ mod tests {
             let m = (bins - 3) as f64 / 255.0;
             for i in 0..=2600 {
                 let x = -20.0 + 300.0 * i as f64 / 2600.0;
-                let Spline { first, w, dw, d2w, .. } = support(x as f32, bins);
+                let Spline { first, w, dw, d2w, .. } = support::<true>(x as f32, bins);
                 // The same v as the kernel forms (in f32): only the formulas differ.
                 let v32 = ((bins - 3) as f32 / 255.0) * x as f32 + 1.0;
                 let v = (v32 as f64).clamp(1.0, (bins - 2) as f64);

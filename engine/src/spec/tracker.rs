@@ -460,7 +460,10 @@ mod tests {
             ("esm/ssd,am=ncc", "SM/AM/SSM head"),
             ("esm/ssd,spi-residual=0", "positive number of deviations"),
             ("iclk/ngf,lm,spi-residual", "ngf differentiates along"),
-            ("iclk/ssd,bins=32", "bins is a constant of scv and rscv and lscv and mi and ccre and kld; ssd does not use it"),
+            (
+                "iclk/ssd,bins=32",
+                "bins is a constant of scv and rscv and lscv and mi and ccre and kld; ssd does not use it",
+            ),
             ("iclk/scv,bins=1", "2 to 256 histogram bins"),
             ("iclk/rscv,bins=300", "2 to 256 histogram bins"),
             ("iclk/lscv,res=20", "do not fit a 20x20 sampling grid"),
