@@ -131,6 +131,17 @@ fn cumulative(t: f32) -> [f32; 4] {
     ]
 }
 
+/// Pixel `k`'s row of the Jacobian `planes` (`dof` planes of `lane` values) in f64, padded with
+/// zeros to 8.
+#[inline(always)]
+fn pixel_jacobian(planes: &[f32], lane: usize, dof: usize, k: usize) -> [f64; 8] {
+    let mut jk = [0f64; 8];
+    for (s, j) in jk.iter_mut().enumerate().take(dof) {
+        *j = planes[s * lane + k] as f64;
+    }
+    jk
+}
+
 impl JointScratch {
     /// The joint histogram of `x` against `u` for `model` over the pixels whose `valid` is
     /// positive, with `bins` bins and pre-seed `seed`; returns `f`. Needs `bins` in `4..=256`
@@ -370,10 +381,7 @@ impl JointScratch {
                 continue;
             }
             let (fx, fu) = (self.fx[k] as usize, self.fu[k] as usize);
-            let mut jk = [0f64; 8];
-            for (s, j) in jk.iter_mut().enumerate().take(dof) {
-                *j = planes[s * lane + k] as f64;
-            }
+            let jk = pixel_jacobian(planes, lane, dof, k);
             let (wx, du, d2u) = (self.wx[k], self.du[k], self.d2u[k]);
             let mut d_k = 0.0f64;
             for b in 0..4 {
@@ -448,10 +456,7 @@ impl JointScratch {
             }
             let fu = self.fu[k] as usize;
             let (du, d2u) = (self.du[k], self.d2u[k]);
-            let mut jk = [0f64; 8];
-            for (s, j) in jk.iter_mut().enumerate().take(dof) {
-                *j = planes[s * lane + k] as f64;
-            }
+            let jk = pixel_jacobian(planes, lane, dof, k);
             let mut d_k = 0.0f64;
             for b in 0..4 {
                 let j = fu + b;
@@ -495,10 +500,7 @@ impl JointScratch {
                 continue;
             }
             let (fx, fu) = (self.fx[k] as usize, self.fu[k] as usize);
-            let mut jk = [0f64; 8];
-            for (s, j) in jk.iter_mut().enumerate().take(dof) {
-                *j = planes[s * lane + k] as f64;
-            }
+            let jk = pixel_jacobian(planes, lane, dof, k);
             let (wu, dx, d2x) = (self.wu[k], self.dx[k], self.d2x[k]);
             let mut c_k = 0.0f64;
             for a in 0..4 {

@@ -209,7 +209,7 @@ impl Cumulative {
 }
 
 /// `out += w a bᵀ` (`dof × dof`, row-major).
-fn add_outer(out: &mut [f64], dof: usize, w: f64, a: impl Fn(usize) -> f64, b: impl Fn(usize) -> f64) {
+pub(super) fn add_outer(out: &mut [f64], dof: usize, w: f64, a: impl Fn(usize) -> f64, b: impl Fn(usize) -> f64) {
     for r in 0..dof {
         for s in 0..dof {
             out[r * dof + s] += w * a(r) * b(s);

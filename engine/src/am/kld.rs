@@ -17,6 +17,7 @@
 //! `f(I, I) = 0` is the maximum, but it is reached by every warp that keeps the patch's
 //! histogram, which is why the model is weak. The self Hessian is the current one at
 //! `I_t = I_0`.
+use super::ccre::add_outer;
 use super::mi::{scale, Support};
 use crate::error::{Error, Result};
 
@@ -91,19 +92,12 @@ impl Marginals {
                 let ratio = self.pt[i] / self.p0[i];
                 c += m * m * a.d2w[y] / self.z * if template { ratio } else { -ratio.ln() };
             }
-            for r in 0..dof {
-                for q in 0..dof {
-                    out[r * dof + q] += c * j[r * np + k] * j[q * np + k];
-                }
-            }
+            add_outer(out, dof, c, |r| j[r * np + k], |r| j[r * np + k]);
         }
         for i in 0..l {
             let w = if template { -self.pt[i] / (self.p0[i] * self.p0[i]) } else { -1.0 / self.pt[i] };
-            for r in 0..dof {
-                for q in 0..dof {
-                    out[r * dof + q] += w * g[i * dof + r] * g[i * dof + q];
-                }
-            }
+            let gi = &g[i * dof..(i + 1) * dof];
+            add_outer(out, dof, w, |r| gi[r], |r| gi[r]);
         }
     }
 }

@@ -478,4 +478,6 @@ mod tests_kld;
 #[cfg(test)]
 mod tests_mi;
 #[cfg(test)]
+mod tests_parzen;
+#[cfg(test)]
 mod tests_scv;

@@ -2,25 +2,9 @@
 //! cover both gradients and both exact Hessians): its maximum, its asymmetry, its suffix-sum
 //! batch kernel against this reference, likelihood and constants.
 use super::tests::near;
+use super::tests_parzen::{lane_kernel_matches_reference, texture, N};
 use super::*;
-use crate::rng::{gaussian, seeded, uniform, Rng};
-
-pub(super) const N: usize = 2500;
-const SIDE: usize = 50;
-
-/// A smooth random texture on the grid (sums of a few random waves), in [20, 235].
-pub(super) fn texture(rng: &mut Rng) -> Vec<f64> {
-    let waves: Vec<(f64, f64, f64)> =
-        (0..6).map(|_| (0.6 * gaussian(rng), 0.6 * gaussian(rng), 6.3 * uniform(rng))).collect();
-    let raw: Vec<f64> = (0..N)
-        .map(|k| {
-            let (x, y) = ((k % SIDE) as f64, (k / SIDE) as f64);
-            waves.iter().map(|(a, b, c)| (a * x + b * y + c).sin()).sum()
-        })
-        .collect();
-    let (lo, hi) = raw.iter().fold((f64::MAX, f64::MIN), |(l, h), v| (l.min(*v), h.max(*v)));
-    raw.iter().map(|v| 20.0 + 215.0 * (v - lo) / (hi - lo)).collect()
-}
+use crate::rng::seeded;
 
 #[test]
 fn the_maximum_is_at_alignment_and_survives_a_non_monotone_map() {
@@ -85,71 +69,14 @@ fn likelihood_constants_asymmetry_and_errors() {
 }
 
 /// The batch's f32 kernel (`kernels::mutual`, suffix sums) against this dense f64 reference:
-/// f, both gradients and both Hessians along 8 random planes, with masked pixels, to
-/// 1e-4 relative.
+/// f, both gradients and both Hessians (`tests_parzen`).
 #[test]
 fn the_lane_kernel_matches_the_reference() {
-    use regtrack_kernels::mutual::{JointScratch, Model};
     let mut rng = seeded(43);
-    let (dof, lane) = (8, N + 16);
     for bins in [12, 16, 24] {
         let am = Am { params: AmParams { bins, ..AmParams::thesis(AmKind::Ccre) }, kind: AmKind::Ccre };
         let i0 = texture(&mut rng);
         let it = near(&i0, &mut rng, 12.0);
-        let valid: Vec<f32> = (0..lane).map(|k| if k < N && k % 13 != 4 { 1.0 } else { 0.0 }).collect();
-        let pad = |v: &[f64]| -> Vec<f32> { (0..lane).map(|k| if k < N { v[k] as f32 } else { f32::NAN }).collect() };
-        let planes: Vec<f32> = (0..dof * lane).map(|_| 3.0 * gaussian(&mut rng) as f32).collect();
-        let mut s = JointScratch::default();
-        let f = s.histogram(Model::Ccre, &pad(&it), &pad(&i0), &valid, bins, am.params.preseed).unwrap();
-        let (mut gt, mut g0) = (vec![0.0f32; lane], vec![0.0f32; lane]);
-        s.gradient(&mut gt);
-        s.template_gradient(&mut g0);
-        let (mut h, mut h0) = (vec![0.0; dof * dof], vec![0.0; dof * dof]);
-        s.hessian(&planes, lane, dof, &mut h);
-        s.template_hessian(&planes, lane, dof, &mut h0);
-        let keep: Vec<usize> = (0..N).filter(|&k| valid[k] > 0.0).collect();
-        let take = |v: &[f64]| -> Vec<f64> { keep.iter().map(|&k| v[k] as f32 as f64).collect() };
-        let (r0, rt) = (take(&i0), take(&it));
-        let j: Vec<f64> = (0..dof)
-            .flat_map(|s| keep.iter().map(move |&k| (s, k)))
-            .map(|(s, k)| planes[s * lane + k] as f64)
-            .collect();
-        let rf = am.similarity(&r0, &rt).unwrap();
-        assert!((f - rf).abs() < 1e-5 * rf.abs(), "{bins} bins: f {f} vs {rf}");
-        for (g, reference) in [(&gt, true), (&g0, false)] {
-            let mut rg = vec![0.0; keep.len()];
-            if reference {
-                am.df_dit(&r0, &rt, &mut rg).unwrap();
-            } else {
-                am.df_di0(&r0, &rt, &mut rg).unwrap();
-            }
-            let gs = rg.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            for (x, &k) in keep.iter().enumerate() {
-                assert!(
-                    (g[k] as f64 - rg[x]).abs() < 1e-4 * gs,
-                    "{bins} bins pixel {k} (current {reference}): {} vs {}",
-                    g[k],
-                    rg[x]
-                );
-            }
-            assert!(g.iter().enumerate().all(|(k, v)| valid[k] > 0.0 || *v == 0.0), "masked pixels get 0");
-        }
-        for (h, current) in [(&h, true), (&h0, false)] {
-            let mut rh = vec![0.0; dof * dof];
-            if current {
-                am.curr_hessian(&r0, &rt, &j, dof, &mut rh).unwrap();
-            } else {
-                am.init_hessian(&r0, &rt, &j, dof, &mut rh).unwrap();
-            }
-            let hs = rh.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            for x in 0..dof * dof {
-                assert!(
-                    (h[x] - rh[x]).abs() < 1e-4 * hs,
-                    "{bins} bins H[{x}] (current {current}): {} vs {}",
-                    h[x],
-                    rh[x]
-                );
-            }
-        }
+        lane_kernel_matches_reference(&am, regtrack_kernels::mutual::Model::Ccre, &i0, &it, true, &mut rng);
     }
 }

@@ -3,25 +3,9 @@
 //! intensity maps, its self Hessian, likelihood and constants, on the thesis's 50 × 50 patches,
 //! whose 2,500 pixels outweigh the pre-seed of 10 bins (1,000 counts; 25 pixels do not).
 use super::tests::near;
+use super::tests_parzen::{lane_kernel_matches_reference, texture, N, SIDE};
 use super::*;
-use crate::rng::{gaussian, seeded, uniform, Rng};
-
-const N: usize = 2500;
-const SIDE: usize = 50;
-
-/// A smooth random texture on the grid (sums of a few random waves), in [20, 235].
-fn texture(rng: &mut Rng) -> Vec<f64> {
-    let waves: Vec<(f64, f64, f64)> =
-        (0..6).map(|_| (0.6 * gaussian(rng), 0.6 * gaussian(rng), 6.3 * uniform(rng))).collect();
-    let raw: Vec<f64> = (0..N)
-        .map(|k| {
-            let (x, y) = ((k % SIDE) as f64, (k / SIDE) as f64);
-            waves.iter().map(|(a, b, c)| (a * x + b * y + c).sin()).sum()
-        })
-        .collect();
-    let (lo, hi) = raw.iter().fold((f64::MAX, f64::MIN), |(l, h), v| (l.min(*v), h.max(*v)));
-    raw.iter().map(|v| 20.0 + 215.0 * (v - lo) / (hi - lo)).collect()
-}
+use crate::rng::seeded;
 
 #[test]
 fn the_maximum_is_near_alignment_and_survives_a_non_monotone_map() {
@@ -114,47 +98,14 @@ fn likelihood_constants_and_errors() {
 }
 
 /// The batch's f32 kernel (`kernels::mutual`) against this f64 reference: f, `∂f/∂I_t` and the
-/// exact Hessian along 8 random planes, with masked pixels, to 1e-4 relative.
+/// exact Hessian (`tests_parzen`; MI's template derivatives are the transposed pair's).
 #[test]
 fn the_lane_kernel_matches_the_reference() {
-    use regtrack_kernels::mutual::{JointScratch, Model};
     let mut rng = seeded(34);
-    let am = Am::new(AmKind::Mi);
-    let (dof, lane) = (8, N + 16);
     for bins in [10, 24] {
-        let am = Am { params: AmParams { bins, ..am.params }, ..am };
+        let am = Am { params: AmParams { bins, ..AmParams::thesis(AmKind::Mi) }, kind: AmKind::Mi };
         let i0 = texture(&mut rng);
         let it = near(&i0, &mut rng, 12.0);
-        let valid: Vec<f32> = (0..lane).map(|k| if k < N && k % 13 != 4 { 1.0 } else { 0.0 }).collect();
-        let pad = |v: &[f64]| -> Vec<f32> { (0..lane).map(|k| if k < N { v[k] as f32 } else { f32::NAN }).collect() };
-        let planes: Vec<f32> = (0..dof * lane).map(|_| 3.0 * gaussian(&mut rng) as f32).collect();
-        let mut s = JointScratch::default();
-        let f = s.histogram(Model::Mi, &pad(&it), &pad(&i0), &valid, bins, am.params.preseed).unwrap();
-        let mut g = vec![0.0f32; lane];
-        s.gradient(&mut g);
-        let mut h = vec![0.0; dof * dof];
-        s.hessian(&planes, lane, dof, &mut h);
-        // The reference on the kept pixels, from the same f32 values.
-        let keep: Vec<usize> = (0..N).filter(|&k| valid[k] > 0.0).collect();
-        let take = |v: &[f64]| -> Vec<f64> { keep.iter().map(|&k| v[k] as f32 as f64).collect() };
-        let (r0, rt) = (take(&i0), take(&it));
-        let j: Vec<f64> = (0..dof)
-            .flat_map(|s| keep.iter().map(move |&k| (s, k)))
-            .map(|(s, k)| planes[s * lane + k] as f64)
-            .collect();
-        assert!((f - am.similarity(&r0, &rt).unwrap()).abs() < 1e-5 * f.abs(), "{bins} bins: f");
-        let mut rg = vec![0.0; keep.len()];
-        am.df_dit(&r0, &rt, &mut rg).unwrap();
-        let gs = rg.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        for (x, &k) in keep.iter().enumerate() {
-            assert!((g[k] as f64 - rg[x]).abs() < 1e-4 * gs, "{bins} bins pixel {k}: {} vs {}", g[k], rg[x]);
-        }
-        assert!(g.iter().enumerate().all(|(k, v)| valid[k] > 0.0 || *v == 0.0), "masked pixels get 0");
-        let mut rh = vec![0.0; dof * dof];
-        am.curr_hessian(&r0, &rt, &j, dof, &mut rh).unwrap();
-        let hs = rh.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        for x in 0..dof * dof {
-            assert!((h[x] - rh[x]).abs() < 1e-4 * hs, "{bins} bins H[{x}]: {} vs {}", h[x], rh[x]);
-        }
+        lane_kernel_matches_reference(&am, regtrack_kernels::mutual::Model::Mi, &i0, &it, false, &mut rng);
     }
 }
