@@ -151,10 +151,10 @@ fn am_iterations(c: &mut Criterion) {
     cases.push(("ngf+lm".into(), TrackerConfig { am: AmKind::Ngf, lm: true, ..Default::default() }));
     // The histogram models (issue 15): ICLK, and FCLK, which builds the self pair's histogram
     // and Hessian every iteration.
-    for am in [AmKind::Scv, AmKind::Rscv, AmKind::Lscv, AmKind::Mi, AmKind::Ccre, AmKind::Kld] {
+    for am in [AmKind::Scv, AmKind::Rscv, AmKind::Lscv, AmKind::Mi, AmKind::Ccre, AmKind::Kld, AmKind::Lkld] {
         cases.push((am.name().to_string(), TrackerConfig { am, ..Default::default() }));
     }
-    for am in [AmKind::Ssd, AmKind::Scv, AmKind::Mi, AmKind::Ccre, AmKind::Kld] {
+    for am in [AmKind::Ssd, AmKind::Scv, AmKind::Mi, AmKind::Ccre, AmKind::Kld, AmKind::Lkld] {
         let sm = regtrack::SmKind::Fclk;
         cases.push((format!("fclk_{}", am.name()), TrackerConfig { sm, am, ..Default::default() }));
     }

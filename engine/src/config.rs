@@ -6,12 +6,14 @@ use std::str::FromStr;
 pub use crate::am::{Am, AmKind, AmParams, IlmKind, NgfEta};
 use crate::error::{Error, Result};
 use crate::ssm::SsmKind;
+use regtrack_kernels::histogram::Regions;
 
 /// The constants of appearance model `am` for search method `sm`: the thesis's
 /// ([`AmParams::thesis`]) with Table 8.5's histogram bins for the method (CCRE: 12 for ICLK,
-/// 16 for the other gradient-descent methods; MI: 10 for all of them), and one departure:
+/// 16 for the other gradient-descent methods; MI: 10 for all of them), and two departures:
 /// NGF's `η` is the template's mean grid-gradient norm ([`NgfEta::DEFAULT`]), not the
-/// thesis's 100, with which NGF converges to a biased point (docs/RESULTS.md).
+/// thesis's 100, with which NGF converges to a biased point, and LKLD (not in the thesis)
+/// takes small windows instead of MTF's (docs/RESULTS.md).
 pub fn default_am_params(am: AmKind, sm: SmKind) -> AmParams {
     let mut p = AmParams::thesis(am);
     if am == AmKind::Ngf {
@@ -19,6 +21,12 @@ pub fn default_am_params(am: AmKind, sm: SmKind) -> AmParams {
     }
     if am == AmKind::Ccre && sm == SmKind::Iclk {
         p.bins = 12;
+    }
+    if am == AmKind::Lkld {
+        // Small windows: MTF's 3 × 3 windows of 30 × 30 points track no fixture image with the
+        // homography (docs/RESULTS.md), 8 × 8 windows of 8 × 8 points (6 apart) with 6 bins
+        // and pre-seed 3 track all 7 with ICLK, FCLK and ESM.
+        (p.bins, p.preseed, p.regions) = (6, 3.0, Regions { ku: 8, kv: 8, spacing: 6 });
     }
     p
 }
@@ -242,9 +250,11 @@ impl TrackerConfig {
         self.hessian.unwrap_or(self.sm.default_hessian())
     }
 
-    /// The appearance model with its constants.
+    /// The appearance model with its constants, on the configured sampling grid.
     pub fn appearance_model(&self) -> Am {
-        Am { kind: self.am, params: self.am_params.unwrap_or_else(|| default_am_params(self.am, self.sm)) }
+        let mut params = self.am_params.unwrap_or_else(|| default_am_params(self.am, self.sm));
+        params.grid = (self.res_x, self.res_y);
+        Am { kind: self.am, params }
     }
 
     /// Checks ranges (the grid resolution is checked when the grid is built).
@@ -325,12 +335,12 @@ impl TrackerConfig {
                 return Err(Error::Config(format!("spi-residual = {c}: must be a positive number of deviations")));
             }
         }
-        if self.am == AmKind::Lscv {
-            let r = self.appearance_model().params.lscv_regions;
+        if matches!(self.am, AmKind::Lscv | AmKind::Lkld) {
+            let r = self.appearance_model().params.regions;
             if r.size(self.res_x, self.res_y).is_none() {
                 return Err(Error::Config(format!(
-                    "lscv's {}x{} windows {} points apart do not fit a {}x{} sampling grid",
-                    r.ku, r.kv, r.spacing, self.res_x, self.res_y
+                    "{}'s {}x{} windows {} points apart do not fit a {}x{} sampling grid",
+                    self.am, r.ku, r.kv, r.spacing, self.res_x, self.res_y
                 )));
             }
         }

@@ -29,6 +29,7 @@ pub mod grid;
 pub mod histogram;
 pub mod isa;
 pub mod lincomb;
+pub mod local_kld;
 pub mod moments;
 pub mod mutual;
 pub mod pixelwise;

@@ -78,20 +78,20 @@ pub struct JointScratch {
 /// derivatives vanish), and the B-spline weights `ψ` with their first and second derivatives
 /// in raw units.
 #[derive(Clone, Copy, Debug)]
-struct Spline {
-    first: u8,
-    t: f32,
-    slope: f32,
-    w: [f32; 4],
-    dw: [f32; 4],
-    d2w: [f32; 4],
+pub(crate) struct Spline {
+    pub first: u8,
+    pub t: f32,
+    pub slope: f32,
+    pub w: [f32; 4],
+    pub dw: [f32; 4],
+    pub d2w: [f32; 4],
 }
 
 /// The support of raw value `x` among `bins` bins: the cubic B-spline's four pieces in closed
 /// form, with `t = v − ⌊v⌋` (the same values as `bspline::support`, which the tests check).
 /// `DERIVATIVES` false leaves the derivatives 0 (the histogram's `u` side of MI needs none).
 #[inline(always)]
-fn support<const DERIVATIVES: bool>(x: f32, bins: usize) -> Spline {
+pub(crate) fn support<const DERIVATIVES: bool>(x: f32, bins: usize) -> Spline {
     let m = (bins - 3) as f32 / 255.0;
     let v = m * x + 1.0;
     let top = (bins - 2) as f32;
@@ -134,7 +134,7 @@ fn cumulative(t: f32) -> [f32; 4] {
 /// Pixel `k`'s row of the Jacobian `planes` (`dof` planes of `lane` values) in f64, padded with
 /// zeros to 8.
 #[inline(always)]
-fn pixel_jacobian(planes: &[f32], lane: usize, dof: usize, k: usize) -> [f64; 8] {
+pub(crate) fn pixel_jacobian(planes: &[f32], lane: usize, dof: usize, k: usize) -> [f64; 8] {
     let mut jk = [0f64; 8];
     for (s, j) in jk.iter_mut().enumerate().take(dof) {
         *j = planes[s * lane + k] as f64;

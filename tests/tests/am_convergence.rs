@@ -288,3 +288,32 @@ fn kld_follows_translations_but_not_homographies() {
     let close = errors.iter().filter(|(k, s)| *k <= 1.5 * s + 0.1).count();
     assert!(close == FIXTURES.len(), "KLD is within 1.5x of SSD on {close} of {} images", FIXTURES.len());
 }
+
+/// LKLD (KLD over windows of the grid; not in the thesis) with ICLK, FCLK and ESM (GN): with the
+/// engine's windows (8 × 8 windows of 8 × 8 points, 6 apart; 6 bins, pre-seed 3) every image
+/// reaches 90 % with each method (measured: 98.6-99.3 % on average; with other sequence seeds
+/// ICLK misses rocket.jpg, docs/RESULTS.md); with MTF's (3 × 3 windows of 30 × 30 points,
+/// 8 bins, its pre-seed), whose windows are large enough to keep KLD's blindness to warps that
+/// keep their histograms, at most one image with any of them (measured: none, 22-28 % on
+/// average, clock_motion.png the highest at 87-88 %).
+#[test]
+fn lkld_tracks_synthetic_homographies_with_small_windows() {
+    let methods = [SmKind::Iclk, SmKind::Fclk, SmKind::Esm];
+    let mut configs: Vec<_> = methods.iter().map(|&sm| config(sm, AmKind::Lkld, false, NGF_ETA)).collect();
+    for &sm in &methods {
+        let (label, cfg) = config(sm, AmKind::Lkld, false, NGF_ETA);
+        let mtf = TrackerConfig { am_params: Some(AmParams::thesis(AmKind::Lkld)), ..cfg };
+        configs.push((format!("{label} MTF's windows"), mtf));
+    }
+    let rows = fractions(&configs);
+    print(&rows);
+    let mut failures = Vec::new();
+    for (x, (label, _)) in configs.iter().enumerate() {
+        let passed = rows.iter().filter(|r| &r.0 == label && r.2 >= 0.9).count();
+        let ok = if x < methods.len() { passed == FIXTURES.len() } else { passed <= 1 };
+        if !ok {
+            failures.push(format!("{label}: {passed} of {} images reach 90%", FIXTURES.len()));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}

@@ -92,15 +92,16 @@ fn batch_updates_do_not_allocate() {
     // (LSCV's blending weights are made once per thread and grid, in the warm-up pass.)
     check(TrackerConfig { sm: regtrack::SmKind::Esm, am: AmKind::Lscv, rgb: true, ..Default::default() }, &rgb);
     check(TrackerConfig { sm: regtrack::SmKind::Fclk, am: AmKind::Rscv, lm: true, ..Default::default() }, &gray);
-    // (MI's and CCRE's scratch is made once per thread, for the largest patch, in the warm-up
-    // pass.)
+    // (MI's, CCRE's, KLD's and LKLD's scratch is made once per thread, for the largest patch,
+    // in the warm-up pass; LKLD's cells once per grid.)
     for sm in [regtrack::SmKind::Iclk, regtrack::SmKind::Fclk, regtrack::SmKind::Esm] {
-        for am in [AmKind::Mi, AmKind::Ccre, AmKind::Kld] {
+        for am in [AmKind::Mi, AmKind::Ccre, AmKind::Kld, AmKind::Lkld] {
             check(TrackerConfig { sm, am, lm: true, ..Default::default() }, &gray);
         }
     }
     check(TrackerConfig { am: AmKind::Mi, rgb: true, ..Default::default() }, &rgb);
     check(TrackerConfig { sm: regtrack::SmKind::Esm, am: AmKind::Ccre, rgb: true, ..Default::default() }, &rgb);
+    check(TrackerConfig { sm: regtrack::SmKind::Fclk, am: AmKind::Lkld, rgb: true, ..Default::default() }, &rgb);
     check(TrackerConfig { ilm: Some(IlmKind::Rbf), ..Default::default() }, &gray);
     check(TrackerConfig { ssm: SsmKind::Sl3, ..Default::default() }, &gray);
     check(TrackerConfig { lm: true, ..Default::default() }, &gray);

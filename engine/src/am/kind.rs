@@ -44,11 +44,14 @@ pub enum AmKind {
     /// (MTF; thesis Ch. 5 intro: excluded from the study, weak with high-DOF SSMs), `f ≤ 0`;
     /// not symmetric.
     Kld,
+    /// Localised KLD (MTF; spec §15): KLD summed over LSCV's overlapping windows of the
+    /// sampling grid, each window's marginals over its own pixels, `f ≤ 0`; not symmetric.
+    Lkld,
 }
 
 impl AmKind {
     /// Every model.
-    pub const ALL: [AmKind; 14] = [
+    pub const ALL: [AmKind; 15] = [
         AmKind::Ssd,
         AmKind::Sad,
         AmKind::Zncc,
@@ -63,6 +66,7 @@ impl AmKind {
         AmKind::Mi,
         AmKind::Ccre,
         AmKind::Kld,
+        AmKind::Lkld,
     ];
 
     /// The name used on the command line and in configs.
@@ -82,6 +86,7 @@ impl AmKind {
             AmKind::Mi => "mi",
             AmKind::Ccre => "ccre",
             AmKind::Kld => "kld",
+            AmKind::Lkld => "lkld",
         }
     }
 
@@ -92,9 +97,9 @@ impl AmKind {
     }
 
     /// Whether the model is one of the information-theoretic ones on B-spline Parzen
-    /// histograms (MI, CCRE, KLD: `kernels::mutual`).
+    /// histograms (MI, CCRE, KLD: `kernels::mutual`; LKLD: `kernels::local_kld`).
     pub const fn is_parzen(self) -> bool {
-        matches!(self, AmKind::Mi | AmKind::Ccre | AmKind::Kld)
+        matches!(self, AmKind::Mi | AmKind::Ccre | AmKind::Kld | AmKind::Lkld)
     }
 }
 
@@ -108,7 +113,7 @@ impl AmKind {
             AmKind::Riu => &["riu-c"],
             AmKind::Ngf => &["ngf-eta"],
             AmKind::Scv | AmKind::Rscv | AmKind::Lscv => &["bins"],
-            AmKind::Mi | AmKind::Ccre | AmKind::Kld => &["bins", "preseed"],
+            AmKind::Mi | AmKind::Ccre | AmKind::Kld | AmKind::Lkld => &["bins", "preseed"],
             AmKind::Ssd | AmKind::Sad | AmKind::Zncc | AmKind::Ncc => &[],
         }
     }
@@ -140,12 +145,15 @@ pub struct AmParams {
     pub grid: (usize, usize),
     /// Histogram bins `L`: the SCV family's (64, spec §3.3 and §12; 2 to 256), MI's (10, the
     /// gradient-descent methods' of Table 8.5; 4 to 256) and CCRE's (16, Table 8.5's for every
-    /// gradient-descent method but ICLK, which takes 12: `config::default_am_params`).
+    /// gradient-descent method but ICLK, which takes 12: `config::default_am_params`), KLD's
+    /// (16) and LKLD's (6; MTF's 8).
     pub bins: usize,
-    /// The counts every cell of MI's and CCRE's joint histograms starts with (10, thesis §8.3).
+    /// The counts every cell of MI's and CCRE's joint histograms starts with (10, thesis §8.3);
+    /// KLD's and LKLD's marginal bins start with `L` times it (the margins of such a joint
+    /// histogram).
     pub preseed: f64,
-    /// LSCV's windows (3 × 3, 10 grid points apart: spec §4.4).
-    pub lscv_regions: Regions,
+    /// LSCV's and LKLD's windows (3 × 3, 10 grid points apart: spec §4.4, MTF's for both).
+    pub regions: Regions,
     /// Whether LSCV fits its maps on the first iteration of a frame only (MTF's
     /// `scv_once_per_frame`, spec §4.4) instead of every iteration (the default: a map fitted
     /// to the misaligned first patch biases the frame's optimum; docs/RESULTS.md).
@@ -156,12 +164,14 @@ impl AmParams {
     /// The thesis constants: Table 8.4 (`α`: SSD 5, NCC 50, ZNCC 50, SSIM 100, SPSS 1, RIU 1000,
     /// NGF 300, SCV, RSCV and LSCV 50, MI 1, CCRE 100; `β` 0, NGF and CCRE 1), §8.3 (`C1`, `C2`,
     /// the pre-seed 10) and spec §12 (64 bins, LSCV's 3 × 3 windows 10 apart; MI 10 bins and
-    /// CCRE 16, Table 8.5's for the forward gradient-descent methods; KLD, not in the study,
-    /// MTF's 8). SAD and KLD are not in Table 8.4; they get `α = 1`.
+    /// CCRE 16, Table 8.5's for the forward gradient-descent methods). KLD and LKLD are not in
+    /// the study: KLD takes 16 bins (MTF's 8 leave its self Hessian singular for the
+    /// homography, rank ≤ L − 1), LKLD MTF's 8 (its windows' Hessians add up), its
+    /// pre-seed and its 3 × 3 windows. SAD, KLD and LKLD are not in Table 8.4; they get `α = 1`.
     pub fn thesis(kind: AmKind) -> Self {
         let likelihood_alpha = match kind {
             AmKind::Ssd => 5.0,
-            AmKind::Sad | AmKind::Spss | AmKind::Mi | AmKind::Kld => 1.0,
+            AmKind::Sad | AmKind::Spss | AmKind::Mi | AmKind::Kld | AmKind::Lkld => 1.0,
             AmKind::Zncc | AmKind::Ncc | AmKind::Scv | AmKind::Rscv | AmKind::Lscv => 50.0,
             AmKind::Ssim | AmKind::Ccre => 100.0,
             AmKind::Riu => 1000.0,
@@ -178,11 +188,13 @@ impl AmParams {
             bins: match kind {
                 AmKind::Mi => 10,
                 AmKind::Kld => 16,
+                AmKind::Lkld => 8,
                 AmKind::Ccre => 16,
                 _ => 64,
             },
-            preseed: 10.0,
-            lscv_regions: Regions { ku: 3, kv: 3, spacing: 10 },
+            // (LKLD: MTF's 10 counts a marginal bin, 1.25 L with its 8 bins.)
+            preseed: if kind == AmKind::Lkld { 1.25 } else { 10.0 },
+            regions: Regions { ku: 3, kv: 3, spacing: 10 },
             lscv_once_per_frame: false,
         }
     }

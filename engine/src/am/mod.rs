@@ -14,6 +14,7 @@ mod ccre;
 pub mod ilm;
 mod kind;
 mod kld;
+mod lkld;
 mod mi;
 mod ncc;
 mod ngf;
@@ -114,7 +115,7 @@ impl Am {
         match self.kind {
             AmKind::Scv => Ok(scv::Mapped::global(i0, it, bins, false)),
             AmKind::Rscv => Ok(scv::Mapped::global(i0, it, bins, true)),
-            _ => scv::Mapped::local(i0, it, bins, self.params.grid, self.params.lscv_regions),
+            _ => scv::Mapped::local(i0, it, bins, self.params.grid, self.params.regions),
         }
     }
 
@@ -126,6 +127,12 @@ impl Am {
     /// KLD's two marginals (`am::kld`).
     fn marginals(&self, i0: &[f64], it: &[f64]) -> Result<kld::Marginals> {
         kld::Marginals::new(i0, it, self.params.bins, self.params.preseed)
+    }
+
+    /// LKLD's windows of the pair on the model's grid (`am::lkld`; `Am::with_grid`).
+    fn local(&self, i0: &[f64], it: &[f64]) -> Result<lkld::Local> {
+        let p = &self.params;
+        lkld::Local::new(i0, it, p.grid, p.regions, (p.bins, p.preseed), None)
     }
 
     /// CCRE's cumulative joint histogram of the pair (`am::ccre`).
@@ -145,15 +152,15 @@ impl Am {
     pub fn f_star(&self, p: usize) -> f64 {
         match self.kind {
             AmKind::Ngf | AmKind::Scv | AmKind::Rscv | AmKind::Lscv | AmKind::Mi | AmKind::Ccre => f64::NAN,
-            AmKind::Ssd | AmKind::Sad | AmKind::Zncc | AmKind::Riu | AmKind::Kld => 0.0,
+            AmKind::Ssd | AmKind::Sad | AmKind::Zncc | AmKind::Riu | AmKind::Kld | AmKind::Lkld => 0.0,
             AmKind::Ncc | AmKind::Ssim => 1.0,
             AmKind::Spss => p as f64,
         }
     }
 
-    /// Whether `f(a, b) = f(b, a)` (false for RIU, CCRE, KLD and the SCV family).
+    /// Whether `f(a, b) = f(b, a)` (false for RIU, CCRE, KLD, LKLD and the SCV family).
     pub fn is_symmetric(&self) -> bool {
-        !matches!(self.kind, AmKind::Riu | AmKind::Ccre | AmKind::Kld) && !self.kind.is_conditional()
+        !matches!(self.kind, AmKind::Riu | AmKind::Ccre | AmKind::Kld | AmKind::Lkld) && !self.kind.is_conditional()
     }
 
     /// Whether the model has the derivatives gradient-descent search methods need.
@@ -177,6 +184,7 @@ impl Am {
             AmKind::Mi => self.joint(i0, it)?.f(),
             AmKind::Ccre => self.cumulative(i0, it)?.f(),
             AmKind::Kld => self.marginals(i0, it)?.f(),
+            AmKind::Lkld => self.local(i0, it)?.f(),
         })
     }
 
@@ -199,6 +207,7 @@ impl Am {
             AmKind::Mi => self.joint(i0, it)?.gradient(out),
             AmKind::Ccre => self.cumulative(i0, it)?.gradient_t(out),
             AmKind::Kld => self.marginals(i0, it)?.gradient_t(out),
+            AmKind::Lkld => self.local(i0, it)?.gradient(false, out),
         }
         Ok(())
     }
@@ -227,6 +236,12 @@ impl Am {
             check_pair(i0, it)?;
             assert_eq!(out.len(), i0.len(), "df_di0: output length");
             self.marginals(i0, it)?.gradient_0(out);
+            return Ok(());
+        }
+        if self.kind == AmKind::Lkld {
+            check_pair(i0, it)?;
+            assert_eq!(out.len(), i0.len(), "df_di0: output length");
+            self.local(i0, it)?.gradient(true, out);
             return Ok(());
         }
         // The symmetric models: ∂f(I0, It)/∂I0 = ∂f(It, I0)/∂It.
@@ -266,6 +281,7 @@ impl Am {
             AmKind::Mi => self.joint(i0, it)?.hessian(j, dof, out),
             AmKind::Ccre => self.cumulative(i0, it)?.hessian_t(j, dof, out),
             AmKind::Kld => self.marginals(i0, it)?.hessian(false, j, dof, out),
+            AmKind::Lkld => self.local(i0, it)?.hessian(false, j, dof, out),
         }
         Ok(())
     }
@@ -295,6 +311,13 @@ impl Am {
             check_jacobian(p, j, dof)?;
             assert_eq!(out.len(), dof * dof, "init_hessian: output size");
             self.marginals(i0, it)?.hessian(true, j, dof, out);
+            return Ok(());
+        }
+        if self.kind == AmKind::Lkld {
+            let p = check_pair(i0, it)?;
+            check_jacobian(p, j, dof)?;
+            assert_eq!(out.len(), dof * dof, "init_hessian: output size");
+            self.local(i0, it)?.hessian(true, j, dof, out);
             return Ok(());
         }
         self.curr_hessian(it, i0, j, dof, out)
@@ -382,8 +405,8 @@ impl Am {
             }
             // SPSS: f* = P.
             AmKind::Spss => (a * (f - n)).exp(),
-            // RIU: f <= 0. KLD: f <= 0, LKLD's form in MTF (spec §15).
-            AmKind::Riu | AmKind::Kld => (a * f).exp(),
+            // RIU: f <= 0. KLD and LKLD: f <= 0, LKLD's form in MTF (spec §15).
+            AmKind::Riu | AmKind::Kld | AmKind::Lkld => (a * f).exp(),
             // NGF: exp(−α (1 − f/(f* + β))²) and CCRE, Eq. 4.22, need f*; see
             // `likelihood_at`.
             AmKind::Ngf | AmKind::Ccre => f64::NAN,
@@ -434,7 +457,8 @@ impl Am {
             | AmKind::Lscv
             | AmKind::Mi
             | AmKind::Ccre
-            | AmKind::Kld => out.copy_from_slice(i),
+            | AmKind::Kld
+            | AmKind::Lkld => out.copy_from_slice(i),
             AmKind::Ncc | AmKind::Zncc => {
                 let (mean, norm) = ncc::centre(i)?;
                 let s = if self.kind == AmKind::Ncc { 1.0 / norm } else { (i.len() as f64).sqrt() / norm };
@@ -465,6 +489,7 @@ impl Am {
             // Not symmetric: `a` is the template's feature (spec §7).
             AmKind::Ccre => self.cumulative(a, b).map_or(f64::INFINITY, |j| -j.f()),
             AmKind::Kld => self.marginals(a, b).map_or(f64::INFINITY, |m| -m.f()),
+            AmKind::Lkld => self.local(a, b).map_or(f64::INFINITY, |m| -m.f()),
         }
     }
 }
@@ -475,6 +500,8 @@ mod tests;
 mod tests_ccre;
 #[cfg(test)]
 mod tests_kld;
+#[cfg(test)]
+mod tests_lkld;
 #[cfg(test)]
 mod tests_mi;
 #[cfg(test)]

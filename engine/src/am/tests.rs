@@ -17,12 +17,16 @@ pub(super) fn near(base: &[f64], rng: &mut Rng, s: f64) -> Vec<f64> {
 /// 3 × 3 here, lie on it).
 pub(super) fn model(kind: AmKind) -> Am {
     let mut am = Am::with_grid(kind, 5, 5);
-    am.params.lscv_regions = regtrack_kernels::histogram::Regions { ku: 2, kv: 2, spacing: 2 };
+    am.params.regions = regtrack_kernels::histogram::Regions { ku: 2, kv: 2, spacing: 2 };
     if kind == AmKind::Kld {
         // KLD's 8 marginal bins pre-seeded with 80 counts each swamp 25 pixels, and its
         // curvature (1e-7) is then at the central differences' noise; a pre-seed of 0.5 lets
         // the pixels count.
         am.params.preseed = 0.5;
+    }
+    if kind == AmKind::Lkld {
+        // (LKLD's 2 × 2 windows hold 9 pixels each: 0.2 for the same reason.)
+        am.params.preseed = 0.2;
     }
     am
 }
@@ -199,8 +203,8 @@ fn the_maximum_is_at_alignment_and_self_hessians_are_negative_semidefinite() {
         // MI's maximum is not at f(I, I) exactly either (Parzen smoothing and the pre-seed), and
         // on 25 pixels against its 1,000 pre-seeded counts it is tiny: `am::tests_mi`; the
         // same holds for CCRE (`am::tests_ccre`).
-        // (KLD's f(I, I) = 0 is its maximum, and it passes.)
-        if kind == AmKind::Ngf || kind.is_conditional() || (kind.is_parzen() && kind != AmKind::Kld) {
+        // (KLD's f(I, I) = 0 is its maximum, and LKLD's, and they pass.)
+        if kind == AmKind::Ngf || kind.is_conditional() || matches!(kind, AmKind::Mi | AmKind::Ccre) {
             continue;
         }
         let am = model(kind);
@@ -278,7 +282,8 @@ fn distance_features_match_the_similarity() {
             | AmKind::Lscv
             | AmKind::Mi
             | AmKind::Ccre
-            | AmKind::Kld => -f,
+            | AmKind::Kld
+            | AmKind::Lkld => -f,
         };
         assert!((d - expect).abs() < 1e-9 * expect.abs().max(1.0), "{kind}: distance {d} vs {expect}");
     }

@@ -35,7 +35,7 @@ fn scv_current_gradient_is_exact_and_the_others_point_the_right_way() {
             (model(kind), P)
         } else {
             let mut am = Am::with_grid(kind, 30, 30);
-            am.params.lscv_regions = regtrack_kernels::histogram::Regions { ku: 2, kv: 2, spacing: 10 };
+            am.params.regions = regtrack_kernels::histogram::Regions { ku: 2, kv: 2, spacing: 10 };
             (am, 900)
         };
         let mut worst: f64 = 1.0;
@@ -156,7 +156,7 @@ fn the_family_follows_intensity_maps_that_ssd_cannot() {
     for (kind, phi) in maps {
         let (am, p) = if kind == AmKind::Lscv {
             let mut am = Am::with_grid(kind, 30, 30);
-            am.params.lscv_regions = regtrack_kernels::histogram::Regions { ku: 2, kv: 2, spacing: 10 };
+            am.params.regions = regtrack_kernels::histogram::Regions { ku: 2, kv: 2, spacing: 10 };
             (am, 900)
         } else {
             (model(kind), P)

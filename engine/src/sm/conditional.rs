@@ -76,7 +76,7 @@ pub(crate) fn correct_current(
         AmKind::Lscv if first || !am.params.lscv_once_per_frame => {
             // (Only the grid's part is mapped: the padding's correction stays 0.)
             mapped.copy_from_slice(i0);
-            let (rx, ry, regions) = (grid.res_x(), grid.res_y(), am.params.lscv_regions);
+            let (rx, ry, regions) = (grid.res_x(), grid.res_y(), am.params.regions);
             WEIGHTS.with(|w| {
                 let mut w = w.borrow_mut();
                 if w.0 != (rx, ry, regions) {

@@ -596,8 +596,8 @@ mod tests {
         let quad = Quad::from_rect(45.0, 40.0, 60.0, 50.0);
         let grads = gradient_views(&frame);
         for kind in [SsmKind::Translation, SsmKind::Affine, SsmKind::Homography] {
-            for amk in [AmKind::Ssd, AmKind::Ncc, AmKind::Ngf, AmKind::Mi, AmKind::Ccre, AmKind::Kld] {
-                let am = if amk == AmKind::Ngf { Am::with_grid(amk, grid.res_x(), grid.res_y()) } else { Am::new(amk) };
+            for amk in [AmKind::Ssd, AmKind::Ncc, AmKind::Ngf, AmKind::Mi, AmKind::Ccre, AmKind::Kld, AmKind::Lkld] {
+                let am = Am::with_grid(amk, grid.res_x(), grid.res_y());
                 let Template { layout, mut block, chol, stats, b0, norm, ssm } =
                     template(&frame, &grid, &quad, kind, &am, None);
                 let i0: Vec<f64> = layout.split(&mut block).i0[..layout.n].iter().map(|&v| v as f64).collect();

@@ -128,7 +128,7 @@ pub(crate) fn pixel_gradient(
             mul_in_place(out, inv_c0, 1.0);
             Ok(f)
         }
-        AmKind::Mi | AmKind::Ccre | AmKind::Kld => {
+        AmKind::Mi | AmKind::Ccre | AmKind::Kld | AmKind::Lkld => {
             let (it, i0) = if role == Role::Current { (x, y) } else { (y, x) };
             super::mutual::gradient(am, role, out, it, i0, valid)
         }

@@ -518,7 +518,7 @@ pub(crate) fn evaluate(
             grid_adjoint(xs, r, it, rx, ry);
             (xs, f / w)
         }
-        AmKind::Mi | AmKind::Ccre | AmKind::Kld => {
+        AmKind::Mi | AmKind::Ccre | AmKind::Kld | AmKind::Lkld => {
             // ∂f/∂I_0 of f(I_0, I_t), into `r`.
             let f = mutual::gradient(am, Role::Template, r, it, i0, valid)?;
             (r, f)
@@ -1042,14 +1042,15 @@ mod am_tests {
                 AmKind::Mi,
                 AmKind::Ccre,
                 AmKind::Kld,
+                AmKind::Lkld,
             ] {
-                // LSCV's windows lie on the grid, so its reference needs all of it: 2 × 2
-                // windows of 14 × 11 on this 20 × 17 grid.
-                if am == AmKind::Lscv && !inside {
+                // LSCV's and LKLD's windows lie on the grid, so their references need all of
+                // it: 2 × 2 windows of 14 × 11 on this 20 × 17 grid.
+                if matches!(am, AmKind::Lscv | AmKind::Lkld) && !inside {
                     continue;
                 }
                 let mut am_model = Am::with_grid(am, grid.res_x(), grid.res_y());
-                am_model.params.lscv_regions = regtrack_kernels::histogram::Regions { ku: 2, kv: 2, spacing: 6 };
+                am_model.params.regions = regtrack_kernels::histogram::Regions { ku: 2, kv: 2, spacing: 6 };
                 let kind = crate::ssm::SsmKind::Affine;
                 let Template { layout, mut block, chol, stats: ts, b0, .. } =
                     template(&frame, &grid, &quad, kind, &am_model, None);
@@ -1090,7 +1091,7 @@ mod am_tests {
                 let mut jac = vec![0.0; dof];
                 Am::jacobian(&g, &sd, dof, &mut jac);
                 let mut h = vec![0.0; dof * dof];
-                if matches!(am, AmKind::Ccre | AmKind::Kld) {
+                if matches!(am, AmKind::Ccre | AmKind::Kld | AmKind::Lkld) {
                     // (The asymmetric models' self Hessian along the template, the side ICLK
                     // differentiates.)
                     a.init_hessian(&i0, &i0, &sd, dof, &mut h).unwrap();

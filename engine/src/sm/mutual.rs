@@ -1,6 +1,7 @@
-//! MI, CCRE and KLD in the batch (thesis §5.2.2-5.2.3, spec §6-7, §15): the search methods' pixel
-//! gradients and self Hessians from `kernels::mutual`, with one scratch per thread (allocated
-//! for the largest patch and bin count seen, then reused without allocation).
+//! MI, CCRE, KLD and LKLD in the batch (thesis §5.2.2-5.2.3, spec §6-7, §15): the search
+//! methods' pixel gradients and self Hessians from `kernels::mutual` (LKLD's from
+//! `kernels::local_kld`, on the model's grid), with one scratch per thread (allocated for the
+//! largest patch and bin count seen, then reused without allocation).
 //!
 //! MI is symmetric: the patch differentiated goes first. CCRE and KLD are not: their histogram
 //! is always the current patch's (CCRE's cumulative) against the template's, and the
@@ -9,6 +10,7 @@
 //! methods (MTF takes the current side's for both).
 use std::cell::RefCell;
 
+use regtrack_kernels::local_kld::{LocalScratch, Side};
 use regtrack_kernels::mutual::{JointScratch, Model};
 
 use super::failure::Failure;
@@ -17,6 +19,21 @@ use crate::am::{Am, AmKind};
 
 thread_local! {
     static SCRATCH: RefCell<JointScratch> = RefCell::new(JointScratch::default());
+    static LOCAL: RefCell<LocalScratch> = RefCell::new(LocalScratch::default());
+}
+
+/// LKLD's windows of the patch `x` against `u` (`kernels::local_kld`); `None` where the
+/// configuration would have refused the model (validated with it).
+fn local_histogram(s: &mut LocalScratch, am: &Am, x: &[f32], u: &[f32], valid: &[f32]) -> Option<f64> {
+    let p = &am.params;
+    s.histogram(x, u, valid, p.grid, p.regions, p.bins, p.preseed)
+}
+
+fn side(role: Role) -> Side {
+    match role {
+        Role::Current => Side::Current,
+        Role::Template => Side::Template,
+    }
 }
 
 fn model(am: &Am) -> Model {
@@ -37,6 +54,14 @@ pub(crate) fn gradient(
     i0: &[f32],
     valid: &[f32],
 ) -> Result<f64, Failure> {
+    if am.kind == AmKind::Lkld {
+        return LOCAL.with(|s| {
+            let mut s = s.borrow_mut();
+            let f = local_histogram(&mut s, am, it, i0, valid).ok_or(Failure::Flat)?;
+            s.gradient(side(role), out);
+            Ok(f)
+        });
+    }
     let (bins, seed, m) = (am.params.bins, am.params.preseed, model(am));
     SCRATCH.with(|s| {
         let mut s = s.borrow_mut();
@@ -73,6 +98,18 @@ pub(crate) fn neg_self_hessian(
     valid: &[f32],
     dof: usize,
 ) {
+    if am.kind == AmKind::Lkld {
+        LOCAL.with(|s| {
+            let mut s = s.borrow_mut();
+            if local_histogram(&mut s, am, x, x, valid).is_none() {
+                h[..dof * dof].fill(f64::NAN);
+                return;
+            }
+            s.hessian(side(role), planes, valid.len(), dof, h);
+            h[..dof * dof].iter_mut().for_each(|v| *v = -*v);
+        });
+        return;
+    }
     SCRATCH.with(|s| {
         let mut s = s.borrow_mut();
         let m = model(am);

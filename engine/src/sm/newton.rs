@@ -275,8 +275,8 @@ fn std_step_with(inp: &StdInputs<'_>, s: &mut Scratch, jac: &mut [f64], hess: &m
     if m <= dof {
         return Err(Failure::LeftImage);
     }
-    if matches!(am.kind, AmKind::Ngf | AmKind::Lscv) {
-        // NGF differentiates along the sampling grid and LSCV's windows lie on it, so the
+    if matches!(am.kind, AmKind::Ngf | AmKind::Lscv | AmKind::Lkld) {
+        // NGF differentiates along the sampling grid and LSCV's and LKLD's windows lie on it, so the
         // reference model needs all of it: with the std Hessian, a point outside the image ends
         // the frame.
         if m != inp.layout.n {
