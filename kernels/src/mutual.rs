@@ -17,8 +17,18 @@
 //! suffix sum, not per bin), `x = I_t`, `u = I_0` always, and `T = log(P / (P_x P_u))`; its
 //! template gradient, `∂f/∂u_k`, reads the prefix sums of `T` over the bins below `x`'s support
 //! ([`JointScratch::template_gradient`]). `W` counts the valid pixels;
-//! `G_ij = Σ_k ∂P_ij/∂x_k J_k`, `c_k = Σ_ab ∂²φ_a(v_k) ψ_b(u_k)/Z T_ij`. The engine's `am::mi`
-//! and `am::ccre` are the f64 references and the tests compare the two.
+//! `G_ij = Σ_k ∂P_ij/∂x_k J_k`, `c_k = Σ_ab ∂²φ_a(v_k) ψ_b(u_k)/Z T_ij`. KLD (spec §15) uses the
+//! margins only. The engine's `am::mi`, `am::ccre` and `am::kld` are the f64 references and the
+//! tests compare the two.
+//!
+//! The histogram pass is two kernels: [`bspline_supports`] (SIMD over the values: first bin,
+//! position, slope and the four weights of each, the spline as one polynomial per bin) and a
+//! scalar scatter of four 4-lane rows a pixel into an f32 block, added into the f64 histogram every
+//! 256 pixels. The weights' derivatives are evaluated from the positions where they are
+//! needed; MI's and CCRE's gradient is [`joint_gradient`] (SIMD, gathers of the table).
+use wide::f32x4;
+
+use crate::simd::{dispatch, Simd};
 
 /// Which model the joint histogram is built for.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -29,34 +39,34 @@ pub enum Model {
     /// Cross cumulative residual entropy: `x` through the cumulative `ψ*`, `u` through `ψ`.
     Ccre,
     /// The negated Kullback-Leibler divergence of the margins, `f = −Σ_i P_x log(P_x/P_u)`:
-    /// both through `ψ`, the joint histogram kept for its margins (`T = −log(P_x/P_u)` on every
-    /// cell of a row; the Hessian has no cell term).
+    /// both through `ψ`, the margins of the pre-seeded joint histogram accumulated directly
+    /// (`L s` counts a bin; `T = −log(P_x/P_u)` per bin; the Hessian has no cell term).
     Kld,
 }
 
-/// Per-pixel supports and the histogram of one evaluation; allocated once (for the largest
-/// patch and bin count seen), reused without allocation.
+/// Per-pixel positions and weights and the histogram of one evaluation; allocated once (for
+/// the largest patch and bin count seen), reused without allocation.
+///
+/// A pixel keeps its first bin, its position `t = v − ⌊v⌋` in the bin, its bin units per raw
+/// unit (0 where the value is clamped, or the pixel masked) and its four weights; the weights'
+/// derivatives follow from `t` and the slope where they are needed (the gradient, the Hessian),
+/// so the histogram pass computes only what the histogram needs.
 #[derive(Debug, Default)]
 pub struct JointScratch {
     model: Model,
     l: usize,
     z: f64,
-    /// First bin of each pixel of `x` and of `u`.
-    fx: Vec<u8>,
-    fu: Vec<u8>,
-    /// `φ`, `∂φ/∂x` (raw units) and `∂²φ/∂x²` of `x`'s four bins; `ψ`, `∂ψ/∂u` and `∂²ψ/∂u²`
-    /// of `u`'s.
-    wx: Vec<[f32; 4]>,
-    dx: Vec<[f32; 4]>,
-    d2x: Vec<[f32; 4]>,
-    wu: Vec<[f32; 4]>,
-    du: Vec<[f32; 4]>,
-    d2u: Vec<[f32; 4]>,
-    /// `P(i, j)` (`i` the bin of `x`), `P_x`, `P_u`, and the table `T`.
+    /// Each pixel's support in `x` and in `u` (`kernels::mutual::bspline_supports`).
+    sx: Supports,
+    su: Supports,
+    /// `P(i, j)` (`i` the bin of `x`; MI and CCRE), `P_x`, `P_u`, and the table `T` (`L²` cells;
+    /// KLD's `L` bins). The pixels accumulate in `block` (f32, flushed into `P` every
+    /// [`BLOCK`] pixels).
     p: Vec<f64>,
     px: Vec<f64>,
     pu: Vec<f64>,
     table: Vec<f32>,
+    block: Vec<f32>,
     /// CCRE: the pixels' counts on the bins below their support (`[first][j]`), the column
     /// sums `Q` of `P` and the prefix sums `S` of `T` for the template's derivatives.
     below: Vec<f64>,
@@ -73,25 +83,66 @@ pub struct JointScratch {
     c: Vec<f32>,
 }
 
-/// One pixel's four bins among `L`: the first, the position `t = v − ⌊v⌋` in its bin, the
-/// bin units per raw unit where the value is inside `[0, 255]` (0 where it is clamped: its
-/// derivatives vanish), and the B-spline weights `ψ` with their first and second derivatives
-/// in raw units.
+/// The supports of a lane of values: first bins (as f32), positions in the bin and slopes (0
+/// where clamped or masked), one plane each, and the four weights of each value
+/// ([`bspline_supports`]).
+#[derive(Debug, Default)]
+struct Supports {
+    first: Vec<f32>,
+    t: Vec<f32>,
+    slope: Vec<f32>,
+    w: Vec<[f32; 4]>,
+}
+
+impl Supports {
+    /// Planes for `n` values, then the supports of `x` (`cumulative`: `ψ*`'s weights).
+    fn fill(&mut self, x: &[f32], valid: &[f32], bins: usize, cumulative: bool) {
+        let n = x.len();
+        for v in [&mut self.first, &mut self.t, &mut self.slope] {
+            v.resize(n, 0.0);
+        }
+        self.w.resize(n, [0.0; 4]);
+        bspline_supports(x, valid, bins, cumulative, &mut self.first, &mut self.t, &mut self.slope, &mut self.w);
+    }
+
+    /// Value `k`'s first bin.
+    #[inline(always)]
+    fn first(&self, k: usize) -> usize {
+        bin_index(self.first[k])
+    }
+
+    /// Value `k`'s four weights.
+    #[inline(always)]
+    fn w(&self, k: usize) -> [f32; 4] {
+        self.w[k]
+    }
+}
+
+/// A first bin, an integer in `0..=252` held as f32, as an index: added to 2²³ its bits end in
+/// the integer (cheaper than a saturating float conversion).
+#[inline(always)]
+fn bin_index(f: f32) -> usize {
+    ((f + 8_388_608.0).to_bits() & 0xff) as usize
+}
+
+/// Pixels an f32 block of the joint histogram holds before it is added into the f64 one (its
+/// cells stay below 256, so their rounding stays near 1e-5 counts).
+const BLOCK: usize = 256;
+
+/// One pixel's four bins among `L`: the first and the B-spline weights `ψ` with their first
+/// and second derivatives in raw units (0 where the value is clamped to the range).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Spline {
     pub first: u8,
-    pub t: f32,
-    pub slope: f32,
     pub w: [f32; 4],
     pub dw: [f32; 4],
     pub d2w: [f32; 4],
 }
 
-/// The support of raw value `x` among `bins` bins: the cubic B-spline's four pieces in closed
-/// form, with `t = v − ⌊v⌋` (the same values as `bspline::support`, which the tests check).
-/// `DERIVATIVES` false leaves the derivatives 0 (the histogram's `u` side of MI needs none).
+/// The first of raw value `x`'s four bins among `bins`, its position `t = v − ⌊v⌋` and its
+/// slope, bin units per raw unit (0 where `v` is clamped to `[1, L − 2]`: NaN goes to 1).
 #[inline(always)]
-pub(crate) fn support<const DERIVATIVES: bool>(x: f32, bins: usize) -> Spline {
+fn position(x: f32, bins: usize) -> (u8, f32, f32) {
     let m = (bins - 3) as f32 / 255.0;
     let v = m * x + 1.0;
     let top = (bins - 2) as f32;
@@ -101,34 +152,92 @@ pub(crate) fn support<const DERIVATIVES: bool>(x: f32, bins: usize) -> Spline {
     // with t = 1 (the same weights on bins L − 4 ..= L − 1).
     // (v ≥ 1, so truncation is the floor, without a libm call on the baseline x86-64.)
     let f = ((v as i32) as f32).min(top - 1.0);
-    let t = v - f;
-    let (t2, t3, u) = (t * t, t * t * t, 1.0 - t);
-    let w =
-        [u * u * u / 6.0, (3.0 * t3 - 6.0 * t2 + 4.0) / 6.0, (-3.0 * t3 + 3.0 * t2 + 3.0 * t + 1.0) / 6.0, t3 / 6.0];
-    let (d, dd) = (slope, slope * m);
-    let (dw, d2w) = if DERIVATIVES {
-        (
-            [-d * u * u / 2.0, d * (3.0 * t2 - 4.0 * t) / 2.0, d * (-3.0 * t2 + 2.0 * t + 1.0) / 2.0, d * t2 / 2.0],
-            [dd * u, dd * (3.0 * t - 2.0), dd * (1.0 - 3.0 * t), dd * t],
-        )
-    } else {
-        ([0.0; 4], [0.0; 4])
-    };
-    Spline { first: (f as usize - 1) as u8, t, slope, w, dw, d2w }
+    ((f as usize - 1) as u8, v - f, slope)
+}
+
+/// The cubic B-spline `ψ(b − v)` on the four support bins at position `t`, as one polynomial
+/// in `t` per bin, `Σ_d C_d t^d` (`C_3 = [−1, 3, −3, 1]/6`, `C_2 = [1, −2, 1, 0]/2`,
+/// `C_1 = [−1, 0, 1, 0]/2`, `C_0 = [1, 4, 1, 0]/6`), evaluated 4 lanes at a time.
+const PSI: [[f32; 4]; 4] = [
+    [1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0, 0.0],
+    [-0.5, 0.0, 0.5, 0.0],
+    [0.5, -1.0, 0.5, 0.0],
+    [-1.0 / 6.0, 0.5, -0.5, 1.0 / 6.0],
+];
+
+/// `ψ*(b − v)` the same way (spec §3.1; the antiderivative of [`PSI`]'s polynomials, 1 at
+/// `t = 0` below: `C_0 = [23/24, 1/2, 1/24, 0]`).
+const PSI_STAR: [[f32; 4]; 5] = [
+    [23.0 / 24.0, 0.5, 1.0 / 24.0, 0.0],
+    [1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0, 0.0],
+    [-0.25, 0.0, 0.25, 0.0],
+    [1.0 / 6.0, -1.0 / 3.0, 1.0 / 6.0, 0.0],
+    [-1.0 / 24.0, 0.125, -0.125, 1.0 / 24.0],
+];
+
+/// `Σ_d C_d t^d` on 4 lanes (Horner).
+#[inline(always)]
+fn horner<const D: usize>(c: &[[f32; 4]; D], t: f32) -> f32x4 {
+    let t = f32x4::splat(t);
+    let mut acc = f32x4::from(c[D - 1]);
+    for d in (0..D - 1).rev() {
+        acc = acc * t + f32x4::from(c[d]);
+    }
+    acc
+}
+
+/// `ψ(b − v)` on the four bins at position `t`.
+#[inline(always)]
+fn weights4(t: f32) -> f32x4 {
+    horner(&PSI, t)
+}
+
+/// `∂ψ(b − v)/∂v` on the four bins (per bin unit): the derivative of [`PSI`]'s polynomials.
+#[inline(always)]
+fn dweights4(t: f32) -> f32x4 {
+    const D: [[f32; 4]; 3] = [[-0.5, 0.0, 0.5, 0.0], [1.0, -2.0, 1.0, 0.0], [-0.5, 1.5, -1.5, 0.5]];
+    horner(&D, t)
+}
+
+/// `∂²ψ(b − v)/∂v²` on the four bins (per bin unit²).
+#[inline(always)]
+fn d2weights4(t: f32) -> f32x4 {
+    const D: [[f32; 4]; 2] = [[1.0, -2.0, 1.0, 0.0], [-1.0, 3.0, -3.0, 1.0]];
+    horner(&D, t)
 }
 
 /// `ψ*(b − v)` on the four support bins `⌊v⌋ − 1 ..= ⌊v⌋ + 2` with `t = v − ⌊v⌋` (spec §3.1;
 /// 1 on every bin below, 0 above): `1 − (1 − t)⁴/24`, `ψ*(−t)`, `ψ*(1 − t)`, `t⁴/24`.
 #[inline(always)]
-fn cumulative(t: f32) -> [f32; 4] {
-    let (t2, u) = (t * t, 1.0 - t);
-    let (u2, t4) = (u * u, t2 * t2);
-    [
-        1.0 - u2 * u2 / 24.0,
-        0.5 + 2.0 * t / 3.0 - t2 * t / 3.0 + t4 / 8.0,
-        0.5 - 2.0 * u / 3.0 + u2 * u / 3.0 - u2 * u2 / 8.0,
-        t4 / 24.0,
-    ]
+fn cumulative4(t: f32) -> f32x4 {
+    horner(&PSI_STAR, t)
+}
+
+fn weights(t: f32) -> [f32; 4] {
+    weights4(t).into()
+}
+
+fn dweights(t: f32) -> [f32; 4] {
+    dweights4(t).into()
+}
+
+fn d2weights(t: f32) -> [f32; 4] {
+    d2weights4(t).into()
+}
+
+/// The support of raw value `x` among `bins` bins: the cubic B-spline's four pieces in closed
+/// form (the same values as `bspline::support`, which the tests check). `DERIVATIVES` false
+/// leaves the derivatives 0.
+#[inline(always)]
+pub(crate) fn support<const DERIVATIVES: bool>(x: f32, bins: usize) -> Spline {
+    let (first, t, slope) = position(x, bins);
+    let m = (bins - 3) as f32 / 255.0;
+    let (dw, d2w) = if DERIVATIVES {
+        (dweights(t).map(|d| d * slope), d2weights(t).map(|d| d * slope * m))
+    } else {
+        ([0.0; 4], [0.0; 4])
+    };
+    Spline { first, w: weights(t), dw, d2w }
 }
 
 /// Pixel `k`'s row of the Jacobian `planes` (`dof` planes of `lane` values) in f64, padded with
@@ -140,6 +249,334 @@ pub(crate) fn pixel_jacobian(planes: &[f32], lane: usize, dof: usize, k: usize) 
         *j = planes[s * lane + k] as f64;
     }
     jk
+}
+
+/// The supports of the values `x` among `bins` bins (spec §3.2, partition of unity), scalar
+/// reference: for each `k` with `valid[k] > 0`, the first of its four bins (as f32), its
+/// position `t = v − ⌊v⌋` in the bin, its slope (bin units per raw unit; 0 where `v = m x + 1`
+/// is clamped to `[1, L − 2]`, NaN included) and its weights `ψ(b − v)` (`cumulative`:
+/// `ψ*(b − v)`) on the four bins, `w[k]`; zeros where `valid[k] ≤ 0`.
+///
+/// # Panics
+/// If the slices differ in length or `bins` is not in `4..=256`.
+#[allow(clippy::too_many_arguments)]
+pub fn bspline_supports_scalar(
+    x: &[f32],
+    valid: &[f32],
+    bins: usize,
+    cumulative: bool,
+    first: &mut [f32],
+    t: &mut [f32],
+    slope: &mut [f32],
+    w: &mut [[f32; 4]],
+) {
+    let n = check_supports(x, valid, bins, first, t, slope, w);
+    for k in 0..n {
+        if valid[k] <= 0.0 {
+            (first[k], t[k], slope[k], w[k]) = (0.0, 0.0, 0.0, [0.0; 4]);
+            continue;
+        }
+        let (f, tk, sk) = position(x[k], bins);
+        (first[k], t[k], slope[k]) = (f as f32, tk, sk);
+        w[k] = if cumulative { cumulative4(tk) } else { weights4(tk) }.into();
+    }
+}
+
+fn check_supports(
+    x: &[f32],
+    valid: &[f32],
+    bins: usize,
+    first: &[f32],
+    t: &[f32],
+    slope: &[f32],
+    w: &[[f32; 4]],
+) -> usize {
+    let n = x.len();
+    assert!((4..=256).contains(&bins), "bspline_supports: {bins} bins");
+    assert!(
+        [valid.len(), first.len(), t.len(), slope.len(), w.len()].into_iter().all(|l| l == n),
+        "bspline_supports: slice lengths differ"
+    );
+    n
+}
+
+dispatch! {
+    /// The supports of the values `x` (SIMD); same contract as [`bspline_supports_scalar`].
+    pub fn bspline_supports / bspline_supports_on(
+        x: &[f32],
+        valid: &[f32],
+        bins: usize,
+        cumulative: bool,
+        first: &mut [f32],
+        t: &mut [f32],
+        slope: &mut [f32],
+        w: &mut [[f32; 4]],
+    ) = bspline_supports_body, bspline_supports_scalar;
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn bspline_supports_body<S: Simd>(
+    s: S,
+    x: &[f32],
+    valid: &[f32],
+    bins: usize,
+    cumulative: bool,
+    first: &mut [f32],
+    t: &mut [f32],
+    slope: &mut [f32],
+    w: &mut [[f32; 4]],
+) {
+    let n = check_supports(x, valid, bins, first, t, slope, w);
+    let body = n - n % S::LANES;
+    let mf = (bins - 3) as f32 / 255.0;
+    let (m, one, zero, top) = (s.splat(mf), s.splat(1.0), s.splat(0.0), s.splat((bins - 2) as f32));
+    let last = s.splat_i(bins as i32 - 3);
+    // (The polynomials' coefficients, splat once.)
+    let psi = PSI.map(|c| c.map(|v| s.splat(v)));
+    let star = PSI_STAR.map(|c| c.map(|v| s.splat(v)));
+    for k in (0..body).step_by(S::LANES) {
+        let on = s.lt(zero, s.load(&valid[k..]));
+        let v = s.mul_add(m, s.load(&x[k..]), one);
+        let inside = s.le(one, v) & s.le(v, top);
+        // (NaN fails both comparisons and goes to 1, as in the reference.)
+        let vc = s.select(s.le(one, v), v, one);
+        let vc = s.select(s.le(vc, top), vc, top);
+        let f = s.to_float(s.min_i(s.trunc(vc), last));
+        let tk = vc - f;
+        s.store(&mut first[k..], s.select(on, f - one, zero));
+        s.store(&mut t[k..], s.select(on, tk, zero));
+        s.store(&mut slope[k..], s.select(on & inside, m, zero));
+        let mut out = [zero; 4];
+        for (b, o) in out.iter_mut().enumerate() {
+            *o = if cumulative {
+                let mut acc = star[4][b];
+                for d in (0..4).rev() {
+                    acc = s.mul_add(acc, tk, star[d][b]);
+                }
+                acc
+            } else {
+                let mut acc = psi[3][b];
+                for d in (0..3).rev() {
+                    acc = s.mul_add(acc, tk, psi[d][b]);
+                }
+                acc
+            };
+        }
+        // (Interleaved per value: the histogram pass reads a value's four weights at once.)
+        let mut planes = [[0.0f32; 16]; 4];
+        for (plane, o) in planes.iter_mut().zip(out) {
+            s.store(&mut plane[..S::LANES], s.select(on, o, zero));
+        }
+        for (i, wk) in w[k..k + S::LANES].iter_mut().enumerate() {
+            *wk = [planes[0][i], planes[1][i], planes[2][i], planes[3][i]];
+        }
+    }
+    bspline_supports_scalar(
+        &x[body..],
+        &valid[body..],
+        bins,
+        cumulative,
+        &mut first[body..],
+        &mut t[body..],
+        &mut slope[body..],
+        &mut w[body..],
+    );
+}
+
+/// The lanes of a joint histogram's table that [`joint_gradient`] reads: the table `T` (`L²`
+/// cells, row `i` the bin of `x`), and the supports of `x` and `u` as
+/// [`bspline_supports`] writes them (first bins, positions and slopes of `x`; first bins and
+/// positions of `u`, whose weights the kernel evaluates again: cheaper than reading them).
+#[derive(Clone, Copy, Debug)]
+pub struct JointLanes<'a> {
+    /// `T(i, j)`, row-major.
+    pub table: &'a [f32],
+    /// Bins `L`.
+    pub bins: usize,
+    /// `x`'s first bins, positions and slopes.
+    pub fx: &'a [f32],
+    /// Positions of `x` in their bins.
+    pub tx: &'a [f32],
+    /// Slopes of `x` (bin units per raw unit).
+    pub sx: &'a [f32],
+    /// `u`'s first bins.
+    pub fu: &'a [f32],
+    /// Positions of `u` in their bins.
+    pub tu: &'a [f32],
+}
+
+fn check_joint(out: &[f32], j: &JointLanes<'_>) -> usize {
+    let n = out.len();
+    assert!(
+        [j.fx.len(), j.tx.len(), j.sx.len(), j.fu.len(), j.tu.len()].into_iter().all(|l| l == n),
+        "joint_gradient: lane lengths"
+    );
+    assert!((4..=256).contains(&j.bins) && j.table.len() == j.bins * j.bins, "joint_gradient: table size");
+    // Every first bin is at most L − 4, so a pixel's 4 × 4 cells are inside the table.
+    // (A fold without short circuit, which vectorises; NaN fails both comparisons.)
+    let top = (j.bins - 4) as f32;
+    let inside = |v: &[f32]| v.iter().fold(true, |ok, &f| ok & (f >= 0.0) & (f <= top));
+    assert!(inside(j.fx) && inside(j.fu), "joint_gradient: first bins");
+    n
+}
+
+/// `∂f/∂x_k = scale · m_k Σ_ab φ'_a(t_k) ψ_b(t_uk) T(f_k + a, g_k + b)` of a joint histogram's
+/// table, scalar reference (MI: `φ' = ψ'`; `cumulative`, CCRE: `φ' = ψ`; `m_k` the slope of
+/// `x_k`, 0 where clamped or masked).
+///
+/// # Panics
+/// If the lanes differ in length, the table is not `L × L`, or a first bin exceeds `L − 4`.
+pub fn joint_gradient_scalar(out: &mut [f32], j: JointLanes<'_>, cumulative: bool, scale: f32) {
+    check_joint(out, &j);
+    let l = j.bins;
+    for (k, o) in out.iter_mut().enumerate() {
+        let t = j.tx[k];
+        let d: [f32; 4] = if cumulative { weights4(t) } else { dweights4(t) }.into();
+        let row = bin_index(j.fx[k]) * l + bin_index(j.fu[k]);
+        let cells = |a: usize| -> f32x4 {
+            let c: [f32; 4] = j.table[row + a * l..row + a * l + 4].try_into().expect("four cells");
+            f32x4::from(c)
+        };
+        let acc = cells(0) * f32x4::splat(d[0])
+            + cells(1) * f32x4::splat(d[1])
+            + cells(2) * f32x4::splat(d[2])
+            + cells(3) * f32x4::splat(d[3]);
+        *o = (acc * weights4(j.tu[k])).reduce_add() * j.sx[k] * scale;
+    }
+}
+
+dispatch! {
+    /// The joint histogram's `∂f/∂x` (SIMD, 16 gathers a pixel); same contract as
+    /// [`joint_gradient_scalar`].
+    pub fn joint_gradient / joint_gradient_on(out: &mut [f32], j: JointLanes<'_>, cumulative: bool, scale: f32)
+        = joint_gradient_body, joint_gradient_scalar;
+}
+
+#[inline(always)]
+fn joint_gradient_body<S: Simd>(s: S, out: &mut [f32], j: JointLanes<'_>, cumulative: bool, scale: f32) {
+    let n = check_joint(out, &j);
+    let l = j.bins;
+    let body = n - n % S::LANES;
+    let lf = s.splat(l as f32);
+    let sc = s.splat(scale);
+    let psi = PSI.map(|c| c.map(|v| s.splat(v)));
+    const D: [[f32; 4]; 3] = [[-0.5, 0.0, 0.5, 0.0], [1.0, -2.0, 1.0, 0.0], [-0.5, 1.5, -1.5, 0.5]];
+    let dpsi = D.map(|c| c.map(|v| s.splat(v)));
+    let offsets: [[Simdi<S>; 4]; 4] = core::array::from_fn(|a| core::array::from_fn(|b| s.splat_i((a * l + b) as i32)));
+    for k in (0..body).step_by(S::LANES) {
+        let t = s.load(&j.tx[k..]);
+        // Rows as exact float sums (below 2¹⁶), then integers.
+        let row = s.trunc(s.mul_add(s.load(&j.fx[k..]), lf, s.load(&j.fu[k..])));
+        let tu = s.load(&j.tu[k..]);
+        let wu: [S::F; 4] = core::array::from_fn(|b| {
+            let mut p = psi[3][b];
+            for c in (0..3).rev() {
+                p = s.mul_add(p, tu, psi[c][b]);
+            }
+            p
+        });
+        let mut acc = s.splat(0.0);
+        for (a, off) in offsets.iter().enumerate() {
+            let d = if cumulative {
+                let mut p = psi[3][a];
+                for c in (0..3).rev() {
+                    p = s.mul_add(p, t, psi[c][a]);
+                }
+                p
+            } else {
+                s.mul_add(s.mul_add(dpsi[2][a], t, dpsi[1][a]), t, dpsi[0][a])
+            };
+            let mut r = s.splat(0.0);
+            for (b, o) in off.iter().enumerate() {
+                // SAFETY: row + a L + b ≤ (L − 4) L + (L − 4) + 3 L + 3 < L² (checked first
+                // bins), inside the table.
+                let cell = unsafe { s.gather(j.table.as_ptr(), s.mul_add_i(s.splat_i(1), row, *o)) };
+                r = s.mul_add(wu[b], cell, r);
+            }
+            acc = s.mul_add(d, r, acc);
+        }
+        s.store(&mut out[k..], acc * s.load(&j.sx[k..]) * sc);
+    }
+    let tail = JointLanes {
+        fx: &j.fx[body..],
+        tx: &j.tx[body..],
+        sx: &j.sx[body..],
+        fu: &j.fu[body..],
+        tu: &j.tu[body..],
+        ..j
+    };
+    joint_gradient_scalar(&mut out[body..], tail, cumulative, scale);
+}
+
+/// The integer vector type of a SIMD path.
+type Simdi<S> = <S as Simd>::I;
+
+/// The pixel pass of [`JointScratch::histogram`] for one model (`M`: 0 MI, 1 CCRE, 2 KLD), so
+/// the per-pixel loop has no model switch, over the supports `sx` of `x` and `su` of `u`: MI's
+/// and CCRE's joint counts into `p` (through the f32 `block`), CCRE's bins below the support
+/// into `below` and its column weights into `pu`, KLD's margins into `px` and `pu`. Returns
+/// the valid count.
+#[allow(clippy::too_many_arguments)]
+fn accumulate<const M: u8>(
+    (sx, su): (&Supports, &Supports),
+    valid: &[f32],
+    l: usize,
+    (p, block): (&mut [f64], &mut [f32]),
+    below: &mut [f64],
+    (px, pu): (&mut [f64], &mut [f64]),
+) -> usize {
+    let mut count = 0usize;
+    let mut since = 0usize;
+    let flush = |p: &mut [f64], block: &mut [f32]| {
+        for (a, b) in p.iter_mut().zip(block.iter_mut()) {
+            *a += *b as f64;
+            *b = 0.0;
+        }
+    };
+    assert!((M == 2 || block.len() == l * l) && sx.w.len() == valid.len() && su.w.len() == valid.len());
+    let top = l - 4;
+    let pixels = valid.iter().zip(sx.first.iter().zip(&sx.w)).zip(su.first.iter().zip(&su.w));
+    for ((&on, (&fx, &w)), (&fu, &v)) in pixels {
+        if on <= 0.0 {
+            continue;
+        }
+        count += 1;
+        // (First bins are at most L − 4 by construction; the clamp makes it plain.)
+        let (f, g) = (bin_index(fx).min(top), bin_index(fu).min(top));
+        if M == 2 {
+            for a in 0..4 {
+                px[f + a] += w[a] as f64;
+                pu[g + a] += v[a] as f64;
+            }
+            continue;
+        }
+        let vv = f32x4::from(v);
+        let base = f * l + g;
+        for (a, &wa) in w.iter().enumerate() {
+            let row = base + a * l;
+            // SAFETY: row + 4 ≤ (L − 4 + 3) L + (L − 4) + 4 = L², the block's length (asserted).
+            let cells = unsafe { &mut *(block.as_mut_ptr().add(row) as *mut [f32; 4]) };
+            *cells = (f32x4::from(*cells) + f32x4::splat(wa) * vv).into();
+        }
+        if M == 1 {
+            // (CCRE's column sums are not the template's histogram; MI's are, under partition
+            // of unity, and are summed once from P.)
+            for b in 0..4 {
+                below[f * l + g + b] += v[b] as f64;
+                pu[g + b] += v[b] as f64;
+            }
+        }
+        since += 1;
+        if since == BLOCK {
+            flush(p, block);
+            since = 0;
+        }
+    }
+    if M != 2 {
+        flush(p, block);
+    }
+    count
 }
 
 impl JointScratch {
@@ -162,101 +599,60 @@ impl JointScratch {
         }
         let l = bins;
         (self.model, self.l) = (model, l);
-        let m = (l - 3) as f32 / 255.0;
-        for v in [&mut self.fx, &mut self.fu] {
-            v.resize(n, 0);
-        }
-        for v in [&mut self.wx, &mut self.dx, &mut self.d2x, &mut self.wu, &mut self.du, &mut self.d2u] {
-            v.resize(n, [0.0; 4]);
-        }
+        self.sx.fill(x, valid, l, model == Model::Ccre);
+        self.su.fill(u, valid, l, false);
+        let joint = model != Model::Kld;
         self.p.clear();
-        self.p.resize(l * l, seed);
+        self.p.resize(if joint { l * l } else { 0 }, seed);
+        self.block.clear();
+        self.block.resize(if joint { l * l } else { 0 }, 0.0);
         self.pu.clear();
         self.pu.resize(l, seed * l as f64);
+        self.px.clear();
+        self.px.resize(l, seed * l as f64);
         self.below.clear();
         if model == Model::Ccre {
             self.below.resize(l * l, 0.0);
         }
-        let mut count = 0usize;
-        let (p, pu, below) = (&mut self.p, &mut self.pu, &mut self.below);
-        let pixels = self
-            .fx
-            .iter_mut()
-            .zip(&mut self.fu)
-            .zip(&mut self.wx)
-            .zip(&mut self.dx)
-            .zip(&mut self.d2x)
-            .zip(self.wu.iter_mut().zip(&mut self.du).zip(&mut self.d2u));
-        for ((((((fx, fu), wx), dx), d2x), ((wu, du), d2u)), ((&xk, &uk), &vk)) in
-            pixels.zip(x.iter().zip(u).zip(valid))
-        {
-            if vk <= 0.0 {
-                (*fx, *fu, *wx, *dx, *d2x) = (0, 0, [0.0; 4], [0.0; 4], [0.0; 4]);
-                (*wu, *du, *d2u) = ([0.0; 4], [0.0; 4], [0.0; 4]);
-                continue;
+        let joint_lanes = (&mut self.p[..], &mut self.block[..]);
+        let margins = (&mut self.px[..], &mut self.pu[..]);
+        let sides = (&self.sx, &self.su);
+        let count = match model {
+            Model::Mi => accumulate::<0>(sides, valid, l, joint_lanes, &mut self.below, margins),
+            Model::Ccre => accumulate::<1>(sides, valid, l, joint_lanes, &mut self.below, margins),
+            Model::Kld => accumulate::<2>(sides, valid, l, joint_lanes, &mut self.below, margins),
+        };
+        self.z = count as f64 + seed * (l * l) as f64;
+        let z = self.z;
+        if model == Model::Kld {
+            self.px.iter_mut().chain(self.pu.iter_mut()).for_each(|v| *v /= z);
+            if !self.px.iter().chain(&self.pu).all(|v| *v > 0.0) {
+                return None;
             }
-            count += 1;
-            let sx = support::<true>(xk, l);
-            let su = if model == Model::Mi { support::<false>(uk, l) } else { support::<true>(uk, l) };
-            let (f, g, v) = (sx.first, su.first, su.w);
-            let (w, d, d2) = match model {
-                Model::Mi | Model::Kld => (sx.w, sx.dw, sx.d2w),
-                // φ = ψ*: ∂ψ*(b − v)/∂v = ψ(b − v), ∂²ψ*(b − v)/∂v² = −ψ'(b − v) (spec §3.1),
-                // in raw units; the bins below the support count whole.
-                Model::Ccre => {
-                    let row = f as usize * l + g as usize;
-                    let cells: &mut [f64; 4] = (&mut below[row..row + 4]).try_into().expect("four cells");
-                    for (c, wb) in cells.iter_mut().zip(&v) {
-                        *c += *wb as f64;
-                    }
-                    (cumulative(sx.t), sx.w.map(|a| a * sx.slope), sx.dw.map(|a| a * m))
-                }
-            };
-            (*fx, *fu, *wx, *dx, *d2x) = (f, g, w, d, d2);
-            *wu = v;
-            if model != Model::Mi {
-                // (MI's template derivatives are the transposed pair's: no need to keep them.)
-                (*du, *d2u) = (su.dw, su.d2w);
-            }
-            for (a, wa) in w.iter().enumerate() {
-                let row = (f as usize + a) * l + g as usize;
-                let cells: &mut [f64; 4] = (&mut p[row..row + 4]).try_into().expect("four cells");
-                for (c, wb) in cells.iter_mut().zip(&v) {
-                    *c += (wa * wb) as f64;
-                }
-            }
-            if model == Model::Ccre {
-                // (CCRE's column sums are not the template's histogram; MI's and KLD's are,
-                // under partition of unity, and are summed once below.)
-                let cells: &mut [f64; 4] = (&mut pu[g as usize..g as usize + 4]).try_into().expect("four bins");
-                for (c, wb) in cells.iter_mut().zip(&v) {
-                    *c += *wb as f64;
-                }
-            }
+            let (px, pu) = (&self.px, &self.pu);
+            self.table.clear();
+            self.table.extend((0..l).map(|i| -(px[i] / pu[i]).ln() as f32));
+            return Some(-(0..l).map(|i| px[i] * (px[i] / pu[i]).ln()).sum::<f64>());
         }
+        let p = &mut self.p;
         if model == Model::Ccre {
             // Row i gets the pixels whose support starts above it: Σ_{f > i} below[f].
             let mut run = [0.0f64; 256];
             for i in (0..l).rev() {
                 for j in 0..l {
                     p[i * l + j] += run[j];
-                    run[j] += below[i * l + j];
+                    run[j] += self.below[i * l + j];
                 }
             }
-        }
-        self.z = count as f64 + seed * (l * l) as f64;
-        let z = self.z;
-        self.p.iter_mut().for_each(|v| *v /= z);
-        if model == Model::Ccre {
             self.pu.iter_mut().for_each(|v| *v /= z);
         }
-        if !self.p.iter().all(|v| *v > 0.0) {
+        p.iter_mut().for_each(|v| *v /= z);
+        if !p.iter().all(|v| *v > 0.0) {
             return None;
         }
         self.px.clear();
-        self.px.extend((0..l).map(|i| self.p[i * l..(i + 1) * l].iter().sum::<f64>()));
-        if model != Model::Ccre {
-            let p = &self.p;
+        self.px.extend((0..l).map(|i| p[i * l..(i + 1) * l].iter().sum::<f64>()));
+        if model == Model::Mi {
             self.pu.clear();
             self.pu.extend((0..l).map(|j| (0..l).map(|i| p[i * l + j]).sum::<f64>()));
         }
@@ -264,27 +660,62 @@ impl JointScratch {
         let (p, px, pu) = (&self.p, &self.px, &self.pu);
         match model {
             Model::Mi => self.table.extend((0..l * l).map(|c| (1.0 + (p[c] / px[c / l]).ln()) as f32)),
-            Model::Ccre => self.table.extend((0..l * l).map(|c| (p[c] / (px[c / l] * pu[c % l])).ln() as f32)),
-            Model::Kld => self.table.extend((0..l * l).map(|c| -(px[c / l] / pu[c / l]).ln() as f32)),
-        }
-        if model == Model::Kld {
-            return Some(-(0..l).map(|i| px[i] * (px[i] / pu[i]).ln()).sum::<f64>());
+            _ => self.table.extend((0..l * l).map(|c| (p[c] / (px[c / l] * pu[c % l])).ln() as f32)),
         }
         Some((0..l * l).map(|c| p[c] * (p[c] / (px[c / l] * pu[c % l])).ln()).sum())
+    }
+
+    /// Bin units per raw unit of the last histogram.
+    fn m(&self) -> f32 {
+        (self.l - 3) as f32 / 255.0
+    }
+
+    /// `∂φ/∂x` and `∂²φ/∂x²` (raw units) of pixel `k`'s four bins: `ψ'` and `ψ''` (MI, KLD),
+    /// or `ψ` and `ψ'` (CCRE: `∂ψ*(b − v)/∂v = ψ(b − v)`, spec §3.1).
+    #[inline(always)]
+    fn x_derivatives(&self, k: usize) -> ([f32; 4], [f32; 4]) {
+        let (t, s, m) = (self.sx.t[k], self.sx.slope[k], self.m());
+        if self.model == Model::Ccre {
+            (weights(t).map(|w| w * s), dweights(t).map(|w| w * s * m))
+        } else {
+            (dweights(t).map(|w| w * s), d2weights(t).map(|w| w * s * m))
+        }
+    }
+
+    /// `∂ψ/∂u` and `∂²ψ/∂u²` (raw units) of pixel `k`'s four bins of `u`.
+    #[inline(always)]
+    fn u_derivatives(&self, k: usize) -> ([f32; 4], [f32; 4]) {
+        let (t, s, m) = (self.su.t[k], self.su.slope[k], self.m());
+        (dweights(t).map(|w| w * s), d2weights(t).map(|w| w * s * m))
     }
 
     /// `∂f/∂x` of the last [`histogram`](Self::histogram) into `out` (0 on masked pixels).
     pub fn gradient(&self, out: &mut [f32]) {
         let (l, inv_z) = (self.l, 1.0 / self.z as f32);
-        let pixels = self.fx.iter().zip(&self.fu).zip(&self.dx).zip(&self.wu);
-        for (o, (((&fx, &fu), dx), wu)) in out.iter_mut().zip(pixels) {
-            let mut g = 0.0f32;
-            for (a, da) in dx.iter().enumerate() {
-                let row = (fx as usize + a) * l + fu as usize;
-                let t: &[f32; 4] = self.table[row..row + 4].try_into().expect("four cells");
-                g += da * (wu[0] * t[0] + wu[1] * t[1] + wu[2] * t[2] + wu[3] * t[3]);
+        let n = self.sx.first.len();
+        let out = &mut out[..n];
+        match self.model {
+            Model::Kld => {
+                // T is the same on every cell of a row and Σ_b ψ_b = 1: one bin a row.
+                for (k, o) in out.iter_mut().enumerate() {
+                    let f = self.sx.first(k);
+                    let t: [f32; 4] = self.table[f..f + 4].try_into().expect("four bins");
+                    *o = self.sx.slope[k] * (dweights4(self.sx.t[k]) * f32x4::from(t)).reduce_add() * inv_z;
+                }
             }
-            *o = g * inv_z;
+            Model::Mi | Model::Ccre => {
+                let (sx, su) = (&self.sx, &self.su);
+                let lanes = JointLanes {
+                    table: &self.table,
+                    bins: l,
+                    fx: &sx.first,
+                    tx: &sx.t,
+                    sx: &sx.slope,
+                    fu: &su.first,
+                    tu: &su.t,
+                };
+                joint_gradient(out, lanes, self.model == Model::Ccre, inv_z);
+            }
         }
     }
 
@@ -298,10 +729,11 @@ impl JointScratch {
     ///
     /// KLD's: `∂f/∂u_k = Σ_b ∂ψ_b(u_k)/Z · P_x(j)/P_u(j)`.
     pub fn template_gradient(&mut self, out: &mut [f32]) {
+        let n = self.sx.first.len();
         if self.model == Model::Kld {
             let inv_z = 1.0 / self.z;
-            for (o, (&fu, du)) in out.iter_mut().zip(self.fu.iter().zip(&self.du)) {
-                let j = fu as usize;
+            for (k, o) in out.iter_mut().enumerate().take(n) {
+                let (j, du) = (self.su.first(k), self.u_derivatives(k).0);
                 // (P_x/P_u − 1: the weights' derivatives sum to 0, and near alignment the
                 // ratio is 1 to many digits, which the f32 weights would otherwise cancel.)
                 *o = ((0..4).map(|b| du[b] as f64 * (self.px[j + b] / self.pu[j + b] - 1.0)).sum::<f64>() * inv_z)
@@ -312,9 +744,9 @@ impl JointScratch {
         self.fill_prefix();
         let l = self.l;
         let inv_z = 1.0 / self.z as f32;
-        let pixels = self.fx.iter().zip(&self.fu).zip(&self.wx).zip(&self.du);
-        for (o, (((&fx, &fu), wx), du)) in out.iter_mut().zip(pixels) {
-            let row = fx as usize * l + fu as usize;
+        for (k, o) in out.iter_mut().enumerate().take(n) {
+            let (wx, du) = (self.sx.w(k), self.u_derivatives(k).0);
+            let row = self.sx.first(k) * l + self.su.first(k);
             let mut r: [f32; 4] = self.prefix[row..row + 4].try_into().expect("four cells");
             for (a, wa) in wx.iter().enumerate() {
                 let t: &[f32; 4] = self.table[row + a * l..row + a * l + 4].try_into().expect("four cells");
@@ -363,7 +795,7 @@ impl JointScratch {
         }
         self.fill_prefix();
         let (l, z) = (self.l, self.z);
-        let n = self.fx.len();
+        let n = self.sx.first.len();
         assert!(dof <= 8 && planes.len() >= dof * lane && h.len() >= dof * dof && lane >= n);
         for v in [&mut self.g, &mut self.e] {
             v.clear();
@@ -377,12 +809,13 @@ impl JointScratch {
         self.c.resize(lane, 0.0);
         let inv_z = 1.0 / z;
         for k in 0..n {
-            if self.wu[k] == [0.0; 4] {
+            if self.su.w(k) == [0.0; 4] {
                 continue;
             }
-            let (fx, fu) = (self.fx[k] as usize, self.fu[k] as usize);
+            let (fx, fu) = (self.sx.first(k), self.su.first(k));
             let jk = pixel_jacobian(planes, lane, dof, k);
-            let (wx, du, d2u) = (self.wx[k], self.du[k], self.d2u[k]);
+            let wx = self.sx.w(k);
+            let (du, d2u) = self.u_derivatives(k);
             let mut d_k = 0.0f64;
             for b in 0..4 {
                 let j = fu + b;
@@ -434,16 +867,12 @@ impl JointScratch {
                 }
             }
         }
-        for r in 0..dof {
-            for s in 0..r {
-                h[r * dof + s] = h[s * dof + r];
-            }
-        }
+        symmetrise(h, dof);
     }
 
     /// KLD's template Hessian ([`template_hessian`](Self::template_hessian)).
     fn kld_template_hessian(&mut self, planes: &[f32], lane: usize, dof: usize, h: &mut [f64]) {
-        let (l, n, inv_z) = (self.l, self.fx.len(), 1.0 / self.z);
+        let (l, n, inv_z) = (self.l, self.sx.first.len(), 1.0 / self.z);
         assert!(dof <= 8 && planes.len() >= dof * lane && h.len() >= dof * dof && lane >= n);
         self.g0.clear();
         self.g0.resize(l, [0.0; 8]);
@@ -451,11 +880,11 @@ impl JointScratch {
         // the G_0 term along the warps that keep the histogram, KLD's flat directions.)
         h[..dof * dof].fill(0.0);
         for k in 0..n {
-            if self.wu[k] == [0.0; 4] {
+            if self.su.w(k) == [0.0; 4] {
                 continue;
             }
-            let fu = self.fu[k] as usize;
-            let (du, d2u) = (self.du[k], self.d2u[k]);
+            let fu = self.su.first(k);
+            let (du, d2u) = self.u_derivatives(k);
             let jk = pixel_jacobian(planes, lane, dof, k);
             let mut d_k = 0.0f64;
             for b in 0..4 {
@@ -485,24 +914,40 @@ impl JointScratch {
     /// The exact p-space Hessian of `f` along `x(p)` with the pixel Jacobian `planes` (`dof`
     /// planes of `lane` values, `dof ≤ 8`), of the last [`histogram`](Self::histogram), into `h`
     /// (`dof × dof`, row-major). `G` accumulates in fixed rows of 8 (no bounds checks, unrolled);
-    /// the diagonal term `Σ_k c_k J_k J_kᵀ` is one weighted `reduce::jtj`.
+    /// the diagonal term `Σ_k c_k J_k J_kᵀ` is one weighted `reduce::jtj`. KLD has no cell
+    /// term: its `G_x(i)` accumulates directly.
     pub fn hessian(&mut self, planes: &[f32], lane: usize, dof: usize, h: &mut [f64]) {
         let (l, z) = (self.l, self.z);
-        let n = self.fx.len();
+        let n = self.sx.first.len();
         assert!(dof <= 8 && planes.len() >= dof * lane && h.len() >= dof * dof && lane >= n);
+        let kld = self.model == Model::Kld;
         self.g.clear();
-        self.g.resize(l * l, [0.0; 8]);
+        self.g.resize(if kld { 0 } else { l * l }, [0.0; 8]);
+        self.gx.clear();
+        self.gx.resize(l, [0.0; 8]);
         self.c.clear();
         self.c.resize(lane, 0.0);
         let inv_z = 1.0 / z;
         for k in 0..n {
-            if self.wu[k] == [0.0; 4] {
+            if self.su.w(k) == [0.0; 4] {
                 continue;
             }
-            let (fx, fu) = (self.fx[k] as usize, self.fu[k] as usize);
+            let (fx, fu) = (self.sx.first(k), self.su.first(k));
             let jk = pixel_jacobian(planes, lane, dof, k);
-            let (wu, dx, d2x) = (self.wu[k], self.dx[k], self.d2x[k]);
+            let (dx, d2x) = self.x_derivatives(k);
             let mut c_k = 0.0f64;
+            if kld {
+                for a in 0..4 {
+                    let da = dx[a] as f64 * inv_z;
+                    for (g, v) in self.gx[fx + a].iter_mut().zip(&jk) {
+                        *g += da * v;
+                    }
+                    c_k += d2x[a] as f64 * inv_z * self.table[fx + a] as f64;
+                }
+                self.c[k] = c_k as f32;
+                continue;
+            }
+            let wu = self.su.w(k);
             for a in 0..4 {
                 let row = (fx + a) * l + fu;
                 let cells = &mut self.g[row..row + 4];
@@ -520,21 +965,18 @@ impl JointScratch {
             self.c[k] = c_k as f32;
         }
         crate::reduce::jtj(&mut h[..dof * dof], dof, &planes[..dof * lane], &self.c, crate::Accum::Replace);
-        self.gx.clear();
-        self.gx.resize(l, [0.0; 8]);
-        for c in 0..l * l {
-            let gc = self.g[c];
-            let gi = &mut self.gx[c / l];
-            for s in 0..8 {
-                gi[s] += gc[s];
-            }
-            if self.model == Model::Kld {
-                continue;
-            }
-            let inv = 1.0 / self.p[c];
-            for r in 0..dof {
-                for s in r..dof {
-                    h[r * dof + s] += gc[r] * gc[s] * inv;
+        if !kld {
+            for c in 0..l * l {
+                let gc = self.g[c];
+                let gi = &mut self.gx[c / l];
+                for s in 0..8 {
+                    gi[s] += gc[s];
+                }
+                let inv = 1.0 / self.p[c];
+                for r in 0..dof {
+                    for s in r..dof {
+                        h[r * dof + s] += gc[r] * gc[s] * inv;
+                    }
                 }
             }
         }
@@ -547,10 +989,15 @@ impl JointScratch {
                 }
             }
         }
-        for r in 0..dof {
-            for s in 0..r {
-                h[r * dof + s] = h[s * dof + r];
-            }
+        symmetrise(h, dof);
+    }
+}
+
+/// Copies the upper triangle of the `dof × dof` matrix `h` into its lower one.
+fn symmetrise(h: &mut [f64], dof: usize) {
+    for r in 0..dof {
+        for s in 0..r {
+            h[r * dof + s] = h[s * dof + r];
         }
     }
 }
@@ -559,6 +1006,97 @@ impl JointScratch {
 mod tests {
     use super::*;
     use crate::bspline;
+    use crate::testutil::*;
+
+    /// Each SIMD path's supports against the scalar reference, as weights per bin (a value
+    /// within rounding of a bin edge may start one bin later with `t` near 0 instead of near 1:
+    /// the same weights), for plain and cumulative splines, with masked values, NaN, the range's
+    /// ends and values past them: weights to 1e-5, slopes equal, masked values all 0.
+    #[test]
+    fn supports_match_the_scalar_reference() {
+        let mut rng = rng(81);
+        for (isa, &n) in paths_and_lengths() {
+            for (bins, cumulative) in [(4usize, false), (10, false), (16, true), (256, false), (12, true)] {
+                let mut x = uniform_vec(&mut rng, n, -20.0, 280.0);
+                for (k, v) in x.iter_mut().enumerate() {
+                    match k % 11 {
+                        3 => *v = 0.0,
+                        5 => *v = 255.0,
+                        7 => *v = f32::NAN,
+                        _ => {}
+                    }
+                }
+                let valid: Vec<f32> = (0..n).map(|k| if k % 13 == 6 { 0.0 } else { 1.0 }).collect();
+                let out = |isa: Option<crate::isa::Isa>| {
+                    let (mut f, mut t, mut s) = (vec![9.0; n], vec![9.0; n], vec![9.0; n]);
+                    let mut w = vec![[9.0; 4]; n];
+                    match isa {
+                        Some(i) => bspline_supports_on(i, &x, &valid, bins, cumulative, &mut f, &mut t, &mut s, &mut w),
+                        None => bspline_supports_scalar(&x, &valid, bins, cumulative, &mut f, &mut t, &mut s, &mut w),
+                    }
+                    (f, t, s, w)
+                };
+                let (fa, ta, sa, wa) = out(Some(isa));
+                let (fb, _, sb, wb) = out(None);
+                for k in 0..n {
+                    let what = format!("{isa} n {n} bins {bins} cumulative {cumulative} x[{k}] = {}", x[k]);
+                    if valid[k] <= 0.0 {
+                        assert!([fa[k], ta[k], sa[k]] == [0.0; 3] && wa[k] == [0.0; 4], "{what}");
+                        continue;
+                    }
+                    assert_eq!(sa[k], sb[k], "{what}: slope");
+                    assert!((fa[k] - fb[k]).abs() <= 1.0, "{what}: first {} vs {}", fa[k], fb[k]);
+                    // Weight of bin `first + b` of one against the other's on the same bin (a
+                    // cumulative spline is 1 below its support).
+                    let on = |f: f32, w: &[[f32; 4]], bin: i64| {
+                        let i = bin - f as i64;
+                        if (0..4).contains(&i) {
+                            w[k][i as usize]
+                        } else if cumulative && i > 3 {
+                            0.0
+                        } else if cumulative {
+                            1.0
+                        } else {
+                            0.0
+                        }
+                    };
+                    let lo = fa[k].min(fb[k]) as i64;
+                    for bin in lo..lo + 5 {
+                        let (p, q) = (on(fa[k], &wa, bin), on(fb[k], &wb, bin));
+                        assert!((p - q).abs() < 1e-5, "{what}: bin {bin}: {p} vs {q}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// Each SIMD path's joint gradient against the scalar reference, for MI's and CCRE's
+    /// splines, on supports of random values (masked ones, the range's ends) and a random
+    /// table, to 1e-5 of the largest output.
+    #[test]
+    fn joint_gradient_matches_the_scalar_reference() {
+        let mut rng = rng(82);
+        for (isa, &n) in paths_and_lengths() {
+            for (bins, cumulative) in [(4usize, false), (10, false), (12, true), (33, false)] {
+                let supports = |rng: &mut Rng| {
+                    let mut x = uniform_vec(rng, n, -10.0, 265.0);
+                    x.iter_mut().step_by(9).for_each(|v| *v = 255.0);
+                    let valid: Vec<f32> = (0..n).map(|k| if k % 7 == 2 { 0.0 } else { 1.0 }).collect();
+                    let (mut f, mut t, mut sl, mut w) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![[0.0; 4]; n]);
+                    bspline_supports_scalar(&x, &valid, bins, cumulative, &mut f, &mut t, &mut sl, &mut w);
+                    (f, t, sl)
+                };
+                let ((fx, tx, sx), (fu, tu, _)) = (supports(&mut rng), supports(&mut rng));
+                let table = uniform_vec(&mut rng, bins * bins, -3.0, 3.0);
+                let lanes = JointLanes { table: &table, bins, fx: &fx, tx: &tx, sx: &sx, fu: &fu, tu: &tu };
+                let (mut a, mut b) = (vec![7.0; n], vec![7.0; n]);
+                joint_gradient_on(isa, &mut a, lanes, cumulative, 0.25);
+                joint_gradient_scalar(&mut b, lanes, cumulative, 0.25);
+                let scale = b.iter().fold(1e-6f32, |m, v| m.max(v.abs()));
+                assert_close_slices(&a, &b, 1e-5 * scale, &format!("joint_gradient {isa} n {n} bins {bins}"));
+            }
+        }
+    }
 
     /// The closed form equals `bspline::support` (with the fold at `v = L − 2`) across the
     /// range, the ends and past them, for several bin counts, to 1e-5.
@@ -568,7 +1106,7 @@ mod tests {
             let m = (bins - 3) as f64 / 255.0;
             for i in 0..=2600 {
                 let x = -20.0 + 300.0 * i as f64 / 2600.0;
-                let Spline { first, w, dw, d2w, .. } = support::<true>(x as f32, bins);
+                let Spline { first, w, dw, d2w } = support::<true>(x as f32, bins);
                 // The same v as the kernel forms (in f32): only the formulas differ.
                 let v32 = ((bins - 3) as f32 / 255.0) * x as f32 + 1.0;
                 let v = (v32 as f64).clamp(1.0, (bins - 2) as f64);
