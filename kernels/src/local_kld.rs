@@ -23,7 +23,7 @@
 //! the ratio's digits in the f32 weights near alignment). The engine's `am::lkld` is the f64
 //! reference (one KLD per window) and the tests compare the two.
 use crate::histogram::Regions;
-use crate::mutual::{pixel_jacobian, support};
+use crate::mutual::{d2weights, dweights, pixel_jacobian, Supports};
 use crate::pad_to_lanes;
 
 /// The most windows (one bit each in a cell's membership).
@@ -49,14 +49,10 @@ pub struct LocalScratch {
     members: Vec<u64>,
     windows: usize,
     l: usize,
-    /// First bins and the weights' first and second derivatives (raw units) of `x` and `u`
-    /// (zeros on masked pixels).
-    fx: Vec<u8>,
-    fu: Vec<u8>,
-    dx: Vec<[f32; 4]>,
-    d2x: Vec<[f32; 4]>,
-    du: Vec<[f32; 4]>,
-    d2u: Vec<[f32; 4]>,
+    /// The supports of `x` and `u` (`mutual::bspline_supports`; the weights' derivatives
+    /// follow from the positions where they are needed).
+    sx: Supports,
+    su: Supports,
     /// Per cell: the raw histograms of `x` and `u` (`L` bins) and the pixels counted.
     hx: Vec<f64>,
     hu: Vec<f64>,
@@ -69,8 +65,22 @@ pub struct LocalScratch {
     /// 8, `S` used); per bin, one window's `G_r`.
     tx: Vec<f64>,
     tu: Vec<f64>,
+    /// Per window: its terms of the two tables.
+    lx: Vec<f64>,
+    lu: Vec<f64>,
     g: Vec<[f64; 8]>,
     gr: Vec<[f64; 8]>,
+}
+
+/// The windows (bit positions) of a cell's membership mask.
+fn windows_of(mut bits: u64) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (bits != 0).then(|| {
+            let r = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            r
+        })
+    })
 }
 
 /// The cuts of one axis of `res` points by `k` windows of `size` points `spacing` apart: each
@@ -152,30 +162,23 @@ impl LocalScratch {
         self.cells(res_x, res_y, n, regions)?;
         let (l, cells, windows) = (bins, self.members.len(), self.windows);
         self.l = l;
-        for v in [&mut self.fx, &mut self.fu] {
-            v.resize(n, 0);
-        }
-        for v in [&mut self.dx, &mut self.d2x, &mut self.du, &mut self.d2u] {
-            v.resize(n, [0.0; 4]);
-        }
+        self.sx.fill(x, valid, l, false);
+        self.su.fill(u, valid, l, false);
         for (v, len) in [(&mut self.hx, cells * l), (&mut self.hu, cells * l), (&mut self.count, cells)] {
             v.clear();
             v.resize(len, 0.0);
         }
-        for k in 0..n {
+        for (k, &on) in valid.iter().enumerate() {
             let c = self.cell_of[k];
-            if valid[k] <= 0.0 || c == u16::MAX {
-                (self.dx[k], self.d2x[k], self.du[k], self.d2u[k]) = ([0.0; 4], [0.0; 4], [0.0; 4], [0.0; 4]);
+            if on <= 0.0 || c == u16::MAX {
                 continue;
             }
             let c = c as usize;
-            let (sx, su) = (support::<true>(x[k], l), support::<true>(u[k], l));
-            (self.fx[k], self.dx[k], self.d2x[k]) = (sx.first, sx.dw, sx.d2w);
-            (self.fu[k], self.du[k], self.d2u[k]) = (su.first, su.dw, su.d2w);
+            let (fx, fu, wx, wu) = (self.sx.first(k), self.su.first(k), self.sx.w(k), self.su.w(k));
             self.count[c] += 1.0;
             for b in 0..4 {
-                self.hx[c * l + sx.first as usize + b] += sx.w[b] as f64;
-                self.hu[c * l + su.first as usize + b] += su.w[b] as f64;
+                self.hx[c * l + fx + b] += wx[b] as f64;
+                self.hu[c * l + fu + b] += wu[b] as f64;
             }
         }
         for (v, len) in [(&mut self.z, windows), (&mut self.px, windows * l), (&mut self.pu, windows * l)] {
@@ -183,7 +186,7 @@ impl LocalScratch {
             v.resize(len, 0.0);
         }
         for c in 0..cells {
-            for r in (0..windows).filter(|r| self.members[c] >> r & 1 == 1) {
+            for r in windows_of(self.members[c]) {
                 self.z[r] += self.count[c];
                 for i in 0..l {
                     self.px[r * l + i] += self.hx[c * l + i];
@@ -191,27 +194,40 @@ impl LocalScratch {
                 }
             }
         }
+        // Per window and bin: the marginals, then the table's two factors `−log(P_x/P_u)/Z_r`
+        // and `(P_x/P_u − 1)/Z_r` (into px and pu, which nothing reads after), one logarithm each.
         let mut f = 0.0;
         for r in 0..windows {
             self.z[r] += seed * (l * l) as f64;
             let z = self.z[r];
             for i in r * l..(r + 1) * l {
-                self.px[i] = (self.px[i] + seed * l as f64) / z;
-                self.pu[i] = (self.pu[i] + seed * l as f64) / z;
-                f -= self.px[i] * (self.px[i] / self.pu[i]).ln();
+                let (px, pu) = ((self.px[i] + seed * l as f64) / z, (self.pu[i] + seed * l as f64) / z);
+                let log = (px / pu).ln();
+                f -= px * log;
+                (self.px[i], self.pu[i]) = (px, pu);
             }
         }
-        for (v, len) in [(&mut self.tx, cells * l), (&mut self.tu, cells * l)] {
+        for (v, len) in [
+            (&mut self.tx, cells * l),
+            (&mut self.tu, cells * l),
+            (&mut self.lx, windows * l),
+            (&mut self.lu, windows * l),
+        ] {
             v.clear();
             v.resize(len, 0.0);
         }
+        for r in 0..windows {
+            let inv_z = 1.0 / self.z[r];
+            for i in r * l..(r + 1) * l {
+                let ratio = self.px[i] / self.pu[i];
+                (self.lx[i], self.lu[i]) = (-ratio.ln() * inv_z, (ratio - 1.0) * inv_z);
+            }
+        }
         for c in 0..cells {
-            for r in (0..windows).filter(|r| self.members[c] >> r & 1 == 1) {
-                let inv_z = 1.0 / self.z[r];
+            for r in windows_of(self.members[c]) {
                 for i in 0..l {
-                    let ratio = self.px[r * l + i] / self.pu[r * l + i];
-                    self.tx[c * l + i] -= ratio.ln() * inv_z;
-                    self.tu[c * l + i] += (ratio - 1.0) * inv_z;
+                    self.tx[c * l + i] += self.lx[r * l + i];
+                    self.tu[c * l + i] += self.lu[r * l + i];
                 }
             }
         }
@@ -222,17 +238,14 @@ impl LocalScratch {
     /// [`histogram`](Self::histogram) into `out` (0 on masked pixels).
     pub fn gradient(&self, side: Side, out: &mut [f32]) {
         let l = self.l;
-        let (first, d, t) = match side {
-            Side::Current => (&self.fx, &self.dx, &self.tx),
-            Side::Template => (&self.fu, &self.du, &self.tu),
-        };
-        for (k, o) in out.iter_mut().enumerate().take(first.len()) {
+        let (sp, t) = self.side(side);
+        for (k, o) in out.iter_mut().enumerate().take(sp.first.len()) {
             let c = self.cell_of[k];
-            *o = if c == u16::MAX {
+            *o = if c == u16::MAX || sp.slope[k] == 0.0 {
                 0.0
             } else {
-                let row = c as usize * l + first[k] as usize;
-                (0..4).map(|b| d[k][b] as f64 * t[row + b]).sum::<f64>() as f32
+                let (row, d) = (c as usize * l + sp.first(k), dweights(sp.t[k]));
+                ((0..4).map(|b| d[b] as f64 * t[row + b]).sum::<f64>() * sp.slope[k] as f64) as f32
             };
         }
     }
@@ -242,30 +255,31 @@ impl LocalScratch {
     /// into `h` (`dof × dof`, row-major), summed in f64 (KLD's flat directions nearly cancel
     /// its two terms).
     pub fn hessian(&mut self, side: Side, planes: &[f32], lane: usize, dof: usize, h: &mut [f64]) {
-        let (l, n, cells) = (self.l, self.fx.len(), self.members.len());
+        let (l, n, cells) = (self.l, self.sx.first.len(), self.members.len());
         assert!(dof <= 8 && planes.len() >= dof * lane && h.len() >= dof * dof && lane >= n);
-        let (first, d, d2, t) = match side {
-            Side::Current => (&self.fx, &self.dx, &self.d2x, &self.tx),
-            Side::Template => (&self.fu, &self.du, &self.d2u, &self.tu),
-        };
-        self.g.clear();
-        self.g.resize(cells * l, [0.0; 8]);
+        let m = (l - 3) as f32 / 255.0;
+        // (The scratch rows are taken out while the side's supports and table are read.)
+        let (mut g, mut gr) = (std::mem::take(&mut self.g), std::mem::take(&mut self.gr));
+        g.clear();
+        g.resize(cells * l, [0.0; 8]);
+        let (sp, t) = self.side(side);
         let h = &mut h[..dof * dof];
         h.fill(0.0);
         for k in 0..n {
-            let c = self.cell_of[k];
-            if c == u16::MAX || d[k] == [0.0; 4] && d2[k] == [0.0; 4] {
+            let (c, s) = (self.cell_of[k], sp.slope[k]);
+            if c == u16::MAX || s == 0.0 {
                 continue;
             }
-            let row = c as usize * l + first[k] as usize;
+            let row = c as usize * l + sp.first(k);
+            let (d, d2) = (dweights(sp.t[k]).map(|v| v * s), d2weights(sp.t[k]).map(|v| v * s * m));
             let jk = pixel_jacobian(planes, lane, dof, k);
             let mut coef = 0.0;
             for b in 0..4 {
-                let db = d[k][b] as f64;
-                for (g, v) in self.g[row + b].iter_mut().zip(&jk) {
-                    *g += db * v;
+                let db = d[b] as f64;
+                for (gc, v) in g[row + b].iter_mut().zip(&jk) {
+                    *gc += db * v;
                 }
-                coef += d2[k][b] as f64 * t[row + b];
+                coef += d2[b] as f64 * t[row + b];
             }
             for r in 0..dof {
                 for s in r..dof {
@@ -274,20 +288,19 @@ impl LocalScratch {
             }
         }
         for r in 0..self.windows {
-            self.gr.clear();
-            self.gr.resize(l, [0.0; 8]);
-            for c in (0..cells).filter(|c| self.members[*c] >> r & 1 == 1) {
-                for i in 0..l {
-                    for (a, b) in self.gr[i].iter_mut().zip(&self.g[c * l + i]) {
+            gr.clear();
+            gr.resize(l, [0.0; 8]);
+            for c in (0..cells).filter(|&c| self.members[c] >> r & 1 == 1) {
+                for (gi, gc) in gr.iter_mut().zip(&g[c * l..(c + 1) * l]) {
+                    for (a, b) in gi.iter_mut().zip(gc) {
                         *a += b;
                     }
                 }
             }
             let inv_z = 1.0 / self.z[r];
-            for i in 0..l {
+            for (i, gi) in gr.iter().enumerate() {
                 let (px, pu) = (self.px[r * l + i], self.pu[r * l + i]);
                 let w = inv_z * inv_z * if side == Side::Current { -1.0 / px } else { -px / (pu * pu) };
-                let gi = self.gr[i];
                 for a in 0..dof {
                     for b in a..dof {
                         h[a * dof + b] += w * gi[a] * gi[b];
@@ -299,6 +312,15 @@ impl LocalScratch {
             for b in 0..a {
                 h[a * dof + b] = h[b * dof + a];
             }
+        }
+        (self.g, self.gr) = (g, gr);
+    }
+
+    /// The supports and the table `T` of `side`.
+    fn side(&self, side: Side) -> (&Supports, &[f64]) {
+        match side {
+            Side::Current => (&self.sx, &self.tx),
+            Side::Template => (&self.su, &self.tu),
         }
     }
 }

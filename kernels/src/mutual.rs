@@ -87,33 +87,34 @@ pub struct JointScratch {
 /// where clamped or masked), one plane each, and the four weights of each value
 /// ([`bspline_supports`]).
 #[derive(Debug, Default)]
-struct Supports {
-    first: Vec<f32>,
-    t: Vec<f32>,
-    slope: Vec<f32>,
-    w: Vec<[f32; 4]>,
+pub(crate) struct Supports {
+    pub first: Vec<f32>,
+    pub t: Vec<f32>,
+    pub slope: Vec<f32>,
+    pub w: Vec<[f32; 4]>,
 }
 
 impl Supports {
     /// Planes for `n` values, then the supports of `x` (`cumulative`: `ψ*`'s weights).
-    fn fill(&mut self, x: &[f32], valid: &[f32], bins: usize, cumulative: bool) {
+    pub fn fill(&mut self, x: &[f32], valid: &[f32], bins: usize, cumulative: bool) {
         let n = x.len();
         for v in [&mut self.first, &mut self.t, &mut self.slope] {
             v.resize(n, 0.0);
         }
         self.w.resize(n, [0.0; 4]);
-        bspline_supports(x, valid, bins, cumulative, &mut self.first, &mut self.t, &mut self.slope, &mut self.w);
+        let out = SupportPlanes { first: &mut self.first, t: &mut self.t, slope: &mut self.slope, w: &mut self.w };
+        bspline_supports(x, valid, bins, cumulative, out);
     }
 
     /// Value `k`'s first bin.
     #[inline(always)]
-    fn first(&self, k: usize) -> usize {
+    pub fn first(&self, k: usize) -> usize {
         bin_index(self.first[k])
     }
 
     /// Value `k`'s four weights.
     #[inline(always)]
-    fn w(&self, k: usize) -> [f32; 4] {
+    pub fn w(&self, k: usize) -> [f32; 4] {
         self.w[k]
     }
 }
@@ -128,16 +129,6 @@ fn bin_index(f: f32) -> usize {
 /// Pixels an f32 block of the joint histogram holds before it is added into the f64 one (its
 /// cells stay below 256, so their rounding stays near 1e-5 counts).
 const BLOCK: usize = 256;
-
-/// One pixel's four bins among `L`: the first and the B-spline weights `ψ` with their first
-/// and second derivatives in raw units (0 where the value is clamped to the range).
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Spline {
-    pub first: u8,
-    pub w: [f32; 4],
-    pub dw: [f32; 4],
-    pub d2w: [f32; 4],
-}
 
 /// The first of raw value `x`'s four bins among `bins`, its position `t = v − ⌊v⌋` and its
 /// slope, bin units per raw unit (0 where `v` is clamped to `[1, L − 2]`: NaN goes to 1).
@@ -217,27 +208,12 @@ fn weights(t: f32) -> [f32; 4] {
     weights4(t).into()
 }
 
-fn dweights(t: f32) -> [f32; 4] {
+pub(crate) fn dweights(t: f32) -> [f32; 4] {
     dweights4(t).into()
 }
 
-fn d2weights(t: f32) -> [f32; 4] {
+pub(crate) fn d2weights(t: f32) -> [f32; 4] {
     d2weights4(t).into()
-}
-
-/// The support of raw value `x` among `bins` bins: the cubic B-spline's four pieces in closed
-/// form (the same values as `bspline::support`, which the tests check). `DERIVATIVES` false
-/// leaves the derivatives 0.
-#[inline(always)]
-pub(crate) fn support<const DERIVATIVES: bool>(x: f32, bins: usize) -> Spline {
-    let (first, t, slope) = position(x, bins);
-    let m = (bins - 3) as f32 / 255.0;
-    let (dw, d2w) = if DERIVATIVES {
-        (dweights(t).map(|d| d * slope), d2weights(t).map(|d| d * slope * m))
-    } else {
-        ([0.0; 4], [0.0; 4])
-    };
-    Spline { first, w: weights(t), dw, d2w }
 }
 
 /// Pixel `k`'s row of the Jacobian `planes` (`dof` planes of `lane` values) in f64, padded with
@@ -259,18 +235,9 @@ pub(crate) fn pixel_jacobian(planes: &[f32], lane: usize, dof: usize, k: usize) 
 ///
 /// # Panics
 /// If the slices differ in length or `bins` is not in `4..=256`.
-#[allow(clippy::too_many_arguments)]
-pub fn bspline_supports_scalar(
-    x: &[f32],
-    valid: &[f32],
-    bins: usize,
-    cumulative: bool,
-    first: &mut [f32],
-    t: &mut [f32],
-    slope: &mut [f32],
-    w: &mut [[f32; 4]],
-) {
-    let n = check_supports(x, valid, bins, first, t, slope, w);
+pub fn bspline_supports_scalar(x: &[f32], valid: &[f32], bins: usize, cumulative: bool, out: SupportPlanes<'_>) {
+    let n = check_supports(x, valid, bins, &out);
+    let SupportPlanes { first, t, slope, w } = out;
     for k in 0..n {
         if valid[k] <= 0.0 {
             (first[k], t[k], slope[k], w[k]) = (0.0, 0.0, 0.0, [0.0; 4]);
@@ -282,19 +249,36 @@ pub fn bspline_supports_scalar(
     }
 }
 
-fn check_supports(
-    x: &[f32],
-    valid: &[f32],
-    bins: usize,
-    first: &[f32],
-    t: &[f32],
-    slope: &[f32],
-    w: &[[f32; 4]],
-) -> usize {
+/// The output planes of [`bspline_supports`], one value each per input value.
+#[derive(Debug)]
+pub struct SupportPlanes<'a> {
+    /// The first of the value's four bins (an integer, as f32).
+    pub first: &'a mut [f32],
+    /// The position `t = v − ⌊v⌋` in the bin.
+    pub t: &'a mut [f32],
+    /// Bin units per raw unit (0 where clamped or masked).
+    pub slope: &'a mut [f32],
+    /// The weights on the four bins.
+    pub w: &'a mut [[f32; 4]],
+}
+
+impl SupportPlanes<'_> {
+    /// The planes from value `from` on.
+    fn tail(&mut self, from: usize) -> SupportPlanes<'_> {
+        SupportPlanes {
+            first: &mut self.first[from..],
+            t: &mut self.t[from..],
+            slope: &mut self.slope[from..],
+            w: &mut self.w[from..],
+        }
+    }
+}
+
+fn check_supports(x: &[f32], valid: &[f32], bins: usize, out: &SupportPlanes<'_>) -> usize {
     let n = x.len();
     assert!((4..=256).contains(&bins), "bspline_supports: {bins} bins");
     assert!(
-        [valid.len(), first.len(), t.len(), slope.len(), w.len()].into_iter().all(|l| l == n),
+        [valid.len(), out.first.len(), out.t.len(), out.slope.len(), out.w.len()].into_iter().all(|l| l == n),
         "bspline_supports: slice lengths differ"
     );
     n
@@ -303,31 +287,21 @@ fn check_supports(
 dispatch! {
     /// The supports of the values `x` (SIMD); same contract as [`bspline_supports_scalar`].
     pub fn bspline_supports / bspline_supports_on(
-        x: &[f32],
-        valid: &[f32],
-        bins: usize,
-        cumulative: bool,
-        first: &mut [f32],
-        t: &mut [f32],
-        slope: &mut [f32],
-        w: &mut [[f32; 4]],
+        x: &[f32], valid: &[f32], bins: usize, cumulative: bool, out: SupportPlanes<'_>
     ) = bspline_supports_body, bspline_supports_scalar;
 }
 
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn bspline_supports_body<S: Simd>(
     s: S,
     x: &[f32],
     valid: &[f32],
     bins: usize,
     cumulative: bool,
-    first: &mut [f32],
-    t: &mut [f32],
-    slope: &mut [f32],
-    w: &mut [[f32; 4]],
+    mut out: SupportPlanes<'_>,
 ) {
-    let n = check_supports(x, valid, bins, first, t, slope, w);
+    let n = check_supports(x, valid, bins, &out);
+    let SupportPlanes { first, t, slope, w } = &mut out;
     let body = n - n % S::LANES;
     let mf = (bins - 3) as f32 / 255.0;
     let (m, one, zero, top) = (s.splat(mf), s.splat(1.0), s.splat(0.0), s.splat((bins - 2) as f32));
@@ -372,16 +346,7 @@ fn bspline_supports_body<S: Simd>(
             *wk = [planes[0][i], planes[1][i], planes[2][i], planes[3][i]];
         }
     }
-    bspline_supports_scalar(
-        &x[body..],
-        &valid[body..],
-        bins,
-        cumulative,
-        &mut first[body..],
-        &mut t[body..],
-        &mut slope[body..],
-        &mut w[body..],
-    );
+    bspline_supports_scalar(&x[body..], &valid[body..], bins, cumulative, out.tail(body));
 }
 
 /// The lanes of a joint histogram's table that [`joint_gradient`] reads: the table `T` (`L²`
@@ -1031,8 +996,14 @@ mod tests {
                     let (mut f, mut t, mut s) = (vec![9.0; n], vec![9.0; n], vec![9.0; n]);
                     let mut w = vec![[9.0; 4]; n];
                     match isa {
-                        Some(i) => bspline_supports_on(i, &x, &valid, bins, cumulative, &mut f, &mut t, &mut s, &mut w),
-                        None => bspline_supports_scalar(&x, &valid, bins, cumulative, &mut f, &mut t, &mut s, &mut w),
+                        Some(i) => {
+                            let out = SupportPlanes { first: &mut f, t: &mut t, slope: &mut s, w: &mut w };
+                            bspline_supports_on(i, &x, &valid, bins, cumulative, out)
+                        }
+                        None => {
+                            let out = SupportPlanes { first: &mut f, t: &mut t, slope: &mut s, w: &mut w };
+                            bspline_supports_scalar(&x, &valid, bins, cumulative, out)
+                        }
                     }
                     (f, t, s, w)
                 };
@@ -1083,7 +1054,8 @@ mod tests {
                     x.iter_mut().step_by(9).for_each(|v| *v = 255.0);
                     let valid: Vec<f32> = (0..n).map(|k| if k % 7 == 2 { 0.0 } else { 1.0 }).collect();
                     let (mut f, mut t, mut sl, mut w) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![[0.0; 4]; n]);
-                    bspline_supports_scalar(&x, &valid, bins, cumulative, &mut f, &mut t, &mut sl, &mut w);
+                    let out = SupportPlanes { first: &mut f, t: &mut t, slope: &mut sl, w: &mut w };
+                    bspline_supports_scalar(&x, &valid, bins, cumulative, out);
                     (f, t, sl)
                 };
                 let ((fx, tx, sx), (fu, tu, _)) = (supports(&mut rng), supports(&mut rng));
@@ -1096,6 +1068,30 @@ mod tests {
                 assert_close_slices(&a, &b, 1e-5 * scale, &format!("joint_gradient {isa} n {n} bins {bins}"));
             }
         }
+    }
+
+    /// One pixel's four bins among `L`: the first and the B-spline weights `ψ` with their first
+    /// and second derivatives in raw units (0 where the value is clamped to the range).
+    #[derive(Clone, Copy, Debug)]
+    struct Spline {
+        first: u8,
+        w: [f32; 4],
+        dw: [f32; 4],
+        d2w: [f32; 4],
+    }
+
+    /// The support of raw value `x` among `bins` bins: the cubic B-spline's four pieces in closed
+    /// form (the same values as `bspline::support`, which the tests check). `DERIVATIVES` false
+    /// leaves the derivatives 0.
+    fn support<const DERIVATIVES: bool>(x: f32, bins: usize) -> Spline {
+        let (first, t, slope) = position(x, bins);
+        let m = (bins - 3) as f32 / 255.0;
+        let (dw, d2w) = if DERIVATIVES {
+            (dweights(t).map(|d| d * slope), d2weights(t).map(|d| d * slope * m))
+        } else {
+            ([0.0; 4], [0.0; 4])
+        };
+        Spline { first, w: weights(t), dw, d2w }
     }
 
     /// The closed form equals `bspline::support` (with the fold at `v = L − 2`) across the

@@ -15,8 +15,8 @@
 //! 300 iterations). `ngf_thesis_eta_tracks_worse` measures η = 100 against the default.
 use rayon::prelude::*;
 use regtrack::config::{AmParams, NgfEta};
-use regtrack::synth::{default_box, generate};
-use regtrack::{AmKind, HessianKind, Par, SmKind, Tracker, TrackerConfig};
+use regtrack::synth::{default_box, generate, SyntheticSequence};
+use regtrack::{AmKind, HessianKind, Par, Plane, Quad, SmKind, Tracker, TrackerConfig};
 use regtrack_e2e::{fixture, frame, reset_error, FIXTURES};
 
 const FRAMES_PER_SIGMA: usize = 15;
@@ -36,6 +36,14 @@ fn config(sm: SmKind, am: AmKind, lm: bool, eta: NgfEta) -> (String, TrackerConf
     (label, TrackerConfig { sm, am, lm, am_params, par: Par::Seq, ..Default::default() })
 }
 
+/// The synthetic homography sequences of fixture `i` at σ = 1 ..= `max_sigma` px, seeded as every
+/// test here seeds them (`FRAMES_PER_SIGMA` frames after the first each).
+fn sequences(i: usize, src: &Plane, object: &Quad, max_sigma: u64) -> Vec<SyntheticSequence> {
+    (1..=max_sigma)
+        .map(|sigma| generate(src, object, sigma as f64, FRAMES_PER_SIGMA + 1, 9000 + 10 * i as u64 + sigma).unwrap())
+        .collect()
+}
+
 /// Fraction of frames within 0.5 px for every configuration and fixture image.
 fn fractions(configs: &[(String, TrackerConfig)]) -> Vec<(String, &'static str, f64)> {
     FIXTURES
@@ -45,11 +53,7 @@ fn fractions(configs: &[(String, TrackerConfig)]) -> Vec<(String, &'static str, 
             let src = fixture(name);
             let object = default_box(src.width(), src.height());
             let f0 = frame(&src);
-            let seqs: Vec<_> = (1..=4u64)
-                .map(|sigma| {
-                    generate(&src, &object, sigma as f64, FRAMES_PER_SIGMA + 1, 9000 + 10 * i as u64 + sigma).unwrap()
-                })
-                .collect();
+            let seqs = sequences(i, &src, &object, 4);
             let frames: Vec<Vec<_>> = seqs.iter().map(|s| s.frames.iter().map(frame).collect()).collect();
             configs
                 .iter()
@@ -74,6 +78,31 @@ fn print(rows: &[(String, &str, f64)]) {
     for (label, name, frac) in rows {
         println!("{label:26} {name:18} {:5.1}% of frames within 0.5 px (sigma 1-4)", 100.0 * frac);
     }
+}
+
+/// How many of the images a configuration must reach the bar on.
+#[derive(Clone, Copy, Debug)]
+enum Want {
+    AtLeast(usize),
+    AtMost(usize),
+}
+
+/// Asserts, for every `(label, want)`, the number of images on which the configuration `label`
+/// reaches `bar` (a share of frames within 0.5 px), listing every miss.
+fn assert_image_counts<'a>(rows: &[(String, &str, f64)], bar: f64, wants: impl IntoIterator<Item = (&'a str, Want)>) {
+    let failures: Vec<String> = wants
+        .into_iter()
+        .filter_map(|(label, want)| {
+            let passed = rows.iter().filter(|r| r.0 == label && r.2 >= bar).count();
+            let ok = match want {
+                Want::AtLeast(n) => passed >= n,
+                Want::AtMost(n) => passed <= n,
+            };
+            (!ok)
+                .then(|| format!("{label}: {passed} of {} images reach {:.0}% ({want:?})", FIXTURES.len(), 100.0 * bar))
+        })
+        .collect();
+    assert!(failures.is_empty(), "{failures:?}");
 }
 
 #[test]
@@ -101,14 +130,11 @@ fn every_differentiable_am_tracks_synthetic_homographies() {
     // ICLK + NGF with the summed self Hessian reaches 4 of 7 with the default η (camera.png
     // 85.0 %, rocket.jpg 76.7 %; with η = 10 it was 5, rocket.jpg 0 %): its own measured count.
     let summed = format!("{} {}", config(SmKind::Iclk, AmKind::Ngf, true, NGF_ETA).0, HessianKind::SumOfSelf);
-    let mut failures = Vec::new();
-    for (label, _) in configs.iter().filter(|c| c.0 != open_item) {
-        let passed = rows.iter().filter(|r| &r.0 == label && r.2 >= 0.9).count();
-        if passed < if *label == summed { 4 } else { 5 } {
-            failures.push(format!("{label}: {passed} of {} images reach 90%", FIXTURES.len()));
-        }
-    }
-    assert!(failures.is_empty(), "{failures:?}");
+    let wants = configs
+        .iter()
+        .filter(|c| c.0 != open_item)
+        .map(|(label, _)| (label.as_str(), Want::AtLeast(if *label == summed { 4 } else { 5 })));
+    assert_image_counts(&rows, 0.9, wants);
 }
 
 /// NGF's default η (the template's mean grid-gradient norm) with ICLK, FCLK and ESM (LM), at the
@@ -122,21 +148,19 @@ fn ngf_default_eta_tracks_and_the_thesis_eta_tracks_worse() {
     configs.push(config(SmKind::Iclk, AmKind::Ngf, true, AmParams::thesis(AmKind::Ngf).ngf_eta));
     let rows = fractions(&configs);
     print(&rows);
-    let mut failures = Vec::new();
-    for ((label, _), (_, want)) in configs.iter().zip(&expected) {
-        let passed = rows.iter().filter(|r| &r.0 == label && r.2 >= 0.95).count();
-        if passed < *want {
-            failures.push(format!("{label}: {passed} of {} images reach 95% (measured {want})", FIXTURES.len()));
-        }
-    }
+    assert_image_counts(
+        &rows,
+        0.95,
+        configs.iter().zip(&expected).map(|((l, _), (_, n))| (l.as_str(), Want::AtLeast(*n))),
+    );
     let (default, thesis) = (&configs[0].0, &configs[3].0);
     let share = |label: &String, name: &str| rows.iter().find(|r| &r.0 == label && r.1 == name).unwrap().2;
     let better = FIXTURES.iter().filter(|n| share(thesis, n) > share(default, n)).count();
     let worse = FIXTURES.iter().filter(|n| share(thesis, n) < share(default, n)).count();
-    if better > 0 || worse < 5 {
-        failures.push(format!("the thesis's η is better on {better} images and worse on {worse} (measured 0 and 5)"));
-    }
-    assert!(failures.is_empty(), "{failures:?}");
+    assert!(
+        better == 0 && worse >= 5,
+        "the thesis's η is better on {better} images and worse on {worse} (measured 0 and 5)"
+    );
 }
 
 /// The conditional-variance family (SCV, RSCV, LSCV; 64 bins) with every search method, with
@@ -160,18 +184,11 @@ fn the_conditional_variance_family_tracks_synthetic_homographies() {
     }
     let rows = fractions(&configs);
     print(&rows);
-    let mut failures = Vec::new();
-    for (label, cfg) in &configs {
-        let once = cfg.am_params.is_some_and(|p| p.lscv_once_per_frame);
-        if once {
-            continue;
-        }
-        let passed = rows.iter().filter(|r| &r.0 == label && r.2 >= 0.9).count();
-        if passed < FIXTURES.len() {
-            failures.push(format!("{label}: {passed} of {} images reach 90%", FIXTURES.len()));
-        }
-    }
-    assert!(failures.is_empty(), "{failures:?}");
+    let wants = configs
+        .iter()
+        .filter(|(_, cfg)| !cfg.am_params.is_some_and(|p| p.lscv_once_per_frame))
+        .map(|(label, _)| (label.as_str(), Want::AtLeast(FIXTURES.len())));
+    assert_image_counts(&rows, 0.9, wants);
 }
 
 /// MI (10 bins, pre-seed 10: Table 8.5 and §8.3) with every search method, GN and LM: the
@@ -196,14 +213,7 @@ fn mi_tracks_synthetic_homographies() {
     }
     let rows = fractions(&configs);
     print(&rows);
-    let mut failures = Vec::new();
-    for (label, _) in &configs {
-        let passed = rows.iter().filter(|r| &r.0 == label && r.2 >= 0.9).count();
-        if passed < 5 {
-            failures.push(format!("{label}: {passed} of {} images reach 90%", FIXTURES.len()));
-        }
-    }
-    assert!(failures.is_empty(), "{failures:?}");
+    assert_image_counts(&rows, 0.9, configs.iter().map(|(label, _)| (label.as_str(), Want::AtLeast(5))));
 }
 
 /// CCRE (Table 8.5's bins: 12 for ICLK, 16 for the others; pre-seed 10) with every search
@@ -231,14 +241,8 @@ fn ccre_tracks_synthetic_homographies() {
     let configs: Vec<_> = expected.iter().map(|&(sm, lm, _)| config(sm, AmKind::Ccre, lm, NGF_ETA)).collect();
     let rows = fractions(&configs);
     print(&rows);
-    let mut failures = Vec::new();
-    for ((label, _), (_, _, want)) in configs.iter().zip(&expected) {
-        let passed = rows.iter().filter(|r| &r.0 == label && r.2 >= 0.9).count();
-        if passed < *want {
-            failures.push(format!("{label}: {passed} of {} images reach 90% (measured {want})", FIXTURES.len()));
-        }
-    }
-    assert!(failures.is_empty(), "{failures:?}");
+    let wants = configs.iter().zip(&expected).map(|((label, _), (_, _, n))| (label.as_str(), Want::AtLeast(*n)));
+    assert_image_counts(&rows, 0.9, wants);
 }
 
 /// KLD (16 bins, pre-seed 10), which the thesis excluded as weak with high-DOF SSMs: with the
@@ -258,6 +262,7 @@ fn kld_follows_translations_but_not_homographies() {
             let src = fixture(name);
             let object = default_box(src.width(), src.height());
             let f0 = frame(&src);
+            let seqs = sequences(i, &src, &object, 2);
             let mean = |am: AmKind| {
                 let cfg = TrackerConfig {
                     am,
@@ -269,9 +274,7 @@ fn kld_follows_translations_but_not_homographies() {
                 let mut t = Tracker::new(cfg).unwrap();
                 t.initialize(&f0, &object).unwrap();
                 let (mut sum, mut count) = (0.0, 0);
-                for sigma in 1..=2u64 {
-                    let seq = generate(&src, &object, sigma as f64, FRAMES_PER_SIGMA + 1, 9000 + 10 * i as u64 + sigma)
-                        .unwrap();
+                for seq in &seqs {
                     for (f, gt) in seq.frames.iter().zip(&seq.ground_truth).skip(1) {
                         sum += reset_error(&mut t, &frame(f), gt).min(100.0);
                         count += 1;
@@ -307,13 +310,8 @@ fn lkld_tracks_synthetic_homographies_with_small_windows() {
     }
     let rows = fractions(&configs);
     print(&rows);
-    let mut failures = Vec::new();
-    for (x, (label, _)) in configs.iter().enumerate() {
-        let passed = rows.iter().filter(|r| &r.0 == label && r.2 >= 0.9).count();
-        let ok = if x < methods.len() { passed == FIXTURES.len() } else { passed <= 1 };
-        if !ok {
-            failures.push(format!("{label}: {passed} of {} images reach 90%", FIXTURES.len()));
-        }
-    }
-    assert!(failures.is_empty(), "{failures:?}");
+    let wants = configs.iter().enumerate().map(|(x, (label, _))| {
+        (label.as_str(), if x < methods.len() { Want::AtLeast(FIXTURES.len()) } else { Want::AtMost(1) })
+    });
+    assert_image_counts(&rows, 0.9, wants);
 }

@@ -214,34 +214,17 @@ impl Am {
 
     /// `∂f/∂I_0` into `out` (length `P`).
     pub fn df_di0(&self, i0: &[f64], it: &[f64], out: &mut [f64]) -> Result<()> {
-        if self.kind.is_conditional() {
+        if !self.is_symmetric() {
+            // The asymmetric models' template derivatives of their own.
             check_pair(i0, it)?;
             assert_eq!(out.len(), i0.len(), "df_di0: output length");
-            self.mapped(i0, it)?.df_di0(out);
-            return Ok(());
-        }
-        if self.kind == AmKind::Riu {
-            check_pair(i0, it)?;
-            assert_eq!(out.len(), i0.len(), "df_di0: output length");
-            self.ratio(i0, it)?.df_di0(out);
-            return Ok(());
-        }
-        if self.kind == AmKind::Ccre {
-            check_pair(i0, it)?;
-            assert_eq!(out.len(), i0.len(), "df_di0: output length");
-            self.cumulative(i0, it)?.gradient_0(out);
-            return Ok(());
-        }
-        if self.kind == AmKind::Kld {
-            check_pair(i0, it)?;
-            assert_eq!(out.len(), i0.len(), "df_di0: output length");
-            self.marginals(i0, it)?.gradient_0(out);
-            return Ok(());
-        }
-        if self.kind == AmKind::Lkld {
-            check_pair(i0, it)?;
-            assert_eq!(out.len(), i0.len(), "df_di0: output length");
-            self.local(i0, it)?.gradient(true, out);
+            match self.kind {
+                AmKind::Riu => self.ratio(i0, it)?.df_di0(out),
+                AmKind::Ccre => self.cumulative(i0, it)?.gradient_0(out),
+                AmKind::Kld => self.marginals(i0, it)?.gradient_0(out),
+                AmKind::Lkld => self.local(i0, it)?.gradient(true, out),
+                _ => self.mapped(i0, it)?.df_di0(out),
+            }
             return Ok(());
         }
         // The symmetric models: ∂f(I0, It)/∂I0 = ∂f(It, I0)/∂It.
@@ -292,32 +275,16 @@ impl Am {
             // The Gauss-Newton Hessian, the same for either argument.
             return self.curr_hessian(i0, it, j, dof, out);
         }
-        if self.kind == AmKind::Riu {
+        if !self.is_symmetric() {
             let p = check_pair(i0, it)?;
             check_jacobian(p, j, dof)?;
             assert_eq!(out.len(), dof * dof, "init_hessian: output size");
-            self.ratio(i0, it)?.hessian_0(j, dof, out);
-            return Ok(());
-        }
-        if self.kind == AmKind::Ccre {
-            let p = check_pair(i0, it)?;
-            check_jacobian(p, j, dof)?;
-            assert_eq!(out.len(), dof * dof, "init_hessian: output size");
-            self.cumulative(i0, it)?.hessian_0(j, dof, out);
-            return Ok(());
-        }
-        if self.kind == AmKind::Kld {
-            let p = check_pair(i0, it)?;
-            check_jacobian(p, j, dof)?;
-            assert_eq!(out.len(), dof * dof, "init_hessian: output size");
-            self.marginals(i0, it)?.hessian(true, j, dof, out);
-            return Ok(());
-        }
-        if self.kind == AmKind::Lkld {
-            let p = check_pair(i0, it)?;
-            check_jacobian(p, j, dof)?;
-            assert_eq!(out.len(), dof * dof, "init_hessian: output size");
-            self.local(i0, it)?.hessian(true, j, dof, out);
+            match self.kind {
+                AmKind::Riu => self.ratio(i0, it)?.hessian_0(j, dof, out),
+                AmKind::Ccre => self.cumulative(i0, it)?.hessian_0(j, dof, out),
+                AmKind::Kld => self.marginals(i0, it)?.hessian(true, j, dof, out),
+                _ => self.local(i0, it)?.hessian(true, j, dof, out),
+            }
             return Ok(());
         }
         self.curr_hessian(it, i0, j, dof, out)
