@@ -26,7 +26,7 @@
 //! scalar scatter of four 4-lane rows a pixel into an f32 block, added into the f64 histogram every
 //! 256 pixels. The weights' derivatives are evaluated from the positions where they are
 //! needed; MI's and CCRE's gradient is [`joint_gradient`] (SIMD, gathers of the table).
-use wide::f32x4;
+use wide::{f32x4, f32x8};
 
 use crate::simd::{dispatch, Simd};
 
@@ -81,6 +81,8 @@ pub struct JointScratch {
     g: Vec<[f64; 8]>,
     gx: Vec<[f64; 8]>,
     c: Vec<f32>,
+    /// `G`'s f32 block (the pixels accumulate into it, flushed into `G` every [`BLOCK`]).
+    gblock: Vec<[f32; 8]>,
 }
 
 /// The supports of a lane of values: first bins (as f32), positions in the bin and slopes (0
@@ -890,18 +892,21 @@ impl JointScratch {
         self.g.resize(if kld { 0 } else { l * l }, [0.0; 8]);
         self.gx.clear();
         self.gx.resize(l, [0.0; 8]);
+        self.gblock.clear();
+        self.gblock.resize(if kld { 0 } else { l * l }, [0.0; 8]);
         self.c.clear();
         self.c.resize(lane, 0.0);
         let inv_z = 1.0 / z;
+        let mut since = 0usize;
         for k in 0..n {
             if self.su.w(k) == [0.0; 4] {
                 continue;
             }
             let (fx, fu) = (self.sx.first(k), self.su.first(k));
-            let jk = pixel_jacobian(planes, lane, dof, k);
             let (dx, d2x) = self.x_derivatives(k);
-            let mut c_k = 0.0f64;
             if kld {
+                let jk = pixel_jacobian(planes, lane, dof, k);
+                let mut c_k = 0.0f64;
                 for a in 0..4 {
                     let da = dx[a] as f64 * inv_z;
                     for (g, v) in self.gx[fx + a].iter_mut().zip(&jk) {
@@ -912,22 +917,33 @@ impl JointScratch {
                 self.c[k] = c_k as f32;
                 continue;
             }
+            // G's 16 cells of the pixel, 8 lanes each, in the f32 block (flushed below).
             let wu = self.su.w(k);
+            let mut jf = [0f32; 8];
+            for (s, j) in jf.iter_mut().enumerate().take(dof) {
+                *j = planes[s * lane + k];
+            }
+            let jf = f32x8::from(jf);
+            let mut c4 = f32x4::splat(0.0);
             for a in 0..4 {
                 let row = (fx + a) * l + fu;
-                let cells = &mut self.g[row..row + 4];
-                let t = &self.table[row..row + 4];
-                let da = dx[a] as f64 * inv_z;
-                for b in 0..4 {
-                    let d = da * wu[b] as f64;
-                    let cell = &mut cells[b];
-                    for s in 0..8 {
-                        cell[s] += d * jk[s];
-                    }
-                    c_k += (d2x[a] * wu[b]) as f64 * inv_z * t[b] as f64;
+                let t: [f32; 4] = self.table[row..row + 4].try_into().expect("four cells");
+                c4 += f32x4::from(t) * f32x4::splat(d2x[a]);
+                let da = dx[a] * inv_z as f32;
+                let cells: &mut [[f32; 8]; 4] = (&mut self.gblock[row..row + 4]).try_into().expect("four cells");
+                for (cell, &wb) in cells.iter_mut().zip(&wu) {
+                    *cell = (f32x8::from(*cell) + jf * f32x8::splat(da * wb)).into();
                 }
             }
-            self.c[k] = c_k as f32;
+            self.c[k] = ((c4 * f32x4::from(wu)).reduce_add() as f64 * inv_z) as f32;
+            since += 1;
+            if since == BLOCK {
+                flush_rows(&mut self.g, &mut self.gblock);
+                since = 0;
+            }
+        }
+        if !kld {
+            flush_rows(&mut self.g, &mut self.gblock);
         }
         crate::reduce::jtj(&mut h[..dof * dof], dof, &planes[..dof * lane], &self.c, crate::Accum::Replace);
         if !kld {
@@ -955,6 +971,16 @@ impl JointScratch {
             }
         }
         symmetrise(h, dof);
+    }
+}
+
+/// Adds the f32 rows `block` into the f64 rows `g` and clears them.
+fn flush_rows(g: &mut [[f64; 8]], block: &mut [[f32; 8]]) {
+    for (a, b) in g.iter_mut().zip(block.iter_mut()) {
+        for (x, y) in a.iter_mut().zip(b.iter()) {
+            *x += *y as f64;
+        }
+        *b = [0.0; 8];
     }
 }
 
