@@ -23,7 +23,7 @@
 //! the ratio's digits in the f32 weights near alignment). The engine's `am::lkld` is the f64
 //! reference (one KLD per window) and the tests compare the two.
 use crate::histogram::Regions;
-use crate::mutual::{d2weights, dweights, pixel_jacobian, Supports};
+use crate::mutual::{pixel_jacobian, Supports};
 use crate::pad_to_lanes;
 
 /// The most windows (one bit each in a cell's membership).
@@ -61,13 +61,13 @@ pub struct LocalScratch {
     z: Vec<f64>,
     px: Vec<f64>,
     pu: Vec<f64>,
+    /// Per window: its terms of the two tables (`L` bins).
+    lx: Vec<f64>,
+    lu: Vec<f64>,
     /// Per cell: the tables `T_x`, `T_u` (`L` bins) and the Hessian's `Σ_k ∂ψ_i J_k` (rows of
     /// 8, `S` used); per bin, one window's `G_r`.
     tx: Vec<f64>,
     tu: Vec<f64>,
-    /// Per window: its terms of the two tables.
-    lx: Vec<f64>,
-    lu: Vec<f64>,
     g: Vec<[f64; 8]>,
     gr: Vec<[f64; 8]>,
 }
@@ -244,7 +244,7 @@ impl LocalScratch {
             *o = if c == u16::MAX || sp.slope[k] == 0.0 {
                 0.0
             } else {
-                let (row, d) = (c as usize * l + sp.first(k), dweights(sp.t[k]));
+                let (row, d) = (c as usize * l + sp.first(k), sp.bin_derivative(k));
                 ((0..4).map(|b| d[b] as f64 * t[row + b]).sum::<f64>() * sp.slope[k] as f64) as f32
             };
         }
@@ -257,7 +257,6 @@ impl LocalScratch {
     pub fn hessian(&mut self, side: Side, planes: &[f32], lane: usize, dof: usize, h: &mut [f64]) {
         let (l, n, cells) = (self.l, self.sx.first.len(), self.members.len());
         assert!(dof <= 8 && planes.len() >= dof * lane && h.len() >= dof * dof && lane >= n);
-        let m = (l - 3) as f32 / 255.0;
         // (The scratch rows are taken out while the side's supports and table are read.)
         let (mut g, mut gr) = (std::mem::take(&mut self.g), std::mem::take(&mut self.gr));
         g.clear();
@@ -271,7 +270,7 @@ impl LocalScratch {
                 continue;
             }
             let row = c as usize * l + sp.first(k);
-            let (d, d2) = (dweights(sp.t[k]).map(|v| v * s), d2weights(sp.t[k]).map(|v| v * s * m));
+            let (d, d2) = (sp.derivative(k), sp.second_derivative(k, l));
             let jk = pixel_jacobian(planes, lane, dof, k);
             let mut coef = 0.0;
             for b in 0..4 {

@@ -119,6 +119,26 @@ impl Supports {
     pub fn w(&self, k: usize) -> [f32; 4] {
         self.w[k]
     }
+
+    /// `∂ψ/∂v` of value `k`'s four bins (per bin unit: times the slope, per raw unit).
+    #[inline(always)]
+    pub fn bin_derivative(&self, k: usize) -> [f32; 4] {
+        dweights4(self.t[k]).to_array()
+    }
+
+    /// `∂ψ/∂x` of value `k`'s four bins (raw units; 0 where clamped or masked).
+    #[inline(always)]
+    pub fn derivative(&self, k: usize) -> [f32; 4] {
+        let s = self.slope[k];
+        self.bin_derivative(k).map(|w| w * s)
+    }
+
+    /// `∂²ψ/∂x²` of value `k`'s four bins among `bins` (raw units²).
+    #[inline(always)]
+    pub fn second_derivative(&self, k: usize, bins: usize) -> [f32; 4] {
+        let (s, m) = (self.slope[k], (bins - 3) as f32 / 255.0);
+        d2weights4(self.t[k]).to_array().map(|w| w * s * m)
+    }
 }
 
 /// A first bin, an integer in `0..=252` held as f32, as an index: added to 2²³ its bits end in
@@ -179,24 +199,39 @@ fn horner<const D: usize>(c: &[[f32; 4]; D], t: f32) -> f32x4 {
     acc
 }
 
+/// `∂ψ(b − v)/∂v` (per bin unit): the derivative of [`PSI`]'s polynomials.
+const DPSI: [[f32; 4]; 3] = [[-0.5, 0.0, 0.5, 0.0], [1.0, -2.0, 1.0, 0.0], [-0.5, 1.5, -1.5, 0.5]];
+
+/// `∂²ψ(b − v)/∂v²` (per bin unit²).
+const D2PSI: [[f32; 4]; 2] = [[1.0, -2.0, 1.0, 0.0], [-1.0, 3.0, -3.0, 1.0]];
+
+/// The polynomial of bin `b` of `c` at `t` on the SIMD path's lanes (the lanes' Horner;
+/// `c` splat once by the caller).
+#[inline(always)]
+fn horner_lanes<S: Simd, const D: usize>(s: S, c: &[[S::F; 4]; D], b: usize, t: S::F) -> S::F {
+    let mut acc = c[D - 1][b];
+    for d in (0..D - 1).rev() {
+        acc = s.mul_add(acc, t, c[d][b]);
+    }
+    acc
+}
+
 /// `ψ(b − v)` on the four bins at position `t`.
 #[inline(always)]
 fn weights4(t: f32) -> f32x4 {
     horner(&PSI, t)
 }
 
-/// `∂ψ(b − v)/∂v` on the four bins (per bin unit): the derivative of [`PSI`]'s polynomials.
+/// `∂ψ(b − v)/∂v` on the four bins (per bin unit).
 #[inline(always)]
 fn dweights4(t: f32) -> f32x4 {
-    const D: [[f32; 4]; 3] = [[-0.5, 0.0, 0.5, 0.0], [1.0, -2.0, 1.0, 0.0], [-0.5, 1.5, -1.5, 0.5]];
-    horner(&D, t)
+    horner(&DPSI, t)
 }
 
 /// `∂²ψ(b − v)/∂v²` on the four bins (per bin unit²).
 #[inline(always)]
 fn d2weights4(t: f32) -> f32x4 {
-    const D: [[f32; 4]; 2] = [[1.0, -2.0, 1.0, 0.0], [-1.0, 3.0, -3.0, 1.0]];
-    horner(&D, t)
+    horner(&D2PSI, t)
 }
 
 /// `ψ*(b − v)` on the four support bins `⌊v⌋ − 1 ..= ⌊v⌋ + 2` with `t = v − ⌊v⌋` (spec §3.1;
@@ -204,18 +239,6 @@ fn d2weights4(t: f32) -> f32x4 {
 #[inline(always)]
 fn cumulative4(t: f32) -> f32x4 {
     horner(&PSI_STAR, t)
-}
-
-fn weights(t: f32) -> [f32; 4] {
-    weights4(t).into()
-}
-
-pub(crate) fn dweights(t: f32) -> [f32; 4] {
-    dweights4(t).into()
-}
-
-pub(crate) fn d2weights(t: f32) -> [f32; 4] {
-    d2weights4(t).into()
 }
 
 /// Pixel `k`'s row of the Jacobian `planes` (`dof` planes of `lane` values) in f64, padded with
@@ -325,19 +348,7 @@ fn bspline_supports_body<S: Simd>(
         s.store(&mut slope[k..], s.select(on & inside, m, zero));
         let mut out = [zero; 4];
         for (b, o) in out.iter_mut().enumerate() {
-            *o = if cumulative {
-                let mut acc = star[4][b];
-                for d in (0..4).rev() {
-                    acc = s.mul_add(acc, tk, star[d][b]);
-                }
-                acc
-            } else {
-                let mut acc = psi[3][b];
-                for d in (0..3).rev() {
-                    acc = s.mul_add(acc, tk, psi[d][b]);
-                }
-                acc
-            };
+            *o = if cumulative { horner_lanes(s, &star, b, tk) } else { horner_lanes(s, &psi, b, tk) };
         }
         // (Interleaved per value: the histogram pass reads a value's four weights at once.)
         let mut planes = [[0.0f32; 16]; 4];
@@ -428,32 +439,17 @@ fn joint_gradient_body<S: Simd>(s: S, out: &mut [f32], j: JointLanes<'_>, cumula
     let lf = s.splat(l as f32);
     let sc = s.splat(scale);
     let psi = PSI.map(|c| c.map(|v| s.splat(v)));
-    const D: [[f32; 4]; 3] = [[-0.5, 0.0, 0.5, 0.0], [1.0, -2.0, 1.0, 0.0], [-0.5, 1.5, -1.5, 0.5]];
-    let dpsi = D.map(|c| c.map(|v| s.splat(v)));
+    let dpsi = DPSI.map(|c| c.map(|v| s.splat(v)));
     let offsets: [[Simdi<S>; 4]; 4] = core::array::from_fn(|a| core::array::from_fn(|b| s.splat_i((a * l + b) as i32)));
     for k in (0..body).step_by(S::LANES) {
         let t = s.load(&j.tx[k..]);
         // Rows as exact float sums (below 2¹⁶), then integers.
         let row = s.trunc(s.mul_add(s.load(&j.fx[k..]), lf, s.load(&j.fu[k..])));
         let tu = s.load(&j.tu[k..]);
-        let wu: [S::F; 4] = core::array::from_fn(|b| {
-            let mut p = psi[3][b];
-            for c in (0..3).rev() {
-                p = s.mul_add(p, tu, psi[c][b]);
-            }
-            p
-        });
+        let wu: [S::F; 4] = core::array::from_fn(|b| horner_lanes(s, &psi, b, tu));
         let mut acc = s.splat(0.0);
         for (a, off) in offsets.iter().enumerate() {
-            let d = if cumulative {
-                let mut p = psi[3][a];
-                for c in (0..3).rev() {
-                    p = s.mul_add(p, t, psi[c][a]);
-                }
-                p
-            } else {
-                s.mul_add(s.mul_add(dpsi[2][a], t, dpsi[1][a]), t, dpsi[0][a])
-            };
+            let d = if cumulative { horner_lanes(s, &psi, a, t) } else { horner_lanes(s, &dpsi, a, t) };
             let mut r = s.splat(0.0);
             for (b, o) in off.iter().enumerate() {
                 // SAFETY: row + a L + b ≤ (L − 4) L + (L − 4) + 3 L + 3 < L² (checked first
@@ -641,19 +637,13 @@ impl JointScratch {
     /// or `ψ` and `ψ'` (CCRE: `∂ψ*(b − v)/∂v = ψ(b − v)`, spec §3.1).
     #[inline(always)]
     fn x_derivatives(&self, k: usize) -> ([f32; 4], [f32; 4]) {
-        let (t, s, m) = (self.sx.t[k], self.sx.slope[k], self.m());
+        let sx = &self.sx;
         if self.model == Model::Ccre {
-            (weights(t).map(|w| w * s), dweights(t).map(|w| w * s * m))
+            let s = sx.slope[k];
+            (weights4(sx.t[k]).to_array().map(|w| w * s), sx.derivative(k).map(|w| w * self.m()))
         } else {
-            (dweights(t).map(|w| w * s), d2weights(t).map(|w| w * s * m))
+            (sx.derivative(k), sx.second_derivative(k, self.l))
         }
-    }
-
-    /// `∂ψ/∂u` and `∂²ψ/∂u²` (raw units) of pixel `k`'s four bins of `u`.
-    #[inline(always)]
-    fn u_derivatives(&self, k: usize) -> ([f32; 4], [f32; 4]) {
-        let (t, s, m) = (self.su.t[k], self.su.slope[k], self.m());
-        (dweights(t).map(|w| w * s), d2weights(t).map(|w| w * s * m))
     }
 
     /// `∂f/∂x` of the last [`histogram`](Self::histogram) into `out` (0 on masked pixels).
@@ -700,7 +690,7 @@ impl JointScratch {
         if self.model == Model::Kld {
             let inv_z = 1.0 / self.z;
             for (k, o) in out.iter_mut().enumerate().take(n) {
-                let (j, du) = (self.su.first(k), self.u_derivatives(k).0);
+                let (j, du) = (self.su.first(k), self.su.derivative(k));
                 // (P_x/P_u − 1: the weights' derivatives sum to 0, and near alignment the
                 // ratio is 1 to many digits, which the f32 weights would otherwise cancel.)
                 *o = ((0..4).map(|b| du[b] as f64 * (self.px[j + b] / self.pu[j + b] - 1.0)).sum::<f64>() * inv_z)
@@ -712,7 +702,7 @@ impl JointScratch {
         let l = self.l;
         let inv_z = 1.0 / self.z as f32;
         for (k, o) in out.iter_mut().enumerate().take(n) {
-            let (wx, du) = (self.sx.w(k), self.u_derivatives(k).0);
+            let (wx, du) = (self.sx.w(k), self.su.derivative(k));
             let row = self.sx.first(k) * l + self.su.first(k);
             let mut r: [f32; 4] = self.prefix[row..row + 4].try_into().expect("four cells");
             for (a, wa) in wx.iter().enumerate() {
@@ -782,7 +772,7 @@ impl JointScratch {
             let (fx, fu) = (self.sx.first(k), self.su.first(k));
             let jk = pixel_jacobian(planes, lane, dof, k);
             let wx = self.sx.w(k);
-            let (du, d2u) = self.u_derivatives(k);
+            let (du, d2u) = (self.su.derivative(k), self.su.second_derivative(k, l));
             let mut d_k = 0.0f64;
             for b in 0..4 {
                 let j = fu + b;
@@ -851,7 +841,7 @@ impl JointScratch {
                 continue;
             }
             let fu = self.su.first(k);
-            let (du, d2u) = self.u_derivatives(k);
+            let (du, d2u) = (self.su.derivative(k), self.su.second_derivative(k, l));
             let jk = pixel_jacobian(planes, lane, dof, k);
             let mut d_k = 0.0f64;
             for b in 0..4 {
@@ -1113,11 +1103,11 @@ mod tests {
         let (first, t, slope) = position(x, bins);
         let m = (bins - 3) as f32 / 255.0;
         let (dw, d2w) = if DERIVATIVES {
-            (dweights(t).map(|d| d * slope), d2weights(t).map(|d| d * slope * m))
+            (dweights4(t).to_array().map(|d| d * slope), d2weights4(t).to_array().map(|d| d * slope * m))
         } else {
             ([0.0; 4], [0.0; 4])
         };
-        Spline { first, w: weights(t), dw, d2w }
+        Spline { first, w: weights4(t).to_array(), dw, d2w }
     }
 
     /// The closed form equals `bspline::support` (with the fold at `v = L − 2`) across the
