@@ -3,7 +3,7 @@
 use std::fmt;
 use std::str::FromStr;
 
-pub use crate::am::{Am, AmKind, AmParams, IlmKind, NgfEta};
+pub use crate::am::{Am, AmKind, AmParams, AmTerm, IlmKind, NgfEta};
 use crate::error::{Error, Result};
 use crate::ssm::SsmKind;
 use regtrack_kernels::histogram::Regions;
@@ -154,15 +154,29 @@ pub enum Par {
     Rayon,
 }
 
+/// One term of a sum of appearance models in a [`TrackerConfig`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AmTermConfig {
+    /// The term's model (one of [`AmKind::SUMMABLE`]).
+    pub am: AmKind,
+    /// Its constants; `None` takes its defaults for the search method ([`default_am_params`]).
+    pub am_params: Option<AmParams>,
+}
+
 /// Everything that defines a tracker; all trackers of a batch share one configuration.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrackerConfig {
     /// Search method.
     pub sm: SmKind,
-    /// Appearance model.
+    /// Appearance model; [`AmKind::Sum`] for a sum of two, whose terms are [`Self::am_terms`].
     pub am: AmKind,
-    /// Constants of the appearance model; `None` takes the thesis's (Table 8.4, §8.3).
+    /// Constants of the appearance model; `None` takes its defaults for the search method
+    /// ([`default_am_params`]). Unused by a sum: each term has its own.
     pub am_params: Option<AmParams>,
+    /// A sum's two terms (`am` is [`AmKind::Sum`], [`TrackerConfig::with_sum`]); `None` for
+    /// every other model. A constant set by name (`bins=12`) applies to every term that reads
+    /// it, so terms that read the same constant must agree on it unless both take their defaults.
+    pub am_terms: Option<[AmTermConfig; 2]>,
     /// Illumination model optimised jointly with the warp (thesis §5.3); SSD only.
     pub ilm: Option<IlmKind>,
     /// Track on the three colour channels, concatenated (the thesis's multi-channel AMs,
@@ -217,6 +231,7 @@ impl Default for TrackerConfig {
             sm: SmKind::Iclk,
             am: AmKind::Ssd,
             am_params: None,
+            am_terms: None,
             ilm: None,
             rgb: false,
             ssm: SsmKind::Homography,
@@ -250,47 +265,118 @@ impl TrackerConfig {
         self.hessian.unwrap_or(self.sm.default_hessian())
     }
 
-    /// The appearance model with its constants, on the configured sampling grid.
+    /// The configuration with the sum of models `a + b` (SumOfAMs, [`Am::sum`]), each term
+    /// with its default constants.
+    pub fn with_sum(self, a: AmKind, b: AmKind) -> Self {
+        let term = |am| AmTermConfig { am, am_params: None };
+        Self { am: AmKind::Sum, am_params: None, am_terms: Some([term(a), term(b)]), ..self }
+    }
+
+    /// The models whose values add up to the configured one, with their constants: the two
+    /// terms of a sum, else the model itself.
+    pub fn am_parts(&self) -> Vec<(AmKind, AmParams)> {
+        let resolved = |am: AmKind, p: Option<AmParams>| (am, p.unwrap_or_else(|| default_am_params(am, self.sm)));
+        match (self.am, self.am_terms) {
+            (AmKind::Sum, Some(terms)) => terms.iter().map(|t| resolved(t.am, t.am_params)).collect(),
+            (am, _) => vec![resolved(am, self.am_params)],
+        }
+    }
+
+    /// The appearance model's name: the model's, or a sum's terms joined by `+` (`ssd+ncc`).
+    pub fn am_name(&self) -> String {
+        match (self.am, self.am_terms) {
+            (AmKind::Sum, Some([a, b])) => format!("{}+{}", a.am, b.am),
+            (am, _) => am.name().to_string(),
+        }
+    }
+
+    /// Sets the constant `name` (its option name, `AmKind::constants`) with `apply` on the
+    /// model's constants, or on those of every term of a sum that reads it; an error naming
+    /// the models that read it when none does.
+    pub fn set_am_constant(&mut self, name: &str, apply: impl Fn(&mut AmParams)) -> std::result::Result<(), String> {
+        let sm = self.sm;
+        let set = |am: AmKind, params: &mut Option<AmParams>| {
+            let reads = am.constants().contains(&name);
+            if reads {
+                let mut p = params.unwrap_or_else(|| default_am_params(am, sm));
+                apply(&mut p);
+                *params = Some(p);
+            }
+            reads
+        };
+        let any = match (self.am, self.am_terms.as_mut()) {
+            (AmKind::Sum, Some(terms)) => terms.iter_mut().fold(false, |any, t| set(t.am, &mut t.am_params) | any),
+            (am, _) => set(am, &mut self.am_params),
+        };
+        if any {
+            Ok(())
+        } else {
+            Err(unused_constant(name, self.am_name()))
+        }
+    }
+
+    /// The constants set that differ from the model's defaults (a sum's: its terms', each
+    /// once), by option name with the value written out: what a spec string carries.
+    pub fn am_changed(&self) -> Vec<(&'static str, String)> {
+        let mut out: Vec<(&'static str, String)> = Vec::new();
+        let given: Vec<(AmKind, Option<AmParams>)> = match (self.am, self.am_terms) {
+            (AmKind::Sum, Some(terms)) => terms.iter().map(|t| (t.am, t.am_params)).collect(),
+            (am, _) => vec![(am, self.am_params)],
+        };
+        for (am, p) in given {
+            for c in p.map(|p| p.changed(&default_am_params(am, self.sm))).unwrap_or_default() {
+                if !out.iter().any(|(n, _)| *n == c.0) {
+                    out.push(c);
+                }
+            }
+        }
+        out
+    }
+
+    /// Drops constants stored as overrides that equal their model's defaults, so that equal
+    /// trackers compare equal.
+    pub fn normalize_am(&mut self) {
+        let sm = self.sm;
+        let drop = |am: AmKind, p: &mut Option<AmParams>| {
+            if *p == Some(default_am_params(am, sm)) {
+                *p = None;
+            }
+        };
+        drop(self.am, &mut self.am_params);
+        for t in self.am_terms.iter_mut().flatten() {
+            drop(t.am, &mut t.am_params);
+        }
+    }
+
+    /// Whether the model, or a term of the sum, is one `pred` accepts.
+    pub fn has_am(&self, pred: impl Fn(AmKind) -> bool) -> bool {
+        self.am_parts().iter().any(|(k, _)| pred(*k))
+    }
+
+    /// The appearance model with its constants, on the configured sampling grid (called
+    /// every frame: it allocates nothing).
     pub fn appearance_model(&self) -> Am {
-        let mut params = self.am_params.unwrap_or_else(|| default_am_params(self.am, self.sm));
-        params.grid = (self.res_x, self.res_y);
-        Am { kind: self.am, params }
+        let grid = (self.res_x, self.res_y);
+        let model = |kind: AmKind, p: Option<AmParams>| {
+            let mut params = p.unwrap_or_else(|| default_am_params(kind, self.sm));
+            params.grid = grid;
+            Am { kind, params, terms: None }
+        };
+        match (self.am, self.am_terms) {
+            // (Not `Am::sum`: `validate` reports a term that is itself a sum.)
+            (AmKind::Sum, Some(terms)) => {
+                let term = |t: &AmTermConfig| AmTerm { kind: t.am, params: model(t.am, t.am_params).params };
+                let mut params = AmParams::thesis(AmKind::Sum);
+                params.grid = grid;
+                Am { kind: AmKind::Sum, params, terms: Some(terms.each_ref().map(term)) }
+            }
+            (am, _) => model(am, self.am_params),
+        }
     }
 
     /// Checks ranges (the grid resolution is checked when the grid is built).
     pub fn validate(&self) -> Result<()> {
-        if let Some(p) = self.am_params {
-            let eta = p.ngf_eta.value();
-            let ok = [p.likelihood_alpha, p.likelihood_beta, p.c1, p.c2, p.riu_c, eta].iter().all(|v| v.is_finite())
-                && p.c1 > 0.0
-                && p.c2 > 0.0
-                && p.riu_c >= 0.0
-                && eta > 0.0;
-            if !ok {
-                return Err(Error::Config(format!(
-                    "invalid appearance-model constants: c1 = {}, c2 = {}, riu-c = {}, ngf-eta = {} (c1, c2, ngf-eta > 0, riu-c >= 0, all finite)",
-                    short(p.c1), short(p.c2), short(p.riu_c), p.ngf_eta
-                )));
-            }
-            if let Some((name, _)) = p
-                .changed(&default_am_params(self.am, self.sm))
-                .into_iter()
-                .find(|(n, _)| !self.am.constants().contains(n))
-            {
-                return Err(Error::Config(unused_constant(name, self.am)));
-            }
-            let max = regtrack_kernels::histogram::MAX_BINS;
-            let least = if self.am.is_parzen() { 4 } else { 2 };
-            if self.am.constants().contains(&"bins") && !(least..=max).contains(&p.bins) {
-                return Err(Error::Config(format!(
-                    "bins = {}: {} takes {least} to {max} histogram bins",
-                    p.bins, self.am
-                )));
-            }
-            if !(p.preseed.is_finite() && p.preseed >= 0.0) {
-                return Err(Error::Config(format!("preseed = {}: must be a count >= 0", p.preseed)));
-            }
-        }
+        self.validate_model()?;
         if self.hessian_kind() == HessianKind::MeanOfJacobians && self.sm != SmKind::Esm {
             return Err(Error::Config(format!(
                 "the mean-of-Jacobians Hessian is ESM's (the mean of the template's and the current pixel Jacobian); {} has no such pair",
@@ -327,7 +413,7 @@ impl TrackerConfig {
         if let (Some(ilm), false) = (self.ilm, self.am == AmKind::Ssd) {
             return Err(Error::Config(format!(
                 "the illumination model {ilm} combines with ssd only (thesis §5.3, §9.2.3), not with {}",
-                self.am
+                self.am_name()
             )));
         }
         if let Some(c) = self.spi_residual {
@@ -335,12 +421,12 @@ impl TrackerConfig {
                 return Err(Error::Config(format!("spi-residual = {c}: must be a positive number of deviations")));
             }
         }
-        if matches!(self.am, AmKind::Lscv | AmKind::Lkld) {
-            let r = self.appearance_model().params.regions;
+        for (am, p) in self.am_parts().into_iter().filter(|(k, _)| matches!(k, AmKind::Lscv | AmKind::Lkld)) {
+            let r = p.regions;
             if r.size(self.res_x, self.res_y).is_none() {
                 return Err(Error::Config(format!(
-                    "{}'s {}x{} windows {} points apart do not fit a {}x{} sampling grid",
-                    self.am, r.ku, r.kv, r.spacing, self.res_x, self.res_y
+                    "{am}'s {}x{} windows {} points apart do not fit a {}x{} sampling grid",
+                    r.ku, r.kv, r.spacing, self.res_x, self.res_y
                 )));
             }
         }
@@ -362,6 +448,107 @@ impl TrackerConfig {
     }
 }
 
+impl TrackerConfig {
+    /// Checks the appearance model: the constants given of each part (in range, read by the
+    /// model), and a sum's terms (two, each of [`AmKind::SUMMABLE`], agreeing on the
+    /// constants they share).
+    fn validate_model(&self) -> Result<()> {
+        match (self.am, &self.am_terms) {
+            (AmKind::Sum, None) => return Err(Error::Config("a sum of models needs its two terms (am_terms)".into())),
+            (AmKind::Sum, Some(_)) if self.am_params.is_some() => {
+                return Err(Error::Config(format!(
+                    "{}: a sum's constants are its terms' (am_terms), not am_params",
+                    self.am_name()
+                )))
+            }
+            (AmKind::Sum, Some(terms)) => {
+                for t in terms {
+                    if !AmKind::SUMMABLE.contains(&t.am) {
+                        let names: Vec<&str> = AmKind::SUMMABLE.iter().map(|k| k.name()).collect();
+                        return Err(Error::Config(format!(
+                            "{}: a sum of models takes {} ({} is not one: spss and riu keep per-pixel weights of their own, ngf the template's grid gradient, the scv family runs as ssd on a corrected patch, sad has no derivatives)",
+                            self.am_name(),
+                            names.join(", "),
+                            t.am
+                        )));
+                    }
+                    if let Some(p) = t.am_params {
+                        check_constants(t.am, &p, self.sm)?;
+                    }
+                }
+                self.check_shared_constants(terms)?;
+            }
+            (_, Some(_)) => {
+                return Err(Error::Config(format!("am_terms are a sum's; {} is not a sum (am = sum)", self.am)))
+            }
+            (am, None) => {
+                if let Some(p) = self.am_params {
+                    check_constants(am, &p, self.sm)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// A constant set by name applies to every term that reads it (`TrackerConfig::am_terms`):
+    /// a value one term changes from its default, the other term must have too if it reads it.
+    fn check_shared_constants(&self, terms: &[AmTermConfig; 2]) -> Result<()> {
+        let resolved = |t: &AmTermConfig| t.am_params.unwrap_or_else(|| default_am_params(t.am, self.sm));
+        for (i, t) in terms.iter().enumerate() {
+            let other = &terms[1 - i];
+            let theirs = resolved(other).written();
+            for (name, v) in resolved(t).changed(&default_am_params(t.am, self.sm)) {
+                let Some((_, w)) = theirs.iter().find(|(n, _)| *n == name && other.am.constants().contains(n)) else {
+                    continue;
+                };
+                if *w != v {
+                    return Err(Error::Config(format!(
+                        "{}: an option applies to every term that reads it, but {} has {name} = {v} and {} {name} = {w}",
+                        self.am_name(),
+                        t.am,
+                        other.am
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Checks the constants `p` given for the model `am` (not a sum): in range, and only those
+/// it reads changed from its defaults for `sm`.
+fn check_constants(am: AmKind, p: &AmParams, sm: SmKind) -> Result<()> {
+    let eta = p.ngf_eta.value();
+    let ok = [p.likelihood_alpha, p.likelihood_beta, p.c1, p.c2, p.riu_c, eta].iter().all(|v| v.is_finite())
+        && p.c1 > 0.0
+        && p.c2 > 0.0
+        && p.riu_c >= 0.0
+        && eta > 0.0;
+    if !ok {
+        return Err(Error::Config(format!(
+            "invalid appearance-model constants: c1 = {}, c2 = {}, riu-c = {}, ngf-eta = {} (c1, c2, ngf-eta > 0, riu-c >= 0, all finite)",
+            short(p.c1),
+            short(p.c2),
+            short(p.riu_c),
+            p.ngf_eta
+        )));
+    }
+    if let Some((name, _)) =
+        p.changed(&default_am_params(am, sm)).into_iter().find(|(n, _)| !am.constants().contains(n))
+    {
+        return Err(Error::Config(unused_constant(name, am)));
+    }
+    let max = regtrack_kernels::histogram::MAX_BINS;
+    let least = if am.is_parzen() { 4 } else { 2 };
+    if am.constants().contains(&"bins") && !(least..=max).contains(&p.bins) {
+        return Err(Error::Config(format!("bins = {}: {am} takes {least} to {max} histogram bins", p.bins)));
+    }
+    if !(p.preseed.is_finite() && p.preseed >= 0.0) {
+        return Err(Error::Config(format!("preseed = {}: must be a count >= 0", p.preseed)));
+    }
+    Ok(())
+}
+
 /// A number for a message: at most 6 decimals, trailing zeros dropped (`6.502500000000001`
 /// prints as `6.5025`).
 pub fn short(x: f64) -> String {
@@ -377,8 +564,8 @@ pub fn short(x: f64) -> String {
     }
 }
 
-/// The message for a model constant set for a model that does not read it.
-pub fn unused_constant(name: &str, am: AmKind) -> String {
+/// The message for a model constant set for a model that does not read it (`am` its name).
+pub fn unused_constant(name: &str, am: impl fmt::Display) -> String {
     format!("{name} is a constant of {}; {am} does not use it", AmKind::using_constant(name).join(" and "))
 }
 

@@ -45,7 +45,7 @@ pub use glam;
 pub use glam::{DMat3, DVec2};
 
 pub use batch::{Failure, TrackResult, TrackStatus, TrackerBatch, TrackerId};
-pub use config::{AmKind, HessianKind, IlmKind, Par, SmKind, TrackerConfig};
+pub use config::{AmKind, AmTermConfig, HessianKind, IlmKind, Par, SmKind, TrackerConfig};
 pub use error::{Error, Result};
 pub use geometry::Quad;
 pub use image::{Frame, Plane};

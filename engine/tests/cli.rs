@@ -316,6 +316,22 @@ fn appearance_models_on_the_command_line() {
     assert_clean_error(&track_output(&dir, &seq, &["--am", "ngf"]), &["ngf diverges", "--lm"]);
     // SAD has no derivatives: a clear configuration error, not a panic.
     assert_clean_error(&track_output(&dir, &seq, &["--am", "sad"]), &["sad has no derivatives", "iclk"]);
+    // Sums of models: `--am A+B`, options reaching every term that reads them.
+    let j = track_json(&dir, &seq, &["--am", "ssd+ncc"]);
+    assert_eq!(j["config"]["am"], "ssd+ncc");
+    assert_eq!(j["spec"], "iclk/ssd+ncc/homography");
+    assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "ssd+ncc");
+    let j = track_json(&dir, &seq, &["--sm", "esm", "--am", "ncc+mi", "--bins", "12"]);
+    assert_eq!(j["config"]["am_terms"][1]["bins"], 12);
+    assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "ncc+mi");
+    assert_clean_error(
+        &track_output(&dir, &seq, &["--am", "ssd+ngf", "--lm"]),
+        &["a sum of models takes", "ngf is not one"],
+    );
+    let o = track_output(&dir, &seq, &["--am", "ssd+nc"]);
+    assert_eq!(o.status.code(), Some(2), "a usage error");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown appearance model 'nc'"));
+    assert_clean_error(&track_output(&dir, &seq, &["--am", "ssd+ncc", "--c1", "3"]), &["ssd+ncc does not use it"]);
 }
 
 #[test]

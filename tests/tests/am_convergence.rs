@@ -315,3 +315,28 @@ fn lkld_tracks_synthetic_homographies_with_small_windows() {
     });
     assert_image_counts(&rows, 0.9, wants);
 }
+
+/// Sums of models (SumOfAMs, `f = f_1 + f_2`) with ICLK, FCLK and ESM: SSD + NCC (a sum in
+/// which SSD's scale dominates), NCC + MI and ZNCC + SSIM (terms of alike weight), at the
+/// project's bar: the image counts docs/RESULTS.md reports, all 7 but for NCC + MI with ICLK
+/// and FCLK, which inherit MI's biased optimum on the blurred clock_motion.png (0 % of its
+/// frames within 0.5 px; `mi_tracks_synthetic_homographies`); ESM's difference of Jacobians
+/// cancels it.
+#[test]
+fn sums_of_models_track_synthetic_homographies() {
+    let sums = [(AmKind::Ssd, AmKind::Ncc), (AmKind::Ncc, AmKind::Mi), (AmKind::Zncc, AmKind::Ssim)];
+    let mut configs = Vec::new();
+    for sm in [SmKind::Iclk, SmKind::Fclk, SmKind::Esm] {
+        for (a, b) in sums {
+            let cfg = TrackerConfig { sm, par: Par::Seq, ..Default::default() }.with_sum(a, b);
+            configs.push((format!("{sm} {}", cfg.am_name()), cfg));
+        }
+    }
+    let rows = fractions(&configs);
+    print(&rows);
+    let biased = |cfg: &TrackerConfig| cfg.sm != SmKind::Esm && cfg.has_am(|k| k == AmKind::Mi);
+    let wants = configs.iter().map(|(label, cfg)| {
+        (label.as_str(), Want::AtLeast(if biased(cfg) { FIXTURES.len() - 1 } else { FIXTURES.len() }))
+    });
+    assert_image_counts(&rows, 0.9, wants);
+}

@@ -112,6 +112,16 @@ fn batch_updates_do_not_allocate() {
     check(TrackerConfig { sm: regtrack::SmKind::Esm, am: AmKind::Ngf, lm: true, ..Default::default() }, &gray);
     check(TrackerConfig { am: AmKind::Ngf, lm: true, ..Default::default() }, &gray);
     check(TrackerConfig { am: AmKind::Ncc, rgb: true, ..Default::default() }, &rgb);
+    // Sums of models (the second term's gradient lane is made once per thread).
+    for sm in [regtrack::SmKind::Iclk, regtrack::SmKind::Fclk, regtrack::SmKind::Esm] {
+        check(TrackerConfig { sm, lm: true, ..Default::default() }.with_sum(AmKind::Ssd, AmKind::Ncc), &gray);
+        check(TrackerConfig { sm, ..Default::default() }.with_sum(AmKind::Zncc, AmKind::Mi), &gray);
+    }
+    check(
+        TrackerConfig { sm: regtrack::SmKind::Fclk, rgb: true, ..Default::default() }
+            .with_sum(AmKind::Ssim, AmKind::Lkld),
+        &rgb,
+    );
 }
 
 /// Point tracking in steady state allocates nothing: the two pyramids rebuilt around the

@@ -16,7 +16,7 @@ fn identical_channels_give_the_gray_result() {
     let src = fixture("gravel.png");
     let object = default_box(src.width(), src.height());
     let seq = generate(&src, &object, 3.0, 4, 21).unwrap();
-    for am in [
+    let singles = [
         AmKind::Ssd,
         AmKind::Zncc,
         AmKind::Ncc,
@@ -26,9 +26,17 @@ fn identical_channels_give_the_gray_result() {
         AmKind::Scv,
         AmKind::Rscv,
         AmKind::Lscv,
-    ] {
-        let mut gray = Tracker::new(TrackerConfig { am, par: Par::Seq, ..Default::default() }).unwrap();
-        let mut rgb = Tracker::new(TrackerConfig { am, rgb: true, par: Par::Seq, ..Default::default() }).unwrap();
+    ]
+    .map(|am| TrackerConfig { am, par: Par::Seq, ..Default::default() });
+    // A sum of models whose terms do not grow with the pixel count, so that three identical
+    // channels give the same f: SSD's and ZNCC's treble, and MI's pre-seed weighs less against
+    // three times the counts; NCC's and SSIM's stay.
+    let sums = [(AmKind::Ncc, AmKind::Ssim)]
+        .map(|(a, b)| TrackerConfig { par: Par::Seq, ..Default::default() }.with_sum(a, b));
+    for cfg in singles.into_iter().chain(sums) {
+        let am = cfg.am_name();
+        let mut gray = Tracker::new(cfg.clone()).unwrap();
+        let mut rgb = Tracker::new(TrackerConfig { rgb: true, ..cfg }).unwrap();
         gray.initialize(&frame(&seq.frames[0]), &object).unwrap();
         let p0 = seq.frames[0].clone();
         rgb.initialize(&rgb_frame(&[p0.clone(), p0.clone(), p0]), &object).unwrap();
@@ -51,15 +59,18 @@ fn colour_images_track_synthetic_homographies() {
         let rgb_src = load_rgb(fixture_path(name)).unwrap();
         let gray = fixture(name);
         let object = default_box(gray.width(), gray.height());
-        for am in
+        let singles =
             [AmKind::Ssd, AmKind::Ncc, AmKind::Ssim, AmKind::Scv, AmKind::Rscv, AmKind::Lscv, AmKind::Mi, AmKind::Ccre]
-        {
+                .map(|am| TrackerConfig { am, rgb: true, par: Par::Seq, ..Default::default() });
+        let sum = TrackerConfig { rgb: true, par: Par::Seq, ..Default::default() }.with_sum(AmKind::Ssd, AmKind::Mi);
+        for cfg in singles.into_iter().chain([sum]) {
+            let am = cfg.am_name();
             // (CCRE's maximum is off the true warp on rocket.jpg, in gray as in colour:
             // `am_convergence::ccre_tracks_synthetic_homographies`.)
-            if (am, name) == (AmKind::Ccre, "rocket.jpg") {
+            if (cfg.am, name) == (AmKind::Ccre, "rocket.jpg") {
                 continue;
             }
-            let mut t = Tracker::new(TrackerConfig { am, rgb: true, par: Par::Seq, ..Default::default() }).unwrap();
+            let mut t = Tracker::new(cfg).unwrap();
             let (mut ok, mut total) = (0, 0);
             for sigma in 1..=4u64 {
                 let seq = generate(&gray, &object, sigma as f64, 11, 300 + sigma).unwrap();

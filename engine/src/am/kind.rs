@@ -47,6 +47,10 @@ pub enum AmKind {
     /// Localised KLD (MTF; spec §15): KLD summed over LSCV's overlapping windows of the
     /// sampling grid, each window's marginals over its own pixels, `f ≤ 0`; not symmetric.
     Lkld,
+    /// A sum of two models (MTF's SumOfAMs; spec §15), `f = f_1 + f_2`, every derivative the
+    /// sum of the terms' (`Am::sum`; written `ssd+ncc`). Not in [`AmKind::ALL`]: the kind of
+    /// an [`Am`](super::Am) whose terms are two of the others.
+    Sum,
 }
 
 impl AmKind {
@@ -87,6 +91,7 @@ impl AmKind {
             AmKind::Ccre => "ccre",
             AmKind::Kld => "kld",
             AmKind::Lkld => "lkld",
+            AmKind::Sum => "sum",
         }
     }
 
@@ -95,6 +100,14 @@ impl AmKind {
     pub const fn is_conditional(self) -> bool {
         matches!(self, AmKind::Scv | AmKind::Rscv | AmKind::Lscv)
     }
+
+    /// The models a sum of models runs with in the gradient-descent search methods (SSD, ZNCC,
+    /// NCC, SSIM, MI, CCRE, KLD, LKLD): the ones whose batch derivatives need no lane of their
+    /// own. SPSS and RIU keep per-pixel weights in the block, NGF the template's grid
+    /// gradient, the SCV family corrects the current patch for SSD, and SAD has no derivatives;
+    /// the `f64` reference [`Am::sum`](super::Am::sum) takes any two.
+    pub const SUMMABLE: [AmKind; 8] =
+        [AmKind::Ssd, AmKind::Zncc, AmKind::Ncc, AmKind::Ssim, AmKind::Mi, AmKind::Ccre, AmKind::Kld, AmKind::Lkld];
 
     /// Whether the model is one of the information-theoretic ones on B-spline Parzen
     /// histograms (MI, CCRE, KLD: `kernels::mutual`; LKLD: `kernels::local_kld`).
@@ -114,7 +127,8 @@ impl AmKind {
             AmKind::Ngf => &["ngf-eta"],
             AmKind::Scv | AmKind::Rscv | AmKind::Lscv => &["bins"],
             AmKind::Mi | AmKind::Ccre | AmKind::Kld | AmKind::Lkld => &["bins", "preseed"],
-            AmKind::Ssd | AmKind::Sad | AmKind::Zncc | AmKind::Ncc => &[],
+            // (A sum reads its terms' constants: `Am::terms`.)
+            AmKind::Ssd | AmKind::Sad | AmKind::Zncc | AmKind::Ncc | AmKind::Sum => &[],
         }
     }
 
@@ -167,11 +181,12 @@ impl AmParams {
     /// CCRE 16, Table 8.5's for the forward gradient-descent methods). KLD and LKLD are not in
     /// the study: KLD takes 16 bins (MTF's 8 leave its self Hessian singular for the
     /// homography, rank ≤ L − 1), LKLD MTF's 8 (its windows' Hessians add up), its
-    /// pre-seed and its 3 × 3 windows. SAD, KLD and LKLD are not in Table 8.4; they get `α = 1`.
+    /// pre-seed and its 3 × 3 windows. SAD, KLD and LKLD are not in Table 8.4; they get `α = 1`
+    /// (a sum's likelihood is its terms', `Am::likelihood_of`).
     pub fn thesis(kind: AmKind) -> Self {
         let likelihood_alpha = match kind {
             AmKind::Ssd => 5.0,
-            AmKind::Sad | AmKind::Spss | AmKind::Mi | AmKind::Kld | AmKind::Lkld => 1.0,
+            AmKind::Sad | AmKind::Spss | AmKind::Mi | AmKind::Kld | AmKind::Lkld | AmKind::Sum => 1.0,
             AmKind::Zncc | AmKind::Ncc | AmKind::Scv | AmKind::Rscv | AmKind::Lscv => 50.0,
             AmKind::Ssim | AmKind::Ccre => 100.0,
             AmKind::Riu => 1000.0,
@@ -201,27 +216,25 @@ impl AmParams {
 }
 
 impl AmParams {
-    /// The constants a configuration can set (by their option names, `AmKind::constants`)
-    /// whose value differs from `defaults` (the model's for the search method), with that value
-    /// written out: what a spec string must carry, and what the configuration checks the model
-    /// reads.
+    /// The constants a configuration can set, by their option names (`AmKind::constants`),
+    /// each with its value written out as a spec string writes it.
+    pub fn written(&self) -> [(&'static str, String); 6] {
+        [
+            ("c1", self.c1.to_string()),
+            ("c2", self.c2.to_string()),
+            ("riu-c", self.riu_c.to_string()),
+            ("preseed", self.preseed.to_string()),
+            ("ngf-eta", self.ngf_eta.to_string()),
+            ("bins", self.bins.to_string()),
+        ]
+    }
+
+    /// The constants a configuration can set ([`AmParams::written`]) whose value differs from
+    /// `defaults` (the model's for the search method), with that value written out: what a
+    /// spec string must carry, and what the configuration checks the model reads.
     pub fn changed(&self, defaults: &AmParams) -> Vec<(&'static str, String)> {
-        let t = defaults;
-        let floats = [
-            ("c1", self.c1, t.c1),
-            ("c2", self.c2, t.c2),
-            ("riu-c", self.riu_c, t.riu_c),
-            ("preseed", self.preseed, t.preseed),
-        ];
-        let mut out: Vec<(&'static str, String)> =
-            floats.iter().filter(|(_, v, tv)| v != tv).map(|(n, v, _)| (*n, v.to_string())).collect();
-        if self.ngf_eta != t.ngf_eta {
-            out.push(("ngf-eta", self.ngf_eta.to_string()));
-        }
-        if self.bins != t.bins {
-            out.push(("bins", self.bins.to_string()));
-        }
-        out
+        let d = defaults.written();
+        self.written().into_iter().zip(d).filter(|((_, v), (_, w))| v != w).map(|(c, _)| c).collect()
     }
 }
 

@@ -23,19 +23,23 @@ mod scv;
 mod spss;
 mod ssd;
 mod ssim;
+mod sum;
 
 pub use ilm::IlmKind;
 pub use kind::{AmKind, AmParams, NgfEta};
+pub use sum::AmTerm;
 
 use crate::error::{Error, Result};
 
-/// An appearance model with its constants.
+/// An appearance model with its constants, or a sum of two ([`Am::sum`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Am {
-    /// Which model.
+    /// Which model ([`AmKind::Sum`] for a sum).
     pub kind: AmKind,
-    /// Its constants.
+    /// Its constants (a sum's are unused but for the grid: each term has its own).
     pub params: AmParams,
+    /// A sum's two terms; `None` for every other model.
+    pub terms: Option<[AmTerm; 2]>,
 }
 
 /// The sampling-grid shape NGF needs for its patch gradients; set with [`Am::with_grid`].
@@ -72,13 +76,17 @@ fn check_jacobian(p: usize, j: &[f64], dof: usize) -> Result<()> {
 impl Am {
     /// `kind` with its thesis constants.
     pub fn new(kind: AmKind) -> Self {
-        Self { kind, params: AmParams::thesis(kind) }
+        Self { kind, params: AmParams::thesis(kind), terms: None }
     }
 
     /// The model with the template's constants resolved for template `i0`: NGF's
     /// template-relative `η` becomes the fixed value the tracker uses (`NgfEta::resolve`), the
     /// model the batch runs once the template is taken.
     pub fn for_template(&self, i0: &[f64]) -> Result<Am> {
+        if self.kind == AmKind::Sum {
+            let [a, b] = self.sum_terms()?;
+            return Am::sum(a.for_template(i0)?, b.for_template(i0)?);
+        }
         let mut a = *self;
         if let (AmKind::Ngf, NgfEta::Template(_)) = (self.kind, self.params.ngf_eta) {
             let (x, y) = grid_of(self, i0.len())?;
@@ -151,6 +159,7 @@ impl Am {
     /// CCRE's: `NaN`.
     pub fn f_star(&self, p: usize) -> f64 {
         match self.kind {
+            AmKind::Sum => self.sum_terms().map_or(f64::NAN, |[a, b]| a.f_star(p) + b.f_star(p)),
             AmKind::Ngf | AmKind::Scv | AmKind::Rscv | AmKind::Lscv | AmKind::Mi | AmKind::Ccre => f64::NAN,
             AmKind::Ssd | AmKind::Sad | AmKind::Zncc | AmKind::Riu | AmKind::Kld | AmKind::Lkld => 0.0,
             AmKind::Ncc | AmKind::Ssim => 1.0,
@@ -158,20 +167,25 @@ impl Am {
         }
     }
 
-    /// Whether `f(a, b) = f(b, a)` (false for RIU, CCRE, KLD, LKLD and the SCV family).
+    /// Whether `f(a, b) = f(b, a)` (false for RIU, CCRE, KLD, LKLD and the SCV family, and a
+    /// sum with one of them).
     pub fn is_symmetric(&self) -> bool {
-        !matches!(self.kind, AmKind::Riu | AmKind::Ccre | AmKind::Kld | AmKind::Lkld) && !self.kind.is_conditional()
+        !self.any_part(|k| matches!(k, AmKind::Riu | AmKind::Ccre | AmKind::Kld | AmKind::Lkld) || k.is_conditional())
     }
 
     /// Whether the model has the derivatives gradient-descent search methods need.
     pub fn is_differentiable(&self) -> bool {
-        self.kind != AmKind::Sad
+        !self.any_part(|k| k == AmKind::Sad)
     }
 
     /// The similarity `f(I_0, I_t)`.
     pub fn similarity(&self, i0: &[f64], it: &[f64]) -> Result<f64> {
         check_pair(i0, it)?;
         Ok(match self.kind {
+            AmKind::Sum => {
+                let [a, b] = self.sum_terms()?;
+                a.similarity(i0, it)? + b.similarity(i0, it)?
+            }
             AmKind::Ssd => ssd::f(i0, it),
             AmKind::Sad => -i0.iter().zip(it).map(|(a, b)| (a - b).abs()).sum::<f64>(),
             AmKind::Ncc => ncc::Pair::new(i0, it)?.f,
@@ -193,6 +207,7 @@ impl Am {
         let p = check_pair(i0, it)?;
         assert_eq!(out.len(), p, "df_dit: output length");
         match self.kind {
+            AmKind::Sum => self.add_terms(out, |a, o| a.df_dit(i0, it, o))?,
             AmKind::Ssd => ssd::df_dit(i0, it, out),
             AmKind::Sad => return Err(self.no_derivatives()),
             AmKind::Ncc | AmKind::Zncc => {
@@ -214,6 +229,11 @@ impl Am {
 
     /// `∂f/∂I_0` into `out` (length `P`).
     pub fn df_di0(&self, i0: &[f64], it: &[f64], out: &mut [f64]) -> Result<()> {
+        if self.kind == AmKind::Sum {
+            check_pair(i0, it)?;
+            assert_eq!(out.len(), i0.len(), "df_di0: output length");
+            return self.add_terms(out, |a, o| a.df_di0(i0, it, o));
+        }
         if !self.is_symmetric() {
             // The asymmetric models' template derivatives of their own.
             check_pair(i0, it)?;
@@ -250,6 +270,7 @@ impl Am {
         check_jacobian(p, j, dof)?;
         assert_eq!(out.len(), dof * dof, "curr_hessian: output size");
         match self.kind {
+            AmKind::Sum => self.add_terms(out, |a, o| a.curr_hessian(i0, it, j, dof, o))?,
             AmKind::Ssd => ssd::neg_jtj(j, dof, p, out),
             AmKind::Sad => return Err(self.no_derivatives()),
             AmKind::Ncc | AmKind::Zncc => {
@@ -271,6 +292,12 @@ impl Am {
 
     /// `Jᵀ (∂²f/∂I_0²) J` (first-order "initial" Hessian, Eq. 4.12 form at the actual pair).
     pub fn init_hessian(&self, i0: &[f64], it: &[f64], j: &[f64], dof: usize, out: &mut [f64]) -> Result<()> {
+        if self.kind == AmKind::Sum {
+            let p = check_pair(i0, it)?;
+            check_jacobian(p, j, dof)?;
+            assert_eq!(out.len(), dof * dof, "init_hessian: output size");
+            return self.add_terms(out, |a, o| a.init_hessian(i0, it, j, dof, o));
+        }
         if self.kind.is_conditional() {
             // The Gauss-Newton Hessian, the same for either argument.
             return self.curr_hessian(i0, it, j, dof, out);
@@ -354,7 +381,11 @@ impl Am {
 
     /// The particle-filter likelihood `L_f ∈ [0, 1]` of a similarity value `f` over `p` pixels,
     /// in the per-model form MTF uses (spec §11) with the Table 8.4 constants.
+    /// A sum's is `NaN`: its terms' need their own `f` ([`likelihood_of`](Self::likelihood_of)).
     pub fn likelihood(&self, f: f64, p: usize) -> f64 {
+        if self.kind == AmKind::Sum {
+            return f64::NAN;
+        }
         let (a, n) = (self.params.likelihood_alpha, p.max(1) as f64);
         let l = match self.kind {
             // (The SCV family: f in bin units, spec §11.)
@@ -375,8 +406,8 @@ impl Am {
             // RIU: f <= 0. KLD and LKLD: f <= 0, LKLD's form in MTF (spec §15).
             AmKind::Riu | AmKind::Kld | AmKind::Lkld => (a * f).exp(),
             // NGF: exp(−α (1 − f/(f* + β))²) and CCRE, Eq. 4.22, need f*; see
-            // `likelihood_at`.
-            AmKind::Ngf | AmKind::Ccre => f64::NAN,
+            // `likelihood_at`. (A sum: above.)
+            AmKind::Ngf | AmKind::Ccre | AmKind::Sum => f64::NAN,
         };
         if l.is_finite() {
             l.clamp(0.0, 1.0)
@@ -403,16 +434,23 @@ impl Am {
         }
     }
 
-    /// Length of the nearest-neighbour distance feature of a `p`-pixel patch.
+    /// Length of the nearest-neighbour distance feature of a `p`-pixel patch (a sum's: its
+    /// terms' one after the other).
     pub fn dist_feature_len(&self, p: usize) -> usize {
-        p
+        self.parts().count() * p
     }
 
     /// The distance feature `D(I)` (spec §1: as much work as possible goes here).
     pub fn dist_feature(&self, i: &[f64], out: &mut [f64]) -> Result<()> {
-        assert_eq!(out.len(), i.len(), "dist_feature: output length");
+        assert_eq!(out.len(), self.dist_feature_len(i.len()), "dist_feature: output length");
         check_pair(i, i)?;
         match self.kind {
+            AmKind::Sum => {
+                let [a, b] = self.sum_terms()?;
+                let (oa, ob) = out.split_at_mut(i.len());
+                a.dist_feature(i, oa)?;
+                b.dist_feature(i, ob)?;
+            }
             AmKind::Ssd
             | AmKind::Sad
             | AmKind::Ssim
@@ -440,6 +478,11 @@ impl Am {
     pub fn distance(&self, a: &[f64], b: &[f64]) -> f64 {
         let it = a.iter().zip(b);
         match self.kind {
+            // The terms' features one after the other (`dist_feature`).
+            AmKind::Sum => self.sum_terms().map_or(f64::INFINITY, |[x, y]| {
+                let h = a.len() / 2;
+                x.distance(&a[..h], &b[..h]) + y.distance(&a[h..], &b[h..])
+            }),
             AmKind::Ssd | AmKind::Zncc => it.map(|(x, y)| (x - y) * (x - y)).sum(),
             AmKind::Sad => it.map(|(x, y)| (x - y).abs()).sum(),
             AmKind::Ncc => -it.map(|(x, y)| x * y).sum::<f64>(),
@@ -475,3 +518,5 @@ mod tests_mi;
 mod tests_parzen;
 #[cfg(test)]
 mod tests_scv;
+#[cfg(test)]
+mod tests_sum;

@@ -34,7 +34,17 @@ pub(super) fn model(kind: AmKind) -> Am {
 /// The models whose derivatives are exact (the SCV family's are exact for one argument only,
 /// and have tests of their own: `am::tests_scv`).
 fn differentiable() -> Vec<Am> {
-    AmKind::ALL.into_iter().filter(|k| !k.is_conditional()).map(model).filter(|a| a.is_differentiable()).collect()
+    let singles = AmKind::ALL.into_iter().filter(|k| !k.is_conditional()).map(model).filter(|a| a.is_differentiable());
+    singles.chain(sums()).collect()
+}
+
+/// Sums of models (`am::sum`), of terms whose derivatives weigh alike on these patches, so
+/// that an error in either shows (the reference takes any two models).
+pub(super) fn sums() -> Vec<Am> {
+    use AmKind::*;
+    [(Ncc, Mi), (Ssim, Ccre), (Zncc, Kld), (Ngf, Riu), (Spss, Lkld), (Ssd, Zncc)]
+        .map(|(a, b)| Am::sum(model(a), model(b)).unwrap())
+        .to_vec()
 }
 
 fn close(a: f64, b: f64, scale: f64, tol: f64) -> bool {
@@ -58,12 +68,12 @@ fn pixel_gradients_match_central_differences() {
                 a[k] += h;
                 b[k] -= h;
                 let fd = (am.similarity(&i0, &a).unwrap() - am.similarity(&i0, &b).unwrap()) / (2.0 * h);
-                assert!(close(gt[k], fd, scale, 1e-4), "{} df/dIt[{k}]: {} vs fd {fd}", am.kind, gt[k]);
+                assert!(close(gt[k], fd, scale, 1e-4), "{} df/dIt[{k}]: {} vs fd {fd}", am.name(), gt[k]);
                 let (mut a, mut b) = (i0.clone(), i0.clone());
                 a[k] += h;
                 b[k] -= h;
                 let fd = (am.similarity(&a, &it).unwrap() - am.similarity(&b, &it).unwrap()) / (2.0 * h);
-                assert!(close(g0[k], fd, scale, 1e-4), "{} df/dI0[{k}]: {} vs fd {fd}", am.kind, g0[k]);
+                assert!(close(g0[k], fd, scale, 1e-4), "{} df/dI0[{k}]: {} vs fd {fd}", am.name(), g0[k]);
             }
         }
     }
@@ -134,7 +144,7 @@ fn p_space_hessians_match_central_differences() {
                 assert!(
                     close(h[x], fd[x], scale, 1e-4),
                     "{} curr H[{x}] (2nd order {second_order}): {} vs fd {}",
-                    am.kind,
+                    am.name(),
                     h[x],
                     fd[x]
                 );
@@ -149,14 +159,14 @@ fn p_space_hessians_match_central_differences() {
             let fd = fd_hessian(&|p| am.similarity(&along(&i0, &j, k2o, dof, p), &it).unwrap(), dof, 1e-3);
             let scale = fd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             for x in 0..dof * dof {
-                assert!(close(h[x], fd[x], scale, 1e-4), "{} init H[{x}]: {} vs fd {}", am.kind, h[x], fd[x]);
+                assert!(close(h[x], fd[x], scale, 1e-4), "{} init H[{x}]: {} vs fd {}", am.name(), h[x], fd[x]);
             }
             // Self: both at I_0.
             am.self_hessian(&i0, &j, dof, &mut h).unwrap();
             let fd = fd_hessian(&|p| am.similarity(&i0, &along(&i0, &j, None, dof, p)).unwrap(), dof, 1e-3);
             let scale = fd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             for x in 0..dof * dof {
-                assert!(close(h[x], fd[x], scale, 1e-4), "{} self H[{x}]: {} vs fd {}", am.kind, h[x], fd[x]);
+                assert!(close(h[x], fd[x], scale, 1e-4), "{} self H[{x}]: {} vs fd {}", am.name(), h[x], fd[x]);
             }
         }
     }
@@ -181,7 +191,7 @@ fn esm_jacobian_matches_central_differences() {
                 am.similarity(&a, &along(&it, &jt, None, dof, &p)).unwrap()
             };
             let fd = (f(1e-4) - f(-1e-4)) / 2e-4;
-            assert!(close(d[s], fd, d[s].abs().max(1.0), 1e-4), "{} ESM J[{s}]: {} vs {fd}", am.kind, d[s]);
+            assert!(close(d[s], fd, d[s].abs().max(1.0), 1e-4), "{} ESM J[{s}]: {} vs {fd}", am.name(), d[s]);
         }
         let mut h = vec![0.0; dof * dof];
         am.sum_of_self_hessians(&i0, &it, &j0, &jt, dof, &mut h).unwrap();
@@ -284,6 +294,7 @@ fn distance_features_match_the_similarity() {
             | AmKind::Ccre
             | AmKind::Kld
             | AmKind::Lkld => -f,
+            AmKind::Sum => unreachable!("not in ALL"),
         };
         assert!((d - expect).abs() < 1e-9 * expect.abs().max(1.0), "{kind}: distance {d} vs {expect}");
     }
@@ -300,7 +311,7 @@ fn riu_is_gain_invariant_and_asymmetric() {
     let am = Am::new(AmKind::Riu);
     assert!(!am.is_symmetric());
     // With C = 0, R is invariant to a common gain of I_t: f(I0, a·It) = f(I0, It).
-    let c0 = Am { kind: AmKind::Riu, params: AmParams { riu_c: 0.0, ..AmParams::thesis(AmKind::Riu) } };
+    let c0 = Am { params: AmParams { riu_c: 0.0, ..AmParams::thesis(AmKind::Riu) }, ..Am::new(AmKind::Riu) };
     let i0 = patch(&mut rng);
     let it = near(&i0, &mut rng, 10.0);
     let gained: Vec<f64> = i0.iter().map(|v| 1.7 * v).collect();

@@ -74,7 +74,7 @@ fn likelihood_constants_asymmetry_and_errors() {
 fn the_lane_kernel_matches_the_reference() {
     let mut rng = seeded(43);
     for bins in [12, 16, 24] {
-        let am = Am { params: AmParams { bins, ..AmParams::thesis(AmKind::Ccre) }, kind: AmKind::Ccre };
+        let am = Am { params: AmParams { bins, ..AmParams::thesis(AmKind::Ccre) }, ..Am::new(AmKind::Ccre) };
         let i0 = texture(&mut rng);
         let it = near(&i0, &mut rng, 12.0);
         lane_kernel_matches_reference(&am, regtrack_kernels::mutual::Model::Ccre, &i0, &it, true, &mut rng);

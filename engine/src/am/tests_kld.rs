@@ -30,7 +30,7 @@ fn the_maximum_is_any_patch_with_the_same_histogram() {
 fn the_lane_kernel_matches_the_reference() {
     let mut rng = seeded(52);
     for bins in [8, 16] {
-        let am = Am { params: AmParams { bins, ..AmParams::thesis(AmKind::Kld) }, kind: AmKind::Kld };
+        let am = Am { params: AmParams { bins, ..AmParams::thesis(AmKind::Kld) }, ..Am::new(AmKind::Kld) };
         let i0 = texture(&mut rng);
         let it: Vec<f64> = near(&i0, &mut rng, 12.0).iter().map(|v| v * 0.8 + 20.0).collect();
         lane_kernel_matches_reference(&am, regtrack_kernels::mutual::Model::Kld, &i0, &it, true, &mut rng);

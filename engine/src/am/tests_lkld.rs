@@ -24,7 +24,7 @@ fn one_window_is_kld() {
     let mut rng = seeded(61);
     let (dof, bins, seed) = (6, 16, 10.0);
     let local = lkld(Regions { ku: 1, kv: 1, spacing: 1 }, bins, seed);
-    let kld = Am { kind: AmKind::Kld, params: local.params };
+    let kld = Am { params: local.params, ..Am::new(AmKind::Kld) };
     let i0 = texture(&mut rng);
     let it: Vec<f64> = near(&i0, &mut rng, 10.0).iter().map(|v| 0.9 * v + 10.0).collect();
     let j: Vec<f64> = (0..dof * N).map(|_| gaussian(&mut rng)).collect();
@@ -58,7 +58,7 @@ fn the_windows_see_where_the_intensities_are() {
     assert!(!am.is_symmetric() && am.f_star(N) == 0.0);
     let i0 = texture(&mut rng);
     let swapped: Vec<f64> = (0..N).map(|k| i0[(k + N / 2) % N]).collect();
-    let kld = Am { kind: AmKind::Kld, params: am.params };
+    let kld = Am { params: am.params, ..Am::new(AmKind::Kld) };
     assert!(kld.similarity(&i0, &swapped).unwrap().abs() < 1e-12);
     assert_eq!(am.similarity(&i0, &i0).unwrap(), 0.0);
     assert!(am.similarity(&i0, &swapped).unwrap() < -1e-3, "LKLD is blind to the swap");

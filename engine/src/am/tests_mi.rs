@@ -103,7 +103,7 @@ fn likelihood_constants_and_errors() {
 fn the_lane_kernel_matches_the_reference() {
     let mut rng = seeded(34);
     for bins in [10, 24] {
-        let am = Am { params: AmParams { bins, ..AmParams::thesis(AmKind::Mi) }, kind: AmKind::Mi };
+        let am = Am { params: AmParams { bins, ..AmParams::thesis(AmKind::Mi) }, ..Am::new(AmKind::Mi) };
         let i0 = texture(&mut rng);
         let it = near(&i0, &mut rng, 12.0);
         lane_kernel_matches_reference(&am, regtrack_kernels::mutual::Model::Mi, &i0, &it, false, &mut rng);

@@ -133,7 +133,8 @@ impl TrackerBatch {
         if !cfg.appearance_model().is_differentiable() {
             return Err(Error::Config(format!(
                 "{} has no derivatives, so it cannot be used with the gradient-descent search method {}",
-                cfg.am, cfg.sm
+                cfg.am_name(),
+                cfg.sm
             )));
         }
         let grid = SamplingGrid::new(cfg.res_x, cfg.res_y)?;
@@ -255,7 +256,7 @@ impl TrackerBatch {
         rest[..p * p].copy_from_slice(h0);
         if !cholesky_in_place(&mut rest[..p * p], p, iclk::RCOND) {
             // init_template checks −H with the same threshold, so this is a backstop.
-            return Err(Error::Textureless(format!("the {} Hessian of the template is singular", self.cfg.am)));
+            return Err(Error::Textureless(format!("the {} Hessian of the template is singular", self.cfg.am_name())));
         }
         if self.layout.pixel_hessians || self.layout.image_hessians {
             self.template_pixel_hessians(slot, frame, &ssm, &geom)?;

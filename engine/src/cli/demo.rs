@@ -94,7 +94,12 @@ pub fn run(a: DemoArgs) -> Result<()> {
         .map_err(|e| Error::io(a.out.join("preview.png"), std::io::Error::other(e)))?;
     write_atomic(a.out.join("preview.png"), &png)?;
 
-    println!("regtrack demo: {}+{}+{} on a synthetic sequence of the embedded 'camera' image", cfg.sm, cfg.am, cfg.ssm);
+    println!(
+        "regtrack demo: {}+{}+{} on a synthetic sequence of the embedded 'camera' image",
+        cfg.sm,
+        cfg.am_name(),
+        cfg.ssm
+    );
     println!(
         "  {n} frames, corner noise sigma = {} px, seed {}, every frame starts from the initial box",
         a.sigma, a.seed

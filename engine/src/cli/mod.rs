@@ -89,6 +89,12 @@ pub(crate) fn names_parser(names: &[&'static str]) -> clap::builder::PossibleVal
     clap::builder::PossibleValuesParser::new(names.iter().map(|n| clap::builder::PossibleValue::new(*n)))
 }
 
+/// `--am`'s values: an appearance model's name or a sum of two, `ssd+ncc` (`spec::parse_am`;
+/// checked further with the configuration).
+pub(crate) fn am_name_parser(s: &str) -> std::result::Result<String, String> {
+    regtrack::spec::parse_am(s).map(|_| s.split('+').map(str::trim).collect::<Vec<_>>().join("+"))
+}
+
 /// The frames of `seq` as inputs an output must not overwrite.
 pub(crate) fn sequence_inputs(seq: &regtrack::io::Sequence) -> Vec<regtrack::io::Input<'_>> {
     (0..seq.len()).map(|i| regtrack::io::Input { what: "a frame of the sequence", path: seq.path(i) }).collect()

@@ -49,8 +49,10 @@ pub struct TrackArgs {
     /// Search method [default: iclk].
     #[arg(long, value_parser = names_parser(&regtrack::SmKind::ALL.map(|k| k.name())))]
     pub sm: Option<String>,
-    /// Appearance model [default: ssd] (sad has no derivatives: for stochastic search methods).
-    #[arg(long, value_parser = names_parser(&regtrack::AmKind::ALL.map(|k| k.name())))]
+    /// Appearance model [default: ssd]: ssd, sad, zncc, ncc, ssim, spss, riu, ngf, scv, rscv,
+    /// lscv, mi, ccre, kld, lkld, or a sum of two, `ssd+ncc` (sad has no derivatives: for
+    /// stochastic search methods).
+    #[arg(long, value_parser = super::am_name_parser)]
     pub am: Option<String>,
     /// SSIM/SPSS constant C1 (default (0.01*255)^2 = 6.5025; only with ssim, spss).
     #[arg(long, allow_negative_numbers = true)]
@@ -305,18 +307,26 @@ fn report(a: &TrackArgs, c: &TrackerConfig, pyramid: Option<usize>, summary: sup
         let mut j = summary.json();
         j["output"] = serde_json::json!(a.out.display().to_string());
         j["pyramid_levels"] = serde_json::json!(pyramid.unwrap_or(1));
-        let p = c.appearance_model().params;
         // NGF's η: a number when fixed, "Kx" when a multiple of the template's mean gradient.
-        let ngf_eta = match p.ngf_eta {
+        let ngf_eta = |p: &regtrack::config::AmParams| match p.ngf_eta {
             regtrack::config::NgfEta::Fixed(v) => serde_json::json!(v),
             relative => serde_json::json!(relative.to_string()),
         };
-        j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am.name(), "am_params": {"c1": p.c1, "c2": p.c2, "riu_c": p.riu_c}, "ilm": c.ilm.map(|i| i.name()), "rgb": c.rgb, "ssm": c.ssm.name(), "hessian": c.hessian_kind().name(), "second_order": c.second_order, "lm": c.lm, "ngf_eta": ngf_eta, "bins": p.bins, "preseed": p.preseed, "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
+        let parts = c.am_parts();
+        let p = &parts[0].1;
+        j["config"] = serde_json::json!({"sm": c.sm.name(), "am": c.am_name(), "am_params": {"c1": p.c1, "c2": p.c2, "riu_c": p.riu_c}, "ilm": c.ilm.map(|i| i.name()), "rgb": c.rgb, "ssm": c.ssm.name(), "hessian": c.hessian_kind().name(), "second_order": c.second_order, "lm": c.lm, "ngf_eta": ngf_eta(p), "bins": p.bins, "preseed": p.preseed, "res_x": c.res_x, "res_y": c.res_y, "max_iters": c.max_iters, "epsilon": c.epsilon});
+        if parts.len() > 1 {
+            // A sum: each term's constants; the top-level ones are then its first term's.
+            j["config"]["am_terms"] = parts
+                .iter()
+                .map(|(k, p)| serde_json::json!({"am": k.name(), "c1": p.c1, "c2": p.c2, "riu_c": p.riu_c, "ngf_eta": ngf_eta(p), "bins": p.bins, "preseed": p.preseed}))
+                .collect();
+        }
         j["spec"] = serde_json::json!(TrackerSpec { config: c.clone(), pyramid }.to_string());
         j["simd"] = serde_json::json!(regtrack::simd::active_name());
         println!("{j}");
     } else {
-        println!("tracked {} with {}+{}+{} -> {}", a.seq_dir.display(), c.sm, c.am, c.ssm, a.out.display());
+        println!("tracked {} with {}+{}+{} -> {}", a.seq_dir.display(), c.sm, c.am_name(), c.ssm, a.out.display());
         summary.print();
     }
     Ok(())

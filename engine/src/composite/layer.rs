@@ -53,12 +53,12 @@ impl LayerConfig {
     }
 }
 
-/// A layer's batch.
+/// A layer's batch (the large ones boxed).
 #[derive(Debug)]
 pub(super) enum Layer {
-    Template(TrackerBatch),
+    Template(Box<TrackerBatch>),
     Pyramidal(PyramidalBatch),
-    Grid(GridBatch),
+    Grid(Box<GridBatch>),
     Cascade(Box<CascadeBatch>),
     Parallel(Box<ParallelBatch>),
 }
@@ -81,9 +81,9 @@ impl Layer {
             }
         }
         Ok(match cfg {
-            LayerConfig::Template(c) => Layer::Template(TrackerBatch::new(c.clone())?),
+            LayerConfig::Template(c) => Layer::Template(Box::new(TrackerBatch::new(c.clone())?)),
             LayerConfig::Pyramidal(c, l) => Layer::Pyramidal(PyramidalBatch::new(c.clone(), *l)?),
-            LayerConfig::Grid(c) => Layer::Grid(GridBatch::new(c.clone())?),
+            LayerConfig::Grid(c) => Layer::Grid(Box::new(GridBatch::new(c.clone())?)),
             LayerConfig::Cascade(c) => Layer::Cascade(Box::new(CascadeBatch::new((**c).clone())?)),
             LayerConfig::Parallel(c) => Layer::Parallel(Box::new(ParallelBatch::new((**c).clone())?)),
         })

@@ -246,7 +246,7 @@ pub(crate) fn evaluate(
         }
         _ => {}
     }
-    if matches!(am.kind, AmKind::Ncc | AmKind::Zncc)
+    if am.any_part(|k| matches!(k, AmKind::Ncc | AmKind::Zncc))
         && (stats_t.norm.is_nan() || stats_t.norm <= 1e-6 * (1.0 + stats_t.mean.abs()))
     {
         return Err(Failure::Flat);
@@ -596,8 +596,16 @@ mod tests {
         let quad = Quad::from_rect(45.0, 40.0, 60.0, 50.0);
         let grads = gradient_views(&frame);
         for kind in [SsmKind::Translation, SsmKind::Affine, SsmKind::Homography] {
-            for amk in [AmKind::Ssd, AmKind::Ncc, AmKind::Ngf, AmKind::Mi, AmKind::Ccre, AmKind::Kld, AmKind::Lkld] {
-                let am = Am::with_grid(amk, grid.res_x(), grid.res_y());
+            let model = |k: AmKind| Am::with_grid(k, grid.res_x(), grid.res_y());
+            let singles =
+                [AmKind::Ssd, AmKind::Ncc, AmKind::Ngf, AmKind::Mi, AmKind::Ccre, AmKind::Kld, AmKind::Lkld].map(model);
+            // Sums (`sm::sum`): ZNCC runs as NCC, so zncc+ncc is wrong unless ZNCC's terms are
+            // scaled to its own units.
+            let sums = [(AmKind::Zncc, AmKind::Ncc), (AmKind::Ssim, AmKind::Mi), (AmKind::Ncc, AmKind::Lkld)]
+                .map(|(a, b)| Am::sum(model(a), model(b)).unwrap());
+            for am in singles.into_iter().chain(sums) {
+                let amk = am.kind;
+                let name = am.name();
                 let Template { layout, mut block, chol, stats, b0, norm, ssm } =
                     template(&frame, &grid, &quad, kind, &am, None);
                 let i0: Vec<f64> = layout.split(&mut block).i0[..layout.n].iter().map(|&v| v as f64).collect();
@@ -630,7 +638,7 @@ mod tests {
                     let fw = ForwardWarp::new(sm, &ssm, &p, &w, &b, &n_inv).unwrap();
                     let m = n_inv * w * b;
                     let (mut jac, mut hess) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS * MAX_PARAMS]);
-                    evaluate(
+                    let f = evaluate(
                         sm,
                         hessian,
                         layout.split(&mut block),
@@ -653,6 +661,12 @@ mod tests {
                     .unwrap();
                     if (sm, at_alignment, hessian) == esm_mean {
                         jac.iter_mut().for_each(|v| *v *= 2.0);
+                    }
+                    if amk == AmKind::Sum {
+                        // A sum's f per valid pixel (all of them here) in its terms' units.
+                        let want = f_at(&am, &frame, &grid, &i0, &m);
+                        let got = f * layout.n as f64;
+                        assert!((got - want).abs() < 1e-4 * want.abs(), "{sm} {kind} {name}: f {got} vs {want}");
                     }
                     let fd: Vec<f64> = (0..dof)
                         .map(|j| {
@@ -691,7 +705,7 @@ mod tests {
                         .collect();
                     let norm_fd = fd.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-12);
                     let worst = (0..dof).map(|j| (jac[j] - fd[j]).abs() / norm_fd).fold(0.0, f64::max);
-                    println!("{sm} ({hessian:?}) {kind} {amk}: worst error {:.2} % of |fd|", 100.0 * worst);
+                    println!("{sm} ({hessian:?}) {kind} {name}: worst error {:.2} % of |fd|", 100.0 * worst);
                     for j in 0..dof {
                         let an = jac[j];
                         // NGF differentiates grid differences of the steepest-descent images, which
@@ -714,7 +728,7 @@ mod tests {
                         };
                         assert!(
                             (an - fd[j]).abs() < tol * norm_fd,
-                            "{sm} {kind} {amk} at_alignment={at_alignment} p{j}: analytic {an:.5e} vs fd {:.5e} (|fd| {norm_fd:.3e})",
+                            "{sm} {kind} {name} at_alignment={at_alignment} p{j}: analytic {an:.5e} vs fd {:.5e} (|fd| {norm_fd:.3e})",
                             fd[j]
                         );
                     }

@@ -39,7 +39,7 @@ pub(crate) struct PairStats {
 impl PairStats {
     /// The statistics `am` needs, `None` for the models that use none.
     pub(crate) fn of(am: &Am, it: &[f32], i0: &[f32], valid: &[f32]) -> Option<Self> {
-        matches!(am.kind, AmKind::Ncc | AmKind::Zncc | AmKind::Ssim)
+        am.any_part(|k| matches!(k, AmKind::Ncc | AmKind::Zncc | AmKind::Ssim))
             .then(|| Self { current: patch_stats(it, valid), template: patch_stats(i0, valid) })
     }
 
@@ -55,7 +55,7 @@ impl PairStats {
 /// Writes `∂f/∂x` into `out` and returns `f / W` (the similarity per valid pixel, `W` the
 /// valid count) when `want_f`, else 0. `scratch` is a free lane; `inv_c0` holds
 /// `1/(I_0 + C)` (RIU only; any lane otherwise); `stats` are [`PairStats::of`] the two
-/// patches (computed here when `None`).
+/// patches (computed here when `None`). A sum of models adds its terms' (`sm::sum`).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn pixel_gradient(
     am: &Am,
@@ -132,6 +132,7 @@ pub(crate) fn pixel_gradient(
             let (it, i0) = if role == Role::Current { (x, y) } else { (y, x) };
             super::mutual::gradient(am, role, out, it, i0, valid)
         }
+        AmKind::Sum => super::sum::gradient(am, role, out, scratch, x, y, valid, inv_c0, want_f, stats),
         AmKind::Ngf | AmKind::Sad | AmKind::Scv | AmKind::Rscv | AmKind::Lscv => {
             unreachable!("rejected when the batch is built, or run as SSD (sm::conditional)")
         }

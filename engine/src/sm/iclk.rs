@@ -32,7 +32,7 @@ use regtrack_kernels::{
 
 use super::conditional;
 use super::failure::Failure;
-use super::gradient::Role;
+use super::gradient::{pixel_gradient, PairStats, Role};
 use super::layout::{Lanes, Layout, AUX_LANES};
 use super::mutual;
 use super::spi::apply_pixel_mask;
@@ -261,6 +261,9 @@ pub(crate) fn neg_self_hessian(
     t: &TemplateStats,
 ) {
     let np = valid.len();
+    if am.kind == AmKind::Sum {
+        return super::sum::neg_self_hessian(h, am, role, sd, i0, valid, weights, scratch, dof, t);
+    }
     if am.kind.is_parzen() {
         // The exact self Hessian of MI or CCRE at the patch (`sm::mutual`).
         mutual::neg_self_hessian(am, role, h, sd, i0, valid, dof);
@@ -521,6 +524,12 @@ pub(crate) fn evaluate(
         AmKind::Mi | AmKind::Ccre | AmKind::Kld | AmKind::Lkld => {
             // ∂f/∂I_0 of f(I_0, I_t), into `r`.
             let f = mutual::gradient(am, Role::Template, r, it, i0, valid)?;
+            (r, f)
+        }
+        AmKind::Sum => {
+            // ∂f/∂I_0 of the terms added, into `r` (`gx` is free scratch).
+            let stats = PairStats::of(am, it, i0, valid);
+            let f = pixel_gradient(am, Role::Template, r, gx, i0, it, valid, gy, want_f, stats.as_ref())?;
             (r, f)
         }
         AmKind::Sad | AmKind::Scv | AmKind::Rscv | AmKind::Lscv => {
@@ -1029,7 +1038,12 @@ mod am_tests {
             (Quad::from_rect(85.0, 70.0, 70.0, 65.0), [1.0, 0.0, 12.0, 0.0, 1.0, 9.0]),
         ] {
             let inside = moved[2] < 5.0;
-            for am in [
+            let model = |am: AmKind| {
+                let mut m = Am::with_grid(am, grid.res_x(), grid.res_y());
+                m.params.regions = regtrack_kernels::histogram::Regions { ku: 2, kv: 2, spacing: 6 };
+                m
+            };
+            let singles = [
                 AmKind::Ssd,
                 AmKind::Ncc,
                 AmKind::Zncc,
@@ -1043,14 +1057,20 @@ mod am_tests {
                 AmKind::Ccre,
                 AmKind::Kld,
                 AmKind::Lkld,
-            ] {
+            ]
+            .map(model);
+            // Sums whose terms weigh alike, so that a term in the wrong units (ZNCC runs as
+            // NCC, `sm::sum`) moves the step.
+            let sums = [(AmKind::Zncc, AmKind::Mi), (AmKind::Ncc, AmKind::Ccre), (AmKind::Ssim, AmKind::Lkld)]
+                .map(|(a, b)| Am::sum(model(a), model(b)).unwrap());
+            for am_model in singles.into_iter().chain(sums) {
+                let am = am_model.kind;
+                let name = am_model.name();
                 // LSCV's and LKLD's windows lie on the grid, so their references need all of
                 // it: 2 × 2 windows of 14 × 11 on this 20 × 17 grid.
-                if matches!(am, AmKind::Lscv | AmKind::Lkld) && !inside {
+                if am_model.any_part(|k| matches!(k, AmKind::Lscv | AmKind::Lkld)) && !inside {
                     continue;
                 }
-                let mut am_model = Am::with_grid(am, grid.res_x(), grid.res_y());
-                am_model.params.regions = regtrack_kernels::histogram::Regions { ku: 2, kv: 2, spacing: 6 };
                 let kind = crate::ssm::SsmKind::Affine;
                 let Template { layout, mut block, chol, stats: ts, b0, .. } =
                     template(&frame, &grid, &quad, kind, &am_model, None);
@@ -1068,7 +1088,7 @@ mod am_tests {
                     &[],
                     10,
                 )
-                .unwrap_or_else(|e| panic!("{am} {quad}: {e:?}"));
+                .unwrap_or_else(|e| panic!("{name} {quad}: {e:?}"));
                 // Reference on the pixels inside the image.
                 let l = layout.split(&mut block);
                 let (n, np, dof) = (layout.n, layout.n_pad, layout.dof);
@@ -1091,7 +1111,7 @@ mod am_tests {
                 let mut jac = vec![0.0; dof];
                 Am::jacobian(&g, &sd, dof, &mut jac);
                 let mut h = vec![0.0; dof * dof];
-                if matches!(am, AmKind::Ccre | AmKind::Kld | AmKind::Lkld) {
+                if !a.is_symmetric() {
                     // (The asymmetric models' self Hessian along the template, the side ICLK
                     // differentiates.)
                     a.init_hessian(&i0, &i0, &sd, dof, &mut h).unwrap();
@@ -1116,7 +1136,7 @@ mod am_tests {
                 for j in 0..dof {
                     assert!(
                         (dp[j] - jac[j]).abs() < 2e-3 * scale,
-                        "{am} ({p} of {n} px) dp[{j}]: kernels {} vs reference {}",
+                        "{name} ({p} of {n} px) dp[{j}]: kernels {} vs reference {}",
                         dp[j],
                         jac[j]
                     );

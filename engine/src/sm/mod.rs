@@ -11,3 +11,4 @@ pub(crate) mod layout;
 pub(crate) mod mutual;
 pub(crate) mod newton;
 pub(crate) mod spi;
+pub(crate) mod sum;

@@ -275,14 +275,14 @@ fn std_step_with(inp: &StdInputs<'_>, s: &mut Scratch, jac: &mut [f64], hess: &m
     if m <= dof {
         return Err(Failure::LeftImage);
     }
-    if matches!(am.kind, AmKind::Ngf | AmKind::Lscv | AmKind::Lkld) {
+    if am.any_part(|k| matches!(k, AmKind::Ngf | AmKind::Lscv | AmKind::Lkld)) {
         // NGF differentiates along the sampling grid and LSCV's and LKLD's windows lie on it, so the
         // reference model needs all of it: with the std Hessian, a point outside the image ends
         // the frame.
         if m != inp.layout.n {
             return Err(Failure::LeftImage);
         }
-        am.params.grid = (inp.grid.res_x(), inp.grid.res_y());
+        am.set_grid((inp.grid.res_x(), inp.grid.res_y()));
     }
     let gather = |out: &mut Vec<f64>, src: &[f32], planes: usize, idx: &[usize]| {
         out.clear();

@@ -11,7 +11,8 @@
 //!            | 'grid' [ '/' SSM ] [ ',' options ]
 //!            | SM/AM[/SSM][,options]              a template tracker (crate::spec::TrackerSpec)
 //! ```
-//! `+` binds tighter than `|`. Options:
+//! `+` binds tighter than `|`; a `+` before an appearance model's name continues a sum of models
+//! (`esm/ssd+ncc + iclk/ssd` is a cascade of two layers, the first on `ssd+ncc`). Options:
 //!
 //! * grid: `est=ransac|lms|lmeds|ls`, `thresh=PX` (RANSAC, 5), `est-iters=N` (1000),
 //!   `refine=0|1` (1), `grid=CxR` or `grid=N` (10x10), `patch=PX` (25),
@@ -59,7 +60,9 @@ fn split_top(s: &str, sep: char) -> Res<Vec<&str>> {
                     return Err(format!("'{s}': a ')' without its '('"));
                 }
             }
-            c if c == sep && depth == 0 => {
+            // (`ssd+ncc`: a `+` before an appearance model's name continues a sum of models,
+            // since no SM, composite or preset is named like one.)
+            c if c == sep && depth == 0 && !(sep == '+' && continues_am(&s[i + 1..])) => {
                 parts.push(&s[start..i]);
                 start = i + 1;
             }
@@ -71,6 +74,14 @@ fn split_top(s: &str, sep: char) -> Res<Vec<&str>> {
     }
     parts.push(&s[start..]);
     Ok(parts)
+}
+
+/// Whether `rest`, the text after a `+`, starts with an appearance model's name (the second
+/// term of a sum, `esm/ssd+ncc`), not a cascade's next layer.
+fn continues_am(rest: &str) -> bool {
+    let rest = rest.trim_start();
+    let word = rest.split(|c: char| !c.is_ascii_alphanumeric()).next().unwrap_or_default();
+    word.parse::<crate::config::AmKind>().is_ok()
 }
 
 /// `key[=value]` options separated by commas; a key may appear once.

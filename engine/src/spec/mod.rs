@@ -6,7 +6,9 @@
 //! defaults to `homography`. Options: the flags `lm`, `rgb`, `second-order` and `spi`
 //! (selective pixel integration: after a grid layer, the pixels of its outlier cells are
 //! masked), and `hessian=`, `ilm=`, `res=`, `res-x=`, `res-y=`, `max-iters=`, `epsilon=`,
-//! `min-valid=`, `pyramid=`, `c1=`, `c2=`, `riu-c=`, `ngf-eta=`, `bins=`, `preseed=`.
+//! `min-valid=`, `pyramid=`, `c1=`, `c2=`, `riu-c=`, `ngf-eta=`, `bins=`, `preseed=`. The AM
+//! may be a sum of two, `esm/ssd+ncc` (SumOfAMs); a model constant then reaches every term that
+//! reads it.
 //!
 //! Composites (grids, cascades `A + B`, parallel trackers `A | B`, the presets `lmes` and
 //! `rklt`) extend the grammar ([`composite`] has it in full), for example `lmes,spi`,
@@ -38,7 +40,7 @@ use std::fmt;
 use std::path::Path;
 use std::str::FromStr;
 
-pub use tracker::{parse_toml, TrackerSpec};
+pub use tracker::{parse_am, parse_toml, TrackerSpec};
 
 use crate::composite::LayerConfig;
 use crate::error::{Error, Result};

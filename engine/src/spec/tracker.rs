@@ -4,7 +4,7 @@ use std::fmt;
 use std::str::FromStr;
 
 use super::Spec;
-use crate::config::{default_am_params, AmParams, TrackerConfig};
+use crate::config::{AmKind, AmParams, AmTermConfig, NgfEta, TrackerConfig};
 use crate::error::{Error, Result};
 
 /// A tracker as the command line and the evaluation runner name it.
@@ -40,11 +40,12 @@ impl TrackerSpec {
                 Err(_) => format!("option '{key}': '{v}' is not a valid number"),
             })
         }
-        let params =
-            |c: &mut TrackerConfig| -> AmParams { c.am_params.unwrap_or_else(|| default_am_params(c.am, c.sm)) };
         match key.as_str() {
             "sm" => c.sm = need(&key, value)?.parse()?,
-            "am" => c.am = need(&key, value)?.parse()?,
+            "am" => {
+                (c.am, c.am_terms) = parse_am(need(&key, value)?)?;
+                c.am_params = None;
+            }
             "ssm" => c.ssm = need(&key, value)?.parse()?,
             "lm" => c.lm = flag(value)?,
             "rgb" => c.rgb = flag(value)?,
@@ -79,34 +80,21 @@ impl TrackerSpec {
                 self.pyramid = (l > 1).then_some(l);
             }
             "ngf-eta" => {
-                if !c.am.constants().contains(&key.as_str()) {
-                    return Err(crate::config::unused_constant(&key, c.am));
-                }
-                let mut p = params(c);
-                p.ngf_eta = need(&key, value)?.parse()?;
-                c.am_params = Some(p);
+                let eta: NgfEta = need(&key, value)?.parse()?;
+                c.set_am_constant(&key, |p| p.ngf_eta = eta)?;
             }
             "c1" | "c2" | "riu-c" | "preseed" => {
-                if !c.am.constants().contains(&key.as_str()) {
-                    return Err(crate::config::unused_constant(&key, c.am));
-                }
                 let v: f64 = num(&key, need(&key, value)?)?;
-                let mut p = params(c);
-                match key.as_str() {
+                c.set_am_constant(&key, |p| match key.as_str() {
                     "c1" => p.c1 = v,
                     "c2" => p.c2 = v,
                     "riu-c" => p.riu_c = v,
                     _ => p.preseed = v,
-                }
-                c.am_params = Some(p);
+                })?;
             }
             "bins" => {
-                if !c.am.constants().contains(&"bins") {
-                    return Err(crate::config::unused_constant(&key, c.am));
-                }
-                let mut p = params(c);
-                p.bins = num(&key, need(&key, value)?)?;
-                c.am_params = Some(p);
+                let bins: usize = num(&key, need(&key, value)?)?;
+                c.set_am_constant(&key, |p| p.bins = bins)?;
             }
             _ => {
                 return Err(format!(
@@ -174,9 +162,7 @@ impl TrackerSpec {
         if c.hessian == Some(c.sm.default_hessian()) {
             c.hessian = None;
         }
-        if c.am_params == Some(default_am_params(c.am, c.sm)) {
-            c.am_params = None;
-        }
+        c.normalize_am();
     }
 
     /// Checks the configuration ([`TrackerConfig::validate`]) and the pyramid (gray only).
@@ -192,6 +178,20 @@ impl TrackerSpec {
             )));
         }
         Ok(())
+    }
+}
+
+/// The appearance model of a spec, `AM` or a sum `AM+AM` (SumOfAMs): its kind and, for a
+/// sum, its terms with their default constants (the configuration checks the terms further).
+pub fn parse_am(v: &str) -> std::result::Result<(AmKind, Option<[AmTermConfig; 2]>), String> {
+    let names: Vec<&str> = v.split('+').map(str::trim).collect();
+    match names.as_slice() {
+        [one] => Ok((one.parse()?, None)),
+        [a, b] => {
+            let term = |n: &str| n.parse().map(|am| AmTermConfig { am, am_params: None });
+            Ok((AmKind::Sum, Some([term(a)?, term(b)?])))
+        }
+        _ => Err(format!("'{v}': a sum of appearance models has two terms (e.g. ssd+ncc)")),
     }
 }
 
@@ -234,13 +234,24 @@ impl TrackerSpec {
     /// and resumes only with the same settings. Not meant to be parsed back.
     pub fn settings(&self) -> String {
         let c = &self.config;
-        let p = c.am_params.unwrap_or(default_am_params(c.am, c.sm));
         let opt = |v: Option<String>| v.unwrap_or_else(|| "none".into());
+        let constants = |p: &AmParams| {
+            format!(
+                "c1={},c2={},riu-c={},ngf-eta={},bins={},preseed={}",
+                p.c1, p.c2, p.riu_c, p.ngf_eta, p.bins, p.preseed
+            )
+        };
+        // (A sum's constants per term: `mi[c1=...,preseed=...]+ncc[...]`.)
+        let parts = c.am_parts();
+        let constants = match parts.as_slice() {
+            [(_, p)] => constants(p),
+            parts => parts.iter().map(|(k, p)| format!("{k}[{}]", constants(p))).collect::<Vec<_>>().join("+"),
+        };
         format!(
             "{}/{}/{},lm={},rgb={},hessian={},second-order={},ilm={},res-x={},res-y={},max-iters={},epsilon={},\
-             min-valid={},pyramid={},c1={},c2={},riu-c={},ngf-eta={},bins={},preseed={}",
+             min-valid={},pyramid={},{constants}",
             c.sm,
-            c.am,
+            c.am_name(),
             c.ssm,
             c.lm,
             c.rgb,
@@ -253,12 +264,6 @@ impl TrackerSpec {
             c.epsilon,
             c.min_valid_fraction,
             opt(self.pyramid.map(|l| l.to_string())),
-            p.c1,
-            p.c2,
-            p.riu_c,
-            p.ngf_eta,
-            p.bins,
-            p.preseed
         ) + if c.spi { ",spi" } else { "" }
             + &c.spi_residual.map(|k| format!(",spi-residual={k}")).unwrap_or_default()
     }
@@ -269,7 +274,7 @@ impl fmt::Display for TrackerSpec {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let c = &self.config;
         let d = TrackerConfig::default();
-        write!(f, "{}/{}/{}", c.sm, c.am, c.ssm)?;
+        write!(f, "{}/{}/{}", c.sm, c.am_name(), c.ssm)?;
         if c.lm {
             f.write_str(",lm")?;
         }
@@ -308,10 +313,8 @@ impl fmt::Display for TrackerSpec {
         if let Some(l) = self.pyramid {
             write!(f, ",pyramid={l}")?;
         }
-        if let Some(p) = c.am_params {
-            for (name, v) in p.changed(&default_am_params(c.am, c.sm)) {
-                write!(f, ",{name}={v}")?;
-            }
+        for (name, v) in c.am_changed() {
+            write!(f, ",{name}={v}")?;
         }
         Ok(())
     }
@@ -437,6 +440,73 @@ mod tests {
         let s: TrackerSpec = "iclk/ccre,preseed=1".parse().unwrap();
         assert_eq!(s.to_string(), "iclk/ccre/homography,preseed=1");
         assert_eq!(s.to_string().parse::<TrackerSpec>().unwrap(), s);
+    }
+
+    /// Sums of models (SumOfAMs): `AM+AM` in the head, options applied to every term that
+    /// reads them, printed back canonically; the composite grammar keeps `+` for cascades.
+    #[test]
+    fn sums_of_models_parse_print_and_share_their_options() {
+        let s: TrackerSpec = "esm/SSD + ncc".parse().unwrap();
+        assert_eq!((s.config.am, s.config.am_name()), (AmKind::Sum, "ssd+ncc".to_string()));
+        assert_eq!(s.to_string(), "esm/ssd+ncc/homography");
+        assert_eq!(s.to_string().parse::<TrackerSpec>().unwrap(), s);
+        let am = s.config.appearance_model();
+        assert_eq!(
+            am.parts().map(|a| (a.kind, a.params.grid)).collect::<Vec<_>>(),
+            vec![(AmKind::Ssd, (50, 50)), (AmKind::Ncc, (50, 50))]
+        );
+        // bins reaches both histogram terms (each otherwise keeps its own default: MI 10,
+        // CCRE 16 with FCLK), and none of ssd's.
+        let bins = |t: &str| -> Vec<usize> {
+            let s: TrackerSpec = t.parse().unwrap();
+            s.config.appearance_model().parts().map(|a| a.params.bins).collect()
+        };
+        assert_eq!(bins("fclk/mi+ccre"), vec![10, 16]);
+        assert_eq!(bins("fclk/mi+ccre,bins=12"), vec![12, 12]);
+        assert_eq!(bins("iclk/ssd+mi,bins=20"), vec![64, 20]);
+        let s: TrackerSpec = "fclk/mi+ccre,bins=12,preseed=2".parse().unwrap();
+        assert_eq!(s.to_string(), "fclk/mi+ccre/homography,preseed=2,bins=12");
+        assert_eq!(s.to_string().parse::<TrackerSpec>().unwrap(), s);
+        assert!(s.settings().contains("mi[c1="), "{}", s.settings());
+        // A term's default given explicitly is dropped, as for a single model.
+        assert_eq!("iclk/ssd+mi,bins=10".parse::<TrackerSpec>().unwrap().to_string(), "iclk/ssd+mi/homography");
+        // The library form.
+        let c = TrackerConfig::default().with_sum(AmKind::Zncc, AmKind::Mi);
+        assert_eq!(TrackerSpec { config: c, pyramid: None }.to_string(), "iclk/zncc+mi/homography");
+        // In the composite grammar a `+` before an AM name continues the sum.
+        let c: crate::composite::LayerConfig = "esm/ssd+ncc + iclk/ssd".parse().unwrap();
+        assert_eq!(c.to_string(), "esm/ssd+ncc/homography + iclk/ssd/homography");
+        let c: crate::composite::LayerConfig = "iclk/ssd + esm/ssd+zncc,lm".parse().unwrap();
+        assert_eq!(c.to_string(), "iclk/ssd/homography + esm/ssd+zncc/homography,lm");
+        let t = parse_toml("sm = \"fclk\"\nam = \"ncc+mi\"\nbins = 8\n").unwrap();
+        assert_eq!(t[0].to_string(), "fclk/ncc+mi/homography,bins=8");
+        for (s, needle) in [
+            ("iclk/ssd+ncc+mi", "two terms"),
+            ("iclk/ssd+foo", "unknown appearance model 'foo'"),
+            ("iclk/ngf+ssd,lm", "a sum of models takes ssd, zncc, ncc, ssim, mi, ccre, kld, lkld (ngf is not one"),
+            ("iclk/ssd+scv", "(scv is not one"),
+            (
+                "iclk/ssd+ncc,bins=12",
+                "bins is a constant of scv and rscv and lscv and mi and ccre and kld and lkld; ssd+ncc does not use it",
+            ),
+            ("iclk/ssd+ncc,ilm=gb", "combines with ssd only (thesis §5.3, §9.2.3), not with ssd+ncc"),
+            ("iclk/ssd+lkld,res=30", "lkld's 8x8 windows 6 points apart do not fit a 30x30 sampling grid"),
+        ] {
+            let e = s.parse::<TrackerSpec>().unwrap_err();
+            assert!(e.contains(needle), "{s}: {e}");
+        }
+        // Terms that read the same constant agree on it (the library could set them apart).
+        let mut c = TrackerConfig::default().with_sum(AmKind::Mi, AmKind::Ccre);
+        let mut p = crate::config::default_am_params(AmKind::Mi, c.sm);
+        p.bins = 14;
+        c.am_terms.as_mut().unwrap()[0].am_params = Some(p);
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("an option applies to every term that reads it, but mi has bins = 14 and ccre bins = 12"),
+            "{e}"
+        );
+        let e = TrackerConfig { am: AmKind::Sum, ..Default::default() }.validate().unwrap_err().to_string();
+        assert!(e.contains("needs its two terms"), "{e}");
     }
 
     #[test]
