@@ -26,7 +26,7 @@
 //! scalar scatter of four 4-lane rows a pixel into an f32 block, added into the f64 histogram every
 //! 256 pixels. The weights' derivatives are evaluated from the positions where they are
 //! needed; MI's and CCRE's gradient is [`joint_gradient`] (SIMD, gathers of the table).
-use wide::{f32x4, f32x8};
+use wide::f32x4;
 
 use crate::simd::{dispatch, Simd};
 
@@ -628,22 +628,10 @@ impl JointScratch {
         Some((0..l * l).map(|c| p[c] * (p[c] / (px[c / l] * pu[c % l])).ln()).sum())
     }
 
-    /// Bin units per raw unit of the last histogram.
-    fn m(&self) -> f32 {
-        (self.l - 3) as f32 / 255.0
-    }
-
-    /// `∂φ/∂x` and `∂²φ/∂x²` (raw units) of pixel `k`'s four bins: `ψ'` and `ψ''` (MI, KLD),
-    /// or `ψ` and `ψ'` (CCRE: `∂ψ*(b − v)/∂v = ψ(b − v)`, spec §3.1).
+    /// `∂φ/∂x` and `∂²φ/∂x²` of pixel `k`'s four bins ([`x_derivatives`]).
     #[inline(always)]
     fn x_derivatives(&self, k: usize) -> ([f32; 4], [f32; 4]) {
-        let sx = &self.sx;
-        if self.model == Model::Ccre {
-            let s = sx.slope[k];
-            (weights4(sx.t[k]).to_array().map(|w| w * s), sx.derivative(k).map(|w| w * self.m()))
-        } else {
-            (sx.derivative(k), sx.second_derivative(k, self.l))
-        }
+        x_derivatives(&self.sx, self.model == Model::Ccre, self.l, k)
     }
 
     /// `∂f/∂x` of the last [`histogram`](Self::histogram) into `out` (0 on masked pixels).
@@ -887,14 +875,13 @@ impl JointScratch {
         self.c.clear();
         self.c.resize(lane, 0.0);
         let inv_z = 1.0 / z;
-        let mut since = 0usize;
-        for k in 0..n {
-            if self.su.w(k) == [0.0; 4] {
-                continue;
-            }
-            let (fx, fu) = (self.sx.first(k), self.su.first(k));
-            let (dx, d2x) = self.x_derivatives(k);
-            if kld {
+        if kld {
+            for k in 0..n {
+                if self.su.w(k) == [0.0; 4] {
+                    continue;
+                }
+                let fx = self.sx.first(k);
+                let (dx, d2x) = self.x_derivatives(k);
                 let jk = pixel_jacobian(planes, lane, dof, k);
                 let mut c_k = 0.0f64;
                 for a in 0..4 {
@@ -905,35 +892,21 @@ impl JointScratch {
                     c_k += d2x[a] as f64 * inv_z * self.table[fx + a] as f64;
                 }
                 self.c[k] = c_k as f32;
-                continue;
             }
-            // G's 16 cells of the pixel, 8 lanes each, in the f32 block (flushed below).
-            let wu = self.su.w(k);
-            let mut jf = [0f32; 8];
-            for (s, j) in jf.iter_mut().enumerate().take(dof) {
-                *j = planes[s * lane + k];
-            }
-            let jf = f32x8::from(jf);
-            let mut c4 = f32x4::splat(0.0);
-            for a in 0..4 {
-                let row = (fx + a) * l + fu;
-                let t: [f32; 4] = self.table[row..row + 4].try_into().expect("four cells");
-                c4 += f32x4::from(t) * f32x4::splat(d2x[a]);
-                let da = dx[a] * inv_z as f32;
-                let cells: &mut [[f32; 8]; 4] = (&mut self.gblock[row..row + 4]).try_into().expect("four cells");
-                for (cell, &wb) in cells.iter_mut().zip(&wu) {
-                    *cell = (f32x8::from(*cell) + jf * f32x8::splat(da * wb)).into();
-                }
-            }
-            self.c[k] = ((c4 * f32x4::from(wu)).reduce_add() as f64 * inv_z) as f32;
-            since += 1;
-            if since == BLOCK {
-                flush_rows(&mut self.g, &mut self.gblock);
-                since = 0;
-            }
-        }
-        if !kld {
-            flush_rows(&mut self.g, &mut self.gblock);
+        } else {
+            // G's 16 cells of a pixel, 8 lanes each, in the f32 block (`cell_pass`).
+            let pass = CellPass {
+                sx: &self.sx,
+                su: &self.su,
+                table: &self.table,
+                l,
+                inv_z,
+                ccre: self.model == Model::Ccre,
+                planes,
+                lane,
+                dof,
+            };
+            cell_pass(pass, CellSums { g: &mut self.g, block: &mut self.gblock, c: &mut self.c });
         }
         crate::reduce::jtj(&mut h[..dof * dof], dof, &planes[..dof * lane], &self.c, crate::Accum::Replace);
         if !kld {
@@ -964,6 +937,156 @@ impl JointScratch {
     }
 }
 
+/// `∂φ/∂x` and `∂²φ/∂x²` (raw units) of value `k`'s four bins among `l` of the supports `sx`:
+/// `ψ'` and `ψ''` (MI, KLD), or `ψ` and `ψ'` (`ccre`: `∂ψ*(b − v)/∂v = ψ(b − v)`, spec §3.1).
+#[inline(always)]
+fn x_derivatives(sx: &Supports, ccre: bool, l: usize, k: usize) -> ([f32; 4], [f32; 4]) {
+    if ccre {
+        let (s, m) = (sx.slope[k], (l - 3) as f32 / 255.0);
+        (weights4(sx.t[k]).to_array().map(|w| w * s), sx.derivative(k).map(|w| w * m))
+    } else {
+        (sx.derivative(k), sx.second_derivative(k, l))
+    }
+}
+
+/// The inputs of the Hessian's cell pass ([`cell_pass`]): the supports and table of the last
+/// joint histogram (MI or CCRE) and the pixel Jacobian, `dof ≤ 8` planes of `lane` values.
+#[derive(Clone, Copy)]
+pub struct CellPass<'a> {
+    sx: &'a Supports,
+    su: &'a Supports,
+    table: &'a [f32],
+    l: usize,
+    inv_z: f64,
+    ccre: bool,
+    planes: &'a [f32],
+    lane: usize,
+    dof: usize,
+}
+
+/// The cell pass's sums: `G` (`L²` f64 rows of 8), its f32 block (flushed into `G` every
+/// [`BLOCK`] pixels and at the end) and the pixels' diagonal weights `c_k`.
+pub struct CellSums<'a> {
+    g: &'a mut [[f64; 8]],
+    block: &'a mut [[f32; 8]],
+    c: &'a mut [f32],
+}
+
+/// Checks the cell pass's sizes; returns the pixel count.
+fn check_cells(p: &CellPass<'_>, out: &CellSums<'_>) -> usize {
+    let n = p.sx.first.len();
+    let l2 = p.l * p.l;
+    assert!(
+        p.dof <= 8
+            && p.lane >= n
+            && p.planes.len() >= p.dof * p.lane
+            && p.su.first.len() == n
+            && p.table.len() == l2
+            && out.g.len() == l2
+            && out.block.len() == l2
+            && out.c.len() >= n,
+        "cell pass: sizes"
+    );
+    n
+}
+
+/// Pixel `k < n`'s Jacobian row, padded with zeros to 8.
+///
+/// # Safety
+/// [`check_cells`] must have passed for `p` (so `s · lane + k < dof · lane ≤ planes.len()`).
+#[inline(always)]
+unsafe fn jacobian_row(p: &CellPass<'_>, k: usize) -> [f32; 8] {
+    let mut jf = [0f32; 8];
+    for (s, j) in jf.iter_mut().enumerate().take(p.dof) {
+        // SAFETY: s < dof and k < n ≤ lane, checked by `check_cells`.
+        *j = unsafe { *p.planes.get_unchecked(s * p.lane + k) };
+    }
+    jf
+}
+
+/// Pixel `k`'s diagonal weight `c_k = Σ_ab ∂²φ_a ψ_b / Z · T` over its cells from `row0`.
+#[inline(always)]
+fn diagonal_weight(p: &CellPass<'_>, row0: usize, d2x: &[f32; 4], wu: &[f32; 4]) -> f32 {
+    let mut c4 = f32x4::splat(0.0);
+    for (a, &d) in d2x.iter().enumerate() {
+        let row = row0 + a * p.l;
+        let t: [f32; 4] = p.table[row..row + 4].try_into().expect("four cells");
+        c4 += f32x4::from(t) * f32x4::splat(d);
+    }
+    ((c4 * f32x4::from(*wu)).reduce_add() as f64 * p.inv_z) as f32
+}
+
+/// The Hessian's cell pass, scalar reference: for every pixel with support in `u`, its 16
+/// cells `G(f_x + a, f_u + b) += ∂φ_a(x_k)/Z ψ_b(u_k) J_k` and its weight `c_k` (0 for pixels
+/// without support).
+///
+/// # Panics
+/// If the sizes do not match (`dof ≤ 8`, `L²` cells, `lane` at least the pixels).
+pub fn cell_pass_scalar(p: CellPass<'_>, out: CellSums<'_>) {
+    cell_pass_with(p, out, |jf| jf, |cell, jf, w| cell.iter_mut().zip(&jf).for_each(|(c, j)| *c += j * w));
+}
+
+dispatch! {
+    /// The Hessian's cell pass (a cell's 8 lanes one vector, fused multiply-adds where the
+    /// path has them); same contract as [`cell_pass_scalar`].
+    pub fn cell_pass / cell_pass_on(p: CellPass<'_>, out: CellSums<'_>) = cell_pass_body, cell_pass_scalar;
+    avx512 runs avx2;
+}
+
+#[inline(always)]
+fn cell_pass_body<S: Simd>(s: S, p: CellPass<'_>, out: CellSums<'_>) {
+    if S::LANES != 8 {
+        return cell_pass_scalar(p, out);
+    }
+    cell_pass_with(
+        p,
+        out,
+        |jf| s.load(&jf),
+        |cell, jf, w| {
+            let v = s.mul_add(jf, s.splat(w), s.load(cell));
+            s.store(cell, v);
+        },
+    );
+}
+
+/// The cell pass over the pixels, with a pixel's Jacobian row made by `row` and a cell's
+/// update `cell += row · w` by `add`.
+#[inline(always)]
+fn cell_pass_with<R: Copy>(
+    p: CellPass<'_>,
+    out: CellSums<'_>,
+    row: impl Fn([f32; 8]) -> R,
+    add: impl Fn(&mut [f32; 8], R, f32),
+) {
+    let n = check_cells(&p, &out);
+    let mut since = 0usize;
+    for k in 0..n {
+        let wu = p.su.w(k);
+        if wu == [0.0; 4] {
+            out.c[k] = 0.0;
+            continue;
+        }
+        let row0 = p.sx.first(k) * p.l + p.su.first(k);
+        let (dx, d2x) = x_derivatives(p.sx, p.ccre, p.l, k);
+        // SAFETY: `check_cells` passed and k < n.
+        let jf = row(unsafe { jacobian_row(&p, k) });
+        for (a, &d) in dx.iter().enumerate() {
+            let da = d * p.inv_z as f32;
+            let r = row0 + a * p.l;
+            for (cell, &wb) in out.block[r..r + 4].iter_mut().zip(&wu) {
+                add(cell, jf, da * wb);
+            }
+        }
+        out.c[k] = diagonal_weight(&p, row0, &d2x, &wu);
+        since += 1;
+        if since == BLOCK {
+            flush_rows(out.g, out.block);
+            since = 0;
+        }
+    }
+    flush_rows(out.g, out.block);
+}
+
 /// Adds the f32 rows `block` into the f64 rows `g` and clears them.
 fn flush_rows(g: &mut [[f64; 8]], block: &mut [[f32; 8]]) {
     for (a, b) in g.iter_mut().zip(block.iter_mut()) {
@@ -988,6 +1111,57 @@ mod tests {
     use super::*;
     use crate::bspline;
     use crate::testutil::*;
+
+    /// Each SIMD path's cell pass (the exact Hessian's `G` and pixel weights) against the scalar
+    /// reference on random patches, for MI and CCRE, odd sizes and masked pixels, every `dof`
+    /// up to 8: `G` to 1e-5 of its largest entry, the weights to 1e-5.
+    #[test]
+    fn cell_pass_matches_the_scalar_reference() {
+        let mut rng = rng(83);
+        for (isa, &n) in paths_and_lengths() {
+            for (model, bins, dof) in [(Model::Mi, 10usize, 8usize), (Model::Ccre, 16, 6), (Model::Mi, 7, 3)] {
+                let x = uniform_vec(&mut rng, n, 0.0, 255.0);
+                let u: Vec<f32> = x.iter().map(|v| (v + uniform(&mut rng, -30.0, 30.0)).clamp(0.0, 255.0)).collect();
+                let valid: Vec<f32> = (0..n).map(|k| if k % 7 == 3 { 0.0 } else { 1.0 }).collect();
+                let planes = uniform_vec(&mut rng, dof * n, -2.0, 2.0);
+                let mut js = JointScratch::default();
+                js.histogram(model, &x, &u, &valid, bins, 10.0).unwrap();
+                let l2 = bins * bins;
+                let run = |isa: Option<Isa>| {
+                    let (mut g, mut block, mut c) = (vec![[0.0f64; 8]; l2], vec![[0.0f32; 8]; l2], vec![0.0f32; n]);
+                    let pass = CellPass {
+                        sx: &js.sx,
+                        su: &js.su,
+                        table: &js.table,
+                        l: bins,
+                        inv_z: 1.0 / js.z,
+                        ccre: model == Model::Ccre,
+                        planes: &planes,
+                        lane: n,
+                        dof,
+                    };
+                    let out = CellSums { g: &mut g, block: &mut block, c: &mut c };
+                    match isa {
+                        Some(isa) => cell_pass_on(isa, pass, out),
+                        None => cell_pass_scalar(pass, out),
+                    }
+                    assert!(block.iter().all(|r| *r == [0.0; 8]), "the block is flushed");
+                    (g, c)
+                };
+                let (g0, c0) = run(None);
+                let (g1, c1) = run(Some(isa));
+                let top = g0.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+                for (a, b) in g0.iter().flatten().zip(g1.iter().flatten()) {
+                    assert!((a - b).abs() <= 1e-5 * top, "{isa:?} {model:?} n={n}: G {a} vs {b}");
+                }
+                let top = c0.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+                assert!(
+                    (n == 0 || top > 0.0) && c0.iter().zip(&c1).all(|(a, b)| (a - b).abs() <= 1e-5 * top),
+                    "{isa:?} {model:?} n={n}: weights {c0:?} vs {c1:?}"
+                );
+            }
+        }
+    }
 
     /// Each SIMD path's supports against the scalar reference, as weights per bin (a value
     /// within rounding of a bin edge may start one bin later with `t` near 0 instead of near 1:
