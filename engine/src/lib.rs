@@ -36,6 +36,7 @@ pub mod simd;
 pub(crate) mod sm;
 pub mod spec;
 pub mod ssm;
+pub mod stochastic;
 pub mod synth;
 mod tracker;
 

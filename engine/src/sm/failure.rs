@@ -23,4 +23,7 @@ pub enum Failure {
     /// motion (`composite::GridBatch`), or a parallel tracker's members all failed or spread
     /// wider than its limit (`composite::ParallelBatch`).
     NoConsensus,
+    /// A stochastic search method found no state with a positive likelihood: every particle
+    /// left the image, or matched nothing (`stochastic::ParticleFilter`).
+    Lost,
 }

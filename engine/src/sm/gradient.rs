@@ -52,6 +52,17 @@ impl PairStats {
     }
 }
 
+/// `f` in the units of the reference model (`am::Am::similarity`) from the value
+/// [`pixel_gradient`] returns for `kind` over `w` valid pixels: SSD and SPSS report `f / W`,
+/// ZNCC its correlation coefficient (`f = W (NCC − 1)`), the others `f` itself.
+pub(crate) fn reference_f(kind: AmKind, f: f64, w: f64) -> f64 {
+    match kind {
+        AmKind::Ssd | AmKind::Spss => f * w,
+        AmKind::Zncc => w * (f - 1.0),
+        _ => f,
+    }
+}
+
 /// Writes `∂f/∂x` into `out` and returns `f / W` (the similarity per valid pixel, `W` the
 /// valid count) when `want_f`, else 0. `scratch` is a free lane; `inv_c0` holds
 /// `1/(I_0 + C)` (RIU only; any lane otherwise); `stats` are [`PairStats::of`] the two

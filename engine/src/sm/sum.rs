@@ -13,7 +13,7 @@ use std::cell::RefCell;
 use regtrack_kernels::{lincomb::axpy, stats::patch_stats};
 
 use super::failure::Failure;
-use super::gradient::{pixel_gradient, PairStats, Role};
+use super::gradient::{pixel_gradient, reference_f, PairStats, Role};
 use super::iclk::{neg_self_hessian as term_neg_self_hessian, TemplateStats};
 use crate::am::{Am, AmKind};
 use crate::geometry::MAX_PARAMS;
@@ -60,11 +60,7 @@ pub(crate) fn gradient(
         if k != 1.0 {
             o.iter_mut().for_each(|v| *v *= k as f32);
         }
-        Ok(match t.kind {
-            AmKind::Ssd => f * w,
-            AmKind::Zncc => w * (f - 1.0),
-            _ => f,
-        })
+        Ok(reference_f(t.kind, f, w))
     };
     let [a, b] = terms(am);
     let fa = term(&a, out, scratch)?;

@@ -402,3 +402,64 @@ fn samplers_mixtures_dynamics_and_means() {
     assert_eq!(super::sampler::max_weight(&[a, b], &[0.2, 0.8]).unwrap(), b);
     assert_eq!(characteristic_points(SsmKind::Affine, &Quad::UNIT_SQUARE).len(), 3);
 }
+
+/// The empirical covariance of 100,000 draws against each distribution of Tables 8.2 and 8.3,
+/// within 2 %. `N_hom(k)` moves the unit square's 8 corner coordinates: each has variance
+/// `σ_d² + σ_t²`, two coordinates on the same axis share the translation's `σ_t²`, and `x` and
+/// `y` are independent. `N_sl3(k)` draws the 8 sl(3) coefficients independently with the
+/// table's σ. Off-diagonal entries that should vanish are checked as correlations (≤ 0.02).
+#[test]
+fn sampler_covariances_match_tables_8_2_and_8_3() {
+    const N: usize = 100_000;
+    let covariance = |draws: &[[f64; 8]]| {
+        let n = draws.len() as f64;
+        let mean: [f64; 8] = std::array::from_fn(|a| draws.iter().map(|d| d[a]).sum::<f64>() / n);
+        let mut c = [[0.0f64; 8]; 8];
+        for d in draws {
+            for a in 0..8 {
+                for b in 0..8 {
+                    c[a][b] += (d[a] - mean[a]) * (d[b] - mean[b]) / (n - 1.0);
+                }
+            }
+        }
+        c
+    };
+    let check = |what: &str, c: &[[f64; 8]; 8], expect: &dyn Fn(usize, usize) -> f64| {
+        for a in 0..8 {
+            for b in 0..8 {
+                let (got, want) = (c[a][b], expect(a, b));
+                if want != 0.0 {
+                    assert!((got / want - 1.0).abs() < 0.02, "{what} cov[{a}][{b}] = {got:.4e}, want {want:.4e}");
+                } else {
+                    let r = got / (c[a][a] * c[b][b]).sqrt();
+                    assert!(r.abs() < 0.02, "{what} corr[{a}][{b}] = {r:.4}, want 0");
+                }
+            }
+        }
+    };
+    let mut rng = seeded(13);
+    let unit = Ssm::unit(SsmKind::Homography);
+    for (k, &(sd, st)) in super::sampler::NHOM.iter().enumerate() {
+        let s = Sampler::nhom(k + 1).unwrap();
+        let draws: Vec<[f64; 8]> = (0..N)
+            .map(|_| {
+                let q = unit.corners(&s.perturbation(&unit, &mut rng).unwrap()).unwrap();
+                // (x0, y0, x1, y1, ...): coordinate 2i + axis of corner i.
+                std::array::from_fn(|j| (q.0[j / 2] - Quad::UNIT_SQUARE.0[j / 2])[j % 2])
+            })
+            .collect();
+        let expect = |a: usize, b: usize| match (a == b, a % 2 == b % 2) {
+            (true, _) => sd * sd + st * st,
+            (false, true) => st * st,
+            (false, false) => 0.0,
+        };
+        check(&format!("N_hom({})", k + 1), &covariance(&draws), &expect);
+    }
+    let sl3 = Ssm::unit(SsmKind::Sl3);
+    for (k, sigma) in super::sampler::NSL3.iter().enumerate() {
+        let s = Sampler::nsl3(k + 1).unwrap();
+        let draws: Vec<[f64; 8]> = (0..N).map(|_| s.perturbation(&sl3, &mut rng).unwrap()).collect();
+        let expect = |a: usize, b: usize| if a == b { sigma[a] * sigma[a] } else { 0.0 };
+        check(&format!("N_sl3({})", k + 1), &covariance(&draws), &expect);
+    }
+}
