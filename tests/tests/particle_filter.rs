@@ -142,3 +142,47 @@ fn bad_configurations_and_inputs_are_errors() {
         Frame::new_rgb(&[frames[1].frame.clone(), frames[1].frame.clone(), frames[1].frame.clone()], None).unwrap();
     assert!(t.update(&rgb).unwrap_err().to_string().contains("gray"));
 }
+
+/// Success rate at 2 px of a composite spec on the 7 images at `sigma`, reset-to-init, 15
+/// frames each.
+fn success_rate(spec: &str, sigma: f64) -> f64 {
+    use regtrack::composite::{CompositeTracker, FrameSet, LayerConfig};
+    let (mut ok, mut total) = (0, 0);
+    for (i, name) in regtrack_e2e::FIXTURES.iter().enumerate() {
+        let src = fixture(name);
+        let object = default_box(src.width(), src.height());
+        let seq = regtrack::synth::generate(&src, &object, sigma, 16, 800 + 10 * i as u64 + sigma as u64).unwrap();
+        let cfg: LayerConfig = spec.parse().unwrap();
+        let mut t = CompositeTracker::new(cfg).unwrap();
+        t.start(&FrameSet::new(seq.frames[0].clone()), &object).unwrap();
+        for (f, gt) in seq.frames.iter().zip(&seq.ground_truth).skip(1) {
+            t.reset().unwrap();
+            let r = t.update(&FrameSet::new(f.clone())).unwrap();
+            ok += usize::from(r.status.is_ok() && r.corners.alignment_error(gt) < 2.0);
+            total += 1;
+        }
+    }
+    ok as f64 / total as f64
+}
+
+/// The PF + FCLK cascade (PFFC: the filter's estimate refined by FCLK, feedback on) against
+/// FCLK alone on the synthetic set at σ = 8, 9 and 10 px (7 images, 15 frames each,
+/// reset-to-init, SSD, the thesis's defaults). Measured (docs/RESULTS.md): PFFC 96.2 / 95.2 /
+/// 96.2 %, FCLK 92.4 / 95.2 / 91.4 %. PFFC gains on gravel.png and rocket.jpg, where FCLK
+/// starts outside its basin, and loses 1-2 frames on brick.png, whose repeated bricks give the
+/// filter's coarse particles a neighbouring brick to lock onto. Asserted: PFFC at least FCLK at
+/// every σ, above it over the three, and at least 0.95 at σ = 10.
+#[test]
+fn pffc_beats_fclk_on_large_motion() {
+    let (mut fclk_all, mut pffc_all) = (0.0, 0.0);
+    for sigma in [8.0, 9.0, 10.0] {
+        let (fclk, pffc) = (success_rate("fclk/ssd", sigma), success_rate("pf/ssd + fclk/ssd", sigma));
+        println!("sigma {sigma}: FCLK {:5.1} %, PFFC {:5.1} %", 100.0 * fclk, 100.0 * pffc);
+        assert!(pffc >= fclk, "sigma {sigma}: PFFC {pffc:.3} against FCLK {fclk:.3}");
+        (fclk_all, pffc_all) = (fclk_all + fclk, pffc_all + pffc);
+        if sigma == 10.0 {
+            assert!(pffc >= 0.95, "PFFC at sigma 10: {pffc:.3}");
+        }
+    }
+    assert!(pffc_all > fclk_all, "over sigma 8-10: PFFC {pffc_all:.3} against FCLK {fclk_all:.3}");
+}

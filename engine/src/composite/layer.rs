@@ -8,6 +8,7 @@ use crate::config::{Par, TrackerConfig};
 use crate::error::{Error, Result};
 use crate::geometry::Quad;
 use crate::pyramidal::{PyramidalBatch, PyramidalId};
+use crate::stochastic::{ParticleBatch, ParticleId, PfConfig};
 
 /// What one layer of a composite (a cascade's stage, a parallel tracker's member) is.
 #[derive(Clone, Debug, PartialEq)]
@@ -22,6 +23,8 @@ pub enum LayerConfig {
     Cascade(Box<CascadeConfig>),
     /// A parallel tracker.
     Parallel(Box<ParallelConfig>),
+    /// A particle filter (`stochastic`).
+    Particle(Box<PfConfig>),
 }
 
 impl LayerConfig {
@@ -32,6 +35,7 @@ impl LayerConfig {
             LayerConfig::Grid(g) => g.par = par,
             LayerConfig::Cascade(c) => c.layers.iter_mut().for_each(|l| l.set_par(par)),
             LayerConfig::Parallel(p) => p.members.iter_mut().for_each(|l| l.set_par(par)),
+            LayerConfig::Particle(c) => c.par = par,
         }
     }
 
@@ -49,6 +53,7 @@ impl LayerConfig {
             }
             LayerConfig::Cascade(c) => c.layers.iter().for_each(|l| l.visit_templates(f)),
             LayerConfig::Parallel(p) => p.members.iter().for_each(|l| l.visit_templates(f)),
+            LayerConfig::Particle(_) => {}
         }
     }
 }
@@ -61,6 +66,7 @@ pub(super) enum Layer {
     Grid(Box<GridBatch>),
     Cascade(Box<CascadeBatch>),
     Parallel(Box<ParallelBatch>),
+    Particle(Box<ParticleBatch>),
 }
 
 /// An object's handle in one layer.
@@ -71,6 +77,7 @@ pub(super) enum LayerId {
     Grid(GridId),
     Cascade(CascadeId),
     Parallel(ParallelId),
+    Particle(ParticleId),
 }
 
 impl Layer {
@@ -86,6 +93,7 @@ impl Layer {
             LayerConfig::Grid(c) => Layer::Grid(Box::new(GridBatch::new(c.clone())?)),
             LayerConfig::Cascade(c) => Layer::Cascade(Box::new(CascadeBatch::new((**c).clone())?)),
             LayerConfig::Parallel(c) => Layer::Parallel(Box::new(ParallelBatch::new((**c).clone())?)),
+            LayerConfig::Particle(c) => Layer::Particle(Box::new(ParticleBatch::new((**c).clone())?)),
         })
     }
 
@@ -101,23 +109,35 @@ impl Layer {
         Ok(match self {
             Layer::Template(b) => {
                 let id = b.add(start.template.frame(), &start.template_corners)?;
-                if moved {
-                    b.set_corners(id, &start.corners).inspect_err(|_| {
-                        let _ = b.remove(id);
-                    })?;
-                }
-                LayerId::Template(id)
+                LayerId::Template(moved_to(
+                    &mut **b,
+                    id,
+                    moved.then_some(&start.corners),
+                    TrackerBatch::set_corners,
+                    TrackerBatch::remove,
+                )?)
             }
             Layer::Pyramidal(b) => {
                 let id = b.add(start.template.pyramid(b.levels()), &start.template_corners)?;
-                if moved {
-                    b.set_corners(id, &start.corners).inspect_err(|_| {
-                        let _ = b.remove(id);
-                    })?;
-                }
-                LayerId::Pyramidal(id)
+                LayerId::Pyramidal(moved_to(
+                    b,
+                    id,
+                    moved.then_some(&start.corners),
+                    PyramidalBatch::set_corners,
+                    PyramidalBatch::remove,
+                )?)
             }
             Layer::Grid(b) => LayerId::Grid(b.add(start.now, &start.corners)?),
+            Layer::Particle(b) => {
+                let id = b.add(start.template.frame(), &start.template_corners)?;
+                LayerId::Particle(moved_to(
+                    &mut **b,
+                    id,
+                    moved.then_some(&start.corners),
+                    ParticleBatch::set_corners,
+                    ParticleBatch::remove,
+                )?)
+            }
             Layer::Cascade(b) => LayerId::Cascade(b.add_start(start)?),
             Layer::Parallel(b) => LayerId::Parallel(b.add_start(start)?),
         })
@@ -130,6 +150,7 @@ impl Layer {
             (Layer::Grid(b), LayerId::Grid(i)) => b.remove(i),
             (Layer::Cascade(b), LayerId::Cascade(i)) => b.remove(i),
             (Layer::Parallel(b), LayerId::Parallel(i)) => b.remove(i),
+            (Layer::Particle(b), LayerId::Particle(i)) => b.remove(i),
             _ => unreachable!("an id of this layer's kind"),
         }
     }
@@ -141,6 +162,7 @@ impl Layer {
             (Layer::Grid(b), LayerId::Grid(i)) => b.reset(i),
             (Layer::Cascade(b), LayerId::Cascade(i)) => b.reset(i),
             (Layer::Parallel(b), LayerId::Parallel(i)) => b.reset(i),
+            (Layer::Particle(b), LayerId::Particle(i)) => b.reset(i),
             _ => unreachable!("an id of this layer's kind"),
         }
     }
@@ -152,6 +174,7 @@ impl Layer {
             (Layer::Grid(b), LayerId::Grid(i)) => b.set_corners(i, corners),
             (Layer::Cascade(b), LayerId::Cascade(i)) => b.set_corners(i, corners),
             (Layer::Parallel(b), LayerId::Parallel(i)) => b.set_corners(i, corners),
+            (Layer::Particle(b), LayerId::Particle(i)) => b.set_corners(i, corners),
             _ => unreachable!("an id of this layer's kind"),
         }
     }
@@ -163,11 +186,13 @@ impl Layer {
             Layer::Grid(b) => b.update(frame),
             Layer::Cascade(b) => b.update(frame),
             Layer::Parallel(b) => b.update(frame),
+            Layer::Particle(b) => b.update(frame.frame()),
         }
     }
 
     pub(super) fn result(&self, id: LayerId) -> Result<TrackResult> {
         match (self, id) {
+            (Layer::Particle(b), LayerId::Particle(i)) => b.result(i),
             (Layer::Template(b), LayerId::Template(i)) => b.result(i).copied(),
             (Layer::Pyramidal(b), LayerId::Pyramidal(i)) => b.result(i),
             (Layer::Grid(b), LayerId::Grid(i)) => b.result(i).copied(),
@@ -176,6 +201,23 @@ impl Layer {
             _ => unreachable!("an id of this layer's kind"),
         }
     }
+}
+
+/// An object just added to `batch` as `id`, moved to `corners` when given (`set`); on an error
+/// it is removed again (`remove`), so nothing keeps it.
+fn moved_to<B, I: Copy>(
+    batch: &mut B,
+    id: I,
+    corners: Option<&Quad>,
+    set: fn(&mut B, I, &Quad) -> Result<()>,
+    remove: fn(&mut B, I) -> Result<()>,
+) -> Result<I> {
+    if let Some(c) = corners {
+        set(batch, id, c).inspect_err(|_| {
+            let _ = remove(batch, id);
+        })?;
+    }
+    Ok(id)
 }
 
 /// Selective pixel integration across layers (spec §6.3 step 3): when `next` is a template

@@ -9,6 +9,7 @@
 //! item      := '(' parallel ')' [ ',' options ]  the options of that cascade / parallel tracker
 //!            | 'lmes' [ ',' options ] | 'rklt' [ ',' options ]
 //!            | 'grid' [ '/' SSM ] [ ',' options ]
+//!            | 'pf' [ '/' AM [ '/' SSM ] ] [ ',' options ]   a particle filter (crate::stochastic)
 //!            | SM/AM[/SSM][,options]              a template tracker (crate::spec::TrackerSpec)
 //! ```
 //! `+` binds tighter than `|`; a `+` before an appearance model's name continues a sum of models
@@ -20,6 +21,9 @@
 //!   `;`), `levels=N`, `klt-iters=N`, `klt-eps=PX`, `min-eigen=X`, `share=N` (the `klt` sub-tracker's),
 //!   `fb` or `fb=PX` (forward-backward filter, 1 px), `min-inliers=F` (0.1), `seed=N`,
 //!   `radius=PX` or `radius=off` (the `klt` pyramid built only within this motion, 64);
+//! * pf: `particles=N` (500), `sampler=nhom-mix|nhom1..5|nsl3-mix|nsl31..5` (`nhom-mix`;
+//!   `nsl3-mix` with SL3), `ar=A` (0.5), `resampling=multinomial|residual`, `estimate=max|mean`,
+//!   `seed=N` (0), `res=N` (50);
 //! * cascade: `reject=PX` or `reject=off` (off; 15 in the presets), `feedback=0|1` (1),
 //!   `reinit` or `reinit=PX` (failure detection with re-initialisation, a failure beyond 1 px
 //!   alignment error between layers; off), `reinit-frames=N` (frames kept, 1);
@@ -36,7 +40,9 @@ use std::str::FromStr;
 
 use super::TrackerSpec;
 use crate::composite::{CascadeConfig, Combine, GridConfig, LayerConfig, ParallelConfig, Reinit, SubTracker};
-use crate::config::TrackerConfig;
+use crate::config::{Am, AmKind, TrackerConfig};
+use crate::ssm::SsmKind;
+use crate::stochastic::{PfConfig, PfEstimate};
 
 /// What an option setter made of a key.
 enum Taken {
@@ -82,6 +88,75 @@ fn continues_am(rest: &str) -> bool {
     let rest = rest.trim_start();
     let word = rest.split(|c: char| !c.is_ascii_alphanumeric()).next().unwrap_or_default();
     word.parse::<crate::config::AmKind>().is_ok()
+}
+
+/// A particle filter `pf[/AM[/SSM]]` (SSD and the homography by default; the AM may be a sum)
+/// with its options.
+fn particle(head: &str, opts: &[(String, Option<String>)]) -> Res<PfConfig> {
+    let names: Vec<&str> = head.split('/').map(str::trim).collect();
+    if names.len() > 3 || names.iter().any(|n| n.is_empty()) {
+        return Err(format!("'{head}': expected pf, pf/AM or pf/AM/SSM"));
+    }
+    let ssm: SsmKind = names.get(2).map_or(Ok(SsmKind::Homography), |s| s.parse())?;
+    let (am, terms) = crate::spec::parse_am(names.get(1).copied().unwrap_or("ssd"))?;
+    let mut c = match terms {
+        None => PfConfig::new(am, ssm),
+        Some([a, b]) => {
+            let (ca, cb) = (PfConfig::new(a.am, ssm), PfConfig::new(b.am, ssm));
+            PfConfig { am: Am::sum(ca.am, cb.am).map_err(|e| e.to_string())?, ..ca }
+        }
+    };
+    for (k, v) in opts {
+        match k.as_str() {
+            "particles" => c.particles = num(k, need(k, v)?)?,
+            "sampler" => c.sampler = need(k, v)?.parse()?,
+            "ar" => c.ar = num(k, need(k, v)?)?,
+            "resampling" => c.resampling = need(k, v)?.parse()?,
+            "estimate" => {
+                c.estimate = match need(k, v)?.to_ascii_lowercase().as_str() {
+                    "max" | "max-weight" => PfEstimate::MaxWeight,
+                    "mean" => PfEstimate::Mean,
+                    o => return Err(format!("option 'estimate': '{o}' (expected max or mean)")),
+                }
+            }
+            "seed" => c.seed = num(k, need(k, v)?)?,
+            "res" => (c.res_x, c.res_y) = (num(k, need(k, v)?)?, num(k, need(k, v)?)?),
+            _ => {
+                return Err(format!(
+                    "pf: unknown option '{k}' (expected particles, sampler, ar, resampling, estimate, seed, res)"
+                ))
+            }
+        }
+    }
+    Ok(c)
+}
+
+/// A particle filter's options that differ from `PfConfig::new`'s for its AM and SSM.
+fn particle_options(c: &PfConfig) -> Vec<String> {
+    let d = PfConfig::new(if c.am.kind == AmKind::Sum { AmKind::Ssd } else { c.am.kind }, c.ssm);
+    let mut o = Vec::new();
+    if c.particles != d.particles {
+        o.push(format!("particles={}", c.particles));
+    }
+    if c.sampler != d.sampler {
+        o.push(format!("sampler={}", c.sampler));
+    }
+    if c.ar != d.ar {
+        o.push(format!("ar={}", c.ar));
+    }
+    if c.resampling != d.resampling {
+        o.push(format!("resampling={}", c.resampling));
+    }
+    if c.estimate != d.estimate {
+        o.push("estimate=mean".into());
+    }
+    if c.seed != d.seed {
+        o.push(format!("seed={}", c.seed));
+    }
+    if (c.res_x, c.res_y) != (d.res_x, d.res_y) {
+        o.push(format!("res={}", c.res_x));
+    }
+    o
 }
 
 /// `key[=value]` options separated by commas; a key may appear once.
@@ -306,6 +381,11 @@ fn item(s: &str) -> Res<LayerConfig> {
             validate(&cfg)?;
             Ok(cfg)
         }
+        h if h == "pf" || h.starts_with("pf/") => {
+            let c = particle(h, &opts)?;
+            c.validate().map_err(|e| e.to_string())?;
+            Ok(LayerConfig::Particle(Box::new(c)))
+        }
         h if h == "grid" || h.starts_with("grid/") => {
             let mut g = GridConfig::default();
             if let Some(ssm) = h.strip_prefix("grid/") {
@@ -515,6 +595,10 @@ fn write(cfg: &LayerConfig, f: &mut fmt::Formatter<'_>, nested: bool) -> fmt::Re
     match cfg {
         LayerConfig::Template(c) => write!(f, "{}", TrackerSpec { config: c.clone(), pyramid: None }),
         LayerConfig::Pyramidal(c, l) => write!(f, "{}", TrackerSpec { config: c.clone(), pyramid: Some(*l) }),
+        LayerConfig::Particle(c) => {
+            write!(f, "pf/{}/{}", c.am.name(), c.ssm)?;
+            particle_options(c).iter().try_for_each(|o| write!(f, ",{o}"))
+        }
         LayerConfig::Grid(g) => {
             write!(f, "grid/{}", g.ssm)?;
             grid_options(g, &GridConfig::default()).iter().try_for_each(|o| write!(f, ",{o}"))
@@ -601,6 +685,12 @@ mod tests {
             ("(lmes) + iclk/ssd", "lmes + iclk/ssd/homography"),
             ("(grid + (iclk/ssd + esm/ssd))", "grid/homography + (iclk/ssd/homography + esm/ssd/homography)"),
             ("grid,est=ransac + iclk/ssd", "rklt,reject=off"),
+            ("pf", "pf/ssd/homography"),
+            ("PF/ncc, particles=200,seed=3", "pf/ncc/homography,particles=200,seed=3"),
+            ("pf/ssd/sl3,sampler=nsl32,resampling=residual", "pf/ssd/sl3,sampler=nsl32,resampling=residual"),
+            ("pf/ssd,sampler=nhom-mix,estimate=mean,ar=0", "pf/ssd/homography,ar=0,estimate=mean"),
+            ("pf/ssd+ncc + fclk/ssd", "pf/ssd+ncc/homography + fclk/ssd/homography"),
+            ("pf/mi,res=40 + fclk/mi", "pf/mi/homography,res=40 + fclk/mi/homography"),
         ] {
             let c: LayerConfig = text.parse().unwrap_or_else(|e| panic!("{text}: {e}"));
             assert_eq!(c.to_string(), canonical, "{text}");
@@ -634,6 +724,13 @@ mod tests {
             ("lmes,reject", "needs a value"),
             ("lmes,reinit-frames=0", "in 1..=100"),
             ("lmes,reinit=-1", "positive number"),
+            ("pf,bogus=1", "pf: unknown option 'bogus'"),
+            ("pf/ssd/affine", "8-DOF SSM"),
+            ("pf,particles=0", "at least 1 particle"),
+            ("pf,sampler=nhom7", "nhom1 to nhom5"),
+            ("pf,estimate=median", "expected max or mean"),
+            ("pf/foo", "unknown appearance model"),
+            ("pf/ssd/homography/x", "expected pf, pf/AM or pf/AM/SSM"),
         ] {
             let e = s.parse::<LayerConfig>().unwrap_err();
             assert!(e.contains(needle), "{s}: {e}");

@@ -394,7 +394,12 @@ impl ParticleFilter {
 
     /// The corners of the last estimate.
     pub fn corners(&self) -> Result<Quad> {
-        self.result.map(|r| r.corners).ok_or_else(|| Error::Config("the particle filter is not initialised".into()))
+        self.result().map(|r| r.corners)
+    }
+
+    /// The last update's result (the template's corners, `Initialized`, before the first).
+    pub fn result(&self) -> Result<TrackResult> {
+        self.result.ok_or_else(|| Error::Config("the particle filter is not initialised".into()))
     }
 
     /// Tracks the object into `frame` (gray): one iteration of the filter.
