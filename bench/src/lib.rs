@@ -101,3 +101,49 @@ pub fn on_one_core(mut cfg: TrackerConfig, max_iters: u32) -> TrackerConfig {
     (cfg.par, cfg.max_iters, cfg.epsilon, cfg.ssm) = (Par::Seq, max_iters, 1e-4, SsmKind::Homography);
     cfg
 }
+
+/// Update times and alignment errors of one tracker over a sequence.
+pub struct Timed {
+    /// Update times, seconds, sorted.
+    pub sorted: Vec<f64>,
+    /// Mean update time, seconds.
+    pub mean: f64,
+    /// Alignment error per frame (`∞` where the update reported failure).
+    pub errors: Vec<f64>,
+}
+
+impl Timed {
+    /// Times `update` on every frame after the first (only the call is timed), against `truth`;
+    /// `update` returns the frame's result.
+    pub fn run<F>(frames: &[F], truth: &[Quad], mut update: impl FnMut(&F) -> regtrack::TrackResult) -> Self {
+        let (mut sorted, mut errors) = (Vec::with_capacity(frames.len()), Vec::with_capacity(frames.len()));
+        for (f, gt) in frames.iter().zip(truth).skip(1) {
+            let start = std::time::Instant::now();
+            let r = update(f);
+            sorted.push(start.elapsed().as_secs_f64());
+            errors.push(if r.status.is_ok() { r.corners.alignment_error(gt) } else { f64::INFINITY });
+        }
+        let mean = sorted.iter().sum::<f64>() / sorted.len() as f64;
+        sorted.sort_by(f64::total_cmp);
+        Self { sorted, mean, errors }
+    }
+
+    /// The summary every bench prints: frames/s (1 / mean), mean and median update in µs, the
+    /// mean error and the frames over 5 px.
+    pub fn summary(&self) -> serde_json::Value {
+        serde_json::json!({
+            "frames_per_s": 1.0 / self.mean, "mean_us": 1e6 * self.mean,
+            "median_us": 1e6 * self.sorted[self.sorted.len() / 2],
+            "mean_error_px": self.errors.iter().sum::<f64>() / self.errors.len() as f64,
+            "frames_over_5px": self.errors.iter().filter(|e| **e > 5.0).count(),
+        })
+    }
+}
+
+/// `a`'s fields and then `b`'s, one JSON object.
+pub fn merged(mut a: serde_json::Value, b: serde_json::Value) -> serde_json::Value {
+    if let (Some(a), serde_json::Value::Object(b)) = (a.as_object_mut(), b) {
+        a.extend(b);
+    }
+    a
+}

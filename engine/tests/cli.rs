@@ -291,6 +291,29 @@ fn search_methods_on_the_command_line() {
     assert_clean_error(&track_output(&dir, &seq, &["--sm", "fclk", "--hessian", "mean"]), &["is ESM's"]);
 }
 
+/// `--sm nn` and `--sm pf` with their options become the one-layer stochastic spec, and the
+/// gradient-descent options are refused with them (and theirs without them).
+#[test]
+fn stochastic_search_methods_on_the_command_line() {
+    let dir = temp("stochastic");
+    let seq = synth_seq(&dir, "3");
+    let j =
+        track_json(&dir, &seq, &["--sm", "nn", "--samples", "300", "--index", "kdt", "--checks", "20", "--seed", "2"]);
+    assert_eq!(j["spec"], "nn/ssd/homography,samples=300,index=kdt,checks=20,seed=2");
+    let j = track_json(&dir, &seq, &["--sm", "pf", "--am", "sad", "--particles", "100", "--sampler", "nhom3"]);
+    assert_eq!(j["spec"], "pf/sad/homography,particles=100,sampler=nhom3");
+    let j = track_json(&dir, &seq, &["--config", "nnic"]);
+    assert_eq!(j["spec"], "nn/ssd/homography + iclk/ssd/homography,lm");
+    assert_eq!(j["success_rate_2px"].as_f64().unwrap(), 1.0, "nnic: {j}");
+    assert_clean_error(&track_output(&dir, &seq, &["--sm", "nn", "--lm"]), &["--lm is not an option of --sm nn"]);
+    assert_clean_error(
+        &track_output(&dir, &seq, &["--sm", "pf", "--index", "kdt"]),
+        &["--index is not an option of --sm pf"],
+    );
+    assert_clean_error(&track_output(&dir, &seq, &["--samples", "30"]), &["--samples is an option of the stochastic"]);
+    assert_clean_error(&track_output(&dir, &seq, &["--sm", "nn", "--sampler", "nsl31"]), &["--sm nn", "not for NN"]);
+}
+
 #[test]
 fn appearance_models_on_the_command_line() {
     let dir = temp("ams");

@@ -32,6 +32,7 @@ pub mod lincomb;
 pub mod local_kld;
 pub mod moments;
 pub mod mutual;
+pub mod nearest;
 pub mod pixelwise;
 pub mod projective;
 pub mod reduce;

@@ -2,7 +2,8 @@
 use std::path::PathBuf;
 
 use regtrack::image::{load_gray, Smoothing};
-use regtrack::{Frame, Plane, Quad, Tracker};
+use regtrack::synth::{default_box, FrameStream, SyntheticFrame};
+use regtrack::{Frame, Plane, Quad, SsmKind, Tracker};
 
 /// The real images in `fixtures/images` (licences in `fixtures/LICENSES.md`).
 pub const FIXTURES: &[&str] =
@@ -41,4 +42,40 @@ pub fn reset_error(t: &mut Tracker, f: &Frame, gt: &Quad) -> f64 {
     } else {
         f64::INFINITY
     }
+}
+
+/// A random walk of `n` frames of fixture `name` (homography steps of `N(0, sigma²)` px per
+/// corner, `FrameStream::random_walk`) and its object box (`synth::default_box`).
+pub fn random_walk(name: &str, sigma: f64, n: usize, seed: u64) -> (Vec<SyntheticFrame>, Quad) {
+    let src = fixture(name);
+    let object = default_box(src.width(), src.height());
+    let frames = FrameStream::new(&src, &object, SsmKind::Homography, sigma, n, seed, None)
+        .and_then(FrameStream::random_walk)
+        .expect("walk")
+        .map(|f| f.expect("frame"))
+        .collect();
+    (frames, object)
+}
+
+/// Success rate at 2 px of a tracker spec (`composite::LayerConfig`: a template tracker or a
+/// composite) on the 7 fixture images at `sigma` (`synth::generate`), reset-to-init, 15 frames
+/// each; a failed frame counts as a miss.
+pub fn composite_success_rate(spec: &str, sigma: f64) -> f64 {
+    use regtrack::composite::{CompositeTracker, FrameSet, LayerConfig};
+    let (mut ok, mut total) = (0, 0);
+    for (i, name) in FIXTURES.iter().enumerate() {
+        let src = fixture(name);
+        let object = default_box(src.width(), src.height());
+        let seq = regtrack::synth::generate(&src, &object, sigma, 16, 800 + 10 * i as u64 + sigma as u64).unwrap();
+        let cfg: LayerConfig = spec.parse().unwrap();
+        let mut t = CompositeTracker::new(cfg).unwrap();
+        t.start(&FrameSet::new(seq.frames[0].clone()), &object).unwrap();
+        for (f, gt) in seq.frames.iter().zip(&seq.ground_truth).skip(1) {
+            t.reset().unwrap();
+            let r = t.update(&FrameSet::new(f.clone())).unwrap();
+            ok += usize::from(r.status.is_ok() && r.corners.alignment_error(gt) < 2.0);
+            total += 1;
+        }
+    }
+    ok as f64 / total as f64
 }

@@ -1,23 +1,10 @@
 //! The particle filter (thesis §4.2.1.2) on real images: reproducible from its seed with any
 //! number of threads, every AM with a likelihood (SAD included), continuous tracking of a random
 //! walk, the frames where no particle fits, and bad configurations.
-use regtrack::stochastic::{ParticleFilter, PfConfig, PfSampler};
-use regtrack::synth::{default_box, FrameStream, SyntheticFrame};
+use regtrack::stochastic::{ParticleFilter, PfConfig, StateSampler};
+use regtrack::synth::SyntheticFrame;
 use regtrack::{AmKind, Failure, Frame, Par, Plane, Quad, SsmKind, TrackStatus};
-use regtrack_e2e::{fixture, frame};
-
-/// A random walk of `n` frames (`sigma` px a step) of fixture `name`, and its object box.
-fn walk(name: &str, sigma: f64, n: usize, seed: u64) -> (Vec<SyntheticFrame>, Quad) {
-    let src = fixture(name);
-    let object = default_box(src.width(), src.height());
-    let frames = FrameStream::new(&src, &object, SsmKind::Homography, sigma, n, seed, None)
-        .unwrap()
-        .random_walk()
-        .unwrap()
-        .map(|f| f.unwrap())
-        .collect();
-    (frames, object)
-}
+use regtrack_e2e::{composite_success_rate as success_rate, frame, random_walk as walk};
 
 /// The corners of every frame after the first, tracked continuously.
 fn track(cfg: PfConfig, frames: &[SyntheticFrame], object: &Quad) -> Vec<(Quad, TrackStatus)> {
@@ -118,20 +105,20 @@ fn bad_configurations_and_inputs_are_errors() {
         (PfConfig { particles: 0, ..hom.clone() }, "at least 1 particle"),
         (PfConfig { ar: 1.5, ..hom.clone() }, "auto-regression"),
         (PfConfig { ssm: SsmKind::Affine, ..hom.clone() }, "8-DOF SSM"),
-        (PfConfig { sampler: PfSampler::Nsl3Mix, ..hom.clone() }, "--ssm sl3"),
-        (PfConfig { sampler: PfSampler::Nhom(6), ..hom.clone() }, "1..=5"),
+        (PfConfig { sampler: StateSampler::Nsl3Mix, ..hom.clone() }, "--ssm sl3"),
+        (PfConfig { sampler: StateSampler::Nhom(6), ..hom.clone() }, "1..=5"),
         (PfConfig { min_valid_fraction: 0.0, ..hom.clone() }, "min_valid_fraction"),
     ] {
         let e = ParticleFilter::new(cfg).err().expect("refused").to_string();
         assert!(e.contains(needle), "{e}");
     }
-    assert_eq!("nhom4".parse::<PfSampler>().unwrap(), PfSampler::Nhom(4));
-    assert_eq!("NSL3-mix".parse::<PfSampler>().unwrap(), PfSampler::Nsl3Mix);
-    assert!("nhom9".parse::<PfSampler>().unwrap_err().contains("nhom1 to nhom5"));
+    assert_eq!("nhom4".parse::<StateSampler>().unwrap(), StateSampler::Nhom(4));
+    assert_eq!("NSL3-mix".parse::<StateSampler>().unwrap(), StateSampler::Nsl3Mix);
+    assert!("nhom9".parse::<StateSampler>().unwrap_err().contains("nhom1 to nhom5"));
     let mut t = ParticleFilter::new(hom).unwrap();
     let (frames, object) = walk("camera.png", 1.0, 2, 4);
     let f = frame(&frames[0].frame);
-    assert!(t.update(&f).unwrap_err().to_string().contains("not initialised"));
+    assert!(t.update(&f).unwrap_err().to_string().contains("not been initialised"));
     let outside = Quad::from_rect(-10.0, 5.0, 50.0, 50.0);
     assert!(t.initialize(&f, &outside).is_err());
     let flat = Frame::new(&Plane::from_fn(200, 200, |_, _| 9.0), None);
@@ -141,28 +128,6 @@ fn bad_configurations_and_inputs_are_errors() {
     let rgb =
         Frame::new_rgb(&[frames[1].frame.clone(), frames[1].frame.clone(), frames[1].frame.clone()], None).unwrap();
     assert!(t.update(&rgb).unwrap_err().to_string().contains("gray"));
-}
-
-/// Success rate at 2 px of a composite spec on the 7 images at `sigma`, reset-to-init, 15
-/// frames each.
-fn success_rate(spec: &str, sigma: f64) -> f64 {
-    use regtrack::composite::{CompositeTracker, FrameSet, LayerConfig};
-    let (mut ok, mut total) = (0, 0);
-    for (i, name) in regtrack_e2e::FIXTURES.iter().enumerate() {
-        let src = fixture(name);
-        let object = default_box(src.width(), src.height());
-        let seq = regtrack::synth::generate(&src, &object, sigma, 16, 800 + 10 * i as u64 + sigma as u64).unwrap();
-        let cfg: LayerConfig = spec.parse().unwrap();
-        let mut t = CompositeTracker::new(cfg).unwrap();
-        t.start(&FrameSet::new(seq.frames[0].clone()), &object).unwrap();
-        for (f, gt) in seq.frames.iter().zip(&seq.ground_truth).skip(1) {
-            t.reset().unwrap();
-            let r = t.update(&FrameSet::new(f.clone())).unwrap();
-            ok += usize::from(r.status.is_ok() && r.corners.alignment_error(gt) < 2.0);
-            total += 1;
-        }
-    }
-    ok as f64 / total as f64
 }
 
 /// The PF + FCLK cascade (PFFC: the filter's estimate refined by FCLK, feedback on) against

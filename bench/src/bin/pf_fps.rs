@@ -8,11 +8,9 @@
 //! `cargo run --release -p regtrack-bench --bin pf_fps [-- --frames N --particles P --threads T AM...]`
 //! (default 100 frames, 500 particles, one thread, `ssd`). `--threads T` runs the particles'
 //! evaluation on a pool of T threads (`Par::Rayon`); 1 is `Par::Seq`.
-use std::time::Instant;
-
 use regtrack::stochastic::{ParticleFilter, PfConfig};
 use regtrack::{AmKind, Par, SsmKind};
-use regtrack_bench::{walk, walk_box};
+use regtrack_bench::{merged, walk, walk_box, Timed};
 use regtrack_e2e::fixture;
 
 fn main() {
@@ -39,26 +37,11 @@ fn main() {
         let cfg = PfConfig { particles, par, ..PfConfig::new(am, SsmKind::Homography) };
         let mut t = ParticleFilter::new(cfg).expect("filter");
         t.initialize(&seq[0], &object).expect("init");
-        let (mut times, mut errors) = (Vec::with_capacity(frames), Vec::with_capacity(frames));
-        pool.install(|| {
-            for (f, gt) in seq.iter().zip(&truth).skip(1) {
-                let start = Instant::now();
-                let r = t.update(f).expect("update");
-                times.push(start.elapsed().as_secs_f64());
-                errors.push(r.corners.alignment_error(gt));
-            }
+        let timed = pool.install(|| Timed::run(&seq, &truth, |f| t.update(f).expect("update")));
+        let head = serde_json::json!({
+            "am": am.name(), "particles": particles, "threads": threads, "frames": frames,
+            "simd": regtrack::simd::active_name(),
         });
-        let mean = times.iter().sum::<f64>() / times.len() as f64;
-        times.sort_by(f64::total_cmp);
-        println!(
-            "{}",
-            serde_json::json!({
-                "am": am.name(), "particles": particles, "threads": threads, "frames": frames,
-                "simd": regtrack::simd::active_name(), "frames_per_s": 1.0 / mean,
-                "mean_us": 1e6 * mean, "median_us": 1e6 * times[times.len() / 2],
-                "mean_error_px": errors.iter().sum::<f64>() / errors.len() as f64,
-                "frames_over_5px": errors.iter().filter(|e| **e > 5.0).count(),
-            })
-        );
+        println!("{}", merged(head, timed.summary()));
     }
 }

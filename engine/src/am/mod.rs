@@ -440,6 +440,11 @@ impl Am {
         self.parts().count() * p
     }
 
+    /// Whether the distance feature is the patch itself (every model but NCC, ZNCC and sums).
+    pub fn dist_feature_is_patch(&self) -> bool {
+        !matches!(self.kind, AmKind::Ncc | AmKind::Zncc | AmKind::Sum)
+    }
+
     /// The distance feature `D(I)` (spec §1: as much work as possible goes here).
     pub fn dist_feature(&self, i: &[f64], out: &mut [f64]) -> Result<()> {
         assert_eq!(out.len(), self.dist_feature_len(i.len()), "dist_feature: output length");
@@ -451,20 +456,8 @@ impl Am {
                 a.dist_feature(i, oa)?;
                 b.dist_feature(i, ob)?;
             }
-            AmKind::Ssd
-            | AmKind::Sad
-            | AmKind::Ssim
-            | AmKind::Spss
-            | AmKind::Riu
-            | AmKind::Ngf
-            | AmKind::Scv
-            | AmKind::Rscv
-            | AmKind::Lscv
-            | AmKind::Mi
-            | AmKind::Ccre
-            | AmKind::Kld
-            | AmKind::Lkld => out.copy_from_slice(i),
-            AmKind::Ncc | AmKind::Zncc => {
+            _ if self.dist_feature_is_patch() => out.copy_from_slice(i),
+            _ => {
                 let (mean, norm) = ncc::centre(i)?;
                 let s = if self.kind == AmKind::Ncc { 1.0 / norm } else { (i.len() as f64).sqrt() / norm };
                 out.iter_mut().zip(i).for_each(|(o, v)| *o = (v - mean) * s);

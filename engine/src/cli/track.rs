@@ -46,8 +46,10 @@ and the success rate at 2 px.")]
 pub struct TrackArgs {
     /// Folder of frames (frame00001.jpg, ...; any common image format, natural order).
     pub seq_dir: PathBuf,
-    /// Search method [default: iclk].
-    #[arg(long, value_parser = names_parser(&regtrack::SmKind::ALL.map(|k| k.name())))]
+    /// Search method [default: iclk]: a gradient-descent method, or the stochastic nn
+    /// (nearest neighbour) and pf (particle filter), which take --samples / --particles,
+    /// --sampler, --index, --checks, --seed, --res and the AM and SSM options.
+    #[arg(long, value_parser = names_parser(&sm_names()))]
     pub sm: Option<String>,
     /// Appearance model [default: ssd]: ssd, sad, zncc, ncc, ssim, spss, riu, ngf, scv, rscv,
     /// lscv, mi, ccre, kld, lkld, or a sum of two, `ssd+ncc` (sad has no derivatives: for
@@ -126,6 +128,25 @@ pub struct TrackArgs {
     /// Track coarse to fine over a Gaussian pyramid of this many levels (gray only).
     #[arg(long, allow_negative_numbers = true)]
     pub pyramid: Option<i64>,
+    /// nn: stored samples [default: 2000].
+    #[arg(long)]
+    pub samples: Option<usize>,
+    /// pf: particles [default: 500].
+    #[arg(long)]
+    pub particles: Option<usize>,
+    /// nn, pf: the perturbations' distribution, nhom1 .. nhom5, nhom-mix (pf also nsl31 ..
+    /// nsl35, nsl3-mix) [default: nhom4 for nn, nhom-mix for pf].
+    #[arg(long)]
+    pub sampler: Option<String>,
+    /// nn: the index, exact, kdt, hkmt or gnn [default: hkmt].
+    #[arg(long, value_parser = names_parser(&["exact", "kdt", "hkmt", "gnn"]))]
+    pub index: Option<String>,
+    /// nn: stored features compared per query by kdt and hkmt [default: the index's].
+    #[arg(long)]
+    pub checks: Option<usize>,
+    /// nn, pf: the random generator's seed [default: 0].
+    #[arg(long)]
+    pub seed: Option<u64>,
     /// A frame that cannot be read (undecodable, truncated, another size than the first) is a
     /// lost frame instead of an error; the tracker keeps its estimate.
     #[arg(long)]
@@ -143,6 +164,11 @@ pub struct TrackArgs {
     pub config: Option<String>,
 }
 
+/// `--sm`'s values: the gradient-descent methods and the stochastic `nn` and `pf`.
+fn sm_names() -> Vec<&'static str> {
+    regtrack::SmKind::ALL.iter().map(|k| k.name()).chain(["nn", "pf"]).collect()
+}
+
 impl TrackArgs {
     /// The tracker: `--config`, or the options through the same rules as a spec string.
     fn spec(&self) -> Result<Spec> {
@@ -152,6 +178,20 @@ impl TrackArgs {
                 return Err(Error::Config(format!("--config {c}: holds {} trackers; track takes one", specs.len())));
             }
             return Ok(specs.remove(0));
+        }
+        if let Some(sm @ ("nn" | "pf")) = self.sm.as_deref() {
+            return self.stochastic_spec(sm);
+        }
+        let stochastic = [
+            ("--samples", self.samples.is_some()),
+            ("--particles", self.particles.is_some()),
+            ("--sampler", self.sampler.is_some()),
+            ("--index", self.index.is_some()),
+            ("--checks", self.checks.is_some()),
+            ("--seed", self.seed.is_some()),
+        ];
+        if let Some((flag, _)) = stochastic.iter().find(|(_, given)| *given) {
+            return Err(Error::Config(format!("{flag} is an option of the stochastic methods (--sm nn or --sm pf)")));
         }
         let text = |v: Option<String>| v;
         let num = |v: Option<i64>| v.map(|x| x.to_string());
@@ -182,6 +222,53 @@ impl TrackArgs {
         let options: Vec<(&str, Option<&str>)> =
             values.iter().filter_map(|(k, v)| v.as_deref().map(|v| (*k, Some(v)))).collect();
         Ok(TrackerSpec::from_options(&options).map_err(|(_, e)| Error::Config(e))?.into())
+    }
+}
+
+impl TrackArgs {
+    /// `--sm nn` or `--sm pf` as the composite spec `nn/AM/SSM,options` (one layer); the
+    /// gradient-descent options are refused.
+    fn stochastic_spec(&self, sm: &str) -> Result<Spec> {
+        let refused = [
+            ("--c1", self.c1.is_some()),
+            ("--c2", self.c2.is_some()),
+            ("--riu-c", self.riu_c.is_some()),
+            ("--ngf-eta", self.ngf_eta.is_some()),
+            ("--bins", self.bins.is_some()),
+            ("--preseed", self.preseed.is_some()),
+            ("--rgb", self.rgb),
+            ("--ilm", self.ilm.is_some()),
+            ("--hessian", self.hessian.is_some()),
+            ("--second-order", self.second_order),
+            ("--lm", self.lm),
+            ("--res-x", self.res_x.is_some()),
+            ("--res-y", self.res_y.is_some()),
+            ("--max-iters", self.max_iters.is_some()),
+            ("--epsilon", self.epsilon.is_some()),
+            ("--pyramid", self.pyramid.is_some()),
+            ("--particles", sm == "nn" && self.particles.is_some()),
+            ("--samples", sm == "pf" && self.samples.is_some()),
+            ("--index", sm == "pf" && self.index.is_some()),
+            ("--checks", sm == "pf" && self.checks.is_some()),
+        ];
+        if let Some((flag, _)) = refused.iter().find(|(_, given)| *given) {
+            return Err(Error::Config(format!("{flag} is not an option of --sm {sm}")));
+        }
+        let mut text =
+            format!("{sm}/{}/{}", self.am.as_deref().unwrap_or("ssd"), self.ssm.as_deref().unwrap_or("homography"));
+        let options = [
+            ("samples", self.samples.map(|v| v.to_string())),
+            ("particles", self.particles.map(|v| v.to_string())),
+            ("sampler", self.sampler.clone()),
+            ("index", self.index.clone()),
+            ("checks", self.checks.map(|v| v.to_string())),
+            ("seed", self.seed.map(|v| v.to_string())),
+            ("res", self.res.map(|v| v.to_string())),
+        ];
+        for (k, v) in options.iter().filter_map(|(k, v)| v.as_ref().map(|v| (k, v))) {
+            text.push_str(&format!(",{k}={v}"));
+        }
+        Ok(Spec::Composite(text.parse::<LayerConfig>().map_err(|e| Error::Config(format!("--sm {sm}: {e}")))?))
     }
 }
 

@@ -104,10 +104,20 @@ impl CompositeTracker {
         Ok(())
     }
 
-    /// Starts again on the frame and region of the last [`Self::start`].
+    /// Starts again on the frame and region of the last [`Self::start`]. A composite with a
+    /// nearest-neighbour layer and no grid is put back on its region in place instead
+    /// ([`CompositeBatch::reset`], what MTF's `setRegion` does): the NN index is built once
+    /// from the template (thesis §4.2.1.1: it is too slow to build online), and a restart
+    /// would build it again from another draw of samples (the batch seeds each addition anew).
     pub fn reset(&mut self) -> Result<()> {
         let (frame, corners) = self.start.clone().ok_or(crate::error::Error::NotInitialized)?;
-        self.start(&frame, &corners)
+        let cfg = self.batch.config();
+        let nn = cfg.any_layer(&|l| matches!(l, LayerConfig::Nearest(_)));
+        let grid = cfg.any_layer(&|l| matches!(l, LayerConfig::Grid(_)));
+        match self.id {
+            Some(id) if nn && !grid => self.batch.reset(id),
+            _ => self.start(&frame, &corners),
+        }
     }
 
     /// Tracks into `frame`.

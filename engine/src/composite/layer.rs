@@ -1,4 +1,5 @@
-//! The layers composites are made of: template, pyramidal, grid, cascade and parallel trackers,
+//! The layers composites are made of: template, pyramidal, grid, cascade, parallel and stochastic
+//! (particle-filter and nearest-neighbour) trackers,
 //! each a batch over the composite's objects, behind one enum so that a composite dispatches
 //! once per layer and frame, never per object (thesis §7.1: any composite nests in any other).
 use super::{CascadeBatch, CascadeConfig, CascadeId, FrameSet, GridBatch, GridConfig, GridId};
@@ -8,7 +9,7 @@ use crate::config::{Par, TrackerConfig};
 use crate::error::{Error, Result};
 use crate::geometry::Quad;
 use crate::pyramidal::{PyramidalBatch, PyramidalId};
-use crate::stochastic::{ParticleBatch, ParticleId, PfConfig};
+use crate::stochastic::{NearestBatch, NnConfig, ParticleBatch, PfConfig, StochasticId};
 
 /// What one layer of a composite (a cascade's stage, a parallel tracker's member) is.
 #[derive(Clone, Debug, PartialEq)]
@@ -25,6 +26,8 @@ pub enum LayerConfig {
     Parallel(Box<ParallelConfig>),
     /// A particle filter (`stochastic`).
     Particle(Box<PfConfig>),
+    /// A nearest-neighbour tracker (`stochastic`).
+    Nearest(Box<NnConfig>),
 }
 
 impl LayerConfig {
@@ -36,7 +39,18 @@ impl LayerConfig {
             LayerConfig::Cascade(c) => c.layers.iter_mut().for_each(|l| l.set_par(par)),
             LayerConfig::Parallel(p) => p.members.iter_mut().for_each(|l| l.set_par(par)),
             LayerConfig::Particle(c) => c.par = par,
+            LayerConfig::Nearest(c) => c.par = par,
         }
+    }
+
+    /// Whether `pred` holds for this layer or any layer it is made of.
+    pub fn any_layer(&self, pred: &dyn Fn(&LayerConfig) -> bool) -> bool {
+        pred(self)
+            || match self {
+                LayerConfig::Cascade(c) => c.layers.iter().any(|l| l.any_layer(pred)),
+                LayerConfig::Parallel(p) => p.members.iter().any(|l| l.any_layer(pred)),
+                _ => false,
+            }
     }
 
     /// Calls `f` with every template tracker's configuration in this layer and the layers it
@@ -53,7 +67,7 @@ impl LayerConfig {
             }
             LayerConfig::Cascade(c) => c.layers.iter().for_each(|l| l.visit_templates(f)),
             LayerConfig::Parallel(p) => p.members.iter().for_each(|l| l.visit_templates(f)),
-            LayerConfig::Particle(_) => {}
+            LayerConfig::Particle(_) | LayerConfig::Nearest(_) => {}
         }
     }
 }
@@ -67,6 +81,7 @@ pub(super) enum Layer {
     Cascade(Box<CascadeBatch>),
     Parallel(Box<ParallelBatch>),
     Particle(Box<ParticleBatch>),
+    Nearest(Box<NearestBatch>),
 }
 
 /// An object's handle in one layer.
@@ -77,7 +92,8 @@ pub(super) enum LayerId {
     Grid(GridId),
     Cascade(CascadeId),
     Parallel(ParallelId),
-    Particle(ParticleId),
+    Particle(StochasticId),
+    Nearest(StochasticId),
 }
 
 impl Layer {
@@ -94,6 +110,7 @@ impl Layer {
             LayerConfig::Cascade(c) => Layer::Cascade(Box::new(CascadeBatch::new((**c).clone())?)),
             LayerConfig::Parallel(c) => Layer::Parallel(Box::new(ParallelBatch::new((**c).clone())?)),
             LayerConfig::Particle(c) => Layer::Particle(Box::new(ParticleBatch::new((**c).clone())?)),
+            LayerConfig::Nearest(c) => Layer::Nearest(Box::new(NearestBatch::new((**c).clone())?)),
         })
     }
 
@@ -138,6 +155,16 @@ impl Layer {
                     ParticleBatch::remove,
                 )?)
             }
+            Layer::Nearest(b) => {
+                let id = b.add(start.template.frame(), &start.template_corners)?;
+                LayerId::Nearest(moved_to(
+                    &mut **b,
+                    id,
+                    moved.then_some(&start.corners),
+                    NearestBatch::set_corners,
+                    NearestBatch::remove,
+                )?)
+            }
             Layer::Cascade(b) => LayerId::Cascade(b.add_start(start)?),
             Layer::Parallel(b) => LayerId::Parallel(b.add_start(start)?),
         })
@@ -151,6 +178,7 @@ impl Layer {
             (Layer::Cascade(b), LayerId::Cascade(i)) => b.remove(i),
             (Layer::Parallel(b), LayerId::Parallel(i)) => b.remove(i),
             (Layer::Particle(b), LayerId::Particle(i)) => b.remove(i),
+            (Layer::Nearest(b), LayerId::Nearest(i)) => b.remove(i),
             _ => unreachable!("an id of this layer's kind"),
         }
     }
@@ -163,6 +191,7 @@ impl Layer {
             (Layer::Cascade(b), LayerId::Cascade(i)) => b.reset(i),
             (Layer::Parallel(b), LayerId::Parallel(i)) => b.reset(i),
             (Layer::Particle(b), LayerId::Particle(i)) => b.reset(i),
+            (Layer::Nearest(b), LayerId::Nearest(i)) => b.reset(i),
             _ => unreachable!("an id of this layer's kind"),
         }
     }
@@ -175,6 +204,7 @@ impl Layer {
             (Layer::Cascade(b), LayerId::Cascade(i)) => b.set_corners(i, corners),
             (Layer::Parallel(b), LayerId::Parallel(i)) => b.set_corners(i, corners),
             (Layer::Particle(b), LayerId::Particle(i)) => b.set_corners(i, corners),
+            (Layer::Nearest(b), LayerId::Nearest(i)) => b.set_corners(i, corners),
             _ => unreachable!("an id of this layer's kind"),
         }
     }
@@ -187,12 +217,14 @@ impl Layer {
             Layer::Cascade(b) => b.update(frame),
             Layer::Parallel(b) => b.update(frame),
             Layer::Particle(b) => b.update(frame.frame()),
+            Layer::Nearest(b) => b.update(frame.frame()),
         }
     }
 
     pub(super) fn result(&self, id: LayerId) -> Result<TrackResult> {
         match (self, id) {
             (Layer::Particle(b), LayerId::Particle(i)) => b.result(i),
+            (Layer::Nearest(b), LayerId::Nearest(i)) => b.result(i),
             (Layer::Template(b), LayerId::Template(i)) => b.result(i).copied(),
             (Layer::Pyramidal(b), LayerId::Pyramidal(i)) => b.result(i),
             (Layer::Grid(b), LayerId::Grid(i)) => b.result(i).copied(),

@@ -10,6 +10,8 @@
 //!            | 'lmes' [ ',' options ] | 'rklt' [ ',' options ]
 //!            | 'grid' [ '/' SSM ] [ ',' options ]
 //!            | 'pf' [ '/' AM [ '/' SSM ] ] [ ',' options ]   a particle filter (crate::stochastic)
+//!            | 'nn' [ '/' AM [ '/' SSM ] ] [ ',' options ]   a nearest-neighbour tracker
+//!            | ( 'pffc' | 'nnic' | 'nn3' | 'nn3ic' | 'pf3' ) [ '/' AM ] [ ',' options ]
 //!            | SM/AM[/SSM][,options]              a template tracker (crate::spec::TrackerSpec)
 //! ```
 //! `+` binds tighter than `|`; a `+` before an appearance model's name continues a sum of models
@@ -24,6 +26,12 @@
 //! * pf: `particles=N` (500), `sampler=nhom-mix|nhom1..5|nsl3-mix|nsl31..5` (`nhom-mix`;
 //!   `nsl3-mix` with SL3), `ar=A` (0.5), `resampling=multinomial|residual`, `estimate=max|mean`,
 //!   `seed=N` (0), `res=N` (50);
+//! * nn: `samples=N` (2000), `sampler=nhom1..5|nhom-mix` (`nhom4`), `index=exact|kdt|hkmt|gnn`
+//!   (`hkmt`) and its parameters: `checks=N` (kdt 16, hkmt 64), `branching=N` (32),
+//!   `iterations=N` (11), `degree=N` (250), `steps=N` (10); `seed=N` (0), `res=N` (50);
+//! * the stochastic presets (`pffc`: PF + FCLK; `nnic`: NN + ICLK; `nn3`, `nn3ic`, `pf3`: three
+//!   layers on `N_hom(4)`, `N_hom(2)`, `N_hom(1)`, + ICLK for `nn3ic`) take an AM (`nnic/mi`) and
+//!   the cascade's options; they print back as the cascade they stand for;
 //! * cascade: `reject=PX` or `reject=off` (off; 15 in the presets), `feedback=0|1` (1),
 //!   `reinit` or `reinit=PX` (failure detection with re-initialisation, a failure beyond 1 px
 //!   alignment error between layers; off), `reinit-frames=N` (frames kept, 1);
@@ -42,7 +50,7 @@ use super::TrackerSpec;
 use crate::composite::{CascadeConfig, Combine, GridConfig, LayerConfig, ParallelConfig, Reinit, SubTracker};
 use crate::config::{Am, AmKind, TrackerConfig};
 use crate::ssm::SsmKind;
-use crate::stochastic::{PfConfig, PfEstimate};
+use crate::stochastic::{NnConfig, NnIndex, PfConfig, PfEstimate};
 
 /// What an option setter made of a key.
 enum Taken {
@@ -90,22 +98,34 @@ fn continues_am(rest: &str) -> bool {
     word.parse::<crate::config::AmKind>().is_ok()
 }
 
-/// A particle filter `pf[/AM[/SSM]]` (SSD and the homography by default; the AM may be a sum)
-/// with its options.
-fn particle(head: &str, opts: &[(String, Option<String>)]) -> Res<PfConfig> {
+/// The configuration of a stochastic layer `NAME[/AM[/SSM]]` (SSD and the homography by
+/// default; the AM may be a sum, each term with `new`'s constants for it).
+fn stochastic<C>(
+    name: &str,
+    head: &str,
+    new: impl Fn(AmKind, SsmKind) -> C,
+    with_am: impl Fn(C, Am) -> C,
+    am_of: impl Fn(&C) -> &Am,
+) -> Res<C> {
     let names: Vec<&str> = head.split('/').map(str::trim).collect();
     if names.len() > 3 || names.iter().any(|n| n.is_empty()) {
-        return Err(format!("'{head}': expected pf, pf/AM or pf/AM/SSM"));
+        return Err(format!("'{head}': expected {name}, {name}/AM or {name}/AM/SSM"));
     }
     let ssm: SsmKind = names.get(2).map_or(Ok(SsmKind::Homography), |s| s.parse())?;
     let (am, terms) = crate::spec::parse_am(names.get(1).copied().unwrap_or("ssd"))?;
-    let mut c = match terms {
-        None => PfConfig::new(am, ssm),
+    Ok(match terms {
+        None => new(am, ssm),
         Some([a, b]) => {
-            let (ca, cb) = (PfConfig::new(a.am, ssm), PfConfig::new(b.am, ssm));
-            PfConfig { am: Am::sum(ca.am, cb.am).map_err(|e| e.to_string())?, ..ca }
+            let (ca, cb) = (new(a.am, ssm), new(b.am, ssm));
+            let sum = Am::sum(*am_of(&ca), *am_of(&cb)).map_err(|e| e.to_string())?;
+            with_am(ca, sum)
         }
-    };
+    })
+}
+
+/// A particle filter `pf[/AM[/SSM]]` with its options.
+fn particle(head: &str, opts: &[(String, Option<String>)]) -> Res<PfConfig> {
+    let mut c = stochastic("pf", head, PfConfig::new, |c, am| PfConfig { am, ..c }, |c| &c.am)?;
     for (k, v) in opts {
         match k.as_str() {
             "particles" => c.particles = num(k, need(k, v)?)?,
@@ -149,6 +169,79 @@ fn particle_options(c: &PfConfig) -> Vec<String> {
     }
     if c.estimate != d.estimate {
         o.push("estimate=mean".into());
+    }
+    if c.seed != d.seed {
+        o.push(format!("seed={}", c.seed));
+    }
+    if (c.res_x, c.res_y) != (d.res_x, d.res_y) {
+        o.push(format!("res={}", c.res_x));
+    }
+    o
+}
+
+/// A nearest-neighbour tracker `nn[/AM[/SSM]]` with its options.
+fn nearest(head: &str, opts: &[(String, Option<String>)]) -> Res<NnConfig> {
+    let mut c = stochastic("nn", head, NnConfig::new, |c, am| NnConfig { am, ..c }, |c| &c.am)?;
+    // The index's parameters apply to the index chosen (in any order of the options).
+    let index = opts.iter().find(|(k, _)| k == "index").map(|(k, v)| need(k, v).and_then(|v| v.parse()));
+    if let Some(i) = index {
+        c.index = i?;
+    }
+    let index_name = c.index.name();
+    for (k, v) in opts {
+        let wrong = || format!("nn: option '{k}' is not a parameter of the {index_name} index");
+        match (k.as_str(), &mut c.index) {
+            ("index", _) => {}
+            ("samples", _) => c.samples = num(k, need(k, v)?)?,
+            ("sampler", _) => c.sampler = need(k, v)?.parse()?,
+            ("seed", _) => c.seed = num(k, need(k, v)?)?,
+            ("res", _) => (c.res_x, c.res_y) = (num(k, need(k, v)?)?, num(k, need(k, v)?)?),
+            ("checks", NnIndex::KdTree { checks } | NnIndex::KMeans { checks, .. }) => *checks = num(k, need(k, v)?)?,
+            ("branching", NnIndex::KMeans { branching, .. }) => *branching = num(k, need(k, v)?)?,
+            ("iterations", NnIndex::KMeans { iterations, .. }) => *iterations = num(k, need(k, v)?)?,
+            ("degree", NnIndex::Gnn { degree, .. }) => *degree = num(k, need(k, v)?)?,
+            ("steps", NnIndex::Gnn { steps, .. }) => *steps = num(k, need(k, v)?)?,
+            ("checks" | "branching" | "iterations" | "degree" | "steps", _) => return Err(wrong()),
+            _ => {
+                return Err(format!(
+                    "nn: unknown option '{k}' (expected samples, sampler, index, checks, branching, iterations, degree, steps, seed, res)"
+                ))
+            }
+        }
+    }
+    Ok(c)
+}
+
+/// A nearest-neighbour tracker's options that differ from `NnConfig::new`'s.
+fn nearest_options(c: &NnConfig) -> Vec<String> {
+    let d = NnConfig::new(if c.am.kind == AmKind::Sum { AmKind::Ssd } else { c.am.kind }, c.ssm);
+    let mut o = Vec::new();
+    if c.samples != d.samples {
+        o.push(format!("samples={}", c.samples));
+    }
+    if c.sampler != d.sampler {
+        o.push(format!("sampler={}", c.sampler));
+    }
+    if c.index.name() != d.index.name() {
+        o.push(format!("index={}", c.index));
+    }
+    {
+        let default: NnIndex = c.index.name().parse().expect("a name parses");
+        let pairs = |i: &NnIndex| -> Vec<(&'static str, usize)> {
+            match *i {
+                NnIndex::Exact => vec![],
+                NnIndex::KdTree { checks } => vec![("checks", checks)],
+                NnIndex::KMeans { branching, iterations, checks } => {
+                    vec![("branching", branching), ("iterations", iterations), ("checks", checks)]
+                }
+                NnIndex::Gnn { degree, steps } => vec![("degree", degree), ("steps", steps)],
+            }
+        };
+        for ((k, v), (_, dv)) in pairs(&c.index).into_iter().zip(pairs(&default)) {
+            if v != dv {
+                o.push(format!("{k}={v}"));
+            }
+        }
     }
     if c.seed != d.seed {
         o.push(format!("seed={}", c.seed));
@@ -331,6 +424,26 @@ fn preset(name: &str, opts: &[(String, Option<String>)]) -> Res<LayerConfig> {
     Ok(LayerConfig::Cascade(Box::new(c)))
 }
 
+/// The stochastic presets (thesis §4.3, §8.3, A.2.1, A.2.2), `NAME[/AM]` written out as the
+/// cascade they stand for: `pffc` (PF + FCLK with LM), `nnic` (NN + ICLK with LM), `nn3` (three
+/// NN layers on `N_hom(4)`, `N_hom(2)`, `N_hom(1)`, the 2,000 samples split evenly), `nn3ic`
+/// (NN3 + ICLK with LM) and `pf3` (three PF layers on the same distributions, 500 particles
+/// each). `None` for any other head.
+fn stochastic_preset(head: &str) -> Option<String> {
+    let (name, am) = head.split_once('/').unwrap_or((head, "ssd"));
+    let nn3 = format!(
+        "nn/{am},sampler=nhom4,samples=667 + nn/{am},sampler=nhom2,samples=667 + nn/{am},sampler=nhom1,samples=666"
+    );
+    Some(match name {
+        "pffc" => format!("pf/{am} + fclk/{am},lm"),
+        "nnic" => format!("nn/{am} + iclk/{am},lm"),
+        "nn3" => nn3,
+        "nn3ic" => format!("{nn3} + iclk/{am},lm"),
+        "pf3" => format!("pf/{am},sampler=nhom4 + pf/{am},sampler=nhom2 + pf/{am},sampler=nhom1"),
+        _ => return None,
+    })
+}
+
 fn item(s: &str) -> Res<LayerConfig> {
     let s = s.trim();
     if s.is_empty() {
@@ -375,6 +488,10 @@ fn item(s: &str) -> Res<LayerConfig> {
     let (head, list) = s.split_once(',').unwrap_or((s, ""));
     let head = head.trim().to_ascii_lowercase();
     let opts = options(list)?;
+    if let Some(text) = stochastic_preset(&head) {
+        let rest = if list.trim().is_empty() { String::new() } else { format!(",{list}") };
+        return item(&format!("({text}){rest}"));
+    }
     match head.as_str() {
         "lmes" | "rklt" => {
             let cfg = preset(&head, &opts)?;
@@ -385,6 +502,11 @@ fn item(s: &str) -> Res<LayerConfig> {
             let c = particle(h, &opts)?;
             c.validate().map_err(|e| e.to_string())?;
             Ok(LayerConfig::Particle(Box::new(c)))
+        }
+        h if h == "nn" || h.starts_with("nn/") => {
+            let c = nearest(h, &opts)?;
+            c.validate().map_err(|e| e.to_string())?;
+            Ok(LayerConfig::Nearest(Box::new(c)))
         }
         h if h == "grid" || h.starts_with("grid/") => {
             let mut g = GridConfig::default();
@@ -599,6 +721,10 @@ fn write(cfg: &LayerConfig, f: &mut fmt::Formatter<'_>, nested: bool) -> fmt::Re
             write!(f, "pf/{}/{}", c.am.name(), c.ssm)?;
             particle_options(c).iter().try_for_each(|o| write!(f, ",{o}"))
         }
+        LayerConfig::Nearest(c) => {
+            write!(f, "nn/{}/{}", c.am.name(), c.ssm)?;
+            nearest_options(c).iter().try_for_each(|o| write!(f, ",{o}"))
+        }
         LayerConfig::Grid(g) => {
             write!(f, "grid/{}", g.ssm)?;
             grid_options(g, &GridConfig::default()).iter().try_for_each(|o| write!(f, ",{o}"))
@@ -691,6 +817,29 @@ mod tests {
             ("pf/ssd,sampler=nhom-mix,estimate=mean,ar=0", "pf/ssd/homography,ar=0,estimate=mean"),
             ("pf/ssd+ncc + fclk/ssd", "pf/ssd+ncc/homography + fclk/ssd/homography"),
             ("pf/mi,res=40 + fclk/mi", "pf/mi/homography,res=40 + fclk/mi/homography"),
+            ("nn", "nn/ssd/homography"),
+            ("NN/zncc,samples=500,seed=4", "nn/zncc/homography,samples=500,seed=4"),
+            ("nn,index=kdt,checks=20", "nn/ssd/homography,index=kdt,checks=20"),
+            ("nn,checks=20,index=kdt", "nn/ssd/homography,index=kdt,checks=20"),
+            ("nn,index=hkmt,branching=16", "nn/ssd/homography,branching=16"),
+            ("nn,index=gnn,degree=50,steps=10", "nn/ssd/homography,index=gnn,degree=50"),
+            ("nn/mi,sampler=nhom-mix,res=40", "nn/mi/homography,sampler=nhom-mix,res=40"),
+            ("nn,index=exact + iclk/ssd", "nn/ssd/homography,index=exact + iclk/ssd/homography"),
+            ("pffc", "pf/ssd/homography + fclk/ssd/homography,lm"),
+            ("nnic/mi", "nn/mi/homography + iclk/mi/homography,lm"),
+            ("nnic,reinit", "(nn/ssd/homography + iclk/ssd/homography,lm),reinit"),
+            (
+                "nn3",
+                "nn/ssd/homography,samples=667 + nn/ssd/homography,samples=667,sampler=nhom2 + nn/ssd/homography,samples=666,sampler=nhom1",
+            ),
+            (
+                "nn3ic/ncc",
+                "nn/ncc/homography,samples=667 + nn/ncc/homography,samples=667,sampler=nhom2 + nn/ncc/homography,samples=666,sampler=nhom1 + iclk/ncc/homography,lm",
+            ),
+            (
+                "pf3",
+                "pf/ssd/homography,sampler=nhom4 + pf/ssd/homography,sampler=nhom2 + pf/ssd/homography,sampler=nhom1",
+            ),
         ] {
             let c: LayerConfig = text.parse().unwrap_or_else(|e| panic!("{text}: {e}"));
             assert_eq!(c.to_string(), canonical, "{text}");
@@ -731,6 +880,16 @@ mod tests {
             ("pf,estimate=median", "expected max or mean"),
             ("pf/foo", "unknown appearance model"),
             ("pf/ssd/homography/x", "expected pf, pf/AM or pf/AM/SSM"),
+            ("nn,bogus=1", "nn: unknown option 'bogus'"),
+            ("nn,degree=5", "not a parameter of the hkmt index"),
+            ("nn,index=kdt,branching=3", "not a parameter of the kdt index"),
+            ("nn,index=flann", "exact, kdt, hkmt or gnn"),
+            ("nn,samples=0", "at least 1 sample"),
+            ("nn,sampler=nsl31", "not for NN"),
+            ("nn/ssd/affine", "8-DOF SSM"),
+            ("nn,index=hkmt,branching=1", "branching"),
+            ("nn/ssd/homography/x", "expected nn, nn/AM or nn/AM/SSM"),
+            ("nnic/foo", "unknown appearance model"),
         ] {
             let e = s.parse::<LayerConfig>().unwrap_err();
             assert!(e.contains(needle), "{s}: {e}");

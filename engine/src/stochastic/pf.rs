@@ -30,24 +30,24 @@ use std::str::FromStr;
 use glam::DMat3;
 use rayon::prelude::*;
 
+use super::region::{check_gray, grid_for, outside, Patch, Region};
 use super::resample::Resampling;
 use crate::am::{Am, AmKind};
 use crate::batch::{Failure, TrackResult, TrackStatus};
 use crate::config::Par;
 use crate::error::{Error, Result};
-use crate::geometry::{homography_from_quads, isotropic_normalization, project, Quad};
+use crate::geometry::Quad;
 use crate::grid::SamplingGrid;
 use crate::image::Frame;
 use crate::rng::{seeded, Rng};
 use crate::sm::gradient::{pixel_gradient, reference_f, Role};
-use crate::sm::iclk::sample_current;
 use crate::sm::layout::Layout;
 use crate::ssm::sampler::{max_weight, weighted_mean, Dynamics, Mixture, Sampler};
-use crate::ssm::{Params, Ssm, SsmKind};
+use crate::ssm::{Params, SsmKind};
 
 /// The sampling distribution of the particles' perturbations (thesis Tables 8.2, 8.3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum PfSampler {
+pub enum StateSampler {
     /// The five `N_hom` distributions as one mixture (the thesis's default; 8-DOF SSMs).
     NhomMix,
     /// `N_hom(k)`, `k` in `1..=5`.
@@ -58,7 +58,7 @@ pub enum PfSampler {
     Nsl3(usize),
 }
 
-impl PfSampler {
+impl StateSampler {
     /// The mixture it draws from (one component for a single distribution), for a template
     /// frame of `scale` units per image pixel. Table 8.3's `N_sl3` σ are MTF's, on pixel
     /// coordinates: the translation coefficients (σ5, σ6) in pixels, the projective ones (σ7,
@@ -66,8 +66,8 @@ impl PfSampler {
     /// have no unit. `N_hom` is in units of the box already (the unit square).
     pub fn mixture(self, scale: f64) -> Result<Mixture> {
         let family = |k: usize| match self {
-            PfSampler::NhomMix | PfSampler::Nhom(_) => Sampler::nhom(k),
-            PfSampler::Nsl3Mix | PfSampler::Nsl3(_) => match Sampler::nsl3(k)? {
+            StateSampler::NhomMix | StateSampler::Nhom(_) => Sampler::nhom(k),
+            StateSampler::Nsl3Mix | StateSampler::Nsl3(_) => match Sampler::nsl3(k)? {
                 Sampler::Parameters(mut sigma) => {
                     (sigma[4], sigma[5]) = (sigma[4] * scale, sigma[5] * scale);
                     (sigma[6], sigma[7]) = (sigma[6] / scale, sigma[7] / scale);
@@ -77,25 +77,25 @@ impl PfSampler {
             },
         };
         let ks: Vec<usize> = match self {
-            PfSampler::NhomMix | PfSampler::Nsl3Mix => (1..=5).collect(),
-            PfSampler::Nhom(k) | PfSampler::Nsl3(k) => vec![k],
+            StateSampler::NhomMix | StateSampler::Nsl3Mix => (1..=5).collect(),
+            StateSampler::Nhom(k) | StateSampler::Nsl3(k) => vec![k],
         };
         Mixture::new(ks.into_iter().map(family).collect::<Result<Vec<_>>>()?)
     }
 }
 
-impl fmt::Display for PfSampler {
+impl fmt::Display for StateSampler {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            PfSampler::NhomMix => f.write_str("nhom-mix"),
-            PfSampler::Nhom(k) => write!(f, "nhom{k}"),
-            PfSampler::Nsl3Mix => f.write_str("nsl3-mix"),
-            PfSampler::Nsl3(k) => write!(f, "nsl3{k}"),
+            StateSampler::NhomMix => f.write_str("nhom-mix"),
+            StateSampler::Nhom(k) => write!(f, "nhom{k}"),
+            StateSampler::Nsl3Mix => f.write_str("nsl3-mix"),
+            StateSampler::Nsl3(k) => write!(f, "nsl3{k}"),
         }
     }
 }
 
-impl FromStr for PfSampler {
+impl FromStr for StateSampler {
     type Err = String;
     /// `nhom-mix`, `nhom1` … `nhom5`, `nsl3-mix`, `nsl31` … `nsl35`.
     fn from_str(s: &str) -> std::result::Result<Self, String> {
@@ -103,11 +103,11 @@ impl FromStr for PfSampler {
         let bad = || format!("unknown sampler '{s}' (expected nhom-mix, nhom1 to nhom5, nsl3-mix, nsl31 to nsl35)");
         let k = |rest: &str| rest.parse::<usize>().ok().filter(|k| (1..=5).contains(k)).ok_or_else(bad);
         match s.as_str() {
-            "nhom-mix" => Ok(PfSampler::NhomMix),
-            "nsl3-mix" => Ok(PfSampler::Nsl3Mix),
+            "nhom-mix" => Ok(StateSampler::NhomMix),
+            "nsl3-mix" => Ok(StateSampler::Nsl3Mix),
             _ => match (s.strip_prefix("nsl3"), s.strip_prefix("nhom")) {
-                (Some(rest), _) => Ok(PfSampler::Nsl3(k(rest)?)),
-                (None, Some(rest)) => Ok(PfSampler::Nhom(k(rest)?)),
+                (Some(rest), _) => Ok(StateSampler::Nsl3(k(rest)?)),
+                (None, Some(rest)) => Ok(StateSampler::Nhom(k(rest)?)),
                 _ => Err(bad()),
             },
         }
@@ -140,7 +140,7 @@ pub struct PfConfig {
     /// Particles (default 500).
     pub particles: usize,
     /// The perturbations' distribution (default `N_hom(mix)`).
-    pub sampler: PfSampler,
+    pub sampler: StateSampler,
     /// The first-order auto-regression's `a` (0.5; 0 is a compositional random walk).
     pub ar: f64,
     /// The floor of a mixture component's selection weight (MTF's `pf_min_distr_wt`, 0.1).
@@ -166,7 +166,7 @@ impl PfConfig {
         if am.kind == AmKind::Mi {
             am.params.bins = 24;
         }
-        let sampler = if ssm == SsmKind::Sl3 { PfSampler::Nsl3Mix } else { PfSampler::NhomMix };
+        let sampler = if ssm == SsmKind::Sl3 { StateSampler::Nsl3Mix } else { StateSampler::NhomMix };
         Self {
             am,
             ssm,
@@ -201,7 +201,7 @@ impl PfConfig {
         if !(self.min_valid_fraction > 0.0 && self.min_valid_fraction <= 1.0) {
             return Err(Error::Config(format!("min_valid_fraction = {}: must be in (0, 1]", self.min_valid_fraction)));
         }
-        let hom = matches!(self.sampler, PfSampler::NhomMix | PfSampler::Nhom(_));
+        let hom = matches!(self.sampler, StateSampler::NhomMix | StateSampler::Nhom(_));
         if hom && self.ssm.dof() != 8 {
             return Err(Error::Config(format!(
                 "the sampler {} perturbs the 4 corners: it needs an 8-DOF SSM, not {} (thesis §9.3)",
@@ -220,6 +220,9 @@ impl PfConfig {
     }
 }
 
+/// The tracker's name in errors.
+const WHO: &str = "particle filter";
+
 /// One particle: its state, its auto-regressive velocity and the mixture component that drew
 /// its last perturbation.
 #[derive(Clone, Copy, Debug)]
@@ -234,11 +237,7 @@ struct Particle {
 /// The template: its geometry and pixel values.
 #[derive(Clone, Debug)]
 struct Template {
-    ssm: Ssm,
-    /// Template frame → image, `N⁻¹`.
-    frame_to_image: DMat3,
-    /// Normalised grid → template frame, `N B_0`.
-    grid_to_frame: DMat3,
+    region: Region,
     /// `I_0` on the grid, a lane (zero padding).
     i0: Vec<f32>,
     /// `1/(I_0 + C)` (RIU's, a lane; 0 on padding).
@@ -250,10 +249,7 @@ struct Template {
 /// Per-thread scratch of the evaluation (grown once, then reused).
 #[derive(Default)]
 struct Scratch {
-    xs: Vec<f32>,
-    ys: Vec<f32>,
-    it: Vec<f32>,
-    valid: Vec<f32>,
+    patch: Patch,
     out: Vec<f32>,
     r: Vec<f32>,
     x0: Vec<f64>,
@@ -285,10 +281,8 @@ impl ParticleFilter {
     /// A filter for `cfg` (checked), not initialised yet.
     pub fn new(cfg: PfConfig) -> Result<Self> {
         cfg.validate()?;
-        let grid = SamplingGrid::new(cfg.res_x, cfg.res_y)?;
-        let layout = Layout::new(grid.len(), grid.padded_len(), cfg.ssm.dof());
         let mut cfg = cfg;
-        cfg.am.set_grid((cfg.res_x, cfg.res_y));
+        let (grid, layout) = grid_for(&mut cfg.am, cfg.ssm, cfg.res_x, cfg.res_y)?;
         Ok(Self {
             dynamics: Dynamics::CompositionalAr1(cfg.ar),
             rng: seeded(cfg.seed),
@@ -313,69 +307,41 @@ impl ParticleFilter {
 
     /// Takes the template `corners` of `frame` (gray) and starts every particle there.
     pub fn initialize(&mut self, frame: &Frame, corners: &Quad) -> Result<()> {
-        if frame.channels() != 1 {
-            return Err(Error::Config("the particle filter tracks gray frames".into()));
-        }
-        corners.validate()?;
-        let img = frame.image();
-        if !corners.is_inside(img.width(), img.height()) {
-            return Err(Error::QuadOutsideImage {
-                quad: corners.to_string(),
-                width: img.width(),
-                height: img.height(),
-            });
-        }
-        let b0 = homography_from_quads(&Quad::UNIT_SQUARE, corners)?;
-        let norm = isotropic_normalization(corners);
-        let frame_corners = Quad(corners.0.map(|c| project(&norm, c)));
-        let mut t = Template {
-            ssm: Ssm::new(self.cfg.ssm, &frame_corners)?,
-            frame_to_image: norm.inverse(),
-            grid_to_frame: norm * b0,
-            i0: Vec::new(),
-            inv_c0: Vec::new(),
-            f_star: f64::NAN,
-        };
-        let (lane, n) = (self.layout.lane(), self.layout.n);
-        let (mut xs, mut ys) = (vec![0.0f32; self.layout.n_pad], vec![0.0f32; self.layout.n_pad]);
-        let (mut it, mut valid) = (vec![0.0f32; lane], vec![0.0f32; lane]);
-        let m = t.frame_to_image * t.grid_to_frame;
-        let imgs = [img.view()];
-        sample_current(&mut xs, &mut ys, &mut it, &mut valid, &[], &self.layout, &self.grid, &imgs, &m, n).map_err(
-            |_| Error::QuadOutsideImage { quad: corners.to_string(), width: img.width(), height: img.height() },
-        )?;
+        let region = Region::new(self.cfg.ssm, frame, corners, WHO)?;
+        let mut patch = Patch::default();
+        let m = region.grid_to_image(&DMat3::IDENTITY).ok_or_else(|| outside(corners, frame))?;
+        let n = self.layout.n;
+        patch.sample(&self.layout, &self.grid, frame, &m, n).map_err(|_| outside(corners, frame))?;
+        let Patch { it, valid, .. } = patch;
         let x0: Vec<f64> = it[..n].iter().map(|&v| v as f64).collect();
         let c = self.cfg.am.params.riu_c;
-        t.inv_c0 =
+        let inv_c0 =
             it.iter().zip(&valid).map(|(&v, &m)| if m > 0.0 { (1.0 / (v as f64 + c)) as f32 } else { 0.0 }).collect();
-        t.i0 = it;
         // The model must be defined on the template (a flat one is refused, as by the batch).
         self.cfg.am = self.cfg.am.for_template(&x0)?;
-        t.f_star = self.cfg.am.similarity(&x0, &x0).map_err(|e| Error::Textureless(e.to_string()))?;
-        self.template = Some(t);
+        let f_star = self.cfg.am.similarity(&x0, &x0).map_err(|e| Error::Textureless(e.to_string()))?;
         self.rng = seeded(self.cfg.seed);
-        self.mixture = self.cfg.sampler.mixture(norm.x_axis.x)?;
+        self.mixture = self.cfg.sampler.mixture(region.scale())?;
+        self.template = Some(Template { region, i0: it, inv_c0, f_star });
         self.reset()?;
         self.result = Some(TrackResult { corners: *corners, status: TrackStatus::Initialized, iterations: 0 });
         Ok(())
     }
 
     fn template(&self) -> Result<&Template> {
-        self.template.as_ref().ok_or_else(|| Error::Config("the particle filter is not initialised".into()))
+        self.template.as_ref().ok_or(Error::NotInitialized)
     }
 
     /// Puts every particle back at the template's state, with zero velocity and equal weights
     /// (MTF's `setRegion` at the initial corners).
     pub fn reset(&mut self) -> Result<()> {
-        let id = self.template()?.ssm.identity();
+        let id = self.template()?.region.ssm.identity();
         self.set_state(id)
     }
 
     /// Puts every particle at the state whose corners are `corners` (image coordinates).
     pub fn set_corners(&mut self, corners: &Quad) -> Result<()> {
-        let t = self.template()?;
-        let n = t.frame_to_image.inverse();
-        let p = t.ssm.params_from_corners(&Quad(corners.0.map(|c| project(&n, c))))?;
+        let p = self.template()?.region.state(corners)?;
         self.set_state(p)?;
         if let Some(r) = self.result.as_mut() {
             r.corners = *corners;
@@ -385,7 +351,7 @@ impl ParticleFilter {
 
     fn set_state(&mut self, p: Params) -> Result<()> {
         // (The auto-regression's velocity at rest is the identity warp's state.)
-        let zero = self.template()?.ssm.identity();
+        let zero = self.template()?.region.ssm.identity();
         let particle = Particle { p, v: zero, distribution: 0, moved: true };
         self.particles.clear();
         self.particles.resize(self.cfg.particles, particle);
@@ -399,15 +365,13 @@ impl ParticleFilter {
 
     /// The last update's result (the template's corners, `Initialized`, before the first).
     pub fn result(&self) -> Result<TrackResult> {
-        self.result.ok_or_else(|| Error::Config("the particle filter is not initialised".into()))
+        self.result.ok_or(Error::NotInitialized)
     }
 
     /// Tracks the object into `frame` (gray): one iteration of the filter.
     pub fn update(&mut self, frame: &Frame) -> Result<TrackResult> {
-        if frame.channels() != 1 {
-            return Err(Error::Config("the particle filter tracks gray frames".into()));
-        }
-        let t = self.template.take().ok_or_else(|| Error::Config("the particle filter is not initialised".into()))?;
+        check_gray(frame, WHO)?;
+        let t = self.template.take().ok_or(Error::NotInitialized)?;
         let r = self.step(&t, frame);
         self.template = Some(t);
         let r = r?;
@@ -419,11 +383,11 @@ impl ParticleFilter {
         let last = self.result.expect("initialised");
         // The moves, from the seeded generator in one sequential pass.
         for q in self.particles.iter_mut() {
-            let Ok((eps, d)) = self.mixture.perturbation(&t.ssm, &mut self.rng) else {
+            let Ok((eps, d)) = self.mixture.perturbation(&t.region.ssm, &mut self.rng) else {
                 q.moved = false;
                 continue;
             };
-            match self.dynamics.step(&t.ssm, &q.p, &q.v, &eps) {
+            match self.dynamics.step(&t.region.ssm, &q.p, &q.v, &eps) {
                 Ok((p, v)) if p.iter().chain(&v).all(|x| x.is_finite()) => {
                     *q = Particle { p, v, distribution: d, moved: true }
                 }
@@ -438,7 +402,7 @@ impl ParticleFilter {
             am: &self.cfg.am,
             layout: &self.layout,
             grid: &self.grid,
-            imgs: [frame.image().view()],
+            frame,
             min_valid: ((self.cfg.min_valid_fraction * self.layout.n as f64).ceil() as usize).max(self.layout.dof + 1),
         };
         match self.cfg.par {
@@ -470,10 +434,9 @@ impl ParticleFilter {
         let states: Vec<Params> = self.particles.iter().map(|q| q.p).collect();
         let estimate = match self.cfg.estimate {
             PfEstimate::MaxWeight => max_weight(&states, &self.weights)?,
-            PfEstimate::Mean => weighted_mean(&t.ssm, &states, &self.weights)?,
+            PfEstimate::Mean => weighted_mean(&t.region.ssm, &states, &self.weights)?,
         };
-        let corners = t.ssm.corners(&estimate).map(|q| Quad(q.0.map(|c| project(&t.frame_to_image, c))));
-        let Ok(corners) = corners.and_then(|q| q.validate().map(|()| q)) else {
+        let Ok(corners) = t.region.corners(&estimate) else {
             return Ok(TrackResult {
                 corners: last.corners,
                 status: TrackStatus::Failed(Failure::Degenerate),
@@ -501,7 +464,7 @@ struct Evaluation<'a> {
     am: &'a Am,
     layout: &'a Layout,
     grid: &'a SamplingGrid,
-    imgs: [regtrack_kernels::ImageView<'a>; 1],
+    frame: &'a Frame,
     min_valid: usize,
 }
 
@@ -513,13 +476,9 @@ impl Evaluation<'_> {
         if !q.moved {
             return 0.0;
         }
-        let Ok(w) = self.t.ssm.matrix(&q.p) else {
+        let Some(m) = self.t.region.state_to_image(&q.p) else {
             return 0.0;
         };
-        let m = self.t.frame_to_image * w * self.t.grid_to_frame;
-        if !m.is_finite() {
-            return 0.0;
-        }
         SCRATCH.with(|s| {
             let s = &mut *s.borrow_mut();
             let n = self.layout.n;
@@ -535,9 +494,9 @@ impl Evaluation<'_> {
             }
             s.x0.clear();
             s.xt.clear();
-            for k in (0..n).filter(|&k| s.valid[k] > 0.0) {
+            for k in (0..n).filter(|&k| s.patch.valid[k] > 0.0) {
                 s.x0.push(self.t.i0[k] as f64);
-                s.xt.push(s.it[k] as f64);
+                s.xt.push(s.patch.it[k] as f64);
             }
             self.am.likelihood_of(&s.x0, &s.xt).unwrap_or(0.0)
         })
@@ -546,14 +505,10 @@ impl Evaluation<'_> {
     /// The frame sampled on the grid warped by `m` (grid → image) into `s` (its lanes sized
     /// first); the number of points inside the image, or `LeftImage` below `min_valid`.
     fn sample(&self, s: &mut Scratch, m: &DMat3) -> std::result::Result<usize, Failure> {
-        let (np, lane) = (self.layout.n_pad, self.layout.lane());
-        s.xs.resize(np, 0.0);
-        s.ys.resize(np, 0.0);
-        for v in [&mut s.it, &mut s.valid, &mut s.out, &mut s.r] {
-            v.resize(lane, 0.0);
-        }
-        let (xs, ys, it, valid) = (&mut s.xs, &mut s.ys, &mut s.it, &mut s.valid);
-        sample_current(xs, ys, it, valid, &[], self.layout, self.grid, &self.imgs, m, self.min_valid)
+        let lane = self.layout.lane();
+        s.out.resize(lane, 0.0);
+        s.r.resize(lane, 0.0);
+        s.patch.sample(self.layout, self.grid, self.frame, m, self.min_valid)
     }
 
     /// `f(I_0, I_t)` in the reference's units over the `count` pixels `valid` keeps, from the
@@ -562,7 +517,7 @@ impl Evaluation<'_> {
     /// flat one for NCC), `None` for the models left to the reference (the SCV family, NGF, sums).
     fn lane_similarity(&self, s: &mut Scratch, count: usize) -> Option<Option<f64>> {
         let kind = self.am.kind;
-        let (it, i0, valid) = (&s.it[..], &self.t.i0[..], &s.valid[..]);
+        let (it, i0, valid) = (&s.patch.it[..], &self.t.i0[..], &s.patch.valid[..]);
         if kind == AmKind::Sad {
             let sad: f64 = it.iter().zip(i0).zip(valid).map(|((a, b), m)| (m * (a - b).abs()) as f64).sum();
             return Some(Some(-sad));
@@ -608,27 +563,21 @@ mod tests {
                     .unwrap();
             pf.initialize(&frame, &quad).unwrap();
             let t = pf.template.clone().unwrap();
-            let ctx = Evaluation {
-                t: &t,
-                am: &pf.cfg.am,
-                layout: &pf.layout,
-                grid: &pf.grid,
-                imgs: [frame.image().view()],
-                min_valid: 10,
-            };
+            let ctx =
+                Evaluation { t: &t, am: &pf.cfg.am, layout: &pf.layout, grid: &pf.grid, frame: &frame, min_valid: 10 };
             for shift in [0.0, 1.5] {
-                let mut p = t.ssm.identity();
+                let mut p = t.region.ssm.identity();
                 p.iter_mut().take(8).for_each(|v| *v += 0.01 * gaussian(&mut rng));
                 p[2] += shift;
-                let m = t.frame_to_image * t.ssm.matrix(&p).unwrap() * t.grid_to_frame;
+                let m = t.region.state_to_image(&p).unwrap();
                 SCRATCH.with(|s| {
                     let s = &mut *s.borrow_mut();
                     let n = ctx.layout.n;
                     let count = ctx.sample(s, &m).unwrap();
                     assert_eq!(count < n, shift > 0.0, "{kind}: shift {shift} leaves {count} of {n} points");
-                    let keep: Vec<usize> = (0..n).filter(|&k| s.valid[k] > 0.0).collect();
+                    let keep: Vec<usize> = (0..n).filter(|&k| s.patch.valid[k] > 0.0).collect();
                     let x0: Vec<f64> = keep.iter().map(|&k| t.i0[k] as f64).collect();
-                    let xt: Vec<f64> = keep.iter().map(|&k| s.it[k] as f64).collect();
+                    let xt: Vec<f64> = keep.iter().map(|&k| s.patch.it[k] as f64).collect();
                     let want = ctx.am.similarity(&x0, &xt).unwrap();
                     let got = ctx.lane_similarity(s, count).unwrap().unwrap();
                     assert!((got - want).abs() <= 1e-4 * want.abs().max(1e-3), "{kind} shift {shift}: {got} vs {want}");
