@@ -159,3 +159,56 @@ fn point_tracking_does_not_allocate() {
         assert!(out.iter().filter(|r| r.status.is_ok()).count() > 150, "shared {shared}: {:?}", out[0]);
     }
 }
+
+/// Allocations of `step` over `rounds` passes of `frames`, after one warm-up pass.
+fn steady_allocations(frames: &[regtrack::Frame], rounds: usize, mut step: impl FnMut(&regtrack::Frame)) -> usize {
+    frames.iter().for_each(&mut step);
+    let before = allocs();
+    (0..rounds).for_each(|_| frames.iter().for_each(&mut step));
+    allocs() - before
+}
+
+/// The nearest-neighbour search in steady state allocates nothing with the exact scan, the
+/// k-means tree and GNN (the patch, the feature, the query and the search's heap are grown once);
+/// the kd-tree allocates kiddo's candidate heap (its result vector) on every query. For the models
+/// whose distance is the model itself (SSIM, MI, the SCV family, ...) `Am::distance`, the `f64`
+/// reference, builds its histograms for every pair it compares: those allocate (ARCHITECTURE).
+#[test]
+fn nearest_neighbour_updates_do_not_allocate() {
+    use regtrack::stochastic::{NearestNeighbour, NnConfig, NnIndex};
+    let frames: Vec<regtrack::Frame> = shifted_frames().iter().map(frame).collect();
+    for (index, per_update) in [(NnIndex::Exact, 0), (NnIndex::K_MEANS, 0), (NnIndex::GNN, 0), (NnIndex::KD_TREE, 1)] {
+        for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Sad] {
+            let cfg = NnConfig { samples: 300, index, par: Par::Seq, ..NnConfig::new(am, SsmKind::Homography) };
+            let mut t = NearestNeighbour::new(cfg).unwrap();
+            t.initialize(&frames[0], &Quad::from_rect(90.0, 70.0, 110.0, 100.0)).unwrap();
+            let n = steady_allocations(&frames, 5, |f| {
+                t.update(f).unwrap();
+            });
+            assert_eq!(n, 20 * per_update, "{n} allocations in 20 steady-state updates of NN {index} with {am}");
+        }
+    }
+}
+
+/// The particle filter in steady state allocates nothing: the moves (the samplers' fits, the
+/// AR(1) step), the evaluation's scratch, the mixture's weights, the estimate and the
+/// resampling all reuse their buffers; with the default `N_hom(mix)` and the max-weight
+/// estimate, and with `N_sl3(mix)` on SL3 and the Lie-group mean.
+#[test]
+fn particle_filter_updates_do_not_allocate() {
+    use regtrack::stochastic::{ParticleFilter, PfConfig, PfEstimate};
+    let frames: Vec<regtrack::Frame> = shifted_frames().iter().map(frame).collect();
+    let hom = PfConfig { particles: 100, par: Par::Seq, ..PfConfig::new(AmKind::Ssd, SsmKind::Homography) };
+    let sl3 = PfConfig {
+        estimate: PfEstimate::Mean,
+        ..PfConfig { ssm: SsmKind::Sl3, ..PfConfig::new(AmKind::Ssd, SsmKind::Sl3) }
+    };
+    for cfg in [hom, PfConfig { particles: 100, par: Par::Seq, ..sl3 }] {
+        let mut t = ParticleFilter::new(cfg.clone()).unwrap();
+        t.initialize(&frames[0], &Quad::from_rect(90.0, 70.0, 110.0, 100.0)).unwrap();
+        let n = steady_allocations(&frames, 3, |f| {
+            t.update(f).unwrap();
+        });
+        assert_eq!(n, 0, "{n} allocations in 12 steady-state updates of the particle filter with {cfg:?}");
+    }
+}

@@ -105,21 +105,20 @@ impl SsmKind {
     pub(crate) fn linear_params(self, g: &DMat3) -> Params {
         let e = |r: usize, c: usize| g.col(c)[r];
         let mut p = [0.0; MAX_DOF];
-        let v: &[f64] = &match self {
-            SsmKind::Translation => vec![e(0, 2), e(1, 2)],
-            SsmKind::Isometry => vec![e(0, 2), e(1, 2), e(1, 0).atan2(e(0, 0))],
-            SsmKind::Similitude => {
-                vec![e(0, 2), e(1, 2), 0.5 * (e(0, 0) + e(1, 1)) - 1.0, 0.5 * (e(1, 0) - e(0, 1))]
-            }
-            SsmKind::Affine => vec![e(0, 2), e(1, 2), e(0, 0) - 1.0, e(0, 1), e(1, 0), e(1, 1) - 1.0],
+        // (Arrays, not vectors: this runs for every particle and every update.)
+        let mut put = |v: &[f64]| p[..v.len()].copy_from_slice(v);
+        match self {
+            SsmKind::Translation => put(&[e(0, 2), e(1, 2)]),
+            SsmKind::Isometry => put(&[e(0, 2), e(1, 2), e(1, 0).atan2(e(0, 0))]),
+            SsmKind::Similitude => put(&[e(0, 2), e(1, 2), 0.5 * (e(0, 0) + e(1, 1)) - 1.0, 0.5 * (e(1, 0) - e(0, 1))]),
+            SsmKind::Affine => put(&[e(0, 2), e(1, 2), e(0, 0) - 1.0, e(0, 1), e(1, 0), e(1, 1) - 1.0]),
             SsmKind::Homography => {
-                vec![e(0, 0) - 1.0, e(0, 1), e(0, 2), e(1, 0), e(1, 1) - 1.0, e(1, 2), e(2, 0), e(2, 1)]
+                put(&[e(0, 0) - 1.0, e(0, 1), e(0, 2), e(1, 0), e(1, 1) - 1.0, e(1, 2), e(2, 0), e(2, 1)])
             }
-            SsmKind::Ist => vec![e(0, 2), e(1, 2), 0.5 * (e(0, 0) + e(1, 1)) - 1.0],
-            SsmKind::Ast => vec![e(0, 2), e(1, 2), e(0, 0) - 1.0, e(1, 1) - 1.0],
+            SsmKind::Ist => put(&[e(0, 2), e(1, 2), 0.5 * (e(0, 0) + e(1, 1)) - 1.0]),
+            SsmKind::Ast => put(&[e(0, 2), e(1, 2), e(0, 0) - 1.0, e(1, 1) - 1.0]),
             SsmKind::Sl3 | SsmKind::Cbh => unreachable!("not an explicit SSM"),
-        };
-        p[..v.len()].copy_from_slice(v);
+        }
         p
     }
 

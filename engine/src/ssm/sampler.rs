@@ -159,15 +159,17 @@ impl Mixture {
     /// `min_weight`, renormalised. A component that produced nothing keeps its weight.
     pub fn update_weights(&mut self, mean_particle_weight: &[Option<f64>], min_weight: f64) {
         assert_eq!(mean_particle_weight.len(), self.weights.len(), "one mean weight per component");
-        let raw: Vec<f64> =
-            mean_particle_weight.iter().zip(&self.weights).map(|(m, w)| m.unwrap_or(*w).max(0.0)).collect();
-        let s: f64 = raw.iter().sum();
+        // (In place, allocating nothing: this runs every frame.)
+        let raw = |m: &Option<f64>, w: f64| m.unwrap_or(w).max(0.0);
+        let s: f64 = mean_particle_weight.iter().zip(&self.weights).map(|(m, w)| raw(m, *w)).sum();
         if !(s > 0.0 && s.is_finite()) {
             return;
         }
-        let floored: Vec<f64> = raw.iter().map(|w| (w / s).max(min_weight)).collect();
-        let t: f64 = floored.iter().sum();
-        self.weights = floored.iter().map(|w| w / t).collect();
+        for (w, m) in self.weights.iter_mut().zip(mean_particle_weight) {
+            *w = (raw(m, *w) / s).max(min_weight);
+        }
+        let t: f64 = self.weights.iter().sum();
+        self.weights.iter_mut().for_each(|w| *w /= t);
     }
 }
 

@@ -274,6 +274,8 @@ pub struct ParticleFilter {
     weights: Vec<f64>,
     cumulative: Vec<f64>,
     picks: Vec<usize>,
+    /// The particles' states, for the estimate (reused).
+    states: Vec<Params>,
     result: Option<TrackResult>,
 }
 
@@ -295,6 +297,7 @@ impl ParticleFilter {
             weights: Vec::new(),
             cumulative: Vec::new(),
             picks: Vec::new(),
+            states: Vec::new(),
             result: None,
             cfg,
         })
@@ -421,8 +424,8 @@ impl ParticleFilter {
             sums[q.distribution] += w;
             counts[q.distribution] += 1;
         }
-        let means: Vec<Option<f64>> = (0..k).map(|d| (counts[d] > 0).then(|| sums[d] / counts[d] as f64)).collect();
-        self.mixture.update_weights(&means, self.cfg.min_distribution_weight);
+        let means: [Option<f64>; 5] = std::array::from_fn(|d| (counts[d] > 0).then(|| sums[d] / counts[d] as f64));
+        self.mixture.update_weights(&means[..k], self.cfg.min_distribution_weight);
         let total: f64 = self.weights.iter().sum();
         if !(total > 0.0 && total.is_finite()) {
             return Ok(TrackResult {
@@ -431,10 +434,11 @@ impl ParticleFilter {
                 iterations: 1,
             });
         }
-        let states: Vec<Params> = self.particles.iter().map(|q| q.p).collect();
+        self.states.clear();
+        self.states.extend(self.particles.iter().map(|q| q.p));
         let estimate = match self.cfg.estimate {
-            PfEstimate::MaxWeight => max_weight(&states, &self.weights)?,
-            PfEstimate::Mean => weighted_mean(&t.region.ssm, &states, &self.weights)?,
+            PfEstimate::MaxWeight => max_weight(&self.states, &self.weights)?,
+            PfEstimate::Mean => weighted_mean(&t.region.ssm, &self.states, &self.weights)?,
         };
         let Ok(corners) = t.region.corners(&estimate) else {
             return Ok(TrackResult {
