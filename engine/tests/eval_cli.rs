@@ -334,3 +334,62 @@ fn composites_run_in_eval_from_the_initial_frame_every_frame() {
         }
     }
 }
+
+/// The stochastic cascades run in `eval` (NNIC with its index built once and reset in place,
+/// PFFC restarted every frame) with the errors of the library's `CompositeTracker` driven the
+/// same way, and their presets name the results as the cascades they stand for.
+#[test]
+fn stochastic_cascades_run_in_eval_as_in_the_library() {
+    use regtrack::composite::{CompositeTracker, FrameSet};
+    use regtrack::eval::dataset::{load_dataset, Layout};
+    let dir = temp("stochastic");
+    let (data, out) = (dir.join("data"), dir.join("out"));
+    let coins = fixtures().join("images/coins.png");
+    let (data_s, out_s, coins_s) = (s(&data).to_string(), s(&out).to_string(), s(&coins).to_string());
+    ok(&[
+        "eval",
+        "-q",
+        "--no-report",
+        "--synthetic",
+        "clean",
+        "--images",
+        &coins_s,
+        "--sigmas",
+        "6",
+        "--frames",
+        "5",
+        "--data",
+        &data_s,
+        "--out",
+        &out_s,
+        "--threads",
+        "1",
+        "--tracker",
+        "nnic",
+        "--tracker",
+        "pffc",
+    ]);
+    let pairs = regtrack::eval::results::load_pairs(&out).unwrap();
+    let mut names: Vec<&str> = pairs.iter().map(|p| p.tracker.as_str()).collect();
+    names.sort_unstable();
+    assert_eq!(names, ["nn/ssd/homography + iclk/ssd/homography,lm", "pf/ssd/homography + fclk/ssd/homography,lm"]);
+    let seqs = load_dataset(Layout::Mtf, &data.join("synthetic-clean")).unwrap();
+    let load = |p: &Path| FrameSet::new(regtrack::image::load_gray(p).unwrap());
+    for p in &pairs {
+        let seq = seqs.iter().find(|q| q.name == p.sequence).unwrap();
+        let mut t = CompositeTracker::new(p.tracker.parse().unwrap()).unwrap();
+        t.start(&load(&seq.frames[0]), &seq.ground_truth[0].unwrap()).unwrap();
+        let expected: Vec<f64> = (1..seq.frames.len())
+            .map(|f| {
+                t.reset().unwrap();
+                let r = t.update(&load(&seq.frames[f])).unwrap();
+                r.corners.alignment_error(&seq.ground_truth[f].unwrap())
+            })
+            .collect();
+        let got = &p.errors[p.errors.len() - expected.len()..];
+        for (f, (a, b)) in got.iter().zip(&expected).enumerate() {
+            assert!((a - b).abs() < 1e-9, "{} frame {}: eval {a} px, library {b} px", p.tracker, f + 1);
+        }
+        assert!(expected.iter().all(|e| *e < 2.0), "{}: {expected:?}", p.tracker);
+    }
+}
