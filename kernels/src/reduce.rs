@@ -80,6 +80,84 @@ fn dot_weighted_body<S: Simd>(s: S, a: &[f32], b: &[f32], w: &[f32]) -> f64 {
     simd + dot_weighted_scalar(&a[body..], &b[body..], &w[body..])
 }
 
+/// `Σ_k w[k] (a[k] − b[k])²`, scalar reference (accumulated in `f64`): SSD over the pixels a
+/// mask keeps (the particle filter's likelihood, thesis Table 8.4).
+///
+/// # Panics
+/// If the slices differ in length.
+pub fn sq_dist_weighted_scalar(a: &[f32], b: &[f32], w: &[f32]) -> f64 {
+    assert!(a.len() == b.len() && a.len() == w.len(), "sq_dist_weighted: slice lengths differ");
+    (0..a.len()).map(|k| (a[k] as f64 - b[k] as f64).powi(2) * w[k] as f64).sum()
+}
+
+dispatch! {
+    /// `Σ_k w[k] (a[k] − b[k])²` (SIMD); same contract as [`sq_dist_weighted_scalar`].
+    pub fn sq_dist_weighted / sq_dist_weighted_on(a: &[f32], b: &[f32], w: &[f32]) -> f64
+        = sq_dist_weighted_body, sq_dist_weighted_scalar;
+}
+
+#[inline(always)]
+fn sq_dist_weighted_body<S: Simd>(s: S, a: &[f32], b: &[f32], w: &[f32]) -> f64 {
+    weighted_distance::<S, false>(s, a, b, w)
+}
+
+/// `Σ_k w[k] |a[k] − b[k]|`, scalar reference (accumulated in `f64`): SAD over the pixels a
+/// mask keeps.
+///
+/// # Panics
+/// If the slices differ in length.
+pub fn abs_dist_weighted_scalar(a: &[f32], b: &[f32], w: &[f32]) -> f64 {
+    assert!(a.len() == b.len() && a.len() == w.len(), "abs_dist_weighted: slice lengths differ");
+    (0..a.len()).map(|k| (a[k] as f64 - b[k] as f64).abs() * w[k] as f64).sum()
+}
+
+dispatch! {
+    /// `Σ_k w[k] |a[k] − b[k]|` (SIMD); same contract as [`abs_dist_weighted_scalar`].
+    pub fn abs_dist_weighted / abs_dist_weighted_on(a: &[f32], b: &[f32], w: &[f32]) -> f64
+        = abs_dist_weighted_body, abs_dist_weighted_scalar;
+}
+
+#[inline(always)]
+fn abs_dist_weighted_body<S: Simd>(s: S, a: &[f32], b: &[f32], w: &[f32]) -> f64 {
+    weighted_distance::<S, true>(s, a, b, w)
+}
+
+/// `Σ_k w[k] |a[k] − b[k]|` (`L1`) or `Σ_k w[k] (a[k] − b[k])²`: four vector accumulators,
+/// the scalar reference on the tail.
+#[inline(always)]
+fn weighted_distance<S: Simd, const L1: bool>(s: S, a: &[f32], b: &[f32], w: &[f32]) -> f64 {
+    let n = w.len();
+    assert!(a.len() == n && b.len() == n, "weighted distance: slice lengths differ");
+    let block = 4 * S::LANES;
+    let blocks = n - n % block;
+    let mut acc = [s.splat(0.0); 4];
+    for k in (0..blocks).step_by(block) {
+        for (i, acc) in acc.iter_mut().enumerate() {
+            let o = k + i * S::LANES;
+            *acc += distance_term::<S, L1>(s, &a[o..], &b[o..], &w[o..]);
+        }
+    }
+    let body = n - n % S::LANES;
+    for k in (blocks..body).step_by(S::LANES) {
+        acc[0] += distance_term::<S, L1>(s, &a[k..], &b[k..], &w[k..]);
+    }
+    let simd = s.reduce_add((acc[0] + acc[1]) + (acc[2] + acc[3])) as f64;
+    let tail = (&a[body..], &b[body..], &w[body..]);
+    simd + if L1 {
+        abs_dist_weighted_scalar(tail.0, tail.1, tail.2)
+    } else {
+        sq_dist_weighted_scalar(tail.0, tail.1, tail.2)
+    }
+}
+
+/// The first vector of `w ⊙ |a − b|` (`L1`) or `w ⊙ (a − b)²`. (A function, not a closure:
+/// callgrind showed such a closure called out of line, once a vector.)
+#[inline(always)]
+fn distance_term<S: Simd, const L1: bool>(s: S, a: &[f32], b: &[f32], w: &[f32]) -> S::F {
+    let d = s.load(a) - s.load(b);
+    (if L1 { s.abs(d) } else { d * d }) * s.load(w)
+}
+
 fn check_jtr(out: &[f64], sd: &[f32], r: &[f32]) -> (usize, usize) {
     let (s, n) = (out.len(), r.len());
     assert_eq!(sd.len(), s * n, "jtr: sd must hold out.len() planes of r.len() values");
@@ -339,6 +417,25 @@ mod tests {
                     "dot_weighted",
                 );
             }
+        }
+    }
+
+    #[test]
+    fn weighted_distances_match_scalar_reference() {
+        let mut rng = rng(22);
+        for (isa, &n) in paths_and_lengths() {
+            let a = uniform_vec(&mut rng, n, 0.0, 255.0);
+            let b = uniform_vec(&mut rng, n, 0.0, 255.0);
+            // A mask with holes, as sampling leaves where the patch leaves the image.
+            let w: Vec<f32> = (0..n).map(|k| if k % 7 == 2 { 0.0 } else { 1.0 }).collect();
+            let sq = sq_dist_weighted_scalar(&a, &b, &w);
+            let want: f64 = (0..n).filter(|k| k % 7 != 2).map(|k| (a[k] as f64 - b[k] as f64).powi(2)).sum();
+            assert!((sq - want).abs() <= 1e-9 * want.max(1.0), "the reference is the masked SSD");
+            assert_close_reduction(sq_dist_weighted_on(isa, &a, &b, &w), sq, sq, 1e-5, &format!("sq_dist ({isa})"));
+            let ab = abs_dist_weighted_scalar(&a, &b, &w);
+            let want: f64 = (0..n).filter(|k| k % 7 != 2).map(|k| (a[k] as f64 - b[k] as f64).abs()).sum();
+            assert!((ab - want).abs() <= 1e-9 * want.max(1.0), "the reference is the masked SAD");
+            assert_close_reduction(abs_dist_weighted_on(isa, &a, &b, &w), ab, ab, 1e-5, &format!("abs_dist ({isa})"));
         }
     }
 

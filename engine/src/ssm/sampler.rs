@@ -9,7 +9,7 @@ use glam::DVec2;
 
 use super::{Params, Ssm, SsmKind, MAX_DOF};
 use crate::error::{Error, Result};
-use crate::geometry::{homography_from_quads, project, Quad};
+use crate::geometry::{homography_from_4, project, Quad};
 use crate::rng::{gaussian, uniform, Rng};
 
 /// One Gaussian sampling distribution of state perturbations `Δp`.
@@ -58,9 +58,20 @@ impl Sampler {
         Ok(Sampler::Parameters(s.to_vec()))
     }
 
-    /// A random perturbation `Δp` for `ssm`.
+    /// A random perturbation `Δp` for `ssm`: [`Sampler::noise`] mapped by
+    /// [`Sampler::perturbation_from`].
     pub fn perturbation(&self, ssm: &Ssm, rng: &mut Rng) -> Result<Params> {
-        match self {
+        self.perturbation_from(ssm, &self.noise(ssm, rng)?)
+    }
+
+    /// The standard normal draws a perturbation for `ssm` is made of, in the order the
+    /// sampler consumes them: `N_hom`'s common shift (x, y), then the four corners' (x, y);
+    /// the SSM's parameters; the characteristic points' (x, y). The draw is the only part of a
+    /// perturbation that reads the generator, so a particle filter draws its particles'
+    /// noise in one sequential pass and maps them in parallel (the same stream either way). An
+    /// error, before any draw, for an SSM the sampler cannot perturb.
+    pub fn noise(&self, ssm: &Ssm, rng: &mut Rng) -> Result<Noise> {
+        let count = match self {
             Sampler::Parameters(sigma) => {
                 let d = ssm.dof();
                 if !(sigma.len() == 1 || sigma.len() == d) || sigma.iter().any(|s| !(s.is_finite() && *s >= 0.0)) {
@@ -69,31 +80,85 @@ impl Sampler {
                         ssm.kind()
                     )));
                 }
-                Ok(std::array::from_fn(|j| if j < d { sigma[j.min(sigma.len() - 1)] * gaussian(rng) } else { 0.0 }))
+                d
             }
-            Sampler::HomCorners { sigma_d, sigma_t } => {
+            Sampler::HomCorners { .. } => {
                 if ssm.dof() != 8 {
                     return Err(Error::Config(format!(
                         "the corner sampler N_hom needs an 8-DOF SSM; {} cannot map the unit square (thesis §9.3)",
                         ssm.kind()
                     )));
                 }
+                10
+            }
+            Sampler::Points(_) => 2 * characteristic_points(ssm.kind(), ssm.corners_ref()).len(),
+        };
+        let mut z = Noise { z: [0.0; NOISE_MAX], len: count };
+        z.z[..count].iter_mut().for_each(|v| *v = gaussian(rng));
+        Ok(z)
+    }
+
+    /// The perturbation `Δp` for `ssm` made of the draws `z` ([`Sampler::noise`] for the same
+    /// SSM); reads no generator.
+    pub fn perturbation_from(&self, ssm: &Ssm, z: &Noise) -> Result<Params> {
+        let z = z.values();
+        match self {
+            Sampler::Parameters(sigma) => {
+                let d = ssm.dof();
+                if z.len() != d || sigma.is_empty() {
+                    return Err(Error::Config(format!("{} sampler: {} draws for {d} parameters", ssm.kind(), z.len())));
+                }
+                Ok(std::array::from_fn(|j| if j < d { sigma[j.min(sigma.len() - 1)] * z[j] } else { 0.0 }))
+            }
+            Sampler::HomCorners { sigma_d, sigma_t } => {
+                if z.len() != 10 || ssm.dof() != 8 {
+                    return Err(Error::Config("the corner sampler N_hom: 10 draws for an 8-DOF SSM".into()));
+                }
                 let (d, t) = (*sigma_d, *sigma_t);
-                let shift = DVec2::new(t * gaussian(rng), t * gaussian(rng));
-                let moved =
-                    Quad(Quad::UNIT_SQUARE.0.map(|c| c + DVec2::new(d * gaussian(rng), d * gaussian(rng)) + shift));
+                let shift = DVec2::new(t * z[0], t * z[1]);
+                let moved = Quad(std::array::from_fn(|i| {
+                    Quad::UNIT_SQUARE.0[i] + DVec2::new(d * z[2 + 2 * i], d * z[3 + 2 * i]) + shift
+                }));
                 // Unit square → reference corners (B), so the perturbation in the SSM's frame is
-                // B D B⁻¹ with D = DLT(c_norm → c'_norm); its corners are B c'_norm.
-                let b = homography_from_quads(&Quad::UNIT_SQUARE, ssm.corners_ref())?;
+                // B D B⁻¹ with D = DLT(c_norm → c'_norm); its corners are B c'_norm. (The closed
+                // form: a tenth of the least-squares DLT's work, once a particle.)
+                let b = homography_from_4(&Quad::UNIT_SQUARE.0, &ssm.corners_ref().0)?;
                 ssm.params_from_corners(&Quad(moved.0.map(|c| project(&b, c))))
             }
             Sampler::Points(sigma) => {
                 let src = characteristic_points(ssm.kind(), ssm.corners_ref());
-                let dst: Vec<DVec2> =
-                    src.iter().map(|p| *p + DVec2::new(sigma * gaussian(rng), sigma * gaussian(rng))).collect();
+                if z.len() != 2 * src.len() {
+                    return Err(Error::Config(format!(
+                        "the point sampler: {} draws for {} points",
+                        z.len(),
+                        src.len()
+                    )));
+                }
+                let dst: Vec<DVec2> = src
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| *p + DVec2::new(sigma * z[2 * i], sigma * z[2 * i + 1]))
+                    .collect();
                 ssm.params(&super::estimate::fit(ssm.kind(), &src, &dst)?)
             }
         }
+    }
+}
+
+/// The most standard normal draws one perturbation takes (`N_hom`'s 10).
+pub const NOISE_MAX: usize = 10;
+
+/// The standard normal draws of one perturbation ([`Sampler::noise`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Noise {
+    z: [f64; NOISE_MAX],
+    len: usize,
+}
+
+impl Noise {
+    /// The draws, in the order the sampler consumes them.
+    pub fn values(&self) -> &[f64] {
+        &self.z[..self.len]
     }
 }
 
@@ -150,8 +215,21 @@ impl Mixture {
 
     /// A perturbation from a component drawn by weight; returns it with the component index.
     pub fn perturbation(&self, ssm: &Ssm, rng: &mut Rng) -> Result<(Params, usize)> {
+        let (z, k) = self.noise(ssm, rng)?;
+        Ok((self.perturbation_from(ssm, k, &z)?, k))
+    }
+
+    /// A component drawn by weight and its draws ([`Sampler::noise`]): the part of
+    /// [`perturbation`](Self::perturbation) that reads the generator.
+    pub fn noise(&self, ssm: &Ssm, rng: &mut Rng) -> Result<(Noise, usize)> {
         let k = self.pick(rng);
-        Ok((self.components[k].perturbation(ssm, rng)?, k))
+        Ok((self.components[k].noise(ssm, rng)?, k))
+    }
+
+    /// Component `k`'s perturbation made of the draws `z` (an error for a `k` out of range).
+    pub fn perturbation_from(&self, ssm: &Ssm, k: usize, z: &Noise) -> Result<Params> {
+        let c = self.components.get(k).ok_or_else(|| Error::Config(format!("no mixture component {k}")))?;
+        c.perturbation_from(ssm, z)
     }
 
     /// PF weight adaptation (thesis §4.2.1.2; MTF `pf_min_distr_wt`): each component's weight

@@ -3,9 +3,9 @@
 //!
 //! ```text
 //! per frame:  for each particle i (sequentially, from the seeded generator):
-//!                 d = categorical(mixture weights);  ε ~ N_d
-//!                 (p_i, v_i) = AR1(p_i, v_i, ε)     G' = G(p) G(v) G(ε),  v' = a · state(G(p)⁻¹ G')
+//!                 d = categorical(mixture weights);  z ~ N(0, I)   the draws of N_d's ε
 //!             for each particle (in parallel, one batch):
+//!                 ε = N_d(z);  (p_i, v_i) = AR1(p_i, v_i, ε)   G' = G(p) G(v) G(ε),  v' = a · state(G(p)⁻¹ G')
 //!                 x = N⁻¹ G(p_i) N B_0 n            warp the grid (SIMD kernels)
 //!                 I_t(x), mask                      bilinear sampling (SIMD kernels)
 //!                 w_i = L(f(I_0, I_t))              the AM's likelihood (Table 8.4; `Am::likelihood_of`)
@@ -29,6 +29,7 @@ use std::str::FromStr;
 
 use glam::DMat3;
 use rayon::prelude::*;
+use regtrack_kernels::reduce::{abs_dist_weighted, sq_dist_weighted};
 
 use super::region::{check_gray, grid_for, outside, Patch, Region};
 use super::resample::Resampling;
@@ -42,7 +43,8 @@ use crate::image::Frame;
 use crate::rng::{seeded, Rng};
 use crate::sm::gradient::{pixel_gradient, reference_f, Role};
 use crate::sm::layout::Layout;
-use crate::ssm::sampler::{max_weight, weighted_mean, Dynamics, Mixture, Sampler};
+use crate::ssm::sampler::{max_weight, weighted_mean, Dynamics, Mixture, Noise, Sampler};
+use crate::ssm::Ssm;
 use crate::ssm::{Params, SsmKind};
 
 /// The sampling distribution of the particles' perturbations (thesis Tables 8.2, 8.3).
@@ -271,6 +273,9 @@ pub struct ParticleFilter {
     template: Option<Template>,
     particles: Vec<Particle>,
     next: Vec<Particle>,
+    /// Each particle's draws of this frame and the mixture component they are from (`None`
+    /// when the draw failed; reused).
+    draws: Vec<Draw>,
     weights: Vec<f64>,
     cumulative: Vec<f64>,
     picks: Vec<usize>,
@@ -294,6 +299,7 @@ impl ParticleFilter {
             template: None,
             particles: Vec::new(),
             next: Vec::new(),
+            draws: Vec::new(),
             weights: Vec::new(),
             cumulative: Vec::new(),
             picks: Vec::new(),
@@ -384,20 +390,11 @@ impl ParticleFilter {
 
     fn step(&mut self, t: &Template, frame: &Frame) -> Result<TrackResult> {
         let last = self.result.expect("initialised");
-        // The moves, from the seeded generator in one sequential pass.
-        for q in self.particles.iter_mut() {
-            let Ok((eps, d)) = self.mixture.perturbation(&t.region.ssm, &mut self.rng) else {
-                q.moved = false;
-                continue;
-            };
-            match self.dynamics.step(&t.region.ssm, &q.p, &q.v, &eps) {
-                Ok((p, v)) if p.iter().chain(&v).all(|x| x.is_finite()) => {
-                    *q = Particle { p, v, distribution: d, moved: true }
-                }
-                _ => q.moved = false,
-            }
-        }
-        // The particles' likelihoods, one batch over the threads.
+        // The draws, from the seeded generator in one sequential pass.
+        self.draws.clear();
+        let (ssm, mixture, rng) = (&t.region.ssm, &self.mixture, &mut self.rng);
+        self.draws.extend(self.particles.iter().map(|_| mixture.noise(ssm, rng).ok()));
+        // The moves and the particles' likelihoods, one batch over the threads.
         self.weights.clear();
         self.weights.resize(self.particles.len(), 0.0);
         let ctx = Evaluation {
@@ -408,14 +405,21 @@ impl ParticleFilter {
             frame,
             min_valid: ((self.cfg.min_valid_fraction * self.layout.n as f64).ceil() as usize).max(self.layout.dof + 1),
         };
+        let (mixture, dynamics) = (&self.mixture, &self.dynamics);
+        let particle = |((q, draw), w): ((&mut Particle, &Draw), &mut f64)| {
+            move_particle(q, draw.as_ref(), ssm, mixture, dynamics);
+            *w = ctx.weight(q);
+        };
+        let work = self.particles.iter_mut().zip(&self.draws).zip(self.weights.iter_mut());
         match self.cfg.par {
-            Par::Seq => self.particles.iter().zip(self.weights.iter_mut()).for_each(|(q, w)| *w = ctx.weight(q)),
+            Par::Seq => work.for_each(particle),
             Par::Rayon => self
                 .particles
-                .par_iter()
+                .par_iter_mut()
+                .zip(self.draws.par_iter())
                 .zip(self.weights.par_iter_mut())
                 .with_min_len(16)
-                .for_each(|(q, w)| *w = ctx.weight(q)),
+                .for_each(particle),
         }
         // The mixture follows the mean weight of each component's particles.
         let k = self.mixture.weights.len();
@@ -459,6 +463,30 @@ impl ParticleFilter {
         self.next.extend(self.picks.iter().map(|&i| self.particles[i]));
         std::mem::swap(&mut self.particles, &mut self.next);
         Ok(TrackResult { corners, status: TrackStatus::Converged, iterations: 1 })
+    }
+}
+
+/// A particle's draws of a frame and the mixture component they are from (`None` when the draw
+/// failed).
+type Draw = Option<(Noise, usize)>;
+
+/// Moves particle `q` by the perturbation its draws `draw` make and the dynamics (thesis
+/// Alg. 7, line 4); a failed draw or a degenerate or non-finite move leaves it unmoved, with
+/// weight 0 this frame.
+fn move_particle(q: &mut Particle, draw: Option<&(Noise, usize)>, ssm: &Ssm, mixture: &Mixture, dynamics: &Dynamics) {
+    let Some((z, d)) = draw else {
+        q.moved = false;
+        return;
+    };
+    let Ok(eps) = mixture.perturbation_from(ssm, *d, z) else {
+        q.moved = false;
+        return;
+    };
+    match dynamics.step(ssm, &q.p, &q.v, &eps) {
+        Ok((p, v)) if p.iter().chain(&v).all(|x| x.is_finite()) => {
+            *q = Particle { p, v, distribution: *d, moved: true }
+        }
+        _ => q.moved = false,
     }
 }
 
@@ -522,9 +550,11 @@ impl Evaluation<'_> {
     fn lane_similarity(&self, s: &mut Scratch, count: usize) -> Option<Option<f64>> {
         let kind = self.am.kind;
         let (it, i0, valid) = (&s.patch.it[..], &self.t.i0[..], &s.patch.valid[..]);
-        if kind == AmKind::Sad {
-            let sad: f64 = it.iter().zip(i0).zip(valid).map(|((a, b), m)| (m * (a - b).abs()) as f64).sum();
-            return Some(Some(-sad));
+        // SSD and SAD in one pass (their `f` needs neither the gradient nor the statistics).
+        match kind {
+            AmKind::Ssd => return Some(Some(-0.5 * sq_dist_weighted(it, i0, valid))),
+            AmKind::Sad => return Some(Some(-abs_dist_weighted(it, i0, valid))),
+            _ => {}
         }
         if kind.is_conditional() || matches!(kind, AmKind::Ngf | AmKind::Sum) {
             return None;
