@@ -1,12 +1,12 @@
 //! Many trackers as one batch: 16 patches of one image tracked through a known translation,
 //! added and removed while the batch runs.
 //!
-//! `cargo run --release -p regtrack --example batch`
-use regtrack::image::{load_gray, Smoothing};
-use regtrack::synth::warp_image;
-use regtrack::{DMat3, DVec2, Frame, Quad, TrackerBatch, TrackerConfig};
+//! `cargo run --release -p regtrack-core --example batch`
+use regtrack_core::image::{load_gray, Smoothing};
+use regtrack_core::synth::warp_image;
+use regtrack_core::{DMat3, DVec2, Frame, Quad, TrackerBatch, TrackerConfig};
 
-fn main() -> regtrack::Result<()> {
+fn main() -> regtrack_core::Result<()> {
     let src = load_gray(concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures/images/gravel.png"))?;
     let shift = DVec2::new(2.5, -1.5);
     let moved = warp_image(&src, &DMat3::from_translation(shift));

@@ -2,15 +2,15 @@
 //! (that grid, then ESM + NCC) on a frame where a textured occluder covers a third of the
 //! object, with the grid's inlier mask.
 //!
-//! `cargo run --release -p regtrack --example composite`
-use regtrack::composite::{CascadeBatch, CascadeConfig, FrameSet, GridBatch, GridConfig};
-use regtrack::geometry::{mat3_from_rows, project};
-use regtrack::image::load_gray;
-use regtrack::ssm::estimate::{RobustMethod, RobustParams};
-use regtrack::synth::warp_image;
-use regtrack::{Plane, Quad};
+//! `cargo run --release -p regtrack-core --example composite`
+use regtrack_core::composite::{CascadeBatch, CascadeConfig, FrameSet, GridBatch, GridConfig};
+use regtrack_core::geometry::{mat3_from_rows, project};
+use regtrack_core::image::load_gray;
+use regtrack_core::ssm::estimate::{RobustMethod, RobustParams};
+use regtrack_core::synth::warp_image;
+use regtrack_core::{Plane, Quad};
 
-fn main() -> regtrack::Result<()> {
+fn main() -> regtrack_core::Result<()> {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures/images/");
     let (src, other) = (load_gray(format!("{dir}gravel.png"))?, load_gray(format!("{dir}brick.png"))?);
     let g = mat3_from_rows([1.02, 0.015, 10.0, -0.01, 0.99, -12.0, 5e-5, -4e-5, 1.0]);

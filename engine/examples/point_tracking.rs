@@ -2,17 +2,17 @@
 //! synthetic sequence, lost tracks replaced by new corners away from the live ones, so that
 //! the number of tracks stays at the target.
 //!
-//! `cargo run --release -p regtrack --example point_tracking`
-use regtrack::image::load_gray;
-use regtrack::points::{shi_tomasi_avoiding, KltConfig, PointPyramid, PointResult, PointStatus, PointTracker};
-use regtrack::synth::{default_box, FrameStream};
-use regtrack::{DVec2, SsmKind};
+//! `cargo run --release -p regtrack-core --example point_tracking`
+use regtrack_core::image::load_gray;
+use regtrack_core::points::{shi_tomasi_avoiding, KltConfig, PointPyramid, PointResult, PointStatus, PointTracker};
+use regtrack_core::synth::{default_box, FrameStream};
+use regtrack_core::{DVec2, SsmKind};
 
-fn main() -> regtrack::Result<()> {
+fn main() -> regtrack_core::Result<()> {
     let src = load_gray(concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures/images/gravel.png"))?;
     let object = default_box(src.width(), src.height());
     let frames: Vec<_> =
-        FrameStream::new(&src, &object, SsmKind::Homography, 2.0, 6, 3, None)?.collect::<regtrack::Result<_>>()?;
+        FrameStream::new(&src, &object, SsmKind::Homography, 2.0, 6, 3, None)?.collect::<regtrack_core::Result<_>>()?;
     let target = 300;
     // A strict forward-backward check, so that tracks are lost and re-detection has work.
     let cfg = KltConfig { fb_threshold: Some(0.01), ..Default::default() };

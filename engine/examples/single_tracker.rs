@@ -1,13 +1,13 @@
 //! One tracker (ICLK + SSD + homography) through a synthetic sequence of a fixture image,
 //! scored against the known warps: the library's simplest entry point.
 //!
-//! `cargo run --release -p regtrack --example single_tracker`
-use regtrack::image::{load_gray, Smoothing};
-use regtrack::metrics::alignment_error;
-use regtrack::synth::{default_box, FrameStream};
-use regtrack::{DMat3, Frame, SsmKind, Tracker, TrackerConfig};
+//! `cargo run --release -p regtrack-core --example single_tracker`
+use regtrack_core::image::{load_gray, Smoothing};
+use regtrack_core::metrics::alignment_error;
+use regtrack_core::synth::{default_box, FrameStream};
+use regtrack_core::{DMat3, Frame, SsmKind, Tracker, TrackerConfig};
 
-fn main() -> regtrack::Result<()> {
+fn main() -> regtrack_core::Result<()> {
     let src = load_gray(concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures/images/chelsea.png"))?;
     let object = default_box(src.width(), src.height());
     // 20 frames, each an independent random warp of the box (sigma 3 px), made one at a time.

@@ -1,6 +1,6 @@
-//! # regtrack
+//! # regtrack-core
 //!
-//! Registration-based visual tracking after the Modular Tracking Framework (MTF) thesis: a
+//! The engine an application embeds. Registration-based visual tracking after the Modular Tracking Framework (MTF) thesis: a
 //! tracker is a search method (SM) × appearance model (AM) × state-space model (SSM), and
 //! regtrack runs many trackers at once as a data-oriented batch over SIMD kernels
 //! (`regtrack-kernels`).
@@ -10,10 +10,13 @@
 //! * [`TrackerBatch`]: many trackers sharing struct-of-arrays buffers.
 //! * [`image`]: loading, smoothing, gradients, pyramids; [`Frame`] is what trackers consume.
 //! * [`io`]: sequence folders and the MTF ground-truth format; [`synth`]: synthetic sequences;
-//!   [`metrics`]: alignment error, success-rate curves and their areas; [`eval`]: the thesis's
-//!   evaluation (synthetic benchmark, dataset loaders, protocols, runner, reports);
-//!   [`spec`]: trackers as short strings (`esm/ncc/homography,lm`) or TOML.
+//!   [`metrics`]: alignment error, success-rate curves and their areas; [`spec`]: trackers as
+//!   short strings (`esm/ncc/homography,lm`) or, with the `toml` feature, TOML.
 //! * [`glam`] is re-exported: points are [`DVec2`], warps [`DMat3`].
+//!
+//! Its dependencies are the engine's own (the kernels, glam, rayon, image, thiserror,
+//! rand_xoshiro, kiddo): the command line and the evaluation toolkit (reports, plots, progress
+//! bars, JSON results) are the `regtrack` crate (`engine/cli`), which re-exports this one.
 #![deny(missing_docs)]
 
 pub mod am;
@@ -22,14 +25,12 @@ pub mod composite;
 pub mod config;
 pub mod draw;
 pub mod error;
-pub mod eval;
 pub mod geometry;
 pub mod grid;
 pub mod image;
 pub mod io;
 pub mod metrics;
 pub mod points;
-pub mod progress;
 pub mod pyramidal;
 pub mod rng;
 pub mod simd;

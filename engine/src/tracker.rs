@@ -10,7 +10,7 @@ use crate::image::Frame;
 /// One tracker.
 ///
 /// ```
-/// use regtrack::{Frame, Plane, Quad, Tracker, TrackerConfig};
+/// use regtrack_core::{Frame, Plane, Quad, Tracker, TrackerConfig};
 /// let img = Plane::from_fn(120, 100, |x, y| ((x as f32 * 0.3).sin() + (y as f32 * 0.2).cos()) * 60.0 + 128.0);
 /// let frame = Frame::new(&img, Some(&Default::default()));
 /// let mut t = Tracker::new(TrackerConfig::default()).unwrap();

@@ -1,5 +1,5 @@
 //! Bad input gets a clear error, never a panic or a silent wrong answer (library level; the
-//! command-line checks are in engine/tests/cli.rs).
+//! command-line checks are in engine/cli/tests/cli.rs).
 use regtrack::{Error, Failure, Plane, Quad, TrackStatus, Tracker, TrackerConfig};
 use regtrack_e2e::{fixture, frame};
 

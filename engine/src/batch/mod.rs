@@ -90,7 +90,7 @@ pub struct TrackResult {
 /// Many trackers of one configuration, updated together on each frame.
 ///
 /// ```
-/// use regtrack::{Frame, Plane, Quad, TrackerBatch, TrackerConfig};
+/// use regtrack_core::{Frame, Plane, Quad, TrackerBatch, TrackerConfig};
 /// let img = Plane::from_fn(120, 100, |x, y| (((x as f32) * 0.3).sin() * 60.0 + ((y as f32) * 0.2).cos() * 60.0 + 128.0));
 /// let frame = Frame::new(&img, Some(&Default::default()));
 /// let mut batch = TrackerBatch::new(TrackerConfig::default()).unwrap();

@@ -11,8 +11,8 @@ use crate::geometry::Quad;
 /// layer, as in the composite's own batch type.
 ///
 /// ```
-/// use regtrack::composite::{CompositeBatch, FrameSet};
-/// use regtrack::{Plane, Quad};
+/// use regtrack_core::composite::{CompositeBatch, FrameSet};
+/// use regtrack_core::{Plane, Quad};
 /// let img = Plane::from_fn(160, 140, |x, y| ((x as f32 * 0.31).sin() * (y as f32 * 0.23).cos()) * 60.0 + 128.0);
 /// let frame = FrameSet::new(img);
 /// let mut b = CompositeBatch::new("grid,grid=5x5,patch=15 + iclk/ssd".parse().unwrap()).unwrap();

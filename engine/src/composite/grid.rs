@@ -309,8 +309,8 @@ struct PatchSubs {
 /// Many grid trackers of one configuration.
 ///
 /// ```
-/// use regtrack::composite::{FrameSet, GridBatch, GridConfig};
-/// use regtrack::{Plane, Quad};
+/// use regtrack_core::composite::{FrameSet, GridBatch, GridConfig};
+/// use regtrack_core::{Plane, Quad};
 /// let img = Plane::from_fn(160, 140, |x, y| ((x as f32 * 0.4).sin() * (y as f32 * 0.3).cos()) * 80.0 + 128.0);
 /// let frame = FrameSet::new(img);
 /// let mut grids = GridBatch::new(GridConfig { cols: 5, rows: 5, patch: 15, ..Default::default() }).unwrap();

@@ -40,7 +40,9 @@ use std::fmt;
 use std::path::Path;
 use std::str::FromStr;
 
-pub use tracker::{parse_am, parse_toml, TrackerSpec};
+#[cfg(feature = "toml")]
+pub use tracker::parse_toml;
+pub use tracker::{parse_am, TrackerSpec};
 
 use crate::composite::LayerConfig;
 use crate::error::{Error, Result};
@@ -93,8 +95,15 @@ impl Spec {
     pub fn parse_arg(arg: &str) -> Result<Vec<Spec>> {
         let path = Path::new(arg);
         if path.is_file() || arg.ends_with(".toml") {
-            let text = crate::io::read_text(path)?;
-            return parse_toml(&text).map_err(|(line, msg)| Error::Parse { path: path.into(), line, msg });
+            #[cfg(feature = "toml")]
+            {
+                let text = crate::io::read_text(path)?;
+                return parse_toml(&text).map_err(|(line, msg)| Error::Parse { path: path.into(), line, msg });
+            }
+            #[cfg(not(feature = "toml"))]
+            return Err(Error::Config(format!(
+                "tracker '{arg}' is a file: TOML configurations need regtrack-core's `toml` feature"
+            )));
         }
         let s: Spec = arg.parse().map_err(|e| Error::Config(format!("tracker '{arg}': {e}")))?;
         Ok(vec![s])
@@ -148,6 +157,11 @@ mod tests {
         assert!(s.tracker().is_none());
         let settings = s.settings();
         assert!(settings.starts_with("lmes ; esm/ncc/homography,lm=false"), "{settings}");
+    }
+
+    #[test]
+    #[cfg(feature = "toml")]
+    fn toml_tables_hold_composites_or_template_keys() {
         let specs =
             parse_toml("[[tracker]]\nspec = \"lmes,spi\"\n\n[[tracker]]\nsm = \"esm\"\nam = \"ncc\"\n").unwrap();
         assert_eq!(specs[0].to_string(), "lmes,spi");

@@ -3,6 +3,7 @@
 use std::fmt;
 use std::str::FromStr;
 
+#[cfg(feature = "toml")]
 use super::Spec;
 use crate::config::{AmKind, AmParams, AmTermConfig, NgfEta, TrackerConfig};
 use crate::error::{Error, Result};
@@ -322,7 +323,8 @@ impl fmt::Display for TrackerSpec {
 
 /// Parses a TOML tracker file: `[[tracker]]` tables, or one tracker as top-level keys; a table
 /// is either a template tracker's keys or one `spec = "..."` string of the full grammar (a
-/// composite). An error is `(1-based line, message)`.
+/// composite). An error is `(1-based line, message)`. (With the `toml` feature.)
+#[cfg(feature = "toml")]
 pub fn parse_toml(text: &str) -> std::result::Result<Vec<Spec>, (usize, String)> {
     // A UTF-8 byte-order mark (Windows editors write one) is not part of the TOML.
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
@@ -478,8 +480,11 @@ mod tests {
         assert_eq!(c.to_string(), "esm/ssd+ncc/homography + iclk/ssd/homography");
         let c: crate::composite::LayerConfig = "iclk/ssd + esm/ssd+zncc,lm".parse().unwrap();
         assert_eq!(c.to_string(), "iclk/ssd/homography + esm/ssd+zncc/homography,lm");
-        let t = parse_toml("sm = \"fclk\"\nam = \"ncc+mi\"\nbins = 8\n").unwrap();
-        assert_eq!(t[0].to_string(), "fclk/ncc+mi/homography,bins=8");
+        #[cfg(feature = "toml")]
+        {
+            let t = parse_toml("sm = \"fclk\"\nam = \"ncc+mi\"\nbins = 8\n").unwrap();
+            assert_eq!(t[0].to_string(), "fclk/ncc+mi/homography,bins=8");
+        }
         for (s, needle) in [
             ("iclk/ssd+ncc+mi", "two terms"),
             ("iclk/ssd+foo", "unknown appearance model 'foo'"),
@@ -551,6 +556,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg(feature = "toml")]
     fn toml_files_give_the_same_specs_and_line_numbered_errors() {
         let text = "# two trackers\n[[tracker]]\nsm = \"esm\"\nam = \"ncc\"\n\n[[tracker]]\nsm = \"iclk\"\nam = \"ssd\"\nssm = \"affine\"\nlm = true\nres = 40\n";
         let specs = parse_toml(text).unwrap();

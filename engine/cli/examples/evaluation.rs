@@ -13,7 +13,7 @@ fn main() -> regtrack::Result<()> {
     let root = std::env::temp_dir().join(format!("regtrack-example-eval-{}", std::process::id()));
     let spec = BenchmarkSpec {
         set: SyntheticSet::Clean,
-        images: vec![concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures/images/coins.png").into()],
+        images: vec![concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/images/coins.png").into()],
         sigmas: vec![1.0, 3.0],
         frames: 10,
         seed: 1,

@@ -314,7 +314,7 @@ mod tests {
     fn generation_is_seeded_and_resumable() {
         let base = std::env::temp_dir().join(format!("regtrack-bench-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&base);
-        let image = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/images/coins.png");
+        let image = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/images/coins.png");
         let spec = BenchmarkSpec {
             set: SyntheticSet::Illumination,
             images: vec![image],

@@ -43,7 +43,7 @@ fn temp(tag: &str) -> PathBuf {
 }
 
 fn fixture(name: &str) -> String {
-    format!("{}/../fixtures/images/{name}", env!("CARGO_MANIFEST_DIR"))
+    format!("{}/../../fixtures/images/{name}", env!("CARGO_MANIFEST_DIR"))
 }
 
 fn s(p: &Path) -> &str {

@@ -15,7 +15,7 @@ fn temp(tag: &str) -> PathBuf {
 }
 
 fn fixture(name: &str) -> String {
-    format!("{}/../fixtures/images/{name}", env!("CARGO_MANIFEST_DIR"))
+    format!("{}/../../fixtures/images/{name}", env!("CARGO_MANIFEST_DIR"))
 }
 
 /// A small synthetic sequence made by `regtrack synth`.

@@ -17,7 +17,7 @@ use crate::metrics::curve_thresholds;
 
 type DrawResult = std::result::Result<(), Box<dyn std::error::Error>>;
 
-/// DejaVu Sans (Bitstream Vera licence, see `engine/assets/LICENSE-DejaVu.txt`).
+/// DejaVu Sans (Bitstream Vera licence, see `engine/cli/assets/LICENSE-DejaVu.txt`).
 static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 const FAMILY: &str = "sans-serif";
 

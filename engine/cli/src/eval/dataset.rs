@@ -356,7 +356,7 @@ mod tests {
     use super::*;
 
     fn fixtures() -> PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/datasets")
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/datasets")
     }
 
     /// A fresh copy of a fixture folder (so that a test can break it).

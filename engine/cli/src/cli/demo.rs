@@ -14,7 +14,7 @@ use regtrack::{Error, Frame, Result, SsmKind, Tracker, TrackerConfig};
 use super::run::{track_frames, BadFrames, Protocol};
 
 /// "camera" from the scikit-image sample data (CC0, see fixtures/LICENSES.md).
-const EMBEDDED: &[u8] = include_bytes!("../../../fixtures/images/camera.png");
+const EMBEDDED: &[u8] = include_bytes!("../../../../fixtures/images/camera.png");
 
 #[derive(Args, Debug)]
 pub struct DemoArgs {

@@ -28,7 +28,7 @@ use crate::io::write_atomic;
 use crate::metrics::subsequence_starts;
 use crate::pyramidal::{FramePyramid, PyramidalBatch, PyramidalId};
 use crate::spec::Spec;
-use crate::tracker::Tracker;
+use crate::Tracker;
 
 /// Which part of the pair list a run takes: the `index`-th (1-based) of `count` blocks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
