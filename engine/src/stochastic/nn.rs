@@ -22,7 +22,7 @@ use std::fmt;
 use glam::DMat3;
 
 use super::index::{Features, Index, Neighbour, NnIndex, Query};
-use super::region::{check_gray, grid_for, outside, Patch, Region};
+use super::region::{check_gray, grid_for, Patch, Region};
 use super::StateSampler;
 use crate::am::{Am, AmKind};
 use crate::batch::{Failure, TrackResult, TrackStatus};
@@ -176,13 +176,8 @@ impl NearestNeighbour {
     pub fn initialize(&mut self, frame: &Frame, corners: &Quad) -> Result<()> {
         let region = Region::new(self.cfg.ssm, frame, corners, WHO)?;
         let n = self.layout.n;
-        let s = &mut self.scratch;
-        let m = region.grid_to_image(&DMat3::IDENTITY).ok_or_else(|| outside(corners, frame))?;
-        s.patch.sample(&self.layout, &self.grid, frame, &m, n).map_err(|_| outside(corners, frame))?;
-        let x0: Vec<f64> = s.patch.it[..n].iter().map(|&v| v as f64).collect();
-        // The model must be defined on the template (a flat one is refused, as by the batch).
-        let am = self.cfg.am.for_template(&x0)?;
-        am.similarity(&x0, &x0).map_err(|e| Error::Textureless(e.to_string()))?;
+        let t = region.sample_template(&self.cfg.am, &self.layout, &self.grid, frame, corners)?;
+        let (am, s) = (t.am, &mut self.scratch);
         let width = am.dist_feature_len(n);
         let mixture = self.cfg.sampler.mixture(region.scale())?;
         let mut rng = seeded(self.cfg.seed);
@@ -190,7 +185,8 @@ impl NearestNeighbour {
         let mut deltas = Vec::with_capacity(k);
         let mut rows = Vec::with_capacity(k * width);
         // The identity is the first sample, so that an object that did not move stays put.
-        feature(&am, &self.layout, &self.grid, frame, &m, s).map_err(|f| Error::Textureless(format!("{f:?}")))?;
+        s.patch = t.patch;
+        patch_feature(&am, n, s).map_err(|f| Error::Textureless(format!("{f:?}")))?;
         deltas.push(region.ssm.identity());
         rows.extend_from_slice(&s.row);
         let mut draws = 0;
@@ -308,8 +304,12 @@ fn feature(
     m: &DMat3,
     s: &mut Scratch,
 ) -> std::result::Result<(), Failure> {
-    let n = layout.n;
-    s.patch.sample(layout, grid, frame, m, n)?;
+    s.patch.sample(layout, grid, frame, m, layout.n)?;
+    patch_feature(am, layout.n, s)
+}
+
+/// The distance feature of the `n` points sampled in `s.patch`, into `s.row`.
+fn patch_feature(am: &Am, n: usize, s: &mut Scratch) -> std::result::Result<(), Failure> {
     s.row.clear();
     if am.dist_feature_is_patch() {
         s.row.extend_from_slice(&s.patch.it[..n]);

@@ -31,7 +31,7 @@ use glam::DMat3;
 use rayon::prelude::*;
 use regtrack_kernels::reduce::{abs_dist_weighted, sq_dist_weighted};
 
-use super::region::{check_gray, grid_for, outside, Patch, Region};
+use super::region::{check_gray, grid_for, Patch, Region};
 use super::resample::Resampling;
 use crate::am::{Am, AmKind};
 use crate::batch::{Failure, TrackResult, TrackStatus};
@@ -317,18 +317,13 @@ impl ParticleFilter {
     /// Takes the template `corners` of `frame` (gray) and starts every particle there.
     pub fn initialize(&mut self, frame: &Frame, corners: &Quad) -> Result<()> {
         let region = Region::new(self.cfg.ssm, frame, corners, WHO)?;
-        let mut patch = Patch::default();
-        let m = region.grid_to_image(&DMat3::IDENTITY).ok_or_else(|| outside(corners, frame))?;
-        let n = self.layout.n;
-        patch.sample(&self.layout, &self.grid, frame, &m, n).map_err(|_| outside(corners, frame))?;
-        let Patch { it, valid, .. } = patch;
-        let x0: Vec<f64> = it[..n].iter().map(|&v| v as f64).collect();
+        let t = region.sample_template(&self.cfg.am, &self.layout, &self.grid, frame, corners)?;
+        let Patch { it, valid, .. } = t.patch;
         let c = self.cfg.am.params.riu_c;
         let inv_c0 =
             it.iter().zip(&valid).map(|(&v, &m)| if m > 0.0 { (1.0 / (v as f64 + c)) as f32 } else { 0.0 }).collect();
-        // The model must be defined on the template (a flat one is refused, as by the batch).
-        self.cfg.am = self.cfg.am.for_template(&x0)?;
-        let f_star = self.cfg.am.similarity(&x0, &x0).map_err(|e| Error::Textureless(e.to_string()))?;
+        let f_star = t.f_star;
+        self.cfg.am = t.am;
         self.rng = seeded(self.cfg.seed);
         self.mixture = self.cfg.sampler.mixture(region.scale())?;
         self.template = Some(Template { region, i0: it, inv_c0, f_star });

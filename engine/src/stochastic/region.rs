@@ -7,6 +7,7 @@
 //! `N⁻¹ G(p) N B_0`, with the batch's warp and bilinear-sampling kernels.
 use glam::DMat3;
 
+use crate::am::Am;
 use crate::batch::Failure;
 use crate::error::{Error, Result};
 use crate::geometry::{homography_from_quads, isotropic_normalization, project, Quad};
@@ -73,14 +74,42 @@ impl Region {
     }
 }
 
+/// A stochastic tracker's template: the frame sampled on the grid at the region (every point
+/// inside the image), the model prepared for it and `f* = f(I_0, I_0)`.
+pub(crate) struct TemplateSample {
+    /// The sampled patch (values and mask in lanes).
+    pub patch: Patch,
+    /// The model after [`Am::for_template`].
+    pub am: Am,
+    /// `f(I_0, I_0)`.
+    pub f_star: f64,
+}
+
+impl Region {
+    /// Samples the template of `corners` in `frame` (this region's) for `am`: an error when a
+    /// point falls outside the image, or when the model is undefined on the template (a flat
+    /// patch for NCC: `Textureless`, as the batch refuses it).
+    pub fn sample_template(
+        &self,
+        am: &Am,
+        layout: &Layout,
+        grid: &SamplingGrid,
+        frame: &Frame,
+        corners: &Quad,
+    ) -> Result<TemplateSample> {
+        let m = self.grid_to_image(&DMat3::IDENTITY).ok_or_else(|| outside(corners, frame))?;
+        let mut patch = Patch::default();
+        patch.sample(layout, grid, frame, &m, layout.n).map_err(|_| outside(corners, frame))?;
+        let x0: Vec<f64> = patch.it[..layout.n].iter().map(|&v| v as f64).collect();
+        let am = am.for_template(&x0)?;
+        let f_star = am.similarity(&x0, &x0).map_err(|e| Error::Textureless(e.to_string()))?;
+        Ok(TemplateSample { patch, am, f_star })
+    }
+}
+
 /// The sampling grid of `res_x × res_y` points, its lane layout for `ssm`, and `am` told the
 /// grid's shape (the models with windows on the grid read it).
-pub(crate) fn grid_for(
-    am: &mut crate::am::Am,
-    ssm: SsmKind,
-    res_x: usize,
-    res_y: usize,
-) -> Result<(SamplingGrid, Layout)> {
+pub(crate) fn grid_for(am: &mut Am, ssm: SsmKind, res_x: usize, res_y: usize) -> Result<(SamplingGrid, Layout)> {
     let grid = SamplingGrid::new(res_x, res_y)?;
     let layout = Layout::new(grid.len(), grid.padded_len(), ssm.dof());
     am.set_grid((res_x, res_y));
