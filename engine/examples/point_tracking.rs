@@ -4,7 +4,7 @@
 //!
 //! `cargo run --release -p regtrack-core --example point_tracking`
 use regtrack_core::image::load_gray;
-use regtrack_core::points::{shi_tomasi_avoiding, KltConfig, PointPyramid, PointResult, PointStatus, PointTracker};
+use regtrack_core::points::{shi_tomasi_avoiding, KltConfig, PointPyramid, PointResult, PointTracker};
 use regtrack_core::synth::{default_box, FrameStream};
 use regtrack_core::{DVec2, SsmKind};
 
@@ -20,8 +20,7 @@ fn main() -> regtrack_core::Result<()> {
     let mut points: Vec<DVec2> = shi_tomasi_avoiding(&frames[0].frame, target, 0.01, 7.0, 3, &[])?;
     let mut prev = PointPyramid::new(&frames[0].frame, &cfg);
     let mut next = PointPyramid::default();
-    let blank =
-        PointResult { position: DVec2::ZERO, status: PointStatus::Flat, iterations: 0, residual: 0.0, fb_error: 0.0 };
+    let blank = PointResult::BLANK;
     let mut results = Vec::new();
     let (mut lost, mut detected) = (0, 0);
     for f in &frames[1..] {

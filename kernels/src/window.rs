@@ -46,6 +46,29 @@ fn tap(img: &ImageView, x: isize, y: isize) -> f32 {
     img.at(xc, yc)
 }
 
+/// The bilinear value at the tap `(x, y)` plus `(fx, fy)`, replicated border: the scalar
+/// references' sample.
+fn bilinear(img: &ImageView, x: isize, y: isize, fx: f32, fy: f32) -> f32 {
+    let top = (1.0 - fx) * tap(img, x, y) + fx * tap(img, x + 1, y);
+    let bottom = (1.0 - fx) * tap(img, x, y + 1) + fx * tap(img, x + 1, y + 1);
+    (1.0 - fy) * top + fy * bottom
+}
+
+/// The first tap of a window's fast path (rows of whole vectors, rows read without bounds
+/// checks): `Some` when `ws` is a multiple of the lanes and every row the window reads
+/// (`yi..=yi + h`, columns `xi..=xi + ws`) is inside the image; `None` sends the window to the
+/// scalar reference.
+#[inline(always)]
+fn fast_start<S: Simd>(img: &ImageView, xi: isize, yi: isize, ws: usize, h: usize) -> Option<*const f32> {
+    let fast = ws.is_multiple_of(S::LANES)
+        && xi >= 0
+        && yi >= 0
+        && (xi as usize) + ws < img.width()
+        && (yi as usize) + h < img.height()
+        && h > 0;
+    fast.then(|| img.data()[yi as usize * img.stride() + xi as usize..].as_ptr())
+}
+
 /// Samples the `w × h` window whose first sample is at `(x0, y0)` into `out` (row-major,
 /// stride `w`), scalar reference. Returns `false` (and leaves `out` untouched) when `x0` or
 /// `y0` is not finite or the image is empty.
@@ -153,11 +176,8 @@ pub fn window_jtr_scalar(
     for j in 0..h {
         let y = yi + j as isize;
         for i in 0..w {
-            let x = xi + i as isize;
-            let top = (1.0 - fx) * tap(img, x, y) + fx * tap(img, x + 1, y);
-            let bottom = (1.0 - fx) * tap(img, x, y + 1) + fx * tap(img, x + 1, y + 1);
             let k = j * ws + i;
-            let r = (1.0 - fy) * top + fy * bottom - t[k];
+            let r = bilinear(img, xi + i as isize, y, fx, fy) - t[k];
             acc[0] += (r * gx[k]) as f64;
             acc[1] += (r * gy[k]) as f64;
             acc[2] += r.abs() as f64;
@@ -201,17 +221,9 @@ fn window_jtr_body<S: Simd>(
 ) -> Option<[f64; 3]> {
     assert!(ws >= w && t.len() >= ws * h && gx.len() >= ws * h && gy.len() >= ws * h, "window_jtr: sizes");
     let (xi, yi, fx, fy) = setup(&t[..0], img, x0, y0, 0, 0)?;
-    let fast = ws.is_multiple_of(S::LANES)
-        && xi >= 0
-        && yi >= 0
-        && (xi as usize) + ws < img.width()
-        && (yi as usize) + h < img.height()
-        && h > 0;
-    if !fast {
+    let Some(first) = fast_start::<S>(img, xi, yi, ws, h) else {
         return window_jtr_scalar(img, x0, y0, w, h, ws, t, gx, gy);
-    }
-    let (xi, yi) = (xi as usize, yi as usize);
-    let first = img.data()[yi * img.stride() + xi..].as_ptr();
+    };
     let mut acc = [s.splat(0.0); 3];
     for i in (0..ws).step_by(S::LANES) {
         // SAFETY: the block reads image rows yi..=yi + h at columns xi + i..=xi + i + LANES ≤
@@ -271,6 +283,109 @@ unsafe fn jtr_block<S: Simd>(
         }
     }
     *acc = [ax, ay, aa];
+}
+
+/// The sums a translated window's residual and its template need for their mean absolute
+/// difference and their correlation (scalar reference): with `r = I(x0 + i, y0 + j) −
+/// t[j*ws + i]` over the `w × h` window (bilinear, replicated border) and the template shifted
+/// by its first value, `u = t − t[0]` (the sums of squares then keep their precision on bright,
+/// flat windows), returns `[Σ |r|, Σ r, Σ r², Σ r u, Σ u, Σ u²]`. `t` has row stride `ws`
+/// (`ws ≥ w`; lanes `w..ws` are ignored). `None` when `x0` or `y0` is not finite.
+///
+/// # Panics
+/// If `ws < w` or `t` is shorter than `ws * h`.
+#[allow(clippy::too_many_arguments)]
+pub fn window_moments_scalar(
+    img: &ImageView,
+    x0: f32,
+    y0: f32,
+    w: usize,
+    h: usize,
+    ws: usize,
+    t: &[f32],
+) -> Option<[f64; 6]> {
+    assert!(ws >= w && t.len() >= ws * h, "window_moments: sizes");
+    let (xi, yi, fx, fy) = setup(&t[..0], img, x0, y0, 0, 0)?;
+    let t0 = t.first().copied().unwrap_or(0.0);
+    let mut acc = [0.0f64; 6];
+    for j in 0..h {
+        let y = yi + j as isize;
+        for i in 0..w {
+            let k = j * ws + i;
+            let (r, u) = (bilinear(img, xi + i as isize, y, fx, fy) - t[k], t[k] - t0);
+            for (a, v) in acc.iter_mut().zip([r.abs(), r, r * r, r * u, u, u * u]) {
+                *a += v as f64;
+            }
+        }
+    }
+    Some(acc)
+}
+
+dispatch! {
+    /// [`window_moments_scalar`] with row loads (SIMD): the point trackers' final check of a
+    /// window, in one pass; `ws` must be a multiple of [`ROW_LANES`] for the fast path, which
+    /// also needs the rows' reads inside the image; other windows take the reference.
+    pub fn window_moments / window_moments_on(
+        img: &ImageView,
+        x0: f32,
+        y0: f32,
+        w: usize,
+        h: usize,
+        ws: usize,
+        t: &[f32],
+    ) -> Option<[f64; 6]> = window_moments_body, window_moments_scalar; avx512 runs avx2;
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn window_moments_body<S: Simd>(
+    s: S,
+    img: &ImageView,
+    x0: f32,
+    y0: f32,
+    w: usize,
+    h: usize,
+    ws: usize,
+    t: &[f32],
+) -> Option<[f64; 6]> {
+    assert!(ws >= w && t.len() >= ws * h, "window_moments: sizes");
+    let (xi, yi, fx, fy) = setup(&t[..0], img, x0, y0, 0, 0)?;
+    let Some(first) = fast_start::<S>(img, xi, yi, ws, h) else {
+        return window_moments_scalar(img, x0, y0, w, h, ws, t);
+    };
+    let stride = img.stride();
+    let t0 = s.splat(t[0]);
+    let (cx, cy) = (s.splat(1.0 - fx), s.splat(fx));
+    let (ry0, ry1) = (s.splat(1.0 - fy), s.splat(fy));
+    let zero = s.splat(0.0);
+    let mut acc = [zero; 6];
+    for i in (0..ws).step_by(S::LANES) {
+        // Only the lanes inside the window count (`t`'s padding lanes hold anything).
+        let inside = s.lt(s.iota() + s.splat(i as f32), s.splat(w as f32));
+        // SAFETY: the block reads image rows yi..=yi + h at columns xi + i..=xi + i + LANES ≤
+        // xi + ws (inside the image: `fast`) and `t` at j · ws + i..+ LANES ≤ ws · h (asserted;
+        // ws is a multiple of the lanes).
+        unsafe {
+            let row = |p: *const f32| s.mul_add(cx, s.load_ptr(p), cy * s.load_ptr(p.add(1)));
+            let mut p = first.add(i);
+            let mut above = row(p);
+            for j in 0..h {
+                p = p.add(stride);
+                let below = row(p);
+                let tk = s.load_ptr(t.as_ptr().add(j * ws + i));
+                let r = s.select(inside, s.mul_add(ry0, above, ry1 * below) - tk, zero);
+                let u = s.select(inside, tk - t0, zero);
+                acc[0] += s.abs(r);
+                acc[1] += r;
+                acc[2] = s.mul_add(r, r, acc[2]);
+                acc[3] = s.mul_add(r, u, acc[3]);
+                acc[4] += u;
+                acc[5] = s.mul_add(u, u, acc[5]);
+                above = below;
+            }
+        }
+    }
+    Some(acc.map(|v| s.reduce_add(v) as f64))
 }
 
 /// The correlations of a window's four integer-shifted taps with the template gradients
@@ -595,6 +710,45 @@ mod tests {
         let mut o = vec![0.0; 4];
         assert!(!sample_window_on(Isa::detect(), &mut o, &img, f32::NAN, 1.0, 2, 2));
         assert!(!sample_window_scalar(&mut o, &img, 1.0, f32::INFINITY, 2, 2));
+    }
+
+    #[test]
+    fn window_moments_match_scalar_reference_inside_and_across_borders() {
+        let mut rng = rng(103);
+        let (iw, ih) = (61, 47);
+        let data = uniform_vec(&mut rng, iw * ih, 0.0, 255.0);
+        let img = ImageView::new(&data, iw, ih, iw);
+        for &(w, h, ws) in &[(21, 21, 24), (7, 5, 8), (8, 3, 8), (21, 9, 21), (3, 3, 8), (16, 4, 16), (33, 5, 40)] {
+            // Padding lanes hold garbage: they must not count.
+            let t = uniform_vec(&mut rng, ws * h, 0.0, 255.0);
+            for isa in (0..40).flat_map(|_| simd_paths()) {
+                let x0 = uniform(&mut rng, -8.0, iw as f32 + 2.0);
+                let y0 = uniform(&mut rng, -8.0, ih as f32 + 2.0);
+                let a = window_moments_on(isa, &img, x0, y0, w, h, ws, &t).unwrap();
+                let b = window_moments_scalar(&img, x0, y0, w, h, ws, &t).unwrap();
+                let scale = (w * h) as f64 * 255.0 * 255.0;
+                for k in 0..6 {
+                    assert!(
+                        (a[k] - b[k]).abs() < 1e-5 * scale,
+                        "window_moments[{k}] ({w}x{h} at {x0},{y0}) ({isa}): {} vs {}",
+                        a[k],
+                        b[k]
+                    );
+                }
+                // The reference equals sampling the window, then reducing.
+                let mut win = vec![0.0; w * h];
+                sample_window_scalar(&mut win, &img, x0, y0, w, h);
+                let (mut sr, mut sru) = (0.0f64, 0.0f64);
+                for j in 0..h {
+                    for i in 0..w {
+                        let (r, u) = ((win[j * w + i] - t[j * ws + i]) as f64, (t[j * ws + i] - t[0]) as f64);
+                        (sr, sru) = (sr + r, sru + r * u);
+                    }
+                }
+                assert!((sr - b[1]).abs() < 1e-5 * scale && (sru - b[3]).abs() < 1e-5 * scale, "{sr} {sru} vs {b:?}");
+            }
+        }
+        assert!(window_moments_on(Isa::detect(), &img, f32::NAN, 0.0, 3, 3, 8, &[0.0; 24]).is_none());
     }
 
     #[test]

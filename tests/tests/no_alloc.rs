@@ -130,12 +130,11 @@ fn batch_updates_do_not_allocate() {
 #[test]
 fn point_tracking_does_not_allocate() {
     use regtrack::glam::DVec2;
-    use regtrack::points::{KltConfig, PointPyramid, PointResult, PointStatus, PointTracker};
+    use regtrack::points::{KltConfig, PointPyramid, PointResult, PointTracker};
     let frames = shifted_frames();
     let points: Vec<DVec2> =
         (0..200).map(|i| DVec2::new(60.0 + 9.0 * (i % 20) as f64, 50.0 + 11.0 * (i / 20) as f64)).collect();
-    let blank =
-        PointResult { position: DVec2::ZERO, status: PointStatus::Flat, iterations: 0, residual: 0.0, fb_error: 0.0 };
+    let blank = PointResult::BLANK;
     let mut out = vec![blank; points.len()];
     for (shared, fb, group) in [(0, None, 0), (2, None, 0), (2, Some(1.0), 100), (3, Some(1.0), 0)] {
         let cfg =

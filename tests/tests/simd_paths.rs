@@ -112,6 +112,8 @@ fn every_path_gives_the_scalar_results() {
             status: regtrack::points::PointStatus::Converged,
             iterations: 0,
             residual: 0.0,
+            correlation: 0.0,
+            min_eigen: 0.0,
             fb_error: 0.0,
         };
         let mut out = vec![blank; pts.len()];

@@ -2,12 +2,15 @@
 //! OpenCV's `calcOpticalFlowPyrLK`).
 //!
 //! ```text
-//! klt_compare prepare DIR          DIR/frame00001.png, frame00002.png (640×480 crops of
-//!                                  fixtures/images/hubble_deep_field.jpg, the second warped by a
-//!                                  known homography) and DIR/homography.txt (row-major, 9 numbers)
+//! klt_compare prepare DIR [--image PATH]
+//!                                  DIR/frame00001.png, frame00002.png (central crops of at most
+//!                                  640×480 of PATH, default fixtures/images/hubble_deep_field.jpg,
+//!                                  the second warped by a known homography) and
+//!                                  DIR/homography.txt (row-major, 9 numbers)
 //! klt_compare track DIR --threads N [--repeat R]
 //!                                  tracks DIR/points.txt ("x y" per line) from frame 1 to 2 R times
-//!                                  on N threads; writes DIR/regtrack_tN.txt ("x y ok" per point)
+//!                                  on N threads; writes DIR/regtrack_tN.txt ("x y ok residual
+//!                                  min_eigen correlation status" per point)
 //!                                  and prints one JSON line: median time per run (both pyramids
 //!                                  built inside the timed region, as OpenCV does), points/s
 //! ```
@@ -19,7 +22,7 @@ use std::time::Instant;
 use glam::DVec2;
 use regtrack::geometry::mat3_from_rows;
 use regtrack::image::load_gray;
-use regtrack::points::{KltConfig, PointPyramid, PointResult, PointStatus, PointTracker};
+use regtrack::points::{KltConfig, PointPyramid, PointResult, PointTracker};
 use regtrack::synth::{warp_image, write_sequence, SyntheticSequence};
 use regtrack::{Plane, Quad};
 
@@ -32,10 +35,13 @@ fn fail(msg: impl std::fmt::Display) -> ! {
     std::process::exit(1)
 }
 
-fn prepare(dir: &Path) {
-    let src = load_gray(Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/images/hubble_deep_field.jpg"))
-        .unwrap_or_else(|e| fail(e));
-    let (w, h) = (640, 480);
+fn prepare(dir: &Path, image: Option<&str>) {
+    let path = image.map_or_else(
+        || Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/images/hubble_deep_field.jpg"),
+        PathBuf::from,
+    );
+    let src = load_gray(&path).unwrap_or_else(|e| fail(e));
+    let (w, h) = (src.width().min(640), src.height().min(480));
     let (ox, oy) = ((src.width() - w) / 2, (src.height() - h) / 2);
     let f0 = Plane::from_fn(w, h, |x, y| src.at(x + ox, y + oy));
     let g = mat3_from_rows(HOMOGRAPHY);
@@ -67,10 +73,13 @@ fn track(dir: &Path, threads: usize, repeat: usize) {
     let f0 = load_gray(dir.join("frame00001.png")).unwrap_or_else(|e| fail(e));
     let f1 = load_gray(dir.join("frame00002.png")).unwrap_or_else(|e| fail(e));
     let pts = read_points(&dir.join("points.txt"));
-    let cfg = KltConfig::default();
+    // `KLT_MIN_CORRELATION=C` (or `none`) overrides the correlation check, for sweeps.
+    let mut cfg = KltConfig::default();
+    if let Ok(v) = std::env::var("KLT_MIN_CORRELATION") {
+        cfg.min_correlation = v.parse().ok();
+    }
     let mut tracker = PointTracker::new(cfg).unwrap_or_else(|e| fail(e));
-    let blank =
-        PointResult { position: DVec2::ZERO, status: PointStatus::Flat, iterations: 0, residual: 0.0, fb_error: 0.0 };
+    let blank = PointResult::BLANK;
     let mut out = vec![blank; pts.len()];
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap_or_else(|e| fail(e));
     let mut times = Vec::with_capacity(repeat);
@@ -97,8 +106,13 @@ fn track(dir: &Path, threads: usize, repeat: usize) {
     }
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
-    let lines: Vec<String> =
-        out.iter().map(|r| format!("{:.6} {:.6} {}", r.position.x, r.position.y, u8::from(r.status.is_ok()))).collect();
+    let lines: Vec<String> = out
+        .iter()
+        .map(|r| {
+            let (x, y, ok) = (r.position.x, r.position.y, u8::from(r.status.is_ok()));
+            format!("{x:.6} {y:.6} {ok} {:.6} {:.6} {:.6} {:?}", r.residual, r.min_eigen, r.correlation, r.status)
+        })
+        .collect();
     std::fs::write(dir.join(format!("regtrack_t{threads}.txt")), lines.join("\n") + "\n").unwrap_or_else(|e| fail(e));
     let ok = out.iter().filter(|r| r.status.is_ok()).count();
     println!(
@@ -122,8 +136,14 @@ fn main() {
             .unwrap_or(default)
     };
     match (args.first().map(String::as_str), args.get(1)) {
-        (Some("prepare"), Some(dir)) => prepare(&PathBuf::from(dir)),
+        (Some("prepare"), Some(dir)) => {
+            let image = args
+                .iter()
+                .position(|a| a == "--image")
+                .map(|i| args.get(i + 1).map(String::as_str).unwrap_or_else(|| fail("--image needs a path")));
+            prepare(&PathBuf::from(dir), image)
+        }
         (Some("track"), Some(dir)) => track(&PathBuf::from(dir), opt("--threads", 1), opt("--repeat", 20)),
-        _ => fail("usage: klt_compare prepare DIR | klt_compare track DIR --threads N [--repeat R]"),
+        _ => fail("usage: klt_compare prepare DIR [--image PATH] | klt_compare track DIR --threads N [--repeat R]"),
     }
 }

@@ -450,6 +450,27 @@ fn track_points_on_the_command_line() {
     let args =
         ["track-points", seq.to_str().unwrap(), "--detect", "10", "--window", "20", "--out", out.to_str().unwrap()];
     assert_clean_error(&regtrack(&args, &dir), &["window = 20"]);
+    let args = [
+        "track-points",
+        seq.to_str().unwrap(),
+        "--detect",
+        "10",
+        "--min-correlation",
+        "1.5",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    assert_clean_error(&regtrack(&args, &dir), &["min_correlation = 1.5", "[-1, 1]"]);
+    // The check's setting is reported, and off with --no-correlation-check.
+    let args = ["track-points", seq.to_str().unwrap(), "--detect", "50", "--out", out.to_str().unwrap(), "--json"];
+    let j = |extra: &[&str]| -> serde_json::Value {
+        let o = regtrack(&[&args[..], extra].concat(), &dir);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap()
+    };
+    assert_eq!(j(&[])["config"]["min_correlation"], 0.5);
+    assert!(j(&["--no-correlation-check"])["config"]["min_correlation"].is_null());
+    assert_eq!(j(&["--min-correlation", "0.8"])["config"]["min_correlation"], 0.8);
 }
 
 #[test]

@@ -208,6 +208,9 @@ impl GridConfig {
                 epsilon,
                 min_eigen,
                 fb_threshold: self.fb,
+                // The grid's robust estimator rejects wrong sub-trackers itself (and its
+                // figures in docs/RESULTS.md were measured without this check).
+                min_correlation: None,
                 shared_levels: shared,
                 par: self.par,
             }),
@@ -341,6 +344,8 @@ fn blank_point() -> PointResult {
         status: PointStatus::NonFinite,
         iterations: 0,
         residual: f64::NAN,
+        correlation: f64::NAN,
+        min_eigen: f64::NAN,
         fb_error: f64::NAN,
     }
 }

@@ -24,7 +24,7 @@ pub use pyramid::PointPyramid;
 use glam::DVec2;
 use rayon::prelude::*;
 use regtrack_kernels::window::ROW_LANES as LANES;
-use regtrack_kernels::window::{sample_window, window_correlations, window_jtr, window_template};
+use regtrack_kernels::window::{sample_window, window_correlations, window_moments, window_template};
 
 use crate::config::Par;
 use crate::error::{Error, Result};
@@ -46,6 +46,11 @@ pub struct KltConfig {
     /// Forward-backward check: flag a point whose round trip misses by more than this many
     /// pixels (default: off).
     pub fb_threshold: Option<f64>,
+    /// Flag a tracked point whose final window correlates with its template (ZNCC, in
+    /// `[−1, 1]`) below this ([`PointStatus::LowCorrelation`]; default 0.5, `None` for no
+    /// check). One pass over the final window, where the residual is summed anyway; the value
+    /// is [`PointResult::correlation`].
+    pub min_correlation: Option<f64>,
     /// Coarsest levels tracked once per cell of nearby points instead of once per point
     /// (default 0; at most `levels − 1`, the finest level is always tracked per point). At such
     /// a level `l` the points are binned into squares of half a window of that level
@@ -67,11 +72,16 @@ impl Default for KltConfig {
             epsilon: 0.01,
             min_eigen: 1e-2,
             fb_threshold: None,
+            min_correlation: Some(DEFAULT_MIN_CORRELATION),
             shared_levels: 0,
             par: Par::Rayon,
         }
     }
 }
+
+/// The default [`KltConfig::min_correlation`], from `bench/compare_opencv`'s sweep on six
+/// fixture images (docs/RESULTS.md, "Point tracking: statuses a front end can trust").
+pub const DEFAULT_MIN_CORRELATION: f64 = 0.5;
 
 impl KltConfig {
     /// Checks ranges.
@@ -103,6 +113,11 @@ impl KltConfig {
                 return Err(Error::Config(format!("fb_threshold = {t}: must be a positive number")));
             }
         }
+        if let Some(c) = self.min_correlation {
+            if !(-1.0..=1.0).contains(&c) {
+                return Err(Error::Config(format!("min_correlation = {c}: a correlation is in [-1, 1]")));
+            }
+        }
         Ok(())
     }
 }
@@ -129,6 +144,9 @@ pub enum PointStatus {
     Diverged,
     /// Tracked, but the forward-backward round trip missed by more than the threshold.
     ForwardBackward,
+    /// Tracked, but the final window correlates with the template below
+    /// [`KltConfig::min_correlation`] (or not at all: a flat final window).
+    LowCorrelation,
     /// The window left the part of the pyramid that was built for the search radius
     /// ([`PointPyramid::rebuild_around`]): the point moved farther than that.
     OutOfRange,
@@ -150,8 +168,16 @@ pub struct PointResult {
     pub status: PointStatus,
     /// Iterations used over all levels.
     pub iterations: u32,
-    /// Mean absolute intensity difference over the window at the last level-0 iteration.
+    /// Mean absolute intensity difference over the window at the last level-0 iteration
+    /// (OpenCV's `err`; NaN when the point failed before it).
     pub residual: f64,
+    /// The zero-mean normalised cross-correlation of the final window with the template, in
+    /// `[−1, 1]` (NaN when the point failed before it or a window is flat).
+    pub correlation: f64,
+    /// The smallest eigenvalue of the level-0 template window's structure tensor `Σ ∇T ∇Tᵀ`,
+    /// per pixel, in squared 8-bit intensity units per pixel² (OpenCV's minimum eigenvalue
+    /// × 1024, its derivative scale; NaN when the point failed before level 0).
+    pub min_eigen: f64,
     /// Forward-backward error in pixels (NaN when the check is off or the point failed).
     pub fb_error: f64,
 }
@@ -164,6 +190,8 @@ const POINT_CHUNK: usize = 32;
 /// the SIMD width); the padding lanes of `gx`, `gy` are 0.
 struct Scratch {
     ws: usize,
+    /// The last tracked level's template `min_eigen` (see [`PointResult::min_eigen`]).
+    min_eig: f64,
     ext: Vec<f32>,
     t: Vec<f32>,
     gx: Vec<f32>,
@@ -175,6 +203,7 @@ impl Scratch {
         let ws = window_stride(w);
         Self {
             ws,
+            min_eig: f64::NAN,
             ext: vec![0.0; (ws + LANES) * (w + 2)],
             t: vec![0.0; ws * w],
             gx: vec![0.0; ws * w],
@@ -328,7 +357,7 @@ impl PointTracker {
             let mut back = std::mem::take(&mut self.back);
             back_points.clear();
             back_points.extend(out.iter().map(|o| if o.status.is_ok() { o.position } else { DVec2::NAN }));
-            back.resize(n, BLANK);
+            back.resize(n, PointResult::BLANK);
             self.pass(next, prev, &back_points, None, group, &mut back);
             for ((o, b), p) in out.iter_mut().zip(&back).zip(points) {
                 if o.status.is_ok() {
@@ -382,7 +411,7 @@ impl PointTracker {
             (band << 48) | (col << 32) | i as u64
         }));
         self.order.sort_unstable();
-        self.sorted.resize(n, BLANK);
+        self.sorted.resize(n, PointResult::BLANK);
         let (order, starts) = (&self.order, &self.starts);
         let run = |(c, (out, sc)): (usize, (&mut [PointResult], &mut ScratchCell))| {
             let base = c * POINT_CHUNK;
@@ -484,9 +513,18 @@ fn in_image(p: DVec2, pyr: &PointPyramid) -> bool {
     p.x >= 0.0 && p.y >= 0.0 && p.x <= w - 1.0 && p.y <= h - 1.0
 }
 
-/// A result slot before it is written.
-const BLANK: PointResult =
-    PointResult { position: DVec2::ZERO, status: PointStatus::Flat, iterations: 0, residual: 0.0, fb_error: 0.0 };
+impl PointResult {
+    /// A result slot before tracking writes it (for the caller's output buffer).
+    pub const BLANK: PointResult = PointResult {
+        position: DVec2::ZERO,
+        status: PointStatus::Flat,
+        iterations: 0,
+        residual: 0.0,
+        correlation: 0.0,
+        min_eigen: 0.0,
+        fb_error: 0.0,
+    };
+}
 
 /// One point from `start` at level `top`, down to level 0.
 fn track_from(
@@ -498,7 +536,15 @@ fn track_from(
     top: usize,
     s: &mut Scratch,
 ) -> PointResult {
-    let fail = |status| PointResult { position: p, status, iterations: 0, residual: f64::NAN, fb_error: f64::NAN };
+    let fail = |status| PointResult {
+        position: p,
+        status,
+        iterations: 0,
+        residual: f64::NAN,
+        correlation: f64::NAN,
+        min_eigen: f64::NAN,
+        fb_error: f64::NAN,
+    };
     let (w, half) = (cfg.window, (cfg.window / 2) as f64);
     let bo = prev.border as f64;
     if !(p.is_finite() && start.d.is_finite()) {
@@ -530,15 +576,37 @@ fn track_from(
     if !next.built[0].holds(q.x.floor() as isize, q.y.floor() as isize, w as isize + 1, w as isize + 1) {
         return fail(PointStatus::OutOfRange);
     }
-    let residual = match window_jtr(&next.view(0), q.x as f32, q.y as f32, w, w, s.ws, &s.t, &s.gx, &s.gy) {
-        Some([_, _, abs]) => abs / npx,
-        None => return fail(PointStatus::NonFinite),
+    let Some(m) = window_moments(&next.view(0), q.x as f32, q.y as f32, w, w, s.ws, &s.t) else {
+        return fail(PointStatus::NonFinite);
     };
+    let (residual, correlation) = (m[0] / npx, correlation(&m, npx));
     if !in_image(position, prev) {
         return fail(PointStatus::LeftImage);
     }
-    let status = if all_converged { PointStatus::Converged } else { PointStatus::MaxIterations };
-    PointResult { position, status, iterations, residual, fb_error: f64::NAN }
+    let status = match cfg.min_correlation {
+        // (NaN, a flat final window, fails too.)
+        Some(c) if correlation.is_nan() || correlation < c => PointStatus::LowCorrelation,
+        _ if all_converged => PointStatus::Converged,
+        _ => PointStatus::MaxIterations,
+    };
+    PointResult { position, status, iterations, residual, correlation, min_eigen: s.min_eig, fb_error: f64::NAN }
+}
+
+/// The ZNCC of a final window `I = T + r` with its template `T` from [`window_moments`]'
+/// sums `m` over `n` pixels (`u = T − T[0]`, which moves neither variances nor covariances):
+/// `cov(I, T) / √(var I · var T)` with `var T = var u`, `cov(I, T) = var u + cov(r, u)`,
+/// `var I = var u + 2 cov(r, u) + var r`; NaN when a window is flat (its variance below 1e-9
+/// of the other's).
+fn correlation(m: &[f64; 6], n: f64) -> f64 {
+    let [_, sr, srr, sru, su, suu] = *m;
+    let (mr, mu) = (sr / n, su / n);
+    let (var_u, cov_ru, var_r) = (suu / n - mu * mu, sru / n - mr * mu, srr / n - mr * mr);
+    let (cov, var_i) = (var_u + cov_ru, var_u + 2.0 * cov_ru + var_r);
+    // (A flat window's variance is rounding: relative to the other's.)
+    if !(var_u > 0.0 && var_i > 1e-9 * var_u && var_u > 1e-9 * var_i) {
+        return f64::NAN;
+    }
+    (cov / (var_u * var_i).sqrt()).clamp(-1.0, 1.0)
 }
 
 /// Level `l` of the point at `p` (full-resolution pixels): the offset `d` (in this level's
@@ -575,6 +643,7 @@ fn track_level(
     sample_window(&mut s.ext, &pi, (tl.x - 1.0) as f32, (tl.y - 1.0) as f32, e, w + 2);
     let [a, b, c, tgx, tgy] = window_template(&s.ext, e, w, s.ws, &mut s.t, &mut s.gx, &mut s.gy);
     let min_eig = 0.5 * (a + c - ((a - c) * (a - c) + 4.0 * b * b).sqrt()) / npx;
+    s.min_eig = min_eig;
     if min_eig.is_nan() || min_eig < cfg.min_eigen || min_eig <= 0.0 {
         // A coarse level too blurred to track: keep the estimate for the finer ones.
         return if l == 0 { Err(PointStatus::Flat) } else { Ok(false) };

@@ -29,16 +29,7 @@ fn tracks_corners_through_a_known_warp_to_sub_pixel_accuracy() {
     let (pa, pb) = (PointPyramid::new(&a, &cfg), PointPyramid::new(&b, &cfg));
     let pts = shi_tomasi(&a, 300, 0.01, 7.0, 3).unwrap();
     assert!(pts.len() > 200, "{} corners", pts.len());
-    let mut out = vec![
-        PointResult {
-            position: DVec2::ZERO,
-            status: PointStatus::Flat,
-            iterations: 0,
-            residual: 0.0,
-            fb_error: 0.0
-        };
-        pts.len()
-    ];
+    let mut out = vec![PointResult::BLANK; pts.len()];
     track_points(&cfg, &pa, &pb, &pts, &mut out).unwrap();
     // Points whose window stays inside both frames (the warped frame is black outside the source).
     let inside = |q: DVec2, img: &Plane| {
@@ -56,7 +47,19 @@ fn tracks_corners_through_a_known_warp_to_sub_pixel_accuracy() {
     let ok = errs.len() as f64 / eligible.len() as f64;
     let (median, p95) = (errs[errs.len() / 2], errs[errs.len() * 95 / 100]);
     println!("{} eligible points, statuses {hist:?}, median {median:.4} px, p95 {p95:.4} px", eligible.len());
-    assert!(ok > 0.95, "only {:.1}% tracked", 100.0 * ok);
+    // The correlation check flags the points the coarse levels sent astray (measured: 12 of
+    // 264, each 15-113 px off, and one such point stays: 1 of 249 tracked, against 13 of 261
+    // without the check).
+    let flagged: Vec<f64> = eligible
+        .iter()
+        .filter(|&&i| out[i].status == PointStatus::LowCorrelation)
+        .map(|&i| out[i].position.distance(flow(&g, pts[i])))
+        .collect();
+    println!("flagged by the correlation check: {} (errors {flagged:.1?} px)", flagged.len());
+    assert!(flagged.iter().all(|&e| e > 2.0), "a point within 2 px was flagged: {flagged:?}");
+    let off = errs.iter().filter(|&&e| e > 2.0).count();
+    assert!(off * 100 < errs.len(), "{off} of {} tracked points are more than 2 px off", errs.len());
+    assert!(ok > 0.93, "only {:.1}% tracked", 100.0 * ok);
     assert!(median < 0.05 && p95 < 0.2, "median {median:.4} px, 95th percentile {p95:.4} px");
 }
 
@@ -83,8 +86,7 @@ fn sequential_and_parallel_agree_and_fb_check_flags_bad_tracks() {
     b2 = blank;
     let pb2 = PointPyramid::new(&b2, &KltConfig { levels: 4, ..Default::default() });
     pts.push(DVec2::new(-3.0, 10.0));
-    let blank_result =
-        PointResult { position: DVec2::ZERO, status: PointStatus::Flat, iterations: 0, residual: 0.0, fb_error: 0.0 };
+    let blank_result = PointResult::BLANK;
     let (mut o1, mut o2) = (vec![blank_result; pts.len()], vec![blank_result; pts.len()]);
     track_points(&seq, &pa, &pb, &pts, &mut o1).unwrap();
     track_points(&par, &pa, &pb, &pts, &mut o2).unwrap();
@@ -125,8 +127,7 @@ fn bad_input_is_an_error_or_a_status() {
     let a = fixture("coins.png");
     let pa = PointPyramid::new(&a, &KltConfig { levels: 3, ..Default::default() });
     let pb = PointPyramid::new(&a, &KltConfig { levels: 4, ..Default::default() });
-    let r0 =
-        PointResult { position: DVec2::ZERO, status: PointStatus::Flat, iterations: 0, residual: 0.0, fb_error: 0.0 };
+    let r0 = PointResult::BLANK;
     let mut out = vec![r0; 1];
     assert!(track_points(
         &KltConfig { levels: 3, ..Default::default() },
@@ -233,8 +234,7 @@ fn a_pyramid_built_around_the_points_tracks_as_the_whole_one_within_its_radius()
             }
         }
     }
-    let blank =
-        PointResult { position: DVec2::ZERO, status: PointStatus::Flat, iterations: 0, residual: 0.0, fb_error: 0.0 };
+    let blank = PointResult::BLANK;
     let (mut whole, mut region) = (vec![blank; pts.len()], vec![blank; pts.len()]);
     track_points(&cfg, &fa, &fb, &pts, &mut whole).unwrap();
     track_points(&cfg, &ra, &rb, &pts, &mut region).unwrap();
@@ -277,7 +277,7 @@ fn shared_coarse_levels_track_dense_points_as_well_and_keep_objects_apart() {
     let (pa, pb) = (PointPyramid::new(&a, &cfg), PointPyramid::new(&b, &cfg));
     let grid: Vec<DVec2> =
         (0..100).map(|i| DVec2::new(150.0 + 20.0 * (i % 10) as f64, 140.0 + 20.0 * (i / 10) as f64)).collect();
-    let mut alone = vec![BLANK; grid.len()];
+    let mut alone = vec![PointResult::BLANK; grid.len()];
     track_points(&cfg, &pa, &pb, &grid, &mut alone).unwrap();
     let err = |r: &PointResult, p: DVec2| r.position.distance(flow(&g, p));
     let median = |r: &[PointResult]| {
@@ -288,7 +288,7 @@ fn shared_coarse_levels_track_dense_points_as_well_and_keep_objects_apart() {
     assert!(alone.iter().all(|r| r.status.is_ok()) && median(&alone) < 0.05, "median {}", median(&alone));
     for shared in 1..cfg.levels {
         let sc = KltConfig { shared_levels: shared, ..cfg };
-        let mut out = vec![BLANK; grid.len()];
+        let mut out = vec![PointResult::BLANK; grid.len()];
         track_points(&sc, &pa, &pb, &grid, &mut out).unwrap();
         let moved = out.iter().zip(&alone).map(|(o, a)| o.position.distance(a.position));
         let most = moved.fold(0.0, f64::max);
@@ -307,15 +307,106 @@ fn shared_coarse_levels_track_dense_points_as_well_and_keep_objects_apart() {
     for fb in [None, Some(0.5)] {
         let sc = KltConfig { shared_levels: 2, fb_threshold: fb, ..cfg };
         let mut tracker = PointTracker::new(sc).unwrap();
-        let (mut first, mut second) = (vec![BLANK; 100], vec![BLANK; 100]);
+        let (mut first, mut second) = (vec![PointResult::BLANK; 100], vec![PointResult::BLANK; 100]);
         tracker.track_into(&pa, &pb, &grid, None, &mut first).unwrap();
         tracker.track_into(&pa, &pb, &other, None, &mut second).unwrap();
         let singles: Vec<PointResult> = first.iter().chain(&second).copied().collect();
-        let (mut grouped, mut mixed) = (vec![BLANK; 200], vec![BLANK; 200]);
+        let (mut grouped, mut mixed) = (vec![PointResult::BLANK; 200], vec![PointResult::BLANK; 200]);
         tracker.track_groups_into(&pa, &pb, &both, None, 100, &mut grouped).unwrap();
         assert!(same(&grouped, &singles), "fb {fb:?}: the runs moved each other");
         tracker.track_into(&pa, &pb, &both, None, &mut mixed).unwrap();
         assert!(!same(&mixed, &singles), "fb {fb:?}: as one run the two objects share no cell");
         assert!(grouped.iter().filter(|r| r.status.is_ok()).count() > 190, "fb {fb:?}: {:?}", &grouped[..3]);
+    }
+}
+
+/// The final-window correlation from the moment sums equals the ZNCC computed directly, and
+/// is ±1 for affine intensity changes of the template.
+#[test]
+fn correlation_from_moments_is_the_zncc() {
+    let n = 49usize;
+    let t: Vec<f64> = (0..n).map(|k| 100.0 + 20.0 * ((k * 7919 % 31) as f64 / 31.0) + (k % 5) as f64).collect();
+    let zncc = |i: &[f64]| {
+        let (mt, mi) = (t.iter().sum::<f64>() / n as f64, i.iter().sum::<f64>() / n as f64);
+        let c: f64 = t.iter().zip(i).map(|(a, b)| (a - mt) * (b - mi)).sum();
+        let (vt, vi): (f64, f64) = (t.iter().map(|a| (a - mt).powi(2)).sum(), i.iter().map(|b| (b - mi).powi(2)).sum());
+        c / (vt * vi).sqrt()
+    };
+    let moments = |i: &[f64]| {
+        let mut m = [0.0f64; 6];
+        for (a, b) in t.iter().zip(i) {
+            let (r, u) = (b - a, a - t[0]);
+            for (s, v) in m.iter_mut().zip([r.abs(), r, r * r, r * u, u, u * u]) {
+                *s += v;
+            }
+        }
+        m
+    };
+    let noisy: Vec<f64> =
+        t.iter().enumerate().map(|(k, a)| a + 9.0 * (((k * 104729) % 17) as f64 / 17.0 - 0.5)).collect();
+    let brighter: Vec<f64> = t.iter().map(|a| 1.7 * a + 12.0).collect();
+    let inverted: Vec<f64> = t.iter().map(|a| 255.0 - a).collect();
+    for (i, want) in [(&noisy, zncc(&noisy)), (&brighter, 1.0), (&inverted, -1.0)] {
+        let got = correlation(&moments(i), n as f64);
+        assert!((got - want).abs() < 1e-9, "{got} vs {want}");
+    }
+    assert!(correlation(&moments(&vec![50.0; n]), n as f64).is_nan(), "a flat final window has no correlation");
+}
+
+/// Tracked into a frame whose content is not the template's (gravel against coins), the
+/// correlation check flags nearly every point the tracker would otherwise report as tracked;
+/// on a known warp of the same image it flags few (under 5 %), farther from the truth on
+/// average than the points it keeps.
+#[test]
+fn correlation_check_flags_tracks_into_other_content() {
+    let (a, b, g) = warped_pair([1.0, 0.0, 2.4, 0.0, 1.0, -1.7, 0.0, 0.0, 1.0]);
+    let coins = fixture("coins.png");
+    let other = Plane::from_fn(a.width(), a.height(), |x, y| coins.at(x % coins.width(), y % coins.height()));
+    let on = KltConfig { par: Par::Seq, ..Default::default() };
+    let off = KltConfig { min_correlation: None, ..on };
+    assert_eq!(on.min_correlation, Some(DEFAULT_MIN_CORRELATION));
+    let pts = shi_tomasi(&a, 400, 0.01, 5.0, 3).unwrap();
+    let run = |cfg: &KltConfig, next: &Plane| {
+        let mut out = vec![PointResult::BLANK; pts.len()];
+        track_points(cfg, &PointPyramid::new(&a, cfg), &PointPyramid::new(next, cfg), &pts, &mut out).unwrap();
+        out
+    };
+    let (wrong_on, wrong_off) = (run(&on, &other), run(&off, &other));
+    let tracked = |o: &[PointResult]| o.iter().filter(|r| r.status.is_ok()).count();
+    let low = wrong_on.iter().filter(|r| r.status == PointStatus::LowCorrelation).count();
+    println!(
+        "other content: {} tracked without the check, {} with, {low} flagged",
+        tracked(&wrong_off),
+        tracked(&wrong_on)
+    );
+    assert!(tracked(&wrong_off) > pts.len() / 2, "without the check most points look tracked");
+    assert!(
+        tracked(&wrong_on) * 10 < tracked(&wrong_off),
+        "the check keeps {} of {}",
+        tracked(&wrong_on),
+        tracked(&wrong_off)
+    );
+    let (right_on, right_off) = (run(&on, &b), run(&off, &b));
+    let flagged: Vec<usize> = (0..pts.len())
+        .filter(|&i| right_on[i].status == PointStatus::LowCorrelation && right_off[i].status.is_ok())
+        .collect();
+    let err = |r: &PointResult, i: usize| r.position.distance(flow(&g, pts[i]));
+    let flagged_err: Vec<f64> = flagged.iter().map(|&i| err(&right_off[i], i)).collect();
+    let kept: Vec<f64> = (0..pts.len()).filter(|&i| right_on[i].status.is_ok()).map(|i| err(&right_on[i], i)).collect();
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    println!(
+        "known warp: {} of {} flagged, mean error {:.3} px (kept: {:.3} px)",
+        flagged.len(),
+        tracked(&right_off),
+        mean(&flagged_err),
+        mean(&kept)
+    );
+    assert!(flagged.len() * 20 < tracked(&right_off), "{} flagged on a clean warp", flagged.len());
+    assert!(mean(&flagged_err) > mean(&kept), "the flagged points are not the worse ones");
+    for i in 0..pts.len() {
+        if right_on[i].status.is_ok() {
+            assert_eq!(right_on[i].position, right_off[i].position, "the check changes statuses, not positions");
+            assert!(right_on[i].correlation >= DEFAULT_MIN_CORRELATION);
+        }
     }
 }

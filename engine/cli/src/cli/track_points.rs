@@ -46,6 +46,13 @@ pub struct TrackPointsArgs {
     /// Flag points whose forward-backward round trip misses by more than this (pixels).
     #[arg(long, allow_negative_numbers = true)]
     pub fb_threshold: Option<f64>,
+    /// Flag points whose final window correlates with the template (ZNCC) below this
+    /// [default: 0.5].
+    #[arg(long, allow_negative_numbers = true, conflicts_with = "no_correlation_check")]
+    pub min_correlation: Option<f64>,
+    /// Keep every tracked point whatever its correlation (no low_correlation status).
+    #[arg(long)]
+    pub no_correlation_check: bool,
     /// Coarsest pyramid levels tracked once per cell of nearby points (half a window of that
     /// level on a side) instead of once per point: faster for dense points, close to tracking
     /// each (less than --levels).
@@ -55,7 +62,7 @@ pub struct TrackPointsArgs {
     /// (checked before any frame is read). Status words: initial (first frame), detected (a
     /// point added by --redetect), converged, max_iterations (tracked); and the point is lost
     /// with left_image, flat (untextured window), non_finite, diverged, forward_backward
-    /// (--fb-threshold), after which it has no more lines.
+    /// (--fb-threshold), low_correlation (--min-correlation), after which it has no more lines.
     #[arg(long)]
     pub out: PathBuf,
     /// No progress output on stderr.
@@ -101,6 +108,7 @@ fn status_name(s: PointStatus) -> &'static str {
         PointStatus::NonFinite => "non_finite",
         PointStatus::Diverged => "diverged",
         PointStatus::ForwardBackward => "forward_backward",
+        PointStatus::LowCorrelation => "low_correlation",
         PointStatus::OutOfRange => "out_of_range",
     }
 }
@@ -123,6 +131,11 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
             .map_err(|_| Error::Config(format!("--max-iters {}: too large", a.max_iters)))?,
         epsilon: a.epsilon,
         fb_threshold: a.fb_threshold,
+        min_correlation: if a.no_correlation_check {
+            None
+        } else {
+            Some(a.min_correlation.unwrap_or(regtrack::points::DEFAULT_MIN_CORRELATION))
+        },
         shared_levels: usize::try_from(a.shared_levels)
             .map_err(|_| Error::Config(format!("--shared-levels {}: must be 0 or more", a.shared_levels)))?,
         ..Default::default()
@@ -152,8 +165,7 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
     }
     let mut prev = PointPyramid::new(&first, &cfg);
     let mut next = PointPyramid::default();
-    let blank =
-        PointResult { position: DVec2::ZERO, status: PointStatus::Flat, iterations: 0, residual: 0.0, fb_error: 0.0 };
+    let blank = PointResult::BLANK;
     let mut results = Vec::new();
     let (mut busy, mut tracked_sum, mut lost_total, mut detected_total, mut point_updates) = (0.0f64, 0, 0, 0, 0);
     let progress = Progress::new("track-points", "frames", seq.len().saturating_sub(1) as u64, a.quiet || a.json);
@@ -206,7 +218,7 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
             "frames": seq.len(), "points": n, "alive_at_end": alive_now, "lost": lost_total, "detected": detected_total,
             "tracked_point_updates": tracked_sum, "mean_update_ms": if updates > 0 { 1e3 * busy / updates as f64 } else { 0.0 },
             "points_per_s": rate, "simd": regtrack::simd::active_name(), "output": a.out,
-            "config": {"window": cfg.window, "levels": cfg.levels, "max_iters": cfg.max_iters, "epsilon": cfg.epsilon, "fb_threshold": cfg.fb_threshold, "shared_levels": cfg.shared_levels, "redetect": redetect},
+            "config": {"window": cfg.window, "levels": cfg.levels, "max_iters": cfg.max_iters, "epsilon": cfg.epsilon, "fb_threshold": cfg.fb_threshold, "min_correlation": cfg.min_correlation, "shared_levels": cfg.shared_levels, "redetect": redetect},
         });
         println!("{j}");
     } else {
