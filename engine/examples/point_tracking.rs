@@ -20,12 +20,11 @@ fn main() -> regtrack_core::Result<()> {
     let mut points: Vec<DVec2> = shi_tomasi_avoiding(&frames[0].frame, target, 0.01, 7.0, 3, &[])?;
     let mut prev = PointPyramid::new(&frames[0].frame, &cfg);
     let mut next = PointPyramid::default();
-    let blank = PointResult::BLANK;
     let mut results = Vec::new();
     let (mut lost, mut detected) = (0, 0);
     for f in &frames[1..] {
         next.rebuild(&f.frame, &cfg);
-        results.resize(points.len(), blank);
+        results.resize(points.len(), PointResult::BLANK);
         tracker.track_into(&prev, &next, &points, None, &mut results)?;
         let before = points.len();
         points = results.iter().filter(|r| r.status.is_ok()).map(|r| r.position).collect();

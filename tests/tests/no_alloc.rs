@@ -134,8 +134,7 @@ fn point_tracking_does_not_allocate() {
     let frames = shifted_frames();
     let points: Vec<DVec2> =
         (0..200).map(|i| DVec2::new(60.0 + 9.0 * (i % 20) as f64, 50.0 + 11.0 * (i / 20) as f64)).collect();
-    let blank = PointResult::BLANK;
-    let mut out = vec![blank; points.len()];
+    let mut out = vec![PointResult::BLANK; points.len()];
     for (shared, fb, group) in [(0, None, 0), (2, None, 0), (2, Some(1.0), 100), (3, Some(1.0), 0)] {
         let cfg =
             KltConfig { window: 25, shared_levels: shared, fb_threshold: fb, par: Par::Seq, ..Default::default() };

@@ -79,8 +79,7 @@ fn track(dir: &Path, threads: usize, repeat: usize) {
         cfg.min_correlation = v.parse().ok();
     }
     let mut tracker = PointTracker::new(cfg).unwrap_or_else(|e| fail(e));
-    let blank = PointResult::BLANK;
-    let mut out = vec![blank; pts.len()];
+    let mut out = vec![PointResult::BLANK; pts.len()];
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap_or_else(|e| fail(e));
     let mut times = Vec::with_capacity(repeat);
     // Two pyramids, rebuilt every run (a video front end alternates two), timed with the tracking.

@@ -339,15 +339,7 @@ pub struct GridBatch {
 }
 
 fn blank_point() -> PointResult {
-    PointResult {
-        position: DVec2::NAN,
-        status: PointStatus::NonFinite,
-        iterations: 0,
-        residual: f64::NAN,
-        correlation: f64::NAN,
-        min_eigen: f64::NAN,
-        fb_error: f64::NAN,
-    }
+    PointResult::failed(DVec2::NAN, PointStatus::NonFinite)
 }
 
 impl GridBatch {

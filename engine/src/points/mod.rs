@@ -524,6 +524,20 @@ impl PointResult {
         min_eigen: 0.0,
         fb_error: 0.0,
     };
+
+    /// A point that failed with `status` at `position` (its estimate kept): no iterations, every
+    /// measurement NaN.
+    pub const fn failed(position: DVec2, status: PointStatus) -> PointResult {
+        PointResult {
+            position,
+            status,
+            iterations: 0,
+            residual: f64::NAN,
+            correlation: f64::NAN,
+            min_eigen: f64::NAN,
+            fb_error: f64::NAN,
+        }
+    }
 }
 
 /// One point from `start` at level `top`, down to level 0.
@@ -536,15 +550,7 @@ fn track_from(
     top: usize,
     s: &mut Scratch,
 ) -> PointResult {
-    let fail = |status| PointResult {
-        position: p,
-        status,
-        iterations: 0,
-        residual: f64::NAN,
-        correlation: f64::NAN,
-        min_eigen: f64::NAN,
-        fb_error: f64::NAN,
-    };
+    let fail = |status| PointResult::failed(p, status);
     let (w, half) = (cfg.window, (cfg.window / 2) as f64);
     let bo = prev.border as f64;
     if !(p.is_finite() && start.d.is_finite()) {

@@ -24,7 +24,7 @@ pub use derivatives::PointDerivatives;
 pub use kind::SsmKind;
 
 use crate::error::{Error, Result};
-use crate::geometry::{project, Quad};
+use crate::geometry::{homography_from_4, project, Quad};
 
 /// The largest number of SSM parameters.
 pub const MAX_DOF: usize = 8;
@@ -45,18 +45,32 @@ pub type MatrixHessian = [[DMat3; MAX_DOF]; MAX_DOF];
 pub struct Ssm {
     kind: SsmKind,
     corners: Quad,
+    /// The unit square → reference corners map, once (`None` when the closed form fails).
+    unit_to_corners: Option<DMat3>,
 }
 
 impl Ssm {
     /// `kind` with reference corners `corners` (checked: a valid quad).
     pub fn new(kind: SsmKind, corners: &Quad) -> Result<Self> {
         corners.validate()?;
-        Ok(Self { kind, corners: *corners })
+        Ok(Self::on(kind, *corners))
     }
 
     /// `kind` on the normalised unit square.
     pub fn unit(kind: SsmKind) -> Self {
-        Self { kind, corners: Quad::UNIT_SQUARE }
+        Self::on(kind, Quad::UNIT_SQUARE)
+    }
+
+    fn on(kind: SsmKind, corners: Quad) -> Self {
+        let unit_to_corners = homography_from_4(&Quad::UNIT_SQUARE.0, &corners.0).ok();
+        Self { kind, corners, unit_to_corners }
+    }
+
+    /// The homography of the unit square onto the reference corners (closed form, computed when
+    /// the SSM is made: the `N_hom` sampler needs it for every draw).
+    pub fn unit_to_corners(&self) -> Result<DMat3> {
+        // (Where the closed form failed, again for its error.)
+        self.unit_to_corners.map_or_else(|| homography_from_4(&Quad::UNIT_SQUARE.0, &self.corners.0), Ok)
     }
 
     /// The model.

@@ -9,7 +9,7 @@ use glam::DVec2;
 
 use super::{Params, Ssm, SsmKind, MAX_DOF};
 use crate::error::{Error, Result};
-use crate::geometry::{homography_from_4, project, Quad};
+use crate::geometry::{project, Quad};
 use crate::rng::{gaussian, uniform, Rng};
 
 /// One Gaussian sampling distribution of state perturbations `Δp`.
@@ -120,9 +120,8 @@ impl Sampler {
                     Quad::UNIT_SQUARE.0[i] + DVec2::new(d * z[2 + 2 * i], d * z[3 + 2 * i]) + shift
                 }));
                 // Unit square → reference corners (B), so the perturbation in the SSM's frame is
-                // B D B⁻¹ with D = DLT(c_norm → c'_norm); its corners are B c'_norm. (The closed
-                // form: a tenth of the least-squares DLT's work, once a particle.)
-                let b = homography_from_4(&Quad::UNIT_SQUARE.0, &ssm.corners_ref().0)?;
+                // B D B⁻¹ with D = DLT(c_norm → c'_norm); its corners are B c'_norm.
+                let b = ssm.unit_to_corners()?;
                 ssm.params_from_corners(&Quad(moved.0.map(|c| project(&b, c))))
             }
             Sampler::Points(sigma) => {

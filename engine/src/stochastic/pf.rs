@@ -44,8 +44,7 @@ use crate::rng::{seeded, Rng};
 use crate::sm::gradient::{pixel_gradient, reference_f, Role};
 use crate::sm::layout::Layout;
 use crate::ssm::sampler::{max_weight, weighted_mean, Dynamics, Mixture, Noise, Sampler};
-use crate::ssm::Ssm;
-use crate::ssm::{Params, SsmKind};
+use crate::ssm::{Params, Ssm, SsmKind};
 
 /// The sampling distribution of the particles' perturbations (thesis Tables 8.2, 8.3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

@@ -72,20 +72,7 @@ impl Region {
         let n = self.frame_to_image.inverse();
         self.ssm.params_from_corners(&Quad(corners.0.map(|c| project(&n, c))))
     }
-}
 
-/// A stochastic tracker's template: the frame sampled on the grid at the region (every point
-/// inside the image), the model prepared for it and `f* = f(I_0, I_0)`.
-pub(crate) struct TemplateSample {
-    /// The sampled patch (values and mask in lanes).
-    pub patch: Patch,
-    /// The model after [`Am::for_template`].
-    pub am: Am,
-    /// `f(I_0, I_0)`.
-    pub f_star: f64,
-}
-
-impl Region {
     /// Samples the template of `corners` in `frame` (this region's) for `am`: an error when a
     /// point falls outside the image, or when the model is undefined on the template (a flat
     /// patch for NCC: `Textureless`, as the batch refuses it).
@@ -105,6 +92,17 @@ impl Region {
         let f_star = am.similarity(&x0, &x0).map_err(|e| Error::Textureless(e.to_string()))?;
         Ok(TemplateSample { patch, am, f_star })
     }
+}
+
+/// A stochastic tracker's template: the frame sampled on the grid at the region (every point
+/// inside the image), the model prepared for it and `f* = f(I_0, I_0)`.
+pub(crate) struct TemplateSample {
+    /// The sampled patch (values and mask in lanes).
+    pub patch: Patch,
+    /// The model after [`Am::for_template`].
+    pub am: Am,
+    /// `f(I_0, I_0)`.
+    pub f_star: f64,
 }
 
 /// The sampling grid of `res_x × res_y` points, its lane layout for `ssm`, and `am` told the

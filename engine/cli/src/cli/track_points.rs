@@ -165,7 +165,6 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
     }
     let mut prev = PointPyramid::new(&first, &cfg);
     let mut next = PointPyramid::default();
-    let blank = PointResult::BLANK;
     let mut results = Vec::new();
     let (mut busy, mut tracked_sum, mut lost_total, mut detected_total, mut point_updates) = (0.0f64, 0, 0, 0, 0);
     let progress = Progress::new("track-points", "frames", seq.len().saturating_sub(1) as u64, a.quiet || a.json);
@@ -173,7 +172,7 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
         let frame = seq.load(f)?;
         let t = Instant::now();
         next.rebuild(&frame, &cfg);
-        results.resize(points.len(), blank);
+        results.resize(points.len(), PointResult::BLANK);
         tracker.track_into(&prev, &next, &points, None, &mut results)?;
         busy += t.elapsed().as_secs_f64();
         point_updates += points.len();
