@@ -91,12 +91,21 @@ pub enum Error {
     /// A configuration value is out of range or a combination is not supported.
     #[error("invalid configuration: {0}")]
     Config(String),
+    /// An argument of a call is out of range (a point off the frame, a negative distance).
+    #[error("invalid argument: {0}")]
+    InvalidArgument(String),
     /// An operation needs an initialised tracker.
     #[error("the tracker has not been initialised")]
     NotInitialized,
     /// A tracker id does not name a live tracker of this batch.
     #[error("unknown tracker id {0} (removed, or of another batch)")]
     UnknownTracker(crate::batch::TrackerId),
+    /// A point id does not name a live point of this point tracker.
+    #[error("unknown point id {0} (lost, removed, or of another tracker)")]
+    UnknownPoint(u64),
+    /// A patch id does not name a patch of this patch tracker.
+    #[error("unknown patch id {0} (removed, or of another tracker)")]
+    UnknownPatch(u64),
 }
 
 /// `Result` with [`Error`].

@@ -13,6 +13,8 @@
 //! * [`LayerConfig`]: what a cascade's stage or a parallel tracker's member is; composites nest.
 //! * [`CompositeBatch`]: any of them (or a template tracker) behind one type, as a tracker spec
 //!   names it at run time.
+//! * [`PatchTracks`]: patches through a video, by any of them, with numeric ids (what the
+//!   bindings drive).
 //! * [`FrameSet`]: one frame as composites consume it (gray image, tracking frame on demand).
 mod any;
 mod cascade;
@@ -20,6 +22,7 @@ mod frame_set;
 mod grid;
 mod layer;
 mod parallel;
+mod tracks;
 
 pub use any::{CompositeBatch, CompositeId, CompositeTracker};
 pub use cascade::{CascadeBatch, CascadeConfig, CascadeId, Reinit};
@@ -27,6 +30,7 @@ pub use frame_set::FrameSet;
 pub use grid::{GridBatch, GridConfig, GridId, SubTracker};
 pub use layer::LayerConfig;
 pub use parallel::{Combine, ParallelBatch, ParallelConfig, ParallelId};
+pub use tracks::{PatchId, PatchTracks};
 
 #[cfg(test)]
 mod tests;

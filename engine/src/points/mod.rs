@@ -17,9 +17,11 @@
 //! threshold.
 mod detect;
 mod pyramid;
+mod tracks;
 
 pub use detect::{shi_tomasi, shi_tomasi_avoiding};
 pub use pyramid::PointPyramid;
+pub use tracks::{PointId, PointTracks, DETECT_BLOCK, DETECT_QUALITY};
 
 use glam::DVec2;
 use rayon::prelude::*;

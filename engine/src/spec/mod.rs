@@ -14,6 +14,9 @@
 //! `rklt`) extend the grammar ([`composite`] has it in full), for example `lmes,spi`,
 //! `grid/affine,est=lms + esm/ncc` or `(iclk/ssd | fclk/ssd),combine=median`.
 //!
+//! The point tracker has a string of its own, `klt[,OPTION...]` (`klt,window=15,fb=0.5`), parsed
+//! into a [`crate::points::KltConfig`] (`points.rs` has the options).
+//!
 //! [`Spec`]'s `Display` writes the canonical form: the names and only the options that differ
 //! from the defaults, in a fixed order, so two specs of the same tracker print the same string
 //! (the evaluation runner keys its results on it) and it parses back to the same tracker.
@@ -34,6 +37,7 @@
 //! ```
 //! A file may also hold a single tracker as top-level keys.
 pub mod composite;
+mod points;
 mod tracker;
 
 use std::fmt;

@@ -7,7 +7,7 @@ use std::time::Instant;
 use clap::Args;
 use glam::DVec2;
 use regtrack::io::{check_output_file, write_atomic, Input, Sequence};
-use regtrack::points::{shi_tomasi_avoiding, KltConfig, PointPyramid, PointResult, PointStatus, PointTracker};
+use regtrack::points::{KltConfig, PointStatus, PointTracks};
 use regtrack::progress::Progress;
 use regtrack::{Error, Result};
 
@@ -140,78 +140,58 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
             .map_err(|_| Error::Config(format!("--shared-levels {}: must be 0 or more", a.shared_levels)))?,
         ..Default::default()
     };
-    let mut tracker = PointTracker::new(cfg)?;
+    let mut tracks = PointTracks::new(cfg)?;
     let seq = Sequence::open(&a.seq_dir)?;
     let mut inputs = sequence_inputs(&seq);
     if let Some(p) = &a.points {
         inputs.push(Input { what: "the points file", path: p });
     }
     check_output_file(&a.out, &inputs)?;
-    let detect_corners =
-        |img: &regtrack::Plane, n: usize, live: &[DVec2]| shi_tomasi_avoiding(img, n, 0.01, a.min_distance, 3, live);
-    let first = seq.load(0)?;
+    tracks.next_frame(seq.load(0)?)?;
     let initial = match (&a.points, detect) {
-        (Some(p), _) => read_points(p)?,
-        (None, Some(n)) => detect_corners(&first, n, &[])?,
+        (Some(p), _) => {
+            tracks.add(&read_points(p)?).map_err(|e| Error::Sequence { path: p.clone(), msg: e.to_string() })?
+        }
+        (None, Some(n)) => tracks.detect(n, a.min_distance)?,
         (None, None) => return Err(Error::Config("give --points FILE or --detect N".into())),
     };
-    // The live tracks: (point id, position).
-    let mut ids: Vec<usize> = (0..initial.len()).collect();
-    let mut points = initial;
-    let mut next_id = points.len();
     let mut lines = vec!["frame point x y status".to_string()];
-    for (i, p) in ids.iter().zip(&points) {
-        lines.push(format!("{} {i} {:.4} {:.4} initial", seq.name(0), p.x, p.y));
+    let line = |frame: &str, id: u64, p: DVec2, status: &str| format!("{frame} {id} {:.4} {:.4} {status}", p.x, p.y);
+    for (id, p) in tracks.ids().iter().zip(tracks.positions()) {
+        lines.push(line(&seq.name(0), id.0, *p, "initial"));
     }
-    let mut prev = PointPyramid::new(&first, &cfg);
-    let mut next = PointPyramid::default();
-    let mut results = Vec::new();
     let (mut busy, mut tracked_sum, mut lost_total, mut detected_total, mut point_updates) = (0.0f64, 0, 0, 0, 0);
     let progress = Progress::new("track-points", "frames", seq.len().saturating_sub(1) as u64, a.quiet || a.json);
     for f in 1..seq.len() {
         let frame = seq.load(f)?;
         let t = Instant::now();
-        next.rebuild(&frame, &cfg);
-        results.resize(points.len(), PointResult::BLANK);
-        tracker.track_into(&prev, &next, &points, None, &mut results)?;
+        tracks.next_frame(frame)?;
         busy += t.elapsed().as_secs_f64();
-        point_updates += points.len();
-        let (mut keep_ids, mut keep_points) = (Vec::with_capacity(ids.len()), Vec::with_capacity(ids.len()));
-        for (&id, r) in ids.iter().zip(&results) {
+        point_updates += tracks.last_update().len();
+        for (id, r) in tracks.last_update() {
             if r.status.is_ok() {
-                keep_ids.push(id);
-                keep_points.push(r.position);
                 tracked_sum += 1;
             } else {
                 lost_total += 1;
             }
-            lines.push(format!(
-                "{} {id} {:.4} {:.4} {}",
-                seq.name(f),
-                r.position.x,
-                r.position.y,
-                status_name(r.status)
-            ));
+            lines.push(line(&seq.name(f), id.0, r.position, status_name(r.status)));
         }
-        (ids, points) = (keep_ids, keep_points);
-        if let Some(want) = redetect.filter(|&w| points.len() < w) {
-            for p in detect_corners(&frame, want - points.len(), &points)? {
-                lines.push(format!("{} {next_id} {:.4} {:.4} detected", seq.name(f), p.x, p.y));
-                ids.push(next_id);
-                points.push(p);
-                next_id += 1;
-                detected_total += 1;
+        if let Some(want) = redetect.filter(|&w| tracks.len() < w) {
+            let new = tracks.detect(want - tracks.len(), a.min_distance)?;
+            detected_total += new.clone().count();
+            let (ids, points) = (tracks.ids(), tracks.positions());
+            for (id, p) in ids[ids.len() - new.clone().count()..].iter().zip(&points[points.len() - new.count()..]) {
+                lines.push(line(&seq.name(f), id.0, *p, "detected"));
             }
         }
-        std::mem::swap(&mut prev, &mut next);
         progress.inc(1);
     }
     progress.finish();
     write_atomic(&a.out, (lines.join("\n") + "\n").as_bytes())?;
     let updates = seq.len().saturating_sub(1);
-    let alive_now = points.len();
+    let alive_now = tracks.len();
     let rate = if busy > 0.0 { point_updates as f64 / busy } else { 0.0 };
-    let n = next_id - detected_total;
+    let n = initial.count();
     if a.json {
         let j = serde_json::json!({
             "frames": seq.len(), "points": n, "alive_at_end": alive_now, "lost": lost_total, "detected": detected_total,
