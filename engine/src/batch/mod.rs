@@ -74,6 +74,17 @@ impl TrackStatus {
     pub fn is_ok(self) -> bool {
         !matches!(self, TrackStatus::Failed(_))
     }
+
+    /// The status as one word: `initialized`, `converged`, `max_iterations`, or the failure's
+    /// [`Failure::name`].
+    pub fn name(self) -> &'static str {
+        match self {
+            TrackStatus::Initialized => "initialized",
+            TrackStatus::Converged => "converged",
+            TrackStatus::MaxIterations => "max_iterations",
+            TrackStatus::Failed(f) => f.name(),
+        }
+    }
 }
 
 /// The corners and status a tracker returns for a frame.

@@ -3,7 +3,7 @@
 //! patch-side sibling of [`crate::points::PointTracks`]; the bindings (C ABI, Python) drive
 //! this type, so they add no tracking logic of their own.
 use super::{CompositeBatch, CompositeId, FrameSet, LayerConfig};
-use crate::batch::TrackResult;
+use crate::batch::{TrackResult, TrackStatus};
 use crate::error::{Error, Result};
 use crate::geometry::Quad;
 use crate::image::Plane;
@@ -99,12 +99,12 @@ impl PatchTracks {
     }
 
     /// Moves patch `id`'s estimate to `corners` (e.g. a re-detection), from where the next
-    /// frame is tracked.
+    /// frame is tracked; its result is then those corners with the status `Initialized`.
     pub fn set_corners(&mut self, id: PatchId, corners: &Quad) -> Result<()> {
         let i = self.index(id)?;
         let bid = self.patches[i].1;
         self.batch.set_corners(bid, corners)?;
-        self.patches[i].2 = self.batch.result(bid)?;
+        self.patches[i].2 = TrackResult { corners: *corners, status: TrackStatus::Initialized, iterations: 0 };
         Ok(())
     }
 
@@ -136,7 +136,6 @@ impl PatchTracks {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::batch::TrackStatus;
     use crate::synth::warp_image;
     use glam::{DMat3, DVec2};
 

@@ -159,6 +159,23 @@ impl PointStatus {
     pub fn is_ok(self) -> bool {
         matches!(self, PointStatus::Converged | PointStatus::MaxIterations)
     }
+
+    /// The status as one word, as `track-points` writes it and the Python bindings return it:
+    /// `converged`, `max_iterations`, `left_image`, `flat`, `non_finite`, `diverged`,
+    /// `forward_backward`, `low_correlation`, `out_of_range`.
+    pub fn name(self) -> &'static str {
+        match self {
+            PointStatus::Converged => "converged",
+            PointStatus::MaxIterations => "max_iterations",
+            PointStatus::LeftImage => "left_image",
+            PointStatus::Flat => "flat",
+            PointStatus::NonFinite => "non_finite",
+            PointStatus::Diverged => "diverged",
+            PointStatus::ForwardBackward => "forward_backward",
+            PointStatus::LowCorrelation => "low_correlation",
+            PointStatus::OutOfRange => "out_of_range",
+        }
+    }
 }
 
 /// The result of tracking one point into the next frame.

@@ -27,3 +27,20 @@ pub enum Failure {
     /// left the image, or matched nothing (`stochastic::ParticleFilter`).
     Lost,
 }
+
+impl Failure {
+    /// The failure as one word (`left_image`, `non_finite`, `flat`, `degenerate`, `diverged`,
+    /// `singular`, `no_consensus`, `lost`), as the Python bindings return it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Failure::LeftImage => "left_image",
+            Failure::NonFinite => "non_finite",
+            Failure::Flat => "flat",
+            Failure::Degenerate => "degenerate",
+            Failure::Diverged => "diverged",
+            Failure::Singular => "singular",
+            Failure::NoConsensus => "no_consensus",
+            Failure::Lost => "lost",
+        }
+    }
+}

@@ -7,7 +7,7 @@ use std::time::Instant;
 use clap::Args;
 use glam::DVec2;
 use regtrack::io::{check_output_file, write_atomic, Input, Sequence};
-use regtrack::points::{KltConfig, PointStatus, PointTracks};
+use regtrack::points::{KltConfig, PointTracks};
 use regtrack::progress::Progress;
 use regtrack::{Error, Result};
 
@@ -99,20 +99,6 @@ pub(crate) fn read_points(path: &Path) -> Result<Vec<DVec2>> {
     Ok(out)
 }
 
-fn status_name(s: PointStatus) -> &'static str {
-    match s {
-        PointStatus::Converged => "converged",
-        PointStatus::MaxIterations => "max_iterations",
-        PointStatus::LeftImage => "left_image",
-        PointStatus::Flat => "flat",
-        PointStatus::NonFinite => "non_finite",
-        PointStatus::Diverged => "diverged",
-        PointStatus::ForwardBackward => "forward_backward",
-        PointStatus::LowCorrelation => "low_correlation",
-        PointStatus::OutOfRange => "out_of_range",
-    }
-}
-
 /// A count option that must be at least 1.
 fn positive(flag: &str, n: i64) -> Result<usize> {
     if n < 1 {
@@ -174,7 +160,7 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
             } else {
                 lost_total += 1;
             }
-            lines.push(line(&seq.name(f), id.0, r.position, status_name(r.status)));
+            lines.push(line(&seq.name(f), id.0, r.position, r.status.name()));
         }
         if let Some(want) = redetect.filter(|&w| tracks.len() < w) {
             let new = tracks.detect(want - tracks.len(), a.min_distance)?;

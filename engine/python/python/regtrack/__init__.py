@@ -1,0 +1,44 @@
+"""regtrack: registration-based visual tracking over numpy arrays.
+
+* ``PointTracker(config="klt")``: the klt point tracker of a SLAM / VIO front end, with point
+  ids, Shi-Tomasi re-detection and per-point statuses.
+* ``TrackerBatch(spec)``: many patches tracked by any tracker spec (``"esm/ncc/homography"``,
+  ``"lmes"``, ``"pffc"``, ...).
+* ``Tracker(spec)``: one patch, ``initialize(frame, corners)`` then ``update(frame)``.
+* ``load_gray(path)``: an image file as a float32 array (0..255).
+
+Frames are 2-D ``uint8`` or ``float32`` arrays (height, width) with contiguous rows (a crop of
+a larger array is fine). Tracking releases the GIL. Errors derive from ``RegtrackError``;
+a wrong dtype raises ``TypeError``, a wrong shape or non-contiguous rows ``ValueError``.
+"""
+from ._regtrack import (
+    ConfigError,
+    ImageError,
+    InvalidArgumentError,
+    NoFrameError,
+    PointTracker,
+    RegtrackError,
+    TexturelessError,
+    Tracker,
+    TrackerBatch,
+    UnknownIdError,
+    __version__,
+    load_gray,
+    simd_backend,
+)
+
+__all__ = [
+    "ConfigError",
+    "ImageError",
+    "InvalidArgumentError",
+    "NoFrameError",
+    "PointTracker",
+    "RegtrackError",
+    "TexturelessError",
+    "Tracker",
+    "TrackerBatch",
+    "UnknownIdError",
+    "__version__",
+    "load_gray",
+    "simd_backend",
+]
