@@ -586,3 +586,74 @@ fn composite_trackers_on_the_command_line() {
         assert_clean_error(&track_output(&dir, &seq, &["--config", spec]), &[needle]);
     }
 }
+
+/// Counts the pixels of `img` that are exactly `color`.
+fn count_color(path: &Path, color: [u8; 3]) -> usize {
+    let img = image::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())).to_rgb8();
+    img.pixels().filter(|p| p.0 == color).count()
+}
+
+#[test]
+fn annotate_writes_every_frame_with_what_the_tracker_did() {
+    let dir = temp("annotate");
+    let seq = synth_seq(&dir, "4");
+    let ann = dir.join("ann");
+    let j = track_json(&dir, &seq, &["--annotate", ann.to_str().unwrap()]);
+    assert_eq!(j["annotated"]["frames"], 4, "{j}");
+    // The tracker's quad (red, drawn last) is on every frame, at least its outline (the
+    // synthetic object is about 100 px on a side); the ground truth (green) shows where the two
+    // differ by a pixel, not on the first frame, where they are the same quad.
+    let png = |i: usize| ann.join(format!("frame{i:05}.png"));
+    for i in 1..=4 {
+        assert!(count_color(&png(i), [255, 0, 0]) > 100, "{}", png(i).display());
+    }
+    assert_eq!(count_color(&png(1), [0, 220, 0]), 0);
+    assert!((2..=4).map(|i| count_color(&png(i), [0, 220, 0])).sum::<usize>() > 0);
+    let init = "--init=".to_string()
+        + &std::fs::read_to_string(seq.join("groundtruth.txt"))
+            .unwrap()
+            .lines()
+            .nth(1)
+            .unwrap()
+            .split_whitespace()
+            .skip(1)
+            .collect::<Vec<_>>()
+            .join(",");
+    let bare = dir.join("bare");
+    let o = regtrack(
+        &["track", seq.to_str().unwrap(), &init, "--out", "y.txt", "--annotate", bare.to_str().unwrap()],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        (1..=4).map(|i| count_color(&bare.join(format!("frame{i:05}.png")), [0, 220, 0])).sum::<usize>(),
+        0,
+        "no truth, no green"
+    );
+    // Points: new ones blue in the first frame, tracked ones red afterwards.
+    let pann = dir.join("pann");
+    let o = regtrack(
+        &[
+            "track-points",
+            seq.to_str().unwrap(),
+            "--detect",
+            "50",
+            "--out",
+            "p.txt",
+            "--annotate",
+            pann.to_str().unwrap(),
+        ],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("4 PNGs in"));
+    assert!(count_color(&pann.join("frame00001.png"), [60, 120, 255]) >= 50 * 7);
+    assert_eq!(count_color(&pann.join("frame00001.png"), [255, 0, 0]), 0);
+    assert!(count_color(&pann.join("frame00004.png"), [255, 0, 0]) >= 25 * 7);
+    // Never into the sequence folder, never onto an input.
+    let o = track_output(&dir, &seq, &["--annotate", seq.to_str().unwrap()]);
+    assert_clean_error(&o, &["the sequence folder", "refusing"]);
+    let gt = seq.join("groundtruth.txt");
+    let o = track_output(&dir, &seq, &["--annotate", gt.to_str().unwrap()]);
+    assert_clean_error(&o, &["ground truth"]);
+}

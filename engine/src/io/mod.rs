@@ -3,6 +3,7 @@ mod atomic;
 mod ground_truth;
 mod output;
 mod sequence;
+pub mod video;
 
 pub use atomic::write_atomic;
 pub use ground_truth::{

@@ -1,6 +1,9 @@
-//! A sequence folder: image files (`frame00001.jpg`, ... any common format) in natural order.
+//! A sequence: a folder of image files (`frame00001.jpg`, ... any common format) in natural
+//! order, or a video file ([`super::video`], decoded by ffmpeg at run time).
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
+
+use super::video::{is_video_file, Video, VIDEO_EXTENSIONS};
 
 use crate::error::{Error, Result};
 use crate::image::{load_gray, load_rgb, Plane};
@@ -17,12 +20,16 @@ pub fn is_image_file(path: &Path) -> bool {
         && path.is_file()
 }
 
-/// The frames of a sequence folder. Every frame must have the size of the first one.
+/// The frames of a sequence folder or a video file. Every frame must have the size of the
+/// first one.
 #[derive(Clone, Debug)]
 pub struct Sequence {
     dir: PathBuf,
+    /// Each frame's file (the video file for every frame of a video).
     frames: Vec<PathBuf>,
     first_size: OnceLock<(usize, usize)>,
+    /// A clone gets decoders of its own.
+    video: Option<Video>,
 }
 
 /// The `(width, height)` of an image file, read from its header.
@@ -67,9 +74,22 @@ fn natural_key(name: &str) -> Vec<(String, u128)> {
 }
 
 impl Sequence {
-    /// Lists the image files of `dir`. Errors: unreadable folder, no image files.
+    /// Lists the image files of the folder `dir`, or opens `dir` as a video file (by its
+    /// extension, [`VIDEO_EXTENSIONS`]). Errors: unreadable folder, no image files, a file that
+    /// is no video, a video that ffmpeg cannot read or is not installed for.
     pub fn open(dir: impl AsRef<Path>) -> Result<Self> {
         let dir = dir.as_ref().to_path_buf();
+        if is_video_file(&dir) {
+            let video = Video::open(&dir)?;
+            let first_size = OnceLock::from(video.size());
+            return Ok(Self { frames: vec![dir.clone(); video.len()], dir, first_size, video: Some(video) });
+        }
+        if dir.is_file() {
+            return Err(Error::Sequence {
+                path: dir,
+                msg: format!("is a file, neither a folder of frames nor a video ({})", VIDEO_EXTENSIONS.join(", ")),
+            });
+        }
         let entries = std::fs::read_dir(&dir).map_err(|e| Error::io(&dir, e))?;
         let mut frames = Vec::new();
         for e in entries {
@@ -87,10 +107,10 @@ impl Sequence {
         frames.sort_by_cached_key(|p| {
             natural_key(&p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default())
         });
-        Ok(Self { dir, frames, first_size: OnceLock::new() })
+        Ok(Self { dir, frames, first_size: OnceLock::new(), video: None })
     }
 
-    /// The folder.
+    /// The folder, or the video file.
     pub fn dir(&self) -> &Path {
         &self.dir
     }
@@ -102,13 +122,21 @@ impl Sequence {
     pub fn is_empty(&self) -> bool {
         self.frames.is_empty()
     }
-    /// Path of frame `i` (0-based).
+    /// Path of frame `i` (0-based; a video's frames are all the video file).
     pub fn path(&self, i: usize) -> &Path {
         &self.frames[i]
     }
-    /// File name of frame `i`.
+    /// File name of frame `i`; `frame00001`, ... for a video's frames.
     pub fn name(&self, i: usize) -> String {
+        if self.video.is_some() {
+            assert!(i < self.frames.len(), "frame {i} of {}", self.frames.len());
+            return format!("frame{:05}", i + 1);
+        }
         self.frames[i].file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
+    }
+    /// Whether the sequence is a video file.
+    pub fn is_video(&self) -> bool {
+        self.video.is_some()
     }
     /// The size of the first frame (read from its header once).
     pub fn first_size(&self) -> Result<(usize, usize)> {
@@ -125,6 +153,10 @@ impl Sequence {
     /// # Panics
     /// If `i >= len()`.
     pub fn load(&self, i: usize) -> Result<Plane> {
+        if let Some(v) = &self.video {
+            assert!(i < self.frames.len(), "frame {i} of {}", self.frames.len());
+            return v.gray(i);
+        }
         let p = load_gray(&self.frames[i])?;
         check_frame_size(&self.frames[i], &p, self.first_size()?)?;
         Ok(p)
@@ -135,6 +167,10 @@ impl Sequence {
     /// # Panics
     /// If `i >= len()`.
     pub fn load_rgb(&self, i: usize) -> Result<[Plane; 3]> {
+        if let Some(v) = &self.video {
+            assert!(i < self.frames.len(), "frame {i} of {}", self.frames.len());
+            return v.rgb(i);
+        }
         let p = load_rgb(&self.frames[i])?;
         check_frame_size(&self.frames[i], &p[0], self.first_size()?)?;
         Ok(p)

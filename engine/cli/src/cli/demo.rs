@@ -4,9 +4,9 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use regtrack::draw::{draw_quad, to_rgb};
+use regtrack::draw::{draw_quad, to_rgb, write_png};
 use regtrack::image::{load_gray_from_memory, Smoothing};
-use regtrack::io::{check_output_dir, write_atomic, write_corners};
+use regtrack::io::{check_output_dir, write_corners};
 use regtrack::progress::Progress;
 use regtrack::synth::{default_box, frame_name, write_ground_truth, FrameStream};
 use regtrack::{Error, Frame, Result, SsmKind, Tracker, TrackerConfig};
@@ -89,10 +89,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
     if let Some(q) = rows[worst].corners {
         draw_quad(&mut img, &q, [255, 0, 0]);
     }
-    let mut png = Vec::new();
-    img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-        .map_err(|e| Error::io(a.out.join("preview.png"), std::io::Error::other(e)))?;
-    write_atomic(a.out.join("preview.png"), &png)?;
+    write_png(&a.out.join("preview.png"), &img)?;
 
     println!(
         "regtrack demo: {}+{}+{} on a synthetic sequence of the embedded 'camera' image",

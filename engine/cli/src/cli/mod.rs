@@ -2,6 +2,7 @@
 //! there is one). Exit codes: 0 success; 1 bad input or a failed run (files, frames, ground
 //! truth, output locations); 2 a usage error (unknown or malformed options, values out of range,
 //! combinations that do not work), from clap or from the configuration checks.
+mod annotate;
 mod demo;
 mod eval_cmd;
 mod run;
@@ -25,8 +26,9 @@ struct Cli {
 enum Command {
     /// Track a synthetic sequence made from an embedded image; needs no files or downloads.
     Demo(demo::DemoArgs),
-    /// Track a sequence folder, initialised from ground truth or from --init.
-    Track(track::TrackArgs),
+    /// Track a sequence (a folder of frames or a video file), initialised from ground truth or
+    /// from --init.
+    Track(Box<track::TrackArgs>),
     /// Make a synthetic sequence: random homographies of an image (thesis §8.1.1).
     Synth(synth_cmd::SynthArgs),
     /// Track points through a sequence with the `klt` preset (pyramidal translation ICLK).
@@ -34,7 +36,7 @@ enum Command {
     /// Evaluate trackers on datasets and synthetic benchmarks (thesis Ch. 8): success-rate
     /// curves, failures, update times; resumable, shardable (`eval merge`), with plots
     /// (`eval report`).
-    Eval(eval_cmd::EvalArgs),
+    Eval(Box<eval_cmd::EvalArgs>),
 }
 
 pub fn main() -> ExitCode {
@@ -45,10 +47,10 @@ pub fn main() -> ExitCode {
     }
     let result = match cli.command {
         Command::Demo(a) => demo::run(a),
-        Command::Track(a) => track::run(a),
+        Command::Track(a) => track::run(*a),
         Command::Synth(a) => synth_cmd::run(a),
         Command::TrackPoints(a) => track_points::run(a),
-        Command::Eval(a) => eval_cmd::run_cmd(a),
+        Command::Eval(a) => eval_cmd::run_cmd(*a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

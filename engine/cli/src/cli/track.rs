@@ -1,14 +1,15 @@
 //! `regtrack track SEQ_DIR --out CORNERS.txt [--gt GT.txt | --init x1,y1,...]`.
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::Args;
 use regtrack::composite::{CompositeTracker, FrameSet, LayerConfig};
 use regtrack::image::Smoothing;
-use regtrack::io::{check_output_file, read_corners, write_corners, Input, Sequence};
+use regtrack::io::{check_output_file, read_corners, write_corners, CornerRow, Input, Sequence};
 use regtrack::progress::Progress;
 use regtrack::pyramidal::{FramePyramid, PyramidalBatch};
 use regtrack::{Error, Frame, Quad, Result, Spec, Tracker, TrackerConfig, TrackerSpec};
 
+use super::annotate::{add_annotated, print_annotated, Annotation};
 use super::run::{track_frames, BadFrames, Protocol, Pyramidal};
 use super::{names_parser, sequence_inputs};
 
@@ -107,6 +108,11 @@ pub struct TrackArgs {
     /// frame is read, and never one of the inputs.
     #[arg(long)]
     pub out: PathBuf,
+    /// Also write every frame as a PNG into this folder (made if missing; never the sequence
+    /// folder): the tracker's quad in red (a red border on a lost frame), the ground truth in
+    /// green.
+    #[arg(long)]
+    pub annotate: Option<PathBuf>,
     /// Sampling resolution of both axes [default: 50] (or --res-x and --res-y, not both).
     #[arg(long, allow_negative_numbers = true, conflicts_with_all = ["res_x", "res_y"])]
     pub res: Option<i64>,
@@ -285,6 +291,7 @@ pub fn run(a: TrackArgs) -> Result<()> {
         inputs.push(Input { what: "the tracker config", path: c });
     }
     check_output_file(&a.out, &inputs)?;
+    let annotation = a.annotate.as_deref().map(|d| Annotation::new(d, &seq, &inputs)).transpose()?;
     let gt = match &a.gt {
         Some(p) => {
             let rows = read_corners(p, false)?;
@@ -315,6 +322,11 @@ pub fn run(a: TrackArgs) -> Result<()> {
         }
         e => e,
     };
+    // The corners file, then the annotated frames: how many were written.
+    let finish = |rows: &[CornerRow]| -> Result<Option<(&Path, usize)>> {
+        write_corners(&a.out, rows)?;
+        annotation.as_ref().map(|an| Ok((an.dir(), an.quads(&seq, rows, gt.as_deref())?))).transpose()
+    };
     let protocol = if a.reset_to_init { Protocol::ResetToInit } else { Protocol::Continuous };
     let bad = if a.skip_bad_frames { BadFrames::Skip } else { BadFrames::Error };
     let names = |i: usize| seq.name(i);
@@ -337,8 +349,8 @@ pub fn run(a: TrackArgs) -> Result<()> {
                 &progress,
             )?;
             progress.finish();
-            write_corners(&a.out, &rows)?;
-            return report_composite(&a, tracker.config(), summary);
+            let annotated = finish(&rows)?;
+            return report_composite(&a, tracker.config(), summary, annotated);
         }
     };
     if let Some(levels) = pyramid {
@@ -350,8 +362,8 @@ pub fn run(a: TrackArgs) -> Result<()> {
         let (rows, summary) =
             track_frames(&mut tracker, seq.len(), &names, &mut load, &init, gt.as_deref(), protocol, bad, &progress)?;
         progress.finish();
-        write_corners(&a.out, &rows)?;
-        return report(&a, &cfg, pyramid, summary);
+        let annotated = finish(&rows)?;
+        return report(&a, &cfg, pyramid, summary, annotated);
     }
     let rgb = cfg.rgb;
     let mut tracker = Tracker::new(cfg)?;
@@ -369,14 +381,20 @@ pub fn run(a: TrackArgs) -> Result<()> {
     let (rows, summary) =
         track_frames(&mut tracker, seq.len(), &names, &mut load, &init, gt.as_deref(), protocol, bad, &progress)?;
     progress.finish();
-    write_corners(&a.out, &rows)?;
-    report(&a, tracker.config(), pyramid, summary)
+    let annotated = finish(&rows)?;
+    report(&a, tracker.config(), pyramid, summary, annotated)
 }
 
 /// Prints a composite's summary (text or JSON) with its canonical spec.
-fn report_composite(a: &TrackArgs, c: &LayerConfig, summary: super::run::Summary) -> Result<()> {
+fn report_composite(
+    a: &TrackArgs,
+    c: &LayerConfig,
+    summary: super::run::Summary,
+    annotated: Option<(&Path, usize)>,
+) -> Result<()> {
     if a.json {
         let mut j = summary.json();
+        add_annotated(&mut j, annotated);
         j["output"] = serde_json::json!(a.out.display().to_string());
         j["spec"] = serde_json::json!(c.to_string());
         j["simd"] = serde_json::json!(regtrack::simd::active_name());
@@ -384,14 +402,22 @@ fn report_composite(a: &TrackArgs, c: &LayerConfig, summary: super::run::Summary
     } else {
         println!("tracked {} with {c} -> {}", a.seq_dir.display(), a.out.display());
         summary.print();
+        print_annotated(annotated);
     }
     Ok(())
 }
 
 /// Prints the summary (text or JSON) with the configuration the tracker actually runs.
-fn report(a: &TrackArgs, c: &TrackerConfig, pyramid: Option<usize>, summary: super::run::Summary) -> Result<()> {
+fn report(
+    a: &TrackArgs,
+    c: &TrackerConfig,
+    pyramid: Option<usize>,
+    summary: super::run::Summary,
+    annotated: Option<(&Path, usize)>,
+) -> Result<()> {
     if a.json {
         let mut j = summary.json();
+        add_annotated(&mut j, annotated);
         j["output"] = serde_json::json!(a.out.display().to_string());
         j["pyramid_levels"] = serde_json::json!(pyramid.unwrap_or(1));
         // NGF's η: a number when fixed, "Kx" when a multiple of the template's mean gradient.
@@ -415,6 +441,7 @@ fn report(a: &TrackArgs, c: &TrackerConfig, pyramid: Option<usize>, summary: sup
     } else {
         println!("tracked {} with {}+{}+{} -> {}", a.seq_dir.display(), c.sm, c.am_name(), c.ssm, a.out.display());
         summary.print();
+        print_annotated(annotated);
     }
     Ok(())
 }

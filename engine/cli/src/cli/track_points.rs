@@ -11,6 +11,7 @@ use regtrack::points::{KltConfig, PointTracks};
 use regtrack::progress::Progress;
 use regtrack::{Error, Result};
 
+use super::annotate::{add_annotated, print_annotated, Annotation, PointMark};
 use super::sequence_inputs;
 
 #[derive(Args, Debug)]
@@ -65,6 +66,11 @@ pub struct TrackPointsArgs {
     /// (--fb-threshold), low_correlation (--min-correlation), after which it has no more lines.
     #[arg(long)]
     pub out: PathBuf,
+    /// Also write every frame as a PNG into this folder (made if missing; never the sequence
+    /// folder) with its points: tracked red, new (initial, detected) blue, lost yellow at their
+    /// last position.
+    #[arg(long)]
+    pub annotate: Option<PathBuf>,
     /// No progress output on stderr.
     #[arg(long, short = 'q')]
     pub quiet: bool,
@@ -133,6 +139,9 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
         inputs.push(Input { what: "the points file", path: p });
     }
     check_output_file(&a.out, &inputs)?;
+    let annotation = a.annotate.as_deref().map(|d| Annotation::new(d, &seq, &inputs)).transpose()?;
+    // Per frame, the points to draw (only with --annotate).
+    let mut marks: Vec<Vec<(DVec2, PointMark)>> = Vec::new();
     tracks.next_frame(seq.load(0)?)?;
     let initial = match (&a.points, detect) {
         (Some(p), _) => {
@@ -145,6 +154,9 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
     let line = |frame: &str, id: u64, p: DVec2, status: &str| format!("{frame} {id} {:.4} {:.4} {status}", p.x, p.y);
     for (id, p) in tracks.ids().iter().zip(tracks.positions()) {
         lines.push(line(&seq.name(0), id.0, *p, "initial"));
+    }
+    if annotation.is_some() {
+        marks.push(tracks.positions().iter().map(|p| (*p, PointMark::New)).collect());
     }
     let (mut busy, mut tracked_sum, mut lost_total, mut detected_total, mut point_updates) = (0.0f64, 0, 0, 0, 0);
     let progress = Progress::new("track-points", "frames", seq.len().saturating_sub(1) as u64, a.quiet || a.json);
@@ -162,29 +174,41 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
             }
             lines.push(line(&seq.name(f), id.0, r.position, r.status.name()));
         }
+        if annotation.is_some() {
+            let mark = |ok: bool| if ok { PointMark::Tracked } else { PointMark::Lost };
+            marks.push(tracks.last_update().map(|(_, r)| (r.position, mark(r.status.is_ok()))).collect());
+        }
         if let Some(want) = redetect.filter(|&w| tracks.len() < w) {
             let new = tracks.detect(want - tracks.len(), a.min_distance)?;
             detected_total += new.clone().count();
             let (ids, points) = (tracks.ids(), tracks.positions());
             for (id, p) in ids[ids.len() - new.clone().count()..].iter().zip(&points[points.len() - new.count()..]) {
                 lines.push(line(&seq.name(f), id.0, *p, "detected"));
+                if let Some(m) = marks.last_mut() {
+                    m.push((*p, PointMark::New));
+                }
             }
         }
         progress.inc(1);
     }
     progress.finish();
     write_atomic(&a.out, (lines.join("\n") + "\n").as_bytes())?;
+    let annotated = match &annotation {
+        Some(an) => Some((an.dir(), an.points(&seq, &marks)?)),
+        None => None,
+    };
     let updates = seq.len().saturating_sub(1);
     let alive_now = tracks.len();
     let rate = if busy > 0.0 { point_updates as f64 / busy } else { 0.0 };
     let n = initial.count();
     if a.json {
-        let j = serde_json::json!({
+        let mut j = serde_json::json!({
             "frames": seq.len(), "points": n, "alive_at_end": alive_now, "lost": lost_total, "detected": detected_total,
             "tracked_point_updates": tracked_sum, "mean_update_ms": if updates > 0 { 1e3 * busy / updates as f64 } else { 0.0 },
             "points_per_s": rate, "simd": regtrack::simd::active_name(), "output": a.out,
             "config": {"window": cfg.window, "levels": cfg.levels, "max_iters": cfg.max_iters, "epsilon": cfg.epsilon, "fb_threshold": cfg.fb_threshold, "min_correlation": cfg.min_correlation, "shared_levels": cfg.shared_levels, "redetect": redetect},
         });
+        add_annotated(&mut j, annotated);
         println!("{j}");
     } else {
         println!("frames:               {}", seq.len());
@@ -195,6 +219,7 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
         );
         println!("throughput:           {rate:.0} points/s");
         println!("tracks:               {}", a.out.display());
+        print_annotated(annotated);
     }
     Ok(())
 }
