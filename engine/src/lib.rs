@@ -30,6 +30,7 @@ pub mod grid;
 pub mod image;
 pub mod io;
 pub mod metrics;
+pub mod mosaic;
 pub mod points;
 pub mod pyramidal;
 pub mod rng;

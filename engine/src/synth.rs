@@ -264,15 +264,23 @@ pub fn default_box(width: usize, height: usize) -> Quad {
 /// `src` warped by the homography `g` (source → destination): `out(x) = src(g⁻¹ x)`, bilinear,
 /// 0 outside the source, rounded and clamped to 0..=255.
 pub fn warp_image(src: &Plane, g: &DMat3) -> Plane {
+    warp_to(src, g, src.width(), src.height())
+}
+
+/// [`warp_image`] onto a `width` × `height` destination (a camera's view of a larger image, say).
+///
+/// # Panics
+/// If the size is below 2×2.
+pub fn warp_to(src: &Plane, g: &DMat3, width: usize, height: usize) -> Plane {
     let inv = g.inverse();
-    let (w, h) = (src.width(), src.height());
-    Plane::from_fn(w, h, |x, y| {
+    Plane::from_fn(width, height, |x, y| {
         let p = project(&inv, DVec2::new(x as f64, y as f64));
         bilinear_or_zero(src, p).round().clamp(0.0, 255.0)
     })
 }
 
-fn bilinear_or_zero(src: &Plane, p: DVec2) -> f32 {
+/// Bilinear interpolation of `src` at `p`; 0 outside the image (pixel centres at integers).
+pub(crate) fn bilinear_or_zero(src: &Plane, p: DVec2) -> f32 {
     let (w, h) = (src.width() as f64, src.height() as f64);
     if !(p.x >= 0.0 && p.y >= 0.0 && p.x <= w - 1.0 && p.y <= h - 1.0) {
         return 0.0;
