@@ -42,7 +42,10 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-/// 100 steady-state batch updates with `cfg` must not allocate.
+/// 20 steady-state batch updates with `cfg` (5 rounds of the 4 frames) must not allocate:
+/// an allocation per update, per frame or per round shows in the first rounds already (the
+/// count is exact), so more rounds only cost time (25 rounds made this test take 117 s of CI
+/// on the dispatched path and 366 s on the scalar one).
 fn check(cfg: TrackerConfig, frames: &[regtrack::Frame]) {
     let mut batch = TrackerBatch::new(TrackerConfig { par: Par::Seq, ..cfg.clone() }).unwrap();
     for k in 0..12 {
@@ -56,13 +59,13 @@ fn check(cfg: TrackerConfig, frames: &[regtrack::Frame]) {
         batch.update(f).unwrap();
     }
     let before = allocs();
-    for _ in 0..25 {
+    for _ in 0..5 {
         for f in frames {
             batch.update(f).unwrap();
         }
     }
     let n = allocs() - before;
-    assert_eq!(n, 0, "{n} allocations in 100 steady-state batch updates with {cfg:?}");
+    assert_eq!(n, 0, "{n} allocations in 20 steady-state batch updates with {cfg:?}");
 }
 
 /// Four frames of `coins.png` shifted by 0.7 px more along each axis each.
