@@ -9,7 +9,7 @@
 //! `cargo run --release -p regtrack-core --example aerial -- [OUT.png] [TRACKER_SPEC]`
 //! (default `aerial.png`, `esm/ncc/homography,res=100`).
 use regtrack_core::draw::{draw_quad, to_rgb, write_png};
-use regtrack_core::geometry::{homography_from_quads, project};
+use regtrack_core::geometry::homography_from_quads;
 use regtrack_core::image::{load_gray, Smoothing};
 use regtrack_core::synth::warp_to;
 use regtrack_core::{DMat3, DVec2, Error, Frame, Plane, Quad, Tracker, TrackerSpec};
@@ -41,11 +41,6 @@ fn light(k: usize) -> (f32, f32) {
     (1.0 + 0.25 * (std::f32::consts::TAU * t).sin(), 20.0 * (std::f32::consts::TAU * t * 1.5).cos())
 }
 
-fn frame_quad() -> Quad {
-    let (x, y) = ((W - 1) as f64, (H - 1) as f64);
-    Quad([DVec2::ZERO, DVec2::new(x, 0.0), DVec2::new(x, y), DVec2::new(0.0, y)])
-}
-
 fn main() -> regtrack_core::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let out = std::path::PathBuf::from(args.first().map_or("aerial.png", String::as_str));
@@ -58,7 +53,7 @@ fn main() -> regtrack_core::Result<()> {
     // footprint's corners).
     let first = camera(0, centre);
     let inner = Quad::from_rect(W as f64 * 0.15, H as f64 * 0.15, W as f64 * 0.7, H as f64 * 0.7);
-    let template = Quad(inner.0.map(|c| project(&first, c)));
+    let template = inner.warped(&first);
     let smoothing = Smoothing::default();
     let mut tracker = Tracker::new(spec.config.clone())?;
     tracker.initialize(&Frame::new(&reference, Some(&smoothing)), &template)?;
@@ -78,8 +73,8 @@ fn main() -> regtrack_core::Result<()> {
         }
         // Frame → reference: the template's corners in the frame go to its corners in the reference.
         let to_reference = homography_from_quads(&r.corners, &template)?;
-        let footprint = Quad(frame_quad().0.map(|c| project(&to_reference, c)));
-        let truth = Quad(frame_quad().0.map(|c| project(&cam, c)));
+        let footprint = Quad::frame(W, H).warped(&to_reference);
+        let truth = Quad::frame(W, H).warped(&cam);
         errors.push(footprint.0.iter().zip(&truth.0).map(|(a, b)| (*a - *b).length()).sum::<f64>() / 4.0);
         if k % 15 == 0 || k == FRAMES - 1 {
             draw_quad(&mut img, &truth, [0, 220, 0]);

@@ -4,7 +4,7 @@
 //!
 //! `cargo run --release -p regtrack-core --example composite`
 use regtrack_core::composite::{CascadeBatch, CascadeConfig, FrameSet, GridBatch, GridConfig};
-use regtrack_core::geometry::{mat3_from_rows, project};
+use regtrack_core::geometry::mat3_from_rows;
 use regtrack_core::image::load_gray;
 use regtrack_core::ssm::estimate::{RobustMethod, RobustParams};
 use regtrack_core::synth::warp_image;
@@ -24,7 +24,7 @@ fn main() -> regtrack_core::Result<()> {
         }
     });
     let object = Quad::from_rect(150.0, 170.0, 220.0, 180.0);
-    let truth = Quad(object.0.map(|c| project(&g, c)));
+    let truth = object.warped(&g);
     let (f0, f1) = (FrameSet::new(src), FrameSet::new(next));
 
     let lms = RobustParams { method: RobustMethod::Lms, ..Default::default() };

@@ -31,18 +31,9 @@ fn camera(k: usize) -> DMat3 {
         * DMat3::from_translation(-DVec2::new((W - 1) as f64 / 2.0, (H - 1) as f64 / 2.0))
 }
 
-fn corners() -> Quad {
-    Quad([
-        DVec2::ZERO,
-        DVec2::new((W - 1) as f64, 0.0),
-        DVec2::new((W - 1) as f64, (H - 1) as f64),
-        DVec2::new(0.0, (H - 1) as f64),
-    ])
-}
-
 /// Mean distance of the frame corners mapped by `a` and by `b`.
 fn corner_error(a: &DMat3, b: &DMat3) -> f64 {
-    corners().0.iter().map(|&c| (project(a, c) - project(b, c)).length()).sum::<f64>() / 4.0
+    Quad::frame(W, H).0.iter().map(|&c| (project(a, c) - project(b, c)).length()).sum::<f64>() / 4.0
 }
 
 fn main() -> regtrack_core::Result<()> {
@@ -79,7 +70,7 @@ fn main() -> regtrack_core::Result<()> {
     let mut img = to_rgb(&mosaic.to_plane());
     let shift = DMat3::from_translation(-mosaic.origin());
     for k in [0, FRAMES / 2, FRAMES - 1] {
-        let q = |m: &DMat3| Quad(corners().0.map(|c| project(&(shift * *m), c)));
+        let q = |m: &DMat3| Quad::frame(W, H).warped(&(shift * *m));
         draw_quad(&mut img, &q(&truth(k)), [0, 220, 0]);
         draw_quad(&mut img, &q(&to_mosaic[k]), [255, 0, 0]);
     }

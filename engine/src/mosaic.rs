@@ -5,7 +5,7 @@
 use glam::{DMat3, DVec2};
 
 use crate::error::{Error, Result};
-use crate::geometry::project;
+use crate::geometry::{project, Quad};
 use crate::image::Plane;
 use crate::synth::bilinear_or_zero;
 
@@ -20,10 +20,10 @@ pub struct Mosaic {
     count: Vec<u16>,
 }
 
-/// The four corners of a `w` × `h` frame (pixel centres at integers).
-fn frame_corners(w: usize, h: usize) -> [DVec2; 4] {
-    let (x, y) = ((w - 1) as f64, (h - 1) as f64);
-    [DVec2::ZERO, DVec2::new(x, 0.0), DVec2::new(x, y), DVec2::new(0.0, y)]
+/// The smallest and largest coordinates of `q`'s corners.
+fn bounds(q: &Quad) -> (DVec2, DVec2) {
+    q.0.iter()
+        .fold((DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)), |(lo, hi), &p| (lo.min(p), hi.max(p)))
 }
 
 impl Mosaic {
@@ -31,18 +31,20 @@ impl Mosaic {
     /// coordinates), at most `max_pixels` pixels (errors: no warp, a non-finite or degenerate
     /// warp, a canvas larger than that: a chain that drifted away).
     pub fn covering(frame_size: (usize, usize), to_mosaic: &[DMat3], max_pixels: usize) -> Result<Self> {
-        let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
-        for m in to_mosaic {
-            for c in frame_corners(frame_size.0, frame_size.1) {
-                let p = project(m, c);
-                if !p.is_finite() {
-                    return Err(Error::InvalidArgument(format!("a frame-to-mosaic warp maps corner {c} to {p}")));
-                }
-                (lo, hi) = (lo.min(p), hi.max(p));
-            }
-        }
         if to_mosaic.is_empty() {
             return Err(Error::InvalidArgument("a mosaic needs at least one frame".into()));
+        }
+        let frame = Quad::frame(frame_size.0, frame_size.1);
+        let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+        for m in to_mosaic {
+            let mapped = frame.warped(m);
+            if !mapped.is_finite() {
+                return Err(Error::InvalidArgument(format!(
+                    "a frame-to-mosaic warp maps the frame corners to {mapped}"
+                )));
+            }
+            let (l, h) = bounds(&mapped);
+            (lo, hi) = (lo.min(l), hi.max(h));
         }
         let (origin, size) = (lo.floor(), (hi.ceil() - lo.floor()) + 1.0);
         if size.x * size.y > max_pixels as f64 {
@@ -71,11 +73,7 @@ impl Mosaic {
         let to_canvas = DMat3::from_translation(-self.origin) * *to_mosaic;
         let back = to_canvas.inverse();
         let (fw, fh) = (frame.width() as f64, frame.height() as f64);
-        let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
-        for c in frame_corners(frame.width(), frame.height()) {
-            let p = project(&to_canvas, c);
-            (lo, hi) = (lo.min(p), hi.max(p));
-        }
+        let (lo, hi) = bounds(&Quad::frame(frame.width(), frame.height()).warped(&to_canvas));
         let x0 = lo.x.floor().max(0.0) as usize;
         let y0 = lo.y.floor().max(0.0) as usize;
         let x1 = (hi.x.ceil().max(0.0) as usize).min(self.width - 1);

@@ -450,7 +450,7 @@ impl FrameStream {
     fn draw(object: &Quad, motion: SsmKind, sigma: f64, rng: &mut crate::rng::Rng) -> (Quad, DMat3) {
         loop {
             let Ok(g) = random_motion(object, motion, sigma, rng) else { continue };
-            let moved = Quad(object.0.map(|c| project(&g, c)));
+            let moved = object.warped(&g);
             if moved.validate().is_ok() {
                 return (moved, g);
             }
@@ -687,7 +687,7 @@ mod tests {
         let mut far = 0.0f64;
         for (k, f) in frames.iter().enumerate().skip(1) {
             // The warp so far maps the initial box onto this frame's corners.
-            let mapped = Quad(object.0.map(|c| project(&f.warp, c)));
+            let mapped = object.warped(&f.warp);
             assert!(mapped.alignment_error(&f.ground_truth) < 1e-9, "frame {k}");
             // Each step is a small move of the previous corners, not of the initial ones.
             let step = f.ground_truth.alignment_error(&gt[k - 1]);

@@ -757,7 +757,7 @@ fn fit_slot(
     let outcome = match fitted {
         None => Err(Failure::NoConsensus),
         Some((warp, _)) => {
-            let corners = Quad(start.0.map(|c| project(&warp, c)));
+            let corners = start.warped(&warp);
             match (warp.is_finite(), corner_guard(&corners, &start, diagonal)) {
                 (false, _) => Err(Failure::NonFinite),
                 (true, Some(f)) => Err(f),

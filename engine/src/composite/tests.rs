@@ -40,7 +40,7 @@ fn warp_of(kind: SsmKind) -> DMat3 {
 }
 
 fn moved(q: &Quad, g: &DMat3) -> Quad {
-    Quad(q.0.map(|c| project(g, c)))
+    q.warped(g)
 }
 
 /// Tracks `object()` from `a` into `b` with `cfg`; returns the result and the inlier mask.

@@ -2,8 +2,9 @@
 //! (clockwise in image coordinates, thesis Fig. 6.1 / §8.2 ground-truth format).
 use std::fmt;
 
-use glam::DVec2;
+use glam::{DMat3, DVec2};
 
+use super::linalg::project;
 use crate::error::{Error, Result};
 
 /// Four corners in the order upper-left, upper-right, lower-right, lower-left.
@@ -28,6 +29,17 @@ impl Quad {
     /// The axis-aligned rectangle with top-left corner `(x, y)` and size `w × h`.
     pub fn from_rect(x: f64, y: f64, w: f64, h: f64) -> Self {
         Quad([DVec2::new(x, y), DVec2::new(x + w, y), DVec2::new(x + w, y + h), DVec2::new(x, y + h)])
+    }
+
+    /// The corners of a whole `width` × `height` image, pixel centres at integers: from
+    /// `(0, 0)` to `(width − 1, height − 1)`.
+    pub fn frame(width: usize, height: usize) -> Self {
+        Self::from_rect(0.0, 0.0, width.saturating_sub(1) as f64, height.saturating_sub(1) as f64)
+    }
+
+    /// The corners mapped by the homography `m` (with the projective division).
+    pub fn warped(&self, m: &DMat3) -> Self {
+        Quad(self.0.map(|c| project(m, c)))
     }
 
     /// The mean of the corners.

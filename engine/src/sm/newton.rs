@@ -455,7 +455,7 @@ mod tests {
             let (n, np, dof, lane) = (layout.n, layout.n_pad, layout.dof, layout.lane());
             let (b, n_inv) = (norm * b0, norm.inverse());
             let target = mat3_from_rows([1.01, 0.02, 0.03, -0.015, 0.99, -0.02, 0.002, -0.001, 1.0]);
-            let q = Quad(ssm.corners_ref().0.map(|c| project(&target, c)));
+            let q = ssm.corners_ref().warped(&target);
             let p_hat = ssm.params_from_corners(&q).unwrap()[..dof].to_vec();
             let w = ssm.matrix(&p_hat).unwrap();
             let m = n_inv * w * b;
@@ -620,7 +620,7 @@ mod ialk_tests {
             let (n, np, dof) = (layout.n, layout.n_pad, layout.dof);
             let (b, n_inv) = (norm * b0, norm.inverse());
             let target = mat3_from_rows([1.01, 0.02, 0.03, -0.015, 0.99, -0.02, 0.002, -0.001, 1.0]);
-            let q = Quad(ssm.corners_ref().0.map(|c| project(&target, c)));
+            let q = ssm.corners_ref().warped(&target);
             let p_far = ssm.params_from_corners(&q).unwrap()[..dof].to_vec();
             let p: Vec<f64> = p_far.iter().zip(&ssm.identity()).map(|(a, i)| i + 0.1 * (a - i)).collect();
             let w = ssm.matrix(&p).unwrap();
@@ -753,7 +753,7 @@ mod ialk_tests {
         // matter.
         let (c, sn) = (1.2 * 10f64.to_radians().cos(), 1.2 * 10f64.to_radians().sin());
         let target = mat3_from_rows([c, -sn, 0.03, sn, c, -0.02, 0.06, -0.04, 1.0]);
-        let q = Quad(ssm.corners_ref().0.map(|c| project(&target, c)));
+        let q = ssm.corners_ref().warped(&target);
         let p = ssm.params_from_corners(&q).unwrap()[..dof].to_vec();
         let w = ssm.matrix(&p).unwrap();
         // The current frame: the analytic image moved by H = N⁻¹ W N, so I_t(H x) = I_0(x).

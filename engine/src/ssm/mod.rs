@@ -194,7 +194,7 @@ impl Ssm {
     /// The reference corners warped by `p`.
     pub fn corners(&self, p: &[f64]) -> Result<Quad> {
         let g = self.matrix(p)?;
-        let q = Quad(self.corners.0.map(|c| project(&g, c)));
+        let q = self.corners.warped(&g);
         if q.is_finite() {
             Ok(q)
         } else {

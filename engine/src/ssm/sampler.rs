@@ -9,7 +9,7 @@ use glam::DVec2;
 
 use super::{Params, Ssm, SsmKind, MAX_DOF};
 use crate::error::{Error, Result};
-use crate::geometry::{project, Quad};
+use crate::geometry::Quad;
 use crate::rng::{gaussian, uniform, Rng};
 
 /// One Gaussian sampling distribution of state perturbations `Δp`.
@@ -122,7 +122,7 @@ impl Sampler {
                 // Unit square → reference corners (B), so the perturbation in the SSM's frame is
                 // B D B⁻¹ with D = DLT(c_norm → c'_norm); its corners are B c'_norm.
                 let b = ssm.unit_to_corners()?;
-                ssm.params_from_corners(&Quad(moved.0.map(|c| project(&b, c))))
+                ssm.params_from_corners(&moved.warped(&b))
             }
             Sampler::Points(sigma) => {
                 let src = characteristic_points(ssm.kind(), ssm.corners_ref());

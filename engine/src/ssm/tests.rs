@@ -12,7 +12,7 @@ use crate::rng::{gaussian, seeded, uniform, Rng};
 fn ref_quad() -> Quad {
     let q = Quad::from_flat([-0.62, -0.48, 0.71, -0.52, 0.66, 0.55, -0.69, 0.47]);
     let n = crate::geometry::isotropic_normalization(&q);
-    Quad(q.0.map(|c| project(&n, c)))
+    q.warped(&n)
 }
 
 /// A random state of moderate size for each SSM.

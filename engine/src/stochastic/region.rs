@@ -10,7 +10,7 @@ use glam::DMat3;
 use crate::am::Am;
 use crate::batch::Failure;
 use crate::error::{Error, Result};
-use crate::geometry::{homography_from_quads, isotropic_normalization, project, Quad};
+use crate::geometry::{homography_from_quads, isotropic_normalization, Quad};
 use crate::grid::SamplingGrid;
 use crate::image::Frame;
 use crate::sm::iclk::sample_current;
@@ -40,7 +40,7 @@ impl Region {
         }
         let b0 = homography_from_quads(&Quad::UNIT_SQUARE, corners)?;
         let norm = isotropic_normalization(corners);
-        let frame_corners = Quad(corners.0.map(|c| project(&norm, c)));
+        let frame_corners = corners.warped(&norm);
         Ok(Self { ssm: Ssm::new(kind, &frame_corners)?, frame_to_image: norm.inverse(), grid_to_frame: norm * b0 })
     }
 
@@ -62,7 +62,7 @@ impl Region {
 
     /// The image corners of state `p` (an error when they are not a valid quad).
     pub fn corners(&self, p: &Params) -> Result<Quad> {
-        let q = Quad(self.ssm.corners(p)?.0.map(|c| project(&self.frame_to_image, c)));
+        let q = self.ssm.corners(p)?.warped(&self.frame_to_image);
         q.validate()?;
         Ok(q)
     }
@@ -70,7 +70,7 @@ impl Region {
     /// The state whose corners are `corners` (image coordinates).
     pub fn state(&self, corners: &Quad) -> Result<Params> {
         let n = self.frame_to_image.inverse();
-        self.ssm.params_from_corners(&Quad(corners.0.map(|c| project(&n, c))))
+        self.ssm.params_from_corners(&corners.warped(&n))
     }
 
     /// Samples the template of `corners` in `frame` (this region's) for `am`: an error when a
