@@ -74,9 +74,7 @@ fn rust_tracks(frames: &[Plane]) -> String {
         }
         if points.len() < POINTS {
             let new = points.detect(POINTS - points.len(), MIN_DISTANCE).unwrap();
-            let k = new.count();
-            let (ids, pos) = (points.ids(), points.positions());
-            for (id, p) in ids[ids.len() - k..].iter().zip(&pos[pos.len() - k..]) {
+            for (id, p) in points.since(new.start) {
                 writeln!(out, "{f} point {id} {:.6} {:.6} new", p.x, p.y).unwrap();
             }
         }

@@ -198,6 +198,14 @@ impl PointTracks {
         &self.points
     }
 
+    /// The live points whose id is `first` or later, in id order: the points the last
+    /// [`Self::add`] or [`Self::detect`] returned `first..` for, still live (ids grow in the order
+    /// points are added and the live list keeps that order).
+    pub fn since(&self, first: u64) -> impl ExactSizeIterator<Item = (PointId, DVec2)> + '_ {
+        let k = self.ids.partition_point(|id| id.0 < first);
+        self.ids[k..].iter().copied().zip(self.points[k..].iter().copied())
+    }
+
     /// Every point the last [`Self::next_frame`] tracked, lost ones included, with its result
     /// (nothing before the second frame). Points added since are not in it.
     pub fn last_update(&self) -> impl ExactSizeIterator<Item = (PointId, &PointResult)> + '_ {
@@ -259,8 +267,13 @@ mod tests {
         // New corners keep away from the live points and get new ids.
         let more = t.detect(20, 7.0).unwrap();
         assert_eq!(more.start, 51);
-        let (live, new) = t.positions().split_at(t.len() - more.clone().count());
-        assert!(new.iter().all(|n| live.iter().all(|p| (*n - *p).length() >= 7.0)));
+        let new: Vec<_> = t.since(more.start).collect();
+        assert_eq!(new.len(), more.clone().count());
+        assert!(new.iter().zip(more).all(|((id, _), want)| id.0 == want));
+        let live = &t.positions()[..t.len() - new.len()];
+        assert!(new.iter().all(|(_, n)| live.iter().all(|p| (*n - *p).length() >= 7.0)));
+        assert_eq!(t.since(0).len(), t.len());
+        assert_eq!(t.since(u64::MAX).len(), 0);
     }
 
     #[test]

@@ -181,11 +181,10 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
         if let Some(want) = redetect.filter(|&w| tracks.len() < w) {
             let new = tracks.detect(want - tracks.len(), a.min_distance)?;
             detected_total += new.clone().count();
-            let (ids, points) = (tracks.ids(), tracks.positions());
-            for (id, p) in ids[ids.len() - new.clone().count()..].iter().zip(&points[points.len() - new.count()..]) {
-                lines.push(line(&seq.name(f), id.0, *p, "detected"));
+            for (id, p) in tracks.since(new.start) {
+                lines.push(line(&seq.name(f), id.0, p, "detected"));
                 if let Some(m) = marks.last_mut() {
-                    m.push((*p, PointMark::New));
+                    m.push((p, PointMark::New));
                 }
             }
         }
