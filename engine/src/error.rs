@@ -108,6 +108,29 @@ pub enum Error {
     UnknownPatch(u64),
 }
 
+/// What an [`Error`] is about, coarser than its variant: the one classification the bindings turn
+/// into status codes (the C ABI) and exception classes (Python).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ErrorKind {
+    /// A configuration or tracker spec is invalid.
+    Config,
+    /// An image or frame is unusable: too small, non-finite pixels, another size, an image file
+    /// that does not decode.
+    Image,
+    /// A call's argument is out of range: a point off the frame, a degenerate or outside quad,
+    /// correspondences that determine no warp.
+    Argument,
+    /// The call needs a frame (an initialised tracker) first.
+    NoFrame,
+    /// An id names no live tracker, point or patch.
+    UnknownId,
+    /// The template has no texture to track.
+    Textureless,
+    /// A file or folder: it cannot be read or written, a text file is malformed, a sequence is
+    /// unusable, an output names an input.
+    File,
+}
+
 /// `Result` with [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
 
@@ -116,6 +139,22 @@ impl Error {
     /// size than the first frame): what `--skip-bad-frames` turns into a per-frame failure.
     pub fn is_bad_frame(&self) -> bool {
         matches!(self, Error::Decode { .. } | Error::FrameSize { .. })
+    }
+
+    /// The kind of this error.
+    pub fn kind(&self) -> ErrorKind {
+        match self {
+            Error::Config(_) => ErrorKind::Config,
+            Error::InvalidImage(_) | Error::Decode { .. } | Error::FrameSize { .. } => ErrorKind::Image,
+            Error::InvalidArgument(_)
+            | Error::DegenerateQuad { .. }
+            | Error::DegeneratePoints(_)
+            | Error::QuadOutsideImage { .. } => ErrorKind::Argument,
+            Error::NotInitialized => ErrorKind::NoFrame,
+            Error::UnknownTracker(_) | Error::UnknownPoint(_) | Error::UnknownPatch(_) => ErrorKind::UnknownId,
+            Error::Textureless(_) => ErrorKind::Textureless,
+            Error::Io { .. } | Error::Parse { .. } | Error::Output { .. } | Error::Sequence { .. } => ErrorKind::File,
+        }
     }
 
     /// An I/O error on `path`.

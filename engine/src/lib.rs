@@ -49,7 +49,7 @@ pub use glam::{DMat3, DVec2};
 
 pub use batch::{Failure, TrackResult, TrackStatus, TrackerBatch, TrackerId};
 pub use config::{AmKind, AmTermConfig, HessianKind, IlmKind, Par, SmKind, TrackerConfig};
-pub use error::{Error, Result};
+pub use error::{Error, ErrorKind, Result};
 pub use geometry::Quad;
 pub use image::{Frame, Plane};
 pub use spec::{Spec, TrackerSpec};

@@ -5,7 +5,7 @@ use std::cell::RefCell;
 use std::ffi::{c_char, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use regtrack_core::Error;
+use regtrack_core::{Error, ErrorKind};
 
 /// What a `regtrack_*` function returns: `REGTRACK_OK`, or why it failed (the message is then
 /// `regtrack_last_error`'s).
@@ -68,17 +68,15 @@ impl Fail {
 impl From<Error> for Fail {
     /// The engine's error with the status code of its kind.
     fn from(e: Error) -> Self {
-        let status = match &e {
-            Error::Config(_) => REGTRACK_INVALID_CONFIG,
-            Error::InvalidImage(_) => REGTRACK_INVALID_IMAGE,
-            Error::NotInitialized => REGTRACK_NO_FRAME,
-            Error::UnknownPoint(_) | Error::UnknownPatch(_) | Error::UnknownTracker(_) => REGTRACK_UNKNOWN_ID,
-            Error::Textureless(_) => REGTRACK_TEXTURELESS,
-            Error::InvalidArgument(_)
-            | Error::DegenerateQuad { .. }
-            | Error::DegeneratePoints(_)
-            | Error::QuadOutsideImage { .. } => REGTRACK_INVALID_ARGUMENT,
-            _ => REGTRACK_INTERNAL_ERROR,
+        let status = match e.kind() {
+            ErrorKind::Config => REGTRACK_INVALID_CONFIG,
+            ErrorKind::Image => REGTRACK_INVALID_IMAGE,
+            ErrorKind::Argument => REGTRACK_INVALID_ARGUMENT,
+            ErrorKind::NoFrame => REGTRACK_NO_FRAME,
+            ErrorKind::UnknownId => REGTRACK_UNKNOWN_ID,
+            ErrorKind::Textureless => REGTRACK_TEXTURELESS,
+            // The C ABI reads and writes no files.
+            ErrorKind::File => REGTRACK_INTERNAL_ERROR,
         };
         Fail::new(status, e.to_string())
     }

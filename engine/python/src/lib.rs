@@ -28,7 +28,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use regtrack_core::composite::{PatchId, PatchTracks};
 use regtrack_core::points::{KltConfig, PointId, PointTracks};
-use regtrack_core::{DVec2, Error, Plane, Quad, TrackResult};
+use regtrack_core::{DVec2, Error, ErrorKind, Plane, Quad, TrackResult};
 
 create_exception!(regtrack, RegtrackError, PyException, "Base class of the errors regtrack raises.");
 create_exception!(
@@ -37,13 +37,14 @@ create_exception!(
     RegtrackError,
     "A configuration or tracker spec that does not parse or is out of range."
 );
-create_exception!(regtrack, ImageError, RegtrackError, "An unusable frame: too small, non-finite pixels, another size than the current frame, or a file that does not decode.");
+create_exception!(regtrack, ImageError, RegtrackError, "An unusable frame: too small, non-finite pixels, another size than the current frame, or an image file that does not decode.");
 create_exception!(
     regtrack,
     InvalidArgumentError,
     RegtrackError,
     "A point off the frame, a degenerate quad or one outside the image, a negative distance."
 );
+create_exception!(regtrack, FileError, RegtrackError, "A file that cannot be read.");
 create_exception!(regtrack, NoFrameError, RegtrackError, "The call needs a frame first (next_frame / initialize).");
 create_exception!(regtrack, UnknownIdError, RegtrackError, "The id names no live point or patch of this tracker.");
 create_exception!(regtrack, TexturelessError, RegtrackError, "The patch has no texture to track.");
@@ -51,17 +52,14 @@ create_exception!(regtrack, TexturelessError, RegtrackError, "The patch has no t
 /// The engine's error as the exception of its kind.
 fn err(e: Error) -> PyErr {
     let m = e.to_string();
-    match e {
-        Error::Config(_) => ConfigError::new_err(m),
-        Error::InvalidImage(_) | Error::Decode { .. } | Error::Io { .. } => ImageError::new_err(m),
-        Error::InvalidArgument(_)
-        | Error::DegenerateQuad { .. }
-        | Error::DegeneratePoints(_)
-        | Error::QuadOutsideImage { .. } => InvalidArgumentError::new_err(m),
-        Error::NotInitialized => NoFrameError::new_err(m),
-        Error::UnknownPoint(_) | Error::UnknownPatch(_) | Error::UnknownTracker(_) => UnknownIdError::new_err(m),
-        Error::Textureless(_) => TexturelessError::new_err(m),
-        _ => RegtrackError::new_err(m),
+    match e.kind() {
+        ErrorKind::Config => ConfigError::new_err(m),
+        ErrorKind::Image => ImageError::new_err(m),
+        ErrorKind::Argument => InvalidArgumentError::new_err(m),
+        ErrorKind::NoFrame => NoFrameError::new_err(m),
+        ErrorKind::UnknownId => UnknownIdError::new_err(m),
+        ErrorKind::Textureless => TexturelessError::new_err(m),
+        ErrorKind::File => FileError::new_err(m),
     }
 }
 
@@ -434,6 +432,7 @@ fn _regtrack(m: &Bound<'_, PyModule>) -> PyResult<()> {
         ("RegtrackError", py.get_type::<RegtrackError>()),
         ("ConfigError", py.get_type::<ConfigError>()),
         ("ImageError", py.get_type::<ImageError>()),
+        ("FileError", py.get_type::<FileError>()),
         ("InvalidArgumentError", py.get_type::<InvalidArgumentError>()),
         ("NoFrameError", py.get_type::<NoFrameError>()),
         ("UnknownIdError", py.get_type::<UnknownIdError>()),

@@ -46,7 +46,7 @@ def test_load_gray_matches_the_image():
     img = regtrack.load_gray(GRAVEL)
     assert img.dtype == np.float32 and img.shape == (512, 512)
     assert 0 <= img.min() and img.max() <= 255 and img.std() > 10
-    with pytest.raises(regtrack.ImageError, match="no-such.png"):
+    with pytest.raises(regtrack.FileError, match="no-such.png"):
         regtrack.load_gray(ROOT / "no-such.png")
 
 

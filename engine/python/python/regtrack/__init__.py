@@ -13,6 +13,7 @@ a wrong dtype raises ``TypeError``, a wrong shape or non-contiguous rows ``Value
 """
 from ._regtrack import (
     ConfigError,
+    FileError,
     ImageError,
     InvalidArgumentError,
     NoFrameError,
@@ -29,6 +30,7 @@ from ._regtrack import (
 
 __all__ = [
     "ConfigError",
+    "FileError",
     "ImageError",
     "InvalidArgumentError",
     "NoFrameError",
