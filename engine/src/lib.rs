@@ -23,6 +23,7 @@ pub mod am;
 pub mod batch;
 pub mod composite;
 pub mod config;
+pub mod diagnose;
 pub mod draw;
 pub mod error;
 pub mod geometry;

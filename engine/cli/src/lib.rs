@@ -6,6 +6,8 @@
 //!
 //! * [`eval`]: the thesis's evaluation (Ch. 8): the synthetic benchmark, dataset loaders,
 //!   protocols, the resumable runner, results as JSON, reports and plots.
+//! * [`diagnosis`]: `regtrack diagnose`'s charts and JSON.
+//! * [`plot`]: charts as PNG and SVG.
 //! * [`progress`]: progress bars of long runs.
 //!
 //! An application that only tracks depends on `regtrack-core`, which has none of this crate's
@@ -14,5 +16,7 @@
 
 pub use regtrack_core::*;
 
+pub mod diagnosis;
 pub mod eval;
+pub mod plot;
 pub mod progress;

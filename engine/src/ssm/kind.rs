@@ -46,6 +46,22 @@ impl SsmKind {
         SsmKind::Ast,
     ];
 
+    /// The parameters' names, in order (as in the variants' docs; SL3's are the coefficients
+    /// of its basis, CBH's the corner displacements UL, UR, LR, LL).
+    pub const fn param_names(self) -> &'static [&'static str] {
+        match self {
+            SsmKind::Translation => &["tx", "ty"],
+            SsmKind::Isometry => &["tx", "ty", "theta"],
+            SsmKind::Similitude => &["tx", "ty", "a", "b"],
+            SsmKind::Affine => &["tx", "ty", "a00", "a01", "a10", "a11"],
+            SsmKind::Homography => &["p1", "p2", "p3", "p4", "p5", "p6", "p7", "p8"],
+            SsmKind::Sl3 => &["b1", "b2", "b3", "b4", "b5", "b6", "b7", "b8"],
+            SsmKind::Cbh => &["dx_ul", "dy_ul", "dx_ur", "dy_ur", "dx_lr", "dy_lr", "dx_ll", "dy_ll"],
+            SsmKind::Ist => &["tx", "ty", "s"],
+            SsmKind::Ast => &["tx", "ty", "sx", "sy"],
+        }
+    }
+
     /// Number of parameters `S`.
     pub const fn dof(self) -> usize {
         match self {

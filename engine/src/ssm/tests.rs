@@ -463,3 +463,10 @@ fn sampler_covariances_match_tables_8_2_and_8_3() {
         check(&format!("N_sl3({})", k + 1), &covariance(&draws), &expect);
     }
 }
+
+#[test]
+fn every_parameter_has_a_name() {
+    for k in SsmKind::ALL {
+        assert_eq!(k.param_names().len(), k.dof(), "{k}");
+    }
+}

@@ -4,6 +4,7 @@
 //! combinations that do not work), from clap or from the configuration checks.
 mod annotate;
 mod demo;
+mod diagnose_cmd;
 mod eval_cmd;
 mod run;
 mod synth_cmd;
@@ -37,6 +38,9 @@ enum Command {
     /// curves, failures, update times; resumable, shardable (`eval merge`), with plots
     /// (`eval report`).
     Eval(Box<eval_cmd::EvalArgs>),
+    /// Diagnose appearance models x state-space models on a frame pair: cost surfaces around
+    /// the ground truth and every analytic gradient and Hessian against central differences.
+    Diagnose(Box<diagnose_cmd::DiagnoseArgs>),
 }
 
 pub fn main() -> ExitCode {
@@ -51,6 +55,7 @@ pub fn main() -> ExitCode {
         Command::Synth(a) => synth_cmd::run(a),
         Command::TrackPoints(a) => track_points::run(a),
         Command::Eval(a) => eval_cmd::run_cmd(*a),
+        Command::Diagnose(a) => diagnose_cmd::run(*a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -7,11 +7,10 @@
 //!   reset-to-init convergence test, as state machines over the frames;
 //! * [`runner`]: `regtrack eval`, parallel, resumable and shardable;
 //! * [`results`]: per-pair results and the CSV / JSON tables;
-//! * [`report`]: plots and the markdown summary; [`glyphs`]: the PNG backend whose text keeps glyph bearings.
+//! * [`report`]: plots and the markdown summary (drawn with [`crate::plot`]).
 //!
 //! The metrics themselves are in [`crate::metrics`].
 pub mod dataset;
-pub mod glyphs;
 pub mod protocol;
 pub mod report;
 pub mod results;

@@ -1,57 +1,20 @@
 //! Reports of a results folder (`regtrack eval report DIR`), as in thesis Ch. 9: per dataset,
 //! the success-rate curves over `t_p ∈ [0, 20]` with their areas in the legend (Figs. 9.1-9.2),
 //! for a synthetic benchmark the success rate at `t_p` against σ (Figs. 9.3-9.17), and the
-//! failures as bars; PNG and SVG each (plotters, drawing text with an embedded DejaVu Sans, so
-//! no system font library is needed), and `summary.md`, a markdown table of the same figures.
+//! failures as bars; PNG and SVG each ([`crate::plot`]), and `summary.md`, a markdown table of
+//! the same figures.
 use std::fmt::Write as _;
 use std::path::Path;
-use std::sync::Once;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+
+use crate::plot::{color, save, Chart, DrawResult, FAMILY};
 
 use super::results::{aggregate, load_pairs, Aggregate};
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
 use crate::metrics::curve_thresholds;
-
-type DrawResult = std::result::Result<(), Box<dyn std::error::Error>>;
-
-/// DejaVu Sans (Bitstream Vera licence, see `engine/cli/assets/LICENSE-DejaVu.txt`).
-static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
-const FAMILY: &str = "sans-serif";
-
-fn register_font() {
-    static ONCE: Once = Once::new();
-    ONCE.call_once(|| {
-        // The font is a file of this crate; it parses (tested below).
-        let _ = plotters::style::register_font(FAMILY, FontStyle::Normal, FONT);
-    });
-}
-
-/// A chart that can be drawn on any backend.
-trait Chart {
-    fn size(&self) -> (u32, u32);
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
-    where
-        DB::ErrorType: 'static;
-}
-
-fn color(i: usize) -> RGBColor {
-    const C: [RGBColor; 10] = [
-        RGBColor(31, 119, 180),
-        RGBColor(255, 127, 14),
-        RGBColor(44, 160, 44),
-        RGBColor(214, 39, 40),
-        RGBColor(148, 103, 189),
-        RGBColor(140, 86, 75),
-        RGBColor(227, 119, 194),
-        RGBColor(127, 127, 127),
-        RGBColor(188, 189, 34),
-        RGBColor(23, 190, 207),
-    ];
-    C[i % C.len()]
-}
 
 struct Lines<'a> {
     title: String,
@@ -158,35 +121,6 @@ impl Chart for Bars {
         root.present()?;
         Ok(())
     }
-}
-
-fn save(chart: &impl Chart, dir: &Path, stem: &str) -> Result<()> {
-    register_font();
-    let (w, h) = chart.size();
-    let err = |p: &Path, e: Box<dyn std::error::Error>| Error::io(p, std::io::Error::other(e.to_string()));
-    let png = dir.join(format!("{stem}.png"));
-    let mut buf = vec![0u8; (w * h * 3) as usize];
-    {
-        let backend = super::glyphs::GlyphBackend::new(&mut buf, (w, h), FONT).map_err(|e| err(&png, Box::new(e)))?;
-        let root = backend.into_drawing_area();
-        chart.draw(&root).map_err(|e| err(&png, e))?;
-    }
-    let mut bytes = Vec::new();
-    let encoder = image::codecs::png::PngEncoder::new_with_quality(
-        &mut bytes,
-        image::codecs::png::CompressionType::Best,
-        image::codecs::png::FilterType::Adaptive,
-    );
-    image::ImageEncoder::write_image(encoder, &buf, w, h, image::ExtendedColorType::Rgb8)
-        .map_err(|e| Error::io(&png, std::io::Error::other(e)))?;
-    write_atomic(&png, &bytes)?;
-    let svg = dir.join(format!("{stem}.svg"));
-    let mut s = String::new();
-    {
-        let root = SVGBackend::with_string(&mut s, (w, h)).into_drawing_area();
-        chart.draw(&root).map_err(|e| err(&svg, e))?;
-    }
-    write_atomic(&svg, s.as_bytes())
 }
 
 fn file_stem(s: &str) -> String {
@@ -342,12 +276,4 @@ pub fn write_report(dir: &Path, tp: f64, opts: &ReportOptions) -> Result<Vec<Str
     }
     write_atomic(out.join("summary.md"), md.as_bytes())?;
     Ok(written)
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn the_embedded_font_parses() {
-        assert!(plotters::style::register_font(super::FAMILY, plotters::style::FontStyle::Normal, super::FONT).is_ok());
-    }
 }
