@@ -4,6 +4,7 @@ mod ground_truth;
 mod output;
 mod sequence;
 pub mod video;
+pub mod video_writer;
 
 pub use atomic::write_atomic;
 pub use ground_truth::{

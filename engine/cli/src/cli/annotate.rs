@@ -1,13 +1,18 @@
-//! `--annotate DIR` of `track` and `track-points`: every frame of the sequence as a PNG with
-//! what the tracker did drawn on it, so a user sees the result. Colours as in the demo's
-//! preview: the tracker red, the ground truth green; a frame the tracker lost gets a red
-//! border; new points (initial or re-detected) are blue, lost points yellow.
+//! `--annotate OUT` of `track` and `track-points`: every frame of the sequence with what the
+//! tracker did drawn on it, so a user sees the result: a PNG per frame in the folder `OUT`, or
+//! one video when `OUT` has a video extension (`.mp4`, `.mkv`, ...; written by ffmpeg,
+//! `io::video_writer`). Colours as in the demo's preview: the tracker red, the ground truth
+//! green; a frame the tracker lost gets a red border; new points (initial or re-detected) are
+//! blue, lost points yellow.
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
 use glam::DVec2;
+use image::RgbImage;
 use regtrack::draw::{draw_border, draw_cross, draw_quad, to_rgb, write_png};
-use regtrack::io::{check_output_dir, CornerRow, Input, Sequence};
+use regtrack::io::video::VIDEO_EXTENSIONS;
+use regtrack::io::video_writer::VideoWriter;
+use regtrack::io::{check_output_dir, check_output_file, CornerRow, Input, Sequence};
 use regtrack::{Error, Quad, Result};
 
 /// The tracker's colour.
@@ -30,19 +35,75 @@ pub enum PointMark {
     Lost,
 }
 
-/// Where the annotated frames go: a folder (made if missing), checked before any frame is read.
+/// Where the annotated frames go, checked before any frame is read: a folder of PNGs (made if
+/// missing) or a video file.
 pub struct Annotation {
-    dir: PathBuf,
+    path: PathBuf,
+    video: bool,
+    fps: f64,
+}
+
+/// What was written.
+pub struct Annotated {
+    /// The folder or the video.
+    pub path: PathBuf,
+    /// Frames written.
+    pub frames: usize,
+    /// Whether `path` is a video.
+    pub video: bool,
+}
+
+/// The frames on their way out.
+enum Sink {
+    Folder { unique_stems: bool },
+    Video(VideoWriter),
 }
 
 impl Annotation {
-    /// Checks `dir` as an output folder: not one of `inputs` (the sequence folder is one, so the
-    /// frames never mix with the input), writable or creatable.
-    pub fn new(dir: &Path, seq: &Sequence, inputs: &[Input<'_>]) -> Result<Self> {
+    /// Checks `path` as the output: not one of `inputs` nor the sequence folder (so the frames
+    /// never mix with the input); a folder that is writable or creatable, or, with a video
+    /// extension, a video file (a supported container and ffmpeg present) at `fps` frames per
+    /// second.
+    pub fn new(path: &Path, fps: f64, seq: &Sequence, inputs: &[Input<'_>]) -> Result<Self> {
         let mut all = inputs.to_vec();
         all.push(Input { what: "the sequence folder", path: seq.dir() });
-        check_output_dir(dir, &all)?;
-        Ok(Self { dir: dir.to_path_buf() })
+        let ext = path.extension().and_then(|x| x.to_str()).map(str::to_ascii_lowercase);
+        let video = ext.is_some_and(|x| VIDEO_EXTENSIONS.contains(&x.as_str()));
+        if video {
+            check_output_file(path, &all)?;
+            VideoWriter::check(path)?;
+            if !(fps.is_finite() && fps > 0.0) {
+                return Err(Error::Config(format!("--annotate-fps {fps}: a positive frame rate")));
+            }
+        } else {
+            check_output_dir(path, &all)?;
+        }
+        Ok(Self { path: path.to_path_buf(), video, fps })
+    }
+
+    fn sink(&self, seq: &Sequence) -> Result<Sink> {
+        if self.video {
+            let (w, h) = seq.first_size()?;
+            Ok(Sink::Video(VideoWriter::create(&self.path, w, h, self.fps)?))
+        } else {
+            std::fs::create_dir_all(&self.path).map_err(|e| Error::io(&self.path, e))?;
+            Ok(Sink::Folder { unique_stems: Self::unique_stems(seq) })
+        }
+    }
+
+    fn emit(&self, sink: &mut Sink, seq: &Sequence, i: usize, img: &RgbImage) -> Result<()> {
+        match sink {
+            Sink::Folder { unique_stems } => write_png(&self.path(seq, i, *unique_stems), img),
+            Sink::Video(v) => v.write_rgb(img.as_raw()),
+        }
+    }
+
+    fn done(&self, sink: Sink, frames: usize) -> Result<Annotated> {
+        let frames = match sink {
+            Sink::Folder { .. } => frames,
+            Sink::Video(v) => v.finish()?,
+        };
+        Ok(Annotated { path: self.path.clone(), frames, video: self.video })
     }
 
     /// The file of frame `i`: its name's stem with `.png` (its whole name when two frames share
@@ -50,7 +111,7 @@ impl Annotation {
     fn path(&self, seq: &Sequence, i: usize, unique_stems: bool) -> PathBuf {
         let name = seq.name(i);
         let stem = Path::new(&name).file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or(name.clone());
-        self.dir.join(if unique_stems { stem } else { name } + ".png")
+        self.path.join(if unique_stems { stem } else { name } + ".png")
     }
 
     fn unique_stems(seq: &Sequence) -> bool {
@@ -58,15 +119,10 @@ impl Annotation {
         (0..seq.len()).all(|i| seen.insert(Path::new(&seq.name(i)).file_stem().map(|s| s.to_os_string())))
     }
 
-    fn create(&self) -> Result<()> {
-        std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, e))
-    }
-
-    /// Writes every frame with the tracker's quad (`rows`) and the ground truth; returns the
-    /// number written (a frame that cannot be read, skipped by `--skip-bad-frames`, is left out).
-    pub fn quads(&self, seq: &Sequence, rows: &[CornerRow], gt: Option<&[Quad]>) -> Result<usize> {
-        self.create()?;
-        let unique = Self::unique_stems(seq);
+    /// Writes every frame with the tracker's quad (`rows`) and the ground truth. A frame that
+    /// cannot be read (skipped by `--skip-bad-frames`) is left out.
+    pub fn quads(&self, seq: &Sequence, rows: &[CornerRow], gt: Option<&[Quad]>) -> Result<Annotated> {
+        let mut sink = self.sink(seq)?;
         let mut written = 0;
         for (i, row) in rows.iter().enumerate() {
             let Ok(frame) = seq.load(i) else { continue };
@@ -78,16 +134,15 @@ impl Annotation {
                 Some(q) => draw_quad(&mut img, q, TRACKER),
                 None => draw_border(&mut img, 3, TRACKER),
             }
-            write_png(&self.path(seq, i, unique), &img)?;
+            self.emit(&mut sink, seq, i, &img)?;
             written += 1;
         }
-        Ok(written)
+        self.done(sink, written)
     }
 
-    /// Writes every frame with its points (`marks[i]` for frame `i`); returns the number written.
-    pub fn points(&self, seq: &Sequence, marks: &[Vec<(DVec2, PointMark)>]) -> Result<usize> {
-        self.create()?;
-        let unique = Self::unique_stems(seq);
+    /// Writes every frame with its points (`marks[i]` for frame `i`).
+    pub fn points(&self, seq: &Sequence, marks: &[Vec<(DVec2, PointMark)>]) -> Result<Annotated> {
+        let mut sink = self.sink(seq)?;
         for (i, frame_marks) in marks.iter().enumerate() {
             let mut img = to_rgb(&seq.load(i)?);
             for &(p, m) in frame_marks {
@@ -98,27 +153,28 @@ impl Annotation {
                 };
                 draw_cross(&mut img, p, 3.0, color);
             }
-            write_png(&self.path(seq, i, unique), &img)?;
+            self.emit(&mut sink, seq, i, &img)?;
         }
-        Ok(marks.len())
-    }
-
-    /// The folder.
-    pub fn dir(&self) -> &Path {
-        &self.dir
+        self.done(sink, marks.len())
     }
 }
 
-/// The annotated frames' folder and count in the JSON summary.
-pub fn add_annotated(j: &mut serde_json::Value, annotated: Option<(&Path, usize)>) {
-    if let Some((dir, n)) = annotated {
-        j["annotated"] = serde_json::json!({"folder": dir.display().to_string(), "frames": n});
+/// The annotated output in the JSON summary: `{"folder": ..., "frames": n}` or
+/// `{"video": ..., "frames": n}`.
+pub fn add_annotated(j: &mut serde_json::Value, annotated: Option<&Annotated>) {
+    if let Some(a) = annotated {
+        let key = if a.video { "video" } else { "folder" };
+        j["annotated"] = serde_json::json!({key: a.path.display().to_string(), "frames": a.frames});
     }
 }
 
-/// The annotated frames' line of the text summary.
-pub fn print_annotated(annotated: Option<(&Path, usize)>) {
-    if let Some((dir, n)) = annotated {
-        println!("annotated frames:     {n} PNGs in {}", dir.display());
+/// The annotated output's line of the text summary.
+pub fn print_annotated(annotated: Option<&Annotated>) {
+    if let Some(a) = annotated {
+        if a.video {
+            println!("annotated video:      {} frames in {}", a.frames, a.path.display());
+        } else {
+            println!("annotated frames:     {} PNGs in {}", a.frames, a.path.display());
+        }
     }
 }

@@ -1,5 +1,5 @@
 //! `regtrack track SEQ_DIR --out CORNERS.txt [--gt GT.txt | --init x1,y1,...]`.
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::Args;
 use regtrack::composite::{CompositeTracker, FrameSet, LayerConfig};
@@ -9,7 +9,7 @@ use regtrack::progress::Progress;
 use regtrack::pyramidal::{FramePyramid, PyramidalBatch};
 use regtrack::{Error, Frame, Quad, Result, Spec, Tracker, TrackerConfig, TrackerSpec};
 
-use super::annotate::{add_annotated, print_annotated, Annotation};
+use super::annotate::{add_annotated, print_annotated, Annotated, Annotation};
 use super::run::{track_frames, BadFrames, Protocol, Pyramidal};
 use super::{names_parser, sequence_inputs};
 
@@ -108,11 +108,15 @@ pub struct TrackArgs {
     /// frame is read, and never one of the inputs.
     #[arg(long)]
     pub out: PathBuf,
-    /// Also write every frame as a PNG into this folder (made if missing; never the sequence
-    /// folder): the tracker's quad in red (a red border on a lost frame), the ground truth in
-    /// green.
+    /// Also write every frame with the tracker's quad in red (a red border on a lost frame) and
+    /// the ground truth in green: as PNGs into this folder (made if missing; never the sequence
+    /// folder), or as one video when the name ends in .mp4, .mov, .m4v (H.264) or .mkv, .nut
+    /// (lossless FFV1), written by ffmpeg.
     #[arg(long)]
     pub annotate: Option<PathBuf>,
+    /// Frames per second of an --annotate video.
+    #[arg(long, default_value_t = 25.0, requires = "annotate")]
+    pub annotate_fps: f64,
     /// Sampling resolution of both axes [default: 50] (or --res-x and --res-y, not both).
     #[arg(long, allow_negative_numbers = true, conflicts_with_all = ["res_x", "res_y"])]
     pub res: Option<i64>,
@@ -291,7 +295,7 @@ pub fn run(a: TrackArgs) -> Result<()> {
         inputs.push(Input { what: "the tracker config", path: c });
     }
     check_output_file(&a.out, &inputs)?;
-    let annotation = a.annotate.as_deref().map(|d| Annotation::new(d, &seq, &inputs)).transpose()?;
+    let annotation = a.annotate.as_deref().map(|d| Annotation::new(d, a.annotate_fps, &seq, &inputs)).transpose()?;
     let gt = match &a.gt {
         Some(p) => {
             let rows = read_corners(p, false)?;
@@ -323,9 +327,9 @@ pub fn run(a: TrackArgs) -> Result<()> {
         e => e,
     };
     // The corners file, then the annotated frames: how many were written.
-    let finish = |rows: &[CornerRow]| -> Result<Option<(&Path, usize)>> {
+    let finish = |rows: &[CornerRow]| -> Result<Option<Annotated>> {
         write_corners(&a.out, rows)?;
-        annotation.as_ref().map(|an| Ok((an.dir(), an.quads(&seq, rows, gt.as_deref())?))).transpose()
+        annotation.as_ref().map(|an| an.quads(&seq, rows, gt.as_deref())).transpose()
     };
     let protocol = if a.reset_to_init { Protocol::ResetToInit } else { Protocol::Continuous };
     let bad = if a.skip_bad_frames { BadFrames::Skip } else { BadFrames::Error };
@@ -390,11 +394,11 @@ fn report_composite(
     a: &TrackArgs,
     c: &LayerConfig,
     summary: super::run::Summary,
-    annotated: Option<(&Path, usize)>,
+    annotated: Option<Annotated>,
 ) -> Result<()> {
     if a.json {
         let mut j = summary.json();
-        add_annotated(&mut j, annotated);
+        add_annotated(&mut j, annotated.as_ref());
         j["output"] = serde_json::json!(a.out.display().to_string());
         j["spec"] = serde_json::json!(c.to_string());
         j["simd"] = serde_json::json!(regtrack::simd::active_name());
@@ -402,7 +406,7 @@ fn report_composite(
     } else {
         println!("tracked {} with {c} -> {}", a.seq_dir.display(), a.out.display());
         summary.print();
-        print_annotated(annotated);
+        print_annotated(annotated.as_ref());
     }
     Ok(())
 }
@@ -413,11 +417,11 @@ fn report(
     c: &TrackerConfig,
     pyramid: Option<usize>,
     summary: super::run::Summary,
-    annotated: Option<(&Path, usize)>,
+    annotated: Option<Annotated>,
 ) -> Result<()> {
     if a.json {
         let mut j = summary.json();
-        add_annotated(&mut j, annotated);
+        add_annotated(&mut j, annotated.as_ref());
         j["output"] = serde_json::json!(a.out.display().to_string());
         j["pyramid_levels"] = serde_json::json!(pyramid.unwrap_or(1));
         // NGF's η: a number when fixed, "Kx" when a multiple of the template's mean gradient.
@@ -441,7 +445,7 @@ fn report(
     } else {
         println!("tracked {} with {}+{}+{} -> {}", a.seq_dir.display(), c.sm, c.am_name(), c.ssm, a.out.display());
         summary.print();
-        print_annotated(annotated);
+        print_annotated(annotated.as_ref());
     }
     Ok(())
 }

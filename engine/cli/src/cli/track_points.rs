@@ -66,11 +66,15 @@ pub struct TrackPointsArgs {
     /// (--fb-threshold), low_correlation (--min-correlation), after which it has no more lines.
     #[arg(long)]
     pub out: PathBuf,
-    /// Also write every frame as a PNG into this folder (made if missing; never the sequence
-    /// folder) with its points: tracked red, new (initial, detected) blue, lost yellow at their
-    /// last position.
+    /// Also write every frame with its points (tracked red, new (initial, detected) blue, lost
+    /// yellow at their last position): as PNGs into this folder (made if missing; never the
+    /// sequence folder), or as one video when the name ends in .mp4, .mov, .m4v (H.264) or
+    /// .mkv, .nut (lossless FFV1), written by ffmpeg.
     #[arg(long)]
     pub annotate: Option<PathBuf>,
+    /// Frames per second of an --annotate video.
+    #[arg(long, default_value_t = 25.0, requires = "annotate")]
+    pub annotate_fps: f64,
     /// No progress output on stderr.
     #[arg(long, short = 'q')]
     pub quiet: bool,
@@ -139,7 +143,7 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
         inputs.push(Input { what: "the points file", path: p });
     }
     check_output_file(&a.out, &inputs)?;
-    let annotation = a.annotate.as_deref().map(|d| Annotation::new(d, &seq, &inputs)).transpose()?;
+    let annotation = a.annotate.as_deref().map(|d| Annotation::new(d, a.annotate_fps, &seq, &inputs)).transpose()?;
     // Per frame, the points to draw (only with --annotate).
     let mut marks: Vec<Vec<(DVec2, PointMark)>> = Vec::new();
     tracks.next_frame(seq.load(0)?)?;
@@ -192,10 +196,7 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
     }
     progress.finish();
     write_atomic(&a.out, (lines.join("\n") + "\n").as_bytes())?;
-    let annotated = match &annotation {
-        Some(an) => Some((an.dir(), an.points(&seq, &marks)?)),
-        None => None,
-    };
+    let annotated = annotation.as_ref().map(|an| an.points(&seq, &marks)).transpose()?;
     let updates = seq.len().saturating_sub(1);
     let alive_now = tracks.len();
     let rate = if busy > 0.0 { point_updates as f64 / busy } else { 0.0 };
@@ -207,7 +208,7 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
             "points_per_s": rate, "simd": regtrack::simd::active_name(), "output": a.out,
             "config": {"window": cfg.window, "levels": cfg.levels, "max_iters": cfg.max_iters, "epsilon": cfg.epsilon, "fb_threshold": cfg.fb_threshold, "min_correlation": cfg.min_correlation, "shared_levels": cfg.shared_levels, "redetect": redetect},
         });
-        add_annotated(&mut j, annotated);
+        add_annotated(&mut j, annotated.as_ref());
         println!("{j}");
     } else {
         println!("frames:               {}", seq.len());
@@ -218,7 +219,7 @@ pub fn run(a: TrackPointsArgs) -> Result<()> {
         );
         println!("throughput:           {rate:.0} points/s");
         println!("tracks:               {}", a.out.display());
-        print_annotated(annotated);
+        print_annotated(annotated.as_ref());
     }
     Ok(())
 }

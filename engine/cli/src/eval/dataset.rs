@@ -10,7 +10,10 @@
 //!   non-zero entry of the optional `SEQ_flag.txt`, marks a frame without ground truth. The
 //!   frames are in `ROOT/SEQ/` or `ROOT/Vxx/SEQ/` (POT-210's folders per object).
 //! * **Folder** (`folder:SEQ_DIR`): one folder of frames with `groundtruth.txt` in the MTF
-//!   format beside them (what `regtrack synth` writes).
+//!   format beside them (what `regtrack synth` writes), or a video file (`folder:clip.mp4`,
+//!   decoded by ffmpeg, `regtrack_core::io::video`) with its ground truth in `clip.txt` beside
+//!   it (or `groundtruth.txt` in its folder); the rows name the frames `frame00001`, ... (any
+//!   extension: the rows of the frames the video was made from fit).
 //!
 //! Every malformed file is an error naming the file and line: a row with the wrong number of
 //! values or a non-numeric value, a row for a frame that is not there, too few or too many
@@ -42,8 +45,10 @@ pub struct EvalSequence {
     pub dataset: String,
     /// The sequence's name, unique within its dataset.
     pub name: String,
-    /// The frame files, in order.
+    /// The frame files, in order (for a video, the video file once per frame).
     pub frames: Vec<PathBuf>,
+    /// The video file the frames are decoded from; `None` for image files.
+    pub video: Option<PathBuf>,
     /// Ground truth per frame (`None`: not annotated).
     pub ground_truth: Vec<Option<Quad>>,
     /// The synthetic benchmark's warp σ, px.
@@ -120,7 +125,10 @@ pub fn read_mtf_ground_truth(gt: &Path, seq: &Sequence) -> Result<Vec<Option<Qua
             ));
         }
         let name = seq.name(i);
-        if row.frame != name {
+        // A video's frames are `frame00001`, ...: a row may name them with an extension.
+        let same =
+            row.frame == name || (seq.is_video() && Path::new(&row.frame).file_stem().is_some_and(|s| *s == *name));
+        if !same {
             let msg = if seq.dir().join(&row.frame).is_file() {
                 format!("row {} is for '{}', expected '{name}' (rows follow the frames in order)", i + 1, row.frame)
             } else {
@@ -173,6 +181,7 @@ pub fn load_synthetic_subset(
                 dataset: dataset.clone(),
                 name: e.name.clone(),
                 frames,
+                video: None,
                 ground_truth,
                 sigma: Some(e.sigma),
                 protocol: ProtocolKind::ResetToInit,
@@ -212,6 +221,7 @@ fn load_mtf(root: &Path) -> Result<Vec<EvalSequence>> {
             dataset: dataset.clone(),
             name,
             frames: frame_paths(&seq),
+            video: None,
             ground_truth: gt,
             sigma,
             protocol: if manifest.is_some() { ProtocolKind::ResetToInit } else { ProtocolKind::Subsequences },
@@ -234,12 +244,23 @@ fn load_mtf(root: &Path) -> Result<Vec<EvalSequence>> {
 
 fn load_folder(dir: &Path) -> Result<EvalSequence> {
     let seq = Sequence::open(dir)?;
-    let gt = read_mtf_ground_truth(&dir.join("groundtruth.txt"), &seq)?;
-    let name = folder_name(dir);
+    let (gt_path, name) = if seq.is_video() {
+        let beside = dir.with_extension("txt");
+        let folder = dir.parent().unwrap_or(Path::new(".")).join("groundtruth.txt");
+        let gt = [beside.clone(), folder.clone()].into_iter().find(|p| p.is_file()).ok_or_else(|| Error::Sequence {
+            path: dir.to_path_buf(),
+            msg: format!("no ground truth for the video (looked for {} and {})", beside.display(), folder.display()),
+        })?;
+        (gt, dir.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "video".into()))
+    } else {
+        (dir.join("groundtruth.txt"), folder_name(dir))
+    };
+    let gt = read_mtf_ground_truth(&gt_path, &seq)?;
     Ok(EvalSequence {
         dataset: name.clone(),
         name,
         frames: frame_paths(&seq),
+        video: seq.is_video().then(|| dir.to_path_buf()),
         ground_truth: gt,
         sigma: None,
         protocol: ProtocolKind::Subsequences,
@@ -343,6 +364,7 @@ fn load_pot(root: &Path) -> Result<Vec<EvalSequence>> {
             dataset: dataset.clone(),
             name,
             frames: frame_paths(&seq),
+            video: None,
             ground_truth: gt,
             sigma: None,
             protocol: ProtocolKind::Subsequences,

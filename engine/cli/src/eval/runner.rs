@@ -573,10 +573,13 @@ pub fn evaluate_sequence(seq: &EvalSequence, trackers: &[&Spec], tick: &dyn Fn()
     levels.dedup();
     let smoothing = Smoothing::default();
     let mut diagonal = f64::INFINITY;
+    // A video is decoded once, in order, by its own ffmpeg processes (gray, and RGB if needed).
+    let video = seq.video.as_deref().map(crate::io::video::Video::open).transpose()?;
     // Every frame must have the first one's size (an error naming the file otherwise).
-    let first_size = match seq.frames.first() {
-        Some(p) => crate::io::image_size(p)?,
-        None => (0, 0),
+    let first_size = match (&video, seq.frames.first()) {
+        (Some(v), _) => v.size(),
+        (None, Some(p)) => crate::io::image_size(p)?,
+        (None, None) => (0, 0),
     };
     for f in 0..n {
         let mut cached: Option<Rc<FrameInputs>> = None;
@@ -585,15 +588,18 @@ pub fn evaluate_sequence(seq: &EvalSequence, trackers: &[&Spec], tick: &dyn Fn()
             if let Some(c) = &cached {
                 return Ok(c.clone());
             }
-            let gray = crate::image::load_gray(path)?;
+            let gray = match &video {
+                Some(v) => v.gray(f)?,
+                None => crate::image::load_gray(path)?,
+            };
             crate::io::check_frame_size(path, &gray, first_size)?;
+            let rgb = |path: &Path| match &video {
+                Some(v) => v.rgb(f),
+                None => crate::image::load_rgb(path),
+            };
             let inputs = FrameInputs {
                 gray: need_gray.then(|| Frame::new(&gray, Some(&smoothing))),
-                rgb: if need_rgb {
-                    Some(Frame::new_rgb(&crate::image::load_rgb(path)?, Some(&smoothing))?)
-                } else {
-                    None
-                },
+                rgb: if need_rgb { Some(Frame::new_rgb(&rgb(path)?, Some(&smoothing))?) } else { None },
                 pyramids: levels.iter().map(|&l| (l, FramePyramid::new(&gray, l, &smoothing))).collect(),
                 composite: need_composite.then(|| FrameSet::with_smoothing(gray.clone(), smoothing)),
             };
