@@ -73,8 +73,8 @@ struct Samples {
 }
 
 impl<'a> Pair<'a> {
-    /// `am` (its template constants resolved on the template) and `ssm` on `res_x × res_y` grid
-    /// points, the template at `template_quad` in `template`, the current image's optimum at
+    /// `am` (on this grid, its template constants resolved on the template) and `ssm` on
+    /// `res_x × res_y` grid points, the template at `template_quad` in `template`, the current image's optimum at
     /// `current_quad` in `current`. Gray frames only.
     pub fn new(
         am: &Am,
@@ -97,15 +97,26 @@ impl<'a> Pair<'a> {
         let points =
             (0..grid.len()).map(|k| project(&b, DVec2::new(grid.xs()[k] as f64, grid.ys()[k] as f64))).collect();
         let optimum = ssm.params_from_corners(&current_quad.warped(&n))?;
-        let mut pair =
-            Self { am: *am, ssm, to_image: n.inverse(), points, template, current, optimum, fixed: Default::default() };
+        // The model reads its patches on this grid (NGF's gradients, LKLD's windows).
+        let mut on_grid = *am;
+        on_grid.set_grid((res_x, res_y));
+        let mut pair = Self {
+            am: on_grid,
+            ssm,
+            to_image: n.inverse(),
+            points,
+            template,
+            current,
+            optimum,
+            fixed: Default::default(),
+        };
         for side in [Varying::Current, Varying::Template] {
             for sampling in [Sampling::Spline, Sampling::Tracker] {
                 pair.fixed[side as usize][sampling as usize] =
                     pair.samples(side, sampling, &pair.at(side), false)?.values;
             }
         }
-        pair.am = am.for_template(pair.fixed_values(Varying::Template, Sampling::Spline))?;
+        pair.am = on_grid.for_template(pair.fixed_values(Varying::Template, Sampling::Spline))?;
         Ok(pair)
     }
 

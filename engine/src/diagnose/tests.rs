@@ -141,3 +141,24 @@ fn the_report_flags_a_wrong_derivative() {
         }
     }
 }
+
+#[test]
+fn bad_input_is_an_error() {
+    let (f0, q0, f1, q1) = frames();
+    let am = crate::am::Am::new(AmKind::Ssd);
+    // A quad that does not fit, or is degenerate.
+    let off = Quad::from_rect(-20.0, 10.0, 80.0, 60.0);
+    let e = Pair::new(&am, SsmKind::Homography, (20, 20), &f0, &off, &f1, &q1).unwrap_err();
+    assert!(e.to_string().contains("off the"), "{e}");
+    let flat = Quad::from_flat([0.0, 0.0, 10.0, 0.0, 20.0, 0.0, 30.0, 0.0]);
+    assert!(Pair::new(&am, SsmKind::Homography, (20, 20), &f0, &flat, &f1, &q1).is_err());
+    // A surface that leaves the image is an error naming the point, not a wrong curve.
+    let edge = Quad::from_rect(2.0, 2.0, 60.0, 60.0);
+    let pair = Pair::new(&am, SsmKind::Translation, (20, 20), &f0, &edge, &f0, &edge).unwrap();
+    let e = diagnose(&pair, &DiagnoseOptions { range_px: 10.0, samples: 3, ..DiagnoseOptions::default() }).unwrap_err();
+    assert!(e.to_string().contains("narrow the range"), "{e}");
+    assert!(diagnose(&pair, &DiagnoseOptions { range_px: 1.0, samples: 3, ..DiagnoseOptions::default() }).is_ok());
+    // Colour frames are refused.
+    let rgb = Frame::new_rgb(&[f0.image().clone(), f0.image().clone(), f0.image().clone()], None).unwrap();
+    assert!(Pair::new(&am, SsmKind::Translation, (20, 20), &rgb, &q0, &f1, &q1).is_err());
+}
