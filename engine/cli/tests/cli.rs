@@ -442,7 +442,7 @@ fn track_points_on_the_command_line() {
     std::fs::write(&pts, "1 2\nfoo 3\n").unwrap();
     let args =
         ["track-points", seq.to_str().unwrap(), "--points", pts.to_str().unwrap(), "--out", out.to_str().unwrap()];
-    assert_clean_error(&regtrack(&args, &dir), &["pts.txt", "line 2", "foo 3"]);
+    assert_clean_error(&regtrack(&args, &dir), &["pts.txt:2:", "foo 3"]);
     assert_clean_error(
         &regtrack(&["track-points", seq.to_str().unwrap(), "--out", out.to_str().unwrap()], &dir),
         &["--detect"],

@@ -2,6 +2,7 @@
 mod atomic;
 mod ground_truth;
 mod output;
+mod points;
 mod sequence;
 pub mod video;
 pub mod video_writer;
@@ -12,6 +13,7 @@ pub use ground_truth::{
     CornerRow, HEADER,
 };
 pub use output::{check_not_an_input, check_output_dir, check_output_file, same_path, Input};
+pub use points::{parse_points, read_points};
 pub use sequence::{check_frame_size, image_size, is_image_file, Sequence, IMAGE_EXTENSIONS};
 
 /// Reads a text file (ground truth, points, configs), dropping a leading UTF-8 byte-order mark

@@ -1,12 +1,12 @@
 //! `regtrack track-points SEQ_DIR (--points FILE | --detect N) --out TRACKS.txt`: the `klt`
 //! preset through a sequence. Each frame's pyramid is built once and serves as the next
 //! frame's "previous" pyramid; lost points stay lost.
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::Args;
 use glam::DVec2;
-use regtrack::io::{check_output_file, write_atomic, Input, Sequence};
+use regtrack::io::{check_output_file, read_points, write_atomic, Input, Sequence};
 use regtrack::points::{KltConfig, PointTracks};
 use regtrack::progress::Progress;
 use regtrack::{Error, Result};
@@ -81,32 +81,6 @@ pub struct TrackPointsArgs {
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
-}
-
-/// Parses a points file: one "x y" pair of finite numbers per line.
-pub(crate) fn read_points(path: &Path) -> Result<Vec<DVec2>> {
-    let text = regtrack::io::read_text(path)?;
-    let mut out = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let line = line.split('#').next().unwrap_or("").trim();
-        if line.is_empty() {
-            continue;
-        }
-        let v: Vec<&str> = line.split_whitespace().collect();
-        let bad = |msg: String| Error::Sequence { path: path.to_path_buf(), msg: format!("line {}: {msg}", i + 1) };
-        if v.len() != 2 {
-            return Err(bad(format!("expected 2 numbers 'x y', found {}", v.len())));
-        }
-        let num = |t: &str| t.parse::<f64>().ok().filter(|x| x.is_finite());
-        match (num(v[0]), num(v[1])) {
-            (Some(x), Some(y)) => out.push(DVec2::new(x, y)),
-            _ => return Err(bad(format!("'{line}' is not two finite numbers"))),
-        }
-    }
-    if out.is_empty() {
-        return Err(Error::Sequence { path: path.to_path_buf(), msg: "no points in the file".into() });
-    }
-    Ok(out)
 }
 
 /// A count option that must be at least 1.

@@ -1,0 +1,95 @@
+//! The C ABI with fuzzed sizes, strides, pixel formats, handles and call orders: every call
+//! returns a status code, never crashes; buffers are only read within what the image
+//! descriptor claims and the fuzzer allocated.
+#![no_main]
+use libfuzzer_sys::fuzz_target;
+use regtrack_c::*;
+
+/// Reads little values off the input.
+struct Bytes<'a>(&'a [u8]);
+
+impl Bytes<'_> {
+    fn u8(&mut self) -> u8 {
+        let Some((&b, rest)) = self.0.split_first() else { return 0 };
+        self.0 = rest;
+        b
+    }
+    fn u16(&mut self) -> u16 {
+        u16::from(self.u8()) | u16::from(self.u8()) << 8
+    }
+}
+
+fuzz_target!(|data: &[u8]| {
+    let mut b = Bytes(data);
+    let mut pixels = vec![0u8; 64 * 64 * 4];
+    for (i, p) in pixels.iter_mut().enumerate() {
+        *p = (i * 37 % 251) as u8 ^ b.u8();
+    }
+    let mut points = regtrack_points { id: 0 };
+    let config = c"klt,window=7,levels=2";
+    let _ = unsafe { regtrack_points_new(config.as_ptr(), &mut points) };
+    let mut batch = regtrack_batch { id: 0 };
+    let _ = unsafe { regtrack_batch_new(c"iclk/ssd/translation,res=8".as_ptr(), &mut batch) };
+    for _ in 0..8 {
+        // An image descriptor whose claims stay inside `pixels` (the C caller's promise) or
+        // break the rules the library checks (zero sizes, short strides, odd formats).
+        let format = if b.u8() % 2 == 0 { REGTRACK_U8 } else { REGTRACK_F32 };
+        let bpp = if format == REGTRACK_U8 { 1 } else { 4 };
+        let (w, h) = (b.u8() as usize % 70, b.u8() as usize % 70);
+        let stride = (b.u16() as usize) % 300;
+        let fits = h == 0 || stride >= w * bpp && (h - 1) * stride + w * bpp <= pixels.len();
+        let img = regtrack_image {
+            data: if fits { pixels.as_ptr().cast() } else { std::ptr::null() },
+            width: w as u32,
+            height: h as u32,
+            stride,
+            format,
+        };
+        let op = b.u8();
+        unsafe {
+            match op % 8 {
+                0 => {
+                    let _ = regtrack_points_next_frame(points, &img);
+                }
+                1 => {
+                    let (mut first, mut added) = (0, 0);
+                    let _ = regtrack_points_detect(
+                        points,
+                        b.u8() as usize,
+                        f64::from(b.u8()) / 16.0,
+                        &mut first,
+                        &mut added,
+                    );
+                }
+                2 => {
+                    let mut out = [regtrack_point { id: 0, x: 0.0, y: 0.0 }; 8];
+                    let mut n = 0;
+                    let _ = regtrack_points_live(points, out.as_mut_ptr(), b.u8() as usize % 9, &mut n);
+                }
+                3 => {
+                    let _ = regtrack_batch_next_frame(batch, &img);
+                }
+                4 => {
+                    let c: [f64; 8] = std::array::from_fn(|_| f64::from(b.u8()) - 10.0);
+                    let mut id = 0;
+                    let _ = regtrack_batch_add(batch, c.as_ptr(), &mut id);
+                }
+                5 => {
+                    let _ = regtrack_points_remove(points, u64::from(b.u8()));
+                }
+                6 => {
+                    // A made-up handle of either kind.
+                    let fake = regtrack_points { id: u64::from(b.u16()) };
+                    let _ = regtrack_points_next_frame(fake, &img);
+                    let _ = regtrack_batch_free(regtrack_batch { id: u64::from(b.u16()) });
+                }
+                _ => {
+                    let mut buf = [0 as std::ffi::c_char; 16];
+                    let _ = regtrack_last_error(buf.as_mut_ptr(), b.u8() as usize % 17);
+                }
+            }
+        }
+    }
+    let _ = regtrack_points_free(points);
+    let _ = regtrack_batch_free(batch);
+});
