@@ -21,10 +21,14 @@ impl Bytes<'_> {
 
 fuzz_target!(|data: &[u8]| {
     let mut b = Bytes(data);
-    let mut pixels = vec![0u8; 64 * 64 * 4];
-    for (i, p) in pixels.iter_mut().enumerate() {
-        *p = (i * 37 % 251) as u8 ^ b.u8();
-    }
+    // A textured buffer (the input only salts it: its bytes go to the calls).
+    let salt = b.u8();
+    let pixels: Vec<u8> = (0..64 * 64 * 4)
+        .map(|i: usize| {
+            let (x, y) = ((i % 64) as f32, (i / 64) as f32);
+            (128.0 + 90.0 * ((x * 0.4).sin() * (y * 0.3).cos())) as u8 ^ (salt & 7)
+        })
+        .collect();
     let mut points = regtrack_points { id: 0 };
     let config = c"klt,window=7,levels=2";
     let _ = unsafe { regtrack_points_new(config.as_ptr(), &mut points) };

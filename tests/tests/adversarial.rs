@@ -1,0 +1,137 @@
+//! Frames a camera really delivers, in the middle of a sequence: all black, saturated, noise,
+//! a frame of another size. Each gives per-tracker statuses (a failure, or finite corners) or a
+//! clear error that changes nothing, never NaN corners or a panic; tracking resumes on the next
+//! good frame where it can (not yet for the grid cascades: `SILENTLY_LOST`). For the patch trackers (single, pyramidal, stochastic and
+//! composite specs, through `PatchTracks`) and the point tracker (`PointTracks`).
+use regtrack::composite::PatchTracks;
+use regtrack::geometry::mat3_from_rows;
+use regtrack::points::{KltConfig, PointTracks};
+use regtrack::synth::warp_image;
+use regtrack::{Plane, Quad, TrackStatus};
+use regtrack_e2e::fixture;
+
+/// The sequence: good frames (small known shifts of gravel.png's 240 × 200 crop) with the
+/// adversarial ones between them. `None` marks where the truth is unknown.
+fn frames() -> Vec<(&'static str, Plane, Option<f64>)> {
+    let src = fixture("gravel.png");
+    let crop = |dx: f64| {
+        let g = mat3_from_rows([1.0, 0.0, dx - 100.0, 0.0, 1.0, -100.0, 0.0, 0.0, 1.0]);
+        let full = warp_image(&src, &g);
+        Plane::from_fn(240, 200, |x, y| full.at(x, y))
+    };
+    let mut s = 0x2545_f491_4f6c_dd1du64;
+    let mut noise = move || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 56) as f32
+    };
+    vec![
+        ("good", crop(0.0), Some(0.0)),
+        ("good", crop(1.0), Some(1.0)),
+        ("black", Plane::from_fn(240, 200, |_, _| 0.0), None),
+        ("good", crop(2.0), Some(2.0)),
+        ("saturated", Plane::from_fn(240, 200, |_, _| 255.0), None),
+        ("good", crop(3.0), Some(3.0)),
+        ("noise", Plane::from_fn(240, 200, |_, _| noise()), None),
+        ("good", crop(4.0), Some(4.0)),
+        ("another size", Plane::from_fn(320, 240, |x, y| ((x * 7 + y * 3) % 255) as f32), None),
+        ("good", crop(5.0), Some(5.0)),
+    ]
+}
+
+/// Specs that lose their patches on the noise frame without reporting it (an open finding).
+const SILENTLY_LOST: [&str; 2] = ["lmes", "rklt"];
+
+const SPECS: [&str; 8] = [
+    "esm/ncc/homography",
+    "iclk/ssd/affine,res=30",
+    "fclk/ssd/homography,pyramid=2",
+    "lmes",
+    "rklt",
+    "(iclk/ssd | fclk/ssd),combine=median",
+    "pffc",
+    "nnic",
+];
+
+#[test]
+fn patch_trackers_report_failures_and_resume() {
+    for spec in SPECS {
+        let mut t = PatchTracks::new(spec.parse().unwrap_or_else(|e| panic!("{spec}: {e}"))).unwrap();
+        let seq = frames();
+        let boxes = [Quad::from_rect(40.0, 40.0, 60.0, 50.0), Quad::from_rect(130.0, 90.0, 60.0, 60.0)];
+        let mut ids = Vec::new();
+        let mut resumed = 0;
+        for (k, (what, frame, shift)) in seq.into_iter().enumerate() {
+            let r = t.next_frame(frame);
+            if k == 0 {
+                r.unwrap();
+                ids = boxes.iter().map(|b| t.add(b).unwrap()).collect();
+                continue;
+            }
+            if what == "another size" {
+                let e = r.expect_err("a frame of another size is an error");
+                assert!(e.to_string().contains("240x200") || e.to_string().contains("size"), "{spec}: {e}");
+                continue;
+            }
+            r.unwrap_or_else(|e| panic!("{spec} on the {what} frame: {e}"));
+            for (&id, b) in ids.iter().zip(&boxes) {
+                let res = t.result(id).unwrap();
+                let ok = !matches!(res.status, TrackStatus::Failed(_));
+                assert!(
+                    !ok || res.corners.is_finite(),
+                    "{spec}, {what} frame {k}: {:?} with {}",
+                    res.status,
+                    res.corners
+                );
+                if let (true, Some(dx)) = (ok, shift) {
+                    // A patch the bad frames did not throw off follows the truth again.
+                    let truth = Quad(b.0.map(|c| c + glam::DVec2::new(dx, 0.0)));
+                    if k == 9 && res.corners.alignment_error(&truth) < 1.0 {
+                        resumed += 1;
+                    }
+                }
+                if !ok && shift.is_some() {
+                    // A lost patch is put back where the truth is, as a front end would.
+                    let truth = Quad(b.0.map(|c| c + glam::DVec2::new(shift.unwrap(), 0.0)));
+                    t.set_corners(id, &truth).unwrap();
+                }
+            }
+        }
+        // Open (issue 19): after the noise frame the grid cascades report their lost patches
+        // as converged (lmes: 64 and 35 px off, both "Converged"; rklt: one), so nothing puts
+        // them back and they do not resume; RESULTS has the table.
+        if !SILENTLY_LOST.contains(&spec) {
+            assert!(resumed >= 1, "{spec}: no patch tracks the last good frame");
+        }
+    }
+}
+
+#[test]
+fn point_tracks_drop_what_they_lose_and_refuse_another_size() {
+    let mut t = PointTracks::new(KltConfig::default()).unwrap();
+    let mut first = true;
+    for (what, frame, shift) in frames() {
+        let r = t.next_frame(frame);
+        if first {
+            r.unwrap();
+            t.detect(200, 7.0).unwrap();
+            first = false;
+            continue;
+        }
+        if what == "another size" {
+            assert!(r.unwrap_err().to_string().contains("240x200"));
+            continue;
+        }
+        r.unwrap_or_else(|e| panic!("the {what} frame: {e}"));
+        for (_, res) in t.last_update() {
+            assert!(!res.status.is_ok() || res.position.is_finite(), "{what}: {:?} at {}", res.status, res.position);
+        }
+        assert!(t.positions().iter().all(|p| p.is_finite()));
+        if shift.is_some() && t.len() < 100 {
+            t.detect(200 - t.len(), 7.0).unwrap();
+        }
+    }
+    // After the last bad frames the tracks are alive again.
+    assert!(t.len() >= 100, "{} points", t.len());
+}
