@@ -102,6 +102,31 @@ fn bad_arguments_are_clear_errors_that_write_nothing() {
         assert!(!o.status.success() && err.contains(want), "{extra:?}: {err}");
         assert!(!out.join("report.json").exists(), "{extra:?} wrote a report");
     }
+    // Never over an input: a ground truth that is the report's name in the output folder.
+    let gt_dir = temp("gt");
+    std::fs::create_dir_all(&gt_dir).unwrap();
+    let gt = gt_dir.join("report.txt");
+    std::fs::copy(seq.join("groundtruth.txt"), &gt).unwrap();
+    let before = std::fs::read(&gt).unwrap();
+    let o = regtrack(&[
+        "diagnose",
+        seq.to_str().unwrap(),
+        "--gt",
+        gt.to_str().unwrap(),
+        "--out",
+        gt_dir.to_str().unwrap(),
+        "--tracker",
+        "fclk/ssd/translation",
+        "--samples",
+        "2",
+    ]);
+    assert!(
+        !o.status.success() && String::from_utf8_lossy(&o.stderr).contains("ground truth"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(std::fs::read(&gt).unwrap(), before);
+    std::fs::remove_dir_all(&gt_dir).unwrap();
     // Never into the sequence folder.
     let o = diagnose(&seq, &[]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("sequence folder"));

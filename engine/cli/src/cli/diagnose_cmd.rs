@@ -7,7 +7,7 @@ use clap::Args;
 use rayon::prelude::*;
 use regtrack::diagnose::{diagnose, DiagnoseOptions, Pair, Report};
 use regtrack::diagnosis::{to_json, write_surfaces};
-use regtrack::io::{check_output_dir, read_corners, write_atomic, Input, Sequence};
+use regtrack::io::{check_not_an_input, check_output_dir, read_corners, write_atomic, Input, Sequence};
 use regtrack::progress::Progress;
 use regtrack::{AmKind, Error, Frame, Quad, Result, SsmKind, TrackerSpec};
 
@@ -123,6 +123,10 @@ pub fn run(a: DiagnoseArgs) -> Result<()> {
     inputs.push(Input { what: "the ground truth", path: &a.gt });
     inputs.push(Input { what: "the sequence folder", path: seq.dir() });
     check_output_dir(&a.out, &inputs)?;
+    // The files it writes there must not be inputs either (a ground truth named report.txt).
+    for name in ["report.txt", "report.json"] {
+        check_not_an_input(&a.out.join(name), &inputs)?;
+    }
     let (q0, qt) = ground_truth(&a.gt, &seq, a.frame)?;
     let (f0, ft) = (Frame::from_plane(seq.load(0)?, None), Frame::from_plane(seq.load(a.frame)?, None));
     if (f0.image().width(), f0.image().height()) != (ft.image().width(), ft.image().height()) {
