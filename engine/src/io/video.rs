@@ -27,7 +27,7 @@ pub fn is_video_file(path: &Path) -> bool {
 }
 
 /// The program `name` (`ffmpeg`, `ffprobe`), or the one `$var` names.
-fn program(var: &str, name: &str) -> OsString {
+pub(crate) fn program(var: &str, name: &str) -> OsString {
     std::env::var_os(var).unwrap_or_else(|| name.into())
 }
 

@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, Stdio};
 use std::thread::JoinHandle;
 
+use super::video::program;
 use crate::error::{Error, Result};
 
 /// Extensions a video can be written with (case-insensitive).
@@ -67,7 +68,7 @@ impl VideoWriter {
     /// of [`WRITE_EXTENSIONS`] and ffmpeg runs.
     pub fn check(path: &Path) -> Result<()> {
         format_of(path)?;
-        let ffmpeg = std::env::var_os("REGTRACK_FFMPEG").unwrap_or_else(|| "ffmpeg".into());
+        let ffmpeg = program("REGTRACK_FFMPEG", "ffmpeg");
         let runs = Command::new(&ffmpeg)
             .arg("-version")
             .stdin(Stdio::null())
@@ -100,7 +101,7 @@ impl VideoWriter {
         tmp_name.push(name);
         tmp_name.push(format!(".{}.tmp", std::process::id()));
         let tmp = path.with_file_name(tmp_name);
-        let ffmpeg = std::env::var_os("REGTRACK_FFMPEG").unwrap_or_else(|| "ffmpeg".into());
+        let ffmpeg = program("REGTRACK_FFMPEG", "ffmpeg");
         let mut cmd = Command::new(&ffmpeg);
         cmd.args(["-v", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", &format!("{width}x{height}")]);
         cmd.args(["-r", &format!("{fps}"), "-i", "-"]).args(codec).args(["-f", muxer]).arg(&tmp);
