@@ -79,3 +79,17 @@ pub fn composite_success_rate(spec: &str, sigma: f64) -> f64 {
     }
     ok as f64 / total as f64
 }
+
+/// Eight specs, one of each kind of tracker `PatchTracks` drives (single, pyramidal, grid
+/// cascades, parallel, stochastic cascades): the adversarial-frame test and the appearance
+/// check's measurement (`bench --bin appearance_check`) run these.
+pub const KINDS_OF_TRACKER: [&str; 8] = [
+    "esm/ncc/homography",
+    "iclk/ssd/affine,res=30",
+    "fclk/ssd/homography,pyramid=2",
+    "lmes",
+    "rklt",
+    "(iclk/ssd | fclk/ssd),combine=median",
+    "pffc",
+    "nnic",
+];

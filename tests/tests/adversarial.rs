@@ -1,14 +1,16 @@
 //! Frames a camera really delivers, in the middle of a sequence: all black, saturated, noise,
-//! a frame of another size. Each gives per-tracker statuses (a failure, or finite corners) or a
-//! clear error that changes nothing, never NaN corners or a panic; tracking resumes on the next
-//! good frame where it can (not yet for the grid cascades: `SILENTLY_LOST`). For the patch trackers (single, pyramidal, stochastic and
-//! composite specs, through `PatchTracks`) and the point tracker (`PointTracks`).
+//! a frame of another size, a dropped frame. A frame without the object gives every patch a
+//! failure status with the corners it had (the trackers' own, or `PatchTracks`' appearance
+//! check's), a frame of another size a clear error that changes nothing, a dropped frame a
+//! larger motion that is tracked; never NaN corners or a panic, and every patch tracks the
+//! next good frames. For the patch trackers (single, pyramidal, stochastic and composite specs,
+//! through `PatchTracks`) and the point tracker (`PointTracks`).
 use regtrack::composite::PatchTracks;
 use regtrack::geometry::mat3_from_rows;
 use regtrack::points::{KltConfig, PointTracks};
 use regtrack::synth::warp_image;
 use regtrack::{Plane, Quad, TrackStatus};
-use regtrack_e2e::fixture;
+use regtrack_e2e::{fixture, KINDS_OF_TRACKER};
 
 /// The sequence: good frames (small known shifts of gravel.png's 240 × 200 crop) with the
 /// adversarial ones between them. `None` marks where the truth is unknown.
@@ -37,72 +39,79 @@ fn frames() -> Vec<(&'static str, Plane, Option<f64>)> {
         ("good", crop(4.0), Some(4.0)),
         ("another size", Plane::from_fn(320, 240, |x, y| ((x * 7 + y * 3) % 255) as f32), None),
         ("good", crop(5.0), Some(5.0)),
+        // Frames 6 and 7 were dropped.
+        ("good", crop(8.0), Some(8.0)),
+        ("good", crop(9.0), Some(9.0)),
     ]
 }
 
-/// Specs that lose their patches on the noise frame without reporting it (an open finding).
-const SILENTLY_LOST: [&str; 2] = ["lmes", "rklt"];
-
-const SPECS: [&str; 8] = [
-    "esm/ncc/homography",
-    "iclk/ssd/affine,res=30",
-    "fclk/ssd/homography,pyramid=2",
-    "lmes",
-    "rklt",
-    "(iclk/ssd | fclk/ssd),combine=median",
-    "pffc",
-    "nnic",
-];
+/// Whether a frame shows the object.
+fn without_object(what: &str) -> bool {
+    matches!(what, "black" | "saturated" | "noise")
+}
 
 #[test]
 fn patch_trackers_report_failures_and_resume() {
-    for spec in SPECS {
+    for spec in KINDS_OF_TRACKER {
         let mut t = PatchTracks::new(spec.parse().unwrap_or_else(|e| panic!("{spec}: {e}"))).unwrap();
         let seq = frames();
+        let last = seq.len() - 1;
         let boxes = [Quad::from_rect(40.0, 40.0, 60.0, 50.0), Quad::from_rect(130.0, 90.0, 60.0, 60.0)];
         let mut ids = Vec::new();
-        let mut resumed = 0;
+        let mut before = Vec::new();
         for (k, (what, frame, shift)) in seq.into_iter().enumerate() {
             let r = t.next_frame(frame);
             if k == 0 {
                 r.unwrap();
                 ids = boxes.iter().map(|b| t.add(b).unwrap()).collect();
+                before = boxes.to_vec();
                 continue;
             }
             if what == "another size" {
                 let e = r.expect_err("a frame of another size is an error");
-                assert!(e.to_string().contains("240x200") || e.to_string().contains("size"), "{spec}: {e}");
+                assert!(e.to_string().contains("240x200"), "{spec}: {e}");
+                for (&id, b) in ids.iter().zip(&before) {
+                    assert_eq!(t.result(id).unwrap().corners, *b, "{spec}: the error changed a patch");
+                }
                 continue;
             }
             r.unwrap_or_else(|e| panic!("{spec} on the {what} frame: {e}"));
-            for (&id, b) in ids.iter().zip(&boxes) {
+            for (j, (&id, b)) in ids.iter().zip(&boxes).enumerate() {
                 let res = t.result(id).unwrap();
-                let ok = !matches!(res.status, TrackStatus::Failed(_));
-                assert!(
-                    !ok || res.corners.is_finite(),
-                    "{spec}, {what} frame {k}: {:?} with {}",
-                    res.status,
-                    res.corners
-                );
-                if let (true, Some(dx)) = (ok, shift) {
-                    // A patch the bad frames did not throw off follows the truth again.
+                assert!(res.corners.is_finite(), "{spec}, {what} frame {k}: {:?} with {}", res.status, res.corners);
+                if without_object(what) {
+                    assert!(
+                        matches!(res.status, TrackStatus::Failed(_)),
+                        "{spec}, patch {j} on the {what} frame {k}: {:?} at {}",
+                        res.status,
+                        res.corners
+                    );
+                    // (To rounding: a pyramid maps them through its levels and back.)
+                    let moved = res.corners.alignment_error(&before[j]);
+                    assert!(
+                        moved < 1e-9,
+                        "{spec}: {what}: {:?}: a failure keeps the corners it had ({moved} px off)",
+                        res.status
+                    );
+                }
+                if let Some(dx) = shift {
                     let truth = Quad(b.0.map(|c| c + glam::DVec2::new(dx, 0.0)));
-                    if k == 9 && res.corners.alignment_error(&truth) < 1.0 {
-                        resumed += 1;
+                    let error = res.corners.alignment_error(&truth);
+                    if k == last {
+                        // Every patch tracks the last good frames.
+                        assert!(
+                            res.status.is_ok() && error < 1.0,
+                            "{spec}, patch {j} at the end: {:?}, {error} px",
+                            res.status
+                        );
+                    }
+                    if !res.status.is_ok() {
+                        // A patch lost on a good frame is put back, as a front end would.
+                        t.set_corners(id, &truth).unwrap();
                     }
                 }
-                if !ok && shift.is_some() {
-                    // A lost patch is put back where the truth is, as a front end would.
-                    let truth = Quad(b.0.map(|c| c + glam::DVec2::new(shift.unwrap(), 0.0)));
-                    t.set_corners(id, &truth).unwrap();
-                }
+                before[j] = t.result(id).unwrap().corners;
             }
-        }
-        // Open (issue 19): after the noise frame the grid cascades report their lost patches
-        // as converged (lmes: 64 and 35 px off, both "Converged"; rklt: one), so nothing puts
-        // them back and they do not resume; RESULTS has the table.
-        if !SILENTLY_LOST.contains(&spec) {
-            assert!(resumed >= 1, "{spec}: no patch tracks the last good frame");
         }
     }
 }

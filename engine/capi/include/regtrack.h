@@ -67,6 +67,9 @@ typedef enum regtrack_patch_status {
   REGTRACK_PATCH_NO_CONSENSUS = 9,
   // Failed: a stochastic tracker found no state with a positive likelihood.
   REGTRACK_PATCH_LOST = 10,
+  // Failed: the result does not look like the patch on its last accepted frame (the
+  // appearance check).
+  REGTRACK_PATCH_MISMATCH = 11,
 } regtrack_patch_status;
 
 // How a point's last update ended (`regtrack_core::points::PointStatus`).
@@ -190,6 +193,14 @@ const char *regtrack_status_name(int32_t status);
 // # Safety
 // `spec` must be NULL or a NUL-terminated string; `out` NULL or writable.
 enum regtrack_status regtrack_batch_new(const char *spec, struct regtrack_batch *out);
+
+// Turns the batch's appearance check on with the bar `min_zncc` (in [-1, 1]; the default,
+// on a new batch, is 0.25) or, with `enabled` 0, off. The check fails a result whose ZNCC with
+// the patch's last accepted appearance is below the bar (`REGTRACK_PATCH_MISMATCH`), or that
+// has no contrast (`REGTRACK_PATCH_FLAT`); a patch's appearance becomes its current one.
+enum regtrack_status regtrack_batch_set_appearance_check(struct regtrack_batch batch,
+                                                         int32_t enabled,
+                                                         double min_zncc);
 
 // Frees a batch; the handle is invalid afterwards (freeing it again is an error).
 enum regtrack_status regtrack_batch_free(struct regtrack_batch batch);

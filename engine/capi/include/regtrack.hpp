@@ -113,6 +113,10 @@ class Batch {
   Batch(Batch&& o) noexcept : h_(std::exchange(o.h_, regtrack_batch{0})) {}
 
   void next_frame(const regtrack_image& image) { check(regtrack_batch_next_frame(h_, &image)); }
+  // The appearance check: on with the bar `min_zncc` (default 0.25), or off.
+  void set_appearance_check(bool enabled, double min_zncc = 0.25) {
+    check(regtrack_batch_set_appearance_check(h_, enabled ? 1 : 0, min_zncc));
+  }
   // Adds a patch on `corners` (UL, UR, LR, LL as x, y) of the current frame; returns its id.
   std::uint64_t add(const double (&corners)[8]) {
     std::uint64_t id = 0;

@@ -50,6 +50,9 @@ pub enum regtrack_patch_status {
     REGTRACK_PATCH_NO_CONSENSUS = 9,
     /// Failed: a stochastic tracker found no state with a positive likelihood.
     REGTRACK_PATCH_LOST = 10,
+    /// Failed: the result does not look like the patch on its last accepted frame (the
+    /// appearance check).
+    REGTRACK_PATCH_MISMATCH = 11,
 }
 
 impl From<TrackStatus> for regtrack_patch_status {
@@ -68,6 +71,7 @@ impl From<TrackStatus> for regtrack_patch_status {
                 Failure::Singular => REGTRACK_PATCH_SINGULAR,
                 Failure::NoConsensus => REGTRACK_PATCH_NO_CONSENSUS,
                 Failure::Lost => REGTRACK_PATCH_LOST,
+                Failure::Mismatch => REGTRACK_PATCH_MISMATCH,
             },
         }
     }
@@ -120,6 +124,21 @@ pub unsafe extern "C" fn regtrack_batch_new(spec: *const c_char, out: *mut regtr
         let tracks = PatchTracks::new(cfg)?;
         *out = regtrack_batch { id: BATCHES.insert(tracks) };
         Ok(())
+    })
+}
+
+/// Turns the batch's appearance check on with the bar `min_zncc` (in [-1, 1]; the default,
+/// on a new batch, is 0.25) or, with `enabled` 0, off. The check fails a result whose ZNCC with
+/// the patch's last accepted appearance is below the bar (`REGTRACK_PATCH_MISMATCH`), or that
+/// has no contrast (`REGTRACK_PATCH_FLAT`); a patch's appearance becomes its current one.
+#[no_mangle]
+pub extern "C" fn regtrack_batch_set_appearance_check(
+    batch: regtrack_batch,
+    enabled: i32,
+    min_zncc: f64,
+) -> regtrack_status {
+    guard("regtrack_batch_set_appearance_check", || {
+        BATCHES.with(batch.id, |t| Ok(t.set_min_zncc((enabled != 0).then_some(min_zncc))?))
     })
 }
 

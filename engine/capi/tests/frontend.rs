@@ -116,11 +116,49 @@ fn assert_same_tracks(cpp: &str, rust: &str) {
 
 #[test]
 fn cpp_front_end_tracks_equal_the_rust_api() {
+    let want = front_end_equals_the_rust_api(frames(), "plain");
+    assert!(want.lines().filter(|l| l.ends_with(" new")).count() > POINTS, "the sequence loses and replenishes tracks");
+}
+
+/// Frames without the object in the middle of the sequence: through the C ABI, every patch
+/// fails there (status codes from `REGTRACK_PATCH_LEFT_IMAGE` on), as through the Rust API.
+#[test]
+fn cpp_front_end_fails_patches_on_frames_without_the_object() {
+    let mut frames = frames();
+    let (w, h) = (frames[0].width(), frames[0].height());
+    frames[5] = Plane::from_fn(w, h, |_, _| 0.0);
+    let mut s = 0x2545_f491_4f6c_dd1du64;
+    frames[9] = Plane::from_fn(w, h, |_, _| {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 56) as f32
+    });
+    let want = front_end_equals_the_rust_api(frames, "adversarial");
+    for f in [5, 9] {
+        let codes: Vec<i32> = want
+            .lines()
+            .filter(|l| l.starts_with(&format!("{f} patch ")))
+            .map(|l| l.rsplit(' ').next().unwrap().parse().unwrap())
+            .collect();
+        let failed = regtrack_c::regtrack_patch_status::REGTRACK_PATCH_LEFT_IMAGE as i32;
+        assert!(codes.len() == 3 && codes.iter().all(|&c| c >= failed), "frame {f}: {codes:?}");
+    }
+    let last: Vec<i32> = want
+        .lines()
+        .filter(|l| l.starts_with("15 patch "))
+        .map(|l| l.rsplit(' ').next().unwrap().parse().unwrap())
+        .collect();
+    assert!(last.iter().all(|&c| c == 1 || c == 2), "tracked again at the end: {last:?}");
+}
+
+/// Runs the C++ front end (static and shared builds) on `frames` and checks that its tracks
+/// equal the Rust API's; returns those.
+fn front_end_equals_the_rust_api(frames: Vec<Plane>, name: &str) -> String {
     let libs = lib_dir();
-    let dir = std::env::temp_dir().join(format!("regtrack-frontend-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("regtrack-frontend-{name}-{}", std::process::id()));
     let frames_dir = dir.join("frames");
     std::fs::create_dir_all(&frames_dir).unwrap();
-    let frames = frames();
     for (i, f) in frames.iter().enumerate() {
         write_pgm(&frames_dir.join(format!("frame{i:05}.pgm")), f);
     }
@@ -153,7 +191,6 @@ fn cpp_front_end_tracks_equal_the_rust_api() {
     run(gxx(&stat).arg(libs.join("libregtrack_c.a")).args(["-lpthread", "-ldl", "-lm"]));
     run(gxx(&shared).arg("-L").arg(&libs).arg("-lregtrack_c").arg(format!("-Wl,-rpath,{}", libs.display())));
     let want = rust_tracks(&frames);
-    assert!(want.lines().filter(|l| l.ends_with(" new")).count() > POINTS, "the sequence loses and replenishes tracks");
     for exe in [&stat, &shared] {
         let out = dir.join("tracks.txt");
         let mut cmd = Command::new(exe);
@@ -169,6 +206,7 @@ fn cpp_front_end_tracks_equal_the_rust_api() {
     let ldd = run(Command::new("ldd").arg(&shared));
     assert!(ldd.contains("libregtrack_c.so"), "{ldd}");
     std::fs::remove_dir_all(&dir).ok();
+    want
 }
 
 #[test]

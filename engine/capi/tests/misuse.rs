@@ -62,7 +62,14 @@ fn configuration_strings() {
     for ok in ["esm/ncc/homography", "lmes", "pffc", "grid,grid=5x5,patch=15 + iclk/ssd"] {
         let c = CString::new(ok).unwrap();
         assert_eq!(unsafe { regtrack_batch_new(c.as_ptr(), &mut b) }, REGTRACK_OK, "{ok}: {}", last_error());
+        // The appearance check's bar must be in [-1, 1]; off, any value goes.
+        for bad in [1.5, -3.0, f64::NAN, f64::INFINITY] {
+            fails(regtrack_batch_set_appearance_check(b, 1, bad), REGTRACK_INVALID_CONFIG, "min_zncc");
+        }
+        assert_eq!(regtrack_batch_set_appearance_check(b, 1, 0.5), REGTRACK_OK);
+        assert_eq!(regtrack_batch_set_appearance_check(b, 0, f64::NAN), REGTRACK_OK);
         assert_eq!(regtrack_batch_free(b), REGTRACK_OK);
+        fails(regtrack_batch_set_appearance_check(b, 1, 0.5), REGTRACK_INVALID_HANDLE, "");
     }
 }
 

@@ -26,7 +26,7 @@ use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use regtrack_core::composite::{PatchId, PatchTracks};
+use regtrack_core::composite::{PatchId, PatchTracks, DEFAULT_MIN_ZNCC};
 use regtrack_core::points::{KltConfig, PointId, PointTracks};
 use regtrack_core::{DVec2, Error, ErrorKind, Plane, Quad, TrackResult};
 
@@ -268,17 +268,20 @@ fn patch_dict<'py>(py: Python<'py>, r: &TrackResult) -> PyResult<Bound<'py, PyDi
     Ok(d)
 }
 
-fn patch_tracks(spec: &str) -> PyResult<PatchTracks> {
+fn patch_tracks(spec: &str, min_zncc: Option<f64>) -> PyResult<PatchTracks> {
     let cfg = spec.parse().map_err(|e: String| ConfigError::new_err(format!("tracker '{spec}': {e}")))?;
-    PatchTracks::new(cfg).map_err(err)
+    PatchTracks::with_min_zncc(cfg, min_zncc).map_err(err)
 }
 
 #[pymethods]
 impl TrackerBatch {
-    /// A batch of the tracker `spec` (regtrack's `--tracker` grammar).
+    /// A batch of the tracker `spec` (regtrack's `--tracker` grammar). `min_zncc`: the
+    /// appearance check's bar (a result less like the patch's last accepted appearance fails
+    /// with status `mismatch`); `None` turns the check off.
     #[new]
-    fn new(spec: &str) -> PyResult<Self> {
-        let t = patch_tracks(spec)?;
+    #[pyo3(signature = (spec, min_zncc = Some(DEFAULT_MIN_ZNCC)))]
+    fn new(spec: &str, min_zncc: Option<f64>) -> PyResult<Self> {
+        let t = patch_tracks(spec, min_zncc)?;
         Ok(Self { spec: regtrack_core::Spec::from(t.config().clone()).to_string(), inner: Mutex::new(t) })
     }
 
@@ -352,11 +355,11 @@ struct Tracker {
 
 #[pymethods]
 impl Tracker {
-    /// A tracker of `spec` (default ICLK + SSD + homography).
+    /// A tracker of `spec` (default ICLK + SSD + homography); `min_zncc` as `TrackerBatch`'s.
     #[new]
-    #[pyo3(signature = (spec = "iclk/ssd/homography"))]
-    fn new(spec: &str) -> PyResult<Self> {
-        let t = patch_tracks(spec)?;
+    #[pyo3(signature = (spec = "iclk/ssd/homography", min_zncc = Some(DEFAULT_MIN_ZNCC)))]
+    fn new(spec: &str, min_zncc: Option<f64>) -> PyResult<Self> {
+        let t = patch_tracks(spec, min_zncc)?;
         Ok(Self { spec: regtrack_core::Spec::from(t.config().clone()).to_string(), inner: Mutex::new((t, None)) })
     }
 
@@ -372,7 +375,7 @@ impl Tracker {
             let mut g = lock(&self.inner)?;
             let (t, id) = &mut *g;
             // A fresh tracker, so that a frame of another size can start a new sequence.
-            let mut fresh = PatchTracks::new(t.config().clone()).map_err(err)?;
+            let mut fresh = PatchTracks::with_min_zncc(t.config().clone(), t.min_zncc()).map_err(err)?;
             fresh.next_frame(plane).map_err(err)?;
             let new = fresh.add(&q).map_err(err)?;
             (*t, *id) = (fresh, Some(new));

@@ -105,6 +105,90 @@ def test_patches_and_a_single_tracker_follow_a_known_shift():
     assert out["ok"] and np.abs(out["corners"] - (quads[1] - 5.0)).max() < 0.05
 
 
+def adversarial_frames():
+    """Good frames (content moving 1 px left and up each) with frames without the object, and
+    one of another size, between them: (what, frame, shift of the content or None)."""
+    good = shifted_frames(n=7)
+    h, w = good[0].shape
+    rng = np.random.default_rng(7)
+    return [
+        ("good", good[0], 0),
+        ("good", good[1], 1),
+        ("black", np.zeros((h, w), np.uint8), None),
+        ("good", good[2], 2),
+        ("saturated", np.full((h, w), 255, np.uint8), None),
+        ("good", good[3], 3),
+        ("noise", rng.integers(0, 256, (h, w), dtype=np.uint8), None),
+        ("good", good[4], 4),
+        ("another size", np.zeros((h + 10, w), np.uint8), None),
+        ("good", good[6], 6),
+    ]
+
+
+@pytest.mark.parametrize("spec", ["esm/ncc/homography", "lmes", "pffc", "(iclk/ssd | fclk/ssd),combine=median"])
+def test_frames_without_the_object_fail_and_tracking_resumes(spec):
+    b = regtrack.TrackerBatch(spec)
+    quads = [square(60, 60, 60), square(250, 200, 70)]
+    before = None
+    for k, (what, frame, shift) in enumerate(adversarial_frames()):
+        if what == "another size":
+            with pytest.raises(regtrack.ImageError, match="the patch tracker's current frame"):
+                b.next_frame(frame)
+            assert np.array_equal(b.results()["corners"], before)
+            continue
+        b.next_frame(frame)
+        if k == 0:
+            for q in quads:
+                b.add(q)
+            before = b.results()["corners"].copy()
+            continue
+        r = b.results()
+        assert np.isfinite(r["corners"]).all()
+        if shift is None:
+            assert not any(r["ok"]), (what, list(r["status"]))
+            assert np.abs(r["corners"] - before).max() < 1e-9
+        else:
+            for i, q in enumerate(quads):
+                if not r["ok"][i]:
+                    b.set_corners(i, q - shift)
+        before = b.results()["corners"].copy()
+    r = b.results()
+    assert all(r["ok"]), list(r["status"])
+    for c, q in zip(r["corners"], quads):
+        assert np.abs(c - (q - 6.0)).max() < 1.0, c
+
+
+def test_the_appearance_check_is_what_fails_a_noise_frame():
+    frames = adversarial_frames()
+    statuses = {}
+    for bar in (0.25, None):
+        b = regtrack.TrackerBatch("esm/ncc/homography", min_zncc=bar)
+        b.next_frame(frames[0][1])
+        b.add(square(60, 60, 60))
+        b.next_frame(frames[6][1])
+        statuses[bar] = b.result(0)["status"]
+    assert statuses[0.25] == "mismatch" and statuses[None] in ("converged", "max_iterations"), statuses
+    with pytest.raises(regtrack.ConfigError, match="min_zncc"):
+        regtrack.TrackerBatch("iclk/ssd", min_zncc=2.0)
+    t = regtrack.Tracker("esm/ncc/homography", min_zncc=None)
+    t.initialize(frames[0][1], square(60, 60, 60))
+    assert t.update(frames[6][1])["ok"]
+
+
+def test_points_through_frames_without_the_object():
+    pt = regtrack.PointTracker()
+    for k, (what, frame, shift) in enumerate(adversarial_frames()):
+        if what == "another size":
+            with pytest.raises(regtrack.ImageError):
+                pt.next_frame(frame)
+            continue
+        pt.next_frame(frame)
+        if k == 0 or (shift is not None and len(pt) < 100):
+            pt.detect(200 - len(pt))
+        assert np.isfinite(pt.positions).all()
+    assert len(pt) >= 100
+
+
 def read_cli_points(path):
     rows = {}
     for line in Path(path).read_text().splitlines()[1:]:

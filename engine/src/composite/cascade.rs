@@ -13,6 +13,7 @@
 //! [reinit] flagged: every layer starts again on the oldest of the last n frames with the
 //!          output it had there, the frames since are replayed, and the object continues from
 //!          the replay's output (spec §6.2; MTF's casc_reinit_err_thresh = 1, frame gap 1)
+//! [failed] out failed: its corners are the object's at the start of the frame
 //! feedback:       layer 0 set_corners(out)
 //! ```
 //!
@@ -156,6 +157,8 @@ pub struct CascadeId(usize);
 struct CascadeObject {
     ids: Vec<LayerId>,
     result: TrackResult,
+    /// The corners the object had when the current update started (a failed update's).
+    start: Quad,
     /// Each layer's result in the last update (before feedback).
     layers: Vec<TrackResult>,
     /// Layers whose output the last update rejected.
@@ -227,6 +230,7 @@ impl CascadeBatch {
         let object = CascadeObject {
             layers: vec![result; ids.len()],
             ids,
+            start: result.corners,
             result,
             rejected: 0,
             history,
@@ -276,6 +280,9 @@ impl CascadeBatch {
     /// Tracks every object into `frame`, layer by layer, each layer as one batch.
     pub fn update(&mut self, frame: &FrameSet) -> Result<()> {
         let reject = self.cfg.reject;
+        for o in self.objects.iter_mut().flatten() {
+            o.start = o.result.corners;
+        }
         for j in 0..self.layers.len() {
             if j > 0 {
                 let (before, after) = self.layers.split_at_mut(j);
@@ -304,6 +311,13 @@ impl CascadeBatch {
                 }
             }
         }
+        for o in self.objects.iter_mut().flatten() {
+            if !o.result.status.is_ok() {
+                // A failed update leaves the object where the frame found it (the failing
+                // layer's own corners are where the layers before it put the object).
+                o.result.corners = o.start;
+            }
+        }
         if let Some(re) = self.cfg.reinit {
             for k in 0..self.objects.len() {
                 if self.objects[k].as_ref().is_some_and(|o| o.flagged) {
@@ -318,10 +332,9 @@ impl CascadeBatch {
             }
         }
         if self.cfg.feedback {
+            // (After a failure, back to where the frame found the object.)
             for o in self.objects.iter().flatten() {
-                if o.result.status.is_ok() {
-                    let _ = self.layers[0].set_corners(o.ids[0], &o.result.corners);
-                }
+                let _ = self.layers[0].set_corners(o.ids[0], &o.result.corners);
             }
         }
         Ok(())

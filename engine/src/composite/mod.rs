@@ -15,8 +15,11 @@
 //!   names it at run time.
 //! * [`PatchTracks`]: patches through a video, by any of them, with numeric ids (what the
 //!   bindings drive).
+//! * [`AppearanceCheck`]: `PatchTracks`' test of each result against the patch's last accepted
+//!   appearance, which turns the frames without the object into failures.
 //! * [`FrameSet`]: one frame as composites consume it (gray image, tracking frame on demand).
 mod any;
+mod appearance;
 mod cascade;
 mod frame_set;
 mod grid;
@@ -25,6 +28,7 @@ mod parallel;
 mod tracks;
 
 pub use any::{CompositeBatch, CompositeId, CompositeTracker};
+pub use appearance::{AppearanceCheck, Comparison, DEFAULT_MIN_ZNCC, FLAT_VARIANCE};
 pub use cascade::{CascadeBatch, CascadeConfig, CascadeId, Reinit};
 pub use frame_set::FrameSet;
 pub use grid::{GridBatch, GridConfig, GridId, SubTracker};

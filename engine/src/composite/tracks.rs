@@ -2,7 +2,12 @@
 //! between frames: the current frame, the objects with numeric ids, and their results. The
 //! patch-side sibling of [`crate::points::PointTracks`]; the bindings (C ABI, Python) drive
 //! this type, so they add no tracking logic of their own.
-use super::{CompositeBatch, CompositeId, FrameSet, LayerConfig};
+//!
+//! After every update it checks each tracked patch's appearance ([`AppearanceCheck`]): a
+//! result unlike the patch's last accepted one is a failure ([`Failure::Mismatch`](crate::batch::Failure::Mismatch), or
+//! [`Failure::Flat`](crate::batch::Failure::Flat) without contrast), its corners those of the frame before, from where the
+//! tracker then starts again.
+use super::{AppearanceCheck, CompositeBatch, CompositeId, FrameSet, LayerConfig, DEFAULT_MIN_ZNCC};
 use crate::batch::{TrackResult, TrackStatus};
 use crate::error::{Error, Result};
 use crate::geometry::Quad;
@@ -36,13 +41,40 @@ pub struct PatchTracks {
     /// The live patches in the order they were added, with their batch handles and results
     /// (a patch's initial corners until its first update).
     patches: Vec<(PatchId, CompositeId, TrackResult)>,
+    /// Their reference appearances (in the order of `patches`); `None` checks nothing.
+    check: Option<AppearanceCheck>,
     next_id: u64,
 }
 
 impl PatchTracks {
-    /// No frame and no patch yet, tracked with `cfg` (checked here).
+    /// No frame and no patch yet, tracked with `cfg` (checked here), with the appearance check
+    /// at its default bar ([`DEFAULT_MIN_ZNCC`]).
     pub fn new(cfg: LayerConfig) -> Result<Self> {
-        Ok(Self { batch: CompositeBatch::new(cfg)?, frame: None, patches: Vec::new(), next_id: 0 })
+        Self::with_min_zncc(cfg, Some(DEFAULT_MIN_ZNCC))
+    }
+
+    /// As [`Self::new`] with the appearance check's bar `min_zncc` (in `[-1, 1]`), or without
+    /// the check (`None`: the trackers' own statuses only, as `regtrack eval` scores them).
+    pub fn with_min_zncc(cfg: LayerConfig, min_zncc: Option<f64>) -> Result<Self> {
+        let check = min_zncc.map(AppearanceCheck::new).transpose()?;
+        Ok(Self { batch: CompositeBatch::new(cfg)?, frame: None, patches: Vec::new(), check, next_id: 0 })
+    }
+
+    /// Sets the appearance check's bar (`None`: no check). The references of the patches
+    /// there are become their appearance at their current corners on the current frame.
+    pub fn set_min_zncc(&mut self, min_zncc: Option<f64>) -> Result<()> {
+        self.check = min_zncc.map(AppearanceCheck::new).transpose()?;
+        if let (Some(c), Some(frame)) = (&mut self.check, &self.frame) {
+            for (_, _, r) in &self.patches {
+                c.push(frame.gray(), &r.corners);
+            }
+        }
+        Ok(())
+    }
+
+    /// The appearance check's bar (`None`: no check).
+    pub fn min_zncc(&self) -> Option<f64> {
+        self.check.as_ref().map(AppearanceCheck::min_zncc)
     }
 
     /// The configuration.
@@ -69,8 +101,20 @@ impl PatchTracks {
                 )));
             }
             self.batch.update(&set)?;
-            for (_, id, r) in &mut self.patches {
-                *r = self.batch.result(*id)?;
+            for (i, (_, id, r)) in self.patches.iter_mut().enumerate() {
+                let new = self.batch.result(*id)?;
+                let verdict = match &mut self.check {
+                    Some(c) if new.status.is_ok() => c.check(i, set.gray(), &new.corners),
+                    _ => Ok(()),
+                };
+                *r = match verdict {
+                    Ok(()) => new,
+                    Err(f) => {
+                        // Back to where the frame started, and the tracker with it.
+                        self.batch.set_corners(*id, &r.corners)?;
+                        TrackResult { corners: r.corners, status: TrackStatus::Failed(f), iterations: new.iterations }
+                    }
+                };
             }
         }
         self.frame = Some(set);
@@ -86,6 +130,9 @@ impl PatchTracks {
         let id = PatchId(self.next_id);
         self.next_id += 1;
         let r = self.batch.result(bid)?;
+        if let Some(c) = &mut self.check {
+            c.push(frame.gray(), corners);
+        }
         self.patches.push((id, bid, r));
         Ok(id)
     }
@@ -95,6 +142,9 @@ impl PatchTracks {
         let i = self.index(id)?;
         self.batch.remove(self.patches[i].1)?;
         self.patches.remove(i);
+        if let Some(c) = &mut self.check {
+            c.remove(i);
+        }
         Ok(())
     }
 
@@ -104,6 +154,9 @@ impl PatchTracks {
         let i = self.index(id)?;
         let bid = self.patches[i].1;
         self.batch.set_corners(bid, corners)?;
+        if let (Some(c), Some(frame)) = (&mut self.check, &self.frame) {
+            c.set(i, frame.gray(), corners);
+        }
         self.patches[i].2 = TrackResult { corners: *corners, status: TrackStatus::Initialized, iterations: 0 };
         Ok(())
     }

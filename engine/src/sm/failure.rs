@@ -26,11 +26,15 @@ pub enum Failure {
     /// A stochastic search method found no state with a positive likelihood: every particle
     /// left the image, or matched nothing (`stochastic::ParticleFilter`).
     Lost,
+    /// The result does not look like the patch did on its last accepted frame: its ZNCC with
+    /// it is below the bar of the appearance check (`composite::AppearanceCheck`, which
+    /// `composite::PatchTracks` runs after every update).
+    Mismatch,
 }
 
 impl Failure {
     /// The failure as one word (`left_image`, `non_finite`, `flat`, `degenerate`, `diverged`,
-    /// `singular`, `no_consensus`, `lost`), as the Python bindings return it.
+    /// `singular`, `no_consensus`, `lost`, `mismatch`), as the Python bindings return it.
     pub fn name(self) -> &'static str {
         match self {
             Failure::LeftImage => "left_image",
@@ -41,6 +45,7 @@ impl Failure {
             Failure::Singular => "singular",
             Failure::NoConsensus => "no_consensus",
             Failure::Lost => "lost",
+            Failure::Mismatch => "mismatch",
         }
     }
 }

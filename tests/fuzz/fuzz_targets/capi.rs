@@ -51,7 +51,7 @@ fuzz_target!(|data: &[u8]| {
         };
         let op = b.u8();
         unsafe {
-            match op % 8 {
+            match op % 9 {
                 0 => {
                     let _ = regtrack_points_next_frame(points, &img);
                 }
@@ -86,6 +86,12 @@ fuzz_target!(|data: &[u8]| {
                     let fake = regtrack_points { id: u64::from(b.u16()) };
                     let _ = regtrack_points_next_frame(fake, &img);
                     let _ = regtrack_batch_free(regtrack_batch { id: u64::from(b.u16()) });
+                }
+                7 => {
+                    // Any bar, in range or not (NaN when the byte is 255), on or off.
+                    let v = b.u8();
+                    let bar = if v == 255 { f64::NAN } else { f64::from(v) / 80.0 - 1.5 };
+                    let _ = regtrack_batch_set_appearance_check(batch, i32::from(b.u8() % 2), bar);
                 }
                 _ => {
                     let mut buf = [0 as std::ffi::c_char; 16];

@@ -1,0 +1,215 @@
+//! Where the appearance check's bar sits (`composite::AppearanceCheck`, `PatchTracks`' default
+//! `DEFAULT_MIN_ZNCC`): the ZNCC of tracked results with their last accepted appearance, against
+//! that of results on frames without the object.
+//!
+//! For every fixture image and tracker spec, a random walk of the thesis's hardest synthetic
+//! set (`FrameStream::random_walk`, σ px per corner and frame, homography steps, noise σ 10,
+//! RBF illumination, JPEG 25) is tracked by `PatchTracks` without the check; every
+//! `--noise-every` frames (default 10) one frame is replaced by uniform noise. After each
+//! frame the check compares each result with the reference, which is the patch on the last
+//! frame whose result was within 2 px of the truth (the check's own rule would accept there).
+//! Printed per spec: the results within 2 px on good frames (count, min, 0.1 % and 1 %
+//! quantiles, median ZNCC) and those on noise frames (count, max, 99 % quantile, and how many
+//! the trackers themselves reported as tracked), then the same for all specs; one JSON line each.
+//!
+//! `cargo run --release -p regtrack-bench --bin appearance_check -- [--frames N] [--sigma S]
+//! [--noise-every K] [--seed S] [SPEC...]` (default 100 frames, σ 2, K 10, seed 1, the eight
+//! specs of `tests/tests/adversarial.rs`).
+//!
+//! `--cost`: what the check costs instead. 64 patches (40 × 40 px, 8 × 8 over camera.png's
+//! middle) follow a σ = 1 px random walk of the whole image in two `PatchTracks` of each spec,
+//! one with the check and one without, fed the same frames; each frame is timed in both, in
+//! alternating order. Printed per spec: the median and quartiles of `next_frame` with and
+//! without the check, and the median of the per-frame ratio.
+use regtrack::composite::{AppearanceCheck, PatchTracks};
+use regtrack::synth::{Degradation, FrameStream};
+use regtrack::{Plane, SsmKind};
+use regtrack_bench::walk_box;
+use regtrack_e2e::{fixture, KINDS_OF_TRACKER};
+
+const IMAGES: [&str; 9] = [
+    "brick.png",
+    "camera.png",
+    "chelsea.png",
+    "clock_motion.png",
+    "coffee.png",
+    "coins.png",
+    "gravel.png",
+    "hubble_deep_field.jpg",
+    "rocket.jpg",
+];
+
+/// Sorted values' quantile `q` (nearest rank).
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    sorted[((q * (sorted.len() - 1) as f64).round() as usize).min(sorted.len() - 1)]
+}
+
+#[derive(Default)]
+struct Tally {
+    good: Vec<f64>,
+    noise: Vec<f64>,
+    noise_ok: usize,
+}
+
+impl Tally {
+    fn print(&mut self, spec: &str) {
+        self.good.sort_by(f64::total_cmp);
+        self.noise.sort_by(f64::total_cmp);
+        let g = &self.good;
+        let n = &self.noise;
+        println!(
+            "{}",
+            serde_json::json!({
+                "spec": spec,
+                "good": {"n": g.len(), "min": quantile(g, 0.0), "q001": quantile(g, 0.001), "q01": quantile(g, 0.01), "median": quantile(g, 0.5)},
+                "noise": {"n": n.len(), "reported_ok": self.noise_ok, "max": quantile(n, 1.0), "q99": quantile(n, 0.99)},
+            })
+        );
+    }
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let (mut frames, mut sigma, mut every, mut seed) = (100usize, 2.0f64, 10usize, 1u64);
+    let mut specs: Vec<String> = Vec::new();
+    let mut cost = false;
+    while let Some(a) = args.next() {
+        let mut value = |what: &str| args.next().unwrap_or_else(|| panic!("{what} needs a value"));
+        match a.as_str() {
+            "--frames" => frames = value("--frames").parse().expect("--frames N"),
+            "--sigma" => sigma = value("--sigma").parse().expect("--sigma S"),
+            "--noise-every" => every = value("--noise-every").parse().expect("--noise-every K"),
+            "--seed" => seed = value("--seed").parse().expect("--seed S"),
+            "--cost" => cost = true,
+            s => specs.push(s.to_string()),
+        }
+    }
+    if specs.is_empty() {
+        specs = KINDS_OF_TRACKER.map(String::from).to_vec();
+    }
+    if cost {
+        for spec in &specs {
+            measure_cost(spec, frames, seed);
+        }
+        return;
+    }
+    let mut all = Tally::default();
+    for spec in &specs {
+        let mut tally = Tally::default();
+        for (m, name) in IMAGES.iter().enumerate() {
+            let src = fixture(name);
+            let object = walk_box(&src);
+            let degradation = Degradation::thesis_illumination();
+            let stream = FrameStream::new(
+                &src,
+                &object,
+                SsmKind::Homography,
+                sigma,
+                frames,
+                seed + m as u64,
+                Some(&degradation),
+            )
+            .and_then(FrameStream::random_walk)
+            .expect("walk");
+            let mut tracks = PatchTracks::with_min_zncc(spec.parse().expect("spec"), None).expect("tracker");
+            let mut check = AppearanceCheck::new(0.0).unwrap();
+            let mut noise_state = 0x9e37_79b9_7f4a_7c15u64 ^ seed;
+            let mut id = None;
+            for (k, f) in stream.enumerate() {
+                let f = f.expect("frame");
+                let noisy = k > 0 && k % every == 0;
+                let frame = if noisy {
+                    Plane::from_fn(f.frame.width(), f.frame.height(), |_, _| {
+                        noise_state ^= noise_state << 13;
+                        noise_state ^= noise_state >> 7;
+                        noise_state ^= noise_state << 17;
+                        (noise_state >> 56) as f32
+                    })
+                } else {
+                    f.frame.clone()
+                };
+                tracks.next_frame(frame.clone()).expect("frame");
+                let Some(id) = id else {
+                    id = Some(tracks.add(&f.ground_truth).expect("add"));
+                    check.push(&frame, &f.ground_truth);
+                    continue;
+                };
+                let r = tracks.result(id).unwrap();
+                let c = check.compare(0, &frame, &r.corners);
+                let near = r.corners.alignment_error(&f.ground_truth) < 2.0;
+                if noisy {
+                    tally.noise.push(c.zncc);
+                    tally.noise_ok += usize::from(r.status.is_ok());
+                } else if near && r.status.is_ok() {
+                    tally.good.push(c.zncc);
+                }
+                if !noisy && near {
+                    check.accept(0);
+                }
+                if !noisy && !near {
+                    // A front end re-detects the object: back on the truth, a fresh reference.
+                    tracks.set_corners(id, &f.ground_truth).unwrap();
+                    check.set(0, &frame, &f.ground_truth);
+                }
+            }
+        }
+        all.good.extend(&tally.good);
+        all.noise.extend(&tally.noise);
+        all.noise_ok += tally.noise_ok;
+        tally.print(spec);
+    }
+    all.print("all");
+}
+
+/// The `--cost` mode (see the module docs).
+fn measure_cost(spec: &str, frames: usize, seed: u64) {
+    let src = fixture("camera.png");
+    let (w, h) = (src.width() as f64, src.height() as f64);
+    let object = regtrack::Quad::from_rect(0.25 * w, 0.25 * h, 0.5 * w, 0.5 * h);
+    let stream = FrameStream::new(&src, &object, SsmKind::Homography, 1.0, frames, seed, None)
+        .and_then(FrameStream::random_walk)
+        .expect("walk");
+    let boxes: Vec<regtrack::Quad> = (0..64)
+        .map(|k| {
+            regtrack::Quad::from_rect(
+                0.25 * w + (k % 8) as f64 * 0.06 * w,
+                0.25 * h + (k / 8) as f64 * 0.06 * h,
+                40.0,
+                40.0,
+            )
+        })
+        .collect();
+    let mut pair = [Some(regtrack::composite::DEFAULT_MIN_ZNCC), None]
+        .map(|bar| PatchTracks::with_min_zncc(spec.parse().expect("spec"), bar).expect("tracker"));
+    let (mut with, mut without, mut ratio) = (Vec::new(), Vec::new(), Vec::new());
+    for (k, f) in stream.enumerate() {
+        let frame = f.expect("frame").frame;
+        let mut t = [0.0f64; 2];
+        for j in if k % 2 == 0 { [0, 1] } else { [1, 0] } {
+            let t0 = std::time::Instant::now();
+            pair[j].next_frame(frame.clone()).expect("frame");
+            t[j] = t0.elapsed().as_secs_f64() * 1e3;
+            if k == 0 {
+                for b in &boxes {
+                    pair[j].add(b).expect("add");
+                }
+            }
+        }
+        if k > 0 {
+            with.push(t[0]);
+            without.push(t[1]);
+            ratio.push(t[0] / t[1]);
+        }
+    }
+    for v in [&mut with, &mut without, &mut ratio] {
+        v.sort_by(f64::total_cmp);
+    }
+    let q = |v: &[f64]| [quantile(v, 0.25), quantile(v, 0.5), quantile(v, 0.75)];
+    println!(
+        "{}",
+        serde_json::json!({"spec": spec, "patches": 64, "frames": with.len(), "with_ms_q1_med_q3": q(&with), "without_ms_q1_med_q3": q(&without), "ratio_median": quantile(&ratio, 0.5)})
+    );
+}
