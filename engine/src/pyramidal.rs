@@ -117,7 +117,7 @@ impl PyramidalBatch {
             .ids
             .get_mut(id.0)
             .and_then(Option::take)
-            .ok_or(Error::Config(format!("no tracker #{} in this pyramidal batch", id.0)))?;
+            .ok_or_else(|| Error::Config(format!("no tracker #{} in this pyramidal batch", id.0)))?;
         for (b, i) in self.levels.iter_mut().zip(ids) {
             b.remove(i)?;
         }
@@ -128,7 +128,7 @@ impl PyramidalBatch {
         self.ids
             .get(id.0)
             .and_then(Option::as_deref)
-            .ok_or(Error::Config(format!("no tracker #{} in this pyramidal batch", id.0)))
+            .ok_or_else(|| Error::Config(format!("no tracker #{} in this pyramidal batch", id.0)))
     }
 
     /// Puts a tracker back on its initial region at every level.

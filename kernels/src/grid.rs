@@ -220,6 +220,44 @@ mod tests {
     use super::*;
     use crate::testutil::*;
 
+    /// The stencil is the pair of clamped neighbours: `(min(x+1, r−1), max(x−1, 0))` along x in
+    /// the point's row, likewise along y in its column; on every grid shape, odd and 2-wide.
+    #[test]
+    fn the_stencil_pairs_are_the_clamped_neighbours() {
+        for &(rx, ry) in &[(2, 2), (2, 5), (7, 2), (3, 3), (5, 4), (50, 50), (17, 11)] {
+            for k in 0..rx * ry {
+                let (x, y) = (k % rx, k / rx);
+                let at = |x: usize, y: usize| y * rx + x;
+                let want = [
+                    (at((x + 1).min(rx - 1), y), at(x.saturating_sub(1), y)),
+                    (at(x, (y + 1).min(ry - 1)), at(x, y.saturating_sub(1))),
+                ];
+                assert_eq!(stencil(k, rx, ry), want, "point {k} ({x}, {y}) of {rx} x {ry}");
+            }
+        }
+    }
+
+    /// On a ramp `v = a x + b y + c` the grid gradient is `(a, b)` inside and half of it across
+    /// the border rows and columns (the one-sided differences keep the `/2`), and the kernel,
+    /// which the NGF model and its reference both build on the stencil, says the same.
+    #[test]
+    fn the_grid_gradient_of_a_ramp() {
+        let (rx, ry, a, b) = (9, 6, 1.5f32, -2.25f32);
+        let n = crate::pad_to_lanes(rx * ry);
+        let v: Vec<f32> =
+            (0..n).map(|k| if k < rx * ry { a * (k % rx) as f32 + b * (k / rx) as f32 + 7.0 } else { 0.0 }).collect();
+        let (mut gx, mut gy) = (vec![0.0; n], vec![0.0; n]);
+        grid_gradient_scalar(&mut gx, &mut gy, &v, rx, ry);
+        for k in 0..rx * ry {
+            let (x, y) = (k % rx, k / rx);
+            let wx = if x == 0 || x == rx - 1 { a / 2.0 } else { a };
+            let wy = if y == 0 || y == ry - 1 { b / 2.0 } else { b };
+            assert!((gx[k] - wx).abs() < 1e-5 && (gy[k] - wy).abs() < 1e-5, "({x}, {y}): {} {}", gx[k], gy[k]);
+            let [(xp, xm), (yp, ym)] = stencil(k, rx, ry);
+            assert!((gx[k] - 0.5 * (v[xp] - v[xm])).abs() < 1e-5 && (gy[k] - 0.5 * (v[yp] - v[ym])).abs() < 1e-5);
+        }
+    }
+
     #[test]
     fn grid_gradient_matches_reference_and_adjoint_is_the_transpose() {
         let mut rng = rng(80);

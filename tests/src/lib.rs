@@ -93,3 +93,18 @@ pub const KINDS_OF_TRACKER: [&str; 8] = [
     "pffc",
     "nnic",
 ];
+
+/// Four frames of fixture `name`, each shifted by 0.7 px more along each axis (what the
+/// allocation tests cycle through: frames that change every update).
+pub fn shifted_frames(name: &str) -> Vec<Plane> {
+    let src = fixture(name);
+    (0..4)
+        .map(|i| {
+            let d = i as f64 * 0.7;
+            regtrack::synth::warp_image(
+                &src,
+                &regtrack::geometry::mat3_from_rows([1.0, 0.0, d, 0.0, 1.0, -d, 0.0, 0.0, 1.0]),
+            )
+        })
+        .collect()
+}

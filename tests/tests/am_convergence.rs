@@ -1,8 +1,8 @@
 //! Every gradient-descent search method with every differentiable appearance model tracks synthetic homography sequences
-//! (σ ≤ 4 px) of real images: E_AL < 0.5 px in at least 90 % of frames, on at least 5 of the 7
-//! fixture images (the project's bar for synthetic convergence, as for the SSMs), with
-//! Gauss-Newton and with Levenberg-Marquardt steps. Every per-image figure is printed;
-//! docs/RESULTS.md records them.
+//! (σ ≤ 4 px) of real images: E_AL < 0.5 px in at least 90 % of frames, with Gauss-Newton and
+//! with Levenberg-Marquardt steps. Each configuration must reach that on as many of the 7
+//! fixture images as docs/RESULTS.md reports for its row (most 7 of 7), so losing one image
+//! fails. Every per-image figure is printed.
 //!
 //! IALK + NGF is printed but not asserted: the thesis reports that IALK does not work with NGF
 //! (§9.2), and it stays below the bar here too.
@@ -120,20 +120,26 @@ fn every_differentiable_am_tracks_synthetic_homographies() {
         let (label, cfg) = config(SmKind::Iclk, AmKind::Ngf, true, NGF_ETA);
         configs.push((format!("{label} {hessian}"), TrackerConfig { hessian: Some(hessian), ..cfg }));
     }
-    // IALK + NGF does not reach the bar (65-88 % on the textured images), as the thesis found:
+    // IALK + NGF does not reach the bar (55-75 % on the textured images), as the thesis found:
     // "IALK ... does not work at all with this AM" (§9.2). IALK's approximate pixel Jacobian is
-    // 20 % off NGF's even 0.16 px from alignment (measured in `sm::forward::tests`). Printed, not
-    // asserted.
+    // 20 % off NGF's even 0.16 px from alignment (measured in `sm::forward::tests`). Asserted
+    // as measured: on no image.
     let open_item = config(SmKind::Ialk, AmKind::Ngf, true, NGF_ETA).0;
     let rows = fractions(&configs);
     print(&rows);
-    // ICLK + NGF with the summed self Hessian reaches 4 of 7 with the default η (camera.png
-    // 85.0 %, rocket.jpg 76.7 %; with η = 10 it was 5, rocket.jpg 0 %): its own measured count.
-    let summed = format!("{} {}", config(SmKind::Iclk, AmKind::Ngf, true, NGF_ETA).0, HessianKind::SumOfSelf);
-    let wants = configs
-        .iter()
-        .filter(|c| c.0 != open_item)
-        .map(|(label, _)| (label.as_str(), Want::AtLeast(if *label == summed { 4 } else { 5 })));
+    // The image counts measured (docs/RESULTS.md, "Convergence: the image counts asserted"):
+    // RIU misses camera.png with ICLK and ESM; NGF misses clock_motion.png's plain background
+    // and, with some methods, rocket.jpg's sky.
+    let measured = |label: &str| match label {
+        "iclk riu" | "iclk riu+lm" | "esm riu" => 6,
+        "iclk ngf+lm (eta 1x)" | "esm ngf+lm (eta 1x)" => 6,
+        "falk ngf+lm (eta 1x)" | "fclk ngf+lm (eta 1x)" | "iclk ngf+lm (eta 1x) current" => 5,
+        "iclk ngf+lm (eta 1x) sum" => 4,
+        _ => FIXTURES.len(),
+    };
+    let wants = configs.iter().map(|(label, _)| {
+        (label.as_str(), if *label == open_item { Want::AtMost(0) } else { Want::AtLeast(measured(label)) })
+    });
     assert_image_counts(&rows, 0.9, wants);
 }
 
@@ -166,7 +172,7 @@ fn ngf_default_eta_tracks_and_the_thesis_eta_tracks_worse() {
 /// The conditional-variance family (SCV, RSCV, LSCV; 64 bins) with every search method, with
 /// Gauss-Newton and Levenberg-Marquardt steps: every configuration on all 7 images (what
 /// docs/RESULTS.md reports; issue 15 asks it of ICLK, FCLK and ESM). LSCV with MTF's
-/// once-per-frame maps is printed only (5 of 7 images).
+/// once-per-frame maps reaches 5 of 7 images (asserted).
 #[test]
 fn the_conditional_variance_family_tracks_synthetic_homographies() {
     let family = [AmKind::Scv, AmKind::Rscv, AmKind::Lscv];
@@ -176,7 +182,7 @@ fn the_conditional_variance_family_tracks_synthetic_homographies() {
             configs.extend(family.iter().map(|&am| config(sm, am, lm, NGF_ETA)));
         }
     }
-    // MTF's schedule for LSCV, its maps fitted on a frame's first iteration only: printed.
+    // MTF's schedule for LSCV, its maps fitted on a frame's first iteration only.
     for sm in [SmKind::Iclk, SmKind::Fclk, SmKind::Esm] {
         let (label, mut cfg) = config(sm, AmKind::Lscv, true, NGF_ETA);
         cfg.am_params = Some(AmParams { lscv_once_per_frame: true, ..AmParams::thesis(AmKind::Lscv) });
@@ -184,19 +190,20 @@ fn the_conditional_variance_family_tracks_synthetic_homographies() {
     }
     let rows = fractions(&configs);
     print(&rows);
-    let wants = configs
-        .iter()
-        .filter(|(_, cfg)| !cfg.am_params.is_some_and(|p| p.lscv_once_per_frame))
-        .map(|(label, _)| (label.as_str(), Want::AtLeast(FIXTURES.len())));
+    // (MTF's schedule: 5 of 7, rocket.jpg and clock_motion.png at 80-83 % and 73 %.)
+    let wants = configs.iter().map(|(label, cfg)| {
+        let once = cfg.am_params.is_some_and(|p| p.lscv_once_per_frame);
+        (label.as_str(), Want::AtLeast(if once { 5 } else { FIXTURES.len() }))
+    });
     assert_image_counts(&rows, 0.9, wants);
 }
 
-/// MI (10 bins, pre-seed 10: Table 8.5 and §8.3) with every search method, GN and LM: the
-/// project's bar, at least 5 of the 7 images. With 10 bins the B-spline window is a tenth of
+/// MI (10 bins, pre-seed 10: Table 8.5 and §8.3) with every search method, GN and LM, asserting
+/// the image counts measured (5 of 7; ESM 7, with LM 6). With 10 bins the B-spline window is a tenth of
 /// the intensity range, and on the low-contrast rocket.jpg and clock_motion.png the optimum of
 /// ICLK, FCLK, FALK and IALK (which differentiate one patch only, and with it its own smoothed
 /// entropy) sits 0.5-1 px off the true warp; ESM's difference of Jacobians cancels most of it.
-/// With 24 bins (ICLK, FCLK and ESM; the same bar) the window is narrower and the bias smaller
+/// With 24 bins (ICLK, FCLK and ESM) the window is narrower and the bias smaller: 7 of 7
 /// (docs/RESULTS.md).
 #[test]
 fn mi_tracks_synthetic_homographies() {
@@ -213,7 +220,13 @@ fn mi_tracks_synthetic_homographies() {
     }
     let rows = fractions(&configs);
     print(&rows);
-    assert_image_counts(&rows, 0.9, configs.iter().map(|(label, _)| (label.as_str(), Want::AtLeast(5))));
+    let measured = |label: &str| match label {
+        "esm mi" => 7,
+        "esm mi+lm" => 6,
+        l if l.ends_with("24 bins") => 7,
+        _ => 5,
+    };
+    assert_image_counts(&rows, 0.9, configs.iter().map(|(label, _)| (label.as_str(), Want::AtLeast(measured(label)))));
 }
 
 /// CCRE (Table 8.5's bins: 12 for ICLK, 16 for the others; pre-seed 10) with every search

@@ -3,10 +3,8 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use regtrack::geometry::mat3_from_rows;
-use regtrack::synth::warp_image;
 use regtrack::{AmKind, IlmKind, Par, Quad, SsmKind, TrackerBatch, TrackerConfig};
-use regtrack_e2e::{fixture, frame};
+use regtrack_e2e::{frame, shifted_frames};
 
 struct Counting;
 
@@ -68,20 +66,9 @@ fn check(cfg: TrackerConfig, frames: &[regtrack::Frame]) {
     assert_eq!(n, 0, "{n} allocations in 20 steady-state batch updates with {cfg:?}");
 }
 
-/// Four frames of `coins.png` shifted by 0.7 px more along each axis each.
-fn shifted_frames() -> Vec<regtrack::Plane> {
-    let src = fixture("coins.png");
-    (0..4)
-        .map(|i| {
-            let d = i as f64 * 0.7;
-            warp_image(&src, &mat3_from_rows([1.0, 0.0, d, 0.0, 1.0, -d, 0.0, 0.0, 1.0]))
-        })
-        .collect()
-}
-
 #[test]
 fn batch_updates_do_not_allocate() {
-    let warped = shifted_frames();
+    let warped = shifted_frames("coins.png");
     let gray: Vec<_> = warped.iter().map(frame).collect();
     let rgb: Vec<_> = warped
         .iter()
@@ -134,7 +121,7 @@ fn batch_updates_do_not_allocate() {
 fn point_tracking_does_not_allocate() {
     use regtrack::glam::DVec2;
     use regtrack::points::{KltConfig, PointPyramid, PointResult, PointTracker};
-    let frames = shifted_frames();
+    let frames = shifted_frames("coins.png");
     let points: Vec<DVec2> =
         (0..200).map(|i| DVec2::new(60.0 + 9.0 * (i % 20) as f64, 50.0 + 11.0 * (i / 20) as f64)).collect();
     let mut out = vec![PointResult::BLANK; points.len()];
@@ -177,7 +164,7 @@ fn steady_allocations(frames: &[regtrack::Frame], rounds: usize, mut step: impl 
 #[test]
 fn nearest_neighbour_updates_do_not_allocate() {
     use regtrack::stochastic::{NearestNeighbour, NnConfig, NnIndex};
-    let frames: Vec<regtrack::Frame> = shifted_frames().iter().map(frame).collect();
+    let frames: Vec<regtrack::Frame> = shifted_frames("coins.png").iter().map(frame).collect();
     for (index, per_update) in [(NnIndex::Exact, 0), (NnIndex::K_MEANS, 0), (NnIndex::GNN, 0), (NnIndex::KD_TREE, 1)] {
         for am in [AmKind::Ssd, AmKind::Ncc, AmKind::Sad] {
             let cfg = NnConfig { samples: 300, index, par: Par::Seq, ..NnConfig::new(am, SsmKind::Homography) };
@@ -198,7 +185,7 @@ fn nearest_neighbour_updates_do_not_allocate() {
 #[test]
 fn particle_filter_updates_do_not_allocate() {
     use regtrack::stochastic::{ParticleFilter, PfConfig, PfEstimate};
-    let frames: Vec<regtrack::Frame> = shifted_frames().iter().map(frame).collect();
+    let frames: Vec<regtrack::Frame> = shifted_frames("coins.png").iter().map(frame).collect();
     let hom = PfConfig { particles: 100, par: Par::Seq, ..PfConfig::new(AmKind::Ssd, SsmKind::Homography) };
     let sl3 = PfConfig {
         estimate: PfEstimate::Mean,

@@ -83,7 +83,8 @@ fn colour_images_track_synthetic_homographies() {
             }
             let frac = ok as f64 / total as f64;
             println!("{am:5} rgb {name:12} {:5.1}% of frames within 0.5 px", 100.0 * frac);
-            assert!(frac >= 0.9, "{am} rgb on {name}: {frac}");
+            // Every frame, as docs/RESULTS.md states ("100 % of frames within 0.5 px").
+            assert!(frac == 1.0, "{am} rgb on {name}: {:.1} % of frames within 0.5 px", 100.0 * frac);
         }
     }
 }

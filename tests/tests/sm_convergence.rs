@@ -1,9 +1,10 @@
 //! Every gradient-descent search method (FALK, IALK, FCLK, ICLK, ESM), with Gauss-Newton and
 //! with Levenberg-Marquardt steps, recovers synthetic warps of real images (σ = 1-4 px, each
 //! SSM's own kind of motion, every frame starting from the initial box): E_AL < 0.1 px in at
-//! least 95 % of the frames of every σ, on at least 5 of the 7 fixture images (the project's bar,
-//! as for the SSMs). SSD with translation, affine and homography; NCC with FCLK, ICLK and ESM on
-//! homographies (issue 5). Every figure is printed; docs/RESULTS.md records them.
+//! least 95 % of the frames of every σ, on as many of the 7 fixture images as docs/RESULTS.md
+//! reports per row (7 with translation and affine; 5 or 6 with homographies, where rocket.jpg
+//! and clock_motion.png have 91.7 % at some σ). SSD with translation, affine and homography;
+//! NCC with FCLK, ICLK and ESM on homographies (issue 5). Every figure is printed.
 use rayon::prelude::*;
 use regtrack::synth::{default_box, generate_motion};
 use regtrack::{AmKind, HessianKind, Par, SmKind, SsmKind, Tracker, TrackerConfig};
@@ -71,8 +72,13 @@ fn every_search_method_converges_on_synthetic_warps() {
         let line: Vec<String> = mine.iter().map(|r| format!("{:5.1}", 100.0 * r.2)).collect();
         println!("{l:32} {}", line.join(" "));
         let passed = mine.iter().filter(|r| r.2 >= 0.95).count();
-        if passed < 5 {
-            failures.push(format!("{l}: {passed} of {} images reach 95%", FIXTURES.len()));
+        let want = match l.as_str() {
+            "falk+lm ssd homography" | "fclk ncc homography" | "fclk+lm ssd homography" | "fclk+lm ncc homography" => 6,
+            l if l.ends_with("homography") => 5,
+            _ => FIXTURES.len(),
+        };
+        if passed < want {
+            failures.push(format!("{l}: {passed} of {} images reach 95% (measured {want})", FIXTURES.len()));
         }
     }
     println!("(columns: {})", FIXTURES.join(", "));
@@ -82,9 +88,10 @@ fn every_search_method_converges_on_synthetic_warps() {
 /// Every search method with every Hessian (initial, current and sum of the self Hessians, ESM's
 /// mean of Jacobians, and the std Hessian at the actual pair), SSD and NCC on homographies: printed for
 /// docs/RESULTS.md; the test asserts that each converges (E_AL < 0.5 px in at least 90 % of
-/// frames) on at least 5 of the 7 images. The std Hessian with the second-order term (true
-/// Newton, SSD) is printed, not asserted: far from the optimum its Hessian is indefinite and
-/// the tracker reports `Singular` (spec §3.4: Baker-Matthews and the thesis found it worse).
+/// frames) on the images measured: all 7, but 6 for IALK's std Hessian with NCC (brick.png,
+/// 60 %). The std Hessian with the second-order term (true Newton, SSD) reaches it on none
+/// (asserted) but with IALK (all 7): far from the optimum its Hessian is indefinite and the
+/// tracker reports `Singular` (spec §3.4: Baker-Matthews and the thesis found it worse).
 #[test]
 fn every_hessian_variant_converges() {
     let mut configs = Vec::new();
@@ -146,8 +153,15 @@ fn every_hessian_variant_converges() {
         let mine: Vec<_> = rows.iter().filter(|r| r.0 == l).collect();
         let line: Vec<String> = mine.iter().map(|r| format!("{:5.1}/{:5.1}", 100.0 * r.2, 100.0 * r.3)).collect();
         println!("{l:28} {}", line.join(" "));
-        if !cfg.second_order && mine.iter().filter(|r| r.3 >= 0.9).count() < 5 {
-            failures.push(l.clone());
+        let passed = mine.iter().filter(|r| r.3 >= 0.9).count();
+        let ok = match (cfg.second_order, l.as_str()) {
+            (true, "ialk std+2nd ssd") => passed == FIXTURES.len(),
+            (true, _) => passed == 0,
+            (false, "ialk std ncc") => passed >= 6,
+            (false, _) => passed == FIXTURES.len(),
+        };
+        if !ok {
+            failures.push(format!("{l}: {passed} images"));
         }
     }
     println!("(cells: % within 0.1 px / % within 0.5 px; columns: {})", FIXTURES.join(", "));

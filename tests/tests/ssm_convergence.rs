@@ -63,8 +63,9 @@ fn iclk_ssd_recovers_each_ssms_own_motion() {
                 r.3
             );
         }
+        // Measured (docs/RESULTS.md): every SSM on all 7 images.
         let passed = rows.iter().filter(|r| r.2 >= 0.95).count();
-        if passed < 5 {
+        if passed < FIXTURES.len() {
             failures.push(format!("{kind}: only {passed} images reach 95%"));
         }
     }

@@ -46,7 +46,8 @@ fn iclk_ssd_homography_recovers_synthetic_homographies_on_real_images() {
         }
     }
     println!("{}", report.join("\n"));
-    assert!(passed.len() >= 5, "only {passed:?} reach E_AL < 0.1 px in >= 95% of frames:\n{}", report.join("\n"));
+    // Measured (docs/RESULTS.md): every image but rocket.jpg, whose σ = 4 sequence has 87.5 %.
+    assert!(passed.len() >= 6, "only {passed:?} reach E_AL < 0.1 px in >= 95% of frames:\n{}", report.join("\n"));
 }
 
 #[test]

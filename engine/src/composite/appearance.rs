@@ -11,7 +11,7 @@
 //! w             1 where both samples are inside their images
 //! check         σ_C² < FLAT_VARIANCE                 → Failure::Flat
 //!               ZNCC_w(R, C) < min_zncc               → Failure::Mismatch
-//!               Σw < N / 2 (mostly outside)          → not judged (the trackers' LeftImage)
+//!               Σw < N / 4 (mostly outside)          → not judged (the trackers' LeftImage)
 //! ```
 //!
 //! ZNCC is the thesis's (§5.1.1.3, Eq. 5.9) over the pixels valid in both. Comparing with the
@@ -175,7 +175,7 @@ impl Comparison {
     pub fn verdict(&self, min_zncc: f64, n: usize) -> std::result::Result<(), Failure> {
         if !self.finite {
             Err(Failure::NonFinite)
-        } else if self.weight < 0.5 * n as f64 {
+        } else if self.weight < 0.25 * n as f64 {
             Ok(())
         } else if self.variance < FLAT_VARIANCE {
             Err(Failure::Flat)
@@ -227,8 +227,8 @@ mod tests {
         assert_eq!(c.check(0, &Plane::from_fn(160, 120, |_, _| 255.0), &q), Err(Failure::Flat));
         let nan = Quad(q.0.map(|p| p * f64::NAN));
         assert_eq!(c.check(0, &img, &nan), Err(Failure::NonFinite));
-        // Mostly outside the image: left to the trackers' own LeftImage.
-        let out = Quad::from_rect(140.0, 30.0, 60.0, 50.0);
+        // Mostly outside the image (less than a quarter in): left to the trackers' LeftImage.
+        let out = Quad::from_rect(150.0, 30.0, 60.0, 50.0);
         assert_eq!(c.check(0, &noise(160, 120), &out), Ok(()));
         // The wrong place on the object's frame is unlike it too.
         assert!(c.compare(0, &img, &Quad::from_rect(47.0, 36.0, 60.0, 50.0)).zncc < 0.9);

@@ -182,7 +182,8 @@ impl PatchTracks {
     }
 
     fn index(&self, id: PatchId) -> Result<usize> {
-        self.patches.iter().position(|p| p.0 == id).ok_or(Error::UnknownPatch(id.0))
+        // (Ids grow in the order patches are added, and removal keeps the order.)
+        self.patches.binary_search_by_key(&id, |p| p.0).map_err(|_| Error::UnknownPatch(id.0))
     }
 }
 
