@@ -17,10 +17,12 @@
 //! specs of `tests/tests/adversarial.rs`).
 //!
 //! `--cost`: what the check costs instead. 64 patches (40 × 40 px, 8 × 8 over camera.png's
-//! middle) follow a σ = 1 px random walk of the whole image in two `PatchTracks` of each spec,
-//! one with the check and one without, fed the same frames; each frame is timed in both, in
-//! alternating order. Printed per spec: the median and quartiles of `next_frame` with and
-//! without the check, and the median of the per-frame ratio.
+//! middle) follow a σ = 1 px random walk of the whole image in a `PatchTracks` without the
+//! check; after each frame's `next_frame` an `AppearanceCheck` checks every tracked result,
+//! what `PatchTracks` adds, timed on its own. Printed per spec: the quartiles of `next_frame`
+//! and of the check, and the median of their per-frame ratio. (Timing two `PatchTracks`, with
+//! and without the check, side by side was tried first: two instances both with the check
+//! differed by ×1.24, so that comparison measured the instances, not the check.)
 use regtrack::composite::{AppearanceCheck, PatchTracks};
 use regtrack::synth::{Degradation, FrameStream};
 use regtrack::{Plane, SsmKind};
@@ -174,42 +176,44 @@ fn measure_cost(spec: &str, frames: usize, seed: u64) {
         .expect("walk");
     let boxes: Vec<regtrack::Quad> = (0..64)
         .map(|k| {
-            regtrack::Quad::from_rect(
-                0.25 * w + (k % 8) as f64 * 0.06 * w,
-                0.25 * h + (k / 8) as f64 * 0.06 * h,
-                40.0,
-                40.0,
-            )
+            let (x, y) = (0.25 * w + (k % 8) as f64 * 0.06 * w, 0.25 * h + (k / 8) as f64 * 0.06 * h);
+            regtrack::Quad::from_rect(x, y, 40.0, 40.0)
         })
         .collect();
-    let mut pair = [Some(regtrack::composite::DEFAULT_MIN_ZNCC), None]
-        .map(|bar| PatchTracks::with_min_zncc(spec.parse().expect("spec"), bar).expect("tracker"));
-    let (mut with, mut without, mut ratio) = (Vec::new(), Vec::new(), Vec::new());
+    let mut tracks = PatchTracks::with_min_zncc(spec.parse().expect("spec"), None).expect("tracker");
+    let mut check = AppearanceCheck::new(regtrack::composite::DEFAULT_MIN_ZNCC).unwrap();
+    let (mut track_ms, mut check_ms, mut ratio) = (Vec::new(), Vec::new(), Vec::new());
     for (k, f) in stream.enumerate() {
         let frame = f.expect("frame").frame;
-        let mut t = [0.0f64; 2];
-        for j in if k % 2 == 0 { [0, 1] } else { [1, 0] } {
-            let t0 = std::time::Instant::now();
-            pair[j].next_frame(frame.clone()).expect("frame");
-            t[j] = t0.elapsed().as_secs_f64() * 1e3;
-            if k == 0 {
-                for b in &boxes {
-                    pair[j].add(b).expect("add");
-                }
+        let t0 = std::time::Instant::now();
+        tracks.next_frame(frame.clone()).expect("frame");
+        let t1 = std::time::Instant::now();
+        if k == 0 {
+            for b in &boxes {
+                tracks.add(b).expect("add");
+                check.push(&frame, b);
+            }
+            continue;
+        }
+        // What PatchTracks adds: the check of every tracked result.
+        let t2 = std::time::Instant::now();
+        for (i, (_, r)) in tracks.results().enumerate() {
+            if r.status.is_ok() {
+                std::hint::black_box(check.check(i, &frame, &r.corners)).ok();
             }
         }
-        if k > 0 {
-            with.push(t[0]);
-            without.push(t[1]);
-            ratio.push(t[0] / t[1]);
-        }
+        let t3 = std::time::Instant::now();
+        let (a, b) = (1e3 * (t1 - t0).as_secs_f64(), 1e3 * (t3 - t2).as_secs_f64());
+        track_ms.push(a);
+        check_ms.push(b);
+        ratio.push(b / a);
     }
-    for v in [&mut with, &mut without, &mut ratio] {
+    for v in [&mut track_ms, &mut check_ms, &mut ratio] {
         v.sort_by(f64::total_cmp);
     }
     let q = |v: &[f64]| [quantile(v, 0.25), quantile(v, 0.5), quantile(v, 0.75)];
     println!(
         "{}",
-        serde_json::json!({"spec": spec, "patches": 64, "frames": with.len(), "with_ms_q1_med_q3": q(&with), "without_ms_q1_med_q3": q(&without), "ratio_median": quantile(&ratio, 0.5)})
+        serde_json::json!({"spec": spec, "patches": 64, "frames": track_ms.len(), "next_frame_ms_q1_med_q3": q(&track_ms), "check_ms_q1_med_q3": q(&check_ms), "check_over_next_frame_median": quantile(&ratio, 0.5)})
     );
 }
