@@ -140,6 +140,14 @@ impl Timed {
     }
 }
 
+/// The quantile `q` of sorted values (nearest rank; NaN when there are none).
+pub fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    sorted[((q * (sorted.len() - 1) as f64).round() as usize).min(sorted.len() - 1)]
+}
+
 /// `a`'s fields and then `b`'s, one JSON object.
 pub fn merged(mut a: serde_json::Value, b: serde_json::Value) -> serde_json::Value {
     if let (Some(a), serde_json::Value::Object(b)) = (a.as_object_mut(), b) {

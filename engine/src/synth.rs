@@ -261,6 +261,18 @@ pub fn default_box(width: usize, height: usize) -> Quad {
     Quad::from_rect((w / 4.0).round(), (h / 4.0).round(), (w / 2.0).round(), (h / 2.0).round())
 }
 
+/// A frame of uniform 8-bit noise (whole gray levels 0..=255), the frame a camera gives without
+/// the object in view: xorshift64 from `state`, which it advances, so consecutive calls on one
+/// state give different frames and one seed gives the same ones.
+pub fn uniform_noise(width: usize, height: usize, state: &mut u64) -> Plane {
+    Plane::from_fn(width, height, |_, _| {
+        *state ^= *state << 13;
+        *state ^= *state >> 7;
+        *state ^= *state << 17;
+        (*state >> 56) as f32
+    })
+}
+
 /// `src` warped by the homography `g` (source → destination): `out(x) = src(g⁻¹ x)`, bilinear,
 /// 0 outside the source, rounded and clamped to 0..=255.
 pub fn warp_image(src: &Plane, g: &DMat3) -> Plane {

@@ -8,7 +8,7 @@
 use regtrack::composite::PatchTracks;
 use regtrack::geometry::mat3_from_rows;
 use regtrack::points::{KltConfig, PointTracks};
-use regtrack::synth::warp_image;
+use regtrack::synth::{uniform_noise, warp_image};
 use regtrack::{Plane, Quad, TrackStatus};
 use regtrack_e2e::{fixture, KINDS_OF_TRACKER};
 
@@ -21,13 +21,6 @@ fn frames() -> Vec<(&'static str, Plane, Option<f64>)> {
         let full = warp_image(&src, &g);
         Plane::from_fn(240, 200, |x, y| full.at(x, y))
     };
-    let mut s = 0x2545_f491_4f6c_dd1du64;
-    let mut noise = move || {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        (s >> 56) as f32
-    };
     vec![
         ("good", crop(0.0), Some(0.0)),
         ("good", crop(1.0), Some(1.0)),
@@ -35,7 +28,7 @@ fn frames() -> Vec<(&'static str, Plane, Option<f64>)> {
         ("good", crop(2.0), Some(2.0)),
         ("saturated", Plane::from_fn(240, 200, |_, _| 255.0), None),
         ("good", crop(3.0), Some(3.0)),
-        ("noise", Plane::from_fn(240, 200, |_, _| noise()), None),
+        ("noise", uniform_noise(240, 200, &mut 0x2545_f491_4f6c_dd1du64), None),
         ("good", crop(4.0), Some(4.0)),
         ("another size", Plane::from_fn(320, 240, |x, y| ((x * 7 + y * 3) % 255) as f32), None),
         ("good", crop(5.0), Some(5.0)),

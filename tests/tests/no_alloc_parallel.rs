@@ -122,17 +122,15 @@ fn patch_tracks_per_frame(spec: &str, patches: usize, planes: &[Plane]) -> Vec<u
         t.add(&q).unwrap();
     }
     let mut fresh: Vec<Option<Plane>> = (0..48).map(|k| Some(planes[k % 4].clone())).collect();
-    let mut per_frame = Vec::new();
-    let mut last = ALLOCS.load(Ordering::SeqCst);
+    let mut per_frame = Vec::with_capacity(fresh.len());
     for (k, p) in fresh.iter_mut().enumerate() {
+        let before = ALLOCS.load(Ordering::SeqCst);
         COUNTING.store(k >= 8, Ordering::SeqCst);
         t.next_frame(p.take().unwrap()).unwrap();
         COUNTING.store(false, Ordering::SeqCst);
-        let now = ALLOCS.load(Ordering::SeqCst);
         if k >= 8 {
-            per_frame.push(now - last);
+            per_frame.push(ALLOCS.load(Ordering::SeqCst) - before);
         }
-        last = ALLOCS.load(Ordering::SeqCst);
     }
     per_frame
 }

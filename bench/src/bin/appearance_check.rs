@@ -24,9 +24,9 @@
 //! and without the check, side by side was tried first: two instances both with the check
 //! differed by ×1.24, so that comparison measured the instances, not the check.)
 use regtrack::composite::{AppearanceCheck, PatchTracks};
-use regtrack::synth::{Degradation, FrameStream};
-use regtrack::{Plane, SsmKind};
-use regtrack_bench::walk_box;
+use regtrack::synth::{uniform_noise, Degradation, FrameStream};
+use regtrack::SsmKind;
+use regtrack_bench::{quantile, walk_box};
 use regtrack_e2e::{fixture, KINDS_OF_TRACKER};
 
 const IMAGES: [&str; 9] = [
@@ -40,14 +40,6 @@ const IMAGES: [&str; 9] = [
     "hubble_deep_field.jpg",
     "rocket.jpg",
 ];
-
-/// Sorted values' quantile `q` (nearest rank).
-fn quantile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    sorted[((q * (sorted.len() - 1) as f64).round() as usize).min(sorted.len() - 1)]
-}
 
 #[derive(Default)]
 struct Tally {
@@ -124,12 +116,7 @@ fn main() {
                 let f = f.expect("frame");
                 let noisy = k > 0 && k % every == 0;
                 let frame = if noisy {
-                    Plane::from_fn(f.frame.width(), f.frame.height(), |_, _| {
-                        noise_state ^= noise_state << 13;
-                        noise_state ^= noise_state >> 7;
-                        noise_state ^= noise_state << 17;
-                        (noise_state >> 56) as f32
-                    })
+                    uniform_noise(f.frame.width(), f.frame.height(), &mut noise_state)
                 } else {
                     f.frame.clone()
                 };

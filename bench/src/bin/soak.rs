@@ -32,6 +32,7 @@ use regtrack::glam::DMat3;
 use regtrack::points::{KltConfig, PointTracks};
 use regtrack::synth::FrameStream;
 use regtrack::{Plane, Quad, SsmKind};
+use regtrack_bench::quantile;
 use regtrack_e2e::fixture;
 
 struct Counting;
@@ -94,8 +95,7 @@ impl Rng {
 
 fn median_p90(v: &mut [f64]) -> (f64, f64) {
     v.sort_by(f64::total_cmp);
-    let at = |q: f64| v.get(((v.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(f64::NAN);
-    (at(0.5), at(0.9))
+    (quantile(v, 0.5), quantile(v, 0.9))
 }
 
 #[derive(Default)]

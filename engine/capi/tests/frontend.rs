@@ -127,13 +127,7 @@ fn cpp_front_end_fails_patches_on_frames_without_the_object() {
     let mut frames = frames();
     let (w, h) = (frames[0].width(), frames[0].height());
     frames[5] = Plane::from_fn(w, h, |_, _| 0.0);
-    let mut s = 0x2545_f491_4f6c_dd1du64;
-    frames[9] = Plane::from_fn(w, h, |_, _| {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        (s >> 56) as f32
-    });
+    frames[9] = regtrack_core::synth::uniform_noise(w, h, &mut 0x2545_f491_4f6c_dd1du64);
     let want = front_end_equals_the_rust_api(frames, "adversarial");
     for f in [5, 9] {
         let codes: Vec<i32> = want

@@ -18,6 +18,7 @@
 //! last accepted frame, not the first, lets the appearance drift as the object turns or the
 //! light changes; a frame without the object is unlike every earlier one (noise gives
 //! `|ZNCC| ≈ 1/24`).
+use regtrack_kernels::lincomb::{lincomb, mul_in_place};
 use regtrack_kernels::reduce::dot;
 use regtrack_kernels::sample::sample_bilinear;
 use regtrack_kernels::stats::patch_stats;
@@ -121,13 +122,11 @@ impl AppearanceCheck {
         let (mut cur, mut mask) = (std::mem::take(&mut self.cur), std::mem::take(&mut self.mask));
         self.sample_into(frame, corners, &mut cur, &mut mask);
         let (rv, rm) = &self.refs[i];
-        for ((w, a), b) in self.w.iter_mut().zip(rm).zip(&mask) {
-            *w = a * b;
-        }
+        // w = both masks; centred = w ⊙ (R − r̄).
+        self.w.copy_from_slice(rm);
+        mul_in_place(&mut self.w, &mask, 1.0);
         let (r, c) = (patch_stats(rv, &self.w), patch_stats(&cur, &self.w));
-        for ((o, &v), &w) in self.centred.iter_mut().zip(rv).zip(&self.w) {
-            *o = w * (v - r.mean as f32);
-        }
+        lincomb(&mut self.centred, 1.0, rv, 0.0, rv, -(r.mean as f32), &self.w);
         // Σ w (R − r̄)(C − c̄) = Σ w (R − r̄) C, since Σ w (R − r̄) = 0.
         let cov = if c.weight > 0.0 { dot(&self.centred, &cur) / c.weight } else { 0.0 };
         let zncc = cov / (r.variance * c.variance).sqrt().max(f64::MIN_POSITIVE);
@@ -200,13 +199,7 @@ mod tests {
     }
 
     fn noise(w: usize, h: usize) -> Plane {
-        let mut s = 0x853c_49e6_748f_ea9bu64;
-        Plane::from_fn(w, h, |_, _| {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 56) as f32
-        })
+        crate::synth::uniform_noise(w, h, &mut 0x853c_49e6_748f_ea9bu64)
     }
 
     #[test]
