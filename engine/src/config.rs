@@ -206,7 +206,8 @@ pub struct TrackerConfig {
     /// pixels (default 1e-4).
     pub epsilon: f64,
     /// A tracker fails (`LeftImage`) when fewer than this fraction of its sampling points fall
-    /// inside the image (default 0.25).
+    /// inside the image, which for the gradient search methods ends [`crate::Frame::exact_margin`]
+    /// (3 px) inside its edges (default 0.25).
     pub min_valid_fraction: f64,
     /// Selective pixel integration (thesis §4.3, §10.2; spec §3.9): each tracker carries a
     /// per-pixel mask ([`crate::TrackerBatch::set_pixel_mask`]; a cascade sets it from a grid

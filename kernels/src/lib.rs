@@ -142,6 +142,28 @@ impl<'a> ImageView<'a> {
         }
     }
 
+    /// The image without a band `k` pixels wide along each of its four edges: pixel `(0, 0)`
+    /// of the result is pixel `(k, k)` of `self`, and points within `k` px of an edge fall
+    /// outside it (the forward search methods sample the current image's gradient only where
+    /// its stencil reads the image, not its border policy).
+    ///
+    /// # Panics
+    /// If the result would be smaller than 2×2 (`2k + 2` > the width or the height).
+    pub fn inset(&self, k: usize) -> ImageView<'a> {
+        assert!(
+            2 * k + 2 <= self.width && 2 * k + 2 <= self.height,
+            "a {k} px inset of a {}x{} image",
+            self.width,
+            self.height
+        );
+        Self {
+            data: &self.data[k * self.stride + k..],
+            width: self.width - 2 * k,
+            height: self.height - 2 * k,
+            stride: self.stride,
+        }
+    }
+
     /// The value of pixel `(x, y)`.
     ///
     /// # Panics

@@ -539,6 +539,16 @@ mod tests {
         }
     }
 
+    /// [`points`] on a 1/1024 lattice, so that shifting them by whole pixels (to a sub-view's
+    /// or an inset's origin) is exact.
+    fn lattice_points(rng: &mut Rng, n: usize, w: usize, h: usize) -> (Vec<f32>, Vec<f32>) {
+        let (mut xs, mut ys) = points(rng, n, w, h);
+        for v in xs.iter_mut().chain(ys.iter_mut()) {
+            *v = (*v * 1024.0).round() / 1024.0;
+        }
+        (xs, ys)
+    }
+
     #[test]
     fn a_sub_view_samples_the_same_pixels_at_shifted_points() {
         let mut rng = rng(14);
@@ -550,12 +560,7 @@ mod tests {
             assert_eq!((sub[0].width(), sub[0].height(), sub[0].at(0, 0)), (w - ox, h - oy, v[0].at(ox, oy)));
             for isa in std::iter::once(Isa::Scalar).chain(simd_paths()) {
                 for &n in TEST_LENGTHS {
-                    // Points on a 1/1024 lattice, so that the shift by the origin is exact.
-                    let (mut xs, mut ys) = points(&mut rng, n, w, h);
-                    for (x, y) in xs.iter_mut().zip(ys.iter_mut()) {
-                        *x = (*x * 1024.0).round() / 1024.0;
-                        *y = (*y * 1024.0).round() / 1024.0;
-                    }
+                    let (xs, ys) = lattice_points(&mut rng, n, w, h);
                     let shift = |v: &[f32], o: usize| v.iter().map(|&a| a - o as f32).collect::<Vec<_>>();
                     let (rx, ry) = (shift(&xs, ox), shift(&ys, oy));
                     let mut a: Vec<Vec<f32>> = (0..4).map(|_| vec![9.0; n]).collect();
@@ -571,6 +576,38 @@ mod tests {
                     for k in 0..n {
                         let want = if inside(k) { [b[0][k], b[1][k], b[2][k], b[3][k]] } else { [0.0, 0.0, 0.0, 0.0] };
                         assert_eq!([a[0][k], a[1][k], a[2][k], a[3][k]], want, "{isa}, ({ox}, {oy}), point {k}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn an_inset_view_drops_the_band_along_every_edge() {
+        let mut rng = rng(15);
+        let (w, h, stride) = (37, 21, 40);
+        let planes: Vec<Vec<f32>> = (0..3).map(|_| image(&mut rng, h, stride)).collect();
+        let v: Vec<ImageView> = planes.iter().map(|p| ImageView::new(p, w, h, stride)).collect();
+        for k in [0, 1, 3, 9] {
+            let inner: Vec<ImageView> = v.iter().map(|p| p.inset(k)).collect();
+            assert_eq!((inner[0].width(), inner[0].height(), inner[0].at(0, 0)), (w - 2 * k, h - 2 * k, v[0].at(k, k)));
+            for isa in std::iter::once(Isa::Scalar).chain(simd_paths()) {
+                for &n in TEST_LENGTHS {
+                    let (xs, ys) = lattice_points(&mut rng, n, w, h);
+                    let shift = |v: &[f32]| v.iter().map(|&a| a - k as f32).collect::<Vec<_>>();
+                    let (rx, ry) = (shift(&xs), shift(&ys));
+                    let mut a: Vec<Vec<f32>> = (0..4).map(|_| vec![9.0; n]).collect();
+                    let mut b: Vec<Vec<f32>> = (0..4).map(|_| vec![7.0; n]).collect();
+                    let [a0, a1, a2, a3] = &mut a[..] else { unreachable!() };
+                    let ca = sample_with_gradient_on(isa, a0, a1, a2, a3, &inner[0], &inner[1], &inner[2], &rx, &ry);
+                    let [b0, b1, b2, b3] = &mut b[..] else { unreachable!() };
+                    sample_with_gradient_on(isa, b0, b1, b2, b3, &v[0], &v[1], &v[2], &xs, &ys);
+                    let (lo, hx, hy) = (k as f32, (w - 1 - k) as f32, (h - 1 - k) as f32);
+                    let inside = |i: usize| xs[i] >= lo && xs[i] <= hx && ys[i] >= lo && ys[i] <= hy;
+                    assert_eq!(ca, (0..n).filter(|&i| inside(i)).count(), "{isa}, inset {k}: valid counts");
+                    for i in 0..n {
+                        let want = if inside(i) { [b[0][i], b[1][i], b[2][i], b[3][i]] } else { [0.0; 4] };
+                        assert_eq!([a[0][i], a[1][i], a[2][i], a[3][i]], want, "{isa}, inset {k}, point {i}");
                     }
                 }
             }

@@ -47,20 +47,15 @@ fn non_finite_images_and_uninitialised_trackers_are_errors() {
 }
 
 /// The object moves out of the frame, 8 px a frame, to the right, and each update starts from
-/// the truth of the frame before: while enough of it is in view, the update tracks it (within
-/// 0.5 px of the truth with two thirds in view; within 2 px beyond, where the homography fitted
-/// to the part in view carries the corners out of view less surely: 0.8 px at 55 % with ICLK);
-/// then it fails with the corners it had, never a "success" somewhere else. Through
-/// `PatchTracks` (which adds the appearance check) and through a single `Tracker`, for four
-/// search methods. Open finding (`DRIFTS_BELOW_HALF`): with less than half of the patch in
-/// view, which the default `min-valid=0.25` still tracks, the forward methods FCLK and FALK
-/// end 25.6 px off at 34 % with `MaxIterations`, and the appearance check's bar lets it pass
-/// (camera.png's coat is smooth there); with `min-valid=0.5` they fail as `LeftImage` instead
-/// (asserted).
-/// Search methods that, with less than half of the patch in view, can report a wrong success
-/// (an open finding of issue 19, in RESULTS).
-const DRIFTS_BELOW_HALF: [&str; 2] = ["fclk", "falk"];
-
+/// the truth of the frame before: while enough of it is in view (the `min-valid` fraction of
+/// its points, which counts only points the search methods sample: 3 px or more inside the
+/// edge, `Frame::exact_margin`), every update tracks it within 0.05 px of the truth, down to a
+/// third of it in view; then it fails with the corners it had, never a "success" somewhere
+/// else. Through `PatchTracks` (which adds the appearance check) and through a single
+/// `Tracker`, for all five search methods, and at two `min-valid` fractions. Before the
+/// methods sampled only the frame's exact part, FCLK and FALK ended 25.6 px off at 34 % in
+/// view (they squeezed the patch into the view, reading the smoothed border's zero gradient),
+/// and ICLK 0.8 px at 55 %.
 #[test]
 fn a_patch_that_leaves_the_image_reports_failure_not_garbage() {
     use regtrack::composite::PatchTracks;
@@ -69,48 +64,43 @@ fn a_patch_that_leaves_the_image_reports_failure_not_garbage() {
     let shift = |q: &Quad, dx: f64| Quad(q.0.map(|c| c + regtrack::glam::DVec2::new(dx, 0.0)));
     // The content moved right by dx; what enters from the left is black.
     let moved = |dx: usize| Plane::from_fn(512, 512, |x, y| if x >= dx { src.at(x - dx, y) } else { 0.0 });
-    for sm in ["iclk", "fclk", "esm", "falk", "fclk,min-valid=0.5", "falk,min-valid=0.5"] {
-        for front_end in [true, false] {
-            let spec = match sm.split_once(',') {
-                Some((m, opt)) => format!("{m}/ssd/homography,{opt}"),
-                None => format!("{sm}/ssd/homography"),
-            };
-            let mut pt = PatchTracks::new(spec.parse().unwrap()).unwrap();
-            let mut t = Tracker::new(spec.parse::<regtrack::TrackerSpec>().unwrap().config).unwrap();
-            pt.next_frame(src.clone()).unwrap();
-            let id = pt.add(&init).unwrap();
-            t.initialize(&frame(&src), &init).unwrap();
-            let (mut tracked, mut failed) = (0, None);
-            for step in 1..=20 {
-                let dx = 8 * step;
-                let (truth, start) = (shift(&init, dx as f64), shift(&init, dx as f64 - 8.0));
-                let r = if front_end {
-                    pt.set_corners(id, &start).unwrap();
-                    pt.next_frame(moved(dx)).unwrap();
-                    pt.result(id).unwrap()
-                } else {
-                    t.set_corners(&start).unwrap();
-                    t.update(&frame(&moved(dx))).unwrap()
-                };
-                let inside = (511.0 - truth.0[0].x) / (truth.0[1].x - truth.0[0].x);
-                let what = format!("{spec} (front end: {front_end}) at {dx} px, {:.0} % in view", 100.0 * inside);
-                if let TrackStatus::Failed(f) = r.status {
-                    assert!(matches!(f, Failure::LeftImage | Failure::Mismatch), "{what}: {f:?}");
-                    assert!(r.corners.alignment_error(&start) < 1e-9, "{what}: a failure keeps the corners");
-                    assert!(inside < 0.6, "{what}: gave up");
-                    failed = Some(f);
-                    break;
+    for sm in ["iclk", "fclk", "esm", "falk", "ialk"] {
+        for min_valid in [0.25, 0.5] {
+            for front_end in [true, false] {
+                let spec = format!("{sm}/ssd/homography,min-valid={min_valid}");
+                let mut pt = PatchTracks::new(spec.parse().unwrap()).unwrap();
+                let mut t = Tracker::new(spec.parse::<regtrack::TrackerSpec>().unwrap().config).unwrap();
+                pt.next_frame(src.clone()).unwrap();
+                let id = pt.add(&init).unwrap();
+                t.initialize(&frame(&src), &init).unwrap();
+                let (mut tracked, mut failed) = (0, None);
+                for step in 1..=20 {
+                    let dx = 8 * step;
+                    let (truth, start) = (shift(&init, dx as f64), shift(&init, dx as f64 - 8.0));
+                    let r = if front_end {
+                        pt.set_corners(id, &start).unwrap();
+                        pt.next_frame(moved(dx)).unwrap();
+                        pt.result(id).unwrap()
+                    } else {
+                        t.set_corners(&start).unwrap();
+                        t.update(&frame(&moved(dx))).unwrap()
+                    };
+                    let inside = (511.0 - truth.0[0].x) / (truth.0[1].x - truth.0[0].x);
+                    let what = format!("{spec} (front end: {front_end}) at {dx} px, {:.0} % in view", 100.0 * inside);
+                    if let TrackStatus::Failed(f) = r.status {
+                        assert!(matches!(f, Failure::LeftImage | Failure::Mismatch), "{what}: {f:?}");
+                        assert!(r.corners.alignment_error(&start) < 1e-9, "{what}: a failure keeps the corners");
+                        // The 3 px margin is 2.7 % of the patch's width.
+                        assert!(inside < min_valid + 0.05, "{what}: gave up");
+                        failed = Some(f);
+                        break;
+                    }
+                    let e = r.corners.alignment_error(&truth);
+                    assert!(e < 0.05, "{what}: {:?} {e} px from the truth", r.status);
+                    tracked += 1;
                 }
-                let e = r.corners.alignment_error(&truth);
-                let bar = if inside >= 2.0 / 3.0 { 0.5 } else { 2.0 };
-                if inside < 0.5 && DRIFTS_BELOW_HALF.contains(&sm) {
-                    break;
-                }
-                assert!(e < bar, "{what}: {:?} {e} px from the truth", r.status);
-                tracked += 1;
+                assert!(failed.is_some(), "{spec} (front end: {front_end}): tracked {tracked} frames, never failed");
             }
-            let open = DRIFTS_BELOW_HALF.contains(&sm);
-            assert!((open || failed.is_some()) && tracked >= 6, "{spec}: tracked {tracked} frames, then {failed:?}");
         }
     }
 }

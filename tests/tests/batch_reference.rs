@@ -8,7 +8,8 @@
 //! The reference shares only the inputs with the engine: the smoothed frame and its gradient
 //! planes (`Frame::image`, `Frame::gradients_of`), and the definitions the spec fixes: the
 //! sampling grid (`linspace(−0.5, 0.5, res)`, row-major), bilinear sampling with its border
-//! rule, and the initial grid → image map (the DLT of the unit square to the quad). Its own
+//! rule (the current frame only 3 px or more inside its edges, `Frame::exact_margin`), and the
+//! initial grid → image map (the DLT of the unit square to the quad). Its own
 //! parameterisation is the homography `I + Σ p_j E_j` on coordinates moved to the quad's
 //! centroid and scaled to unit mean radius (`T`); the steps are the same warps.
 use regtrack::geometry::{homography_from_quads, mat3_from_rows, project};
@@ -21,8 +22,13 @@ const RES: usize = 24;
 
 /// Bilinear sampling by the spec's rule; `None` outside `[0, w−1] × [0, h−1]`.
 fn bilinear(p: &Plane, x: f64, y: f64) -> Option<f64> {
+    bilinear_inside(p, 0.0, x, y)
+}
+
+/// Bilinear sampling more than `margin` px inside the edges (`None` nearer them or outside).
+fn bilinear_inside(p: &Plane, margin: f64, x: f64, y: f64) -> Option<f64> {
     let (w, h) = (p.width() as f64, p.height() as f64);
-    if !(x >= 0.0 && x <= w - 1.0 && y >= 0.0 && y <= h - 1.0) {
+    if !(x >= margin && x <= w - 1.0 - margin && y >= margin && y <= h - 1.0 - margin) {
         return None;
     }
     let (x0, y0) = (x.floor().min(w - 2.0), y.floor().min(h - 2.0));
@@ -124,7 +130,7 @@ impl Reference {
         let (mut a, mut b) = ([[0.0; 8]; 8], [0.0; 8]);
         for (k, p) in self.points.iter().enumerate() {
             let x = project(w, *p);
-            let Some(it) = bilinear(f.image(), x.x, x.y) else { continue };
+            let Some(it) = bilinear_inside(f.image(), f.exact_margin() as f64, x.x, x.y) else { continue };
             let r = it - self.i0[k];
             let sd = match self.sm {
                 SmKind::Iclk => self.sd0[k],

@@ -442,12 +442,20 @@ impl TrackerBatch {
         self.check_channels(frame)?;
         let img = frame.image().view();
         let nc = frame.channels();
-        let imgs = [0, 1, 2].map(|c| frame.channel(c.min(nc - 1)).view());
+        // Every search method samples the current frame only where it is the scene's
+        // (`Frame::exact_margin`): a point nearer the edge is outside the image. There the
+        // smoothed pixels and their gradient read the border policy's made-up pixels
+        // (reflect-101 makes the gradient across the edge zero): with a third of the patch in
+        // view FCLK and FALK converged 25 px off, squeezing the patch into the view, and ICLK
+        // 0.44 px (`tests/bad_input.rs`). Every image sampled is the inset view, and the
+        // sampling matrix shifts to it (`FrameCtx::to_sampled`).
+        let inset = frame.sampling_inset();
+        let imgs = [0, 1, 2].map(|c| frame.channel(c.min(nc - 1)).view().inset(inset));
         // The forward methods sample the current image's gradient (computed once per frame).
         let grads = self.cfg.sm.is_forward().then(|| {
             [0, 1, 2].map(|c| {
                 let (gx, gy) = frame.gradients_of(c.min(nc - 1));
-                (gx.view(), gy.view())
+                (gx.view().inset(inset), gy.view().inset(inset))
             })
         });
         for st in self.states.iter_mut().filter(|s| s.occupied) {
@@ -460,7 +468,7 @@ impl TrackerBatch {
             st.f_accepted = f64::NAN;
         }
         let hess_imgs = (self.cfg.second_order && self.cfg.sm.is_forward())
-            .then(|| (0..nc).map(|c| frame.hessians_of(c).each_ref().map(|p| p.view())).collect());
+            .then(|| (0..nc).map(|c| frame.hessians_of(c).each_ref().map(|p| p.view().inset(inset))).collect());
         let ctx = FrameCtx {
             hess_imgs,
             cfg: &self.cfg,
@@ -469,6 +477,7 @@ impl TrackerBatch {
             layout: self.layout,
             imgs,
             grads,
+            to_sampled: frame.to_sampled(),
             min_valid: ((self.cfg.min_valid_fraction * self.layout.n as f64).ceil() as usize)
                 .max(self.layout.params() + 1),
             diagonal: (img.width() as f64).hypot(img.height() as f64),
@@ -502,12 +511,15 @@ struct FrameCtx<'a> {
     am: crate::am::Am,
     grid: &'a SamplingGrid,
     layout: Layout,
-    /// The frame's channels (unused entries repeat the last channel).
+    /// The frame's channels (unused entries repeat the last channel), inset by the frame's
+    /// exact margin.
     imgs: [ImageView<'a>; 3],
     /// Their gradients (the forward methods only).
     grads: Option<[(ImageView<'a>, ImageView<'a>); 3]>,
     /// Their second derivatives (the forward methods' second-order term only).
     hess_imgs: Option<Vec<[ImageView<'a>; 3]>>,
+    /// Image coordinates → those of the inset views above (`TrackerBatch::update`).
+    to_sampled: DMat3,
     min_valid: usize,
     diagonal: f64,
 }
@@ -537,7 +549,8 @@ impl FrameCtx<'_> {
     /// One iteration of the search method on one tracker (evaluation at the current state,
     /// Levenberg-Marquardt acceptance, damped step), followed by the guards.
     fn step(&self, st: &mut SlotState, block: &mut [f32], mats: &mut [f64]) {
-        let m = st.grid_to_image(&st.warp);
+        // Grid → the sampled views (only sampling uses it).
+        let m = self.to_sampled * st.grid_to_image(&st.warp);
         if let Some(c) = self.cfg.spi_residual {
             // This iteration's residual mask, at the current estimate.
             let l = self.layout.split(block);

@@ -15,6 +15,8 @@ pub struct Frame {
     border: BorderPolicy,
     grad: OnceLock<Vec<(Plane, Plane)>>,
     hess: OnceLock<Vec<[Plane; 3]>>,
+    /// The radius of the smoothing kernel the channels went through (0: none).
+    smoothing_radius: usize,
 }
 
 impl Frame {
@@ -24,7 +26,7 @@ impl Frame {
         match smoothing {
             Some(s) => {
                 super::smooth_in_place(&mut gray, s);
-                Self::from_smoothed(gray, s.border)
+                Self { smoothing_radius: s.size / 2, ..Self::from_smoothed(gray, s.border) }
             }
             None => Self::from_smoothed(gray, BorderPolicy::default()),
         }
@@ -33,7 +35,7 @@ impl Frame {
     /// A gray frame: `gray` smoothed with `smoothing` (`None`: used as is).
     pub fn new(gray: &Plane, smoothing: Option<&Smoothing>) -> Self {
         match smoothing {
-            Some(s) => Self::from_smoothed(smooth(gray, s), s.border),
+            Some(s) => Self { smoothing_radius: s.size / 2, ..Self::from_smoothed(smooth(gray, s), s.border) },
             None => Self::from_smoothed(gray.clone(), BorderPolicy::default()),
         }
     }
@@ -48,12 +50,40 @@ impl Frame {
             Some(s) => (rgb.iter().map(|p| smooth(p, s)).collect(), s.border),
             None => (rgb.to_vec(), BorderPolicy::default()),
         };
-        Ok(Self { channels, border, grad: OnceLock::new(), hess: OnceLock::new() })
+        let smoothing_radius = smoothing.map_or(0, |s| s.size / 2);
+        Ok(Self { channels, border, grad: OnceLock::new(), hess: OnceLock::new(), smoothing_radius })
     }
 
-    /// Wraps an already preprocessed gray image.
+    /// Wraps an already preprocessed gray image (its pixels are taken as the scene's, up to
+    /// the border: [`Frame::exact_margin`] is 1).
     pub fn from_smoothed(image: Plane, border: BorderPolicy) -> Self {
-        Self { channels: vec![image], border, grad: OnceLock::new(), hess: OnceLock::new() }
+        Self { channels: vec![image], border, grad: OnceLock::new(), hess: OnceLock::new(), smoothing_radius: 0 }
+    }
+
+    /// How far from the image's edges its gradients (and second derivatives) are those of the
+    /// scene: the smoothing kernel's radius, within which the smoothed pixels read the border
+    /// policy's made-up pixels instead (reflect-101 makes the gradient across the edge zero),
+    /// plus the 1 px of the central differences. 3 px for the thesis's 5×5 kernel; the gradient
+    /// search methods sample the current frame only inside it (`TrackerBatch::update`).
+    pub fn exact_margin(&self) -> usize {
+        self.smoothing_radius + 1
+    }
+
+    /// The inset the gradient search methods (the batch) sample the frame with:
+    /// [`Frame::exact_margin`], or 0 for an image too small to keep 2×2 pixels inside it.
+    /// Points are taken to the inset views' coordinates by [`Frame::to_sampled`].
+    pub(crate) fn sampling_inset(&self) -> usize {
+        let (m, img) = (self.exact_margin(), self.image());
+        if 2 * m + 2 <= img.width().min(img.height()) {
+            m
+        } else {
+            0
+        }
+    }
+
+    /// Image coordinates → those of the views inset by [`Frame::sampling_inset`].
+    pub(crate) fn to_sampled(&self) -> glam::DMat3 {
+        glam::DMat3::from_translation(glam::DVec2::splat(-(self.sampling_inset() as f64)))
     }
 
     /// Number of channels (1 or 3).
