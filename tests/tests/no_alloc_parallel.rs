@@ -12,9 +12,10 @@
 //!   takes a 1,520-byte block per 63 jobs sent into the pool (crossbeam's `Injector`), one job
 //!   per parallel loop, so at most one block per several updates;
 //! * the front ends, fed a new frame every update, allocate only that frame's own buffers (the
-//!   frame set, its smoothed image and gradients, the pyramids): as many with 1 patch as with 6,
-//!   the same every frame, and for `esm/ncc/homography` exactly what making the frame set and
-//!   its gradients allocates; `PointTracks` allocates nothing.
+//!   frame set, its smoothed image and gradients, the pyramids): as many with 1 patch as with 6
+//!   (and with 300, whose appearance check runs on the pool's threads), the same every frame,
+//!   and for `esm/ncc/homography` exactly what making the frame set and its gradients
+//!   allocates; `PointTracks` allocates nothing.
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
@@ -67,8 +68,14 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// The template tracker of the many-patch check.
+const SPEC: &str = "iclk/ssd/affine,res=30";
+
 fn boxes(n: usize) -> Vec<Quad> {
-    (0..n).map(|k| Quad::from_rect(40.0 + 30.0 * (k % 6) as f64, 40.0 + 50.0 * (k / 6) as f64, 70.0, 60.0)).collect()
+    // (More than 36 repeat the places.)
+    (0..n)
+        .map(|k| Quad::from_rect(40.0 + 30.0 * (k % 6) as f64, 40.0 + 25.0 * (k / 6 % 6) as f64, 70.0, 60.0))
+        .collect()
 }
 
 /// Allocations (all, and not rayon's) of `steps` calls of `step` after `warm` calls.
@@ -150,6 +157,10 @@ fn main() {
     for (name, n, _) in pool.install(|| batches(&planes)) {
         check(format!("{name}, inside the pool: {n} allocations in 40 updates"), n == 0);
     }
+    // Every worker of the global pool started and ran a job before anything is counted: a
+    // worker that starts late (a loaded machine) allocates its deque and crossbeam's epoch
+    // handle on its thread, and was counted in the first batch's updates.
+    rayon::broadcast(|_| ());
     for (name, n, other) in batches(&planes) {
         check(
             format!("{name}, outside the pool: {n} allocations in 40 updates, {other} not rayon's injector blocks"),
@@ -166,6 +177,10 @@ fn main() {
                 println!("{one:?}\n{six:?}");
             }
         }
+        // With 300 patches the appearance check runs on the pool's threads (from 256), as
+        // allocation-free as on one.
+        let (six, many) = (patch_tracks_per_frame(SPEC, 6, &planes), patch_tracks_per_frame(SPEC, 300, &planes));
+        check(format!("PatchTracks {SPEC}: {} allocations per frame with 300 patches", many[0]), many == six);
         // For a single template tracker they are exactly the frame's own.
         let per_frame = patch_tracks_per_frame("esm/ncc/homography", 6, &planes);
         let mut fresh: Vec<Option<Plane>> = (0..8).map(|k| Some(planes[k % 4].clone())).collect();

@@ -16,11 +16,15 @@
 //! [--noise-every K] [--seed S] [SPEC...]` (default 100 frames, σ 2, K 10, seed 1, the eight
 //! specs of `tests/tests/adversarial.rs`).
 //!
-//! `--cost`: what the check costs instead. 64 patches (40 × 40 px, 8 × 8 over camera.png's
-//! middle) follow a σ = 1 px random walk of the whole image in a `PatchTracks` without the
-//! check; after each frame's `next_frame` an `AppearanceCheck` checks every tracked result,
-//! what `PatchTracks` adds, timed on its own. Printed per spec: the quartiles of `next_frame`
-//! and of the check, and the median of their per-frame ratio. (Timing two `PatchTracks`, with
+//! `--cost [--patches N]`: what the check costs instead. 64 patches (N; 40 × 40 px, 8 × 8
+//! over camera.png's middle) follow a σ = 1 px random walk of the whole image in a `PatchTracks` without the
+//! check; after each frame's `next_frame` two `AppearanceCheck`s check every tracked result,
+//! what `PatchTracks` adds, timed on their own and alternating which goes first: one patch at a
+//! time (`check`, on this thread) and all at once (`check_all`, in chunks of 16 on rayon's
+//! threads, as `PatchTracks` runs it). Printed per spec: the quartiles of `next_frame` and of
+//! both checks (`check_all` on the frames it ran right after `next_frame`, as in `PatchTracks`,
+//! and on those it ran after the other check), and the median of the per-frame ratio of
+//! `check_all` to `next_frame`. (Timing two `PatchTracks`, with
 //! and without the check, side by side was tried first: two instances both with the check
 //! differed by ×1.24, so that comparison measured the instances, not the check.)
 use regtrack::composite::{AppearanceCheck, PatchTracks};
@@ -69,7 +73,7 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let (mut frames, mut sigma, mut every, mut seed) = (100usize, 2.0f64, 10usize, 1u64);
     let mut specs: Vec<String> = Vec::new();
-    let mut cost = false;
+    let (mut cost, mut patches) = (false, 64usize);
     while let Some(a) = args.next() {
         let mut value = |what: &str| args.next().unwrap_or_else(|| panic!("{what} needs a value"));
         match a.as_str() {
@@ -78,6 +82,7 @@ fn main() {
             "--noise-every" => every = value("--noise-every").parse().expect("--noise-every K"),
             "--seed" => seed = value("--seed").parse().expect("--seed S"),
             "--cost" => cost = true,
+            "--patches" => patches = value("--patches").parse().expect("--patches N"),
             s => specs.push(s.to_string()),
         }
     }
@@ -86,7 +91,7 @@ fn main() {
     }
     if cost {
         for spec in &specs {
-            measure_cost(spec, frames, seed);
+            measure_cost(spec, frames, seed, patches);
         }
         return;
     }
@@ -154,22 +159,31 @@ fn main() {
 }
 
 /// The `--cost` mode (see the module docs).
-fn measure_cost(spec: &str, frames: usize, seed: u64) {
+fn measure_cost(spec: &str, frames: usize, seed: u64, patches: usize) {
     let src = fixture("camera.png");
     let (w, h) = (src.width() as f64, src.height() as f64);
     let object = regtrack::Quad::from_rect(0.25 * w, 0.25 * h, 0.5 * w, 0.5 * h);
     let stream = FrameStream::new(&src, &object, SsmKind::Homography, 1.0, frames, seed, None)
         .and_then(FrameStream::random_walk)
         .expect("walk");
-    let boxes: Vec<regtrack::Quad> = (0..64)
+    // A side × side lattice over the middle (8 × 8, 0.06 of the image apart, for 64).
+    let side = (patches as f64).sqrt().ceil().max(2.0) as usize;
+    let step = 0.42 / (side - 1) as f64;
+    let boxes: Vec<regtrack::Quad> = (0..patches)
         .map(|k| {
-            let (x, y) = (0.25 * w + (k % 8) as f64 * 0.06 * w, 0.25 * h + (k / 8) as f64 * 0.06 * h);
+            let (x, y) = (0.25 * w + (k % side) as f64 * step * w, 0.25 * h + (k / side) as f64 * step * h);
             regtrack::Quad::from_rect(x, y, 40.0, 40.0)
         })
         .collect();
     let mut tracks = PatchTracks::with_min_zncc(spec.parse().expect("spec"), None).expect("tracker");
-    let mut check = AppearanceCheck::new(regtrack::composite::DEFAULT_MIN_ZNCC).unwrap();
-    let (mut track_ms, mut check_ms, mut ratio) = (Vec::new(), Vec::new(), Vec::new());
+    // The check one patch at a time (`check`, how PatchTracks ran it first) and all at once
+    // (`check_all`, on rayon's threads: how it runs it now), on the same results, alternating
+    // which goes first.
+    let new_check = || AppearanceCheck::new(regtrack::composite::DEFAULT_MIN_ZNCC).unwrap();
+    let (mut one, mut all) = (new_check(), new_check());
+    let (mut results, mut verdicts) = (Vec::new(), vec![Ok(()); boxes.len()]);
+    let (mut track_ms, mut one_ms, mut all_ms, mut all_late_ms, mut ratio) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for (k, f) in stream.enumerate() {
         let frame = f.expect("frame").frame;
         let t0 = std::time::Instant::now();
@@ -178,29 +192,53 @@ fn measure_cost(spec: &str, frames: usize, seed: u64) {
         if k == 0 {
             for b in &boxes {
                 tracks.add(b).expect("add");
-                check.push(&frame, b);
+                one.push(&frame, b);
+                all.push(&frame, b);
             }
             continue;
         }
-        // What PatchTracks adds: the check of every tracked result.
-        let t2 = std::time::Instant::now();
-        for (i, (_, r)) in tracks.results().enumerate() {
-            if r.status.is_ok() {
-                std::hint::black_box(check.check(i, &frame, &r.corners)).ok();
+        results.clear();
+        results.extend(tracks.results().map(|(_, r)| r.status.is_ok().then_some(r.corners)));
+        let mut time_one = || {
+            let t = std::time::Instant::now();
+            for (i, r) in results.iter().enumerate() {
+                if let Some(q) = r {
+                    std::hint::black_box(one.check(i, &frame, q)).ok();
+                }
             }
+            1e3 * t.elapsed().as_secs_f64()
+        };
+        let mut time_all = || {
+            let t = std::time::Instant::now();
+            all.check_all(&frame, &results, &mut verdicts);
+            std::hint::black_box(&verdicts);
+            1e3 * t.elapsed().as_secs_f64()
+        };
+        let (a, b) = if k % 2 == 0 {
+            let a = time_one();
+            (a, time_all())
+        } else {
+            let b = time_all();
+            (time_one(), b)
+        };
+        let track = 1e3 * (t1 - t0).as_secs_f64();
+        track_ms.push(track);
+        one_ms.push(a);
+        // Right after `next_frame`, as in `PatchTracks` (rayon's workers still awake), or after
+        // the one-by-one check (0.2-3 ms later: they may have gone to sleep).
+        if k % 2 == 0 {
+            all_late_ms.push(b);
+        } else {
+            all_ms.push(b);
+            ratio.push(b / track);
         }
-        let t3 = std::time::Instant::now();
-        let (a, b) = (1e3 * (t1 - t0).as_secs_f64(), 1e3 * (t3 - t2).as_secs_f64());
-        track_ms.push(a);
-        check_ms.push(b);
-        ratio.push(b / a);
     }
-    for v in [&mut track_ms, &mut check_ms, &mut ratio] {
+    for v in [&mut track_ms, &mut one_ms, &mut all_ms, &mut all_late_ms, &mut ratio] {
         v.sort_by(f64::total_cmp);
     }
     let q = |v: &[f64]| [quantile(v, 0.25), quantile(v, 0.5), quantile(v, 0.75)];
     println!(
         "{}",
-        serde_json::json!({"spec": spec, "patches": 64, "frames": track_ms.len(), "next_frame_ms_q1_med_q3": q(&track_ms), "check_ms_q1_med_q3": q(&check_ms), "check_over_next_frame_median": quantile(&ratio, 0.5)})
+        serde_json::json!({"spec": spec, "patches": patches, "frames": track_ms.len(), "next_frame_ms_q1_med_q3": q(&track_ms), "check_one_by_one_ms_q1_med_q3": q(&one_ms), "check_all_ms_q1_med_q3": q(&all_ms), "check_all_after_the_other_ms_q1_med_q3": q(&all_late_ms), "check_all_over_next_frame_median": quantile(&ratio, 0.5)})
     );
 }

@@ -18,6 +18,7 @@
 //! last accepted frame, not the first, lets the appearance drift as the object turns or the
 //! light changes; a frame without the object is unlike every earlier one (noise gives
 //! `|ZNCC| ≈ 1/24`).
+use rayon::prelude::*;
 use regtrack_kernels::lincomb::{lincomb, mul_in_place};
 use regtrack_kernels::reduce::dot;
 use regtrack_kernels::sample::sample_bilinear;
@@ -44,21 +45,133 @@ pub const FLAT_VARIANCE: f64 = 0.25;
 /// quantile 0.45, median 0.90), results on noise frames at most 0.13.
 pub const DEFAULT_MIN_ZNCC: f64 = 0.25;
 
+/// A patch's reference: its values and in-image mask (`n_pad` each).
+type Reference = (Vec<f32>, Vec<f32>);
+
+/// The check's verdict on one result.
+type Verdict = std::result::Result<(), Failure>;
+
+/// One job of [`AppearanceCheck::check_all`]: a chunk's references, its scratch, results and
+/// verdicts.
+type Chunk<'a> = (((&'a mut [Reference], &'a mut Scratch), &'a [Option<Quad>]), &'a mut [Verdict]);
+
+/// Patches per job of [`AppearanceCheck::check_all`]: 16 comparisons take 50-75 µs, so one job
+/// outlasts a worker's wake-up, and each job has its own scratch.
+const CHUNK: usize = 16;
+
+/// [`AppearanceCheck::check_all`] runs on rayon's threads from this many patches (about 0.7 ms
+/// of checks) on. Right after a batch update on the 2-core VM (`bench --bin appearance_check
+/// --cost --patches N`, medians): 128 patches took as long on two threads as on one, 256 took
+/// 0.40-0.52 ms against 0.71-0.73 ms, 1024 took 1.62-1.67 ms against 2.95-3.01 ms (RESULTS).
+const PARALLEL_FROM: usize = 256;
+
 /// Reference patches and the scratch to compare new results with them, one reference per
 /// patch, in the order of [`PatchTracks`](super::PatchTracks)'s patches.
 #[derive(Clone, Debug)]
 pub struct AppearanceCheck {
     min_zncc: f64,
     grid: SamplingGrid,
-    /// Per patch: its reference values and in-image mask (`n_pad` each).
-    refs: Vec<(Vec<f32>, Vec<f32>)>,
-    /// Scratch: points, current values, mask, weights and the centred reference.
+    /// Per patch: its reference.
+    refs: Vec<Reference>,
+    /// One scratch per [`CHUNK`] of references (at least one), made as patches are added.
+    scratch: Vec<Scratch>,
+}
+
+/// What one comparison works in: points, current values, mask, weights and the centred
+/// reference (`n_pad` each).
+#[derive(Clone, Debug)]
+struct Scratch {
     xs: Vec<f32>,
     ys: Vec<f32>,
     cur: Vec<f32>,
     mask: Vec<f32>,
     w: Vec<f32>,
     centred: Vec<f32>,
+}
+
+impl Scratch {
+    fn new(np: usize) -> Self {
+        let z = || vec![0.0f32; np];
+        Self { xs: z(), ys: z(), cur: z(), mask: z(), w: z(), centred: z() }
+    }
+
+    /// Samples the patch at `corners` on `frame` into `cur` and `mask` (all invalid when the
+    /// quad has no homography from the unit square).
+    fn sample(&mut self, grid: &SamplingGrid, frame: &Plane, corners: &Quad) {
+        let Self { xs, ys, cur, mask, .. } = self;
+        sample_into(grid, xs, ys, frame, corners, cur, mask);
+    }
+
+    /// Compares the patch at `corners` on `frame` with the reference `(rv, rm)` (the patch
+    /// stays in `cur` and `mask`). Allocates nothing.
+    fn compare(
+        &mut self,
+        grid: &SamplingGrid,
+        (rv, rm): (&[f32], &[f32]),
+        frame: &Plane,
+        corners: &Quad,
+    ) -> Comparison {
+        if !corners.is_finite() {
+            return Comparison { weight: 0.0, variance: f64::NAN, zncc: f64::NAN, finite: false };
+        }
+        self.sample(grid, frame, corners);
+        // w = both masks; centred = w ⊙ (R − r̄).
+        self.w.copy_from_slice(rm);
+        mul_in_place(&mut self.w, &self.mask, 1.0);
+        let (r, c) = (patch_stats(rv, &self.w), patch_stats(&self.cur, &self.w));
+        lincomb(&mut self.centred, 1.0, rv, 0.0, rv, -(r.mean as f32), &self.w);
+        // Σ w (R − r̄)(C − c̄) = Σ w (R − r̄) C, since Σ w (R − r̄) = 0.
+        let cov = if c.weight > 0.0 { dot(&self.centred, &self.cur) / c.weight } else { 0.0 };
+        let zncc = cov / (r.variance * c.variance).sqrt().max(f64::MIN_POSITIVE);
+        Comparison { weight: c.weight, variance: c.variance, zncc, finite: true }
+    }
+
+    /// Makes the patch of the last comparison the reference `r`.
+    fn accept(&mut self, r: &mut Reference) {
+        std::mem::swap(&mut r.0, &mut self.cur);
+        std::mem::swap(&mut r.1, &mut self.mask);
+    }
+
+    /// Checks `corners` against the reference `r` with the bar `min_zncc`, which the patch
+    /// replaces when it passes.
+    fn check(
+        &mut self,
+        grid: &SamplingGrid,
+        min_zncc: f64,
+        r: &mut Reference,
+        frame: &Plane,
+        corners: &Quad,
+    ) -> Verdict {
+        let verdict = self.compare(grid, (&r.0, &r.1), frame, corners).verdict(min_zncc, grid.len());
+        if verdict.is_ok() {
+            self.accept(r);
+        }
+        verdict
+    }
+}
+
+/// Warps the grid by the homography from the unit square to `corners` into `xs`, `ys` and
+/// samples `frame` there into `out` with its in-image mask (all invalid when there is no such
+/// homography).
+fn sample_into(
+    grid: &SamplingGrid,
+    xs: &mut [f32],
+    ys: &mut [f32],
+    frame: &Plane,
+    corners: &Quad,
+    out: &mut [f32],
+    mask: &mut [f32],
+) {
+    match homography_from_quads(&Quad::UNIT_SQUARE, corners) {
+        Ok(h) => {
+            warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(&h));
+            sample_bilinear(out, mask, &frame.view(), xs, ys);
+        }
+        Err(_) => {
+            out.fill(0.0);
+            mask.fill(0.0);
+        }
+    }
 }
 
 impl AppearanceCheck {
@@ -68,9 +181,8 @@ impl AppearanceCheck {
             return Err(Error::Config(format!("min_zncc = {min_zncc}: must be in [-1, 1]")));
         }
         let grid = SamplingGrid::new(RES, RES)?;
-        let np = grid.xs().len();
-        let z = || vec![0.0f32; np];
-        Ok(Self { min_zncc, grid, refs: Vec::new(), xs: z(), ys: z(), cur: z(), mask: z(), w: z(), centred: z() })
+        let scratch = vec![Scratch::new(grid.xs().len())];
+        Ok(Self { min_zncc, grid, refs: Vec::new(), scratch })
     }
 
     /// The bar.
@@ -87,8 +199,12 @@ impl AppearanceCheck {
     pub fn push(&mut self, frame: &Plane, corners: &Quad) {
         let np = self.grid.xs().len();
         let mut r = (vec![0.0; np], vec![0.0; np]);
-        self.sample_into(frame, corners, &mut r.0, &mut r.1);
+        let s = &mut self.scratch[0];
+        sample_into(&self.grid, &mut s.xs, &mut s.ys, frame, corners, &mut r.0, &mut r.1);
         self.refs.push(r);
+        if self.scratch.len() * CHUNK < self.refs.len() {
+            self.scratch.push(Scratch::new(np));
+        }
     }
 
     /// Removes reference `i`.
@@ -98,61 +214,62 @@ impl AppearanceCheck {
 
     /// Makes reference `i` the patch at `corners` on `frame`.
     pub fn set(&mut self, i: usize, frame: &Plane, corners: &Quad) {
-        let (mut v, mut m) = std::mem::take(&mut self.refs[i]);
-        self.sample_into(frame, corners, &mut v, &mut m);
-        self.refs[i] = (v, m);
+        let (r, s) = (&mut self.refs[i], &mut self.scratch[0]);
+        sample_into(&self.grid, &mut s.xs, &mut s.ys, frame, corners, &mut r.0, &mut r.1);
     }
 
     /// Checks the result `corners` of patch `i` on `frame`: `Ok` (and the patch there becomes
     /// the reference) or the failure. Allocates nothing.
     pub fn check(&mut self, i: usize, frame: &Plane, corners: &Quad) -> std::result::Result<(), Failure> {
-        let verdict = self.compare(i, frame, corners).verdict(self.min_zncc, self.points());
-        if verdict.is_ok() {
-            self.accept(i);
+        self.scratch[0].check(&self.grid, self.min_zncc, &mut self.refs[i], frame, corners)
+    }
+
+    /// [`Self::check`] for every patch at once: `corners[i]` is patch `i`'s result (`None`:
+    /// not checked, `Ok`), its verdict goes to `verdicts[i]`. Chunks of [`CHUNK`] patches run
+    /// on rayon's threads from [`PARALLEL_FROM`] patches on. Allocates nothing.
+    ///
+    /// # Panics
+    /// If `corners` or `verdicts` do not have one entry per patch.
+    pub fn check_all(&mut self, frame: &Plane, corners: &[Option<Quad>], verdicts: &mut [Verdict]) {
+        let n = self.refs.len();
+        assert!(corners.len() == n && verdicts.len() == n, "check_all: one result and one verdict per patch");
+        let (grid, min_zncc) = (&self.grid, self.min_zncc);
+        let run = |(((refs, s), corners), verdicts): Chunk<'_>| {
+            for ((r, q), v) in refs.iter_mut().zip(corners).zip(verdicts.iter_mut()) {
+                *v = match q {
+                    Some(q) => s.check(grid, min_zncc, r, frame, q),
+                    None => Ok(()),
+                };
+            }
+        };
+        if n >= PARALLEL_FROM {
+            self.refs
+                .par_chunks_mut(CHUNK)
+                .zip(self.scratch.par_iter_mut())
+                .zip(corners.par_chunks(CHUNK))
+                .zip(verdicts.par_chunks_mut(CHUNK))
+                .with_max_len(1)
+                .for_each(run);
+        } else {
+            self.refs
+                .chunks_mut(CHUNK)
+                .zip(self.scratch.iter_mut())
+                .zip(corners.chunks(CHUNK))
+                .zip(verdicts.chunks_mut(CHUNK))
+                .for_each(run);
         }
-        verdict
     }
 
     /// Compares the patch at `corners` on `frame` with reference `i` (the patch stays in the
     /// scratch for [`Self::accept`]). Allocates nothing.
     pub fn compare(&mut self, i: usize, frame: &Plane, corners: &Quad) -> Comparison {
-        if !corners.is_finite() {
-            return Comparison { weight: 0.0, variance: f64::NAN, zncc: f64::NAN, finite: false };
-        }
-        let (mut cur, mut mask) = (std::mem::take(&mut self.cur), std::mem::take(&mut self.mask));
-        self.sample_into(frame, corners, &mut cur, &mut mask);
         let (rv, rm) = &self.refs[i];
-        // w = both masks; centred = w ⊙ (R − r̄).
-        self.w.copy_from_slice(rm);
-        mul_in_place(&mut self.w, &mask, 1.0);
-        let (r, c) = (patch_stats(rv, &self.w), patch_stats(&cur, &self.w));
-        lincomb(&mut self.centred, 1.0, rv, 0.0, rv, -(r.mean as f32), &self.w);
-        // Σ w (R − r̄)(C − c̄) = Σ w (R − r̄) C, since Σ w (R − r̄) = 0.
-        let cov = if c.weight > 0.0 { dot(&self.centred, &cur) / c.weight } else { 0.0 };
-        let zncc = cov / (r.variance * c.variance).sqrt().max(f64::MIN_POSITIVE);
-        (self.cur, self.mask) = (cur, mask);
-        Comparison { weight: c.weight, variance: c.variance, zncc, finite: true }
+        self.scratch[0].compare(&self.grid, (rv, rm), frame, corners)
     }
 
     /// Makes the patch of the last [`Self::compare`] reference `i`.
     pub fn accept(&mut self, i: usize) {
-        std::mem::swap(&mut self.refs[i].0, &mut self.cur);
-        std::mem::swap(&mut self.refs[i].1, &mut self.mask);
-    }
-
-    /// Samples the patch at `corners` on `frame` into `out` with its in-image mask (all
-    /// invalid when the quad has no homography from the unit square).
-    fn sample_into(&mut self, frame: &Plane, corners: &Quad, out: &mut [f32], mask: &mut [f32]) {
-        match homography_from_quads(&Quad::UNIT_SQUARE, corners) {
-            Ok(h) => {
-                warp_projective(&mut self.xs, &mut self.ys, self.grid.xs(), self.grid.ys(), &mat3_to_rows_f32(&h));
-                sample_bilinear(out, mask, &frame.view(), &self.xs, &self.ys);
-            }
-            Err(_) => {
-                out.fill(0.0);
-                mask.fill(0.0);
-            }
-        }
+        self.scratch[0].accept(&mut self.refs[i]);
     }
 }
 
@@ -250,6 +367,44 @@ mod tests {
         assert!((c.compare(0, &noise(160, 120), &q).zncc - 1.0).abs() < 1e-5);
         c.remove(0);
         assert_eq!(c.refs.len(), 0);
+    }
+
+    #[test]
+    fn checking_all_patches_at_once_gives_each_ones_verdict() {
+        // 260 patches: 17 chunks, on rayon's threads; some on noise (mismatch), some with
+        // corners that are not numbers, some not checked.
+        let img = textured(300, 200, 0.0);
+        let quads: Vec<Quad> = (0..45)
+            .map(|k| Quad::from_rect(10.0 + 20.0 * (k % 9) as f64, 10.0 + 30.0 * (k / 9) as f64, 60.0, 50.0))
+            .collect();
+        let (mut one, mut all) = (AppearanceCheck::new(0.9).unwrap(), AppearanceCheck::new(0.9).unwrap());
+        for q in &quads {
+            one.push(&img, q);
+            all.push(&img, q);
+        }
+        let moved = textured(300, 200, 0.4);
+        let results: Vec<Option<Quad>> = quads
+            .iter()
+            .enumerate()
+            .map(|(k, q)| match k % 5 {
+                0 => None,
+                1 => Some(Quad(q.0.map(|p| p * f64::NAN))),
+                2 => Some(Quad(q.0.map(|p| p + glam::DVec2::new(9.0, 0.0)))),
+                _ => Some(*q),
+            })
+            .collect();
+        let mut verdicts = vec![Err(Failure::Singular); quads.len()];
+        for frame in [&moved, &noise(300, 200), &moved] {
+            all.check_all(frame, &results, &mut verdicts);
+            for (i, r) in results.iter().enumerate() {
+                let want = r.as_ref().map_or(Ok(()), |q| one.check(i, frame, q));
+                assert_eq!(verdicts[i], want, "patch {i}");
+            }
+        }
+        assert!(verdicts.iter().any(|v| v.is_ok()) && verdicts.contains(&Err(Failure::Mismatch)));
+        assert!(verdicts.contains(&Err(Failure::NonFinite)));
+        // The references moved alike.
+        assert_eq!(all.refs, one.refs);
     }
 
     #[test]

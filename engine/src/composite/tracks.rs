@@ -8,7 +8,7 @@
 //! [`Failure::Flat`](crate::batch::Failure::Flat) without contrast), its corners those of the frame before, from where the
 //! tracker then starts again.
 use super::{AppearanceCheck, CompositeBatch, CompositeId, FrameSet, LayerConfig, DEFAULT_MIN_ZNCC};
-use crate::batch::{TrackResult, TrackStatus};
+use crate::batch::{Failure, TrackResult, TrackStatus};
 use crate::error::{Error, Result};
 use crate::geometry::Quad;
 use crate::image::Plane;
@@ -43,6 +43,10 @@ pub struct PatchTracks {
     patches: Vec<(PatchId, CompositeId, TrackResult)>,
     /// Their reference appearances (in the order of `patches`); `None` checks nothing.
     check: Option<AppearanceCheck>,
+    /// The check's inputs and outputs per patch (kept, so that a frame allocates nothing):
+    /// the results it judges (`None`: a failure already) and its verdicts.
+    checked: Vec<Option<Quad>>,
+    verdicts: Vec<std::result::Result<(), Failure>>,
     next_id: u64,
 }
 
@@ -57,7 +61,15 @@ impl PatchTracks {
     /// the check (`None`: the trackers' own statuses only, as `regtrack eval` scores them).
     pub fn with_min_zncc(cfg: LayerConfig, min_zncc: Option<f64>) -> Result<Self> {
         let check = min_zncc.map(AppearanceCheck::new).transpose()?;
-        Ok(Self { batch: CompositeBatch::new(cfg)?, frame: None, patches: Vec::new(), check, next_id: 0 })
+        Ok(Self {
+            batch: CompositeBatch::new(cfg)?,
+            frame: None,
+            patches: Vec::new(),
+            check,
+            checked: Vec::new(),
+            verdicts: Vec::new(),
+            next_id: 0,
+        })
     }
 
     /// Sets the appearance check's bar (`None`: no check). The references of the patches
@@ -101,12 +113,20 @@ impl PatchTracks {
                 )));
             }
             self.batch.update(&set)?;
+            if let Some(c) = &mut self.check {
+                // Every result the tracker calls tracked, judged at once (on rayon's threads
+                // for more than one chunk of patches).
+                self.checked.clear();
+                for (_, id, _) in &self.patches {
+                    let new = self.batch.result(*id)?;
+                    self.checked.push(new.status.is_ok().then_some(new.corners));
+                }
+                self.verdicts.resize(self.patches.len(), Ok(()));
+                c.check_all(set.gray(), &self.checked, &mut self.verdicts);
+            }
             for (i, (_, id, r)) in self.patches.iter_mut().enumerate() {
                 let new = self.batch.result(*id)?;
-                let verdict = match &mut self.check {
-                    Some(c) if new.status.is_ok() => c.check(i, set.gray(), &new.corners),
-                    _ => Ok(()),
-                };
+                let verdict = if self.check.is_some() { self.verdicts[i] } else { Ok(()) };
                 *r = match verdict {
                     Ok(()) => new,
                     Err(f) => {
