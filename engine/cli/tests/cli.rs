@@ -3,19 +3,11 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+mod common;
+use common::*;
+
 fn regtrack(args: &[&str], cwd: &Path) -> Output {
     Command::new(env!("CARGO_BIN_EXE_regtrack")).args(args).current_dir(cwd).output().expect("run regtrack")
-}
-
-fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("regtrack-cli-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn fixture(name: &str) -> String {
-    format!("{}/../../fixtures/images/{name}", env!("CARGO_MANIFEST_DIR"))
 }
 
 /// A small synthetic sequence made by `regtrack synth`.

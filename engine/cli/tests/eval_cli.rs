@@ -4,6 +4,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+mod common;
+use common::*;
+
 fn regtrack(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_regtrack")).args(args).output().expect("run regtrack")
 }
@@ -14,21 +17,6 @@ fn ok(args: &[&str]) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
-fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("regtrack-eval-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn fixtures() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures")
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
 /// `results.csv` without the two timing columns (the only figures that differ between runs).
 fn csv_without_timing(dir: &Path) -> Vec<String> {
     std::fs::read_to_string(dir.join("results.csv"))
@@ -36,18 +24,6 @@ fn csv_without_timing(dir: &Path) -> Vec<String> {
         .lines()
         .map(|l| l.rsplitn(3, ',').nth(2).unwrap_or(l).to_string())
         .collect()
-}
-
-/// `results.json` without the timing objects.
-fn json_without_timing(dir: &Path) -> serde_json::Value {
-    let mut v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap();
-    for key in ["pairs", "aggregates"] {
-        for p in v[key].as_array_mut().unwrap() {
-            p.as_object_mut().unwrap().remove("timing");
-        }
-    }
-    v
 }
 
 fn pair_files(dir: &Path) -> Vec<PathBuf> {
@@ -135,7 +111,7 @@ fn synthetic_benchmark_killed_midway_resumes_to_the_same_results() {
     );
     eprintln!("killed with {done_at_kill} of 300 pairs written; the restart resumed {resumed}");
     assert_eq!(csv_without_timing(&killed), csv_without_timing(&whole));
-    assert_eq!(json_without_timing(&killed), json_without_timing(&whole));
+    assert_eq!(results_without_timing(&killed), results_without_timing(&whole));
     // No temporary or partial file is left.
     let files = pair_files(&killed);
     assert_eq!(files.len(), 300);
@@ -193,7 +169,7 @@ fn three_shards_merged_equal_the_unsharded_run() {
     let out = ok(&["eval", "merge", s(&merged), s(&shards[0]), s(&shards[1]), s(&shards[2])]);
     assert!(out.contains("merged 21 pairs from 3 shards"), "{out}");
     assert_eq!(csv_without_timing(&merged), csv_without_timing(&whole));
-    assert_eq!(json_without_timing(&merged), json_without_timing(&whole));
+    assert_eq!(results_without_timing(&merged), results_without_timing(&whole));
     assert!(merged.join("report/sr_vs_sigma_synthetic-noise.png").is_file());
     assert!(merged.join("report/sr_curve_Sample.svg").is_file());
     // A report can be redrawn at another threshold.

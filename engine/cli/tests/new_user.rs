@@ -4,6 +4,9 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+mod common;
+use common::*;
+
 fn regtrack_env(args: &[&str], env: &[(&str, &str)]) -> Output {
     let mut c = Command::new(env!("CARGO_BIN_EXE_regtrack"));
     c.args(args);
@@ -33,21 +36,6 @@ fn fails(args: &[&str], code: i32, needles: &[&str]) -> String {
         assert!(err.contains(n), "{args:?}: stderr lacks '{n}': {err}");
     }
     err
-}
-
-fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("regtrack-newuser-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn fixture(name: &str) -> String {
-    format!("{}/../../fixtures/images/{name}", env!("CARGO_MANIFEST_DIR"))
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// `regtrack synth` of `frames` frames into `dir/name`.

@@ -6,6 +6,9 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+mod common;
+use common::*;
+
 fn regtrack(args: &[&str], cwd: &Path, env: &[(&str, &str)]) -> Output {
     let mut c = Command::new(env!("CARGO_BIN_EXE_regtrack"));
     c.args(args).current_dir(cwd);
@@ -18,13 +21,6 @@ fn regtrack(args: &[&str], cwd: &Path, env: &[(&str, &str)]) -> Output {
 fn ok(o: Output) -> String {
     assert!(o.status.success(), "stderr: {}", String::from_utf8_lossy(&o.stderr));
     String::from_utf8_lossy(&o.stdout).to_string()
-}
-
-fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("regtrack-video-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 /// Whether ffmpeg and ffprobe run; without them the test is skipped, except in CI.
@@ -104,17 +100,6 @@ fn a_video_tracks_like_its_frames() {
     let args = ["track", video.to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--out", "v.txt", "--annotate"];
     ok(regtrack(&[&args[..], &[ann.to_str().unwrap(), "-q"]].concat(), &dir, &[]));
     assert!(ann.join("frame00012.png").is_file());
-}
-
-/// `results.json` without its timing objects (the only figures that differ between runs).
-fn results_without_timing(dir: &Path) -> serde_json::Value {
-    let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("results.json")).unwrap()).unwrap();
-    for key in ["pairs", "aggregates"] {
-        for p in v[key].as_array_mut().unwrap() {
-            p.as_object_mut().unwrap().remove("timing");
-        }
-    }
-    v
 }
 
 #[test]
