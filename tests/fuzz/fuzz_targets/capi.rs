@@ -51,7 +51,7 @@ fuzz_target!(|data: &[u8]| {
         };
         let op = b.u8();
         unsafe {
-            match op % 9 {
+            match op % 17 {
                 0 => {
                     let _ = regtrack_points_next_frame(points, &img);
                 }
@@ -92,6 +92,60 @@ fuzz_target!(|data: &[u8]| {
                     let v = b.u8();
                     let bar = if v == 255 { f64::NAN } else { f64::from(v) / 80.0 - 1.5 };
                     let _ = regtrack_batch_set_appearance_check(batch, i32::from(b.u8() % 2), bar);
+                }
+                9 => {
+                    let _ = regtrack_batch_remove(batch, u64::from(b.u8() % 8));
+                }
+                10 => {
+                    // Corners anywhere, NaN for the byte 255.
+                    let c: [f64; 8] = std::array::from_fn(|_| match b.u8() {
+                        255 => f64::NAN,
+                        v => f64::from(v) - 10.0,
+                    });
+                    let _ = regtrack_batch_set_corners(batch, u64::from(b.u8() % 8), c.as_ptr());
+                }
+                11 => {
+                    // Counts, into a place or NULL.
+                    let mut n = 0;
+                    let out: *mut usize = if b.u8() % 4 == 0 { std::ptr::null_mut() } else { &mut n };
+                    let _ = regtrack_batch_count(batch, out);
+                    let _ = regtrack_points_count(points, out);
+                }
+                12 => {
+                    let mut r = std::mem::MaybeUninit::<regtrack_patch_result>::uninit();
+                    let out = if b.u8() % 4 == 0 { std::ptr::null_mut() } else { r.as_mut_ptr() };
+                    let _ = regtrack_batch_result(batch, u64::from(b.u8() % 8), out);
+                }
+                13 => {
+                    // Every result, into room for up to 8 (the caller's promise) or NULL.
+                    let mut out = [const { std::mem::MaybeUninit::<regtrack_patch_result>::uninit() }; 8];
+                    let (cap, mut n) = (b.u8() as usize % 9, 0);
+                    let ptr = if cap == 0 && b.u8() % 2 == 0 { std::ptr::null_mut() } else { out.as_mut_ptr().cast() };
+                    let _ = regtrack_batch_results(batch, ptr, cap, &mut n);
+                }
+                14 => {
+                    // Up to 4 points anywhere (NaN for 255), or NULL with none.
+                    let n = b.u8() as usize % 5;
+                    let xy: Vec<f64> = (0..2 * n)
+                        .map(|_| match b.u8() {
+                            255 => f64::NAN,
+                            v => f64::from(v) / 3.0 - 4.0,
+                        })
+                        .collect();
+                    let ptr = if n == 0 { std::ptr::null() } else { xy.as_ptr() };
+                    let mut first = 0;
+                    let _ = regtrack_points_add(points, ptr, n, &mut first);
+                }
+                15 => {
+                    let mut out = [const { std::mem::MaybeUninit::<regtrack_point_result>::uninit() }; 8];
+                    let (cap, mut n) = (b.u8() as usize % 9, 0);
+                    let ptr = if cap == 0 && b.u8() % 2 == 0 { std::ptr::null_mut() } else { out.as_mut_ptr().cast() };
+                    let _ = regtrack_points_results(points, ptr, cap, &mut n);
+                }
+                16 => {
+                    // Any status value has a name; the version is a string.
+                    let code = i32::from(b.u8()) - 20;
+                    assert!(!regtrack_status_name(code).is_null() && !regtrack_version().is_null());
                 }
                 _ => {
                     let mut buf = [0 as std::ffi::c_char; 16];
