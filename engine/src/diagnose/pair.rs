@@ -259,9 +259,10 @@ pub struct Side<'p, 'a> {
     sampling: Sampling,
 }
 
-impl Side<'_, '_> {
-    /// The side and pixel derivatives, `∂f/∂I` of the varying side.
-    fn pixel_gradient(&self, p: &[f64]) -> Result<(Samples, Vec<f64>, Vec<f64>)> {
+impl<'p> Side<'p, '_> {
+    /// The varying side's samples, `∂f/∂I` of it, and the fixed side's values (borrowed from
+    /// the pair, not copied).
+    fn pixel_gradient(&self, p: &[f64]) -> Result<(Samples, Vec<f64>, &'p [f64])> {
         let pair = self.pair;
         let var = pair.samples(self.varying, self.sampling, p, true)?;
         let fixed = pair.fixed_values(varying_other(self.varying), self.sampling);
@@ -271,8 +272,7 @@ impl Side<'_, '_> {
             Varying::Current => pair.am.df_dit(i0, it, &mut df)?,
             Varying::Template => pair.am.df_di0(i0, it, &mut df)?,
         }
-        let (i0, it) = (i0.to_vec(), it.to_vec());
-        Ok((var, df, if self.varying == Varying::Current { i0 } else { it }))
+        Ok((var, df, fixed))
     }
 }
 
@@ -295,8 +295,8 @@ impl Differentiable for Side<'_, '_> {
         let (var, df, fixed) = self.pixel_gradient(p)?;
         let (am, dof) = (&self.pair.am, self.dof());
         match self.varying {
-            Varying::Current => am.curr_hessian(&fixed, &var.values, &var.jacobian, dof, out)?,
-            Varying::Template => am.init_hessian(&var.values, &fixed, &var.jacobian, dof, out)?,
+            Varying::Current => am.curr_hessian(fixed, &var.values, &var.jacobian, dof, out)?,
+            Varying::Template => am.init_hessian(&var.values, fixed, &var.jacobian, dof, out)?,
         }
         am.add_second_order(&df, &var.hessians, dof, out);
         debug_assert!(dof <= MAX_DOF);

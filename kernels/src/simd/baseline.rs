@@ -101,7 +101,7 @@ impl Simd for Baseline {
     unsafe fn gather(self, base: *const f32, idx: i32x8) -> f32x8 {
         let idx = idx.to_array();
         // SAFETY: every index is in bounds (the caller's contract).
-        f32x8::new(core::array::from_fn(|l| unsafe { *base.add(idx[l] as usize) }))
+        f32x8::from(core::array::from_fn::<f32, 8, _>(|l| unsafe { *base.add(idx[l] as usize) }))
     }
 
     /// Each pair is one 8-byte load (`movsd`/`movhpd`), de-interleaved with `shufps` (measured
