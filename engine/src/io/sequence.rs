@@ -110,6 +110,16 @@ impl Sequence {
         Ok(Self { dir, frames, first_size: OnceLock::new(), video: None })
     }
 
+    /// The frames `frames`, in this order (a dataset's listing; the folder is the first one's).
+    /// Errors when there is none.
+    pub fn from_frames(frames: Vec<PathBuf>) -> Result<Self> {
+        let Some(first) = frames.first() else {
+            return Err(Error::Sequence { path: PathBuf::new(), msg: "a sequence without frames".into() });
+        };
+        let dir = first.parent().map(Path::to_path_buf).unwrap_or_default();
+        Ok(Self { dir, frames, first_size: OnceLock::new(), video: None })
+    }
+
     /// The folder, or the video file.
     pub fn dir(&self) -> &Path {
         &self.dir
@@ -195,6 +205,24 @@ mod tests {
         std::fs::write(dir.join("notes.txt"), "x").unwrap();
         assert!(Sequence::open(&dir).unwrap_err().to_string().contains("no image files"));
         assert!(Sequence::open(dir.join("nope")).unwrap_err().to_string().contains("nope"));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_listed_sequence_keeps_its_order_and_checks_sizes() {
+        let dir = std::env::temp_dir().join(format!("regtrack-seq-list-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let write = |name: &str, w: u32| {
+            let p = dir.join(name);
+            image::GrayImage::from_fn(w, 6, |x, y| image::Luma([(x * 20 + y) as u8])).save(&p).unwrap();
+            p
+        };
+        let frames = vec![write("b.png", 8), write("a.png", 8), write("c.png", 9)];
+        let seq = Sequence::from_frames(frames.clone()).unwrap();
+        assert_eq!((seq.len(), seq.path(0), seq.dir()), (3, frames[0].as_path(), dir.as_path()));
+        assert_eq!(seq.load(1).unwrap().at(3, 2), 62.0);
+        assert!(matches!(seq.load(2), Err(Error::FrameSize { width: 9, first_width: 8, .. })));
+        assert!(Sequence::from_frames(Vec::new()).is_err());
         std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -24,7 +24,7 @@ use crate::config::Par;
 use crate::error::{Error, Result};
 use crate::geometry::Quad;
 use crate::image::{Frame, Smoothing};
-use crate::io::write_atomic;
+use crate::io::{write_atomic, Sequence};
 use crate::metrics::subsequence_starts;
 use crate::pyramidal::{FramePyramid, PyramidalBatch, PyramidalId};
 use crate::spec::Spec;
@@ -573,33 +573,25 @@ pub fn evaluate_sequence(seq: &EvalSequence, trackers: &[&Spec], tick: &dyn Fn()
     levels.dedup();
     let smoothing = Smoothing::default();
     let mut diagonal = f64::INFINITY;
-    // A video is decoded once, in order, by its own ffmpeg processes (gray, and RGB if needed).
-    let video = seq.video.as_deref().map(crate::io::video::Video::open).transpose()?;
-    // Every frame must have the first one's size (an error naming the file otherwise).
-    let first_size = match (&video, seq.frames.first()) {
-        (Some(v), _) => v.size(),
-        (None, Some(p)) => crate::io::image_size(p)?,
-        (None, None) => (0, 0),
+    // The frames as a `Sequence`, which loads them as `track` does: a video decoded once, in
+    // order, by its own ffmpeg processes (gray, and RGB if needed); every frame of the first
+    // one's size (an error naming the file otherwise).
+    let source = match &seq.video {
+        Some(v) => Some(Sequence::open(v)?),
+        None if n > 0 => Some(Sequence::from_frames(seq.frames.clone())?),
+        None => None,
     };
     for f in 0..n {
         let mut cached: Option<Rc<FrameInputs>> = None;
-        let path = &seq.frames[f];
+        let source = source.as_ref().expect("a sequence with frames");
         let mut load = || -> Result<Rc<FrameInputs>> {
             if let Some(c) = &cached {
                 return Ok(c.clone());
             }
-            let gray = match &video {
-                Some(v) => v.gray(f)?,
-                None => crate::image::load_gray(path)?,
-            };
-            crate::io::check_frame_size(path, &gray, first_size)?;
-            let rgb = |path: &Path| match &video {
-                Some(v) => v.rgb(f),
-                None => crate::image::load_rgb(path),
-            };
+            let gray = source.load(f)?;
             let inputs = FrameInputs {
                 gray: need_gray.then(|| Frame::new(&gray, Some(&smoothing))),
-                rgb: if need_rgb { Some(Frame::new_rgb(&rgb(path)?, Some(&smoothing))?) } else { None },
+                rgb: if need_rgb { Some(Frame::new_rgb(&source.load_rgb(f)?, Some(&smoothing))?) } else { None },
                 pyramids: levels.iter().map(|&l| (l, FramePyramid::new(&gray, l, &smoothing))).collect(),
                 composite: need_composite.then(|| FrameSet::with_smoothing(gray.clone(), smoothing)),
             };
