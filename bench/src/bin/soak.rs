@@ -13,23 +13,33 @@
 //! /proc/self/status), the median and 90th-percentile `next_frame` time of the patches and of
 //! the points over the interval, allocations per `next_frame` (median and maximum: the frame's
 //! own buffers, nothing per patch), and how the trackers did (live, failed, mean corner error of
-//! the tracked patches against the truth). A last line compares the intervals after warm-up
-//! (the first `--warmup` frames, default 200): the RSS range relative to its first value, and
-//! of the intervals' median update times (patches + points) the median over the first and over
-//! the last third, their ratio, and the least-squares slope (ms per 1000 frames).
+//! the tracked patches against the truth, their mean iterations per update). A last line
+//! compares the intervals after warm-up (the first `--warmup` frames, default 200): the RSS
+//! range relative to its first value, and of the intervals' median update times (patches +
+//! points) the median over the first and over the last third, their ratio, and the
+//! least-squares slope (ms per 1000 frames); and the same
+//! thirds of the intervals' patches-over-points ratio (the points are a fixed workload, so the
+//! ratio takes out the machine's changes of speed, which move both).
+//!
+//! Then the long-lived patch tracker against a fresh one on the next `--compare` frames
+//! (default 100): the same patches at their current corners, alternating which goes first; the
+//! median per-frame ratio of their `next_frame` times is the long run's own cost.
 //!
 //! `cargo run --release -p regtrack-bench --bin soak -- [--frames N] [--patches P] [--points Q]
-//! [--every K] [--warmup W] [--seed S] [--tracker SPEC]` (defaults 3000, 10000, 2000, 100, 200,
-//! 1, `iclk/ssd/homography,res=16`).
+//! [--every K] [--warmup W] [--seed S] [--tracker SPEC] [--compare K]` (defaults 3000, 10000,
+//! 2000, 100, 200, 1, `iclk/ssd/homography,res=16`, 100). With `REGTRACK_TRACE_ALLOCS` set, each frame with more
+//! allocations than the fewest so far prints their sizes to stderr, and with
+//! `REGTRACK_TRACE_SIZE=N` as well every allocation of N bytes its backtrace.
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use regtrack::composite::{PatchId, PatchTracks};
 use regtrack::geometry::project;
 use regtrack::glam::DMat3;
 use regtrack::points::{KltConfig, PointTracks};
+use regtrack::rng::{seeded, uniform};
 use regtrack::synth::FrameStream;
 use regtrack::{Plane, Quad, SsmKind};
 use regtrack_bench::quantile;
@@ -39,16 +49,39 @@ struct Counting;
 
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
+/// With `REGTRACK_TRACE_ALLOCS` set, the sizes of the first [`SIZES`] allocations of each
+/// frame's two calls are kept (without allocating) and printed for every frame with more
+/// allocations than the fewest seen.
+static TRACE: AtomicBool = AtomicBool::new(false);
+const SIZES: usize = 64;
+static SIZE_OF: [AtomicUsize; SIZES] = [const { AtomicUsize::new(0) }; SIZES];
+
+/// With `REGTRACK_TRACE_SIZE=N` too, every allocation of `N` bytes prints its backtrace
+/// (`BACKTRACING` keeps the backtrace's own allocations out).
+static TRACE_SIZE: AtomicUsize = AtomicUsize::new(usize::MAX);
+static BACKTRACING: AtomicBool = AtomicBool::new(false);
+
+fn count(size: usize) {
+    let k = ALLOCS.fetch_add(1, Ordering::Relaxed);
+    if TRACE.load(Ordering::Relaxed) {
+        SIZE_OF[k % SIZES].store(size, Ordering::Relaxed);
+        if size == TRACE_SIZE.load(Ordering::Relaxed) && !BACKTRACING.swap(true, Ordering::SeqCst) {
+            eprintln!("allocation of {size} bytes:\n{}", std::backtrace::Backtrace::force_capture());
+            BACKTRACING.store(false, Ordering::SeqCst);
+        }
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count(l.size());
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count(n);
         unsafe { System.realloc(p, l, n) }
     }
 }
@@ -78,21 +111,6 @@ fn rss_kib() -> u64 {
         .unwrap_or(0)
 }
 
-/// xorshift64: the drops and the new patches' places, seeded.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 fn median_p90(v: &mut [f64]) -> (f64, f64) {
     v.sort_by(f64::total_cmp);
     (quantile(v, 0.5), quantile(v, 0.9))
@@ -106,11 +124,14 @@ struct Interval {
     failed: usize,
     error_sum: f64,
     tracked: usize,
+    /// Iterations of the tracked patches' updates (the work per update: the walk changes it).
+    iterations: u64,
 }
 
 fn main() {
     let mut args = std::env::args().skip(1);
     let (mut frames, mut patches, mut points, mut every, mut warmup, mut seed) = (3000, 10_000, 2000, 100, 200, 1u64);
+    let mut compare = 100usize;
     let mut tracker = "iclk/ssd/homography,res=16".to_string();
     while let Some(a) = args.next() {
         let mut value = |what: &str| args.next().unwrap_or_else(|| panic!("{what} needs a value"));
@@ -122,16 +143,18 @@ fn main() {
             "--warmup" => warmup = value("--warmup").parse().expect("--warmup W"),
             "--seed" => seed = value("--seed").parse().expect("--seed S"),
             "--tracker" => tracker = value("--tracker"),
+            "--compare" => compare = value("--compare").parse().expect("--compare K"),
             s => panic!("unknown argument {s}"),
         }
     }
     let src = scene();
     let (w, h) = (src.width() as f64, src.height() as f64);
     let object = Quad::from_rect(0.25 * w, 0.25 * h, 0.5 * w, 0.5 * h);
-    let stream = FrameStream::new(&src, &object, SsmKind::Homography, 0.5, frames, seed, None)
+    let mut stream = FrameStream::new(&src, &object, SsmKind::Homography, 0.5, frames + compare + 1, seed, None)
         .and_then(FrameStream::random_walk)
         .expect("the walk");
-    let mut rng = Rng(0x9e37_79b9_7f4a_7c15 ^ seed);
+    // The drops and the new patches' places.
+    let mut rng = seeded(seed);
     let mut pt = PatchTracks::new(tracker.parse().expect("--tracker")).expect("tracker");
     let mut kp = PointTracks::new(KltConfig::default()).expect("klt");
     // Each patch's corners carried back to the scene (frame 0's coordinates).
@@ -139,8 +162,16 @@ fn main() {
     let mut interval = Interval::default();
     let mut rss_after_warmup: Vec<u64> = Vec::new();
     let mut medians: Vec<f64> = Vec::new();
+    // Per interval, the patches' median over the points': the points are a fixed workload, so
+    // the ratio takes out the shared VM's changes of speed, which move both.
+    let mut ratios: Vec<f64> = Vec::new();
     let mut to_drop: Vec<PatchId> = Vec::new();
-    for (k, f) in stream.enumerate() {
+    let mut fewest = usize::MAX;
+    TRACE.store(std::env::var_os("REGTRACK_TRACE_ALLOCS").is_some(), Ordering::Relaxed);
+    if let Some(n) = std::env::var("REGTRACK_TRACE_SIZE").ok().and_then(|v| v.parse().ok()) {
+        TRACE_SIZE.store(n, Ordering::Relaxed);
+    }
+    for (k, f) in stream.by_ref().take(frames).enumerate() {
         let f = f.expect("frame");
         let warp: DMat3 = f.warp;
         let (fa, fb) = (f.frame.clone(), f.frame);
@@ -156,6 +187,12 @@ fn main() {
             interval.patch_ms.push(1e3 * (t1 - t0).as_secs_f64());
             interval.point_ms.push(1e3 * (t2 - t1).as_secs_f64());
             interval.allocs.push((a1 - a0) as f64);
+            fewest = fewest.min(a1 - a0);
+            if TRACE.load(Ordering::Relaxed) && a1 - a0 > fewest {
+                let sizes: Vec<usize> =
+                    (a0..a1.min(a0 + SIZES)).map(|i| SIZE_OF[i % SIZES].load(Ordering::Relaxed)).collect();
+                eprintln!("frame {k}: {} allocations, sizes {sizes:?}", a1 - a0);
+            }
         }
         // Drop the failed patches and 1 % of the others; score the tracked ones.
         to_drop.clear();
@@ -169,8 +206,9 @@ fn main() {
                 let truth = Quad(base[&id].0.map(|c| project(&warp, c)));
                 interval.error_sum += r.corners.alignment_error(&truth);
                 interval.tracked += 1;
+                interval.iterations += u64::from(r.iterations);
             }
-            if rng.unit() < 0.01 {
+            if uniform(&mut rng) < 0.01 {
                 to_drop.push(id);
             }
         }
@@ -183,7 +221,7 @@ fn main() {
         let mut tries = 0;
         while pt.len() < patches && tries < 4 * patches {
             tries += 1;
-            let (x, y) = (8.0 + rng.unit() * (w - PATCH - 16.0), 8.0 + rng.unit() * (h - PATCH - 16.0));
+            let (x, y) = (8.0 + uniform(&mut rng) * (w - PATCH - 16.0), 8.0 + uniform(&mut rng) * (h - PATCH - 16.0));
             let q = Quad::from_rect(x, y, PATCH, PATCH);
             // (A textureless place is refused: try another.)
             if let Ok(id) = pt.add(&q) {
@@ -191,7 +229,7 @@ fn main() {
             }
         }
         // Points: drop 1 % (the lost ones are gone already), detect up to `points`.
-        let drop: Vec<_> = kp.ids().iter().copied().filter(|_| rng.unit() < 0.01).collect();
+        let drop: Vec<_> = kp.ids().iter().copied().filter(|_| uniform(&mut rng) < 0.01).collect();
         for id in drop {
             kp.remove(id).expect("remove point");
         }
@@ -212,11 +250,13 @@ fn main() {
                     "allocs_per_frame": {"median": am, "max": amax},
                     "patches": pt.len(), "points": kp.len(), "failed": interval.failed,
                     "mean_error_px": interval.error_sum / interval.tracked.max(1) as f64,
+                    "mean_iterations": interval.iterations as f64 / interval.tracked.max(1) as f64,
                 })
             );
             if k >= warmup {
                 rss_after_warmup.push(rss);
                 medians.push(pm + qm);
+                ratios.push(pm / qm);
             }
             interval = Interval::default();
         }
@@ -233,6 +273,8 @@ fn main() {
         let sxy: f64 = medians.iter().enumerate().map(|(i, y)| (i as f64 - mx) * (y - my)).sum();
         let sxx: f64 = (0..medians.len()).map(|i| (i as f64 - mx).powi(2)).sum();
         let slope = sxy / sxx * 1000.0 / every as f64;
+        let (ratio_head, _) = median_p90(&mut ratios[..third].to_vec());
+        let (ratio_tail, _) = median_p90(&mut ratios[ratios.len() - third..].to_vec());
         println!(
             "{}",
             serde_json::json!({
@@ -241,6 +283,55 @@ fn main() {
                 "rss_range_pct": 100.0 * (hi - lo) as f64 / first as f64,
                 "update_ms_first_third": head, "update_ms_last_third": tail, "last_over_first": tail / head,
                 "slope_ms_per_1000_frames": slope,
+                "patches_over_points_first_third": ratio_head, "patches_over_points_last_third": ratio_tail,
+            })
+        );
+    }
+
+    // The long-lived tracker against a fresh one: a new `PatchTracks` gets the same patches at
+    // their current corners, and both track the next `compare` frames, alternating which goes
+    // first. Work and machine are the same for both, so a ratio above 1 is the long run's own
+    // cost (scattered slots, fragmented memory), what the interval medians above cannot tell
+    // from the walk's changing work and the shared VM's changing speed.
+    if compare > 0 {
+        let first = stream.next().expect("the comparison's first frame").expect("frame").frame;
+        pt.next_frame(first.clone()).expect("patch frame");
+        let mut fresh = PatchTracks::new(tracker.parse().expect("--tracker")).expect("tracker");
+        fresh.next_frame(first).expect("patch frame");
+        let live: Vec<Quad> = pt.results().filter(|(_, r)| r.status.is_ok()).map(|(_, r)| r.corners).collect();
+        for q in &live {
+            let _ = fresh.add(q);
+        }
+        let (mut old_ms, mut new_ms, mut ratio) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut old_it, mut new_it) = (0u64, 0u64);
+        for (k, f) in stream.enumerate() {
+            let f = f.expect("frame").frame;
+            let time = |t: &mut PatchTracks, frame: Plane| {
+                let t0 = Instant::now();
+                t.next_frame(frame).expect("patch frame");
+                1e3 * t0.elapsed().as_secs_f64()
+            };
+            let (a, b) = if k % 2 == 0 {
+                let a = time(&mut pt, f.clone());
+                (a, time(&mut fresh, f))
+            } else {
+                let b = time(&mut fresh, f.clone());
+                (time(&mut pt, f), b)
+            };
+            old_ms.push(a);
+            new_ms.push(b);
+            ratio.push(a / b);
+            old_it += pt.results().map(|(_, r)| u64::from(r.iterations)).sum::<u64>();
+            new_it += fresh.results().map(|(_, r)| u64::from(r.iterations)).sum::<u64>();
+        }
+        let ((om, _), (nm, _), (rm, _)) = (median_p90(&mut old_ms), median_p90(&mut new_ms), median_p90(&mut ratio));
+        let per = |it: u64, t: &PatchTracks| it as f64 / (old_ms.len().max(1) * t.len().max(1)) as f64;
+        println!(
+            "{}",
+            serde_json::json!({
+                "comparison": true, "frames": old_ms.len(), "patches_long_lived": pt.len(), "patches_fresh": fresh.len(),
+                "long_lived_ms_median": om, "fresh_ms_median": nm, "long_lived_over_fresh_median": rm,
+                "iterations_per_patch_long_lived": per(old_it, &pt), "iterations_per_patch_fresh": per(new_it, &fresh),
             })
         );
     }

@@ -27,7 +27,7 @@ use regtrack_kernels::warp::warp_projective;
 
 use crate::batch::Failure;
 use crate::error::{Error, Result};
-use crate::geometry::{homography_from_quads, mat3_to_rows_f32, Quad};
+use crate::geometry::{mat3_to_rows_f32, try_homography_from_quads, Quad};
 use crate::grid::SamplingGrid;
 use crate::image::Plane;
 
@@ -162,12 +162,13 @@ fn sample_into(
     out: &mut [f32],
     mask: &mut [f32],
 ) {
-    match homography_from_quads(&Quad::UNIT_SQUARE, corners) {
-        Ok(h) => {
+    // (Not `homography_from_quads`: its error formats a message, an allocation per frame.)
+    match try_homography_from_quads(&Quad::UNIT_SQUARE, corners) {
+        Some(h) => {
             warp_projective(xs, ys, grid.xs(), grid.ys(), &mat3_to_rows_f32(&h));
             sample_bilinear(out, mask, &frame.view(), xs, ys);
         }
-        Err(_) => {
+        None => {
             out.fill(0.0);
             mask.fill(0.0);
         }

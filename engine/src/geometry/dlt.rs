@@ -29,13 +29,30 @@ pub fn homography_from_quads(src: &Quad, dst: &Quad) -> Result<DMat3> {
     Ok(g)
 }
 
+/// [`homography_from_quads`] without building an error (`None` where it errs), so that it
+/// allocates nothing: the appearance check maps every result this way, and an error message
+/// formatted per frame and dropped was an allocation in steady state (the soak test found it).
+pub fn try_homography_from_quads(src: &Quad, dst: &Quad) -> Option<DMat3> {
+    if src.degeneracy().is_some() || dst.degeneracy().is_some() {
+        return None;
+    }
+    let g = dlt(&src.0, &dst.0).ok()?;
+    let g = g * (1.0 / g.z_axis.z);
+    g.is_finite().then_some(g)
+}
+
 /// A similarity `T` moving the centroid of `pts` to 0 and their mean distance to `√2`.
 pub(crate) fn point_normalizer<I: Iterator<Item = DVec2> + Clone>(pts: I) -> Result<DMat3> {
+    normalizer(pts).map_err(|reason| Error::DegeneratePoints(reason.into()))
+}
+
+/// [`point_normalizer`] with the reason it fails.
+fn normalizer<I: Iterator<Item = DVec2> + Clone>(pts: I) -> std::result::Result<DMat3, &'static str> {
     let (sum, n) = pts.clone().fold((DVec2::ZERO, 0usize), |(s, n), p| (s + p, n + 1));
     let c = sum / n as f64;
     let d = pts.map(|p| p.distance(c)).sum::<f64>() / n as f64;
     if !(d > 1e-12 && d.is_finite()) {
-        return Err(Error::DegeneratePoints("the points coincide".into()));
+        return Err("the points coincide");
     }
     let s = std::f64::consts::SQRT_2 / d;
     Ok(mat3_from_rows([s, 0.0, -s * c.x, 0.0, s, -s * c.y, 0.0, 0.0, 1.0]))
@@ -44,6 +61,13 @@ pub(crate) fn point_normalizer<I: Iterator<Item = DVec2> + Clone>(pts: I) -> Res
 /// Linear least squares `min ‖A x − b‖` through the normal equations (`K ≤ 8` unknowns, rows
 /// `(a_i, b_i)` pre-normalised by the caller); allocates nothing.
 pub(crate) fn lstsq<const K: usize>(rows: impl IntoIterator<Item = ([f64; K], f64)>) -> Result<[f64; K]> {
+    solve_lstsq(rows).map_err(|reason| Error::DegeneratePoints(reason.into()))
+}
+
+/// [`lstsq`] with the reason it fails.
+fn solve_lstsq<const K: usize>(
+    rows: impl IntoIterator<Item = ([f64; K], f64)>,
+) -> std::result::Result<[f64; K], &'static str> {
     let (mut ata, mut atb) = ([0.0; 64], [0.0; K]);
     for (r, b) in rows {
         for i in 0..K {
@@ -55,7 +79,7 @@ pub(crate) fn lstsq<const K: usize>(rows: impl IntoIterator<Item = ([f64; K], f6
     }
     let mut x = atb;
     if !solve_in_place(&mut ata[..K * K], &mut x, K) {
-        return Err(Error::DegeneratePoints("the least-squares system is singular".into()));
+        return Err("the least-squares system is singular");
     }
     Ok(x)
 }
@@ -63,13 +87,18 @@ pub(crate) fn lstsq<const K: usize>(rows: impl IntoIterator<Item = ([f64; K], f6
 /// Normalised DLT (Hartley): both point sets normalised, `h₂₂ = 1`, least squares; allocates
 /// nothing.
 pub fn homography_from_points(src: &[DVec2], dst: &[DVec2]) -> Result<DMat3> {
-    let (ts, td) = (point_normalizer(src.iter().copied())?, point_normalizer(dst.iter().copied())?);
+    dlt(src, dst).map_err(|reason| Error::DegeneratePoints(reason.into()))
+}
+
+/// [`homography_from_points`] with the reason it fails.
+fn dlt(src: &[DVec2], dst: &[DVec2]) -> std::result::Result<DMat3, &'static str> {
+    let (ts, td) = (normalizer(src.iter().copied())?, normalizer(dst.iter().copied())?);
     let rows = src.iter().zip(dst).flat_map(|(p, q)| {
         let (p, q) = (project(&ts, *p), project(&td, *q));
         let (x, y, u, v) = (p.x, p.y, q.x, q.y);
         [([x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y], u), ([0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y], v)]
     });
-    let h = lstsq(rows)?;
+    let h = solve_lstsq(rows)?;
     let hn = mat3_from_rows([h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0]);
     Ok(td.inverse() * hn * ts)
 }
@@ -129,6 +158,28 @@ mod tests {
         // The inverse maps back.
         let gi = homography_from_quads(&dst, &Quad::UNIT_SQUARE).unwrap();
         assert!((gi * g * (1.0 / (gi * g).z_axis.z)).abs_diff_eq(DMat3::IDENTITY, 1e-9));
+    }
+
+    #[test]
+    fn the_infallible_form_agrees_with_the_checked_one() {
+        let good = Quad::from_flat([103.2, 51.7, 301.9, 60.1, 288.4, 250.3, 96.6, 231.0]);
+        let bad = [
+            Quad::from_flat([0.0, 0.0, 1.0, 1.0, 2.0, 2.0, 3.0, 3.0]),
+            Quad::from_flat([0.0, 0.0, 10.0, 10.0, 10.0, 0.0, 0.0, 10.0]),
+            Quad(good.0.map(|p| p * f64::NAN)),
+            Quad::from_flat([1e300, 0.0, 1e301, 1.0, 1e300, 1e300, 0.0, 1e301]),
+        ];
+        for q in std::iter::once(good).chain(bad) {
+            let (a, b) =
+                (try_homography_from_quads(&Quad::UNIT_SQUARE, &q), homography_from_quads(&Quad::UNIT_SQUARE, &q));
+            assert_eq!(a, b.as_ref().ok().copied(), "{q}");
+            assert_eq!(
+                try_homography_from_quads(&q, &Quad::UNIT_SQUARE),
+                homography_from_quads(&q, &Quad::UNIT_SQUARE).ok(),
+                "{q}"
+            );
+        }
+        assert!(try_homography_from_quads(&Quad::UNIT_SQUARE, &good).is_some());
     }
 
     /// The closed form is the least-squares DLT's map through four points, up to rounding, for

@@ -5,7 +5,10 @@ pub mod expm;
 mod linalg;
 mod quad;
 
-pub use dlt::{homography_from_4, homography_from_points, homography_from_quads, isotropic_normalization};
+pub use dlt::{
+    homography_from_4, homography_from_points, homography_from_quads, isotropic_normalization,
+    try_homography_from_quads,
+};
 pub(crate) use dlt::{lstsq, point_normalizer};
 pub use linalg::{
     cholesky_in_place, cholesky_solve, mat3_from_rows, mat3_to_rows_f32, mat3_to_rows_f32_unscaled, project,
