@@ -115,7 +115,7 @@ impl PatchTracks {
             self.batch.update(&set)?;
             if let Some(c) = &mut self.check {
                 // Every result the tracker calls tracked, judged at once (on rayon's threads
-                // for more than one chunk of patches).
+                // from `appearance::PARALLEL_FROM` patches on).
                 self.checked.clear();
                 for (_, id, _) in &self.patches {
                     let new = self.batch.result(*id)?;
